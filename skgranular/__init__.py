@@ -1,0 +1,23 @@
+"""skgranular: data-driven modelling of granular column collapse, the scikit-learn way."""
+
+from .scaling import (
+    aspect_ratio_from_width,
+    column_width_from_aspect_ratio,
+    earth_pressure_coefficient,
+)
+from .solver import DomainTooShortError, front_position_exact, simulate_collapse, simulate_flow
+from .trajectory import CollapseTrajectory, material_point_positions
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CollapseTrajectory",
+    "DomainTooShortError",
+    "aspect_ratio_from_width",
+    "column_width_from_aspect_ratio",
+    "earth_pressure_coefficient",
+    "front_position_exact",
+    "material_point_positions",
+    "simulate_collapse",
+    "simulate_flow",
+]

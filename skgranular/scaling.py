@@ -1,0 +1,163 @@
+"""Scaling between a physical column and the dimensionless model (paper eq. 3).
+
+The depth-averaged equations of Kerswell (2005) are made dimensionless with
+
+    x_hat = (h0 K / tan(delta)) x,   t_hat = sqrt(h0 K / g) / tan(delta) t,
+    u_hat = sqrt(g h0 K) u,          h_hat = h0 h,
+
+where ``delta`` is the basal friction angle (called theta in the paper) and
+``K`` the Savage-Hutter earth-pressure coefficient.  A column of aspect ratio
+``A = h0 / l0`` therefore has the scaled width ``L = tan(delta) / (K A)`` and a
+scaled height of one.
+
+The paper gives neither the friction angles nor ``K``.  The defaults here are
+the glass beads of Lajeunesse, Mangeney-Castelnau & Vilotte (2004, Phys.
+Fluids 16, 2371): avalanche angle 27.4 degrees taken as the internal friction
+angle and repose angle 22 degrees as the basal friction angle, which gives
+``K = 0.806`` on the active branch and ``L = 0.501 / A``.
+"""
+
+from __future__ import annotations
+
+import math
+
+DEFAULT_INTERNAL_FRICTION_ANGLE = 27.4
+"""Internal friction angle phi in degrees (Lajeunesse et al. 2004, avalanche angle)."""
+
+DEFAULT_BASAL_FRICTION_ANGLE = 22.0
+"""Basal friction angle delta in degrees (Lajeunesse et al. 2004, repose angle)."""
+
+__all__ = [
+    "DEFAULT_BASAL_FRICTION_ANGLE",
+    "DEFAULT_INTERNAL_FRICTION_ANGLE",
+    "aspect_ratio_from_width",
+    "column_width_from_aspect_ratio",
+    "earth_pressure_coefficient",
+]
+
+
+def _check_angles(internal_friction_angle: float, basal_friction_angle: float) -> None:
+    for name, value in (
+        ("internal_friction_angle", internal_friction_angle),
+        ("basal_friction_angle", basal_friction_angle),
+    ):
+        if not (math.isfinite(value) and 0.0 < value < 90.0):
+            raise ValueError(
+                f"{name} must be an angle in degrees strictly between 0 and 90, got {value!r}."
+            )
+    if basal_friction_angle > internal_friction_angle:
+        raise ValueError(
+            "basal_friction_angle must not exceed internal_friction_angle "
+            f"(Savage & Hutter 1989), got basal_friction_angle={basal_friction_angle!r} > "
+            f"internal_friction_angle={internal_friction_angle!r}."
+        )
+
+
+def earth_pressure_coefficient(
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+    *,
+    branch: str = "active",
+) -> float:
+    """Savage-Hutter earth-pressure coefficient K.
+
+    ``K = 2 sec^2(phi) [1 -/+ sqrt(1 - cos^2(phi) sec^2(delta))] - 1``, with the
+    minus sign on the active branch (spreading flow, the collapse) and the plus
+    sign on the passive branch (Savage & Hutter 1989, J. Fluid Mech. 199).
+
+    Parameters
+    ----------
+    internal_friction_angle : float, default=27.4
+        Internal friction angle phi in degrees.
+    basal_friction_angle : float, default=22.0
+        Basal friction angle delta in degrees, at most phi.
+    branch : {"active", "passive"}, default="active"
+        Which branch of the coefficient to return.
+
+    Returns
+    -------
+    float
+        The coefficient K.
+
+    Examples
+    --------
+    >>> from skgranular import earth_pressure_coefficient
+    >>> round(earth_pressure_coefficient(30.0, 30.0), 4)
+    1.6667
+    """
+    _check_angles(internal_friction_angle, basal_friction_angle)
+    if branch not in ("active", "passive"):
+        raise ValueError(f"branch must be 'active' or 'passive', got {branch!r}.")
+    phi = math.radians(internal_friction_angle)
+    delta = math.radians(basal_friction_angle)
+    sec2 = 1.0 / math.cos(phi) ** 2
+    root = math.sqrt(max(0.0, 1.0 - math.cos(phi) ** 2 / math.cos(delta) ** 2))
+    sign = -1.0 if branch == "active" else 1.0
+    return 2.0 * sec2 * (1.0 + sign * root) - 1.0
+
+
+def column_width_from_aspect_ratio(
+    aspect_ratio: float,
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+) -> float:
+    """Scaled column width ``L = tan(delta) / (K A)`` of a column of aspect ratio A.
+
+    Parameters
+    ----------
+    aspect_ratio : float
+        Initial height over initial width, ``A = h0 / l0``; positive.
+    internal_friction_angle : float, default=27.4
+        Internal friction angle phi in degrees.
+    basal_friction_angle : float, default=22.0
+        Basal friction angle delta in degrees.
+
+    Returns
+    -------
+    float
+        The width of the column in the scaled units of eq. 3.
+
+    Examples
+    --------
+    >>> from skgranular import column_width_from_aspect_ratio
+    >>> round(column_width_from_aspect_ratio(1.0), 3)
+    0.501
+    """
+    if not (math.isfinite(aspect_ratio) and aspect_ratio > 0):
+        raise ValueError(f"aspect_ratio must be positive and finite, got {aspect_ratio!r}.")
+    k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
+    return math.tan(math.radians(basal_friction_angle)) / (k * aspect_ratio)
+
+
+def aspect_ratio_from_width(
+    column_width: float,
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+) -> float:
+    """Aspect ratio of a column of scaled width L; the inverse of
+    :func:`column_width_from_aspect_ratio`.
+
+    Parameters
+    ----------
+    column_width : float
+        Scaled width L of the column; positive.
+    internal_friction_angle : float, default=27.4
+        Internal friction angle phi in degrees.
+    basal_friction_angle : float, default=22.0
+        Basal friction angle delta in degrees.
+
+    Returns
+    -------
+    float
+        The aspect ratio ``A = tan(delta) / (K L)``.
+
+    Examples
+    --------
+    >>> from skgranular import aspect_ratio_from_width, column_width_from_aspect_ratio
+    >>> round(aspect_ratio_from_width(column_width_from_aspect_ratio(1.5)), 12)
+    1.5
+    """
+    if not (math.isfinite(column_width) and column_width > 0):
+        raise ValueError(f"column_width must be positive and finite, got {column_width!r}.")
+    k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
+    return math.tan(math.radians(basal_friction_angle)) / (k * column_width)

@@ -1,0 +1,761 @@
+"""The bundled solver of the dimensionless depth-averaged collapse equations.
+
+It produces the paper's "precomputed solutions".  The equations (paper eqs. 4-5,
+Kerswell 2005) in conservative form are the shallow-water equations with a
+Coulomb basal friction source::
+
+    h_t + (h u)_x = 0
+    (h u)_t + (h u^2 + h^2 / 2)_x = -h sgn(u)      while moving,
+
+with material at rest staying at rest where ``|h_x| <= 1``.
+
+Method
+------
+* Finite volumes on a uniform grid, wall at ``x = 0`` (ghost cells mirror ``h``
+  and negate ``u``) and a wall at the far end of a domain long enough to hold
+  the runout; the solver raises if material ever reaches it.
+* HLL fluxes with Einfeldt's wave-speed bounds and dry-state speeds
+  ``u -/+ 2 sqrt(h)``, MUSCL reconstruction of ``h`` and ``u`` with the minmod
+  limiter, and the two-stage SSP Runge-Kutta (Heun) method.  Each stage is a
+  positivity-preserving forward-Euler step for a CFL number at most 1/2, so
+  ``h >= 0`` holds to round-off.
+* Friction as a Lie split step after the flux step, ``|u| <- max(|u| - dt, 0)``
+  with the sign kept, which brings material truly to rest.
+* Static interfaces: HLL diffuses mass across an interface even when both
+  neighbours are at rest, which would make a stable heap creep forever.  An
+  interface between two resting cells whose height difference is at most
+  ``dx`` (slope at most 1, so the Coulomb yield condition holds there) is
+  therefore *locked* for the step: no mass crosses it and only the pressure
+  ``h^2 / 2`` of the neighbouring cell averages acts.  A resting heap whose slope is below one everywhere stays
+  exactly as it is, and a deposit stops to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .scaling import (
+    DEFAULT_BASAL_FRICTION_ANGLE,
+    DEFAULT_INTERNAL_FRICTION_ANGLE,
+    aspect_ratio_from_width,
+    column_width_from_aspect_ratio,
+)
+from .trajectory import CollapseTrajectory, material_point_positions
+
+__all__ = ["DomainTooShortError", "front_position_exact", "simulate_collapse", "simulate_flow"]
+
+#: Heights below this are dry: their velocity is taken as zero.
+DRY_DEPTH = 1e-12
+#: Fewest cells across the initial column that still resolve it.
+MIN_CELLS_PER_COLUMN = 8
+
+
+class DomainTooShortError(RuntimeError):
+    """Raised when material reaches the far end of the computational domain."""
+
+
+def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarray:
+    """Front of a collapsing column with Coulomb friction on a horizontal bed.
+
+    ``x_f(t) = L + 2 t - t^2 / 2`` for ``t <= 2``, then ``L + 2`` (Mangeney et
+    al. 2000; Kerswell 2005), whatever the width L: the wave reflected from the
+    wall never catches the front.
+
+    Parameters
+    ----------
+    t : float or array-like
+        Times.
+    column_width : float
+        The initial column width L.
+
+    Returns
+    -------
+    ndarray
+        Front positions.
+
+    Examples
+    --------
+    >>> from skgranular import front_position_exact
+    >>> float(front_position_exact(1.0, 0.5)), float(front_position_exact(5.0, 0.5))
+    (2.0, 2.5)
+    """
+    t = np.minimum(np.asarray(t, dtype=float), 2.0)
+    return column_width + 2.0 * t - 0.5 * t**2
+
+
+def _check_positive(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}.") from None
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
+    return v
+
+
+def _minmod(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.where(a * b > 0.0, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
+
+
+@njit(cache=True, inline="always")
+def _mirror(i: int, m: int) -> int:
+    """Index of the interior cell that ghost cell ``i`` mirrors (walls at both ends)."""
+    if i < 0:
+        return -i - 1
+    if i >= m:
+        return 2 * m - 1 - i
+    return i
+
+
+@njit(cache=True)
+def _rhs_compiled(h, q, m, dx, locked, use_lock, dh, dq, u, sh, su):
+    """L(U) of the HLL-MUSCL scheme on cells [0, m); the compiled twin of
+    :meth:`_FiniteVolumeCollapse._rhs`.  Returns the largest wave speed."""
+    for i in range(m):
+        u[i] = q[i] / h[i] if h[i] > DRY_DEPTH else 0.0
+    # half-slopes of cells -1 .. m, stored at offset 1; ghosts mirror h and negate u
+    for i in range(-1, m + 1):
+        im = _mirror(i - 1, m)
+        ic = _mirror(i, m)
+        ip = _mirror(i + 1, m)
+        sgn_m = -1.0 if (i - 1 < 0 or i - 1 >= m) else 1.0
+        sgn_c = -1.0 if (i < 0 or i >= m) else 1.0
+        sgn_p = -1.0 if (i + 1 < 0 or i + 1 >= m) else 1.0
+        a = h[ic] - h[im]
+        b = h[ip] - h[ic]
+        sh[i + 1] = 0.5 * (0.0 if a * b <= 0.0 else (a if abs(a) < abs(b) else b))
+        a = sgn_c * u[ic] - sgn_m * u[im]
+        b = sgn_p * u[ip] - sgn_c * u[ic]
+        su[i + 1] = 0.5 * (0.0 if a * b <= 0.0 else (a if abs(a) < abs(b) else b))
+    lam = 0.0
+    rdx = 1.0 / dx
+    fm_prev = 0.0
+    fq_prev = 0.0
+    for k in range(m + 1):  # interface between cells k-1 and k
+        il = _mirror(k - 1, m)
+        ir = _mirror(k, m)
+        sg_l = -1.0 if k - 1 < 0 else 1.0
+        sg_r = -1.0 if k >= m else 1.0
+        hl = h[il] + sh[k]
+        hr = h[ir] - sh[k + 1]
+        ul = sg_l * u[il] + su[k]
+        ur = sg_r * u[ir] - su[k + 1]
+        cl = np.sqrt(hl)
+        cr = np.sqrt(hr)
+        sl = min(ul - cl, ur - cr)
+        sr = max(ul + cl, ur + cr)
+        if hr <= DRY_DEPTH:
+            sr = ul + 2.0 * cl
+        if hl <= DRY_DEPTH:
+            sl = ur - 2.0 * cr
+        sl = min(sl, 0.0)
+        sr = max(sr, 0.0)
+        ql = hl * ul
+        qr = hr * ur
+        pl = ql * ul + 0.5 * hl * hl
+        pr = qr * ur + 0.5 * hr * hr
+        denom = sr - sl
+        if denom > 0.0:
+            inv = 1.0 / denom
+            slsr = sl * sr
+            f_mass = (sr * ql - sl * qr + slsr * (hr - hl)) * inv
+            f_mom = (sr * pl - sl * pr + slsr * (qr - ql)) * inv
+        else:
+            f_mass = 0.0
+            f_mom = 0.5 * (pl + pr)
+        if k == 0 or k == m:
+            f_mass = 0.0
+        if use_lock and locked[k]:
+            # static interface: pressure of the unreconstructed cell averages, so a
+            # limiter kink at a heap's crest cannot exceed the friction
+            f_mass = 0.0
+            f_mom = 0.25 * (h[il] * h[il] + h[ir] * h[ir])
+        lam = max(lam, -sl, sr)
+        if k > 0:
+            dh[k - 1] = -(f_mass - fm_prev) * rdx
+            dq[k - 1] = -(f_mom - fq_prev) * rdx
+        fm_prev = f_mass
+        fq_prev = f_mom
+    return lam
+
+
+@njit(cache=True)
+def _advance_compiled(h, q, dx, cfl, friction, t, t_target):
+    """Step the scheme from t to t_target (or until the deposit rests).
+
+    Returns ``(t, n_steps, at_rest, reached_end)``."""
+    n = h.size
+    m_max = n
+    dh = np.empty(n)
+    dq = np.empty(n)
+    u = np.empty(n)
+    sh = np.empty(n + 2)
+    su = np.empty(n + 2)
+    h0 = np.empty(n)
+    q0 = np.empty(n)
+    locked = np.zeros(n + 1, dtype=np.bool_)
+    n_steps = 0
+    while t < t_target:
+        last = 0
+        for i in range(n - 1, -1, -1):
+            if h[i] > 0.0:
+                last = i
+                break
+        m = min(m_max, last + 4)
+        speed = 0.0
+        for i in range(m):
+            ui = q[i] / h[i] if h[i] > DRY_DEPTH else 0.0
+            speed = max(speed, abs(ui) + np.sqrt(h[i]))
+        dt = cfl * dx / max(speed, 1e-12)
+        landing = t + dt >= t_target - 1e-12 * max(1.0, t_target)
+        if landing:
+            dt = t_target - t
+        any_lock = False
+        for i in range(m):
+            h0[i] = h[i]
+            q0[i] = q[i]
+        if friction:
+            for k in range(m + 1):
+                il = _mirror(k - 1, m)
+                ir = k if k < m else -1
+                rest_l = q0[il] == 0.0
+                rest_r = True if ir < 0 else q0[ir] == 0.0
+                h_r = 0.0 if ir < 0 else h0[ir]
+                locked[k] = rest_l and rest_r and abs(h_r - h0[il]) <= dx
+                any_lock = any_lock or locked[k]
+        _rhs_compiled(h0, q0, m, dx, locked, any_lock, dh, dq, u, sh, su)
+        for i in range(m):
+            h[i] = max(h0[i] + dt * dh[i], 0.0)
+            q[i] = q0[i] + dt * dq[i]
+        _rhs_compiled(h, q, m, dx, locked, any_lock, dh, dq, u, sh, su)
+        moved = False
+        for i in range(m):
+            h2 = max(0.5 * (h0[i] + h[i] + dt * dh[i]), 0.0)
+            q2 = 0.5 * (q0[i] + q[i] + dt * dq[i])
+            if h2 > DRY_DEPTH:
+                if friction:
+                    ui = q2 / h2
+                    speed_i = max(abs(ui) - dt, 0.0)
+                    ui = speed_i if ui > 0.0 else -speed_i
+                    q2 = h2 * ui
+            else:
+                q2 = 0.0
+            h[i] = h2
+            q[i] = q2
+            if q2 != 0.0 or h2 != h0[i]:
+                moved = True
+        n_steps += 1
+        t = t_target if landing else t + dt
+        if h[n - 1] > 0.0 or h[n - 2] > 0.0 or h[n - 3] > 0.0:
+            return t, n_steps, False, True
+        if friction and not moved:
+            return t, n_steps, True, False
+    return t, n_steps, False, False
+
+
+class _FiniteVolumeCollapse:
+    """State and one-step update of the finite-volume scheme (private).
+
+    Works on padded arrays with two ghost cells at either end; all per-step work
+    is vectorised over the active part of the grid (the wet cells plus a margin).
+    """
+
+    def __init__(self, h0: np.ndarray, dx: float, friction: bool, cfl: float) -> None:
+        self.n = h0.size
+        self.dx = dx
+        self.friction = friction
+        self.cfl = cfl
+        self.h = h0.astype(float).copy()
+        self.q = np.zeros_like(self.h)
+
+    # The right-hand side L(U) of dU/dt = L(U) on cells [0, m)
+    def _rhs(self, h: np.ndarray, q: np.ndarray, locked: np.ndarray | None):
+        m = h.size
+        hp = np.empty(m + 4)
+        up = np.empty(m + 4)
+        hp[2:-2] = h
+        u = np.divide(q, h, out=np.zeros_like(q), where=h > DRY_DEPTH)
+        up[2:-2] = u
+        # wall at x = 0: mirror h, negate u; the same at the active edge, which is dry
+        hp[1], hp[0] = h[0], h[1]
+        up[1], up[0] = -u[0], -u[1]
+        hp[-2], hp[-1] = h[-1], h[-2]
+        up[-2], up[-1] = -u[-1], -u[-2]
+        dh = np.diff(hp)
+        du = np.diff(up)
+        sh = 0.5 * _minmod(dh[:-1], dh[1:])  # half-slopes of cells -1 .. m
+        su = 0.5 * _minmod(du[:-1], du[1:])
+        hc = hp[1:-1]
+        uc = up[1:-1]
+        # interfaces j + 1/2 for j = -1 .. m-1  (m + 1 of them)
+        hl = hc[:-1] + sh[:-1]
+        hr = hc[1:] - sh[1:]
+        ul = uc[:-1] + su[:-1]
+        ur = uc[1:] - su[1:]
+        cl = np.sqrt(hl)
+        cr = np.sqrt(hr)
+        sl = np.minimum(ul - cl, ur - cr)
+        sr = np.maximum(ul + cl, ur + cr)
+        # dry states: the front moves at u +/- 2 sqrt(h) of the wet side
+        dry_r = hr <= DRY_DEPTH
+        dry_l = hl <= DRY_DEPTH
+        sr = np.where(dry_r, ul + 2.0 * cl, sr)
+        sl = np.where(dry_l, ur - 2.0 * cr, sl)
+        sl = np.minimum(sl, 0.0)
+        sr = np.maximum(sr, 0.0)
+        ql = hl * ul
+        qr = hr * ur
+        pl = ql * ul + 0.5 * hl * hl
+        pr = qr * ur + 0.5 * hr * hr
+        denom = sr - sl
+        safe = denom > 0.0
+        inv = np.divide(1.0, denom, out=np.zeros_like(denom), where=safe)
+        slsr = sl * sr
+        f_mass = (sr * ql - sl * qr + slsr * (hr - hl)) * inv
+        f_mom = (sr * pl - sl * pr + slsr * (qr - ql)) * inv
+        f_mom = np.where(safe, f_mom, 0.5 * (pl + pr))
+        f_mass[0] = 0.0  # the wall lets nothing through
+        f_mass[-1] = 0.0  # nor does the far edge of the active part (it is dry)
+        if locked is not None:
+            f_mass[locked] = 0.0
+            # static interface: pressure of the unreconstructed cell averages, so a
+            # limiter kink at a heap's crest cannot exceed the friction
+            f_mom[locked] = 0.25 * (hc[:-1][locked] ** 2 + hc[1:][locked] ** 2)
+        lam = float(np.max(np.abs(np.concatenate((sl, sr)))))
+        rdx = 1.0 / self.dx
+        return -(f_mass[1:] - f_mass[:-1]) * rdx, -(f_mom[1:] - f_mom[:-1]) * rdx, lam
+
+    def max_speed(self, m: int) -> float:
+        h = self.h[:m]
+        u = np.divide(self.q[:m], h, out=np.zeros(m), where=h > DRY_DEPTH)
+        return float(np.max(np.abs(u) + np.sqrt(h)))
+
+    def active_cells(self) -> int:
+        wet = np.flatnonzero(self.h > 0.0)
+        last = int(wet[-1]) if wet.size else 0
+        return min(self.n, last + 4)
+
+    def step(self, dt: float, m: int) -> None:
+        """Advance cells [0, m) by dt; cells beyond m are dry and stay so."""
+        h0 = self.h[:m].copy()
+        q0 = self.q[:m].copy()
+        locked = None
+        if self.friction:
+            rest = q0 == 0.0
+            # interfaces j+1/2, j = -1..m-1; the wall (j = -1) mirrors cell 0 and the
+            # active edge borders dry ghosts
+            rest_p = np.concatenate(([rest[0]], rest, [True]))
+            h_p = np.concatenate(([h0[0]], h0, [0.0]))
+            locked = rest_p[:-1] & rest_p[1:] & (np.abs(np.diff(h_p)) <= self.dx)
+            if not locked.any():
+                locked = None
+        dh, dq, _ = self._rhs(h0, q0, locked)
+        h1 = h0 + dt * dh
+        q1 = q0 + dt * dq
+        np.maximum(h1, 0.0, out=h1)  # only round-off can make it negative
+        dh, dq, _ = self._rhs(h1, q1, locked)
+        h2 = 0.5 * (h0 + h1 + dt * dh)
+        q2 = 0.5 * (q0 + q1 + dt * dq)
+        np.maximum(h2, 0.0, out=h2)
+        wet = h2 > DRY_DEPTH
+        if self.friction:
+            u = np.divide(q2, h2, out=np.zeros_like(q2), where=wet)
+            u = np.sign(u) * np.maximum(np.abs(u) - dt, 0.0)
+            q2 = h2 * u
+        q2[~wet] = 0.0
+        self.h[:m] = h2
+        self.q[:m] = q2
+
+
+def _advance_numpy(h, q, dx, cfl, friction, t, t_target):
+    """Reference twin of :func:`_advance_compiled` in plain numpy (slower)."""
+    scheme = _FiniteVolumeCollapse(h, dx, friction, cfl)
+    scheme.h = h
+    scheme.q = q
+    n_steps = 0
+    while t < t_target:
+        m = scheme.active_cells()
+        dt = cfl * dx / max(scheme.max_speed(m), 1e-12)
+        landing = t + dt >= t_target - 1e-12 * max(1.0, t_target)
+        if landing:
+            dt = t_target - t
+        h_before = h[:m].copy()
+        scheme.step(dt, m)
+        n_steps += 1
+        t = t_target if landing else t + dt
+        if h[-3:].max() > 0.0:
+            return t, n_steps, False, True
+        if friction and not q.any() and np.array_equal(h[:m], h_before):
+            return t, n_steps, True, False
+    return t, n_steps, False, False
+
+
+_ENGINES = {"compiled": _advance_compiled, "numpy": _advance_numpy}
+
+
+def _check_common(dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine):
+    dx = _check_positive("dx", dx)
+    output_interval = _check_positive("output_interval", output_interval)
+    max_time = _check_positive("max_time", max_time)
+    if t_end is not None:
+        t_end = _check_positive("t_end", t_end)
+    elif not friction:
+        raise ValueError("t_end=None (run to rest) needs friction=True; give t_end.")
+    cfl = _check_positive("cfl", cfl)
+    if cfl > 0.5:
+        raise ValueError(f"cfl must be in (0, 0.5] for a positive scheme, got {cfl!r}.")
+    if (
+        isinstance(n_material_points, bool)
+        or not isinstance(n_material_points, (int, np.integer))
+        or n_material_points < 2
+    ):
+        raise ValueError(f"n_material_points must be an integer >= 2, got {n_material_points!r}.")
+    if engine not in _ENGINES:
+        raise ValueError(f"engine must be one of {sorted(_ENGINES)}, got {engine!r}.")
+    return dx, output_interval, max_time, t_end, cfl, int(n_material_points)
+
+
+def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine):
+    """Time loop: store the state at every output time; stop at t_end or at rest."""
+    advance = _ENGINES[engine]
+    h = h0.astype(float).copy()
+    q = q0.astype(float).copy()
+    n_cells = h.size
+    times, hs, qs = [0.0], [h.copy()], [q.copy()]
+    t = 0.0
+    k_next = 1
+    t_rest = None
+    n_steps = 0
+    wall_start = _time.perf_counter()
+    while True:
+        t_target = k_next * output_interval
+        if t_end is not None and t_target > t_end * (1 + 1e-12):
+            t_target = t_end
+        if t_end is None and t_target > max_time * (1 + 1e-12):
+            raise RuntimeError(
+                f"the deposit did not come to rest by max_time={max_time!r}; "
+                "raise max_time or give t_end."
+            )
+        if t_rest is None and t < t_target:
+            t, steps, at_rest, reached_end = advance(h, q, dx, cfl, friction, t, t_target)
+            n_steps += steps
+            if reached_end:
+                raise DomainTooShortError(
+                    f"material reached the end of the domain (length {n_cells * dx:g}) at "
+                    f"t={t:.4g}; give a larger domain_length."
+                )
+            if at_rest:
+                # the state is a fixed point of the step: nothing changes from here on
+                t_rest = t
+        t = t_target
+        times.append(t)
+        hs.append(h.copy())
+        qs.append(q.copy())
+        if (t_end is None and t_rest is not None) or (t_end is not None and t >= t_end):
+            break
+        k_next += 1
+    wall_time = _time.perf_counter() - wall_start
+    h_out = np.array(hs)
+    q_out = np.array(qs)
+    u_out = np.divide(q_out, h_out, out=np.zeros_like(q_out), where=h_out > DRY_DEPTH)
+    return np.array(times), h_out, u_out, t_rest, n_steps, wall_time
+
+
+def _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_material_points):
+    """Assemble the trajectory, with material points seeded uniformly on [0, column_width]."""
+    x0 = np.linspace(0.0, column_width, n_material_points)
+    m0 = material_point_mass(x, h[0], x0)
+    mx = material_point_positions(x, h, m0)
+    mh, mu = _sample_along(x, h, u, mx)
+    return CollapseTrajectory(
+        t=t,
+        x=x,
+        h=h,
+        u=u,
+        column_width=column_width,
+        aspect_ratio=aspect_ratio,
+        settings=settings,
+        material_x0=x0,
+        material_x=mx,
+        material_h=mh,
+        material_u=mu,
+        t_rest=t_rest,
+    )
+
+
+def simulate_flow(
+    initial_height: np.ndarray,
+    *,
+    dx: float,
+    initial_velocity: np.ndarray | None = None,
+    t_end: float | None = None,
+    output_interval: float = 0.005,
+    friction: bool = True,
+    cfl: float = 0.45,
+    n_material_points: int = 101,
+    max_time: float = 20.0,
+    engine: str = "compiled",
+) -> CollapseTrajectory:
+    """Solve the depth-averaged equations from any initial profile.
+
+    The general form behind :func:`simulate_collapse`: cells of size ``dx``
+    with centres at ``(i + 1/2) dx``, a wall at ``x = 0`` and another at the far
+    end, which material must not reach.
+
+    Parameters
+    ----------
+    initial_height : array-like of shape (n_cells,)
+        Cell-averaged initial heights, non-negative; the last three cells dry.
+    dx : float
+        Cell size.
+    initial_velocity : array-like of shape (n_cells,), optional
+        Initial depth-averaged velocity; zero by default.
+    t_end, output_interval, friction, cfl, n_material_points, max_time, engine
+        As in :func:`simulate_collapse`.  Material points are seeded across the
+        wet extent of the initial profile.
+
+    Returns
+    -------
+    CollapseTrajectory
+        Its ``column_width`` is the wet extent of the initial profile.
+
+    Examples
+    --------
+    A heap whose flanks are steeper than the yield slope slumps until they are not:
+
+    >>> import numpy as np
+    >>> from skgranular import simulate_flow
+    >>> x = (np.arange(200) + 0.5) * 0.01
+    >>> heap = np.clip(0.5 - 2.0 * np.abs(x - 1.0), 0.0, None)
+    >>> traj = simulate_flow(heap, dx=0.01)
+    >>> bool(np.abs(np.diff(traj.h[-1])).max() <= 0.01), bool((traj.u[-1] == 0).all())
+    (True, True)
+    """
+    dx, output_interval, max_time, t_end, cfl, n_material_points = _check_common(
+        dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine
+    )
+    h0 = np.asarray(initial_height, dtype=float)
+    if h0.ndim != 1 or h0.size < 8:
+        raise ValueError(f"initial_height must be 1-D with at least 8 cells, got shape {h0.shape}.")
+    if not np.all(np.isfinite(h0)) or np.any(h0 < 0):
+        raise ValueError("initial_height must be finite and non-negative.")
+    if not np.any(h0 > 0):
+        raise ValueError("initial_height must hold some material (all cells are dry).")
+    if np.any(h0[-3:] > 0):
+        raise ValueError("initial_height must leave its last three cells dry (the far wall).")
+    if initial_velocity is None:
+        u0 = np.zeros_like(h0)
+    else:
+        u0 = np.asarray(initial_velocity, dtype=float)
+        if u0.shape != h0.shape or not np.all(np.isfinite(u0)):
+            raise ValueError(
+                f"initial_velocity must be finite with the shape of initial_height {h0.shape}, "
+                f"got shape {u0.shape}."
+            )
+    q0 = np.where(h0 > DRY_DEPTH, h0 * u0, 0.0)
+    t, h, u, t_rest, n_steps, wall_time = _run(
+        h0,
+        q0,
+        dx,
+        t_end=t_end,
+        output_interval=output_interval,
+        friction=friction,
+        cfl=cfl,
+        max_time=max_time,
+        engine=engine,
+    )
+    x = (np.arange(h0.size) + 0.5) * dx
+    wet_extent = float((np.flatnonzero(h0 > 0)[-1] + 1) * dx)
+    settings = {
+        "solver": "HLL-MUSCL-SSPRK2",
+        "dx": dx,
+        "cfl": cfl,
+        "friction": bool(friction),
+        "output_interval": output_interval,
+        "t_end": t_end,
+        "domain_length": h0.size * dx,
+        "n_cells": int(h0.size),
+        "n_material_points": n_material_points,
+        "max_time": max_time,
+        "n_steps": n_steps,
+        "wall_time": wall_time,
+        "engine": engine,
+    }
+    return _trajectory(x, t, h, u, wet_extent, None, settings, t_rest, n_material_points)
+
+
+def simulate_collapse(
+    aspect_ratio: float | None = None,
+    *,
+    column_width: float | None = None,
+    dx: float = 0.005,
+    t_end: float | None = None,
+    output_interval: float = 0.005,
+    friction: bool = True,
+    cfl: float = 0.45,
+    domain_length: float | None = None,
+    n_material_points: int = 101,
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+    max_time: float = 20.0,
+    engine: str = "compiled",
+) -> CollapseTrajectory:
+    """Simulate the collapse of a granular column released next to a wall.
+
+    Solves the dimensionless depth-averaged equations (paper eqs. 4-5) for an
+    initial rectangular column ``h = 1`` on ``0 < x < L``, at rest.
+
+    Parameters
+    ----------
+    aspect_ratio : float, optional
+        Initial aspect ratio ``A = h0 / l0``, mapped to the scaled width
+        ``L = tan(delta) / (K A)`` (see :mod:`skgranular.scaling`).  Give exactly
+        one of ``aspect_ratio`` and ``column_width``.
+    column_width : float, optional
+        Initial width L of the column in scaled units.
+    dx : float, default=0.005
+        Cell size in scaled units.  The column must span at least 8 cells.
+    t_end : float, optional
+        Final time.  ``None`` runs until the deposit is at rest (friction only);
+        the last profile is then stored at the first output time after rest.
+    output_interval : float, default=0.005
+        Interval between stored profiles; the solver lands on every output time.
+    friction : bool, default=True
+        Coulomb basal friction.  ``False`` gives the frictionless dam break.
+    cfl : float, default=0.45
+        Courant number, in (0, 0.5] for positivity.
+    domain_length : float, optional
+        Length of the computational domain; by default the runout plus a margin
+        (``L + 1.15 x_advance + 0.1 + 10 dx``, the advance being 2 with friction
+        and ``2 t_end`` without).
+    n_material_points : int, default=101
+        Material points seeded uniformly across the initial column (wall and edge
+        included) and tracked with the flow.
+    internal_friction_angle, basal_friction_angle : float, default=27.4, 22.0
+        Friction angles in degrees, used only to relate ``aspect_ratio`` and
+        ``column_width``.
+    max_time : float, default=20.0
+        With ``t_end=None``, give up (``RuntimeError``) if the deposit has not
+        come to rest by this time.
+    engine : {"compiled", "numpy"}, default="compiled"
+        The compiled (numba) kernel, or its plain-numpy twin kept as a reference
+        implementation; both give the same profiles to round-off.
+
+    Returns
+    -------
+    CollapseTrajectory
+        Profiles at every output time, material-point paths, and the settings.
+
+    Raises
+    ------
+    ValueError
+        For invalid arguments, naming the argument and its value.
+    DomainTooShortError
+        If material reaches the far end of the domain.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> round(float(traj.t_rest), 1), round(float(traj.front_position(1e-6)[-1]), 1)
+    (1.9, 2.2)
+    >>> bool(abs(traj.mass()[-1] / traj.mass()[0] - 1) < 1e-12)
+    True
+    """
+    if (aspect_ratio is None) == (column_width is None):
+        raise ValueError(
+            "give exactly one of aspect_ratio and column_width, got "
+            f"aspect_ratio={aspect_ratio!r} and column_width={column_width!r}."
+        )
+    if aspect_ratio is not None:
+        aspect_ratio = _check_positive("aspect_ratio", aspect_ratio)
+        column_width = column_width_from_aspect_ratio(
+            aspect_ratio, internal_friction_angle, basal_friction_angle
+        )
+    else:
+        column_width = _check_positive("column_width", column_width)
+        aspect_ratio = aspect_ratio_from_width(
+            column_width, internal_friction_angle, basal_friction_angle
+        )
+    dx, output_interval, max_time, t_end, cfl, n_material_points = _check_common(
+        dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine
+    )
+    if column_width / dx < MIN_CELLS_PER_COLUMN:
+        raise ValueError(
+            f"dx={dx!r} is too coarse to resolve a column of width {column_width:g}: "
+            f"it needs at least {MIN_CELLS_PER_COLUMN} cells across the column, "
+            f"so dx <= {column_width / MIN_CELLS_PER_COLUMN:g}."
+        )
+    horizon = 2.0 if t_end is None else t_end
+    if domain_length is None:
+        tt = min(horizon, 2.0)
+        advance = (2.0 * tt - 0.5 * tt**2) if friction else 2.0 * horizon
+        domain_length = column_width + advance * 1.15 + 0.1 + 10 * dx
+    else:
+        domain_length = _check_positive("domain_length", domain_length)
+        if domain_length <= column_width + 4 * dx:
+            raise ValueError(
+                f"domain_length={domain_length!r} must exceed the column width "
+                f"{column_width:g} by at least 4 cells."
+            )
+    n_cells = int(math.ceil(domain_length / dx - 1e-9))
+    x = (np.arange(n_cells) + 0.5) * dx
+    # the gate falls inside a cell in general: that cell holds the part of the column it covers
+    h0 = np.clip((column_width - (x - 0.5 * dx)) / dx, 0.0, 1.0)
+    t, h, u, t_rest, n_steps, wall_time = _run(
+        h0,
+        np.zeros_like(h0),
+        dx,
+        t_end=t_end,
+        output_interval=output_interval,
+        friction=friction,
+        cfl=cfl,
+        max_time=max_time,
+        engine=engine,
+    )
+    settings = {
+        "solver": "HLL-MUSCL-SSPRK2",
+        "dx": dx,
+        "cfl": cfl,
+        "friction": bool(friction),
+        "output_interval": output_interval,
+        "t_end": t_end,
+        "domain_length": n_cells * dx,
+        "n_cells": n_cells,
+        "n_material_points": n_material_points,
+        "internal_friction_angle": internal_friction_angle,
+        "basal_friction_angle": basal_friction_angle,
+        "max_time": max_time,
+        "n_steps": n_steps,
+        "wall_time": wall_time,
+        "engine": engine,
+    }
+    return _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_material_points)
+
+
+def material_point_mass(x: np.ndarray, h: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Cumulative mass between the wall and each of ``positions`` for one profile."""
+    dx = x[1] - x[0]
+    faces = np.concatenate(([x[0] - 0.5 * dx], x + 0.5 * dx))
+    cum = np.concatenate(([0.0], np.cumsum(h * dx)))
+    return np.interp(positions, faces, cum)
+
+
+def _sample_along(x: np.ndarray, h: np.ndarray, u: np.ndarray, px: np.ndarray):
+    """Linear interpolation of cell-centred h and u at positions px, row by row."""
+    n_t, n_c = h.shape
+    dx = x[1] - x[0]
+    s = np.clip((px - x[0]) / dx, 0.0, n_c - 1.0)
+    j = np.minimum(np.floor(s).astype(int), n_c - 2)
+    w = s - j
+    hv = np.take_along_axis(h, j, 1) * (1 - w) + np.take_along_axis(h, j + 1, 1) * w
+    uv = np.take_along_axis(u, j, 1) * (1 - w) + np.take_along_axis(u, j + 1, 1) * w
+    # between the wall and the first centre u goes linearly to zero (it is odd)
+    near_wall = px < x[0]
+    uv = np.where(near_wall, u[:, :1] * px / x[0], uv)
+    return hv, uv

@@ -1,0 +1,256 @@
+"""The trajectory type: a sequence of depth profiles h(x, t), u(x, t) of one collapse.
+
+Every part of skgranular speaks this type: the bundled solver returns it, the
+data-collection frameworks read it, and the forecaster's rollouts are returned
+as it, so plots and metrics work on solved and predicted collapses alike.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+__all__ = ["CollapseTrajectory", "material_point_positions"]
+
+
+def material_point_positions(
+    x: np.ndarray, h: np.ndarray, mass_coordinate: np.ndarray
+) -> np.ndarray:
+    """Positions of material points given by their cumulative-mass coordinate.
+
+    In a depth-averaged flow, a vertical material column moving with the
+    depth-averaged velocity keeps the mass between itself and the wall,
+    ``m = int_0^x h dx``, constant.  Inverting the cumulative mass of each
+    profile therefore tracks material points exactly as far as the profile is
+    exact, with no time integration and no drift.
+
+    Parameters
+    ----------
+    x : ndarray of shape (n_cells,)
+        Uniformly spaced cell centres, the first at ``dx / 2`` from the wall.
+    h : ndarray of shape (n_times, n_cells) or (n_cells,)
+        Cell-averaged heights.
+    mass_coordinate : ndarray of shape (n_points,)
+        The mass between each material point and the wall.
+
+    Returns
+    -------
+    ndarray of shape (n_times, n_points) or (n_points,)
+        Positions; where several positions hold the same mass (a dry gap),
+        the leftmost is returned, so the last material point sits at the front.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import material_point_positions
+    >>> x = np.array([0.25, 0.75, 1.25, 1.75])
+    >>> material_point_positions(x, np.array([1.0, 1.0, 0.0, 0.0]), np.array([0.0, 0.25, 1.0]))
+    array([0.  , 0.25, 1.  ])
+    """
+    x = np.asarray(x, dtype=float)
+    h = np.asarray(h, dtype=float)
+    m = np.asarray(mass_coordinate, dtype=float)
+    squeeze = h.ndim == 1
+    h2 = np.atleast_2d(h)
+    dx = x[1] - x[0] if x.size > 1 else 2.0 * x[0]
+    faces = np.concatenate(([x[0] - 0.5 * dx], x + 0.5 * dx))
+    cum = np.zeros((h2.shape[0], h2.shape[1] + 1))
+    np.cumsum(h2 * dx, axis=1, out=cum[:, 1:])
+    total = cum[:, -1:]
+    target = np.minimum(m[None, :], total)
+    # One searchsorted over all rows at once: shift row n by n * (max mass + 1)
+    # so the concatenated cumulative masses stay sorted.
+    shift = (np.arange(h2.shape[0]) * (float(total.max()) + 1.0))[:, None]
+    flat = (cum + shift).ravel()
+    j = np.searchsorted(flat, (target + shift).ravel(), side="left").reshape(target.shape)
+    j = j - np.arange(h2.shape[0])[:, None] * cum.shape[1]
+    # first face whose cumulative mass reaches the target: the leftmost inverse
+    j = np.clip(j, 1, cum.shape[1] - 1)
+    lo = np.take_along_axis(cum, j - 1, axis=1)
+    hi = np.take_along_axis(cum, j, axis=1)
+    span = hi - lo
+    frac = np.divide(target - lo, span, out=np.zeros_like(target), where=span > 0)
+    out = faces[j - 1] + np.clip(frac, 0.0, 1.0) * dx
+    out = np.where(target <= 0.0, faces[0], out)
+    return out[0] if squeeze else out
+
+
+@dataclass(eq=False)
+class CollapseTrajectory:
+    """Profiles of one granular column collapse in the scaled units of eq. 3.
+
+    Parameters
+    ----------
+    t : ndarray of shape (n_times,)
+        Output times, increasing.
+    x : ndarray of shape (n_cells,)
+        Uniformly spaced sample positions (cell centres), wall at ``x = 0``.
+    h : ndarray of shape (n_times, n_cells)
+        Heights; non-negative.
+    u : ndarray of shape (n_times, n_cells)
+        Depth-averaged velocities.
+    column_width : float
+        Initial width L of the column.
+    aspect_ratio : float or None
+        Initial aspect ratio A, when known.
+    settings : dict
+        Everything used to make the trajectory (solver settings, source).
+    material_x0 : ndarray of shape (n_points,), optional
+        Initial positions of the tracked material points.
+    material_x, material_h, material_u : ndarray of shape (n_times, n_points), optional
+        Position, height and velocity along each material point's path.
+    t_rest : float or None
+        Time at which the deposit came to rest, when it did.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import CollapseTrajectory
+    >>> x = np.linspace(0.05, 1.95, 20)
+    >>> h = np.where(x < 1.0, 1.0, 0.0)[None, :]
+    >>> traj = CollapseTrajectory(t=np.array([0.0]), x=x, h=h, u=0 * h, column_width=1.0)
+    >>> round(float(traj.mass()[0]), 12)
+    1.0
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    h: np.ndarray
+    u: np.ndarray
+    column_width: float
+    aspect_ratio: float | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+    material_x0: np.ndarray | None = None
+    material_x: np.ndarray | None = None
+    material_h: np.ndarray | None = None
+    material_u: np.ndarray | None = None
+    t_rest: float | None = None
+
+    def __post_init__(self) -> None:
+        self.t = np.asarray(self.t, dtype=float)
+        self.x = np.asarray(self.x, dtype=float)
+        self.h = np.asarray(self.h, dtype=float)
+        self.u = np.asarray(self.u, dtype=float)
+        if self.t.ndim != 1 or self.t.size == 0:
+            raise ValueError(f"t must be a non-empty 1-D array, got shape {self.t.shape}.")
+        if self.x.ndim != 1 or self.x.size < 2:
+            raise ValueError(
+                f"x must be a 1-D array of at least 2 positions, got shape {self.x.shape}."
+            )
+        expected = (self.t.size, self.x.size)
+        for name in ("h", "u"):
+            arr = getattr(self, name)
+            if arr.shape != expected:
+                raise ValueError(
+                    f"{name} must have shape (len(t), len(x)) = {expected}, got {arr.shape}."
+                )
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name} must be finite; it holds NaN or inf.")
+        if not np.all(np.isfinite(self.t)) or np.any(np.diff(self.t) <= 0):
+            raise ValueError("t must be finite and strictly increasing.")
+        spacing = np.diff(self.x)
+        if np.any(spacing <= 0) or not np.allclose(spacing, spacing[0], rtol=1e-6, atol=0):
+            raise ValueError("x must be uniformly spaced and increasing.")
+        if np.any(self.h < 0):
+            raise ValueError(f"h must be non-negative, its minimum is {self.h.min()!r}.")
+        if not (math.isfinite(self.column_width) and self.column_width > 0):
+            raise ValueError(
+                f"column_width must be positive and finite, got {self.column_width!r}."
+            )
+        self.column_width = float(self.column_width)
+        if self.aspect_ratio is not None:
+            self.aspect_ratio = float(self.aspect_ratio)
+        for name in ("material_x0", "material_x", "material_h", "material_u"):
+            value = getattr(self, name)
+            if value is not None:
+                setattr(self, name, np.asarray(value, dtype=float))
+
+    # -- derived quantities -------------------------------------------------
+    @property
+    def dx(self) -> float:
+        """Spacing of the sample positions."""
+        return float(self.x[1] - self.x[0])
+
+    @property
+    def n_times(self) -> int:
+        """Number of output times."""
+        return int(self.t.size)
+
+    def mass(self) -> np.ndarray:
+        """Mass ``sum(h) dx`` at every output time, shape (n_times,)."""
+        return self.h.sum(axis=1) * self.dx
+
+    def front_position(self, threshold: float = 1e-3) -> np.ndarray:
+        """Position of the front at every output time: the right face of the last
+        sample whose height exceeds ``threshold``, shape (n_times,)."""
+        wet = self.h > threshold
+        last = np.where(wet.any(axis=1), self.x.size - 1 - np.argmax(wet[:, ::-1], axis=1), -1)
+        return np.where(last >= 0, self.x[np.maximum(last, 0)] + 0.5 * self.dx, 0.0)
+
+    def at_time(self, time: float) -> tuple[np.ndarray, np.ndarray]:
+        """Profiles ``(h, u)`` at the output time nearest to ``time``."""
+        n = int(np.argmin(np.abs(self.t - time)))
+        return self.h[n], self.u[n]
+
+    # -- persistence --------------------------------------------------------
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the trajectory to one ``.npz`` file, losslessly.
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory
+        >>> x = np.linspace(0.05, 1.95, 20)
+        >>> traj = CollapseTrajectory(t=[0.0], x=x, h=(x < 1)[None] * 1.0, u=np.zeros((1, 20)),
+        ...                           column_width=1.0)
+        >>> path = os.path.join(tempfile.mkdtemp(), "traj.npz")
+        >>> traj.save(path)
+        >>> bool(np.array_equal(CollapseTrajectory.load(path).h, traj.h))
+        True
+        """
+        arrays: dict[str, np.ndarray] = {"t": self.t, "x": self.x, "h": self.h, "u": self.u}
+        for name in ("material_x0", "material_x", "material_h", "material_u"):
+            value = getattr(self, name)
+            if value is not None:
+                arrays[name] = value
+        meta = {
+            "format": "skgranular.CollapseTrajectory",
+            "version": 1,
+            "column_width": self.column_width,
+            "aspect_ratio": self.aspect_ratio,
+            "t_rest": self.t_rest,
+            "settings": self.settings,
+        }
+        arrays["meta"] = np.array(json.dumps(meta))
+        np.savez(path, **arrays)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> CollapseTrajectory:
+        """Read a trajectory written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as data:
+            if "meta" not in data.files:
+                raise ValueError(
+                    f"{os.fspath(path)!r} is not a skgranular trajectory file (no 'meta')."
+                )
+            meta = json.loads(str(data["meta"]))
+            kwargs = {name: data[name] for name in data.files if name != "meta"}
+        return cls(
+            column_width=meta["column_width"],
+            aspect_ratio=meta["aspect_ratio"],
+            t_rest=meta["t_rest"],
+            settings=meta["settings"],
+            **kwargs,
+        )
+
+    def __repr__(self) -> str:
+        a = "None" if self.aspect_ratio is None else f"{self.aspect_ratio:g}"
+        return (
+            f"CollapseTrajectory(aspect_ratio={a}, column_width={self.column_width:g}, "
+            f"n_times={self.n_times}, n_cells={self.x.size}, t=[{self.t[0]:g}, {self.t[-1]:g}])"
+        )
