@@ -1,23 +1,35 @@
 """skgranular: data-driven modelling of granular column collapse, the scikit-learn way."""
 
+from .frameworks import (
+    EulerianStencilTransformer,
+    FrameworkState,
+    LagrangianStencilTransformer,
+)
+from .regressor import IllConditionedWarning, MultiquadricRBFRegressor
 from .scaling import (
     aspect_ratio_from_width,
     column_width_from_aspect_ratio,
     earth_pressure_coefficient,
 )
 from .solver import DomainTooShortError, front_position_exact, simulate_collapse, simulate_flow
-from .trajectory import CollapseTrajectory, material_point_positions
+from .trajectory import CollapseTrajectory, material_point_positions, sample_profiles
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CollapseTrajectory",
     "DomainTooShortError",
+    "EulerianStencilTransformer",
+    "FrameworkState",
+    "IllConditionedWarning",
+    "LagrangianStencilTransformer",
+    "MultiquadricRBFRegressor",
     "aspect_ratio_from_width",
     "column_width_from_aspect_ratio",
     "earth_pressure_coefficient",
     "front_position_exact",
     "material_point_positions",
+    "sample_profiles",
     "simulate_collapse",
     "simulate_flow",
 ]

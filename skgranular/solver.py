@@ -45,7 +45,7 @@ from .scaling import (
     aspect_ratio_from_width,
     column_width_from_aspect_ratio,
 )
-from .trajectory import CollapseTrajectory, material_point_positions
+from .trajectory import CollapseTrajectory, material_point_positions, sample_profiles
 
 __all__ = ["DomainTooShortError", "front_position_exact", "simulate_collapse", "simulate_flow"]
 
@@ -471,7 +471,8 @@ def _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_mate
     x0 = np.linspace(0.0, column_width, n_material_points)
     m0 = material_point_mass(x, h[0], x0)
     mx = material_point_positions(x, h, m0)
-    mh, mu = _sample_along(x, h, u, mx)
+    mh = sample_profiles(x, h, mx)
+    mu = sample_profiles(x, u, mx, odd=True)
     return CollapseTrajectory(
         t=t,
         x=x,
@@ -744,18 +745,3 @@ def material_point_mass(x: np.ndarray, h: np.ndarray, positions: np.ndarray) -> 
     faces = np.concatenate(([x[0] - 0.5 * dx], x + 0.5 * dx))
     cum = np.concatenate(([0.0], np.cumsum(h * dx)))
     return np.interp(positions, faces, cum)
-
-
-def _sample_along(x: np.ndarray, h: np.ndarray, u: np.ndarray, px: np.ndarray):
-    """Linear interpolation of cell-centred h and u at positions px, row by row."""
-    n_t, n_c = h.shape
-    dx = x[1] - x[0]
-    s = np.clip((px - x[0]) / dx, 0.0, n_c - 1.0)
-    j = np.minimum(np.floor(s).astype(int), n_c - 2)
-    w = s - j
-    hv = np.take_along_axis(h, j, 1) * (1 - w) + np.take_along_axis(h, j + 1, 1) * w
-    uv = np.take_along_axis(u, j, 1) * (1 - w) + np.take_along_axis(u, j + 1, 1) * w
-    # between the wall and the first centre u goes linearly to zero (it is odd)
-    near_wall = px < x[0]
-    uv = np.where(near_wall, u[:, :1] * px / x[0], uv)
-    return hv, uv

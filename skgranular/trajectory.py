@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["CollapseTrajectory", "material_point_positions"]
+__all__ = ["CollapseTrajectory", "material_point_positions", "sample_profiles"]
 
 
 def material_point_positions(
@@ -77,6 +77,58 @@ def material_point_positions(
     frac = np.divide(target - lo, span, out=np.zeros_like(target), where=span > 0)
     out = faces[j - 1] + np.clip(frac, 0.0, 1.0) * dx
     out = np.where(target <= 0.0, faces[0], out)
+    return out[0] if squeeze else out
+
+
+def sample_profiles(
+    x: np.ndarray, values: np.ndarray, positions: np.ndarray, *, odd: bool = False
+) -> np.ndarray:
+    """Linear interpolation of cell-centred profiles at arbitrary positions.
+
+    The wall at ``x = 0`` is a mirror: heights are even (``odd=False``) and
+    velocities odd (``odd=True``) about it, so a velocity falls linearly to zero at
+    the wall.  Beyond the last sample the field is zero (dry).
+
+    Parameters
+    ----------
+    x : ndarray of shape (n_cells,)
+        Uniform sample positions, the first at ``dx / 2`` from the wall.
+    values : ndarray of shape (n_rows, n_cells) or (n_cells,)
+        Field samples, one profile per row.
+    positions : ndarray of shape (n_rows, n_points) or (n_points,)
+        Where to sample each row's profile.
+    odd : bool, default=False
+        Whether the field changes sign under reflection in the wall.
+
+    Returns
+    -------
+    ndarray of the broadcast shape of ``values`` rows and ``positions``
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import sample_profiles
+    >>> x = np.array([0.5, 1.5, 2.5])
+    >>> sample_profiles(x, np.array([1.0, 2.0, 3.0]), np.array([0.0, 1.0, 3.0, 9.0]), odd=True)
+    array([0. , 1.5, 1.5, 0. ])
+    """
+    x = np.asarray(x, dtype=float)
+    v = np.atleast_2d(np.asarray(values, dtype=float))
+    p = np.asarray(positions, dtype=float)
+    squeeze = np.ndim(values) == 1 and p.ndim == 1
+    p = np.atleast_2d(p)
+    p = np.broadcast_to(p, (v.shape[0], p.shape[1]))
+    dx = x[1] - x[0]
+    sign = np.where(p < 0, -1.0 if odd else 1.0, 1.0)
+    pa = np.abs(p)
+    # padded: mirror ghost at -x[0], the samples, a dry ghost one spacing beyond the end
+    ghost = v[:, :1] * (-1.0 if odd else 1.0)
+    vp = np.concatenate((ghost, v, np.zeros((v.shape[0], 1))), axis=1)
+    s = (pa - (x[0] - dx)) / dx
+    j = np.clip(np.floor(s).astype(np.int64), 0, vp.shape[1] - 2)
+    w = np.clip(s - j, 0.0, 1.0)
+    out = np.take_along_axis(vp, j, 1) * (1.0 - w) + np.take_along_axis(vp, j + 1, 1) * w
+    out = sign * out
     return out[0] if squeeze else out
 
 

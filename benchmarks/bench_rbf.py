@@ -1,0 +1,124 @@
+"""Benchmark: MultiquadricRBFRegressor against scipy's RBFInterpolator, side by side.
+
+1e4 centres, 6 features, 2 outputs (issue 3's setting).  Each fit runs in a fresh
+process so that its peak resident memory can be read (``ru_maxrss``) above that
+process's baseline after the data are made.  Also times the bare LAPACK Cholesky and
+LU factorisations of a matrix of that size: the machine's limit.
+
+    python benchmarks/bench_rbf.py [--n 10000] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import resource
+import statistics
+import time
+
+import numpy as np
+
+
+def _data(n: int):
+    rng = np.random.default_rng(0)
+    X = rng.uniform(size=(n, 6))
+    y = np.column_stack([np.sin(X.sum(axis=1)), X[:, 0] * X[:, 1]])
+    X_new = rng.uniform(size=(500, 6))
+    return X, y, X_new
+
+
+def _rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _job(kind: str, n: int, epsilon: float, queue) -> None:
+    X, y, X_new = _data(n)
+    if kind == "skgranular":
+        import warnings
+
+        from skgranular import MultiquadricRBFRegressor
+
+        # compile (or load the cache of) the kernels on a tiny problem first
+        MultiquadricRBFRegressor(epsilon=epsilon, n_centers=50).fit(X[:50], y[:50]).predict(X_new)
+        base = _rss_mib()
+        start = time.perf_counter()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n).fit(X, y)
+        fit_time = time.perf_counter() - start
+        peak = _rss_mib() - base
+        predict = model.predict
+    elif kind == "scipy":
+        from scipy.interpolate import RBFInterpolator
+
+        RBFInterpolator(X[:50], y[:50], kernel="multiquadric", epsilon=np.sqrt(epsilon), degree=-1)
+        base = _rss_mib()
+        start = time.perf_counter()
+        model = RBFInterpolator(
+            X, y, kernel="multiquadric", epsilon=float(np.sqrt(epsilon)), degree=-1
+        )
+        fit_time = time.perf_counter() - start
+        peak = _rss_mib() - base
+        predict = model
+    else:
+        from scipy import linalg
+
+        mat = np.asfortranarray(
+            np.sqrt(1.0 + epsilon * ((X[:, None, :1] - X[None, :, :1]) ** 2).sum(-1))
+        )
+        mat = mat + n * np.eye(n)  # well-conditioned SPD stand-in of the same size
+        base = _rss_mib()
+        start = time.perf_counter()
+        if kind == "lapack-cholesky":
+            linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+        else:
+            linalg.lapack.dgetrf(mat, overwrite_a=1)
+        fit_time = time.perf_counter() - start
+        peak = _rss_mib() - base
+        queue.put((fit_time, peak, float("nan")))
+        return
+    predict(X_new)
+    times = []
+    for _ in range(20):
+        start = time.perf_counter()
+        predict(X_new)
+        times.append(time.perf_counter() - start)
+    queue.put((fit_time, peak, statistics.median(times)))
+
+
+def _run(kind: str, n: int, epsilon: float):
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_job, args=(kind, n, epsilon, queue))
+    proc.start()
+    result = queue.get()
+    proc.join()
+    return result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n", type=int, default=10_000)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--epsilon", type=float, default=1.0)
+    args = parser.parse_args()
+    rows = {}
+    for kind in ["skgranular", "scipy", "lapack-cholesky", "lapack-lu"]:
+        results = [_run(kind, args.n, args.epsilon) for _ in range(args.repeats)]
+        rows[kind] = tuple(statistics.median(r[i] for r in results) for i in range(3))
+    print(
+        f"n = {args.n} centres, 6 features, 2 outputs, epsilon = {args.epsilon}; "
+        f"medians of {args.repeats} runs"
+    )
+    print(f"{'':18s} {'fit [s]':>9s} {'peak [MiB]':>11s} {'predict 500 [ms]':>17s}")
+    for kind, (fit, peak, pred) in rows.items():
+        print(f"{kind:18s} {fit:9.2f} {peak:11.0f} {pred * 1e3:17.2f}")
+    sk, sp = rows["skgranular"], rows["scipy"]
+    print(
+        f"fit speed-up {sp[0] / sk[0]:.2f}x, memory ratio {sk[1] / sp[1]:.2f}, "
+        f"predict speed-up {sp[2] / sk[2]:.1f}x"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,452 @@
+"""Multiquadric radial-basis-function regression (paper eqs. 12-17).
+
+The one-step map is approximated by ``f(a) = sum_k w_k sqrt(1 + epsilon ||a - a_k||^2)``
+over centres ``a_k``, a random subset of the training rows.  The maths lives in the
+private functions below; :class:`MultiquadricRBFRegressor` is a thin interface.
+
+Solving the square system
+-------------------------
+The multiquadric matrix ``A`` is symmetric but indefinite: it has one positive and
+``m - 1`` negative eigenvalues, because ``-A`` is conditionally positive definite of
+order one (Micchelli 1986).  Adding ``c 1 1^T`` with ``c`` large enough makes
+``M = c 1 1^T - A`` positive definite, so ``M`` has a Cholesky factorisation, which
+costs half the flops of the LU factorisation of ``A`` and runs at matrix-multiply
+speed.  ``A^{-1}`` then follows from ``M^{-1}`` by the Sherman-Morrison formula.  If
+the Cholesky factorisation fails (rounding at extreme ill-conditioning), the solver
+falls back to LU on ``A``.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import warnings
+
+import numpy as np
+from numba import njit, prange
+from scipy import linalg
+from scipy.sparse.linalg import LinearOperator, onenormest
+from sklearn import get_config
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils import check_random_state, check_scalar, gen_batches
+from sklearn.utils.validation import check_is_fitted, validate_data
+
+__all__ = ["IllConditionedWarning", "MultiquadricRBFRegressor"]
+
+
+class IllConditionedWarning(UserWarning):
+    """The RBF system is so ill-conditioned that its weights may be inaccurate."""
+
+
+# ---------------------------------------------------------------------------
+# compiled kernels: no Python-level work per pair of points
+# ---------------------------------------------------------------------------
+@njit(parallel=True, fastmath=True, cache=True)
+def _kernel_apply(points, centres_t, weights_t, epsilon, out):
+    """out[i, :] = sum_k sqrt(1 + eps ||points[i] - centres[k]||^2) weights[k, :].
+
+    ``centres_t`` (n_features, n_centres) and ``weights_t`` (n_outputs, n_centres)
+    are transposed so that every inner loop runs over contiguous centres and
+    vectorises; each point's kernel row lives in a buffer of one row only."""
+    n, d = points.shape
+    m = centres_t.shape[1]
+    n_out = weights_t.shape[0]
+    for i in prange(n):
+        r2 = np.zeros(m)
+        for j in range(d):
+            p = points[i, j]
+            for k in range(m):
+                diff = p - centres_t[j, k]
+                r2[k] += diff * diff
+        for k in range(m):
+            r2[k] = math.sqrt(1.0 + epsilon * r2[k])
+        for o in range(n_out):
+            acc = 0.0
+            for k in range(m):
+                acc += r2[k] * weights_t[o, k]
+            out[i, o] = acc
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _fill_shifted_lower(centres, epsilon, shift, ridge, mat):
+    """Lower triangle of ``M = shift 1 1^T - A + ridge I`` into the Fortran-ordered ``mat``."""
+    m, d = centres.shape
+    for j in prange(m):
+        for i in range(j, m):
+            r2 = 0.0
+            for k in range(d):
+                diff = centres[i, k] - centres[j, k]
+                r2 += diff * diff
+            mat[i, j] = shift - math.sqrt(1.0 + epsilon * r2)
+        mat[j, j] += ridge
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _fill_full(rows, centres, epsilon, mat):
+    """``mat[i, k] = sqrt(1 + eps ||rows[i] - centres[k]||^2)`` (any memory order)."""
+    n, d = rows.shape
+    m = centres.shape[0]
+    for i in prange(n):
+        for k in range(m):
+            r2 = 0.0
+            for j in range(d):
+                diff = rows[i, j] - centres[k, j]
+                r2 += diff * diff
+            mat[i, k] = math.sqrt(1.0 + epsilon * r2)
+
+
+# ---------------------------------------------------------------------------
+# pure numerical functions
+# ---------------------------------------------------------------------------
+def _chunk_rows(row_bytes: int, n_rows: int, working_memory: float | None = None) -> int:
+    """Rows per chunk so that one chunk takes at most ``working_memory`` MiB
+    (scikit-learn's ``working_memory`` setting by default); at least one."""
+    if working_memory is None:
+        working_memory = get_config()["working_memory"]
+    return int(max(1, min(n_rows, working_memory * 2**20 // row_bytes)))
+
+
+def _evaluate(points, centres, weights, epsilon, working_memory=None):
+    """Evaluate the RBF expansion at ``points`` in chunks under ``working_memory`` MiB."""
+    n = points.shape[0]
+    out = np.empty((n, weights.shape[1]))
+    centres_t = np.ascontiguousarray(centres.T)
+    weights_t = np.ascontiguousarray(weights.T)
+    # the fused kernel holds no (rows x centres) matrix; the chunk bounds the
+    # temporaries of the caller (the points' copy) and keeps the pool busy
+    row_bytes = 8 * (centres.shape[0] + points.shape[1] + weights.shape[1])
+    chunk = _chunk_rows(row_bytes, n, working_memory)
+    for sl in gen_batches(n, max(chunk, 1)):
+        _kernel_apply(np.ascontiguousarray(points[sl]), centres_t, weights_t, epsilon, out[sl])
+    return out
+
+
+def _distinct_rows(X: np.ndarray, resolution: float = 1e-9) -> np.ndarray:
+    """Indices of the first of each group of rows equal up to ``resolution`` of every
+    column's range.  Duplicates, and rows that differ by round-off only (offsets of
+    positions, say), would make the interpolation system singular."""
+    span = np.ptp(X, axis=0)
+    span[span == 0] = 1.0
+    keys = np.round((X - X.min(axis=0)) / (span * resolution))
+    _, first = np.unique(keys, axis=0, return_index=True)
+    return np.sort(first)
+
+
+def _solve_square(centres, targets, epsilon, ridge):
+    """Weights of the square interpolation system ``(A - ridge I) w = targets``.
+
+    Returns ``(weights, method, solve, norm1)`` where ``solve(b)`` applies
+    ``(A - ridge I)^{-1}`` and ``norm1`` is the 1-norm of ``A - ridge I``, for the
+    condition-number estimate."""
+    m = centres.shape[0]
+    if m == 1:
+        a11 = 1.0 - ridge
+        if a11 == 0.0:
+            raise np.linalg.LinAlgError("the 1 x 1 RBF system is singular (alpha = 1)")
+        return targets / a11, "direct", lambda b: b / a11, abs(a11)
+    # c above the largest eigenvalue contribution of A along 1 (its row sums are at
+    # most m * max(A)), so that c 1 1^T - A is positive definite
+    # A is positive, so its 1-norm is its largest row sum; A_kk = 1
+    col_sums = _evaluate(centres, centres, np.ones((m, 1)), epsilon)[:, 0]
+    norm1 = float(np.max(col_sums - 1.0)) + abs(1.0 - ridge)
+    span = np.ptp(centres, axis=0)
+    a_max = math.sqrt(1.0 + epsilon * float(np.dot(span, span)))
+    shift = 2.0 * a_max
+    for _ in range(4):
+        mat = np.empty((m, m), order="F")
+        _fill_shifted_lower(centres, epsilon, shift, ridge, mat)
+        chol, info = linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+        if info == 0:
+            break
+        del mat, chol
+        shift *= 4.0
+    else:
+        chol = None
+    if chol is not None:
+        ones = np.ones((m, 1))
+
+        def m_solve(b):
+            x, info = linalg.lapack.dpotrs(chol, b, lower=1)
+            return x
+
+        m_inv_one = m_solve(ones)
+        denom = 1.0 - shift * float(m_inv_one.sum())
+
+        def solve(b):
+            b2 = b.reshape(m, -1)
+            y = m_solve(b2)
+            # A - ridge I = shift 1 1^T - M: Sherman-Morrison
+            x = -(y + m_inv_one @ (shift * (ones.T @ y)) / denom)
+            return x.reshape(b.shape)
+
+        return solve(targets), "cholesky", solve, norm1
+    # fallback: LU of A - ridge I itself
+    mat = np.empty((m, m), order="F")
+    _fill_full(centres, centres, epsilon, mat)
+    mat[np.diag_indices(m)] -= ridge
+    lu, piv = linalg.lu_factor(mat, overwrite_a=True, check_finite=False)
+
+    def solve_lu(b):
+        return linalg.lu_solve((lu, piv), b, check_finite=False)
+
+    return solve_lu(targets), "lu", solve_lu, norm1
+
+
+def _solve_least_squares(rows, targets, centres, epsilon, ridge):
+    """Weights minimising ``||targets - A w||^2 + ridge ||w||^2`` for a rectangular A
+    (rows x centres), through the normal equations and a Cholesky factorisation.
+    Returns ``(weights, method, solve, norm1)`` as :func:`_solve_square`."""
+    m = centres.shape[0]
+    gram = np.zeros((m, m), order="F")
+    rhs = np.zeros((m, targets.shape[1]))
+    chunk = _chunk_rows(8 * m, rows.shape[0])
+    for sl in gen_batches(rows.shape[0], max(chunk, 1)):
+        block = np.empty((sl.stop - sl.start, m))
+        _fill_full(np.ascontiguousarray(rows[sl]), centres, epsilon, block)
+        gram += block.T @ block
+        rhs += block.T @ targets[sl]
+    gram[np.diag_indices(m)] += ridge
+    norm1 = float(np.abs(gram).sum(axis=0).max())
+    try:
+        factor = linalg.cho_factor(gram, lower=True, overwrite_a=True, check_finite=False)
+    except linalg.LinAlgError:
+        raise np.linalg.LinAlgError(
+            "the normal equations of the least-squares RBF fit are singular; "
+            "set alpha > 0 or use fewer centres"
+        ) from None
+
+    def solve(b):
+        return linalg.cho_solve(factor, b, check_finite=False)
+
+    return solve(rhs), "normal-equations", solve, norm1
+
+
+def _condition_estimate(solve, matvec_norm1, m):
+    """1-norm condition number estimate ``||A||_1 ||A^{-1}||_1`` (Higham & Tisseur 2000)."""
+    if m == 1:
+        return 1.0
+    op = LinearOperator(
+        (m, m),
+        matvec=lambda v: solve(v.reshape(m, -1)).ravel(),
+        rmatvec=lambda v: solve(v.reshape(m, -1)).ravel(),
+        dtype=float,
+    )
+    inv_norm = onenormest(op)
+    return float(matvec_norm1 * inv_norm)
+
+
+class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
+    """Multiquadric radial-basis-function network (Yang & Hambleton, eqs. 12-17).
+
+    ``f(a) = sum_k w_k sqrt(1 + epsilon ||a - a_k||^2)``: a positive kernel, with
+    ``epsilon`` multiplying the *squared* distance as in the paper.  The centres
+    ``a_k`` are ``n_centers`` distinct training rows drawn at random (rows equal up
+    to 1e-9 of each feature's range count as one); the weights
+    solve the square system on the centres (the paper's choice) or, with
+    ``n_fit_rows``, a least-squares fit on more rows than centres.  All outputs
+    share one factorisation.
+
+    Parameters
+    ----------
+    epsilon : float, default=1.0
+        Shape parameter; the kernel is ``sqrt(1 + epsilon r^2)``.  The same
+        interpolant as scipy's ``RBFInterpolator(kernel="multiquadric",
+        epsilon=sqrt(epsilon), degree=-1)``, whose kernel is ``-sqrt(1 + (e r)^2)``.
+    n_centers : int, default=1000
+        Number of centres drawn from the distinct training rows; all of them
+        when there are fewer.
+    n_fit_rows : int or None, default=None
+        ``None`` solves the square system on the centres.  An integer fits the
+        weights by least squares on that many distinct rows (the centres and
+        others drawn at random; all rows if fewer).
+    alpha : float, default=1e-8
+        Ridge term.  Square system: ``(A - alpha I) w = y``, the same as scipy's
+        ``smoothing`` (it adds ``alpha`` to the diagonal of scipy's kernel matrix
+        ``-A``).  Least squares: ``(A^T A + alpha I) w = A^T y``.  ``alpha=0`` is
+        the paper's exact interpolation; the small default bounds the condition
+        number near ``||A|| / alpha`` when collected rows hold near-duplicate
+        states (resting material, say) and leaves well-posed fits unchanged to
+        about ``alpha``.
+    cond_warning : float, default=1e15
+        Warn with an :class:`IllConditionedWarning` when the estimated 1-norm
+        condition number of the system exceeds this.
+    working_memory : float or None, default=None
+        Memory budget in MiB for one chunk of prediction; ``None`` uses
+        ``sklearn.get_config()["working_memory"]``.
+    random_state : int, RandomState instance or None, default=None
+        Draws the centres (and the extra fitting rows).
+
+    Attributes
+    ----------
+    centers_ : ndarray of shape (n_centers_, n_features_in_)
+        The centres ``a_k``.
+    dual_coef_ : ndarray of shape (n_centers_, n_outputs)
+        The weights ``w_k``, one column per output.
+    n_centers_ : int
+        Number of centres used.
+    condition_number_ : float
+        Estimated 1-norm condition number of the solved system.
+    solver_ : str
+        ``"cholesky"``, ``"lu"``, ``"direct"`` or ``"normal-equations"``.
+    fit_residual_ : float
+        Relative residual ``||A w - y|| / ||y||`` on the fitting rows.
+    n_features_in_ : int
+        Number of features seen during fit.
+    feature_names_in_ : ndarray of shape (n_features_in_,)
+        Names of the features seen during fit, when they were all strings.
+
+    See Also
+    --------
+    scipy.interpolate.RBFInterpolator : the interpolant with every row as a centre.
+    sklearn.kernel_ridge.KernelRidge : kernel ridge regression.
+
+    References
+    ----------
+    Q. Yang and J. P. Hambleton, Data-driven Modelling of Granular Column Collapse.
+    C. A. Micchelli, Interpolation of scattered data: distance matrices and
+    conditionally positive definite functions, Constr. Approx. 2 (1986) 11-22.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import MultiquadricRBFRegressor
+    >>> rng = np.random.default_rng(0)
+    >>> X = rng.uniform(-1, 1, size=(200, 2))
+    >>> y = np.sin(X[:, 0]) * X[:, 1]
+    >>> model = MultiquadricRBFRegressor(epsilon=4.0, n_centers=200, alpha=0.0).fit(X, y)
+    >>> bool(np.allclose(model.predict(X), y, atol=1e-8))
+    True
+    >>> X_new = rng.uniform(-0.8, 0.8, size=(5, 2))
+    >>> bool(np.abs(model.predict(X_new) - np.sin(X_new[:, 0]) * X_new[:, 1]).max() < 1e-2)
+    True
+    """
+
+    def __init__(
+        self,
+        epsilon: float = 1.0,
+        n_centers: int = 1000,
+        *,
+        n_fit_rows: int | None = None,
+        alpha: float = 1e-8,
+        cond_warning: float = 1e15,
+        working_memory: float | None = None,
+        random_state=None,
+    ) -> None:
+        self.epsilon = epsilon
+        self.n_centers = n_centers
+        self.n_fit_rows = n_fit_rows
+        self.alpha = alpha
+        self.cond_warning = cond_warning
+        self.working_memory = working_memory
+        self.random_state = random_state
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        return tags
+
+    def _check_params(self) -> None:
+        check_scalar(self.epsilon, "epsilon", numbers.Real, min_val=0, include_boundaries="neither")
+        if not math.isfinite(self.epsilon):
+            raise ValueError(f"epsilon must be finite, got {self.epsilon!r}.")
+        check_scalar(self.n_centers, "n_centers", numbers.Integral, min_val=1)
+        if self.n_fit_rows is not None:
+            check_scalar(self.n_fit_rows, "n_fit_rows", numbers.Integral, min_val=1)
+        check_scalar(self.alpha, "alpha", numbers.Real, min_val=0)
+        check_scalar(self.cond_warning, "cond_warning", numbers.Real, min_val=1)
+        if self.working_memory is not None:
+            check_scalar(
+                self.working_memory,
+                "working_memory",
+                numbers.Real,
+                min_val=0,
+                include_boundaries="neither",
+            )
+
+    def fit(self, X, y) -> MultiquadricRBFRegressor:
+        """Draw the centres and solve for the weights.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Training rows.
+        y : array-like of shape (n_samples,) or (n_samples, n_outputs)
+            Targets.
+
+        Returns
+        -------
+        self : MultiquadricRBFRegressor
+            The fitted regressor.
+        """
+        self._check_params()
+        X, y = validate_data(self, X, y, multi_output=True, y_numeric=True, dtype=np.float64)
+        self._y_1d = y.ndim == 1
+        Y = y.reshape(len(y), -1).astype(np.float64)
+        rng = check_random_state(self.random_state)
+        first = _distinct_rows(X)
+        n_c = min(self.n_centers, first.size)
+        order = rng.permutation(first.size)
+        centre_idx = first[np.sort(order[:n_c])]
+        centres = X[centre_idx]
+        self.centers_ = centres
+        self.n_centers_ = int(n_c)
+        eps = float(self.epsilon)
+        with np.errstate(all="ignore"):
+            if self.n_fit_rows is None:
+                weights, method, solve, norm1 = _solve_square(
+                    centres, Y[centre_idx], eps, float(self.alpha)
+                )
+                fit_X, fit_Y = centres, Y[centre_idx]
+            else:
+                n_rows = min(max(self.n_fit_rows, n_c), first.size)
+                extra = first[np.sort(order[n_c:n_rows])]
+                fit_idx = np.concatenate((centre_idx, extra))
+                fit_X, fit_Y = X[fit_idx], Y[fit_idx]
+                weights, method, solve, norm1 = _solve_least_squares(
+                    fit_X, fit_Y, centres, eps, float(self.alpha)
+                )
+        if not np.all(np.isfinite(weights)):
+            raise np.linalg.LinAlgError(
+                f"the RBF system gave non-finite weights (epsilon={self.epsilon!r}, "
+                f"n_centers={n_c}); increase epsilon or alpha"
+            )
+        self.dual_coef_ = weights
+        self.solver_ = method
+        fitted = _evaluate(fit_X, centres, weights, eps, self.working_memory)
+        residual = fitted - fit_Y
+        if method != "normal-equations":
+            residual -= float(self.alpha) * weights  # the system solved is (A - alpha I) w = y
+        self.fit_residual_ = float(
+            np.linalg.norm(residual) / max(np.linalg.norm(fit_Y), np.finfo(float).tiny)
+        )
+        self.condition_number_ = _condition_estimate(solve, norm1, n_c)
+        exact = method != "normal-equations"
+        if self.condition_number_ > self.cond_warning or (exact and self.fit_residual_ > 1e-6):
+            warnings.warn(
+                f"the multiquadric RBF system is ill-conditioned: estimated condition number "
+                f"{self.condition_number_:.3g} (epsilon={self.epsilon!r}, {n_c} centres), "
+                f"relative residual of the fit {self.fit_residual_:.3g}. The weights may be "
+                "inaccurate: increase epsilon, standardise the features, remove near-duplicate "
+                "rows or set alpha > 0.",
+                IllConditionedWarning,
+                stacklevel=2,
+            )
+        return self
+
+    def predict(self, X) -> np.ndarray:
+        """Evaluate the network, in chunks under the memory budget.
+
+        Parameters
+        ----------
+        X : array-like of shape (n_samples, n_features)
+            Rows to predict.
+
+        Returns
+        -------
+        ndarray of shape (n_samples,) or (n_samples, n_outputs)
+            Predictions, 1-D when the training targets were.
+        """
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False, dtype=np.float64)
+        out = _evaluate(X, self.centers_, self.dual_coef_, float(self.epsilon), self.working_memory)
+        return out.ravel() if self._y_1d else out

@@ -1,0 +1,17 @@
+"""Shared, session-scoped data: small collapses solved once for the whole suite."""
+
+import numpy as np
+import pytest
+
+from skgranular import simulate_collapse
+
+
+@pytest.fixture(scope="session")
+def small_collapses():
+    """Two collapses on a coarse grid (dx = 0.01, outputs every 0.01)."""
+    return [simulate_collapse(column_width=w, dx=0.01, output_interval=0.01) for w in (0.3, 0.8)]
+
+
+@pytest.fixture(scope="session")
+def rng():
+    return np.random.default_rng(12345)

@@ -1,0 +1,200 @@
+"""MultiquadricRBFRegressor against independent references."""
+
+import pickle
+import warnings
+
+import numpy as np
+import pytest
+from scipy.interpolate import RBFInterpolator
+from sklearn.base import clone
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import (
+    EulerianStencilTransformer,
+    IllConditionedWarning,
+    LagrangianStencilTransformer,
+    MultiquadricRBFRegressor,
+)
+
+
+def kernel_matrix(a, b, eps):
+    return np.sqrt(1.0 + eps * ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1))
+
+
+@pytest.fixture
+def data(rng):
+    X = rng.uniform(-1, 1, size=(300, 4))
+    y = np.column_stack([np.sin(2 * X[:, 0]) + X[:, 1] ** 2, np.cos(X.sum(axis=1))])
+    return X, y, rng.uniform(-1, 1, size=(50, 4))
+
+
+@pytest.mark.parametrize("epsilon", [0.5, 3.0, 20.0])
+@pytest.mark.parametrize("alpha", [0.0, 1e-3])
+def test_agrees_with_scipy_rbfinterpolator(data, epsilon, alpha):
+    """All rows as centres: scipy's multiquadric -sqrt(1 + (e r)^2) with e = sqrt(epsilon),
+    no polynomial, smoothing = alpha, is the same interpolant (REFERENCE sec. 5)."""
+    X, y, X_new = data
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IllConditionedWarning)
+        model = MultiquadricRBFRegressor(epsilon=epsilon, n_centers=len(X), alpha=alpha).fit(X, y)
+    ref = RBFInterpolator(
+        X, y, kernel="multiquadric", epsilon=np.sqrt(epsilon), degree=-1, smoothing=alpha
+    )
+    scale = np.abs(ref(X_new)).max()
+    np.testing.assert_allclose(model.predict(X_new), ref(X_new), atol=1e-7 * scale)
+    assert model.n_centers_ == len(X)
+    assert model.solver_ == "cholesky"
+
+
+def test_centres_are_distinct_training_rows_drawn_by_random_state(data):
+    X, y, _ = data
+    Xd = np.vstack([X, X[:40]])  # duplicated rows
+    yd = np.vstack([y, y[:40]])
+    model = MultiquadricRBFRegressor(epsilon=4.0, n_centers=100, random_state=0).fit(Xd, yd)
+    centres = model.centers_
+    assert centres.shape == (100, 4)
+    assert np.unique(centres, axis=0).shape[0] == 100
+    rows = {tuple(r) for r in Xd}
+    assert all(tuple(c) in rows for c in centres)
+    again = MultiquadricRBFRegressor(epsilon=4.0, n_centers=100, random_state=0).fit(Xd, yd)
+    np.testing.assert_array_equal(again.centers_, centres)
+    other = MultiquadricRBFRegressor(epsilon=4.0, n_centers=100, random_state=1).fit(Xd, yd)
+    assert not np.array_equal(other.centers_, centres)
+    # more centres than distinct rows: every distinct row, and the system is not singular
+    every = MultiquadricRBFRegressor(epsilon=4.0, n_centers=10_000).fit(Xd, yd)
+    assert every.n_centers_ == len(X)
+    np.testing.assert_allclose(every.predict(Xd), yd, atol=1e-8)
+
+
+def test_default_ridge_tames_near_duplicates_and_leaves_the_fit(data, rng):
+    """alpha = 1e-8 bounds the conditioning that near-duplicate states cause."""
+    X, y, X_new = data
+    near = np.vstack([X, X + 1e-7])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IllConditionedWarning)
+        ridge = MultiquadricRBFRegressor(epsilon=3.0, n_centers=600).fit(near, np.vstack([y, y]))
+    exact = MultiquadricRBFRegressor(epsilon=3.0, n_centers=300, alpha=0.0).fit(X, y)
+    np.testing.assert_allclose(ridge.predict(X_new), exact.predict(X_new), atol=1e-4)
+
+
+def test_weights_interpolate_the_centres_by_hand(data):
+    """Eq. 17 with K = M: A w = h at the centres, A_jk = sqrt(1 + eps |a_j - a_k|^2)."""
+    X, y, X_new = data
+    model = MultiquadricRBFRegressor(epsilon=5.0, n_centers=80, alpha=0.0, random_state=3)
+    model.fit(X, y)
+    A = kernel_matrix(model.centers_, model.centers_, 5.0)
+    w = np.linalg.solve(A, A @ model.dual_coef_)
+    np.testing.assert_allclose(model.dual_coef_, w, rtol=1e-6, atol=1e-8)
+    idx = [np.flatnonzero((X == c).all(axis=1))[0] for c in model.centers_]
+    np.testing.assert_allclose(A @ model.dual_coef_, y[idx], atol=1e-9)
+    np.testing.assert_allclose(
+        model.predict(X_new), kernel_matrix(X_new, model.centers_, 5.0) @ model.dual_coef_
+    )
+
+
+def test_least_squares_on_more_rows_matches_lstsq(data):
+    X, y, X_new = data
+    model = MultiquadricRBFRegressor(epsilon=8.0, n_centers=40, n_fit_rows=300, random_state=0).fit(
+        X, y
+    )
+    A = kernel_matrix(X, model.centers_, 8.0)
+    w_ref = np.linalg.lstsq(A, y, rcond=None)[0]
+    np.testing.assert_allclose(
+        model.predict(X_new),
+        kernel_matrix(X_new, model.centers_, 8.0) @ w_ref,
+        rtol=1e-6,
+        atol=1e-8,
+    )
+    assert model.solver_ == "normal-equations"
+
+
+def test_multi_output_equals_separate_fits(data):
+    X, y, X_new = data
+    both = MultiquadricRBFRegressor(epsilon=3.0, n_centers=120, random_state=0).fit(X, y)
+    for k in range(2):
+        single = MultiquadricRBFRegressor(epsilon=3.0, n_centers=120, random_state=0)
+        pred = single.fit(X, y[:, k]).predict(X_new)
+        assert pred.shape == (50,)
+        np.testing.assert_allclose(both.predict(X_new)[:, k], pred, rtol=1e-10, atol=1e-12)
+
+
+def test_chunked_prediction_equals_one_chunk(data):
+    """A tiny memory budget forces one row per chunk; the answer must not change."""
+    X, y, X_new = data
+    model = MultiquadricRBFRegressor(epsilon=3.0, n_centers=200, random_state=0).fit(X, y)
+    tiny = clone(model).set_params(working_memory=1e-6).fit(X, y)
+    np.testing.assert_array_equal(tiny.predict(X_new), model.predict(X_new))
+
+
+def test_ill_conditioning_warns_with_the_condition_number(rng):
+    """Flat kernels (small epsilon) make A ill-conditioned (REFERENCE sec. 5)."""
+    X = rng.uniform(size=(200, 6))
+    y = np.sin(X.sum(axis=1))
+    with pytest.warns(IllConditionedWarning, match=r"condition number \d\.\d+e\+\d+"):
+        model = MultiquadricRBFRegressor(epsilon=1e-4, n_centers=200, alpha=0.0).fit(X, y)
+    exact = np.linalg.cond(kernel_matrix(X, X, 1e-4), 1)
+    assert model.condition_number_ > 1e15
+    assert exact / 10 < model.condition_number_ < exact * 10 or exact > 1e17
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        good = MultiquadricRBFRegressor(epsilon=10.0, n_centers=200, alpha=0.0).fit(X, y)
+    exact = np.linalg.cond(kernel_matrix(X, X, 10.0), 1)
+    assert exact / 3 < good.condition_number_ <= exact * 1.0001
+
+
+def test_near_duplicate_rows_warn_and_round_off_copies_merge(rng):
+    X = rng.uniform(size=(50, 3))
+    y = X.sum(axis=1)
+    with pytest.warns(IllConditionedWarning):
+        MultiquadricRBFRegressor(epsilon=1.0, n_centers=100, alpha=0.0).fit(
+            np.vstack([X, X + 1e-7]), np.concatenate([y, y])
+        )
+    # copies that differ by round-off only are one centre
+    model = MultiquadricRBFRegressor(epsilon=1.0, n_centers=100).fit(
+        np.vstack([X, X * (1 + 1e-15)]), np.concatenate([y, y])
+    )
+    assert model.n_centers_ == 50
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"epsilon": 0.0}, "epsilon == 0.0, must be > 0"),
+        ({"epsilon": float("nan")}, "epsilon"),
+        ({"n_centers": 0}, "n_centers == 0, must be >= 1"),
+        ({"n_centers": 2.5}, "n_centers must be an instance of int"),
+        ({"alpha": -1.0}, "alpha == -1.0, must be >= 0"),
+    ],
+)
+def test_bad_parameters_are_named(data, params, match):
+    X, y, _ = data
+    with pytest.raises((ValueError, TypeError), match=match):
+        MultiquadricRBFRegressor(**params).fit(X, y)
+
+
+@pytest.mark.parametrize("stencil", [EulerianStencilTransformer, LagrangianStencilTransformer])
+def test_pipeline_fits_clones_pickles_and_predicts_a_step(stencil, small_collapses):
+    st = stencil(dx=0.02, dt=0.02)
+    X, y, groups = st.collect(small_collapses)
+    pipe = make_pipeline(
+        stencil(dx=0.02, dt=0.02),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=100.0, n_centers=800, random_state=0),
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IllConditionedWarning)
+        pipe.fit(X, y)
+        twin = clone(pipe).fit(X, y)
+    back = pickle.loads(pickle.dumps(pipe))
+    np.testing.assert_array_equal(back.predict(X[:100]), pipe.predict(X[:100]))
+    np.testing.assert_array_equal(twin.predict(X[:100]), pipe.predict(X[:100]))
+    # the learned one-step map is far better than the trivial "nothing changes" map
+    err = np.sqrt(np.mean((pipe.predict(X) - y) ** 2, axis=0))
+    still = X[:, [1, 4]] if stencil is EulerianStencilTransformer else X[:, [4, 7]]
+    base = np.sqrt(np.mean((still - y) ** 2, axis=0))
+    assert np.all(err < 0.5 * base), (err, base)
+    state = st.initial_state(0.5)
+    nxt = st.step(state, pipe)
+    assert nxt.t == pytest.approx(0.02)
+    assert np.all(nxt.h >= 0)
