@@ -1,5 +1,6 @@
 """skgranular: data-driven modelling of granular column collapse, the scikit-learn way."""
 
+from .forecaster import CollapseForecaster, RolloutError, RolloutWarning
 from .frameworks import (
     EulerianStencilTransformer,
     FrameworkState,
@@ -17,6 +18,7 @@ from .trajectory import CollapseTrajectory, material_point_positions, sample_pro
 __version__ = "0.1.0"
 
 __all__ = [
+    "CollapseForecaster",
     "CollapseTrajectory",
     "DomainTooShortError",
     "EulerianStencilTransformer",
@@ -24,6 +26,8 @@ __all__ = [
     "IllConditionedWarning",
     "LagrangianStencilTransformer",
     "MultiquadricRBFRegressor",
+    "RolloutError",
+    "RolloutWarning",
     "aspect_ratio_from_width",
     "column_width_from_aspect_ratio",
     "earth_pressure_coefficient",

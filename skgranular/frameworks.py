@@ -208,6 +208,28 @@ def _lagrangian_rows(x: np.ndarray, h: np.ndarray, u: np.ndarray) -> np.ndarray:
     return rows.reshape(n * m, 9)
 
 
+def _predict_sites(predictor, rows: np.ndarray, wet: np.ndarray, cache: dict | None) -> np.ndarray:
+    """Predictions ``(h, u)`` of the wet sites, zero at dry ones.
+
+    With a ``cache`` (a dict kept across the steps of one rollout), a site whose
+    stencil is exactly what it was at the previous step reuses its previous
+    prediction: the model is deterministic, so the answer is the same, and
+    resting material costs nothing."""
+    pred = np.zeros((rows.shape[0], 2))
+    todo = wet.copy()
+    if cache is not None:
+        prev = cache.get("rows")
+        if prev is not None and prev.shape == rows.shape:
+            same = wet & cache["wet"] & np.all(rows == prev, axis=1)
+            pred[same] = cache["pred"][same]
+            todo &= ~same
+    if todo.any():
+        pred[todo] = _predict_targets(predictor, rows[todo])
+    if cache is not None:
+        cache.update(rows=rows, wet=wet, pred=pred)
+    return pred
+
+
 def _predict_targets(predictor, rows: np.ndarray) -> np.ndarray:
     pred = np.asarray(predictor.predict(rows), dtype=float)
     if pred.ndim != 2 or pred.shape != (rows.shape[0], 2):
@@ -231,10 +253,18 @@ class _StencilTransformer(TransformerMixin, BaseEstimator):
 
     _site_columns: tuple[str, ...] = ()
 
-    def __init__(self, dx: float = 0.01, dt: float = 0.005, *, dry_depth: float = 1e-3) -> None:
+    def __init__(
+        self,
+        dx: float = 0.01,
+        dt: float = 0.005,
+        *,
+        dry_depth: float = 1e-3,
+        targets: str = "absolute",
+    ) -> None:
         self.dx = dx
         self.dt = dt
         self.dry_depth = dry_depth
+        self.targets = targets
 
     def _check_params(self) -> None:
         for name in ("dx", "dt"):
@@ -243,6 +273,18 @@ class _StencilTransformer(TransformerMixin, BaseEstimator):
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}.")
         check_scalar(self.dry_depth, "dry_depth", numbers.Real, min_val=0)
+        if self.targets not in ("increment", "absolute"):
+            raise ValueError(f"targets must be 'increment' or 'absolute', got {self.targets!r}.")
+
+    def _site_predictions(self, predictor, rows: np.ndarray, cache: dict | None) -> np.ndarray:
+        """Next ``(h, u)`` of the material point of every site; zero at dry sites."""
+        wet = self._wet_sites(rows)
+        pred = _predict_sites(predictor, rows, wet, cache)
+        if self.targets == "increment":
+            pred = pred + np.where(wet[:, None], rows[:, self._centre_columns], 0.0)
+        if cache is not None:
+            cache["heights"] = pred[:, 0]
+        return pred
 
     # -- scikit-learn interface ----------------------------------------------
     def fit(self, X, y=None):
@@ -313,7 +355,9 @@ class _StencilTransformer(TransformerMixin, BaseEstimator):
         X : ndarray of shape (n_sites, n_site_columns)
             Site rows (the stencils), dry sites left out.
         y : ndarray of shape (n_sites, 2)
-            Targets ``h_i^{n+1}, u_i^{n+1}``.
+            Targets: the changes ``h_i^{n+1} - h_i^n, u_i^{n+1} - u_i^n`` over one
+            step (``targets="increment"``), or ``h_i^{n+1}, u_i^{n+1}`` themselves
+            (``"absolute"``, the paper's eqs. 7-10).
         groups : ndarray of shape (n_sites,)
             Index of the trajectory each row comes from, for group-wise
             cross-validation.
@@ -323,6 +367,8 @@ class _StencilTransformer(TransformerMixin, BaseEstimator):
         Xs, ys, gs = [], [], []
         for k, traj in enumerate(trajs):
             rows, targets = self._collect_one(traj)
+            if self.targets == "increment":
+                targets = targets - rows[:, self._centre_columns]
             wet = self._wet_sites(rows)
             Xs.append(rows[wet])
             ys.append(targets[wet])
@@ -359,6 +405,12 @@ class EulerianStencilTransformer(_StencilTransformer):
         the collected rows, and kept dry in rollout.  Predicted heights below it
         count as dry too, so that regression noise cannot creep ahead of the
         front.
+    targets : {"absolute", "increment"}, default="absolute"
+        What the regressor learns: the change of ``h`` and ``u`` over one step
+        (the step adds it back), or the next values themselves as in the paper.
+        The one-step map is close to the identity, so its increments are small
+        and learned with much smaller errors; resting material has increments
+        of exactly zero.
 
     Attributes
     ----------
@@ -385,6 +437,7 @@ class EulerianStencilTransformer(_StencilTransformer):
 
     _site_columns = ("H[i-1]", "H[i]", "H[i+1]", "U[i-1]", "U[i]", "U[i+1]")
     _height_columns = [0, 1, 2]
+    _centre_columns = [1, 4]
 
     def _features(self, X: np.ndarray) -> np.ndarray:
         return X
@@ -455,7 +508,9 @@ class EulerianStencilTransformer(_StencilTransformer):
         H = np.clip((column_width - (X - 0.5 * self.dx)) / self.dx, 0.0, 1.0)
         return FrameworkState(0.0, X, H, np.zeros_like(H))
 
-    def step(self, state: FrameworkState, predictor) -> FrameworkState:
+    def step(
+        self, state: FrameworkState, predictor, *, cache: dict | None = None
+    ) -> FrameworkState:
         """Advance a state by one ``dt`` with a fitted model (paper Fig. 2b).
 
         The model (a fitted pipeline starting with this transformer, or anything
@@ -469,19 +524,21 @@ class EulerianStencilTransformer(_StencilTransformer):
             Current heights and velocities at the fixed points.
         predictor : estimator
             Fitted; its ``predict`` takes site rows.
+        cache : dict, optional
+            Kept by the caller across the steps of one rollout: sites whose
+            stencil has not changed reuse their previous prediction.
 
         Returns
         -------
         FrameworkState
         """
         rows = _eulerian_rows(state.h[None, :], state.u[None, :])
-        wet = self._wet_sites(rows)
-        pred = np.zeros((rows.shape[0], 2))
-        if wet.any():
-            pred[wet] = _predict_targets(predictor, rows[wet])
-        # heights below the dry depth are regression noise, not material
-        h_mat = np.where(pred[:, 0] > self.dry_depth, pred[:, 0], 0.0)
-        u_mat = np.where(h_mat > 0.0, pred[:, 1], 0.0)
+        pred = self._site_predictions(predictor, rows, cache)
+        # heights below the dry depth are regression noise, not material; NaN stays
+        # NaN, for the caller to see
+        h_mat = pred[:, 0].copy()
+        h_mat[h_mat <= self.dry_depth] = 0.0
+        u_mat = np.where(h_mat != 0.0, pred[:, 1], 0.0)
         x_mat = state.x + state.u * self.dt
         h_new, u_new = _material_to_fixed(x_mat, h_mat, u_mat, state.x)
         return FrameworkState(state.t + self.dt, state.x, h_new, u_new)
@@ -528,6 +585,12 @@ class LagrangianStencilTransformer(_StencilTransformer):
         the collected rows, and kept dry in rollout.  Predicted heights below it
         count as dry too, so that regression noise cannot creep ahead of the
         front.
+    targets : {"absolute", "increment"}, default="absolute"
+        What the regressor learns: the change of ``h`` and ``u`` over one step
+        (the step adds it back), or the next values themselves as in the paper.
+        The one-step map is close to the identity, so its increments are small
+        and learned with much smaller errors; resting material has increments
+        of exactly zero.
     relative_positions : bool, default=True
         Replace positions by the offsets to the centre point; ``False`` keeps
         the nine inputs of eqs. 7-8.
@@ -559,6 +622,7 @@ class LagrangianStencilTransformer(_StencilTransformer):
         "x[i-1]", "x[i]", "x[i+1]", "h[i-1]", "h[i]", "h[i+1]", "u[i-1]", "u[i]", "u[i+1]",
     )  # fmt: skip
     _height_columns = [3, 4, 5]
+    _centre_columns = [4, 7]
 
     def __init__(
         self,
@@ -566,9 +630,10 @@ class LagrangianStencilTransformer(_StencilTransformer):
         dt: float = 0.005,
         *,
         dry_depth: float = 1e-3,
+        targets: str = "absolute",
         relative_positions: bool = True,
     ) -> None:
-        super().__init__(dx=dx, dt=dt, dry_depth=dry_depth)
+        super().__init__(dx=dx, dt=dt, dry_depth=dry_depth, targets=targets)
         self.relative_positions = relative_positions
 
     def _features(self, X: np.ndarray) -> np.ndarray:
@@ -641,7 +706,9 @@ class LagrangianStencilTransformer(_StencilTransformer):
         x0 = self.seeds(column_width)
         return FrameworkState(0.0, x0, np.ones_like(x0), np.zeros_like(x0))
 
-    def step(self, state: FrameworkState, predictor) -> FrameworkState:
+    def step(
+        self, state: FrameworkState, predictor, *, cache: dict | None = None
+    ) -> FrameworkState:
         """Advance the material points by one ``dt`` with a fitted model (Fig. 2a).
 
         Heights and velocities come from the model; positions from eq. 6,
@@ -653,18 +720,20 @@ class LagrangianStencilTransformer(_StencilTransformer):
             Current material points.
         predictor : estimator
             Fitted; its ``predict`` takes site rows.
+        cache : dict, optional
+            Kept by the caller across the steps of one rollout: sites whose
+            stencil has not changed reuse their previous prediction.
 
         Returns
         -------
         FrameworkState
         """
         rows = _lagrangian_rows(state.x[None, :], state.h[None, :], state.u[None, :])
-        wet = self._wet_sites(rows)
-        pred = np.zeros((rows.shape[0], 2))
-        if wet.any():
-            pred[wet] = _predict_targets(predictor, rows[wet])
-        # heights below the dry depth are regression noise, not material
-        h_new = np.where(pred[:, 0] > self.dry_depth, pred[:, 0], 0.0)
-        u_new = np.where(h_new > 0.0, pred[:, 1], 0.0)
+        pred = self._site_predictions(predictor, rows, cache)
+        # heights below the dry depth are regression noise, not material; NaN stays
+        # NaN, for the caller to see
+        h_new = pred[:, 0].copy()
+        h_new[h_new <= self.dry_depth] = 0.0
+        u_new = np.where(h_new != 0.0, pred[:, 1], 0.0)
         x_new = np.maximum.accumulate(np.abs(state.x + state.u * self.dt))
         return FrameworkState(state.t + self.dt, x_new, h_new, u_new)

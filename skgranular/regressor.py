@@ -23,9 +23,9 @@ import numbers
 import warnings
 
 import numpy as np
+import numba
 from numba import njit, prange
 from scipy import linalg
-from scipy.sparse.linalg import LinearOperator, onenormest
 from sklearn import get_config
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils import check_random_state, check_scalar, gen_batches
@@ -68,17 +68,29 @@ def _kernel_apply(points, centres_t, weights_t, epsilon, out):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def _fill_shifted_lower(centres, epsilon, shift, ridge, mat):
-    """Lower triangle of ``M = shift 1 1^T - A + ridge I`` into the Fortran-ordered ``mat``."""
+def _fill_shifted_lower(centres, epsilon, shift, ridge, mat, n_chunks):
+    """Lower triangle of ``M = shift 1 1^T - A + ridge I`` into the Fortran-ordered
+    ``mat``; returns the row sums of the full symmetric M (its 1-norm, as every
+    entry is positive), accumulated per chunk of interleaved columns so that the
+    threads never write the same sum."""
     m, d = centres.shape
-    for j in prange(m):
-        for i in range(j, m):
-            r2 = 0.0
-            for k in range(d):
-                diff = centres[i, k] - centres[j, k]
-                r2 += diff * diff
-            mat[i, j] = shift - math.sqrt(1.0 + epsilon * r2)
-        mat[j, j] += ridge
+    partial = np.zeros((n_chunks, m))
+    for c in prange(n_chunks):
+        for j in range(c, m, n_chunks):
+            acc = 0.0
+            for i in range(j + 1, m):
+                r2 = 0.0
+                for k in range(d):
+                    diff = centres[i, k] - centres[j, k]
+                    r2 += diff * diff
+                v = shift - math.sqrt(1.0 + epsilon * r2)
+                mat[i, j] = v
+                acc += v
+                partial[c, i] += v
+            diag = shift - 1.0 + ridge
+            mat[j, j] = diag
+            partial[c, j] += acc + diag
+    return partial.sum(axis=0)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -135,67 +147,68 @@ def _distinct_rows(X: np.ndarray, resolution: float = 1e-9) -> np.ndarray:
 def _solve_square(centres, targets, epsilon, ridge):
     """Weights of the square interpolation system ``(A - ridge I) w = targets``.
 
-    Returns ``(weights, method, solve, norm1)`` where ``solve(b)`` applies
-    ``(A - ridge I)^{-1}`` and ``norm1`` is the 1-norm of ``A - ridge I``, for the
-    condition-number estimate."""
+    Returns ``(weights, method, cond)`` with ``cond`` the estimated 1-norm
+    condition number of the system."""
     m = centres.shape[0]
     if m == 1:
         a11 = 1.0 - ridge
         if a11 == 0.0:
             raise np.linalg.LinAlgError("the 1 x 1 RBF system is singular (alpha = 1)")
-        return targets / a11, "direct", lambda b: b / a11, abs(a11)
-    # c above the largest eigenvalue contribution of A along 1 (its row sums are at
-    # most m * max(A)), so that c 1 1^T - A is positive definite
-    # A is positive, so its 1-norm is its largest row sum; A_kk = 1
-    col_sums = _evaluate(centres, centres, np.ones((m, 1)), epsilon)[:, 0]
-    norm1 = float(np.max(col_sums - 1.0)) + abs(1.0 - ridge)
+        return targets / a11, "direct", 1.0
+    # c 1 1^T - A is positive definite once c outweighs A along 1; A <= a_max entrywise
     span = np.ptp(centres, axis=0)
     a_max = math.sqrt(1.0 + epsilon * float(np.dot(span, span)))
     shift = 2.0 * a_max
+    ones = np.ones(m)
+    chol = None
     for _ in range(4):
         mat = np.empty((m, m), order="F")
-        _fill_shifted_lower(centres, epsilon, shift, ridge, mat)
-        chol, info = linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+        row_sums = _fill_shifted_lower(
+            centres, epsilon, shift, ridge, mat, 4 * numba.get_num_threads()
+        )
+        m_norm1 = float(row_sums.max())
+        factor, info = linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+        del mat
         if info == 0:
+            chol = factor
             break
-        del mat, chol
+        del factor
         shift *= 4.0
-    else:
-        chol = None
-    if chol is not None:
-        ones = np.ones((m, 1))
+    if chol is None:
+        return _solve_square_lu(centres, targets, epsilon, ridge)
+    # one pass over the factor for the targets and for M^{-1} 1 together
+    rhs = np.column_stack((targets, ones))
+    sol, info = linalg.lapack.dpotrs(chol, rhs, lower=1)
+    m_inv_y, m_inv_one = sol[:, :-1], sol[:, -1:]
+    denom = 1.0 - shift * float(m_inv_one.sum())
+    # A - ridge I = shift 1 1^T - M: Sherman-Morrison
+    weights = -(m_inv_y + m_inv_one @ (shift * m_inv_y.sum(axis=0, keepdims=True)) / denom)
+    # LAPACK's estimate for M; the rank-one shift moves one eigenvalue only, so it
+    # tracks the condition number of A - ridge I (checked in the tests)
+    rcond, _ = linalg.lapack.dpocon(chol, m_norm1, uplo="L")
+    cond = 1.0 / rcond if rcond > 0 else math.inf
+    return weights, "cholesky", cond
 
-        def m_solve(b):
-            x, info = linalg.lapack.dpotrs(chol, b, lower=1)
-            return x
 
-        m_inv_one = m_solve(ones)
-        denom = 1.0 - shift * float(m_inv_one.sum())
-
-        def solve(b):
-            b2 = b.reshape(m, -1)
-            y = m_solve(b2)
-            # A - ridge I = shift 1 1^T - M: Sherman-Morrison
-            x = -(y + m_inv_one @ (shift * (ones.T @ y)) / denom)
-            return x.reshape(b.shape)
-
-        return solve(targets), "cholesky", solve, norm1
-    # fallback: LU of A - ridge I itself
+def _solve_square_lu(centres, targets, epsilon, ridge):
+    """Fallback of :func:`_solve_square`: LU of ``A - ridge I`` itself."""
+    m = centres.shape[0]
     mat = np.empty((m, m), order="F")
     _fill_full(centres, centres, epsilon, mat)
     mat[np.diag_indices(m)] -= ridge
-    lu, piv = linalg.lu_factor(mat, overwrite_a=True, check_finite=False)
-
-    def solve_lu(b):
-        return linalg.lu_solve((lu, piv), b, check_finite=False)
-
-    return solve_lu(targets), "lu", solve_lu, norm1
+    norm1 = float(np.abs(mat).sum(axis=0).max())
+    lu, piv, info = linalg.lapack.dgetrf(mat, overwrite_a=1)
+    if info > 0:
+        raise np.linalg.LinAlgError("the RBF system is singular; increase alpha or epsilon")
+    rcond, _ = linalg.lapack.dgecon(lu, norm1, norm="1")
+    weights, _ = linalg.lapack.dgetrs(lu, piv, targets)
+    return weights, "lu", (1.0 / rcond if rcond > 0 else math.inf)
 
 
 def _solve_least_squares(rows, targets, centres, epsilon, ridge):
     """Weights minimising ``||targets - A w||^2 + ridge ||w||^2`` for a rectangular A
     (rows x centres), through the normal equations and a Cholesky factorisation.
-    Returns ``(weights, method, solve, norm1)`` as :func:`_solve_square`."""
+    Returns ``(weights, method, cond)`` as :func:`_solve_square`."""
     m = centres.shape[0]
     gram = np.zeros((m, m), order="F")
     rhs = np.zeros((m, targets.shape[1]))
@@ -207,32 +220,15 @@ def _solve_least_squares(rows, targets, centres, epsilon, ridge):
         rhs += block.T @ targets[sl]
     gram[np.diag_indices(m)] += ridge
     norm1 = float(np.abs(gram).sum(axis=0).max())
-    try:
-        factor = linalg.cho_factor(gram, lower=True, overwrite_a=True, check_finite=False)
-    except linalg.LinAlgError:
+    chol, info = linalg.lapack.dpotrf(gram, lower=1, overwrite_a=1, clean=0)
+    if info != 0:
         raise np.linalg.LinAlgError(
             "the normal equations of the least-squares RBF fit are singular; "
             "set alpha > 0 or use fewer centres"
-        ) from None
-
-    def solve(b):
-        return linalg.cho_solve(factor, b, check_finite=False)
-
-    return solve(rhs), "normal-equations", solve, norm1
-
-
-def _condition_estimate(solve, matvec_norm1, m):
-    """1-norm condition number estimate ``||A||_1 ||A^{-1}||_1`` (Higham & Tisseur 2000)."""
-    if m == 1:
-        return 1.0
-    op = LinearOperator(
-        (m, m),
-        matvec=lambda v: solve(v.reshape(m, -1)).ravel(),
-        rmatvec=lambda v: solve(v.reshape(m, -1)).ravel(),
-        dtype=float,
-    )
-    inv_norm = onenormest(op)
-    return float(matvec_norm1 * inv_norm)
+        )
+    weights, _ = linalg.lapack.dpotrs(chol, rhs, lower=1)
+    rcond, _ = linalg.lapack.dpocon(chol, norm1, uplo="L")
+    return weights, "normal-equations", (1.0 / rcond if rcond > 0 else math.inf)
 
 
 class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
@@ -285,11 +281,13 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
     n_centers_ : int
         Number of centres used.
     condition_number_ : float
-        Estimated 1-norm condition number of the solved system.
+        Estimated 1-norm condition number of the solved system (LAPACK's
+        ``pocon`` on the factorised matrix).
     solver_ : str
         ``"cholesky"``, ``"lu"``, ``"direct"`` or ``"normal-equations"``.
     fit_residual_ : float
-        Relative residual ``||A w - y|| / ||y||`` on the fitting rows.
+        Relative residual ``||A w - y|| / ||y||`` of the solved system, on up to
+        1000 of the fitting rows.
     n_features_in_ : int
         Number of features seen during fit.
     feature_names_in_ : ndarray of shape (n_features_in_,)
@@ -393,7 +391,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         eps = float(self.epsilon)
         with np.errstate(all="ignore"):
             if self.n_fit_rows is None:
-                weights, method, solve, norm1 = _solve_square(
+                weights, method, cond = _solve_square(
                     centres, Y[centre_idx], eps, float(self.alpha)
                 )
                 fit_X, fit_Y = centres, Y[centre_idx]
@@ -402,7 +400,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
                 extra = first[np.sort(order[n_c:n_rows])]
                 fit_idx = np.concatenate((centre_idx, extra))
                 fit_X, fit_Y = X[fit_idx], Y[fit_idx]
-                weights, method, solve, norm1 = _solve_least_squares(
+                weights, method, cond = _solve_least_squares(
                     fit_X, fit_Y, centres, eps, float(self.alpha)
                 )
         if not np.all(np.isfinite(weights)):
@@ -412,15 +410,17 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
             )
         self.dual_coef_ = weights
         self.solver_ = method
-        fitted = _evaluate(fit_X, centres, weights, eps, self.working_memory)
-        residual = fitted - fit_Y
-        if method != "normal-equations":
-            residual -= float(self.alpha) * weights  # the system solved is (A - alpha I) w = y
-        self.fit_residual_ = float(
-            np.linalg.norm(residual) / max(np.linalg.norm(fit_Y), np.finfo(float).tiny)
-        )
-        self.condition_number_ = _condition_estimate(solve, norm1, n_c)
+        self.condition_number_ = float(cond)
+        # the residual on up to 1000 of the fitting rows tells whether the solve held
+        check = np.sort(rng.permutation(fit_X.shape[0])[:1000])
+        residual = _evaluate(fit_X[check], centres, weights, eps, self.working_memory)
+        residual -= fit_Y[check]
         exact = method != "normal-equations"
+        if exact:
+            residual -= float(self.alpha) * weights[check]  # the system is (A - alpha I) w = y
+        self.fit_residual_ = float(
+            np.linalg.norm(residual) / max(np.linalg.norm(fit_Y[check]), np.finfo(float).tiny)
+        )
         if self.condition_number_ > self.cond_warning or (exact and self.fit_residual_ > 1e-6):
             warnings.warn(
                 f"the multiquadric RBF system is ill-conditioned: estimated condition number "

@@ -12,6 +12,7 @@ def small_collapses():
     return [simulate_collapse(column_width=w, dx=0.01, output_interval=0.01) for w in (0.3, 0.8)]
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def rng():
+    """A fresh generator per test, so no test depends on which ran before it."""
     return np.random.default_rng(12345)

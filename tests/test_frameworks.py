@@ -12,13 +12,21 @@ from skgranular import (
 
 
 class CentreOracle:
-    """A 'model' that predicts no change: the centre values of each stencil."""
+    """A 'model' that predicts no change along material paths: the centre values of
+    each stencil (for absolute targets)."""
 
     def __init__(self, h_col, u_col):
         self.cols = [h_col, u_col]
 
     def predict(self, rows):
         return rows[:, self.cols]
+
+
+class ZeroIncrement:
+    """The same 'no change' model for increment targets."""
+
+    def predict(self, rows):
+        return np.zeros((rows.shape[0], 2))
 
 
 def mirrored_interp(xq, X, F, odd):
@@ -32,7 +40,7 @@ def test_eulerian_rows_at_native_resolution_are_the_profiles(small_collapses):
     """At the data's own dx and dt the stencil centres are the stored profiles, the wall
     ghost is the mirror image, and targets follow eq. 11 (checked against np.interp)."""
     traj = small_collapses[0]
-    st = EulerianStencilTransformer(dx=traj.dx, dt=0.01, dry_depth=0.0)
+    st = EulerianStencilTransformer(dx=traj.dx, dt=0.01, dry_depth=0.0, targets="absolute")
     X, y, groups = st.collect(traj)
     n_steps, n_pts = traj.n_times - 1, traj.x.size
     h, u = traj.h[:-1], traj.u[:-1]
@@ -101,7 +109,7 @@ def test_lagrangian_paths_follow_eq6(small_collapses):
     """Material points start at the cell centres of the column and move as eq. 6 says,
     x^{n+1} = x^n + u^n dt, up to the O(dt^2) of that estimate."""
     traj = small_collapses[1]
-    st = LagrangianStencilTransformer(dx=0.02, dt=0.01)
+    st = LagrangianStencilTransformer(dx=0.02, dt=0.01, targets="absolute")
     X, y, groups = st.collect(traj)
     n_pts = int(round(traj.column_width / 0.02))
     assert X.shape[0] % n_pts == 0  # material points never run dry here
@@ -134,7 +142,7 @@ def test_lagrangian_transform_uses_relative_positions():
 def test_eulerian_step_with_a_no_change_model_translates_the_profile():
     """With h and u unchanged along material paths, one step moves the profile by U dt:
     H^{n+1}(X) is H^n interpolated at the points X_i + U dt (Fig. 2b)."""
-    st = EulerianStencilTransformer(dx=0.01, dt=0.005, dry_depth=0.0)
+    st = EulerianStencilTransformer(dx=0.01, dt=0.005, dry_depth=0.0, targets="absolute")
     X = (np.arange(200) + 0.5) * 0.01
     H = np.where(X < 1.5, 0.5 + 0.3 * np.sin(4 * X), 0.0)
     state = FrameworkState(0.0, X, H, np.where(H > 0, 0.4, 0.0))
@@ -145,15 +153,32 @@ def test_eulerian_step_with_a_no_change_model_translates_the_profile():
     assert new.t == pytest.approx(0.005)
     same = st.step(FrameworkState(0.0, X, H, np.zeros_like(H)), CentreOracle(1, 4))
     np.testing.assert_array_equal(same.h, H)
+    incr = EulerianStencilTransformer(dx=0.01, dt=0.005, dry_depth=0.0, targets="increment")
+    np.testing.assert_allclose(incr.step(state, ZeroIncrement()).h, expected, atol=1e-14)
 
 
 def test_lagrangian_step_moves_points_by_eq6():
-    st = LagrangianStencilTransformer(dx=0.01, dt=0.005)
+    st = LagrangianStencilTransformer(dx=0.01, dt=0.005, targets="absolute")
     state = st.initial_state(0.5)
     state.u[:] = np.linspace(0, 1, state.x.size)
     new = st.step(state, CentreOracle(4, 7))
     np.testing.assert_allclose(new.x, state.x + state.u * 0.005)
     np.testing.assert_array_equal(new.h, state.h)
+    incr = LagrangianStencilTransformer(dx=0.01, dt=0.005, targets="increment")
+    incr = incr.step(state, ZeroIncrement())
+    np.testing.assert_array_equal(incr.h, state.h)
+    np.testing.assert_array_equal(incr.u, state.u)
+
+
+def test_increment_targets_are_absolute_minus_centre(small_collapses):
+    for cls, centre in [
+        (EulerianStencilTransformer, [1, 4]),
+        (LagrangianStencilTransformer, [4, 7]),
+    ]:
+        X_a, y_a, _ = cls(dx=0.02, dt=0.02, targets="absolute").collect(small_collapses)
+        X_i, y_i, _ = cls(dx=0.02, dt=0.02, targets="increment").collect(small_collapses)
+        np.testing.assert_array_equal(X_a, X_i)
+        np.testing.assert_allclose(y_i, y_a - X_a[:, centre], atol=1e-15)
 
 
 def test_dry_sites_stay_dry_in_rollout():
@@ -161,7 +186,7 @@ def test_dry_sites_stay_dry_in_rollout():
         def predict(self, rows):  # would wet everything it is asked about
             return np.ones((rows.shape[0], 2))
 
-    st = EulerianStencilTransformer(dx=0.01, dt=0.005)
+    st = EulerianStencilTransformer(dx=0.01, dt=0.005, targets="absolute")
     state = st.initial_state(0.5)
     new = st.step(state, Wetter())
     front = np.flatnonzero(state.h > 0).max()
@@ -196,6 +221,6 @@ def test_measured_profiles_on_another_grid_are_collected():
     t = np.array([0.0, 0.1, 0.2])
     h = np.stack([np.clip(1.0 - k * 0.1 - x, 0, None) for k in range(3)])
     traj = CollapseTrajectory(t=t, x=x, h=h, u=np.zeros_like(h), column_width=1.0)
-    X, y, g = EulerianStencilTransformer(dx=0.04, dt=0.1).collect(traj)
+    X, y, g = EulerianStencilTransformer(dx=0.04, dt=0.1, targets="absolute").collect(traj)
     assert X.shape[1] == 6 and y.shape[1] == 2 and set(g) == {0}
     np.testing.assert_allclose(y[:, 0].reshape(2, -1)[0][:5], 0.5 * (h[1, 0:10:2] + h[1, 1:10:2]))

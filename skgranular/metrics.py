@@ -1,0 +1,110 @@
+"""Errors of a forecast collapse against a solved one, and scorers for ``scoring=``.
+
+All errors are in the scaled units of eq. 3, where the initial column height
+``h0`` is one, so an error is already relative to ``h0``.  Both trajectories are
+compared on the forecast's grid: the reference is remapped onto it (conservative
+cell averages) and sampled at its times; after the reference has come to rest
+its last profile stands for all later times.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .frameworks import remap_profiles
+from .trajectory import CollapseTrajectory
+
+__all__ = [
+    "final_profile_error",
+    "final_profile_scorer",
+    "mass_drift",
+    "mass_drift_scorer",
+    "rollout_rmse",
+    "rmse_scorer",
+    "runout_error",
+    "runout_scorer",
+]
+
+
+def _reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndarray:
+    """Heights of ``truth`` on the grid and at the times of ``pred``."""
+    idx = np.searchsorted(truth.t, pred.t - 1e-9 * max(1.0, float(pred.t[-1])), side="left")
+    idx = np.minimum(idx, truth.n_times - 1)
+    h, _ = remap_profiles(truth.x, truth.h[idx], truth.u[idx], pred.dx, pred.x.size)
+    return h
+
+
+def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
+    """Root-mean-square error of heights over the whole process (paper eq. 18), over h0.
+
+    The sum runs over every step after the initial one and over the points of the
+    footprint: the points wet at some time in either trajectory, so the dry
+    margin of the domain does not dilute the error.
+
+    Parameters
+    ----------
+    truth : CollapseTrajectory
+        The reference, e.g. from :func:`~skgranular.simulate_collapse`.
+    pred : CollapseTrajectory
+        The forecast.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import rollout_rmse
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
+    >>> rollout_rmse(traj, traj)
+    0.0
+    """
+    ref = _reference_on(pred, truth)
+    footprint = (ref > 0).any(axis=0) | (pred.h > 0).any(axis=0)
+    diff = (pred.h[1:] - ref[1:])[:, footprint]
+    return float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
+
+
+def final_profile_error(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
+    """RMS error of the final height profile over the footprint, over h0."""
+    ref = _reference_on(pred, truth)[-1]
+    footprint = (ref > 0) | (pred.h[-1] > 0)
+    diff = (pred.h[-1] - ref)[footprint]
+    return float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
+
+
+def runout_error(
+    truth: CollapseTrajectory, pred: CollapseTrajectory, threshold: float = 1e-2
+) -> float:
+    """Absolute error of the final front position (where h falls below ``threshold``)."""
+    return float(abs(pred.front_position(threshold)[-1] - truth.front_position(threshold)[-1]))
+
+
+def mass_drift(pred: CollapseTrajectory) -> float:
+    """Largest relative change of mass ``sum(h) dx`` during a forecast."""
+    mass = pred.mass()
+    return float(np.max(np.abs(mass - mass[0])) / mass[0])
+
+
+def _scorer(error, needs_truth=True):
+    def scorer(estimator, X, y=None) -> float:
+        preds, truths = estimator._forecast_and_reference(X)
+        if any(p.settings.get("rollout_status", "ok") != "ok" for p in preds):
+            return -np.inf
+        if needs_truth:
+            return -float(np.mean([error(t, p) for t, p in zip(truths, preds)]))
+        return -float(np.mean([error(p) for p in preds]))
+
+    scorer.__name__ = f"neg_{error.__name__}_scorer"
+    scorer.__doc__ = (
+        f"Scorer for ``scoring=``: minus the mean :func:`{error.__name__}` over the "
+        "configurations X (``-inf`` if a rollout failed); ``(estimator, X, y=None)``."
+    )
+    return scorer
+
+
+rmse_scorer = _scorer(rollout_rmse)
+final_profile_scorer = _scorer(final_profile_error)
+runout_scorer = _scorer(runout_error)
+mass_drift_scorer = _scorer(mass_drift, needs_truth=False)

@@ -1,0 +1,258 @@
+"""CollapseForecaster: rollout, guards, scoring and grid search."""
+
+import warnings
+
+import joblib
+import numpy as np
+import pytest
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.model_selection import GridSearchCV, KFold
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import (
+    CollapseForecaster,
+    CollapseTrajectory,
+    EulerianStencilTransformer,
+    IllConditionedWarning,
+    LagrangianStencilTransformer,
+    MultiquadricRBFRegressor,
+    RolloutError,
+    RolloutWarning,
+    simulate_collapse,
+)
+from skgranular.metrics import (
+    mass_drift,
+    mass_drift_scorer,
+    rmse_scorer,
+    rollout_rmse,
+    runout_error,
+    runout_scorer,
+)
+
+pytestmark = pytest.mark.filterwarnings("ignore::skgranular.IllConditionedWarning")
+
+
+def small_pipeline(stencil=EulerianStencilTransformer, **stencil_kwargs):
+    kwargs = {"dx": 0.04, "dt": 0.01, "targets": "absolute", **stencil_kwargs}
+    return make_pipeline(
+        stencil(**kwargs),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=100.0, n_centers=1000, alpha=1e-4, random_state=0),
+    )
+
+
+@pytest.fixture(scope="module")
+def fitted(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("cache")
+    forecaster = CollapseForecaster(small_pipeline(), solver_dx=0.01, memory=cache)
+    return forecaster.fit([0.5, 1.5])
+
+
+def test_fit_collects_rows_and_rollouts_span_the_collapse(fitted):
+    trajs = fitted.training_trajectories_
+    assert [t.aspect_ratio for t in trajs] == [0.5, 1.5]
+    assert fitted.t_end_ == max(t.t_rest for t in trajs)
+    X, _, _ = EulerianStencilTransformer(dx=0.04, dt=0.01).collect(trajs)
+    assert fitted.n_training_rows_ == X.shape[0]
+    [pred] = fitted.predict([1.0])
+    assert isinstance(pred, CollapseTrajectory)
+    np.testing.assert_allclose(np.diff(pred.t), 0.01, atol=1e-9)
+    assert pred.t[-1] == pytest.approx(fitted.t_end_, abs=0.01)
+    assert pred.dx == pytest.approx(0.04)
+    assert pred.h.min() >= 0.0
+    assert pred.settings["rollout_status"] == "ok"
+    # the forecast is a collapse: the column spreads and slumps
+    assert pred.front_position()[-1] > pred.front_position()[0] + 1.0
+    assert pred.h[-1].max() < 0.9
+
+
+def test_score_is_minus_eq18_rmse_by_hand(fitted):
+    """Eq. 18 by hand: heights of the solver remapped onto the forecast grid (block
+    averages of 4 cells of 0.01), every step after the first, points of the footprint."""
+    truth = simulate_collapse(1.0, dx=0.01, output_interval=0.01)
+    [pred] = fitted.predict([truth])
+    n_steps = pred.n_times
+    ref = truth.h[np.minimum(np.arange(n_steps), truth.n_times - 1)]
+    n_pts = pred.x.size
+    ref = np.pad(ref, ((0, 0), (0, max(0, 4 * n_pts - ref.shape[1]))))[:, : 4 * n_pts]
+    ref = ref.reshape(n_steps, n_pts, 4).mean(axis=2)
+    foot = (ref > 0).any(axis=0) | (pred.h > 0).any(axis=0)
+    by_hand = np.sqrt(np.mean((pred.h[1:] - ref[1:])[:, foot] ** 2))
+    assert rollout_rmse(truth, pred) == pytest.approx(by_hand, rel=1e-10)
+    assert fitted.score([truth]) == pytest.approx(-by_hand, rel=1e-10)
+    assert 0 < by_hand < 0.1
+
+
+def test_metrics_on_known_differences():
+    truth = simulate_collapse(column_width=0.5, dx=0.02)
+    assert rollout_rmse(truth, truth) == 0.0
+    shifted = CollapseTrajectory(
+        t=truth.t, x=truth.x, h=truth.h + 0.01, u=truth.u, column_width=0.5
+    )
+    assert rollout_rmse(truth, shifted) == pytest.approx(0.01, rel=1e-9)
+    assert mass_drift(truth) < 1e-12
+    assert runout_error(truth, truth) == 0.0
+
+
+def test_wrapping_a_fitted_pipeline_needs_no_refit(fitted):
+    pipe = small_pipeline()
+    stencil = pipe[0]
+    X, y, _ = stencil.collect(fitted.training_trajectories_)
+    pipe.fit(X, y)
+    wrapped = CollapseForecaster(pipe, t_end=fitted.t_end_)
+    [a] = wrapped.predict([1.2])
+    [b] = fitted.predict([1.2])
+    np.testing.assert_array_equal(a.h, b.h)
+
+
+def test_unfitted_forecaster_with_unfitted_pipeline_says_so():
+    from sklearn.exceptions import NotFittedError
+
+    with pytest.raises(NotFittedError, match="not fitted"):
+        CollapseForecaster(small_pipeline()).predict([1.0])
+
+
+def test_lagrangian_rollout_returns_material_points(tmp_path):
+    forecaster = CollapseForecaster(
+        small_pipeline(LagrangianStencilTransformer, dx=0.02),
+        solver_dx=0.01,
+        memory=tmp_path,
+        on_failure="flag",
+    )
+    forecaster.fit([0.5, 1.5])
+    [pred] = forecaster.predict([1.0])
+    assert pred.material_x.shape == (pred.n_times, 25)  # L = 0.501, seeds every 0.02
+    assert np.all(np.diff(pred.material_x, axis=1) >= 0)  # material points never cross
+    assert pred.material_x[-1, -1] > pred.material_x[0, -1] + 0.2  # the edge runs out
+    assert pred.h.shape[1] == pred.x.size
+
+
+class BadModel(RegressorMixin, BaseEstimator):
+    """Deliberately broken 'models' for the rollout guards (absolute targets)."""
+
+    def __init__(self, kind="nan"):
+        self.kind = kind
+
+    def fit(self, X, y):
+        self.fitted_ = True
+        return self
+
+    def predict(self, rows):
+        h, u = rows[:, 1], rows[:, 4]
+        if self.kind == "nan":
+            return np.column_stack((np.full_like(h, np.nan), u))
+        if self.kind == "negative":
+            return np.column_stack((np.where(h > 0.5, -0.5, h), u))
+        if self.kind == "growth":
+            return np.column_stack((1.5 * h, u))
+        if self.kind == "leak":
+            return np.column_stack((0.9 * h, u))
+        raise AssertionError(self.kind)
+
+
+def bad_forecaster(kind, **kwargs):
+    pipe = Pipeline(
+        [("stencil", EulerianStencilTransformer(dx=0.02, dt=0.01, targets="absolute")),
+         ("model", BadModel(kind))]
+    )  # fmt: skip
+    pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
+    return CollapseForecaster(pipe, t_end=0.5, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kind", "kwargs", "step", "cause"),
+    [
+        ("nan", {}, 1, "non-finite heights or velocities"),
+        ("negative", {}, 1, "a predicted height of -0.5"),
+        ("growth", {"mass_tolerance": 10.0}, 2, "runaway growth: height 2.25"),  # 1.5^2 > 2
+        ("growth", {}, 1, "mass drifted by 50"),
+        ("leak", {}, 3, "mass drifted by 27"),  # 0.9^3 = 0.729: a drift beyond 20 %
+    ],
+)
+def test_rollout_guards_name_the_step_and_the_cause(kind, kwargs, step, cause):
+    with pytest.raises(RolloutError, match=rf"failed at step {step} \(t=.*\): {cause}"):
+        bad_forecaster(kind, **kwargs).predict([1.0])
+
+
+def test_flagged_rollout_returns_the_good_steps_and_scores_minus_inf():
+    forecaster = bad_forecaster("leak", on_failure="flag")
+    with pytest.warns(RolloutWarning, match="failed at step 3"):
+        [pred] = forecaster.predict([1.0])
+    assert pred.n_times == 3  # t = 0 and the two good steps
+    assert pred.settings["rollout_status"].startswith("mass drifted")
+    assert pred.settings["rollout_failed_step"] == 3
+    with pytest.warns(RolloutWarning):
+        assert forecaster.score([1.0]) == -np.inf
+
+
+@pytest.mark.parametrize(
+    ("X", "error", "match"),
+    [
+        ([-1.0], ValueError, r"X\[0\] must be a positive finite aspect ratio, got -1.0"),
+        ([1.0, float("nan")], ValueError, r"X\[1\] must be a positive finite aspect ratio"),
+        ([], ValueError, "at least one configuration"),
+        ("1.0", TypeError, "X must be a list"),
+        ([1.0, "a"], TypeError, r"X\[1\] must be a CollapseTrajectory or an aspect ratio"),
+        (np.ones((3, 2)), ValueError, "requires y to be passed"),
+    ],
+)
+def test_bad_configurations_are_named(X, error, match):
+    with pytest.raises(error, match=match):
+        CollapseForecaster(small_pipeline()).fit(X)
+
+
+def test_bad_parameters_are_named():
+    with pytest.raises(TypeError, match="pipeline must be a sklearn Pipeline"):
+        CollapseForecaster(MultiquadricRBFRegressor()).fit([1.0])
+    with pytest.raises(TypeError, match="first step must be an EulerianStencilTransformer"):
+        CollapseForecaster(make_pipeline(StandardScaler(), MultiquadricRBFRegressor())).fit([1.0])
+    with pytest.raises(ValueError, match="on_failure must be 'raise' or 'flag', got 'ignore'"):
+        CollapseForecaster(on_failure="ignore").fit([1.0])
+    with pytest.raises(ValueError, match="mass_tolerance == -1"):
+        CollapseForecaster(mass_tolerance=-1).fit([1.0])
+
+
+def test_grid_search_over_epsilon_dx_and_dt(tmp_path):
+    """GridSearchCV works as it is: nested parameters, folds of whole trajectories,
+    parallel workers giving the same scores as one."""
+    forecaster = CollapseForecaster(
+        small_pipeline(), solver_dx=0.01, memory=tmp_path, on_failure="flag"
+    )
+    grid = {
+        "pipeline__multiquadricrbfregressor__epsilon": [10.0, 100.0],
+        "pipeline__eulerianstenciltransformer__dx": [0.04],
+        "pipeline__eulerianstenciltransformer__dt": [0.01, 0.02],
+    }
+    aspect_ratios = [0.5, 0.75, 1.25, 1.5]
+    results = []
+    for n_jobs in [1, 2]:
+        search = GridSearchCV(forecaster, grid, cv=KFold(2, shuffle=True, random_state=0),
+                              n_jobs=n_jobs, error_score="raise")  # fmt: skip
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", IllConditionedWarning)
+            warnings.simplefilter("ignore", RolloutWarning)
+            search.fit(aspect_ratios)
+        results.append(search.cv_results_["mean_test_score"])
+        assert search.best_params_ in [
+            dict(zip(grid, v)) for v in [(e, 0.04, t) for e in [10.0, 100.0] for t in [0.01, 0.02]]
+        ]  # noqa: E501
+        best = np.argmax(search.cv_results_["mean_test_score"])
+        assert search.best_score_ == search.cv_results_["mean_test_score"][best]
+        assert np.all(search.cv_results_["mean_test_score"] <= 0)
+    np.testing.assert_array_equal(results[0], results[1])
+    assert np.all(np.isfinite(results[0]) | (results[0] == -np.inf))
+
+
+def test_extra_metrics_as_scorers(fitted):
+    for scorer in [rmse_scorer, runout_scorer, mass_drift_scorer]:
+        value = scorer(fitted, [1.0])
+        assert np.isfinite(value) and value <= 0
+    assert rmse_scorer(fitted, [1.0]) == pytest.approx(fitted.score([1.0]))
+
+
+def test_joblib_round_trip_gives_identical_forecasts(fitted, tmp_path):
+    path = tmp_path / "forecaster.joblib"
+    joblib.dump(fitted, path)
+    back = joblib.load(path)
+    np.testing.assert_array_equal(back.predict([1.1])[0].h, fitted.predict([1.1])[0].h)
