@@ -498,4 +498,4 @@ class CollapseForecaster(BaseEstimator):
         preds, truths = self._forecast_and_reference(X)
         if any(p.settings["rollout_status"] != "ok" for p in preds):
             return -np.inf
-        return -float(np.mean([rollout_rmse(t, p) for t, p in zip(truths, preds)]))
+        return -float(np.mean([rollout_rmse(t, p) for t, p in zip(truths, preds, strict=True)]))

@@ -93,7 +93,7 @@ def _scorer(error, needs_truth=True):
         if any(p.settings.get("rollout_status", "ok") != "ok" for p in preds):
             return -np.inf
         if needs_truth:
-            return -float(np.mean([error(t, p) for t, p in zip(truths, preds)]))
+            return -float(np.mean([error(t, p) for t, p in zip(truths, preds, strict=True)]))
         return -float(np.mean([error(p) for p in preds]))
 
     scorer.__name__ = f"neg_{error.__name__}_scorer"

@@ -22,8 +22,8 @@ import math
 import numbers
 import warnings
 
-import numpy as np
 import numba
+import numpy as np
 from numba import njit, prange
 from scipy import linalg
 from sklearn import get_config

@@ -235,7 +235,8 @@ def test_grid_search_over_epsilon_dx_and_dt(tmp_path):
             search.fit(aspect_ratios)
         results.append(search.cv_results_["mean_test_score"])
         assert search.best_params_ in [
-            dict(zip(grid, v)) for v in [(e, 0.04, t) for e in [10.0, 100.0] for t in [0.01, 0.02]]
+            dict(zip(grid, v, strict=True))
+            for v in [(e, 0.04, t) for e in [10.0, 100.0] for t in [0.01, 0.02]]
         ]  # noqa: E501
         best = np.argmax(search.cv_results_["mean_test_score"])
         assert search.best_score_ == search.cv_results_["mean_test_score"][best]
