@@ -43,6 +43,94 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _log(args):
+    if args.quiet:
+        return None
+    return lambda message: print(message, flush=True)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments import reproduce
+
+    results = reproduce(
+        quick=not args.full, out_dir=args.output_dir, memory=args.cache, log=_log(args)
+    )
+    if not args.quiet:
+        from .experiments import results_table
+
+        print(results_table(results))
+        print(f"figures and tables in {args.output_dir}")
+    return 0
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    import warnings
+
+    import joblib
+    from sklearn.pipeline import make_pipeline
+    from sklearn.preprocessing import StandardScaler
+
+    from .forecaster import CollapseForecaster
+    from .frameworks import EulerianStencilTransformer, LagrangianStencilTransformer
+    from .regressor import MultiquadricRBFRegressor
+    from .trajectory import CollapseTrajectory
+
+    stencil = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
+    pipe = make_pipeline(
+        stencil[args.framework](dx=args.dx, dt=args.dt),
+        StandardScaler(),
+        MultiquadricRBFRegressor(
+            epsilon=args.epsilon, n_centers=args.n_centers, alpha=args.alpha, random_state=0
+        ),
+    )
+    configs = [CollapseTrajectory.load(p) for p in args.trajectories or []]
+    configs += list(args.aspect_ratios or [])
+    if not configs:
+        raise ValueError("give --aspect-ratios or --trajectories to learn from")
+    forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.cache)
+    log = _log(args)
+    if log:
+        log(f"fitting on {len(configs)} configuration(s) ...")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecaster.fit(configs)
+    for w in caught:
+        if log:
+            log(f"warning: {w.message}")
+    joblib.dump(forecaster, args.output)
+    if log:
+        log(f"{forecaster.n_training_rows_} rows collected; wrote {args.output}")
+    return 0
+
+
+def _cmd_forecast(args: argparse.Namespace) -> int:
+    import joblib
+
+    forecaster = joblib.load(args.model)
+    if args.on_failure:
+        forecaster.set_params(on_failure=args.on_failure)
+    [pred] = forecaster.predict([args.aspect_ratio])
+    status = pred.settings["rollout_status"]
+    if not args.quiet:
+        print(
+            f"forecast A = {args.aspect_ratio:g}: {pred.n_times} steps to t = {pred.t[-1]:.4g}, "
+            f"runout {pred.front_position()[-1]:.4g}, status: {status}"
+        )
+    if args.output:
+        pred.save(args.output)
+    if args.figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .plotting import plot_profiles
+
+        ax = plot_profiles(pred)
+        ax.set_title(f"Forecast of A = {args.aspect_ratio:g}")
+        ax.figure.tight_layout()
+        ax.figure.savefig(args.figure, dpi=120)
+    return 0 if status == "ok" else 3
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="skgranular", description="Data-driven modelling of granular column collapse."
@@ -61,6 +149,38 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--figure", help="write a figure of the profiles to this file (.png, .pdf)")
     sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
     sim.set_defaults(func=_cmd_simulate)
+
+    rep = sub.add_parser("reproduce", help="reproduce the paper's experiments (Figs. 3-6)")
+    rep.add_argument("--full", action="store_true",
+                     help="the paper's sizes (several minutes) instead of the quick mode")  # fmt: skip
+    rep.add_argument("--output-dir", default="paper-results", help="folder for figures, tables")
+    rep.add_argument("--cache", default=None, help="folder to cache simulations in")
+    rep.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    rep.set_defaults(func=_cmd_reproduce)
+
+    fit = sub.add_parser("fit", help="fit a forecaster and save it with joblib")
+    fit.add_argument("--aspect-ratios", type=float, nargs="+", help="columns to simulate")
+    fit.add_argument("--trajectories", nargs="+", help=".npz trajectories to learn from")
+    fit.add_argument("--framework", choices=["eulerian", "lagrangian"], default="eulerian")
+    fit.add_argument("--dx", type=float, default=0.01)
+    fit.add_argument("--dt", type=float, default=0.005)
+    fit.add_argument("--epsilon", type=float, default=10.0)
+    fit.add_argument("--alpha", type=float, default=1e-4)
+    fit.add_argument("--n-centers", type=int, default=10_000)
+    fit.add_argument("--solver-dx", type=float, default=0.005)
+    fit.add_argument("--cache", default=None, help="folder to cache simulations in")
+    fit.add_argument("--output", required=True, help="where to write the fitted model")
+    fit.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fit.set_defaults(func=_cmd_fit)
+
+    fc = sub.add_parser("forecast", help="forecast a new column with a fitted model")
+    fc.add_argument("--model", required=True, help="a model written by 'skgranular fit'")
+    fc.add_argument("--aspect-ratio", type=float, required=True)
+    fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
+    fc.add_argument("--output", help="write the forecast to this .npz file")
+    fc.add_argument("--figure", help="write a figure of the forecast profiles")
+    fc.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fc.set_defaults(func=_cmd_forecast)
     return parser
 
 
@@ -70,7 +190,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, RuntimeError, OSError) as exc:
+    except (ValueError, TypeError, RuntimeError, OSError) as exc:
         print(f"skgranular {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -1,0 +1,82 @@
+"""Benchmark: one full Eulerian rollout next to the bundled solver (issue 4's target: < 2 s).
+
+The case: A = 1, dx = 0.01, dt = 0.005, 1e4 centres, trained on A = 0.5 and 1.5.  The
+rollout runs from t = 0 to the training data's time to rest; the solver solves the
+same column to rest at its default resolution (dx = 0.005) and at the framework's
+(dx = 0.01).  Medians of repeats; the fit is timed once.
+
+    python benchmarks/bench_rollout.py [--repeats 5] [--n-centers 10000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+import warnings
+
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import (
+    CollapseForecaster,
+    EulerianStencilTransformer,
+    IllConditionedWarning,
+    MultiquadricRBFRegressor,
+    simulate_collapse,
+)
+
+
+def median_time(func, repeats):
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = func()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times), result
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--n-centers", type=int, default=10_000)
+    args = parser.parse_args()
+    pipe = make_pipeline(
+        EulerianStencilTransformer(dx=0.01, dt=0.005),
+        StandardScaler(),
+        MultiquadricRBFRegressor(
+            epsilon=10.0, n_centers=args.n_centers, alpha=1e-4, random_state=0
+        ),
+    )
+    forecaster = CollapseForecaster(pipe)
+    start = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IllConditionedWarning)
+        forecaster.fit([0.5, 1.5])
+    fit_time = time.perf_counter() - start
+    forecaster.predict([1.0])  # warm the compiled kernels
+    simulate_collapse(1.0, dx=0.05)
+
+    t_roll, (pred,) = median_time(lambda: forecaster.predict([1.0]), args.repeats)
+    t_solve, traj = median_time(lambda: simulate_collapse(1.0, dx=0.005), args.repeats)
+    t_solve_c, traj_c = median_time(lambda: simulate_collapse(1.0, dx=0.01), args.repeats)
+    print(
+        f"fit on A = 0.5, 1.5: {forecaster.n_training_rows_} rows, "
+        f"{args.n_centers} centres, {fit_time:.1f} s"
+    )
+    print(
+        f"rollout A = 1: {pred.n_times - 1} steps of dt = 0.005 on {pred.x.size} points, "
+        f"status {pred.settings['rollout_status']}"
+    )
+    print(f"{'':28s} {'median [s]':>10s}")
+    print(f"{'data-driven rollout':28s} {t_roll:10.3f}")
+    print(f"{'solver, dx = 0.005':28s} {t_solve:10.3f}   ({traj.settings['n_steps']} steps)")
+    print(f"{'solver, dx = 0.01':28s} {t_solve_c:10.3f}   ({traj_c.settings['n_steps']} steps)")
+    print(
+        f"rollout / solver(0.005) = {t_roll / t_solve:.2f}; target rollout < 2 s: "
+        f"{'met' if t_roll < 2 else 'MISSED'}"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,18 @@
+"""
+Reproduce the paper's experiments
+=================================
+
+Validation (Fig. 3), generalisation to unseen aspect ratios (Fig. 4) and the
+sensitivity to dx and dt (Figs. 5-6) of Yang & Hambleton, in one call.  The quick
+mode runs on coarse grids in about half a minute; ``python plot_paper_experiments.py
+--full`` uses the paper's sizes (dx = 0.01, dt = 0.005, 1e4 centres).
+"""
+
+# %%
+import sys
+
+from skgranular.experiments import reproduce, results_table
+
+full = "--full" in sys.argv
+results = reproduce(quick=not full, out_dir="paper-results-full" if full else "paper-results")
+print(results_table(results))
