@@ -43,6 +43,7 @@ __all__ = [
 TRAIN = [0.5, 1.5]
 VALIDATE = [0.625, 1.125]
 TEST = [0.75, 1.0, 1.25]
+SENSITIVITY_TRAIN = [1.5, 2.5]
 FRAMEWORKS = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
 
 
@@ -214,8 +215,13 @@ def generalisation(forecasters: dict, out_dir=None) -> dict:
 
 def sensitivity(settings: ExperimentSettings, params: dict, memory=None, out_dir=None) -> dict:
     """Figs. 5-6: A = 2, Eulerian; RMSE/h0 against dx/l0 at fixed dt/t_end (the paper:
-    1/400) and against dt/t_end at fixed dx/l0 (the paper: 1/50).  Trained on the solution of the same column (A = 2), as
-    the paper's figures show one column; t_end is its time to rest."""
+    1/400) and against dt/t_end at fixed dx/l0 (the paper: 1/50).
+
+    The paper does not say what its A = 2 models learned from.  Here they learn from
+    the two columns either side, A = 1.5 and 2.5, and forecast A = 2 (learning from
+    A = 2 alone gave unstable rollouts: one tall column shows too few states); the
+    hyperparameters are those chosen for the Eulerian framework.  l0 is the scaled
+    width of the column, t_end its time to rest."""
     aspect = 2.0
     l0 = column_width_from_aspect_ratio(aspect)
     from .solver import simulate_collapse
@@ -230,7 +236,7 @@ def sensitivity(settings: ExperimentSettings, params: dict, memory=None, out_dir
         forecaster = CollapseForecaster(pipe, solver_dx=solver_dx, memory=memory,
                                         on_failure="flag")  # fmt: skip
         with _quiet():
-            forecaster.fit([aspect])
+            forecaster.fit(SENSITIVITY_TRAIN)
             preds, truths = forecaster._forecast_and_reference([aspect])
         return _summary(truths[0], preds[0]), preds[0], truths[0]
 

@@ -61,6 +61,48 @@ class RolloutWarning(UserWarning):
     """A rollout was stopped early and returned flagged (``on_failure="flag"``)."""
 
 
+class _CheckedPipeline:
+    """The prediction of a fitted pipeline of known steps, without scikit-learn's
+    input checks at every step: the rollout makes the rows itself and checks the
+    state once per step, and the checks would cost a third of its time.  Same
+    arithmetic as the steps' own methods, so the same numbers."""
+
+    def __init__(self, funcs):
+        self.funcs = funcs
+
+    def predict(self, rows):
+        out = rows
+        for func in self.funcs:
+            out = func(out)
+        return out
+
+
+def _standardise(scaler: StandardScaler, X: np.ndarray) -> np.ndarray:
+    X = X.copy()
+    if scaler.with_mean:
+        X -= scaler.mean_
+    if scaler.with_std:
+        X /= scaler.scale_
+    return X
+
+
+def _rollout_predictor(pipe: Pipeline):
+    """A fast twin of ``pipe.predict`` if every step is of a known kind, else ``pipe``."""
+    steps = [step for _, step in pipe.steps if step not in (None, "passthrough")]
+    funcs = []
+    for k, step in enumerate(steps):
+        last = k == len(steps) - 1
+        if isinstance(step, _StencilTransformer) and not last:
+            funcs.append(step._features)
+        elif type(step) is StandardScaler and not last and not hasattr(step, "feature_names_in_"):
+            funcs.append(lambda X, s=step: _standardise(s, X))
+        elif type(step) is MultiquadricRBFRegressor and last:
+            funcs.append(step._predict_checked)
+        else:
+            return pipe
+    return _CheckedPipeline(funcs)
+
+
 def _default_pipeline() -> Pipeline:
     return make_pipeline(
         EulerianStencilTransformer(),
@@ -349,11 +391,12 @@ class CollapseForecaster(BaseEstimator):
         mass0 = H[0].sum() * stencil.dx
         h_cap = self.max_height * max(float(H[0].max()), 1e-12)
         cache: dict = {}
+        predictor = _rollout_predictor(pipe)
         status, failed_step = "ok", None
         label = f"A={aspect:g}" if aspect is not None else f"L={width:g}"
         for n in range(1, n_steps + 1):
             with np.errstate(all="ignore"):
-                new = stencil.step(state, pipe, cache=cache)
+                new = stencil.step(state, predictor, cache=cache)
             cause = self._diagnose(new, cache, H, n, record, mass0, h_cap, grid, lagrangian)
             if cause is not None:
                 message = (

@@ -448,5 +448,10 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
+        return self._predict_checked(X)
+
+    def _predict_checked(self, X: np.ndarray) -> np.ndarray:
+        """``predict`` without the input checks, for callers that made ``X`` themselves
+        (the rollout, once per step)."""
         out = _evaluate(X, self.centers_, self.dual_coef_, float(self.epsilon), self.working_memory)
         return out.ravel() if self._y_1d else out

@@ -6,6 +6,7 @@ import joblib
 import numpy as np
 import pytest
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.decomposition import PCA
 from sklearn.model_selection import GridSearchCV, KFold
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
@@ -257,3 +258,16 @@ def test_joblib_round_trip_gives_identical_forecasts(fitted, tmp_path):
     joblib.dump(fitted, path)
     back = joblib.load(path)
     np.testing.assert_array_equal(back.predict([1.1])[0].h, fitted.predict([1.1])[0].h)
+
+
+def test_rollout_predictor_is_the_pipeline_to_the_bit(fitted, rng):
+    """The rollout's unchecked twin of pipeline.predict gives exactly the same numbers."""
+    from skgranular.forecaster import _CheckedPipeline, _rollout_predictor
+
+    pipe = fitted.pipeline_
+    fast = _rollout_predictor(pipe)
+    assert isinstance(fast, _CheckedPipeline)
+    rows = np.abs(rng.normal(size=(300, 6)))
+    np.testing.assert_array_equal(fast.predict(rows), pipe.predict(rows))
+    odd = make_pipeline(EulerianStencilTransformer(), PCA(), MultiquadricRBFRegressor())
+    assert _rollout_predictor(odd) is odd  # unknown steps: the pipeline itself

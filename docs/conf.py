@@ -1,0 +1,43 @@
+"""Sphinx configuration of the skgranular documentation."""
+
+import os
+
+import skgranular
+
+project = "skgranular"
+author = "skgranular developers"
+release = skgranular.__version__
+version = release
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "sphinx.ext.intersphinx",
+    "numpydoc",
+    "sphinx_gallery.gen_gallery",
+]
+
+autosummary_generate = True
+autodoc_default_options = {"members": True, "inherited-members": False}
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+
+intersphinx_mapping = {}
+
+# SKGRANULAR_GALLERY=quick (CI) runs the gallery's scripts at small sizes
+sphinx_gallery_conf = {
+    "examples_dirs": "../examples",
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "within_subsection_order": "FileNameSortKey",
+}
+
+html_theme = "pydata_sphinx_theme"
+html_title = "skgranular"
+html_static_path = []
+exclude_patterns = ["_build"]
+nitpicky = False
+os.environ.setdefault("MPLBACKEND", "Agg")
