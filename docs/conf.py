@@ -19,7 +19,15 @@ extensions = [
 ]
 
 autosummary_generate = True
-autodoc_default_options = {"members": True, "inherited-members": False}
+# the metadata-routing setters and mixin methods scikit-learn adds to every estimator
+# are documented by scikit-learn; their docstrings cite its own glossary.  (So is
+# the regressor's R^2 score; CollapseForecaster.score is described in the user guide.)
+autodoc_default_options = {
+    "members": True,
+    "inherited-members": False,
+    "exclude-members": "set_fit_request, set_score_request, set_predict_request, "
+    "set_transform_request, set_output, fit_transform, score",
+}
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 
@@ -38,6 +46,7 @@ sphinx_gallery_conf = {
 html_theme = "pydata_sphinx_theme"
 html_title = "skgranular"
 html_static_path = []
+templates_path = ["_templates"]
 exclude_patterns = ["_build"]
 nitpicky = False
 os.environ.setdefault("MPLBACKEND", "Agg")

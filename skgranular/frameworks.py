@@ -416,7 +416,7 @@ class EulerianStencilTransformer(_StencilTransformer):
     ----------
     n_features_in_ : int
         Number of columns of the site rows seen by :meth:`fit`.
-    feature_names_in_ : ndarray of shape (n_features_in_,)
+    feature_names_in_ : ndarray of shape (`n_features_in_`,)
         Column names seen by :meth:`fit`, when it got a DataFrame.
 
     See Also
@@ -599,7 +599,7 @@ class LagrangianStencilTransformer(_StencilTransformer):
     ----------
     n_features_in_ : int
         Number of columns of the site rows seen by :meth:`fit`.
-    feature_names_in_ : ndarray of shape (n_features_in_,)
+    feature_names_in_ : ndarray of shape (`n_features_in_`,)
         Column names seen by :meth:`fit`, when it got a DataFrame.
 
     See Also

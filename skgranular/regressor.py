@@ -274,9 +274,9 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
 
     Attributes
     ----------
-    centers_ : ndarray of shape (n_centers_, n_features_in_)
+    centers_ : ndarray of shape (`n_centers_`, `n_features_in_`)
         The centres ``a_k``.
-    dual_coef_ : ndarray of shape (n_centers_, n_outputs)
+    dual_coef_ : ndarray of shape (`n_centers_`, n_outputs)
         The weights ``w_k``, one column per output.
     n_centers_ : int
         Number of centres used.
@@ -290,7 +290,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         1000 of the fitting rows.
     n_features_in_ : int
         Number of features seen during fit.
-    feature_names_in_ : ndarray of shape (n_features_in_,)
+    feature_names_in_ : ndarray of shape (`n_features_in_`,)
         Names of the features seen during fit, when they were all strings.
 
     See Also
