@@ -6,6 +6,7 @@ from .frameworks import (
     FrameworkState,
     LagrangianStencilTransformer,
 )
+from .io import load_profiles
 from .regressor import IllConditionedWarning, MultiquadricRBFRegressor
 from .scaling import (
     aspect_ratio_from_width,
@@ -32,6 +33,7 @@ __all__ = [
     "column_width_from_aspect_ratio",
     "earth_pressure_coefficient",
     "front_position_exact",
+    "load_profiles",
     "material_point_positions",
     "sample_profiles",
     "simulate_collapse",

@@ -72,8 +72,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     from .forecaster import CollapseForecaster
     from .frameworks import EulerianStencilTransformer, LagrangianStencilTransformer
+    from .io import load_profiles
     from .regressor import MultiquadricRBFRegressor
-    from .trajectory import CollapseTrajectory
 
     stencil = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
     pipe = make_pipeline(
@@ -83,7 +83,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             epsilon=args.epsilon, n_centers=args.n_centers, alpha=args.alpha, random_state=0
         ),
     )
-    configs = [CollapseTrajectory.load(p) for p in args.trajectories or []]
+    configs = [load_profiles(p, h0=args.h0) for p in args.trajectories or []]
     configs += list(args.aspect_ratios or [])
     if not configs:
         raise ValueError("give --aspect-ratios or --trajectories to learn from")
@@ -160,7 +160,10 @@ def _parser() -> argparse.ArgumentParser:
 
     fit = sub.add_parser("fit", help="fit a forecaster and save it with joblib")
     fit.add_argument("--aspect-ratios", type=float, nargs="+", help="columns to simulate")
-    fit.add_argument("--trajectories", nargs="+", help=".npz trajectories to learn from")
+    fit.add_argument("--trajectories", nargs="+",
+                     help="profiles to learn from: .npz trajectories or .csv/.npz profiles")  # fmt: skip
+    fit.add_argument("--h0", type=float, default=None,
+                     help="initial column height of dimensional profiles (scaled by eq. 3)")  # fmt: skip
     fit.add_argument("--framework", choices=["eulerian", "lagrangian"], default="eulerian")
     fit.add_argument("--dx", type=float, default=0.01)
     fit.add_argument("--dt", type=float, default=0.005)

@@ -8,7 +8,7 @@ import numpy as np
 
 from .trajectory import CollapseTrajectory
 
-__all__ = ["plot_profiles"]
+__all__ = ["animate_collapse", "plot_profiles", "plot_rmse", "plot_spacetime"]
 
 
 def plot_profiles(
@@ -83,3 +83,171 @@ def plot_profiles(
     ax.set_ylabel("h (scaled)")
     ax.legend(fontsize="small", ncol=2)
     return ax
+
+
+def plot_spacetime(trajectory: CollapseTrajectory, *, ax=None, cmap: str = "viridis"):
+    """Space-time map of the height h(x, t) of one trajectory.
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        The collapse to draw.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure by default.
+    cmap : str, default="viridis"
+        Colour map of h.
+
+    Returns
+    -------
+    matplotlib.collections.QuadMesh
+        The map; its array holds h, and ``mesh.axes`` is the axes.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.plotting import plot_spacetime
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.1)
+    >>> mesh = plot_spacetime(traj)
+    >>> mesh.get_array().shape == traj.h.shape
+    True
+    """
+    import matplotlib.pyplot as plt
+
+    if not isinstance(trajectory, CollapseTrajectory):
+        raise TypeError(
+            f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
+        )
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.5))
+    mesh = ax.pcolormesh(trajectory.x, trajectory.t, trajectory.h, shading="nearest", cmap=cmap)
+    ax.figure.colorbar(mesh, ax=ax, label="h")
+    ax.set_xlabel("x (scaled)")
+    ax.set_ylabel("t (scaled)")
+    return mesh
+
+
+def plot_rmse(values, rmse, *, label: str = "parameter", ax=None, threshold: float | None = 0.01):
+    """RMSE/h0 against a parameter on logarithmic axes (the paper's Figs. 5b and 6b).
+
+    Parameters
+    ----------
+    values : sequence of float
+        Parameter values, e.g. dx / l0.
+    rmse : sequence of float or None
+        RMSE/h0 for each value; ``None`` or NaN (a failed rollout) leaves a gap.
+    label : str, default="parameter"
+        The x-axis label.
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure by default.
+    threshold : float or None, default=0.01
+        Draw this level as a dotted line (the paper's RMSE/h0 = 0.01).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> from skgranular.plotting import plot_rmse
+    >>> ax = plot_rmse([0.1, 0.05, 0.02], [0.03, None, 0.008], label="dx / l0")
+    >>> ax.lines[0].get_ydata().tolist()[0]
+    0.03
+    """
+    import matplotlib.pyplot as plt
+
+    values = np.asarray(values, dtype=float)
+    errors = np.array([np.nan if r is None else r for r in rmse], dtype=float)
+    if values.shape != errors.shape:
+        raise ValueError(
+            f"values and rmse must have the same length, got {values.size} and {errors.size}."
+        )
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    ax.loglog(values, errors, "o-", label="RMSE / h0")
+    if threshold is not None:
+        ax.axhline(threshold, color="grey", ls=":", label=f"RMSE/h0 = {threshold:g}")
+    ax.set_xlabel(label)
+    ax.set_ylabel("RMSE / h0 (eq. 18)")
+    ax.legend(fontsize="small")
+    return ax
+
+
+def animate_collapse(
+    trajectories: CollapseTrajectory | Sequence[CollapseTrajectory],
+    path: str,
+    *,
+    labels: Sequence[str] | None = None,
+    n_frames: int = 60,
+    fps: int = 15,
+):
+    """Save an animation of one or more collapses as a GIF (matplotlib with pillow).
+
+    Parameters
+    ----------
+    trajectories : CollapseTrajectory or sequence of them
+        Drawn together, frame by frame, at the times of the first.
+    path : str
+        Where to write the GIF.
+    labels : sequence of str, optional
+        One legend label per trajectory.
+    n_frames : int, default=60
+        Frames, spread evenly over the first trajectory's outputs.
+    fps : int, default=15
+        Frames per second.
+
+    Returns
+    -------
+    matplotlib.animation.FuncAnimation
+        The animation written.
+
+    Examples
+    --------
+    >>> import os, tempfile, matplotlib
+    >>> matplotlib.use("Agg")
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.plotting import animate_collapse
+    >>> path = os.path.join(tempfile.mkdtemp(), "collapse.gif")
+    >>> anim = animate_collapse(simulate_collapse(column_width=0.5, dx=0.02), path, n_frames=5)
+    >>> os.path.getsize(path) > 0
+    True
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    if isinstance(trajectories, CollapseTrajectory):
+        trajectories = [trajectories]
+    trajectories = list(trajectories)
+    if not trajectories:
+        raise ValueError("trajectories must hold at least one trajectory, got none.")
+    if not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
+        raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}.")
+    times = trajectories[0].t
+    frames = np.unique(np.linspace(0, times.size - 1, min(n_frames, times.size)).astype(int))
+    fig, ax = plt.subplots(figsize=(7, 3.5))
+    lines = []
+    for k, traj in enumerate(trajectories):
+        label = labels[k] if labels is not None else None
+        (line,) = ax.plot(traj.x, traj.h[0], label=label)
+        lines.append(line)
+    ax.set_ylim(0, 1.05 * max(float(t.h.max()) for t in trajectories))
+    ax.set_xlabel("x (scaled)")
+    ax.set_ylabel("h (scaled)")
+    title = ax.set_title("")
+    if labels is not None:
+        ax.legend()
+
+    def update(frame):
+        time = times[frame]
+        for line, traj in zip(lines, trajectories, strict=True):
+            line.set_ydata(traj.h[int(np.argmin(np.abs(traj.t - time)))])
+        title.set_text(f"t = {time:.3g}")
+        return [*lines, title]
+
+    anim = FuncAnimation(fig, update, frames=frames, blit=False)
+    anim.save(path, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return anim

@@ -1,0 +1,278 @@
+"""Bring your own data: profiles from CSV or .npz files into :class:`CollapseTrajectory`.
+
+Formats
+-------
+CSV (long format)
+    A header line naming the columns, then one row per sample: ``t``, ``x``, ``h`` and,
+    where known, ``u``.  Rows may come in any order; each distinct ``t`` is a profile.
+    Profiles may be sampled at different positions.
+.npz
+    Arrays ``t`` (n_times,), ``x`` (n_points,), ``h`` (n_times, n_points) and
+    optionally ``u``, on one grid for all times.  A file written by
+    :meth:`CollapseTrajectory.save` is read as it is.
+
+Positions need not be uniform: every profile is interpolated linearly onto the cell
+centres ``(i + 1/2) dx`` of a uniform grid from the wall (``x = 0``) to the last sample,
+``dx`` being the finest spacing of the data unless given.  Where ``u`` is unknown it is
+estimated from mass conservation, ``u = -(1/h) d/dt int_0^x h dx`` (the wall lets
+nothing through), and that is recorded in the trajectory's settings.
+
+Dimensional data (metres, seconds) are scaled with eq. 3 when ``h0`` is given:
+``x = x_hat tan(delta) / (h0 K)``, ``t = t_hat tan(delta) sqrt(g / (h0 K))``,
+``h = h_hat / h0``, ``u = u_hat / sqrt(g h0 K)``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .scaling import (
+    DEFAULT_BASAL_FRICTION_ANGLE,
+    DEFAULT_INTERNAL_FRICTION_ANGLE,
+    aspect_ratio_from_width,
+    earth_pressure_coefficient,
+)
+from .trajectory import CollapseTrajectory
+
+__all__ = ["load_profiles", "scale_to_model"]
+
+
+def scale_to_model(
+    t=None,
+    x=None,
+    h=None,
+    u=None,
+    *,
+    h0: float,
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+    g: float = 9.81,
+) -> dict:
+    """Scale dimensional times, positions, heights and velocities to the model's units
+    (paper eq. 3).
+
+    Parameters
+    ----------
+    t, x, h, u : array-like, optional
+        Dimensional values (seconds, metres, metres, metres per second).
+    h0 : float
+        Initial column height, in metres.
+    internal_friction_angle, basal_friction_angle : float
+        Friction angles in degrees.
+    g : float, default=9.81
+        Gravitational acceleration.
+
+    Returns
+    -------
+    dict
+        The scaled arrays under the keys given.
+
+    Examples
+    --------
+    >>> from skgranular.io import scale_to_model
+    >>> out = scale_to_model(h=[0.1, 0.05], h0=0.1)
+    >>> out["h"].tolist()
+    [1.0, 0.5]
+    """
+    if not (math.isfinite(h0) and h0 > 0):
+        raise ValueError(f"h0 must be a positive finite height, got {h0!r}.")
+    if not (math.isfinite(g) and g > 0):
+        raise ValueError(f"g must be positive and finite, got {g!r}.")
+    k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
+    tan_d = math.tan(math.radians(basal_friction_angle))
+    out = {}
+    if t is not None:
+        out["t"] = np.asarray(t, dtype=float) * tan_d * math.sqrt(g / (h0 * k))
+    if x is not None:
+        out["x"] = np.asarray(x, dtype=float) * tan_d / (h0 * k)
+    if h is not None:
+        out["h"] = np.asarray(h, dtype=float) / h0
+    if u is not None:
+        out["u"] = np.asarray(u, dtype=float) / math.sqrt(g * h0 * k)
+    return out
+
+
+def _read_csv(path):
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().strip()
+    names = [n.strip().lower() for n in header.split(",")]
+    for required in ("t", "x", "h"):
+        if required not in names:
+            raise ValueError(
+                f"{os.fspath(path)!r}: the CSV header must name columns t, x and h "
+                f"(and optionally u), got {header!r}."
+            )
+    try:
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except ValueError as exc:
+        raise ValueError(f"{os.fspath(path)!r}: not a numeric CSV file: {exc}") from None
+    if data.shape[1] != len(names):
+        raise ValueError(
+            f"{os.fspath(path)!r}: rows have {data.shape[1]} values, the header names "
+            f"{len(names)} columns."
+        )
+    cols = {n: data[:, i] for i, n in enumerate(names)}
+    times = np.unique(cols["t"])
+    profiles = []
+    for time in times:
+        sel = cols["t"] == time
+        order = np.argsort(cols["x"][sel])
+        profiles.append(
+            (
+                cols["x"][sel][order],
+                cols["h"][sel][order],
+                cols["u"][sel][order] if "u" in cols else None,
+            )
+        )
+    return times, profiles
+
+
+def _read_npz(path):
+    with np.load(path, allow_pickle=False) as data:
+        if "meta" in data.files:
+            return None
+        for required in ("t", "x", "h"):
+            if required not in data.files:
+                raise ValueError(
+                    f"{os.fspath(path)!r}: an .npz file of profiles needs arrays t, x and h, "
+                    f"it has {sorted(data.files)}."
+                )
+        t, x, h = (
+            np.asarray(data["t"], float),
+            np.asarray(data["x"], float),
+            np.asarray(data["h"], float),
+        )
+        u = np.asarray(data["u"], float) if "u" in data.files else None
+    if h.shape != (t.size, x.size):
+        raise ValueError(f"h must have shape (len(t), len(x)) = {(t.size, x.size)}, got {h.shape}.")
+    if u is not None and u.shape != h.shape:
+        raise ValueError(f"u must have the shape of h {h.shape}, got {u.shape}.")
+    return t, [(x, h[n], None if u is None else u[n]) for n in range(t.size)]
+
+
+def load_profiles(
+    path: str | os.PathLike,
+    *,
+    column_width: float | None = None,
+    dx: float | None = None,
+    h0: float | None = None,
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+    g: float = 9.81,
+) -> CollapseTrajectory:
+    """Load measured or computed profiles h(x, t), and u where known, as a trajectory.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.csv`` or ``.npz`` file (see the module docstring for the layouts).
+    column_width : float, optional
+        Initial width of the column in the file's units; by default the extent of
+        the first profile's material (h > 0).
+    dx : float, optional
+        Spacing of the uniform grid, in the model's units; by default the finest
+        spacing of the data.
+    h0 : float, optional
+        Initial column height in the file's units: the data are dimensional and are
+        scaled with eq. 3.  Without it they are taken as already scaled.
+    internal_friction_angle, basal_friction_angle, g : float
+        For the scaling.
+
+    Returns
+    -------
+    CollapseTrajectory
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from skgranular.io import load_profiles
+    >>> path = os.path.join(tempfile.mkdtemp(), "profiles.csv")
+    >>> with open(path, "w") as fh:
+    ...     _ = fh.write("t,x,h\\n" + "0,0.1,1\\n0,0.3,1\\n0,0.5,0\\n0,0.7,0\\n"
+    ...                  + "0.1,0.1,0.9\\n0.1,0.3,0.6\\n0.1,0.5,0.2\\n0.1,0.7,0\\n")
+    >>> traj = load_profiles(path)
+    >>> traj.t.tolist(), round(traj.dx, 12), traj.h.shape
+    ([0.0, 0.1], 0.2, (2, 3))
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise ValueError(f"path {path!r} does not exist.")
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".npz":
+        read = _read_npz(path)
+        if read is None:
+            return CollapseTrajectory.load(path)
+    elif ext == ".csv":
+        read = _read_csv(path)
+    else:
+        raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
+    times, profiles = read
+    if times.size < 2:
+        raise ValueError(f"{path!r} holds {times.size} profile(s); a trajectory needs at least 2.")
+    for x, h, _ in profiles:
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(h))):
+            raise ValueError(f"{path!r}: positions and heights must be finite.")
+        if np.any(h < 0):
+            raise ValueError(f"{path!r}: heights must be non-negative, found {h.min()!r}.")
+        if np.any(x < 0):
+            raise ValueError(f"{path!r}: positions must be at or beyond the wall x = 0.")
+    if h0 is not None:
+        scale = lambda **kw: scale_to_model(  # noqa: E731
+            h0=h0, internal_friction_angle=internal_friction_angle,
+            basal_friction_angle=basal_friction_angle, g=g, **kw,
+        )  # fmt: skip
+        times = scale(t=times)["t"]
+        profiles = [
+            (scale(x=x)["x"], scale(h=h)["h"], None if u is None else scale(u=u)["u"])
+            for x, h, u in profiles
+        ]
+        if column_width is not None:
+            column_width = float(scale(x=[column_width])["x"][0])
+    extent = max(float(x[-1]) for x, _, _ in profiles)
+    if dx is None:
+        spacings = [np.diff(x) for x, _, _ in profiles if x.size > 1]
+        positive = np.concatenate(spacings)
+        positive = positive[positive > 0]
+        if positive.size == 0:
+            raise ValueError(f"{path!r}: every profile has a single position.")
+        dx = float(np.min(positive))
+    elif not (math.isfinite(dx) and dx > 0):
+        raise ValueError(f"dx must be positive and finite, got {dx!r}.")
+    n_cells = int(math.floor(extent / dx + 1e-6))
+    if n_cells < 3:
+        raise ValueError(f"dx={dx!r} leaves fewer than 3 cells on the data's extent {extent:g}.")
+    centres = (np.arange(n_cells) + 0.5) * dx
+    H = np.stack([np.interp(centres, x, h, right=0.0) for x, h, _ in profiles])
+    known_u = all(u is not None for _, _, u in profiles)
+    if known_u:
+        U = np.stack([np.interp(centres, x, u, right=0.0) for x, _, u in profiles])
+    else:
+        # mass between the wall and x changes only by the flux through x
+        cum = np.cumsum(H, axis=1) * dx
+        flux = -np.gradient(cum, times, axis=0)
+        U = np.divide(flux, H, out=np.zeros_like(H), where=H > 1e-6)
+    U = np.where(H > 0, U, 0.0)
+    if column_width is None:
+        wet = np.flatnonzero(H[0] > 0)
+        if wet.size == 0:
+            raise ValueError(f"{path!r}: the first profile holds no material.")
+        column_width = float((wet[-1] + 1) * dx)
+    return CollapseTrajectory(
+        t=times,
+        x=centres,
+        h=H,
+        u=U,
+        column_width=column_width,
+        aspect_ratio=aspect_ratio_from_width(
+            column_width, internal_friction_angle, basal_friction_angle
+        ),  # fmt: skip
+        settings={
+            "source": path,
+            "velocity": "measured" if known_u else "estimated from mass conservation",
+            "dimensional_h0": h0,
+            "dx": dx,
+        },
+    )

@@ -1,0 +1,105 @@
+"""Bringing your own data: loaders against files of known content."""
+
+import math
+
+import numpy as np
+import pytest
+
+from skgranular import EulerianStencilTransformer, simulate_collapse
+from skgranular.io import load_profiles, scale_to_model
+from skgranular.scaling import earth_pressure_coefficient
+
+
+def write_csv(path, traj, with_u=True, stride=1):
+    with open(path, "w") as fh:
+        fh.write("t,x,h" + (",u" if with_u else "") + "\n")
+        for n in range(traj.n_times):
+            for i in range(0, traj.x.size, stride):
+                row = [traj.t[n], traj.x[i], traj.h[n, i]] + ([traj.u[n, i]] if with_u else [])
+                fh.write(",".join(repr(float(v)) for v in row) + "\n")
+
+
+def test_csv_round_trip_recovers_the_profiles(tmp_path, small_collapses):
+    traj = small_collapses[0]
+    sub = slice(0, 30)
+    path = tmp_path / "p.csv"
+    short = type(traj)(t=traj.t[sub], x=traj.x, h=traj.h[sub], u=traj.u[sub], column_width=0.3)
+    write_csv(path, short)
+    back = load_profiles(path, dx=traj.dx)
+    np.testing.assert_allclose(back.t, short.t)
+    np.testing.assert_allclose(back.x, short.x[: back.x.size])
+    np.testing.assert_allclose(back.h, short.h[:, : back.x.size], atol=1e-12)
+    np.testing.assert_allclose(back.u, short.u[:, : back.x.size], atol=1e-12)
+    assert back.settings["velocity"] == "measured"
+    assert back.column_width == pytest.approx(0.3, abs=traj.dx)
+
+
+def test_npz_of_plain_arrays_and_estimated_velocity(tmp_path):
+    """Without u the loader estimates it from mass conservation; on the solver's own
+    collapse that estimate follows the solver's velocity."""
+    traj = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.01)
+    path = tmp_path / "p.npz"
+    np.savez(path, t=traj.t, x=traj.x, h=traj.h)
+    back = load_profiles(path)
+    assert back.settings["velocity"] == "estimated from mass conservation"
+    np.testing.assert_allclose(back.h, traj.h[:, : back.x.size], atol=1e-9)
+    inner = (traj.h[:, : back.x.size] > 0.05) & (traj.t[:, None] > 0.1) & (traj.t[:, None] < 1.5)
+    err = np.abs(back.u - traj.u[:, : back.x.size])[inner]
+    assert np.median(err) < 0.02
+    # and the frameworks learn from it
+    X, y, _ = EulerianStencilTransformer(dx=0.02, dt=0.02).collect(back)
+    assert X.shape[0] > 1000 and np.all(np.isfinite(y))
+
+
+def test_trajectory_files_load_as_they_are(tmp_path, small_collapses):
+    path = tmp_path / "t.npz"
+    small_collapses[1].save(path)
+    back = load_profiles(path)
+    np.testing.assert_array_equal(back.h, small_collapses[1].h)
+
+
+def test_dimensional_data_are_scaled_by_eq3(tmp_path):
+    h0, g = 0.2, 9.81
+    k = earth_pressure_coefficient()
+    tan_d = math.tan(math.radians(22.0))
+    out = scale_to_model(t=[1.0], x=[1.0], h=[0.1], u=[1.0], h0=h0)
+    assert out["x"][0] == pytest.approx(tan_d / (h0 * k))
+    assert out["t"][0] == pytest.approx(tan_d * math.sqrt(g / (h0 * k)))
+    assert out["h"][0] == pytest.approx(0.5)
+    assert out["u"][0] == pytest.approx(1 / math.sqrt(g * h0 * k))
+    # a dimensional file: column 0.1 m wide, 0.2 m tall, sampled every 5 mm
+    x_hat = np.arange(0.0025, 0.5, 0.005)
+    t_hat = np.array([0.0, 0.05])
+    h_hat = np.stack([np.where(x_hat < 0.1, 0.2, 0.0), np.where(x_hat < 0.12, 0.15, 0.0)])
+    path = tmp_path / "lab.npz"
+    np.savez(path, t=t_hat, x=x_hat, h=h_hat)
+    traj = load_profiles(path, h0=h0, column_width=0.1)
+    assert traj.h.max() == pytest.approx(1.0)
+    assert traj.column_width == pytest.approx(0.1 * tan_d / (h0 * k))
+    assert traj.t[1] == pytest.approx(0.05 * tan_d * math.sqrt(g / (h0 * k)))
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        ("a,b,c\n1,2,3\n", "header must name columns t, x and h"),
+        ("t,x,h\n0,0.1,1\n0,0.2,1\n", "at least 2"),
+        ("t,x,h\n0,0.1,-1\n0,0.2,1\n1,0.1,1\n1,0.2,1\n", "non-negative"),
+        ("t,x,h\n0,0.1,1\n0,0.2,nan\n1,0.1,1\n1,0.2,1\n", "finite"),
+        ("t,x,h\n0,0.1,1,5\n", "header names 3 columns"),
+    ],
+)
+def test_bad_files_get_clear_errors(tmp_path, content, match):
+    path = tmp_path / "bad.csv"
+    path.write_text(content)
+    with pytest.raises(ValueError, match=match):
+        load_profiles(path)
+
+
+def test_bad_paths(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        load_profiles(tmp_path / "missing.csv")
+    other = tmp_path / "p.txt"
+    other.write_text("t,x,h\n")
+    with pytest.raises(ValueError, match=r"must end in \.csv or \.npz"):
+        load_profiles(other)

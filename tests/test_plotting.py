@@ -1,0 +1,61 @@
+"""Plots draw what they say: checked on the Agg backend by their lines and data."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from PIL import Image  # noqa: E402
+
+from skgranular.plotting import (  # noqa: E402
+    animate_collapse,
+    plot_profiles,
+    plot_rmse,
+    plot_spacetime,
+)
+
+
+def test_profiles_draw_each_trajectory_at_each_time(small_collapses):
+    a, b = small_collapses
+    ax = plot_profiles([a, b], times=[0.0, 0.5, 1.0], labels=["solver", "other"])
+    assert len(ax.lines) == 6
+    n = int(np.argmin(np.abs(b.t - 0.5)))
+    np.testing.assert_array_equal(ax.lines[4].get_xdata(), b.x)
+    np.testing.assert_array_equal(ax.lines[4].get_ydata(), b.h[n])
+    assert ax.lines[4].get_label() == f"other, t = {b.t[n]:.3g}"
+    assert ax.lines[0].get_linestyle() == "-" and ax.lines[3].get_linestyle() == "--"
+    assert ax.get_xlabel() == "x (scaled)" and ax.get_ylabel() == "h (scaled)"
+    plt.close("all")
+
+
+def test_profiles_reject_mismatched_labels(small_collapses):
+    with pytest.raises(ValueError, match="one entry per trajectory"):
+        plot_profiles(small_collapses, labels=["only one"])
+
+
+def test_spacetime_map_holds_the_heights(small_collapses):
+    traj = small_collapses[0]
+    mesh = plot_spacetime(traj)
+    np.testing.assert_array_equal(np.asarray(mesh.get_array()).reshape(traj.h.shape), traj.h)
+    assert mesh.axes.get_ylabel() == "t (scaled)"
+    plt.close("all")
+
+
+def test_rmse_plot_leaves_gaps_for_failures():
+    ax = plot_rmse([1 / 10, 1 / 20, 1 / 50], [0.04, None, 0.009], label="dx / l0")
+    y = ax.lines[0].get_ydata()
+    assert y[0] == 0.04 and np.isnan(y[1]) and y[2] == 0.009
+    assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    assert ax.lines[1].get_ydata()[0] == 0.01  # the paper's threshold
+    assert ax.get_xlabel() == "dx / l0"
+    plt.close("all")
+
+
+def test_animation_writes_a_gif_with_the_frames(small_collapses, tmp_path):
+    path = tmp_path / "c.gif"
+    animate_collapse(small_collapses[0], str(path), n_frames=4)
+    with Image.open(path) as img:
+        assert img.format == "GIF"
+        assert img.n_frames == 4
