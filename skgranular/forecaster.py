@@ -54,11 +54,26 @@ DEFAULT_END_TIME = 2.0
 
 class RolloutError(RuntimeError):
     """A rollout went wrong: non-finite values, negative heights, mass drift or
-    runaway growth.  The message names the configuration, the step and the cause."""
+    runaway growth.  The message names the configuration, the step and the cause.
+
+    Examples
+    --------
+    >>> from skgranular import RolloutError
+    >>> issubclass(RolloutError, RuntimeError)
+    True
+    """
 
 
 class RolloutWarning(UserWarning):
-    """A rollout was stopped early and returned flagged (``on_failure="flag"``)."""
+    """A rollout was stopped early and returned flagged (``on_failure="flag"``).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from skgranular import RolloutWarning
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error", RolloutWarning)  # make flagged rollouts fatal
+    """
 
 
 class _CheckedPipeline:

@@ -66,6 +66,13 @@ class FrameworkState:
         (Lagrangian).
     h, u : ndarray of shape (n_points,)
         Height and velocity at the points.
+
+    Examples
+    --------
+    >>> from skgranular import EulerianStencilTransformer
+    >>> state = EulerianStencilTransformer(dx=0.125).initial_state(0.5)
+    >>> state.t, state.h[:5].tolist()
+    (0.0, [1.0, 1.0, 1.0, 1.0, 0.0])
     """
 
     t: float
@@ -106,7 +113,7 @@ def resample_times(traj: CollapseTrajectory, dt: float):
     Returns ``(t, h, u)`` with ``t`` of shape (n_samples,).
     """
     spacing = float(np.max(np.diff(traj.t))) if traj.n_times > 1 else math.inf
-    if dt < spacing * (1.0 - 1e-6):
+    if dt < spacing * (1.0 - 1e-2):  # 1 %: rounding of measured times is not invention
         raise ValueError(
             f"dt={dt!r} is finer than the trajectory's output interval {spacing:g}: "
             "resampling would invent states between outputs; use dt >= the interval."
@@ -138,7 +145,7 @@ def remap_profiles(x: np.ndarray, h: np.ndarray, u: np.ndarray, dx: float, n_poi
     covers the old one; ``U`` is momentum over mass (zero where dry).
     """
     src_dx = x[1] - x[0]
-    if dx < src_dx * (1.0 - 1e-6):
+    if dx < src_dx * (1.0 - 1e-2):  # 1 %, as for dt
         raise ValueError(
             f"dx={dx!r} is finer than the trajectory's grid spacing {src_dx:g}; "
             "use dx >= the spacing of the data."

@@ -67,7 +67,16 @@ def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
 
 
 def final_profile_error(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
-    """RMS error of the final height profile over the footprint, over h0."""
+    """RMS error of the final height profile over the footprint, over h0.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import final_profile_error
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
+    >>> final_profile_error(traj, traj)
+    0.0
+    """
     ref = _reference_on(pred, truth)[-1]
     footprint = (ref > 0) | (pred.h[-1] > 0)
     diff = (pred.h[-1] - ref)[footprint]
@@ -77,12 +86,30 @@ def final_profile_error(truth: CollapseTrajectory, pred: CollapseTrajectory) -> 
 def runout_error(
     truth: CollapseTrajectory, pred: CollapseTrajectory, threshold: float = 1e-2
 ) -> float:
-    """Absolute error of the final front position (where h falls below ``threshold``)."""
+    """Absolute error of the final front position (where h falls below ``threshold``).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import runout_error
+    >>> coarse = simulate_collapse(column_width=0.5, dx=0.02)
+    >>> fine = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> bool(0 < runout_error(fine, coarse) < 0.2)
+    True
+    """
     return float(abs(pred.front_position(threshold)[-1] - truth.front_position(threshold)[-1]))
 
 
 def mass_drift(pred: CollapseTrajectory) -> float:
-    """Largest relative change of mass ``sum(h) dx`` during a forecast."""
+    """Largest relative change of mass ``sum(h) dx`` during a forecast.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import mass_drift
+    >>> bool(mass_drift(simulate_collapse(column_width=0.5, dx=0.02)) < 1e-12)
+    True
+    """
     mass = pred.mass()
     return float(np.max(np.abs(mass - mass[0])) / mass[0])
 

@@ -35,7 +35,19 @@ __all__ = ["IllConditionedWarning", "MultiquadricRBFRegressor"]
 
 
 class IllConditionedWarning(UserWarning):
-    """The RBF system is so ill-conditioned that its weights may be inaccurate."""
+    """The RBF system is so ill-conditioned that its weights may be inaccurate.
+
+    Examples
+    --------
+    >>> import numpy as np, warnings
+    >>> from skgranular import IllConditionedWarning, MultiquadricRBFRegressor
+    >>> X = np.random.default_rng(0).uniform(size=(100, 3))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = MultiquadricRBFRegressor(epsilon=1e-6, alpha=0.0).fit(X, X.sum(axis=1))
+    >>> any(issubclass(w.category, IllConditionedWarning) for w in caught)
+    True
+    """
 
 
 # ---------------------------------------------------------------------------

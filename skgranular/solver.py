@@ -56,7 +56,17 @@ MIN_CELLS_PER_COLUMN = 8
 
 
 class DomainTooShortError(RuntimeError):
-    """Raised when material reaches the far end of the computational domain."""
+    """Raised when material reaches the far end of the computational domain.
+
+    Examples
+    --------
+    >>> from skgranular import DomainTooShortError, simulate_collapse
+    >>> try:
+    ...     simulate_collapse(column_width=0.5, dx=0.01, domain_length=1.0)
+    ... except DomainTooShortError as exc:
+    ...     print(str(exc).split(";")[1].strip())
+    give a larger domain_length.
+    """
 
 
 def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarray:
