@@ -51,6 +51,8 @@ from .trajectory import CollapseTrajectory, material_point_positions, sample_pro
 __all__ = ["EulerianStencilTransformer", "FrameworkState", "LagrangianStencilTransformer"]
 
 TARGET_NAMES = ("h_next", "u_next")
+#: Most points a framework lays on one profile (a mistyped dx must not exhaust memory).
+MAX_POINTS = 10_000_000
 
 
 @dataclass
@@ -454,6 +456,11 @@ class EulerianStencilTransformer(_StencilTransformer):
         return self._input_names(input_features)
 
     def _grid(self, traj: CollapseTrajectory):
+        if self.dx < traj.dx * (1.0 - 1e-2):
+            raise ValueError(
+                f"dx={self.dx!r} is finer than the trajectory's grid spacing {traj.dx:g}; "
+                "use dx >= the spacing of the data."
+            )
         n_points = int(math.floor((traj.x[-1] + 0.5 * traj.dx) / self.dx + 1e-6))
         if n_points < 3:
             raise ValueError(
@@ -510,7 +517,13 @@ class EulerianStencilTransformer(_StencilTransformer):
                      include_boundaries="neither")  # fmt: skip
         if domain_length is None:
             domain_length = column_width + 2.4 + 10 * self.dx
-        n_points = int(math.floor(domain_length / self.dx + 1e-6))
+        count = domain_length / self.dx
+        if not count < MAX_POINTS:
+            raise ValueError(
+                f"dx={self.dx!r} puts {count:.3g} fixed points on a domain of length "
+                f"{domain_length:g}; at most {MAX_POINTS:g}."
+            )
+        n_points = int(math.floor(count + 1e-6))
         X = (np.arange(n_points) + 0.5) * self.dx
         H = np.clip((column_width - (X - 0.5 * self.dx)) / self.dx, 0.0, 1.0)
         return FrameworkState(0.0, X, H, np.zeros_like(H))
@@ -659,10 +672,22 @@ class LagrangianStencilTransformer(_StencilTransformer):
 
     def seeds(self, column_width: float) -> np.ndarray:
         """Initial positions ``(i + 1/2) dx`` of the material points in a column."""
-        n = max(int(math.floor(column_width / self.dx + 0.5)), 2)
+        count = column_width / self.dx + 0.5
+        if not count < MAX_POINTS:
+            raise ValueError(
+                f"dx={self.dx!r} puts {count:.3g} material points in a column of width "
+                f"{column_width:g}; at most {MAX_POINTS:g}."
+            )
+        n = max(int(math.floor(count)), 2)
         return (np.arange(n) + 0.5) * min(self.dx, column_width / n)
 
     def _paths(self, traj: CollapseTrajectory):
+        if self.dx < traj.dx * (1.0 - 1e-2):
+            raise ValueError(
+                f"dx={self.dx!r} is finer than the trajectory's grid spacing {traj.dx:g}: "
+                "material points closer than the data's samples would be interpolated, "
+                "not observed; use dx >= the spacing of the data."
+            )
         times, h, u = resample_times(traj, self.dt)
         x0 = self.seeds(traj.column_width)
         dxs = traj.dx

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import os
 import warnings
 
 import numba
@@ -30,6 +31,7 @@ from sklearn import get_config
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils import check_random_state, check_scalar, gen_batches
 from sklearn.utils.validation import check_is_fitted, validate_data
+from threadpoolctl import threadpool_limits
 
 __all__ = ["IllConditionedWarning", "MultiquadricRBFRegressor"]
 
@@ -281,6 +283,11 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
     working_memory : float or None, default=None
         Memory budget in MiB for one chunk of prediction; ``None`` uses
         ``sklearn.get_config()["working_memory"]``.
+    n_threads : int or None, default=None
+        BLAS threads of the factorisation.  ``None`` uses every core whatever the
+        surrounding limits, so that the same data and ``random_state`` give the same
+        bits under any ``n_jobs`` or joblib backend; an integer trades that for less
+        oversubscription when many fits run side by side.
     random_state : int, RandomState instance or None, default=None
         Draws the centres (and the extra fitting rows).
 
@@ -340,6 +347,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         alpha: float = 1e-8,
         cond_warning: float = 1e15,
         working_memory: float | None = None,
+        n_threads: int | None = None,
         random_state=None,
     ) -> None:
         self.epsilon = epsilon
@@ -348,6 +356,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         self.alpha = alpha
         self.cond_warning = cond_warning
         self.working_memory = working_memory
+        self.n_threads = n_threads
         self.random_state = random_state
 
     def __sklearn_tags__(self):
@@ -364,6 +373,8 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
             check_scalar(self.n_fit_rows, "n_fit_rows", numbers.Integral, min_val=1)
         check_scalar(self.alpha, "alpha", numbers.Real, min_val=0)
         check_scalar(self.cond_warning, "cond_warning", numbers.Real, min_val=1)
+        if self.n_threads is not None:
+            check_scalar(self.n_threads, "n_threads", numbers.Integral, min_val=1)
         if self.working_memory is not None:
             check_scalar(
                 self.working_memory,
@@ -401,7 +412,11 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         self.centers_ = centres
         self.n_centers_ = int(n_c)
         eps = float(self.epsilon)
-        with np.errstate(all="ignore"):
+        # LAPACK's blocked factorisation rounds differently with a different number of
+        # threads; a fixed count makes the weights the same bits whatever joblib or Dask
+        # limited this process to
+        blas_threads = self.n_threads if self.n_threads is not None else (os.cpu_count() or 1)
+        with np.errstate(all="ignore"), threadpool_limits(limits=blas_threads, user_api="blas"):
             if self.n_fit_rows is None:
                 weights, method, cond = _solve_square(
                     centres, Y[centre_idx], eps, float(self.alpha)

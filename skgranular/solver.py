@@ -53,6 +53,9 @@ __all__ = ["DomainTooShortError", "front_position_exact", "simulate_collapse", "
 DRY_DEPTH = 1e-12
 #: Fewest cells across the initial column that still resolve it.
 MIN_CELLS_PER_COLUMN = 8
+#: Limits that keep a mistyped size from exhausting memory.
+MAX_CELLS = 20_000_000
+MAX_STORED_BYTES = 4 * 2**30
 
 
 class DomainTooShortError(RuntimeError):
@@ -714,7 +717,17 @@ def simulate_collapse(
                 f"domain_length={domain_length!r} must exceed the column width "
                 f"{column_width:g} by at least 4 cells."
             )
-    n_cells = int(math.ceil(domain_length / dx - 1e-9))
+    n_cells_f = domain_length / dx
+    n_cells_f = math.ceil(n_cells_f - 1e-9) if math.isfinite(n_cells_f) else math.inf
+    n_outputs = math.ceil((t_end if t_end is not None else 2.5) / output_interval) + 1
+    stored = 16.0 * n_cells_f * n_outputs  # h and u at every output
+    if n_cells_f > MAX_CELLS or stored > MAX_STORED_BYTES:
+        raise ValueError(
+            f"the grid is too large: a column of width {column_width:g} (aspect_ratio="
+            f"{aspect_ratio:g}) on dx={dx!r} needs {n_cells_f:.3g} cells and would store "
+            f"{stored / 2**30:.3g} GiB of profiles; raise dx or output_interval."
+        )
+    n_cells = int(n_cells_f)
     x = (np.arange(n_cells) + 0.5) * dx
     # the gate falls inside a cell in general: that cell holds the part of the column it covers
     h0 = np.clip((column_width - (x - 0.5 * dx)) / dx, 0.0, 1.0)

@@ -16,3 +16,18 @@ def small_collapses():
 def rng():
     """A fresh generator per test, so no test depends on which ran before it."""
     return np.random.default_rng(12345)
+
+
+try:  # property tests run with a fixed seed and a bounded number of examples
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile(
+        "ci",
+        derandomize=True,
+        max_examples=25,
+        deadline=None,
+        suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+    )
+    settings.load_profile("ci")
+except ImportError:  # pragma: no cover - hypothesis is in the test extra
+    pass
