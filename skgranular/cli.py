@@ -9,6 +9,28 @@ from collections.abc import Sequence
 __all__ = ["main"]
 
 
+def _write(traj, args: argparse.Namespace, title: str) -> None:
+    """Write a trajectory to ``--output`` (.npz or .csv) and a figure to ``--figure``."""
+    if args.output:
+        from .io import save_profiles
+
+        save_profiles(traj, args.output)
+        if not args.quiet:
+            print(f"wrote {args.output}")
+    if args.figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from .plotting import plot_profiles
+
+        ax = plot_profiles(traj)
+        ax.set_title(title)
+        ax.figure.tight_layout()
+        ax.figure.savefig(args.figure, dpi=120)
+        if not args.quiet:
+            print(f"wrote {args.figure}")
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .solver import simulate_collapse
 
@@ -24,22 +46,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             f"{traj.n_times} profiles, {rest}, runout {traj.front_position()[-1]:.4g}, "
             f"{traj.settings['n_steps']} steps in {traj.settings['wall_time']:.3g} s"
         )
-    if args.output:
-        traj.save(args.output)
-        if not args.quiet:
-            print(f"wrote {args.output}")
-    if args.figure:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        from .plotting import plot_profiles
-
-        ax = plot_profiles(traj)
-        ax.set_title(f"Collapse of a column, A = {traj.aspect_ratio:.3g}")
-        ax.figure.tight_layout()
-        ax.figure.savefig(args.figure, dpi=120)
-        if not args.quiet:
-            print(f"wrote {args.figure}")
+    _write(traj, args, f"Collapse of a column, A = {traj.aspect_ratio:.3g}")
     return 0
 
 
@@ -116,18 +123,7 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
             f"forecast A = {args.aspect_ratio:g}: {pred.n_times} steps to t = {pred.t[-1]:.4g}, "
             f"runout {pred.front_position()[-1]:.4g}, status: {status}"
         )
-    if args.output:
-        pred.save(args.output)
-    if args.figure:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        from .plotting import plot_profiles
-
-        ax = plot_profiles(pred)
-        ax.set_title(f"Forecast of A = {args.aspect_ratio:g}")
-        ax.figure.tight_layout()
-        ax.figure.savefig(args.figure, dpi=120)
+    _write(pred, args, f"Forecast of A = {args.aspect_ratio:g}")
     return 0 if status == "ok" else 3
 
 
@@ -145,7 +141,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--output-interval", type=float, default=0.005, help="time between stored profiles"
     )
-    sim.add_argument("--output", help="write the trajectory to this .npz file")
+    sim.add_argument("--output", help="write the trajectory to this .npz or .csv file")
     sim.add_argument("--figure", help="write a figure of the profiles to this file (.png, .pdf)")
     sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
     sim.set_defaults(func=_cmd_simulate)
@@ -180,7 +176,7 @@ def _parser() -> argparse.ArgumentParser:
     fc.add_argument("--model", required=True, help="a model written by 'skgranular fit'")
     fc.add_argument("--aspect-ratio", type=float, required=True)
     fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
-    fc.add_argument("--output", help="write the forecast to this .npz file")
+    fc.add_argument("--output", help="write the forecast to this .npz or .csv file")
     fc.add_argument("--figure", help="write a figure of the forecast profiles")
     fc.add_argument("--quiet", action="store_true", help="print nothing but errors")
     fc.set_defaults(func=_cmd_forecast)

@@ -415,11 +415,11 @@ class EulerianStencilTransformer(_StencilTransformer):
         count as dry too, so that regression noise cannot creep ahead of the
         front.
     targets : {"absolute", "increment"}, default="absolute"
-        What the regressor learns: the change of ``h`` and ``u`` over one step
-        (the step adds it back), or the next values themselves as in the paper.
-        The one-step map is close to the identity, so its increments are small
-        and learned with much smaller errors; resting material has increments
-        of exactly zero.
+        What the regressor learns: the next values themselves, as in the paper,
+        or the change of ``h`` and ``u`` over one step (the step adds it back;
+        resting material then has increments of exactly zero).  In this
+        project's experiments the paper's absolute targets gave the steadier
+        rollouts.
 
     Attributes
     ----------
@@ -606,11 +606,11 @@ class LagrangianStencilTransformer(_StencilTransformer):
         count as dry too, so that regression noise cannot creep ahead of the
         front.
     targets : {"absolute", "increment"}, default="absolute"
-        What the regressor learns: the change of ``h`` and ``u`` over one step
-        (the step adds it back), or the next values themselves as in the paper.
-        The one-step map is close to the identity, so its increments are small
-        and learned with much smaller errors; resting material has increments
-        of exactly zero.
+        What the regressor learns: the next values themselves, as in the paper,
+        or the change of ``h`` and ``u`` over one step (the step adds it back;
+        resting material then has increments of exactly zero).  In this
+        project's experiments the paper's absolute targets gave the steadier
+        rollouts.
     relative_positions : bool, default=True
         Replace positions by the offsets to the centre point; ``False`` keeps
         the nine inputs of eqs. 7-8.

@@ -37,7 +37,7 @@ from .scaling import (
 )
 from .trajectory import CollapseTrajectory
 
-__all__ = ["load_profiles", "scale_to_model"]
+__all__ = ["load_profiles", "save_profiles", "scale_to_model"]
 
 
 def scale_to_model(
@@ -276,3 +276,39 @@ def load_profiles(
             "dx": dx,
         },
     )
+
+
+def save_profiles(trajectory: CollapseTrajectory, path: str | os.PathLike) -> None:
+    """Write a trajectory's profiles as a long-format CSV (``t,x,h,u``) or, for a
+    ``.npz`` path, losslessly with :meth:`CollapseTrajectory.save`.
+
+    :func:`load_profiles` reads either back.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.io import load_profiles, save_profiles
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.5)
+    >>> path = os.path.join(tempfile.mkdtemp(), "c.csv")
+    >>> save_profiles(traj, path)
+    >>> back = load_profiles(path, dx=traj.dx)
+    >>> bool(abs(back.h - traj.h[:, : back.x.size]).max() < 1e-12)
+    True
+    """
+    path = os.fspath(path)
+    if path.lower().endswith(".npz"):
+        trajectory.save(path)
+        return
+    if not path.lower().endswith(".csv"):
+        raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
+    n_t, n_x = trajectory.h.shape
+    table = np.column_stack(
+        (
+            np.repeat(trajectory.t, n_x),
+            np.tile(trajectory.x, n_t),
+            trajectory.h.ravel(),
+            trajectory.u.ravel(),
+        )
+    )
+    np.savetxt(path, table, delimiter=",", header="t,x,h,u", comments="", fmt="%.17g")

@@ -19,6 +19,10 @@ def test_simulate_fit_forecast(tmp_path, capsys):
     assert main(["fit", "--trajectories", str(traj), "--aspect-ratios", "1.5", "--dx", "0.04",
                  "--dt", "0.01", "--n-centers", "800", "--epsilon", "100", "--solver-dx",
                  "0.01", "--output", str(model), "--quiet"]) == 0  # fmt: skip
+    csv = tmp_path / "a05.csv"
+    assert main(["simulate", "--aspect-ratio", "0.5", "--dx", "0.02", "--output", str(csv),
+                 "--quiet"]) == 0  # fmt: skip
+    assert csv.read_text().splitlines()[0] == "t,x,h,u"
     fc = tmp_path / "f.npz"
     status = main(["forecast", "--model", str(model), "--aspect-ratio", "1.0", "--output",
                    str(fc), "--figure", str(tmp_path / "f.png"), "--on-failure", "flag"])  # fmt: skip
