@@ -82,6 +82,36 @@ def _kernel_apply(points, centres_t, weights_t, epsilon, out):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
+def _kernel_apply_narrow(points8, centres8, w0, w1, epsilon, out):
+    """The same sum for at most 8 features and 2 outputs, in one pass over the centres:
+    the features are padded with zeros to exactly 8 so that the distance unrolls into
+    registers, and the loop over contiguous centres vectorises.  About twice as fast
+    as :func:`_kernel_apply` on the frameworks' 6 and 8 features."""
+    n = points8.shape[0]
+    m = centres8.shape[1]
+    for i in prange(n):
+        p0, p1, p2, p3 = points8[i, 0], points8[i, 1], points8[i, 2], points8[i, 3]
+        p4, p5, p6, p7 = points8[i, 4], points8[i, 5], points8[i, 6], points8[i, 7]
+        a0 = 0.0
+        a1 = 0.0
+        for k in range(m):
+            d0 = p0 - centres8[0, k]
+            d1 = p1 - centres8[1, k]
+            d2 = p2 - centres8[2, k]
+            d3 = p3 - centres8[3, k]
+            d4 = p4 - centres8[4, k]
+            d5 = p5 - centres8[5, k]
+            d6 = p6 - centres8[6, k]
+            d7 = p7 - centres8[7, k]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5 + d6 * d6 + d7 * d7
+            phi = math.sqrt(1.0 + epsilon * r2)
+            a0 += phi * w0[k]
+            a1 += phi * w1[k]
+        out[i, 0] = a0
+        out[i, 1] = a1
+
+
+@njit(parallel=True, fastmath=True, cache=True)
 def _fill_shifted_lower(centres, epsilon, shift, ridge, mat, n_chunks):
     """Lower triangle of ``M = shift 1 1^T - A + ridge I`` into the Fortran-ordered
     ``mat``; returns the row sums of the full symmetric M (its 1-norm, as every
@@ -134,14 +164,28 @@ def _chunk_rows(row_bytes: int, n_rows: int, working_memory: float | None = None
 
 def _evaluate(points, centres, weights, epsilon, working_memory=None):
     """Evaluate the RBF expansion at ``points`` in chunks under ``working_memory`` MiB."""
-    n = points.shape[0]
-    out = np.empty((n, weights.shape[1]))
+    n, d = points.shape
+    n_out = weights.shape[1]
+    out = np.empty((n, n_out))
+    # the fused kernels hold no (rows x centres) matrix; the chunk bounds the
+    # temporaries of the caller (the points' copy) and keeps the pool busy
+    row_bytes = 8 * (centres.shape[0] + max(d, 8) + n_out)
+    chunk = _chunk_rows(row_bytes, n, working_memory)
+    if d <= 8 and n_out <= 2:
+        centres8 = np.zeros((8, centres.shape[0]))
+        centres8[:d] = centres.T
+        w = np.zeros((centres.shape[0], 2))
+        w[:, :n_out] = weights
+        w0, w1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
+        out2 = np.empty((n, 2))
+        for sl in gen_batches(n, max(chunk, 1)):
+            points8 = np.zeros((sl.stop - sl.start, 8))
+            points8[:, :d] = points[sl]
+            _kernel_apply_narrow(points8, centres8, w0, w1, epsilon, out2[sl])
+        out[:] = out2[:, :n_out]
+        return out
     centres_t = np.ascontiguousarray(centres.T)
     weights_t = np.ascontiguousarray(weights.T)
-    # the fused kernel holds no (rows x centres) matrix; the chunk bounds the
-    # temporaries of the caller (the points' copy) and keeps the pool busy
-    row_bytes = 8 * (centres.shape[0] + points.shape[1] + weights.shape[1])
-    chunk = _chunk_rows(row_bytes, n, working_memory)
     for sl in gen_batches(n, max(chunk, 1)):
         _kernel_apply(np.ascontiguousarray(points[sl]), centres_t, weights_t, epsilon, out[sl])
     return out

@@ -198,3 +198,18 @@ def test_pipeline_fits_clones_pickles_and_predicts_a_step(stencil, small_collaps
     nxt = st.step(state, pipe)
     assert nxt.t == pytest.approx(0.02)
     assert np.all(nxt.h >= 0)
+
+
+def test_narrow_and_generic_kernels_agree(rng):
+    """The one-pass kernel for <= 8 features and <= 2 outputs and the generic one."""
+    from skgranular.regressor import _evaluate
+
+    centres = rng.normal(size=(300, 6))
+    weights = rng.normal(size=(300, 3))
+    points = rng.normal(size=(40, 6))
+    generic = _evaluate(points, centres, weights, 2.0)  # 3 outputs: the generic kernel
+    narrow = np.column_stack([_evaluate(points, centres, weights[:, k : k + 2], 2.0)[:, 0]
+                              for k in range(3)])  # fmt: skip
+    np.testing.assert_allclose(narrow, generic, rtol=1e-12, atol=1e-12)
+    ref = kernel_matrix(points, centres, 2.0) @ weights[:, :2]
+    np.testing.assert_allclose(_evaluate(points, centres, weights[:, :2], 2.0), ref, rtol=1e-12)
