@@ -51,6 +51,13 @@ FRAMEWORKS = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianSt
 class ExperimentSettings:
     """Sizes of one run of the experiments.
 
+    Examples
+    --------
+    >>> from skgranular.experiments import ExperimentSettings
+    >>> s = ExperimentSettings.paper()
+    >>> s.dx, s.dt, s.n_centers
+    (0.01, 0.005, 10000)
+
     Parameters
     ----------
     dx, dt : float
@@ -78,6 +85,22 @@ class ExperimentSettings:
     sensitivity_dt: tuple = (1 / 100, 1 / 150, 1 / 250, 1 / 400, 1 / 600)
     fixed_dx: float = 1 / 50
     fixed_dt: float = 1 / 400
+
+    @classmethod
+    def tiny(cls) -> ExperimentSettings:
+        """Toy sizes for a smoke run in seconds (the doctests); not for conclusions."""
+        return cls(
+            dx=0.04,
+            dt=0.02,
+            n_centers=300,
+            solver_dx=0.02,
+            epsilons=(30.0,),
+            alphas=(1e-2,),
+            sensitivity_dx=(1 / 5,),
+            sensitivity_dt=(1 / 50,),
+            fixed_dx=1 / 5,
+            fixed_dt=1 / 50,
+        )
 
     @classmethod
     def paper(cls) -> ExperimentSettings:
@@ -256,7 +279,13 @@ def sensitivity(settings: ExperimentSettings, params: dict, memory=None, out_dir
     return out
 
 
-def reproduce(quick: bool = True, out_dir: str | None = None, memory=None, log=print) -> dict:
+def reproduce(
+    quick: bool = True,
+    out_dir: str | None = None,
+    memory=None,
+    log=print,
+    settings: ExperimentSettings | None = None,
+) -> dict:
     """Run every experiment; write figures, ``results.json`` and ``results.md``.
 
     Parameters
@@ -269,18 +298,31 @@ def reproduce(quick: bool = True, out_dir: str | None = None, memory=None, log=p
         Cache of the simulations.
     log : callable, default=print
         Progress messages; ``None`` for silence.
+    settings : ExperimentSettings, optional
+        Sizes of your own, instead of those ``quick`` picks.
 
     Returns
     -------
     dict
-        Everything measured.
+        Everything measured; :func:`results_table` formats it.
+
+    Examples
+    --------
+    >>> from skgranular.experiments import ExperimentSettings, reproduce, results_table
+    >>> results = reproduce(settings=ExperimentSettings.tiny(), log=None)
+    >>> sorted(results["generalisation"])[:2]
+    ['eulerian', 'eulerian_rollout_seconds']
+    >>> results_table(results).splitlines()[0]
+    '# Reproduction of Yang & Hambleton (custom mode)'
     """
     log = log or (lambda *a, **k: None)
-    settings = ExperimentSettings.quick() if quick else ExperimentSettings.paper()
+    mode = "custom" if settings is not None else ("quick" if quick else "paper")
+    if settings is None:
+        settings = ExperimentSettings.quick() if quick else ExperimentSettings.paper()
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
     start = time.perf_counter()
-    results: dict = {"mode": "quick" if quick else "paper", "settings": settings.__dict__}
+    results: dict = {"mode": mode, "settings": settings.__dict__}
     chosen, forecasters = {}, {}
     for k, name in enumerate(FRAMEWORKS, 1):
         log(f"[{k}/5] grid search of epsilon and alpha, {name} framework "

@@ -50,7 +50,6 @@ from .trajectory import CollapseTrajectory, material_point_positions, sample_pro
 
 __all__ = ["EulerianStencilTransformer", "FrameworkState", "LagrangianStencilTransformer"]
 
-TARGET_NAMES = ("h_next", "u_next")
 #: Most points a framework lays on one profile (a mistyped dx must not exhaust memory).
 MAX_POINTS = 10_000_000
 

@@ -114,7 +114,7 @@ def mass_drift(pred: CollapseTrajectory) -> float:
     return float(np.max(np.abs(mass - mass[0])) / mass[0])
 
 
-def _scorer(error, needs_truth=True):
+def _scorer(error, name, needs_truth=True):
     def scorer(estimator, X, y=None) -> float:
         preds, truths = estimator._forecast_and_reference(X)
         if any(p.settings.get("rollout_status", "ok") != "ok" for p in preds):
@@ -123,15 +123,25 @@ def _scorer(error, needs_truth=True):
             return -float(np.mean([error(t, p) for t, p in zip(truths, preds, strict=True)]))
         return -float(np.mean([error(p) for p in preds]))
 
-    scorer.__name__ = f"neg_{error.__name__}_scorer"
+    scorer.__name__ = name
     scorer.__doc__ = (
-        f"Scorer for ``scoring=``: minus the mean :func:`{error.__name__}` over the "
-        "configurations X (``-inf`` if a rollout failed); ``(estimator, X, y=None)``."
+        f"Scorer for ``scoring=``: minus the mean :func:`{error.__name__}` over the\n"
+        "configurations X (``-inf`` if a rollout failed); ``(estimator, X, y=None)``.\n\n"
+        "Examples\n--------\n"
+        ">>> from sklearn.pipeline import make_pipeline\n"
+        ">>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,\n"
+        "...                         MultiquadricRBFRegressor)\n"
+        f">>> from skgranular.metrics import {name}\n"
+        ">>> pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02),\n"
+        "...     MultiquadricRBFRegressor(epsilon=30, n_centers=300, alpha=1e-2, random_state=0))\n"
+        ">>> f = CollapseForecaster(pipe, solver_dx=0.02, on_failure='flag').fit([0.5, 1.5])\n"
+        f">>> bool({name}(f, [1.0]) <= 0)\n"
+        "True\n"
     )
     return scorer
 
 
-rmse_scorer = _scorer(rollout_rmse)
-final_profile_scorer = _scorer(final_profile_error)
-runout_scorer = _scorer(runout_error)
-mass_drift_scorer = _scorer(mass_drift, needs_truth=False)
+rmse_scorer = _scorer(rollout_rmse, "rmse_scorer")
+final_profile_scorer = _scorer(final_profile_error, "final_profile_scorer")
+runout_scorer = _scorer(runout_error, "runout_scorer")
+mass_drift_scorer = _scorer(mass_drift, "mass_drift_scorer", needs_truth=False)
