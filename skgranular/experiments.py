@@ -28,6 +28,7 @@ from sklearn.preprocessing import StandardScaler
 from .forecaster import CollapseForecaster, RolloutWarning
 from .frameworks import EulerianStencilTransformer, LagrangianStencilTransformer
 from .metrics import final_profile_error, mass_drift, rollout_rmse, runout_error
+from .plotting import plot_rmse
 from .regressor import IllConditionedWarning, MultiquadricRBFRegressor
 from .scaling import column_width_from_aspect_ratio
 
@@ -443,17 +444,21 @@ def _figure_sensitivity(out, profiles, out_dir):
         truth = profiles[key][0][2]
         ax_a.plot(truth.x, truth.h[-1], "k", lw=2, label="solver")
         for ratio, pred, _ in profiles[key]:
-            ax_a.plot(pred.x, pred.h[-1], ls="--", label=f"{label} = 1/{1 / ratio:.0f}")
+            label_k = f"{label} = 1/{1 / ratio:.0f}"
+            failed = pred.settings["rollout_status"] != "ok"
+            if failed:  # the last good profile, at the time the guard stopped it
+                label_k += f" (stopped at t = {pred.t[-1]:.2f})"
+            ax_a.plot(pred.x, pred.h[-1], ls=":" if failed else "--", label=label_k)
         ax_a.set_xlabel("x")
         ax_a.set_ylabel("h (final)")
         ax_a.legend(fontsize=7)
         ratios = [r[key + ("_over_l0" if key == "dx" else "_over_t_end")] for r in out[key]]
-        rmse = [np.nan if r["rmse"] is None else r["rmse"] for r in out[key]]
-        ax_b.loglog(ratios, rmse, "o-")
-        ax_b.axhline(0.01, color="grey", ls=":", label="RMSE/h0 = 0.01")
-        ax_b.set_xlabel(label)
-        ax_b.set_ylabel("RMSE / h0 (eq. 18)")
-        ax_b.legend(fontsize=7)
+        plot_rmse(ratios, [r["rmse"] for r in out[key]], label=label, ax=ax_b)
+        failed_at = [x for x, r in zip(ratios, out[key], strict=True) if r["rmse"] is None]
+        if failed_at:
+            top = ax_b.get_ylim()[1]
+            ax_b.plot(failed_at, [top] * len(failed_at), "rx", label="rollout failed")
+            ax_b.legend(fontsize=7)
         fig.suptitle(f"Fig. {fig_no}: sensitivity to {key}, A = 2, Eulerian")
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, fname), dpi=110)
