@@ -74,22 +74,11 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     import warnings
 
     import joblib
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
 
-    from .forecaster import CollapseForecaster
-    from .frameworks import EulerianStencilTransformer, LagrangianStencilTransformer
+    from .forecaster import CollapseForecaster, rbf_pipeline
     from .io import load_profiles
-    from .regressor import MultiquadricRBFRegressor
 
-    stencil = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
-    pipe = make_pipeline(
-        stencil[args.framework](dx=args.dx, dt=args.dt),
-        StandardScaler(),
-        MultiquadricRBFRegressor(
-            epsilon=args.epsilon, n_centers=args.n_centers, alpha=args.alpha, random_state=0
-        ),
-    )
+    pipe = rbf_pipeline(args.framework, args.dx, args.dt, args.epsilon, args.n_centers, args.alpha)
     configs = [load_profiles(p, h0=args.h0) for p in args.trajectories or []]
     configs += list(args.aspect_ratios or [])
     if not configs:

@@ -22,14 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
-from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import StandardScaler
 
-from .forecaster import CollapseForecaster, RolloutWarning
-from .frameworks import EulerianStencilTransformer, LagrangianStencilTransformer
+from .forecaster import FRAMEWORKS, CollapseForecaster, RolloutWarning, rbf_pipeline
 from .metrics import final_profile_error, mass_drift, rollout_rmse, runout_error
 from .plotting import plot_rmse
-from .regressor import IllConditionedWarning, MultiquadricRBFRegressor
+from .regressor import IllConditionedWarning
 from .scaling import column_width_from_aspect_ratio
 
 __all__ = [
@@ -45,7 +42,6 @@ TRAIN = [0.5, 1.5]
 VALIDATE = [0.625, 1.125]
 TEST = [0.75, 1.0, 1.25]
 SENSITIVITY_TRAIN = [1.5, 2.5]
-FRAMEWORKS = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
 
 
 @dataclass(frozen=True)
@@ -125,14 +121,6 @@ class ExperimentSettings:
         )
 
 
-def _pipeline(framework: str, dx: float, dt: float, n_centers: int, epsilon=10.0, alpha=1e-4):
-    return make_pipeline(
-        FRAMEWORKS[framework](dx=dx, dt=dt),
-        StandardScaler(),
-        MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n_centers, alpha=alpha, random_state=0),
-    )
-
-
 def _forecaster(pipe, settings: ExperimentSettings, memory, **kwargs) -> CollapseForecaster:
     return CollapseForecaster(
         pipe, solver_dx=settings.solver_dx, memory=memory, on_failure="flag", **kwargs
@@ -157,8 +145,8 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
 
     Returns the best parameters, the best score and the whole table of mean scores.
     """
-    base = _forecaster(_pipeline(framework, settings.dx, settings.dt, settings.n_centers),
-                       settings, memory)  # fmt: skip
+    pipe = rbf_pipeline(framework, settings.dx, settings.dt, n_centers=settings.n_centers)
+    base = _forecaster(pipe, settings, memory)
     step = "pipeline__multiquadricrbfregressor__"
     grid = {step + "epsilon": list(settings.epsilons), step + "alpha": list(settings.alphas)}
     X = TRAIN + VALIDATE
@@ -193,8 +181,8 @@ def _summary(truth, pred) -> dict:
 
 
 def _fitted(framework, settings, params, memory):
-    pipe = _pipeline(framework, settings.dx, settings.dt, settings.n_centers,
-                     params["epsilon"], params["alpha"])  # fmt: skip
+    pipe = rbf_pipeline(framework, settings.dx, settings.dt, params["epsilon"],
+                        settings.n_centers, params["alpha"])  # fmt: skip
     forecaster = _forecaster(pipe, settings, memory)
     start = time.perf_counter()
     with _quiet():
@@ -256,7 +244,8 @@ def sensitivity(settings: ExperimentSettings, params: dict, memory=None, out_dir
 
     def run(dx, dt):
         solver_dx = min(settings.solver_dx, dx / 2)
-        pipe = _pipeline("eulerian", dx, dt, settings.n_centers, params["epsilon"], params["alpha"])
+        pipe = rbf_pipeline("eulerian", dx, dt, params["epsilon"], settings.n_centers,
+                            params["alpha"])  # fmt: skip
         forecaster = CollapseForecaster(pipe, solver_dx=solver_dx, memory=memory,
                                         on_failure="flag")  # fmt: skip
         with _quiet():

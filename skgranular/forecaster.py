@@ -118,12 +118,28 @@ def _rollout_predictor(pipe: Pipeline):
     return _CheckedPipeline(funcs)
 
 
-def _default_pipeline() -> Pipeline:
+FRAMEWORKS = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
+
+
+def rbf_pipeline(
+    framework: str = "eulerian",
+    dx: float = 0.01,
+    dt: float = 0.005,
+    epsilon: float = 10.0,
+    n_centers: int = 10_000,
+    alpha: float = 1e-4,
+) -> Pipeline:
+    """``stencil -> StandardScaler -> MultiquadricRBFRegressor(random_state=0)``; the
+    defaults are the paper's setup with epsilon and alpha from the grid search."""
     return make_pipeline(
-        EulerianStencilTransformer(),
+        FRAMEWORKS[framework](dx=dx, dt=dt),
         StandardScaler(),
-        MultiquadricRBFRegressor(epsilon=10.0, n_centers=10_000, alpha=1e-4, random_state=0),
+        MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n_centers, alpha=alpha, random_state=0),
     )
+
+
+def _default_pipeline() -> Pipeline:
+    return rbf_pipeline()
 
 
 class CollapseForecaster(BaseEstimator):

@@ -46,7 +46,12 @@ from sklearn.base import BaseEstimator, TransformerMixin
 from sklearn.utils import check_scalar
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-from .trajectory import CollapseTrajectory, material_point_positions, sample_profiles
+from .trajectory import (
+    CollapseTrajectory,
+    material_point_mass,
+    material_point_positions,
+    sample_profiles,
+)
 
 __all__ = ["EulerianStencilTransformer", "FrameworkState", "LagrangianStencilTransformer"]
 
@@ -688,11 +693,7 @@ class LagrangianStencilTransformer(_StencilTransformer):
                 "not observed; use dx >= the spacing of the data."
             )
         times, h, u = resample_times(traj, self.dt)
-        x0 = self.seeds(traj.column_width)
-        dxs = traj.dx
-        faces = traj.x[0] - 0.5 * dxs + dxs * np.arange(traj.x.size + 1)
-        cum0 = np.concatenate(([0.0], np.cumsum(traj.h[0] * dxs)))
-        mass = np.interp(x0, faces, cum0)
+        mass = material_point_mass(traj.x, traj.h[0], self.seeds(traj.column_width))
         px = material_point_positions(traj.x, h, mass)
         ph = sample_profiles(traj.x, h, px)
         pu = sample_profiles(traj.x, u, px, odd=True)

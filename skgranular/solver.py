@@ -45,7 +45,12 @@ from .scaling import (
     aspect_ratio_from_width,
     column_width_from_aspect_ratio,
 )
-from .trajectory import CollapseTrajectory, material_point_positions, sample_profiles
+from .trajectory import (
+    CollapseTrajectory,
+    material_point_mass,
+    material_point_positions,
+    sample_profiles,
+)
 
 __all__ = ["DomainTooShortError", "front_position_exact", "simulate_collapse", "simulate_flow"]
 
@@ -127,8 +132,8 @@ def _mirror(i: int, m: int) -> int:
 
 @njit(cache=True)
 def _rhs_compiled(h, q, m, dx, locked, use_lock, dh, dq, u, sh, su):
-    """L(U) of the HLL-MUSCL scheme on cells [0, m); the compiled twin of
-    :meth:`_FiniteVolumeCollapse._rhs`.  Returns the largest wave speed."""
+    """L(U) of the HLL-MUSCL scheme on cells [0, m) into dh, dq; the compiled twin of
+    :meth:`_FiniteVolumeCollapse._rhs`."""
     for i in range(m):
         u[i] = q[i] / h[i] if h[i] > DRY_DEPTH else 0.0
     # half-slopes of cells -1 .. m, stored at offset 1; ghosts mirror h and negate u
@@ -145,7 +150,6 @@ def _rhs_compiled(h, q, m, dx, locked, use_lock, dh, dq, u, sh, su):
         a = sgn_c * u[ic] - sgn_m * u[im]
         b = sgn_p * u[ip] - sgn_c * u[ic]
         su[i + 1] = 0.5 * (0.0 if a * b <= 0.0 else (a if abs(a) < abs(b) else b))
-    lam = 0.0
     rdx = 1.0 / dx
     fm_prev = 0.0
     fq_prev = 0.0
@@ -188,13 +192,11 @@ def _rhs_compiled(h, q, m, dx, locked, use_lock, dh, dq, u, sh, su):
             # limiter kink at a heap's crest cannot exceed the friction
             f_mass = 0.0
             f_mom = 0.25 * (h[il] * h[il] + h[ir] * h[ir])
-        lam = max(lam, -sl, sr)
         if k > 0:
             dh[k - 1] = -(f_mass - fm_prev) * rdx
             dq[k - 1] = -(f_mom - fq_prev) * rdx
         fm_prev = f_mass
         fq_prev = f_mom
-    return lam
 
 
 @njit(cache=True)
@@ -278,13 +280,13 @@ class _FiniteVolumeCollapse:
     is vectorised over the active part of the grid (the wet cells plus a margin).
     """
 
-    def __init__(self, h0: np.ndarray, dx: float, friction: bool, cfl: float) -> None:
-        self.n = h0.size
+    def __init__(self, h: np.ndarray, q: np.ndarray, dx: float, friction: bool) -> None:
+        # works on the caller's arrays in place, like the compiled twin
+        self.n = h.size
         self.dx = dx
         self.friction = friction
-        self.cfl = cfl
-        self.h = h0.astype(float).copy()
-        self.q = np.zeros_like(self.h)
+        self.h = h
+        self.q = q
 
     # The right-hand side L(U) of dU/dt = L(U) on cells [0, m)
     def _rhs(self, h: np.ndarray, q: np.ndarray, locked: np.ndarray | None):
@@ -339,9 +341,8 @@ class _FiniteVolumeCollapse:
             # static interface: pressure of the unreconstructed cell averages, so a
             # limiter kink at a heap's crest cannot exceed the friction
             f_mom[locked] = 0.25 * (hc[:-1][locked] ** 2 + hc[1:][locked] ** 2)
-        lam = float(np.max(np.abs(np.concatenate((sl, sr)))))
         rdx = 1.0 / self.dx
-        return -(f_mass[1:] - f_mass[:-1]) * rdx, -(f_mom[1:] - f_mom[:-1]) * rdx, lam
+        return -(f_mass[1:] - f_mass[:-1]) * rdx, -(f_mom[1:] - f_mom[:-1]) * rdx
 
     def max_speed(self, m: int) -> float:
         h = self.h[:m]
@@ -367,11 +368,11 @@ class _FiniteVolumeCollapse:
             locked = rest_p[:-1] & rest_p[1:] & (np.abs(np.diff(h_p)) <= self.dx)
             if not locked.any():
                 locked = None
-        dh, dq, _ = self._rhs(h0, q0, locked)
+        dh, dq = self._rhs(h0, q0, locked)
         h1 = h0 + dt * dh
         q1 = q0 + dt * dq
         np.maximum(h1, 0.0, out=h1)  # only round-off can make it negative
-        dh, dq, _ = self._rhs(h1, q1, locked)
+        dh, dq = self._rhs(h1, q1, locked)
         h2 = 0.5 * (h0 + h1 + dt * dh)
         q2 = 0.5 * (q0 + q1 + dt * dq)
         np.maximum(h2, 0.0, out=h2)
@@ -387,9 +388,7 @@ class _FiniteVolumeCollapse:
 
 def _advance_numpy(h, q, dx, cfl, friction, t, t_target):
     """Reference twin of :func:`_advance_compiled` in plain numpy (slower)."""
-    scheme = _FiniteVolumeCollapse(h, dx, friction, cfl)
-    scheme.h = h
-    scheme.q = q
+    scheme = _FiniteVolumeCollapse(h, q, dx, friction)
     n_steps = 0
     while t < t_target:
         m = scheme.active_cells()
@@ -477,6 +476,27 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine)
     q_out = np.array(qs)
     u_out = np.divide(q_out, h_out, out=np.zeros_like(q_out), where=h_out > DRY_DEPTH)
     return np.array(times), h_out, u_out, t_rest, n_steps, wall_time
+
+
+def _settings(dx, cfl, friction, output_interval, t_end, n_cells, n_material_points,
+              max_time, n_steps, wall_time, engine, **extra) -> dict:  # fmt: skip
+    """Every setting a run used, stored with its trajectory."""
+    return {
+        "solver": "HLL-MUSCL-SSPRK2",
+        "dx": dx,
+        "cfl": cfl,
+        "friction": bool(friction),
+        "output_interval": output_interval,
+        "t_end": t_end,
+        "domain_length": n_cells * dx,
+        "n_cells": int(n_cells),
+        "n_material_points": n_material_points,
+        **extra,
+        "max_time": max_time,
+        "n_steps": n_steps,
+        "wall_time": wall_time,
+        "engine": engine,
+    }
 
 
 def _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_material_points):
@@ -585,21 +605,10 @@ def simulate_flow(
     )
     x = (np.arange(h0.size) + 0.5) * dx
     wet_extent = float((np.flatnonzero(h0 > 0)[-1] + 1) * dx)
-    settings = {
-        "solver": "HLL-MUSCL-SSPRK2",
-        "dx": dx,
-        "cfl": cfl,
-        "friction": bool(friction),
-        "output_interval": output_interval,
-        "t_end": t_end,
-        "domain_length": h0.size * dx,
-        "n_cells": int(h0.size),
-        "n_material_points": n_material_points,
-        "max_time": max_time,
-        "n_steps": n_steps,
-        "wall_time": wall_time,
-        "engine": engine,
-    }
+    settings = _settings(
+        dx, cfl, friction, output_interval, t_end, h0.size, n_material_points, max_time,
+        n_steps, wall_time, engine,
+    )  # fmt: skip
     return _trajectory(x, t, h, u, wet_extent, None, settings, t_rest, n_material_points)
 
 
@@ -742,29 +751,9 @@ def simulate_collapse(
         max_time=max_time,
         engine=engine,
     )
-    settings = {
-        "solver": "HLL-MUSCL-SSPRK2",
-        "dx": dx,
-        "cfl": cfl,
-        "friction": bool(friction),
-        "output_interval": output_interval,
-        "t_end": t_end,
-        "domain_length": n_cells * dx,
-        "n_cells": n_cells,
-        "n_material_points": n_material_points,
-        "internal_friction_angle": internal_friction_angle,
-        "basal_friction_angle": basal_friction_angle,
-        "max_time": max_time,
-        "n_steps": n_steps,
-        "wall_time": wall_time,
-        "engine": engine,
-    }
+    settings = _settings(
+        dx, cfl, friction, output_interval, t_end, n_cells, n_material_points, max_time,
+        n_steps, wall_time, engine, internal_friction_angle=internal_friction_angle,
+        basal_friction_angle=basal_friction_angle,
+    )  # fmt: skip
     return _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_material_points)
-
-
-def material_point_mass(x: np.ndarray, h: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """Cumulative mass between the wall and each of ``positions`` for one profile."""
-    dx = x[1] - x[0]
-    faces = np.concatenate(([x[0] - 0.5 * dx], x + 0.5 * dx))
-    cum = np.concatenate(([0.0], np.cumsum(h * dx)))
-    return np.interp(positions, faces, cum)

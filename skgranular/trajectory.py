@@ -18,6 +18,15 @@ import numpy as np
 __all__ = ["CollapseTrajectory", "material_point_positions", "sample_profiles"]
 
 
+def material_point_mass(x: np.ndarray, h: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Cumulative mass between the wall and each of ``positions`` for one cell-averaged
+    profile ``h`` on cell centres ``x``: the inverse of :func:`material_point_positions`."""
+    dx = x[1] - x[0]
+    faces = np.concatenate(([x[0] - 0.5 * dx], x + 0.5 * dx))
+    cum = np.concatenate(([0.0], np.cumsum(h * dx)))
+    return np.interp(positions, faces, cum)
+
+
 def material_point_positions(
     x: np.ndarray, h: np.ndarray, mass_coordinate: np.ndarray
 ) -> np.ndarray:
