@@ -1,6 +1,6 @@
 """skgranular: data-driven modelling of granular column collapse, the scikit-learn way."""
 
-from .forecaster import CollapseForecaster, RolloutError, RolloutWarning
+from .forecaster import CollapseForecaster
 from .frameworks import (
     EulerianStencilTransformer,
     FrameworkState,
@@ -8,6 +8,7 @@ from .frameworks import (
 )
 from .io import load_profiles
 from .regressor import IllConditionedWarning, MultiquadricRBFRegressor
+from .rollout import RolloutError, RolloutWarning
 from .scaling import (
     aspect_ratio_from_width,
     column_width_from_aspect_ratio,

@@ -60,7 +60,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments import reproduce
 
     results = reproduce(
-        quick=not args.full, out_dir=args.output_dir, memory=args.cache, log=_log(args)
+        full=args.full, output_dir=args.output_dir, memory=args.memory, log=_log(args)
     )
     if not args.quiet:
         from .experiments import results_table
@@ -83,7 +83,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     configs += list(args.aspect_ratios or [])
     if not configs:
         raise ValueError("give --aspect-ratios or --trajectories to learn from")
-    forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.cache)
+    forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
     log = _log(args)
     if log:
         log(f"fitting on {len(configs)} configuration(s) ...")
@@ -117,6 +117,10 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from .defaults import PIPELINE_DEFAULTS as D
+    from .frameworks import FRAMEWORKS
+
+    memory_help = "folder to cache simulations in (it holds pickles: use one only you write to)"
     parser = argparse.ArgumentParser(
         prog="skgranular", description="Data-driven modelling of granular column collapse."
     )
@@ -136,27 +140,35 @@ def _parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=_cmd_simulate)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's experiments (Figs. 3-6)")
-    rep.add_argument("--full", action="store_true",
-                     help="the paper's sizes (several minutes) instead of the quick mode")  # fmt: skip
+    rep.add_argument(
+        "--full", action="store_true", help="the paper's sizes (minutes) instead of quick mode"
+    )
     rep.add_argument("--output-dir", default="paper-results", help="folder for figures, tables")
-    rep.add_argument("--cache", default=None, help="folder to cache simulations in")
+    rep.add_argument("--memory", default=None, help=memory_help)
     rep.add_argument("--quiet", action="store_true", help="print nothing but errors")
     rep.set_defaults(func=_cmd_reproduce)
 
     fit = sub.add_parser("fit", help="fit a forecaster and save it with joblib")
     fit.add_argument("--aspect-ratios", type=float, nargs="+", help="columns to simulate")
-    fit.add_argument("--trajectories", nargs="+",
-                     help="profiles to learn from: .npz trajectories or .csv/.npz profiles")  # fmt: skip
-    fit.add_argument("--h0", type=float, default=None,
-                     help="initial column height of dimensional profiles (scaled by eq. 3)")  # fmt: skip
-    fit.add_argument("--framework", choices=["eulerian", "lagrangian"], default="eulerian")
-    fit.add_argument("--dx", type=float, default=0.01)
-    fit.add_argument("--dt", type=float, default=0.005)
-    fit.add_argument("--epsilon", type=float, default=10.0)
-    fit.add_argument("--alpha", type=float, default=1e-4)
-    fit.add_argument("--n-centers", type=int, default=10_000)
+    fit.add_argument(
+        "--trajectories",
+        nargs="+",
+        help="profiles to learn from: .npz trajectories or .csv/.npz profiles",
+    )
+    fit.add_argument(
+        "--h0",
+        type=float,
+        default=None,
+        help="initial column height of dimensional profiles (scaled by eq. 3)",
+    )
+    fit.add_argument("--framework", choices=sorted(FRAMEWORKS), default=D["framework"])
+    fit.add_argument("--dx", type=float, default=D["dx"])
+    fit.add_argument("--dt", type=float, default=D["dt"])
+    fit.add_argument("--epsilon", type=float, default=D["epsilon"])
+    fit.add_argument("--alpha", type=float, default=D["alpha"])
+    fit.add_argument("--n-centers", type=int, default=D["n_centers"])
     fit.add_argument("--solver-dx", type=float, default=0.005)
-    fit.add_argument("--cache", default=None, help="folder to cache simulations in")
+    fit.add_argument("--memory", default=None, help=memory_help)
     fit.add_argument("--output", required=True, help="where to write the fitted model")
     fit.add_argument("--quiet", action="store_true", help="print nothing but errors")
     fit.set_defaults(func=_cmd_fit)

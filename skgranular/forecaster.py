@@ -1,136 +1,71 @@
-"""CollapseForecaster: a fitted one-step pipeline rolled out with guards (paper Fig. 2).
+"""CollapseForecaster: a fitted one-step pipeline, rolled out with guards (paper Fig. 2).
 
-The forecaster wraps a scikit-learn pipeline whose first step is a stencil
-transformer (the framework) and whose last step is a regressor.  ``fit`` takes
-*configurations* (trajectories, or aspect ratios that the bundled solver
-simulates), collects their site rows at the framework's ``dx`` and ``dt`` and fits
-a clone of the pipeline; ``predict`` rolls the learned map out from each new
-configuration's initial column; ``score`` is minus the RMSE of eq. 18, so that
-:class:`~sklearn.model_selection.GridSearchCV` tunes epsilon, the number of
-centres, ``dx`` and ``dt`` as it is.
-
-Given targets ``y``, ``fit(X, y)`` instead reads ``X`` as site rows (what
-``collect`` returns) and the forecaster is the pipeline itself: ``predict`` and
-``score`` then work row by row.  That is also how scikit-learn's conformance checks
-exercise it.
+The estimator is thin: parameters, ``fit``, ``predict`` and ``score``.  The rollout
+loop is :func:`skgranular.rollout.roll_out`, the guards are in
+:mod:`skgranular.guards`, the errors in :mod:`skgranular.metrics`, and
+configurations are validated and solved by :mod:`skgranular.configurations`.
 """
 
 from __future__ import annotations
 
-import math
-import numbers
-import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
-import numpy as np
-from joblib import Memory, Parallel, delayed
+from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 from sklearn.metrics import r2_score
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
-from sklearn.utils import check_scalar
 from sklearn.utils.validation import check_is_fitted
 
-from .frameworks import (
-    EulerianStencilTransformer,
-    FrameworkState,
-    LagrangianStencilTransformer,
-    _material_to_fixed,
-    _StencilTransformer,
-)
-from .metrics import rollout_rmse
+from ._validation import check_choice, check_params, check_real
+from .configurations import check_configurations, solve_configurations
+from .defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
+from .frameworks import FRAMEWORKS
+from .guards import DEFAULT_GUARDS, GuardLimits
+from .metrics import rollout_rmse, score_forecasts
 from .regressor import MultiquadricRBFRegressor
-from .scaling import column_width_from_aspect_ratio
-from .solver import simulate_collapse
+from .rollout import framework_of, roll_out
 from .trajectory import CollapseTrajectory
 
-__all__ = ["CollapseForecaster", "RolloutError", "RolloutWarning"]
+__all__ = ["CollapseForecaster", "rbf_pipeline"]
 
-#: End time of a rollout when nothing else says: the collapse time of the model
-#: (a column of any width stops at t = 2 in scaled units; Kerswell 2005).
-DEFAULT_END_TIME = 2.0
-
-
-class RolloutError(RuntimeError):
-    """A rollout went wrong: non-finite values, negative heights, mass drift or
-    runaway growth.  The message names the configuration, the step and the cause.
-
-    Examples
-    --------
-    >>> from skgranular import RolloutError
-    >>> issubclass(RolloutError, RuntimeError)
-    True
-    """
-
-
-class RolloutWarning(UserWarning):
-    """A rollout was stopped early and returned flagged (``on_failure="flag"``).
-
-    Examples
-    --------
-    >>> import warnings
-    >>> from skgranular import RolloutWarning
-    >>> with warnings.catch_warnings():
-    ...     warnings.simplefilter("error", RolloutWarning)  # make flagged rollouts fatal
-    """
-
-
-class _CheckedPipeline:
-    """The prediction of a fitted pipeline of known steps, without scikit-learn's
-    input checks at every step: the rollout makes the rows itself and checks the
-    state once per step, and the checks would cost a third of its time.  Same
-    arithmetic as the steps' own methods, so the same numbers."""
-
-    def __init__(self, funcs):
-        self.funcs = funcs
-
-    def predict(self, rows):
-        out = rows
-        for func in self.funcs:
-            out = func(out)
-        return out
-
-
-def _standardise(scaler: StandardScaler, X: np.ndarray) -> np.ndarray:
-    X = X.copy()
-    if scaler.with_mean:
-        X -= scaler.mean_
-    if scaler.with_std:
-        X /= scaler.scale_
-    return X
-
-
-def _rollout_predictor(pipe: Pipeline):
-    """A fast twin of ``pipe.predict`` if every step is of a known kind, else ``pipe``."""
-    steps = [step for _, step in pipe.steps if step not in (None, "passthrough")]
-    funcs = []
-    for k, step in enumerate(steps):
-        last = k == len(steps) - 1
-        if isinstance(step, _StencilTransformer) and not last:
-            funcs.append(step._features)
-        elif type(step) is StandardScaler and not last and not hasattr(step, "feature_names_in_"):
-            funcs.append(lambda X, s=step: _standardise(s, X))
-        elif type(step) is MultiquadricRBFRegressor and last:
-            funcs.append(step._predict_checked)
-        else:
-            return pipe
-    return _CheckedPipeline(funcs)
-
-
-FRAMEWORKS = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
+_D = PIPELINE_DEFAULTS
 
 
 def rbf_pipeline(
-    framework: str = "eulerian",
-    dx: float = 0.01,
-    dt: float = 0.005,
-    epsilon: float = 10.0,
-    n_centers: int = 10_000,
-    alpha: float = 1e-4,
+    framework: str = _D["framework"],
+    dx: float = _D["dx"],
+    dt: float = _D["dt"],
+    epsilon: float = _D["epsilon"],
+    n_centers: int = _D["n_centers"],
+    alpha: float = _D["alpha"],
 ) -> Pipeline:
-    """``stencil -> StandardScaler -> MultiquadricRBFRegressor(random_state=0)``; the
-    defaults are the paper's setup with epsilon and alpha from the grid search."""
+    """``framework -> StandardScaler -> MultiquadricRBFRegressor(random_state=0)``.
+
+    The defaults (:data:`skgranular.defaults.PIPELINE_DEFAULTS`) are the paper's
+    setup with epsilon and alpha from this project's grid search.
+
+    Parameters
+    ----------
+    framework : str, default="eulerian"
+        A name in :data:`skgranular.frameworks.FRAMEWORKS`.
+    dx, dt : float, default=0.01, 0.005
+        The framework's spacing and time step.
+    epsilon, n_centers, alpha
+        The regressor's shape parameter, number of centres and ridge term.
+
+    Returns
+    -------
+    Pipeline
+
+    Examples
+    --------
+    >>> from skgranular.forecaster import rbf_pipeline
+    >>> [name for name, _ in rbf_pipeline("lagrangian").steps]
+    ['lagrangianstenciltransformer', 'standardscaler', 'multiquadricrbfregressor']
+    """
+    check_choice("framework", framework, tuple(FRAMEWORKS))
     return make_pipeline(
         FRAMEWORKS[framework](dx=dx, dt=dt),
         StandardScaler(),
@@ -138,32 +73,43 @@ def rbf_pipeline(
     )
 
 
-def _default_pipeline() -> Pipeline:
-    return rbf_pipeline()
-
-
 class CollapseForecaster(BaseEstimator):
     """Forecast granular column collapses with a learned one-step map.
+
+    ``fit`` takes *configurations* (trajectories, or aspect ratios that the bundled
+    solver simulates), collects their site rows at the framework's ``dx`` and ``dt``
+    and fits a clone of the pipeline; ``predict`` rolls the learned map out from
+    each new configuration's initial column; ``score`` is minus the RMSE of eq. 18,
+    so :class:`~sklearn.model_selection.GridSearchCV` tunes epsilon, the number of
+    centres, ``dx`` and ``dt`` as it is.
+
+    *Row mode*: given targets ``y``, ``fit(X, y)`` reads ``X`` as site rows (what
+    ``collect`` returns) and the forecaster is the pipeline itself: ``predict``
+    returns one-step predictions and ``score`` their R^2.  It exists so that
+    scikit-learn's conformance checks, which pass arrays with targets, exercise
+    the estimator, and it serves one-step evaluation.
 
     Parameters
     ----------
     pipeline : Pipeline, default=None
-        First step a stencil transformer (:class:`EulerianStencilTransformer` or
-        :class:`LagrangianStencilTransformer`), last step a regressor with two
-        outputs.  ``None`` uses the paper's setup: Eulerian stencils at
-        ``dx=0.01, dt=0.005``, a :class:`StandardScaler` and
+        First step a framework (:class:`EulerianStencilTransformer`,
+        :class:`LagrangianStencilTransformer` or any registered
+        :class:`~skgranular.frameworks.StencilFramework`), last step a regressor
+        with two outputs.  ``None`` uses :func:`~skgranular.forecaster.rbf_pipeline`:
+        Eulerian stencils at ``dx=0.01, dt=0.005``, a :class:`StandardScaler` and
         ``MultiquadricRBFRegressor(epsilon=10, n_centers=10_000, alpha=1e-4,
-        random_state=0)`` (epsilon and alpha chosen by grid search, see the docs).
-        A pipeline that is already fitted can be used without calling ``fit``.
+        random_state=0)``.  A pipeline that is already fitted can be used without
+        calling ``fit``.
     t_end : float, default=None
         End time of the rollouts.  ``None``: the time the training trajectories
         came to rest (the last of them), or 2.0, the model's collapse time, for a
-        wrapped pipeline.
+        wrapped pipeline or in row mode.
     solver_dx : float, default=0.005
         Cell size of the bundled solver for configurations given as aspect
         ratios (at most the framework's ``dx``).
     memory : str, path or joblib.Memory, default=None
-        Cache the simulations there (``None``: no caching).
+        Cache the simulations there (``None``: no caching).  The cache holds
+        pickles, which run code when read: use a folder only you write to.
     n_jobs : int, default=None
         Simulations and rollouts of several configurations run in parallel
         through joblib (``None`` means 1 unless in a ``parallel_config`` context).
@@ -182,6 +128,10 @@ class CollapseForecaster(BaseEstimator):
     max_speed : float, default=5.0
         Largest speed before growth counts as runaway (the model's fastest
         front moves at 2).
+    extra_guards : sequence of callables, default=None
+        Checks of your own, run after the built-in ones at every step: each takes
+        a :class:`skgranular.guards.RolloutStep` and returns the cause of a
+        failure as a string, or None.
 
     Attributes
     ----------
@@ -198,9 +148,13 @@ class CollapseForecaster(BaseEstimator):
     n_features_in_ : int
         Width of the site rows.
 
+    See Also
+    --------
+    skgranular.rollout.roll_out : the rollout loop.
+    skgranular.metrics.rmse_scorer : the same score as ``score``, for ``scoring=``.
+
     Examples
     --------
-    >>> import warnings
     >>> from sklearn.pipeline import make_pipeline
     >>> from sklearn.preprocessing import StandardScaler
     >>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,
@@ -229,6 +183,7 @@ class CollapseForecaster(BaseEstimator):
         negative_tolerance: float = 0.05,
         max_height: float = 2.0,
         max_speed: float = 5.0,
+        extra_guards: Sequence[Callable] | None = None,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -240,99 +195,36 @@ class CollapseForecaster(BaseEstimator):
         self.negative_tolerance = negative_tolerance
         self.max_height = max_height
         self.max_speed = max_speed
+        self.extra_guards = extra_guards
 
-    # -- validation --------------------------------------------------------------
     def _check_params(self) -> None:
-        if self.on_failure not in ("raise", "flag"):
-            raise ValueError(f"on_failure must be 'raise' or 'flag', got {self.on_failure!r}.")
-        for name in (
-            "solver_dx",
-            "mass_tolerance",
-            "negative_tolerance",
-            "max_height",
-            "max_speed",
-        ):
-            value = getattr(self, name)
-            check_scalar(value, name, numbers.Real, min_val=0, include_boundaries="neither")
-            if not math.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value!r}.")
+        check_choice("on_failure", self.on_failure, ("raise", "flag"))
+        check_params(
+            self, ("solver_dx", "mass_tolerance", "negative_tolerance", "max_height", "max_speed")
+        )
         if self.t_end is not None:
-            check_scalar(self.t_end, "t_end", numbers.Real, min_val=0, include_boundaries="neither")
+            check_real(self.t_end, "t_end")
+        for k, guard in enumerate(self.extra_guards or ()):
+            if not callable(guard):
+                raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
 
     def _template(self) -> Pipeline:
-        pipe = _default_pipeline() if self.pipeline is None else self.pipeline
+        pipe = rbf_pipeline() if self.pipeline is None else self.pipeline
         if not isinstance(pipe, Pipeline):
             raise TypeError(f"pipeline must be a sklearn Pipeline, got {type(pipe).__name__}.")
+        framework_of(pipe)
         return pipe
 
-    @staticmethod
-    def _stencil_of(pipe: Pipeline) -> _StencilTransformer:
-        first = pipe.steps[0][1]
-        if not isinstance(first, _StencilTransformer):
-            raise TypeError(
-                "the pipeline's first step must be an EulerianStencilTransformer or a "
-                f"LagrangianStencilTransformer, got {type(first).__name__}."
-            )
-        return first
-
-    @staticmethod
-    def _configurations(X) -> list:
-        """Validate configurations: trajectories or positive aspect ratios."""
-        if isinstance(X, CollapseTrajectory):
-            return [X]
-        if isinstance(X, np.ndarray):
-            if X.ndim != 1:
-                raise ValueError(
-                    "CollapseForecaster requires y to be passed, but the target y is None: a "
-                    f"{X.ndim}-D array X holds site rows, which need targets y. Give "
-                    "configurations as a list of trajectories or a 1-D array of aspect ratios."
-                )
-            X = X.tolist()
-        if isinstance(X, (str, bytes)) or not isinstance(X, Sequence):
-            raise TypeError(
-                "X must be a list of CollapseTrajectory or of aspect ratios, got "
-                f"{type(X).__name__}."
-            )
-        if len(X) == 0:
-            raise ValueError("X must hold at least one configuration, got none.")
-        configs = []
-        for k, item in enumerate(X):
-            if isinstance(item, CollapseTrajectory):
-                configs.append(item)
-            elif isinstance(item, numbers.Real) and not isinstance(item, bool):
-                if not (math.isfinite(item) and item > 0):
-                    raise ValueError(
-                        f"X[{k}] must be a positive finite aspect ratio, got {item!r}."
-                    )
-                configs.append(float(item))
-            else:
-                raise TypeError(
-                    f"X[{k}] must be a CollapseTrajectory or an aspect ratio, got "
-                    f"{type(item).__name__}."
-                )
-        return configs
-
-    # -- simulation --------------------------------------------------------------
-    def _simulator(self):
-        if self.memory is None:
-            return simulate_collapse
-        memory = self.memory if isinstance(self.memory, Memory) else Memory(self.memory, verbose=0)
-        return memory.cache(simulate_collapse)
-
-    def _solve(self, configs: list, stencil: _StencilTransformer) -> list[CollapseTrajectory]:
-        """Trajectories of the configurations; aspect ratios are simulated at an
-        output interval equal to the framework's dt."""
-        self._check_params()
-        simulate = self._simulator()
-        dx = min(float(self.solver_dx), float(stencil.dx))
-        jobs = [c for c in configs if not isinstance(c, CollapseTrajectory)]
-        solved = Parallel(n_jobs=self.n_jobs)(
-            delayed(simulate)(a, dx=dx, output_interval=float(stencil.dt)) for a in jobs
+    def _references(self, configs: list, pipe: Pipeline) -> list[CollapseTrajectory]:
+        framework = framework_of(pipe)
+        return solve_configurations(
+            configs,
+            dx=min(float(self.solver_dx), float(framework.dx)),
+            output_interval=float(framework.dt),
+            memory=self.memory,
+            n_jobs=self.n_jobs,
         )
-        it = iter(solved)
-        return [c if isinstance(c, CollapseTrajectory) else next(it) for c in configs]
 
-    # -- fitting -------------------------------------------------------------------
     def fit(self, X, y=None) -> CollapseForecaster:
         """Learn the one-step map.
 
@@ -340,7 +232,7 @@ class CollapseForecaster(BaseEstimator):
         ----------
         X : list of CollapseTrajectory or of aspect ratios, or array of site rows
             Configurations to learn from; aspect ratios are simulated with the
-            bundled solver.  With ``y``, site rows as made by ``collect``.
+            bundled solver.  With ``y`` (row mode), site rows as made by ``collect``.
         y : array-like of shape (n_rows, 2), default=None
             Targets of site rows; ``None`` when X holds configurations.
 
@@ -349,18 +241,16 @@ class CollapseForecaster(BaseEstimator):
         self : CollapseForecaster
         """
         self._check_params()
-        template = self._template()
-        stencil = self._stencil_of(template)
-        pipe = clone(template)
+        pipe = clone(self._template())
         if y is not None:
             pipe.fit(X, y)
             self.fit_mode_ = "rows"
             self.training_trajectories_ = []
             self.n_training_rows_ = len(y)
-            self.t_end_ = float(self.t_end) if self.t_end is not None else DEFAULT_END_TIME
+            self.t_end_ = float(self.t_end) if self.t_end is not None else COLLAPSE_TIME
         else:
-            trajs = self._solve(self._configurations(X), stencil)
-            rows, targets, _ = stencil.collect(trajs)
+            trajs = self._references(check_configurations(X), pipe)
+            rows, targets, _ = framework_of(pipe).collect(trajs)
             pipe.fit(rows, targets)
             self.fit_mode_ = "configurations"
             self.training_trajectories_ = trajs
@@ -387,189 +277,102 @@ class CollapseForecaster(BaseEstimator):
                 "This CollapseForecaster instance is not fitted yet, and its pipeline is not "
                 "fitted either. Call 'fit' with appropriate arguments before using it."
             ) from None
-        t_end = float(self.t_end) if self.t_end is not None else DEFAULT_END_TIME
-        return pipe, t_end
+        return pipe, float(self.t_end) if self.t_end is not None else COLLAPSE_TIME
 
-    # -- rollout -------------------------------------------------------------------
-    def _rollout(self, pipe, t_end, config, index) -> CollapseTrajectory:
-        stencil = self._stencil_of(pipe)
-        if isinstance(config, CollapseTrajectory):
-            state = stencil.initial_state(trajectory=config)
-            width, aspect = config.column_width, config.aspect_ratio
-            domain = config.x[-1] + 0.5 * config.dx
-        else:
-            width = column_width_from_aspect_ratio(config)
-            aspect = config
-            domain = width + 2.4 + 10 * stencil.dx
-            state = stencil.initial_state(width, domain_length=domain)
-        lagrangian = isinstance(stencil, LagrangianStencilTransformer)
-        n_grid = int(math.floor(domain / stencil.dx + 1e-6))
-        grid = (np.arange(n_grid) + 0.5) * stencil.dx
-        n_steps = max(int(round((t_end - state.t) / stencil.dt)), 1)
-        H = np.zeros((n_steps + 1, n_grid))
-        U = np.zeros_like(H)
-        points = np.zeros((n_steps + 1, state.x.size)) if lagrangian else None
-        ph, pu = (np.zeros_like(points), np.zeros_like(points)) if lagrangian else (None, None)
+    def _row_mode(self) -> bool:
+        return getattr(self, "fit_mode_", "configurations") == "rows"
 
-        def record(n, s: FrameworkState):
-            if lagrangian:
-                H[n], U[n] = _material_to_fixed(s.x, s.h, s.u, grid)
-                points[n], ph[n], pu[n] = s.x, s.h, s.u
-            else:
-                H[n], U[n] = s.h, s.u
-
-        record(0, state)
-        mass0 = H[0].sum() * stencil.dx
-        h_cap = self.max_height * max(float(H[0].max()), 1e-12)
-        cache: dict = {}
-        predictor = _rollout_predictor(pipe)
-        status, failed_step = "ok", None
-        label = f"A={aspect:g}" if aspect is not None else f"L={width:g}"
-        for n in range(1, n_steps + 1):
-            with np.errstate(all="ignore"):
-                new = stencil.step(state, predictor, cache=cache)
-            cause = self._diagnose(new, cache, H, n, record, mass0, h_cap, grid, lagrangian)
-            if cause is not None:
-                message = (
-                    f"rollout of configuration {index} ({label}) failed at step {n} "
-                    f"(t={new.t:.4g}): {cause}"
-                )
-                if self.on_failure == "raise":
-                    raise RolloutError(message)
-                warnings.warn(message + "; returning the steps before it.", RolloutWarning,
-                              stacklevel=3)  # fmt: skip
-                status, failed_step = cause, n
-                break
-            state = new
-        n_done = n_steps if failed_step is None else failed_step - 1
-        t = state.t - stencil.dt * np.arange(n_done, -1, -1)
-        t[0] = max(t[0], 0.0)
-        settings = {
-            "source": "CollapseForecaster",
-            "framework": type(stencil).__name__,
-            "dx": float(stencil.dx),
-            "dt": float(stencil.dt),
-            "t_end": float(t_end),
-            "rollout_status": status,
-            "rollout_failed_step": failed_step,
-        }
-        sl = slice(0, n_done + 1)
-        return CollapseTrajectory(
-            t=np.round(t, 12),
-            x=grid,
-            h=H[sl],
-            u=U[sl],
-            column_width=width,
-            aspect_ratio=aspect,
-            settings=settings,
-            material_x0=points[0] if lagrangian else None,
-            material_x=points[sl] if lagrangian else None,
-            material_h=ph[sl] if lagrangian else None,
-            material_u=pu[sl] if lagrangian else None,
-        )
-
-    def _diagnose(self, new, cache, H, n, record, mass0, h_cap, grid, lagrangian):
-        """Check one step; record it and return None if it is sound, else the cause."""
-        if not (
-            np.all(np.isfinite(new.h)) and np.all(np.isfinite(new.u)) and np.all(np.isfinite(new.x))
-        ):
-            return "non-finite heights or velocities (NaN or inf)"
-        heights = cache.get("heights")
-        wet = cache.get("wet")
-        if heights is not None and wet is not None and wet.any():
-            lowest = float(heights[wet].min())
-            if lowest < -self.negative_tolerance:
-                return (
-                    f"a predicted height of {lowest:.3g}, below zero by more than "
-                    f"negative_tolerance={self.negative_tolerance!r}"
-                )
-        if float(new.h.max()) > h_cap:
-            return f"runaway growth: height {new.h.max():.3g} exceeds {h_cap:.3g} (max_height)"
-        speed = float(np.abs(new.u).max())
-        if speed > self.max_speed:
-            return f"runaway growth: speed {speed:.3g} exceeds max_speed={self.max_speed!r}"
-        if lagrangian and new.x[-1] > grid[-1]:
-            return "material reached the end of the domain"
-        record(n, new)
-        if not lagrangian and H[n, -1] > 0.0:
-            return "material reached the end of the domain"
-        mass = H[n].sum() * (grid[1] - grid[0])
-        drift = abs(mass - mass0) / mass0
-        if drift > self.mass_tolerance:
-            return (
-                f"mass drifted by {100 * drift:.3g}%, beyond mass_tolerance={self.mass_tolerance!r}"
-            )
-        return None
-
-    def forecast(self, X) -> list[CollapseTrajectory]:
+    def predict(self, X):
         """Roll the learned map out for each configuration (paper Fig. 2).
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios
+        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
             Each rollout starts from the configuration's initial column sampled
-            at the framework's ``dx`` (a trajectory's first profile).
+            at the framework's ``dx`` (a trajectory's first profile).  In row mode,
+            site rows.
 
         Returns
         -------
-        list of CollapseTrajectory
-            One per configuration, on the framework's grid at every ``dt`` up to
-            ``t_end_``; ``settings["rollout_status"]`` is ``"ok"`` or the cause
-            of a failure.
+        list of CollapseTrajectory, or ndarray of shape (n_rows, 2) in row mode
+            One forecast per configuration, on the framework's grid at every
+            ``dt`` up to ``t_end_``; ``settings["rollout_status"]`` is ``"ok"`` or
+            the cause of a failure.
         """
         self._check_params()
         pipe, t_end = self._fitted()
-        configs = self._configurations(X)
+        if self._row_mode():
+            return pipe.predict(X)
+        configs = check_configurations(X)
+        limits = GuardLimits(
+            self.mass_tolerance, self.negative_tolerance, self.max_height, self.max_speed
+        )
+        guards = (*DEFAULT_GUARDS, *(self.extra_guards or ()))
         return Parallel(n_jobs=self.n_jobs)(
-            delayed(self._rollout)(pipe, t_end, c, k) for k, c in enumerate(configs)
+            delayed(roll_out)(
+                pipe,
+                c,
+                t_end=t_end,
+                limits=limits,
+                guards=guards,
+                on_failure=self.on_failure,
+                index=k,
+            )
+            for k, c in enumerate(configs)
         )
 
-    def predict(self, X):
-        """Forecasts of configurations, or one-step predictions of site rows.
+    def forecast_with_reference(self, X) -> tuple[list, list]:
+        """Forecasts of configurations and the trajectories to compare them with.
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
-            Site rows when the forecaster was fitted on rows (``fit(X, y)``).
+        X : list of CollapseTrajectory or of aspect ratios
 
         Returns
         -------
-        list of CollapseTrajectory, or ndarray of shape (n_rows, n_outputs)
+        forecasts : list of CollapseTrajectory
+            As :meth:`predict` returns them.
+        references : list of CollapseTrajectory
+            The given trajectories, or the bundled solver's solutions of the aspect
+            ratios (at ``solver_dx``, outputs every ``dt``).
+
+        Examples
+        --------
+        >>> from sklearn.pipeline import make_pipeline
+        >>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,
+        ...                         MultiquadricRBFRegressor)
+        >>> pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02),
+        ...     MultiquadricRBFRegressor(epsilon=30, n_centers=300, alpha=1e-2, random_state=0))
+        >>> f = CollapseForecaster(pipe, solver_dx=0.02, on_failure="flag").fit([0.5, 1.5])
+        >>> [forecast], [reference] = f.forecast_with_reference([0.5])
+        >>> forecast.aspect_ratio == reference.aspect_ratio == 0.5
+        True
         """
         pipe, _ = self._fitted()
-        if getattr(self, "fit_mode_", "configurations") == "rows":
-            return pipe.predict(X)
-        return self.forecast(X)
-
-    def _forecast_and_reference(self, X):
-        pipe, _ = self._fitted()
-        configs = self._configurations(X)
-        preds = self.forecast(configs)
-        truths = self._solve(configs, self._stencil_of(pipe))
-        return preds, truths
+        configs = check_configurations(X)
+        return self.predict(configs), self._references(configs, pipe)
 
     def score(self, X, y=None) -> float:
         """Minus the RMSE of heights over the whole process (eq. 18), over h0.
 
-        Averaged over the configurations X, each compared with its solution by
-        the bundled solver (or with the trajectory given).  ``-inf`` when a rollout
-        failed (with ``on_failure="flag"``).  Fitted on site rows, the R^2 of the
-        one-step predictions instead.
+        Averaged over the configurations X, each compared with its solution by the
+        bundled solver (or with the trajectory given) by
+        :func:`skgranular.metrics.rollout_rmse`: every step after the first, the
+        points wet at some time in either trajectory, heights in units of the
+        initial column height.  ``-inf`` when a rollout failed (with
+        ``on_failure="flag"``).  In row mode, the R^2 of the one-step predictions.
 
         Parameters
         ----------
         X : list of CollapseTrajectory or of aspect ratios, or array of site rows
         y : array-like, default=None
-            Targets of site rows; unused for configurations.
+            Targets of site rows (row mode); unused for configurations.
 
         Returns
         -------
         float
         """
         pipe, _ = self._fitted()
-        if getattr(self, "fit_mode_", "configurations") == "rows":
+        if self._row_mode():
             return float(r2_score(y, pipe.predict(X)))
-        preds, truths = self._forecast_and_reference(X)
-        if any(p.settings["rollout_status"] != "ok" for p in preds):
-            return -np.inf
-        return -float(np.mean([rollout_rmse(t, p) for t, p in zip(truths, preds, strict=True)]))
+        return score_forecasts(rollout_rmse, *self.forecast_with_reference(X))

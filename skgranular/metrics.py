@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .frameworks import remap_profiles
+from ._resample import remap_profiles
 from .trajectory import CollapseTrajectory
 
 __all__ = [
@@ -23,6 +23,7 @@ __all__ = [
     "rmse_scorer",
     "runout_error",
     "runout_scorer",
+    "score_forecasts",
 ]
 
 
@@ -114,14 +115,45 @@ def mass_drift(pred: CollapseTrajectory) -> float:
     return float(np.max(np.abs(mass - mass[0])) / mass[0])
 
 
-def _scorer(error, name, needs_truth=True):
+def score_forecasts(error, forecasts, references=None) -> float:
+    """Minus the mean ``error`` over forecasts, or ``-inf`` if any rollout failed.
+
+    The one implementation of a forecast score: :meth:`CollapseForecaster.score
+    <skgranular.CollapseForecaster.score>` and the scorers below call it.
+
+    Parameters
+    ----------
+    error : callable
+        ``error(reference, forecast)``, or ``error(forecast)`` when ``references``
+        is None.
+    forecasts : list of CollapseTrajectory
+    references : list of CollapseTrajectory, optional
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import rollout_rmse, score_forecasts
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
+    >>> score_forecasts(rollout_rmse, [traj], [traj])
+    -0.0
+    """
+    if any(p.settings.get("rollout_status", "ok") != "ok" for p in forecasts):
+        return -np.inf
+    if references is None:
+        return -float(np.mean([error(p) for p in forecasts]))
+    pairs = zip(references, forecasts, strict=True)
+    return -float(np.mean([error(t, p) for t, p in pairs]))
+
+
+def _scorer(error, name, needs_reference=True):
     def scorer(estimator, X, y=None) -> float:
-        preds, truths = estimator._forecast_and_reference(X)
-        if any(p.settings.get("rollout_status", "ok") != "ok" for p in preds):
-            return -np.inf
-        if needs_truth:
-            return -float(np.mean([error(t, p) for t, p in zip(truths, preds, strict=True)]))
-        return -float(np.mean([error(p) for p in preds]))
+        if needs_reference:
+            return score_forecasts(error, *estimator.forecast_with_reference(X))
+        return score_forecasts(error, estimator.predict(X))
 
     scorer.__name__ = name
     scorer.__doc__ = (
@@ -133,7 +165,8 @@ def _scorer(error, name, needs_truth=True):
         "...                         MultiquadricRBFRegressor)\n"
         f">>> from skgranular.metrics import {name}\n"
         ">>> pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02),\n"
-        "...     MultiquadricRBFRegressor(epsilon=30, n_centers=300, alpha=1e-2, random_state=0))\n"
+        "...     MultiquadricRBFRegressor(epsilon=30, n_centers=300, alpha=1e-2,\n"
+        "...                              random_state=0))\n"
         ">>> f = CollapseForecaster(pipe, solver_dx=0.02, on_failure='flag').fit([0.5, 1.5])\n"
         f">>> bool({name}(f, [1.0]) <= 0)\n"
         "True\n"
@@ -144,4 +177,4 @@ def _scorer(error, name, needs_truth=True):
 rmse_scorer = _scorer(rollout_rmse, "rmse_scorer")
 final_profile_scorer = _scorer(final_profile_error, "final_profile_scorer")
 runout_scorer = _scorer(runout_error, "runout_scorer")
-mass_drift_scorer = _scorer(mass_drift, "mass_drift_scorer", needs_truth=False)
+mass_drift_scorer = _scorer(mass_drift, "mass_drift_scorer", needs_reference=False)

@@ -34,11 +34,13 @@ from __future__ import annotations
 
 import math
 import time as _time
-from typing import Any
 
 import numpy as np
-from numba import njit
 
+from ._finite_volume import DRY_DEPTH, ENGINES
+from ._resample import column_profile
+from ._validation import check_exactly_one, check_positive
+from .defaults import COLLAPSE_TIME, default_domain_length
 from .scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -54,8 +56,6 @@ from .trajectory import (
 
 __all__ = ["DomainTooShortError", "front_position_exact", "simulate_collapse", "simulate_flow"]
 
-#: Heights below this are dry: their velocity is taken as zero.
-DRY_DEPTH = 1e-12
 #: Fewest cells across the initial column that still resolve it.
 MIN_CELLS_PER_COLUMN = 8
 #: Limits that keep a mistyped size from exhausting memory.
@@ -102,323 +102,19 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     >>> float(front_position_exact(1.0, 0.5)), float(front_position_exact(5.0, 0.5))
     (2.0, 2.5)
     """
-    t = np.minimum(np.asarray(t, dtype=float), 2.0)
+    t = np.minimum(np.asarray(t, dtype=float), COLLAPSE_TIME)
     return column_width + 2.0 * t - 0.5 * t**2
 
 
-def _check_positive(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}.") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}.")
-    return v
-
-
-def _minmod(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.where(a * b > 0.0, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
-
-
-@njit(cache=True, inline="always")
-def _mirror(i: int, m: int) -> int:
-    """Index of the interior cell that ghost cell ``i`` mirrors (walls at both ends)."""
-    if i < 0:
-        return -i - 1
-    if i >= m:
-        return 2 * m - 1 - i
-    return i
-
-
-@njit(cache=True)
-def _rhs_compiled(h, q, m, dx, locked, use_lock, dh, dq, u, sh, su):
-    """L(U) of the HLL-MUSCL scheme on cells [0, m) into dh, dq; the compiled twin of
-    :meth:`_FiniteVolumeCollapse._rhs`."""
-    for i in range(m):
-        u[i] = q[i] / h[i] if h[i] > DRY_DEPTH else 0.0
-    # half-slopes of cells -1 .. m, stored at offset 1; ghosts mirror h and negate u
-    for i in range(-1, m + 1):
-        im = _mirror(i - 1, m)
-        ic = _mirror(i, m)
-        ip = _mirror(i + 1, m)
-        sgn_m = -1.0 if (i - 1 < 0 or i - 1 >= m) else 1.0
-        sgn_c = -1.0 if (i < 0 or i >= m) else 1.0
-        sgn_p = -1.0 if (i + 1 < 0 or i + 1 >= m) else 1.0
-        a = h[ic] - h[im]
-        b = h[ip] - h[ic]
-        sh[i + 1] = 0.5 * (0.0 if a * b <= 0.0 else (a if abs(a) < abs(b) else b))
-        a = sgn_c * u[ic] - sgn_m * u[im]
-        b = sgn_p * u[ip] - sgn_c * u[ic]
-        su[i + 1] = 0.5 * (0.0 if a * b <= 0.0 else (a if abs(a) < abs(b) else b))
-    rdx = 1.0 / dx
-    fm_prev = 0.0
-    fq_prev = 0.0
-    for k in range(m + 1):  # interface between cells k-1 and k
-        il = _mirror(k - 1, m)
-        ir = _mirror(k, m)
-        sg_l = -1.0 if k - 1 < 0 else 1.0
-        sg_r = -1.0 if k >= m else 1.0
-        hl = h[il] + sh[k]
-        hr = h[ir] - sh[k + 1]
-        ul = sg_l * u[il] + su[k]
-        ur = sg_r * u[ir] - su[k + 1]
-        cl = np.sqrt(hl)
-        cr = np.sqrt(hr)
-        sl = min(ul - cl, ur - cr)
-        sr = max(ul + cl, ur + cr)
-        if hr <= DRY_DEPTH:
-            sr = ul + 2.0 * cl
-        if hl <= DRY_DEPTH:
-            sl = ur - 2.0 * cr
-        sl = min(sl, 0.0)
-        sr = max(sr, 0.0)
-        ql = hl * ul
-        qr = hr * ur
-        pl = ql * ul + 0.5 * hl * hl
-        pr = qr * ur + 0.5 * hr * hr
-        denom = sr - sl
-        if denom > 0.0:
-            inv = 1.0 / denom
-            slsr = sl * sr
-            f_mass = (sr * ql - sl * qr + slsr * (hr - hl)) * inv
-            f_mom = (sr * pl - sl * pr + slsr * (qr - ql)) * inv
-        else:
-            f_mass = 0.0
-            f_mom = 0.5 * (pl + pr)
-        if k == 0 or k == m:
-            f_mass = 0.0
-        if use_lock and locked[k]:
-            # static interface: pressure of the unreconstructed cell averages, so a
-            # limiter kink at a heap's crest cannot exceed the friction
-            f_mass = 0.0
-            f_mom = 0.25 * (h[il] * h[il] + h[ir] * h[ir])
-        if k > 0:
-            dh[k - 1] = -(f_mass - fm_prev) * rdx
-            dq[k - 1] = -(f_mom - fq_prev) * rdx
-        fm_prev = f_mass
-        fq_prev = f_mom
-
-
-@njit(cache=True)
-def _advance_compiled(h, q, dx, cfl, friction, t, t_target):
-    """Step the scheme from t to t_target (or until the deposit rests).
-
-    Returns ``(t, n_steps, at_rest, reached_end)``."""
-    n = h.size
-    m_max = n
-    dh = np.empty(n)
-    dq = np.empty(n)
-    u = np.empty(n)
-    sh = np.empty(n + 2)
-    su = np.empty(n + 2)
-    h0 = np.empty(n)
-    q0 = np.empty(n)
-    locked = np.zeros(n + 1, dtype=np.bool_)
-    n_steps = 0
-    while t < t_target:
-        last = 0
-        for i in range(n - 1, -1, -1):
-            if h[i] > 0.0:
-                last = i
-                break
-        m = min(m_max, last + 4)
-        speed = 0.0
-        for i in range(m):
-            ui = q[i] / h[i] if h[i] > DRY_DEPTH else 0.0
-            speed = max(speed, abs(ui) + np.sqrt(h[i]))
-        dt = cfl * dx / max(speed, 1e-12)
-        landing = t + dt >= t_target - 1e-12 * max(1.0, t_target)
-        if landing:
-            dt = t_target - t
-        any_lock = False
-        for i in range(m):
-            h0[i] = h[i]
-            q0[i] = q[i]
-        if friction:
-            for k in range(m + 1):
-                il = _mirror(k - 1, m)
-                ir = k if k < m else -1
-                rest_l = q0[il] == 0.0
-                rest_r = True if ir < 0 else q0[ir] == 0.0
-                h_r = 0.0 if ir < 0 else h0[ir]
-                locked[k] = rest_l and rest_r and abs(h_r - h0[il]) <= dx
-                any_lock = any_lock or locked[k]
-        _rhs_compiled(h0, q0, m, dx, locked, any_lock, dh, dq, u, sh, su)
-        for i in range(m):
-            h[i] = max(h0[i] + dt * dh[i], 0.0)
-            q[i] = q0[i] + dt * dq[i]
-        _rhs_compiled(h, q, m, dx, locked, any_lock, dh, dq, u, sh, su)
-        moved = False
-        for i in range(m):
-            h2 = max(0.5 * (h0[i] + h[i] + dt * dh[i]), 0.0)
-            q2 = 0.5 * (q0[i] + q[i] + dt * dq[i])
-            if h2 > DRY_DEPTH:
-                if friction:
-                    ui = q2 / h2
-                    speed_i = max(abs(ui) - dt, 0.0)
-                    ui = speed_i if ui > 0.0 else -speed_i
-                    q2 = h2 * ui
-            else:
-                q2 = 0.0
-            h[i] = h2
-            q[i] = q2
-            if q2 != 0.0 or h2 != h0[i]:
-                moved = True
-        n_steps += 1
-        t = t_target if landing else t + dt
-        if h[n - 1] > 0.0 or h[n - 2] > 0.0 or h[n - 3] > 0.0:
-            return t, n_steps, False, True
-        if friction and not moved:
-            return t, n_steps, True, False
-    return t, n_steps, False, False
-
-
-class _FiniteVolumeCollapse:
-    """State and one-step update of the finite-volume scheme (private).
-
-    Works on padded arrays with two ghost cells at either end; all per-step work
-    is vectorised over the active part of the grid (the wet cells plus a margin).
-    """
-
-    def __init__(self, h: np.ndarray, q: np.ndarray, dx: float, friction: bool) -> None:
-        # works on the caller's arrays in place, like the compiled twin
-        self.n = h.size
-        self.dx = dx
-        self.friction = friction
-        self.h = h
-        self.q = q
-
-    # The right-hand side L(U) of dU/dt = L(U) on cells [0, m)
-    def _rhs(self, h: np.ndarray, q: np.ndarray, locked: np.ndarray | None):
-        m = h.size
-        hp = np.empty(m + 4)
-        up = np.empty(m + 4)
-        hp[2:-2] = h
-        u = np.divide(q, h, out=np.zeros_like(q), where=h > DRY_DEPTH)
-        up[2:-2] = u
-        # wall at x = 0: mirror h, negate u; the same at the active edge, which is dry
-        hp[1], hp[0] = h[0], h[1]
-        up[1], up[0] = -u[0], -u[1]
-        hp[-2], hp[-1] = h[-1], h[-2]
-        up[-2], up[-1] = -u[-1], -u[-2]
-        dh = np.diff(hp)
-        du = np.diff(up)
-        sh = 0.5 * _minmod(dh[:-1], dh[1:])  # half-slopes of cells -1 .. m
-        su = 0.5 * _minmod(du[:-1], du[1:])
-        hc = hp[1:-1]
-        uc = up[1:-1]
-        # interfaces j + 1/2 for j = -1 .. m-1  (m + 1 of them)
-        hl = hc[:-1] + sh[:-1]
-        hr = hc[1:] - sh[1:]
-        ul = uc[:-1] + su[:-1]
-        ur = uc[1:] - su[1:]
-        cl = np.sqrt(hl)
-        cr = np.sqrt(hr)
-        sl = np.minimum(ul - cl, ur - cr)
-        sr = np.maximum(ul + cl, ur + cr)
-        # dry states: the front moves at u +/- 2 sqrt(h) of the wet side
-        dry_r = hr <= DRY_DEPTH
-        dry_l = hl <= DRY_DEPTH
-        sr = np.where(dry_r, ul + 2.0 * cl, sr)
-        sl = np.where(dry_l, ur - 2.0 * cr, sl)
-        sl = np.minimum(sl, 0.0)
-        sr = np.maximum(sr, 0.0)
-        ql = hl * ul
-        qr = hr * ur
-        pl = ql * ul + 0.5 * hl * hl
-        pr = qr * ur + 0.5 * hr * hr
-        denom = sr - sl
-        safe = denom > 0.0
-        inv = np.divide(1.0, denom, out=np.zeros_like(denom), where=safe)
-        slsr = sl * sr
-        f_mass = (sr * ql - sl * qr + slsr * (hr - hl)) * inv
-        f_mom = (sr * pl - sl * pr + slsr * (qr - ql)) * inv
-        f_mom = np.where(safe, f_mom, 0.5 * (pl + pr))
-        f_mass[0] = 0.0  # the wall lets nothing through
-        f_mass[-1] = 0.0  # nor does the far edge of the active part (it is dry)
-        if locked is not None:
-            f_mass[locked] = 0.0
-            # static interface: pressure of the unreconstructed cell averages, so a
-            # limiter kink at a heap's crest cannot exceed the friction
-            f_mom[locked] = 0.25 * (hc[:-1][locked] ** 2 + hc[1:][locked] ** 2)
-        rdx = 1.0 / self.dx
-        return -(f_mass[1:] - f_mass[:-1]) * rdx, -(f_mom[1:] - f_mom[:-1]) * rdx
-
-    def max_speed(self, m: int) -> float:
-        h = self.h[:m]
-        u = np.divide(self.q[:m], h, out=np.zeros(m), where=h > DRY_DEPTH)
-        return float(np.max(np.abs(u) + np.sqrt(h)))
-
-    def active_cells(self) -> int:
-        wet = np.flatnonzero(self.h > 0.0)
-        last = int(wet[-1]) if wet.size else 0
-        return min(self.n, last + 4)
-
-    def step(self, dt: float, m: int) -> None:
-        """Advance cells [0, m) by dt; cells beyond m are dry and stay so."""
-        h0 = self.h[:m].copy()
-        q0 = self.q[:m].copy()
-        locked = None
-        if self.friction:
-            rest = q0 == 0.0
-            # interfaces j+1/2, j = -1..m-1; the wall (j = -1) mirrors cell 0 and the
-            # active edge borders dry ghosts
-            rest_p = np.concatenate(([rest[0]], rest, [True]))
-            h_p = np.concatenate(([h0[0]], h0, [0.0]))
-            locked = rest_p[:-1] & rest_p[1:] & (np.abs(np.diff(h_p)) <= self.dx)
-            if not locked.any():
-                locked = None
-        dh, dq = self._rhs(h0, q0, locked)
-        h1 = h0 + dt * dh
-        q1 = q0 + dt * dq
-        np.maximum(h1, 0.0, out=h1)  # only round-off can make it negative
-        dh, dq = self._rhs(h1, q1, locked)
-        h2 = 0.5 * (h0 + h1 + dt * dh)
-        q2 = 0.5 * (q0 + q1 + dt * dq)
-        np.maximum(h2, 0.0, out=h2)
-        wet = h2 > DRY_DEPTH
-        if self.friction:
-            u = np.divide(q2, h2, out=np.zeros_like(q2), where=wet)
-            u = np.sign(u) * np.maximum(np.abs(u) - dt, 0.0)
-            q2 = h2 * u
-        q2[~wet] = 0.0
-        self.h[:m] = h2
-        self.q[:m] = q2
-
-
-def _advance_numpy(h, q, dx, cfl, friction, t, t_target):
-    """Reference twin of :func:`_advance_compiled` in plain numpy (slower)."""
-    scheme = _FiniteVolumeCollapse(h, q, dx, friction)
-    n_steps = 0
-    while t < t_target:
-        m = scheme.active_cells()
-        dt = cfl * dx / max(scheme.max_speed(m), 1e-12)
-        landing = t + dt >= t_target - 1e-12 * max(1.0, t_target)
-        if landing:
-            dt = t_target - t
-        h_before = h[:m].copy()
-        scheme.step(dt, m)
-        n_steps += 1
-        t = t_target if landing else t + dt
-        if h[-3:].max() > 0.0:
-            return t, n_steps, False, True
-        if friction and not q.any() and np.array_equal(h[:m], h_before):
-            return t, n_steps, True, False
-    return t, n_steps, False, False
-
-
-_ENGINES = {"compiled": _advance_compiled, "numpy": _advance_numpy}
-
-
 def _check_common(dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine):
-    dx = _check_positive("dx", dx)
-    output_interval = _check_positive("output_interval", output_interval)
-    max_time = _check_positive("max_time", max_time)
+    dx = check_positive("dx", dx)
+    output_interval = check_positive("output_interval", output_interval)
+    max_time = check_positive("max_time", max_time)
     if t_end is not None:
-        t_end = _check_positive("t_end", t_end)
+        t_end = check_positive("t_end", t_end)
     elif not friction:
         raise ValueError("t_end=None (run to rest) needs friction=True; give t_end.")
-    cfl = _check_positive("cfl", cfl)
+    cfl = check_positive("cfl", cfl)
     if cfl > 0.5:
         raise ValueError(f"cfl must be in (0, 0.5] for a positive scheme, got {cfl!r}.")
     if (
@@ -427,14 +123,14 @@ def _check_common(dx, output_interval, max_time, t_end, friction, cfl, n_materia
         or n_material_points < 2
     ):
         raise ValueError(f"n_material_points must be an integer >= 2, got {n_material_points!r}.")
-    if engine not in _ENGINES:
-        raise ValueError(f"engine must be one of {sorted(_ENGINES)}, got {engine!r}.")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {sorted(ENGINES)}, got {engine!r}.")
     return dx, output_interval, max_time, t_end, cfl, int(n_material_points)
 
 
 def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine):
     """Time loop: store the state at every output time; stop at t_end or at rest."""
-    advance = _ENGINES[engine]
+    advance = ENGINES[engine]
     h = h0.astype(float).copy()
     q = q0.astype(float).copy()
     n_cells = h.size
@@ -478,9 +174,12 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine)
     return np.array(times), h_out, u_out, t_rest, n_steps, wall_time
 
 
-def _settings(dx, cfl, friction, output_interval, t_end, n_cells, n_material_points,
-              max_time, n_steps, wall_time, engine, **extra) -> dict:  # fmt: skip
-    """Every setting a run used, stored with its trajectory."""
+def _settings(
+    dx, cfl, friction, output_interval, t_end, n_cells, n_material_points, run, engine, **extra
+) -> dict:
+    """Every setting a run used, stored with its trajectory; ``run`` is
+    ``(max_time, n_steps, wall_time)``."""
+    max_time, n_steps, wall_time = run
     return {
         "solver": "HLL-MUSCL-SSPRK2",
         "dx": dx,
@@ -605,10 +304,10 @@ def simulate_flow(
     )
     x = (np.arange(h0.size) + 0.5) * dx
     wet_extent = float((np.flatnonzero(h0 > 0)[-1] + 1) * dx)
+    run = (max_time, n_steps, wall_time)
     settings = _settings(
-        dx, cfl, friction, output_interval, t_end, h0.size, n_material_points, max_time,
-        n_steps, wall_time, engine,
-    )  # fmt: skip
+        dx, cfl, friction, output_interval, t_end, h0.size, n_material_points, run, engine
+    )
     return _trajectory(x, t, h, u, wet_extent, None, settings, t_rest, n_material_points)
 
 
@@ -690,18 +389,14 @@ def simulate_collapse(
     >>> bool(abs(traj.mass()[-1] / traj.mass()[0] - 1) < 1e-12)
     True
     """
-    if (aspect_ratio is None) == (column_width is None):
-        raise ValueError(
-            "give exactly one of aspect_ratio and column_width, got "
-            f"aspect_ratio={aspect_ratio!r} and column_width={column_width!r}."
-        )
+    check_exactly_one(aspect_ratio=aspect_ratio, column_width=column_width)
     if aspect_ratio is not None:
-        aspect_ratio = _check_positive("aspect_ratio", aspect_ratio)
+        aspect_ratio = check_positive("aspect_ratio", aspect_ratio)
         column_width = column_width_from_aspect_ratio(
             aspect_ratio, internal_friction_angle, basal_friction_angle
         )
     else:
-        column_width = _check_positive("column_width", column_width)
+        column_width = check_positive("column_width", column_width)
         aspect_ratio = aspect_ratio_from_width(
             column_width, internal_friction_angle, basal_friction_angle
         )
@@ -714,13 +409,15 @@ def simulate_collapse(
             f"it needs at least {MIN_CELLS_PER_COLUMN} cells across the column, "
             f"so dx <= {column_width / MIN_CELLS_PER_COLUMN:g}."
         )
-    horizon = 2.0 if t_end is None else t_end
+    horizon = COLLAPSE_TIME if t_end is None else t_end
     if domain_length is None:
-        tt = min(horizon, 2.0)
+        # the Coulomb front's advance by the horizon (the runout, at rest), or the
+        # frictionless front's 2 t
+        tt = min(horizon, COLLAPSE_TIME)
         advance = (2.0 * tt - 0.5 * tt**2) if friction else 2.0 * horizon
-        domain_length = column_width + advance * 1.15 + 0.1 + 10 * dx
+        domain_length = default_domain_length(column_width, dx, advance)
     else:
-        domain_length = _check_positive("domain_length", domain_length)
+        domain_length = check_positive("domain_length", domain_length)
         if domain_length <= column_width + 4 * dx:
             raise ValueError(
                 f"domain_length={domain_length!r} must exceed the column width "
@@ -738,8 +435,7 @@ def simulate_collapse(
         )
     n_cells = int(n_cells_f)
     x = (np.arange(n_cells) + 0.5) * dx
-    # the gate falls inside a cell in general: that cell holds the part of the column it covers
-    h0 = np.clip((column_width - (x - 0.5 * dx)) / dx, 0.0, 1.0)
+    h0 = column_profile(column_width, dx, n_cells)
     t, h, u, t_rest, n_steps, wall_time = _run(
         h0,
         np.zeros_like(h0),
@@ -751,9 +447,12 @@ def simulate_collapse(
         max_time=max_time,
         engine=engine,
     )
+    angles = {
+        "internal_friction_angle": internal_friction_angle,
+        "basal_friction_angle": basal_friction_angle,
+    }
+    run = (max_time, n_steps, wall_time)
     settings = _settings(
-        dx, cfl, friction, output_interval, t_end, n_cells, n_material_points, max_time,
-        n_steps, wall_time, engine, internal_friction_angle=internal_friction_angle,
-        basal_friction_angle=basal_friction_angle,
-    )  # fmt: skip
+        dx, cfl, friction, output_interval, t_end, n_cells, n_material_points, run, engine, **angles
+    )
     return _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_material_points)

@@ -19,8 +19,7 @@ def _discover():
     for name in skgranular.__all__:
         obj = getattr(skgranular, name)
         if inspect.isclass(obj) and issubclass(obj, BaseEstimator):
-            example = getattr(obj, "_check_estimator_instance", None)
-            found.append(example() if example else obj())
+            found.append(obj())
     return found
 
 

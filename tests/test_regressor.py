@@ -202,7 +202,7 @@ def test_pipeline_fits_clones_pickles_and_predicts_a_step(stencil, small_collaps
 
 def test_narrow_and_generic_kernels_agree(rng):
     """The one-pass kernel for <= 8 features and <= 2 outputs and the generic one."""
-    from skgranular.regressor import _evaluate
+    from skgranular._rbf import evaluate as _evaluate
 
     centres = rng.normal(size=(300, 6))
     weights = rng.normal(size=(300, 3))

@@ -1,0 +1,279 @@
+"""Numerics of the multiquadric RBF regressor (private).
+
+Compiled kernels (no Python-level work per pair of points) and the pure
+numerical functions that fill and solve the systems; the interface is
+:class:`skgranular.MultiquadricRBFRegressor`.
+
+Solving the square system
+-------------------------
+The multiquadric matrix ``A`` is symmetric but indefinite: it has one positive and
+``m - 1`` negative eigenvalues, because ``-A`` is conditionally positive definite of
+order one (Micchelli 1986).  Adding ``c 1 1^T`` with ``c`` large enough makes
+``M = c 1 1^T - A`` positive definite, so ``M`` has a Cholesky factorisation, which
+costs half the flops of the LU factorisation of ``A`` and runs at matrix-multiply
+speed.  ``A^{-1}`` then follows from ``M^{-1}`` by the Sherman-Morrison formula.  If
+the Cholesky factorisation fails (rounding at extreme ill-conditioning), the solver
+falls back to LU on ``A``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+from scipy import linalg
+from sklearn import get_config
+from sklearn.utils import gen_batches
+
+__all__ = [
+    "chunk_rows",
+    "distinct_rows",
+    "evaluate",
+    "solve_least_squares",
+    "solve_square",
+]
+
+
+# ---------------------------------------------------------------------------
+# compiled kernels: no Python-level work per pair of points
+# ---------------------------------------------------------------------------
+@njit(parallel=True, fastmath=True, cache=True)
+def kernel_apply(points, centres_t, weights_t, epsilon, out):
+    """out[i, :] = sum_k sqrt(1 + eps ||points[i] - centres[k]||^2) weights[k, :].
+
+    ``centres_t`` (n_features, n_centres) and ``weights_t`` (n_outputs, n_centres)
+    are transposed so that every inner loop runs over contiguous centres and
+    vectorises; each point's kernel row lives in a buffer of one row only."""
+    n, d = points.shape
+    m = centres_t.shape[1]
+    n_out = weights_t.shape[0]
+    for i in prange(n):
+        r2 = np.zeros(m)
+        for j in range(d):
+            p = points[i, j]
+            for k in range(m):
+                diff = p - centres_t[j, k]
+                r2[k] += diff * diff
+        for k in range(m):
+            r2[k] = math.sqrt(1.0 + epsilon * r2[k])
+        for o in range(n_out):
+            acc = 0.0
+            for k in range(m):
+                acc += r2[k] * weights_t[o, k]
+            out[i, o] = acc
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def kernel_apply_narrow(points8, centres8, w0, w1, epsilon, out):
+    """The same sum for at most 8 features and 2 outputs, in one pass over the centres:
+    the features are padded with zeros to exactly 8 so that the distance unrolls into
+    registers, and the loop over contiguous centres vectorises.  About twice as fast
+    as :func:`kernel_apply` on the frameworks' 6 and 8 features."""
+    n = points8.shape[0]
+    m = centres8.shape[1]
+    for i in prange(n):
+        p0, p1, p2, p3 = points8[i, 0], points8[i, 1], points8[i, 2], points8[i, 3]
+        p4, p5, p6, p7 = points8[i, 4], points8[i, 5], points8[i, 6], points8[i, 7]
+        a0 = 0.0
+        a1 = 0.0
+        for k in range(m):
+            d0 = p0 - centres8[0, k]
+            d1 = p1 - centres8[1, k]
+            d2 = p2 - centres8[2, k]
+            d3 = p3 - centres8[3, k]
+            d4 = p4 - centres8[4, k]
+            d5 = p5 - centres8[5, k]
+            d6 = p6 - centres8[6, k]
+            d7 = p7 - centres8[7, k]
+            r2 = d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5 + d6 * d6 + d7 * d7
+            phi = math.sqrt(1.0 + epsilon * r2)
+            a0 += phi * w0[k]
+            a1 += phi * w1[k]
+        out[i, 0] = a0
+        out[i, 1] = a1
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def fill_shifted_lower(centres, epsilon, shift, ridge, mat, n_chunks):
+    """Lower triangle of ``M = shift 1 1^T - A + ridge I`` into the Fortran-ordered
+    ``mat``; returns the row sums of the full symmetric M (its 1-norm, as every
+    entry is positive), accumulated per chunk of interleaved columns so that the
+    threads never write the same sum."""
+    m, d = centres.shape
+    partial = np.zeros((n_chunks, m))
+    for c in prange(n_chunks):
+        for j in range(c, m, n_chunks):
+            acc = 0.0
+            for i in range(j + 1, m):
+                r2 = 0.0
+                for k in range(d):
+                    diff = centres[i, k] - centres[j, k]
+                    r2 += diff * diff
+                v = shift - math.sqrt(1.0 + epsilon * r2)
+                mat[i, j] = v
+                acc += v
+                partial[c, i] += v
+            diag = shift - 1.0 + ridge
+            mat[j, j] = diag
+            partial[c, j] += acc + diag
+    return partial.sum(axis=0)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def fill_full(rows, centres, epsilon, mat):
+    """``mat[i, k] = sqrt(1 + eps ||rows[i] - centres[k]||^2)`` (any memory order)."""
+    n, d = rows.shape
+    m = centres.shape[0]
+    for i in prange(n):
+        for k in range(m):
+            r2 = 0.0
+            for j in range(d):
+                diff = rows[i, j] - centres[k, j]
+                r2 += diff * diff
+            mat[i, k] = math.sqrt(1.0 + epsilon * r2)
+
+
+# ---------------------------------------------------------------------------
+# pure numerical functions
+# ---------------------------------------------------------------------------
+def chunk_rows(row_bytes: int, n_rows: int, working_memory: float | None = None) -> int:
+    """Rows per chunk so that one chunk takes at most ``working_memory`` MiB
+    (scikit-learn's ``working_memory`` setting by default); at least one."""
+    if working_memory is None:
+        working_memory = get_config()["working_memory"]
+    return int(max(1, min(n_rows, working_memory * 2**20 // row_bytes)))
+
+
+def evaluate(points, centres, weights, epsilon, working_memory=None):
+    """Evaluate the RBF expansion at ``points`` in chunks under ``working_memory`` MiB."""
+    n, d = points.shape
+    n_out = weights.shape[1]
+    out = np.empty((n, n_out))
+    # the fused kernels hold no (rows x centres) matrix; the chunk bounds the
+    # temporaries of the caller (the points' copy) and keeps the pool busy
+    row_bytes = 8 * (centres.shape[0] + max(d, 8) + n_out)
+    chunk = chunk_rows(row_bytes, n, working_memory)
+    if d <= 8 and n_out <= 2:
+        centres8 = np.zeros((8, centres.shape[0]))
+        centres8[:d] = centres.T
+        w = np.zeros((centres.shape[0], 2))
+        w[:, :n_out] = weights
+        w0, w1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
+        out2 = np.empty((n, 2))
+        for sl in gen_batches(n, max(chunk, 1)):
+            points8 = np.zeros((sl.stop - sl.start, 8))
+            points8[:, :d] = points[sl]
+            kernel_apply_narrow(points8, centres8, w0, w1, epsilon, out2[sl])
+        out[:] = out2[:, :n_out]
+        return out
+    centres_t = np.ascontiguousarray(centres.T)
+    weights_t = np.ascontiguousarray(weights.T)
+    for sl in gen_batches(n, max(chunk, 1)):
+        kernel_apply(np.ascontiguousarray(points[sl]), centres_t, weights_t, epsilon, out[sl])
+    return out
+
+
+def distinct_rows(X: np.ndarray, resolution: float = 1e-9) -> np.ndarray:
+    """Indices of the first of each group of rows equal up to ``resolution`` of every
+    column's range.  Duplicates, and rows that differ by round-off only (offsets of
+    positions, say), would make the interpolation system singular."""
+    span = np.ptp(X, axis=0)
+    span[span == 0] = 1.0
+    keys = np.round((X - X.min(axis=0)) / (span * resolution))
+    _, first = np.unique(keys, axis=0, return_index=True)
+    return np.sort(first)
+
+
+def solve_square(centres, targets, epsilon, ridge):
+    """Weights of the square interpolation system ``(A - ridge I) w = targets``.
+
+    Returns ``(weights, method, cond)`` with ``cond`` the estimated 1-norm
+    condition number of the system."""
+    m = centres.shape[0]
+    if m == 1:
+        a11 = 1.0 - ridge
+        if a11 == 0.0:
+            raise np.linalg.LinAlgError("the 1 x 1 RBF system is singular (alpha = 1)")
+        return targets / a11, "direct", 1.0
+    # c 1 1^T - A is positive definite once c outweighs A along 1; A <= a_max entrywise
+    span = np.ptp(centres, axis=0)
+    a_max = math.sqrt(1.0 + epsilon * float(np.dot(span, span)))
+    shift = 2.0 * a_max
+    ones = np.ones(m)
+    chol = None
+    for _ in range(4):
+        mat = np.empty((m, m), order="F")
+        row_sums = fill_shifted_lower(
+            centres, epsilon, shift, ridge, mat, 4 * numba.get_num_threads()
+        )
+        m_norm1 = float(row_sums.max())
+        factor, info = linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+        del mat
+        if info == 0:
+            chol = factor
+            break
+        del factor
+        shift *= 4.0
+    if chol is None:
+        return solve_square_lu(centres, targets, epsilon, ridge)
+    # one pass over the factor for the targets and for M^{-1} 1 together
+    rhs = np.column_stack((targets, ones))
+    sol, info = linalg.lapack.dpotrs(chol, rhs, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"LAPACK dpotrs failed (info={info})")
+    m_inv_y, m_inv_one = sol[:, :-1], sol[:, -1:]
+    denom = 1.0 - shift * float(m_inv_one.sum())
+    # A - ridge I = shift 1 1^T - M: Sherman-Morrison
+    weights = -(m_inv_y + m_inv_one @ (shift * m_inv_y.sum(axis=0, keepdims=True)) / denom)
+    # LAPACK's estimate for M; the rank-one shift moves one eigenvalue only, so it
+    # tracks the condition number of A - ridge I (checked in the tests)
+    rcond, _ = linalg.lapack.dpocon(chol, m_norm1, uplo="L")
+    cond = 1.0 / rcond if rcond > 0 else math.inf
+    return weights, "cholesky", cond
+
+
+def solve_square_lu(centres, targets, epsilon, ridge):
+    """Fallback of :func:`solve_square`: LU of ``A - ridge I`` itself."""
+    m = centres.shape[0]
+    mat = np.empty((m, m), order="F")
+    fill_full(centres, centres, epsilon, mat)
+    mat[np.diag_indices(m)] -= ridge
+    norm1 = float(np.abs(mat).sum(axis=0).max())
+    lu, piv, info = linalg.lapack.dgetrf(mat, overwrite_a=1)
+    if info > 0:
+        raise np.linalg.LinAlgError("the RBF system is singular; increase alpha or epsilon")
+    rcond, _ = linalg.lapack.dgecon(lu, norm1, norm="1")
+    weights, info = linalg.lapack.dgetrs(lu, piv, targets)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"LAPACK dgetrs failed (info={info})")
+    return weights, "lu", (1.0 / rcond if rcond > 0 else math.inf)
+
+
+def solve_least_squares(rows, targets, centres, epsilon, ridge):
+    """Weights minimising ``||targets - A w||^2 + ridge ||w||^2`` for a rectangular A
+    (rows x centres), through the normal equations and a Cholesky factorisation.
+    Returns ``(weights, method, cond)`` as :func:`solve_square`."""
+    m = centres.shape[0]
+    gram = np.zeros((m, m), order="F")
+    rhs = np.zeros((m, targets.shape[1]))
+    chunk = chunk_rows(8 * m, rows.shape[0])
+    for sl in gen_batches(rows.shape[0], max(chunk, 1)):
+        block = np.empty((sl.stop - sl.start, m))
+        fill_full(np.ascontiguousarray(rows[sl]), centres, epsilon, block)
+        gram += block.T @ block
+        rhs += block.T @ targets[sl]
+    gram[np.diag_indices(m)] += ridge
+    norm1 = float(np.abs(gram).sum(axis=0).max())
+    chol, info = linalg.lapack.dpotrf(gram, lower=1, overwrite_a=1, clean=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(
+            "the normal equations of the least-squares RBF fit are singular; "
+            "set alpha > 0 or use fewer centres"
+        )
+    weights, info = linalg.lapack.dpotrs(chol, rhs, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"LAPACK dpotrs failed (info={info})")
+    rcond, _ = linalg.lapack.dpocon(chol, norm1, uplo="L")
+    return weights, "normal-equations", (1.0 / rcond if rcond > 0 else math.inf)

@@ -1,0 +1,432 @@
+"""The paper's experiments (Yang & Hambleton, Figs. 3-6), reproducible in one call each.
+
+Every experiment returns a dict of numbers (JSON-ready) and, given an output folder,
+writes its figure there.  By default :func:`reproduce` runs on coarse grids with
+few centres (quick mode; timed in docs/reproduction.rst); ``full=True`` uses the
+paper's sizes (dx = 0.01, dt = 0.005, 1e4 centres from about 1.4e5 Eulerian rows).
+The figures are drawn by :mod:`skgranular.experiments.figures` and the tables by
+:mod:`skgranular.experiments.tables`.
+
+Epsilon and the ridge term are chosen with scikit-learn's own
+:class:`~sklearn.model_selection.GridSearchCV`: fitted on the training columns
+(A = 0.5 and 1.5) and scored (minus the RMSE of eq. 18) on two validation columns,
+A = 0.625 and 1.125, that are not among the columns of any figure.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import warnings
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+from sklearn.model_selection import GridSearchCV, PredefinedSplit
+
+from .._validation import check_choice
+from ..forecaster import CollapseForecaster, rbf_pipeline
+from ..frameworks import FRAMEWORKS
+from ..metrics import final_profile_error, mass_drift, rollout_rmse, runout_error
+from ..regressor import IllConditionedWarning
+from ..rollout import RolloutWarning
+from ..scaling import column_width_from_aspect_ratio
+from ..solver import simulate_collapse
+from .figures import figure_profiles, figure_sensitivity
+from .tables import results_table
+
+__all__ = [
+    "PAPER_FRAMEWORKS",
+    "ExperimentSettings",
+    "choose_hyperparameters",
+    "generalisation",
+    "reproduce",
+    "results_table",
+    "sensitivity",
+    "validation",
+]
+
+#: The frameworks of the paper, run by :func:`reproduce` unless told otherwise.
+PAPER_FRAMEWORKS = ("eulerian", "lagrangian")
+
+TRAIN = [0.5, 1.5]
+VALIDATE = [0.625, 1.125]
+TEST = [0.75, 1.0, 1.25]
+SENSITIVITY_TRAIN = [1.5, 2.5]
+
+
+@dataclass(frozen=True)
+class ExperimentSettings:
+    """Sizes of one run of the experiments.
+
+    Examples
+    --------
+    >>> from skgranular.experiments import ExperimentSettings
+    >>> s = ExperimentSettings.paper()
+    >>> s.dx, s.dt, s.n_centers
+    (0.01, 0.005, 10000)
+
+    Parameters
+    ----------
+    dx, dt : float
+        The frameworks' spacing and time increment.
+    n_centers : int
+        RBF centres.
+    solver_dx : float
+        Cell size of the bundled solver.
+    epsilons, alphas : tuple of float
+        The grid searched for the shape parameter and the ridge term.
+    sensitivity_dx, sensitivity_dt : tuple of float
+        ``dx / l0`` and ``dt / t_end`` of Figs. 5 and 6.
+    fixed_dx, fixed_dt : float
+        ``dx / l0`` held while ``dt`` varies, and ``dt / t_end`` held while ``dx``
+        varies (the paper: 1/50 and 1/400).
+    """
+
+    dx: float
+    dt: float
+    n_centers: int
+    solver_dx: float
+    epsilons: tuple = (3.0, 10.0, 30.0, 100.0)
+    alphas: tuple = (1e-6, 1e-4, 1e-2)
+    sensitivity_dx: tuple = (1 / 10, 1 / 20, 1 / 30, 1 / 50, 1 / 80)
+    sensitivity_dt: tuple = (1 / 100, 1 / 150, 1 / 250, 1 / 400, 1 / 600)
+    fixed_dx: float = 1 / 50
+    fixed_dt: float = 1 / 400
+
+    @classmethod
+    def tiny(cls) -> ExperimentSettings:
+        """Toy sizes for a smoke run in seconds (the doctests); not for conclusions."""
+        return cls(
+            dx=0.04,
+            dt=0.02,
+            n_centers=300,
+            solver_dx=0.02,
+            epsilons=(30.0,),
+            alphas=(1e-2,),
+            sensitivity_dx=(1 / 5,),
+            sensitivity_dt=(1 / 50,),
+            fixed_dx=1 / 5,
+            fixed_dt=1 / 50,
+        )
+
+    @classmethod
+    def paper(cls) -> ExperimentSettings:
+        """The paper's sizes: dx = 0.01, dt = 0.005, 1e4 centres."""
+        return cls(dx=0.01, dt=0.005, n_centers=10_000, solver_dx=0.005)
+
+    @classmethod
+    def quick(cls) -> ExperimentSettings:
+        """Coarse grids and 1500 centres (the default of :func:`reproduce`)."""
+        return cls(
+            dx=0.02,
+            dt=0.01,
+            n_centers=1500,
+            solver_dx=0.01,
+            epsilons=(10.0, 30.0, 100.0),
+            alphas=(1e-4, 1e-2),
+            sensitivity_dx=(1 / 10, 1 / 15, 1 / 20),
+            sensitivity_dt=(1 / 100, 1 / 200, 1 / 400),
+            fixed_dx=1 / 15,
+            fixed_dt=1 / 200,
+        )
+
+
+def _forecaster(pipe, settings: ExperimentSettings, memory, **kwargs) -> CollapseForecaster:
+    return CollapseForecaster(
+        pipe, solver_dx=settings.solver_dx, memory=memory, on_failure="flag", **kwargs
+    )
+
+
+@contextmanager
+def _quiet():
+    """The grid deliberately visits ill-conditioned and unstable settings; their
+    warnings are expected there, and their outcome is in the results."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IllConditionedWarning)
+        warnings.simplefilter("ignore", RolloutWarning)
+        # a flagged rollout scores -inf, which GridSearchCV remarks on
+        warnings.filterwarnings("ignore", "One or more of the test scores are non-finite")
+        warnings.filterwarnings("ignore", "invalid value encountered", RuntimeWarning)
+        yield
+
+
+def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=None) -> dict:
+    """Grid search of epsilon and alpha for one framework (see the module docstring).
+
+    Parameters
+    ----------
+    framework : str
+        A name in :data:`skgranular.frameworks.FRAMEWORKS`.
+    settings : ExperimentSettings
+        Sizes and the grid.
+    memory : str or joblib.Memory, optional
+        Cache of the simulations.
+
+    Returns
+    -------
+    dict
+        The best parameters, the best score and the whole table of mean scores.
+
+    Examples
+    --------
+    >>> from skgranular.experiments import ExperimentSettings, choose_hyperparameters
+    >>> best = choose_hyperparameters("eulerian", ExperimentSettings.tiny())
+    >>> best["epsilon"], best["alpha"]
+    (30.0, 0.01)
+    """
+    pipe = rbf_pipeline(framework, settings.dx, settings.dt, n_centers=settings.n_centers)
+    base = _forecaster(pipe, settings, memory)
+    step = "pipeline__multiquadricrbfregressor__"
+    grid = {step + "epsilon": list(settings.epsilons), step + "alpha": list(settings.alphas)}
+    X = TRAIN + VALIDATE
+    split = PredefinedSplit([-1] * len(TRAIN) + [0] * len(VALIDATE))
+    search = GridSearchCV(base, grid, cv=split, refit=False, error_score="raise")
+    with _quiet():
+        search.fit(X)
+    scores = zip(search.cv_results_["params"], search.cv_results_["mean_test_score"], strict=True)
+    table = [
+        {"epsilon": p[step + "epsilon"], "alpha": p[step + "alpha"], "rmse": -float(s)}
+        for p, s in scores
+    ]
+    best = search.best_params_
+    return {
+        "epsilon": best[step + "epsilon"],
+        "alpha": best[step + "alpha"],
+        "validation_rmse": -float(search.best_score_),
+        "grid": table,
+    }
+
+
+def _summary(truth, pred) -> dict:
+    ok = pred.settings["rollout_status"] == "ok"
+    return {
+        "aspect_ratio": pred.aspect_ratio,
+        "rollout_status": pred.settings["rollout_status"],
+        "rmse": rollout_rmse(truth, pred) if ok else None,
+        "final_profile_error": final_profile_error(truth, pred) if ok else None,
+        "runout_error": runout_error(truth, pred) if ok else None,
+        "mass_drift": mass_drift(pred),
+    }
+
+
+def _fitted(framework, settings, params, memory):
+    pipe = rbf_pipeline(
+        framework, settings.dx, settings.dt, params["epsilon"], settings.n_centers, params["alpha"]
+    )
+    forecaster = _forecaster(pipe, settings, memory)
+    start = time.perf_counter()
+    with _quiet():
+        forecaster.fit(TRAIN)
+    return forecaster, time.perf_counter() - start
+
+
+def _forecasts(forecaster, configs):
+    with _quiet():
+        start = time.perf_counter()
+        preds, truths = forecaster.forecast_with_reference(configs)
+        return preds, truths, time.perf_counter() - start
+
+
+def validation(forecasters: dict, output_dir=None) -> dict:
+    """Fig. 3: roll out the training columns themselves (A = 0.5 and 1.5); profiles at
+    steps 50, 100, 200 and 400 of dt = 0.005 (t = 0.25, 0.5, 1, 2).
+
+    Parameters
+    ----------
+    forecasters : dict of str to CollapseForecaster
+        Fitted forecasters by framework name.
+    output_dir : str, optional
+        Folder for the figure.
+
+    Returns
+    -------
+    dict
+        A summary per framework and configuration.
+    """
+    results, panels = {}, {}
+    for name, forecaster in forecasters.items():
+        preds, truths, _ = _forecasts(forecaster, TRAIN)
+        results[name] = [_summary(t, p) for t, p in zip(truths, preds, strict=True)]
+        panels[name] = (truths, preds)
+    if output_dir is not None:
+        path = os.path.join(output_dir, "fig3_validation.png")
+        figure_profiles(panels, TRAIN, [0.25, 0.5, 1.0, 2.0], "Fig. 3: validation", path)
+    return results
+
+
+def generalisation(forecasters: dict, output_dir=None) -> dict:
+    """Fig. 4: trained on A = 0.5 and 1.5, forecast A = 0.75, 1.0 and 1.25.
+
+    Parameters
+    ----------
+    forecasters : dict of str to CollapseForecaster
+        Fitted forecasters by framework name.
+    output_dir : str, optional
+        Folder for the figure.
+
+    Returns
+    -------
+    dict
+        A summary per framework and configuration, and the rollout time per
+        configuration (``"<name>_rollout_seconds"``).
+    """
+    results, panels = {}, {}
+    for name, forecaster in forecasters.items():
+        preds, truths, elapsed = _forecasts(forecaster, TEST)
+        results[name] = [_summary(t, p) for t, p in zip(truths, preds, strict=True)]
+        results[name + "_rollout_seconds"] = elapsed / len(TEST)
+        panels[name] = (truths, preds)
+    if output_dir is not None:
+        path = os.path.join(output_dir, "fig4_generalisation.png")
+        figure_profiles(panels, TEST, [None], "Fig. 4: generalisation (final profiles)", path)
+    return results
+
+
+def sensitivity(
+    settings: ExperimentSettings, params: dict, memory=None, output_dir=None
+) -> dict:
+    """Figs. 5-6: A = 2, Eulerian; RMSE/h0 against dx/l0 at fixed dt/t_end (the paper:
+    1/400) and against dt/t_end at fixed dx/l0 (the paper: 1/50).
+
+    The paper does not say what its A = 2 models learned from.  Here they learn from
+    the two columns either side, A = 1.5 and 2.5, and forecast A = 2 (learning from
+    A = 2 alone gave unstable rollouts: one tall column shows too few states); the
+    hyperparameters are those chosen for the Eulerian framework.  l0 is the scaled
+    width of the column, t_end its time to rest.
+
+    Parameters
+    ----------
+    settings : ExperimentSettings
+        The sweeps and sizes.
+    params : dict
+        ``epsilon`` and ``alpha`` of the regressor.
+    memory : str or joblib.Memory, optional
+        Cache of the simulations.
+    output_dir : str, optional
+        Folder for the figures.
+
+    Returns
+    -------
+    dict
+        ``l0``, ``t_end`` and a summary per point of each sweep.
+    """
+    aspect = 2.0
+    l0 = column_width_from_aspect_ratio(aspect)
+    t_end = simulate_collapse(aspect, dx=settings.solver_dx).t_rest
+    out = {
+        "l0": l0,
+        "t_end": t_end,
+        "fixed_dx": settings.fixed_dx,
+        "fixed_dt": settings.fixed_dt,
+        "dx": [],
+        "dt": [],
+    }
+
+    def run(dx, dt):
+        solver_dx = min(settings.solver_dx, dx / 2)
+        pipe = rbf_pipeline(
+            "eulerian", dx, dt, params["epsilon"], settings.n_centers, params["alpha"]
+        )
+        forecaster = CollapseForecaster(
+            pipe, solver_dx=solver_dx, memory=memory, on_failure="flag"
+        )
+        with _quiet():
+            forecaster.fit(SENSITIVITY_TRAIN)
+            preds, truths = forecaster.forecast_with_reference([aspect])
+        return _summary(truths[0], preds[0]), preds[0], truths[0]
+
+    dt_fixed = t_end * settings.fixed_dt
+    dx_fixed = l0 * settings.fixed_dx
+    profiles = {"dx": [], "dt": []}
+    for ratio in settings.sensitivity_dx:
+        summary, pred, truth = run(ratio * l0, dt_fixed)
+        out["dx"].append({"dx_over_l0": ratio, **summary})
+        profiles["dx"].append((ratio, pred, truth))
+    for ratio in settings.sensitivity_dt:
+        summary, pred, truth = run(dx_fixed, ratio * t_end)
+        out["dt"].append({"dt_over_t_end": ratio, **summary})
+        profiles["dt"].append((ratio, pred, truth))
+    if output_dir is not None:
+        figure_sensitivity(out, profiles, output_dir)
+    return out
+
+
+def reproduce(
+    full: bool = False,
+    output_dir: str | None = None,
+    memory=None,
+    log=print,
+    settings: ExperimentSettings | None = None,
+    frameworks: tuple[str, ...] = PAPER_FRAMEWORKS,
+) -> dict:
+    """Run every experiment; write figures, ``results.json`` and ``results.md``.
+
+    Parameters
+    ----------
+    full : bool, default=False
+        The paper's sizes (several minutes) instead of the quick mode's coarse ones.
+        The command line's ``--full``.
+    output_dir : str, optional
+        Folder for the figures and tables; created if missing.  The command line's
+        ``--output-dir``.
+    memory : str or joblib.Memory, optional
+        Cache of the simulations (pickles: use a folder only you write to).  The
+        command line's ``--memory``.
+    log : callable, default=print
+        Progress messages; ``None`` for silence.
+    settings : ExperimentSettings, optional
+        Sizes of your own, instead of those ``full`` picks.
+    frameworks : tuple of str, default=("eulerian", "lagrangian")
+        Registered frameworks to run.
+
+    Returns
+    -------
+    dict
+        Everything measured; :func:`results_table` formats it.
+
+    Examples
+    --------
+    >>> from skgranular.experiments import ExperimentSettings, reproduce
+    >>> results = reproduce(settings=ExperimentSettings.tiny(), log=None)
+    >>> sorted(results["generalisation"])[:2]
+    ['eulerian', 'eulerian_rollout_seconds']
+    """
+    for name in frameworks:
+        check_choice("frameworks[...]", name, tuple(FRAMEWORKS))
+    log = log or (lambda *a, **k: None)
+    mode = "custom" if settings is not None else ("paper" if full else "quick")
+    if settings is None:
+        settings = ExperimentSettings.paper() if full else ExperimentSettings.quick()
+    if output_dir is not None:
+        os.makedirs(output_dir, exist_ok=True)
+    start = time.perf_counter()
+    n_stages = len(frameworks) + 3
+
+    def stage(k, what):
+        log(f"[{k}/{n_stages}] {what} ({time.perf_counter() - start:.0f} s)")
+
+    results: dict = {"mode": mode, "settings": settings.__dict__}
+    chosen, forecasters = {}, {}
+    for k, name in enumerate(frameworks, 1):
+        stage(k, f"grid search of epsilon and alpha, {name} framework")
+        chosen[name] = choose_hyperparameters(name, settings, memory)
+        forecasters[name], fit_seconds = _fitted(name, settings, chosen[name], memory)
+        chosen[name]["fit_seconds"] = fit_seconds
+        chosen[name]["n_training_rows"] = forecasters[name].n_training_rows_
+    results["hyperparameters"] = chosen
+    stage(n_stages - 2, "validation, Fig. 3")
+    results["validation"] = validation(forecasters, output_dir)
+    stage(n_stages - 1, "generalisation, Fig. 4")
+    results["generalisation"] = generalisation(forecasters, output_dir)
+    stage(n_stages, "sensitivity to dx and dt, Figs. 5-6")
+    eulerian = chosen.get("eulerian") or choose_hyperparameters("eulerian", settings, memory)
+    results["sensitivity"] = sensitivity(settings, eulerian, memory, output_dir)
+    results["seconds"] = time.perf_counter() - start
+    log(f"done in {results['seconds']:.0f} s")
+    if output_dir is not None:
+        with open(os.path.join(output_dir, "results.json"), "w") as fh:
+            json.dump(results, fh, indent=2, default=float)
+        with open(os.path.join(output_dir, "results.md"), "w") as fh:
+            fh.write(results_table(results))
+    return results

@@ -1,0 +1,171 @@
+"""The Eulerian framework (paper eqs. 9-11): stencils at fixed points."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._resample import (
+    check_not_finer,
+    clip_dry,
+    column_profile,
+    material_to_fixed,
+    remap_profiles,
+    resample_times,
+)
+from ..trajectory import CollapseTrajectory, sample_profiles
+from .base import FrameworkState, PredictionCache, StencilFramework, StepResult, points_on
+
+__all__ = ["EulerianStencilTransformer", "eulerian_rows"]
+
+
+def eulerian_rows(H: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """Site rows ``[H_{i-1}, H_i, H_{i+1}, U_{i-1}, U_i, U_{i+1}]`` for every row of
+    profiles H, U (n_profiles, n_points), stacked profile by profile.  The wall is a
+    mirror (heights even, velocities odd); beyond the last point the bed is dry."""
+    n, m = H.shape
+    Hp = np.concatenate((H[:, :1], H, np.zeros((n, 1))), axis=1)
+    Up = np.concatenate((-U[:, :1], U, np.zeros((n, 1))), axis=1)
+    rows = np.stack(
+        (Hp[:, :-2], Hp[:, 1:-1], Hp[:, 2:], Up[:, :-2], Up[:, 1:-1], Up[:, 2:]), axis=-1
+    )
+    return rows.reshape(n * m, 6)
+
+
+class EulerianStencilTransformer(StencilFramework):
+    """Eulerian framework (paper eqs. 9-11): stencils at fixed points.
+
+    Site rows are ``[H_{i-1}, H_i, H_{i+1}, U_{i-1}, U_i, U_{i+1}]`` at the fixed
+    points ``X_i = (i + 1/2) dx``, sampled every ``dt``; the targets are the height
+    and velocity of the material point that sat at ``X_i`` at step n, found at
+    ``x_i^{n+1} = X_i + U_i^n dt`` by linear interpolation of the next profiles.
+    The regression features are the stencil values themselves (eqs. 9-10), so
+    :meth:`transform` passes rows of any width through unchanged.
+
+    The wall at ``x = 0`` is a mirror: the left neighbour of the first point is its
+    own mirror image (height even, velocity odd); beyond the last fixed point the
+    bed is dry.  Profiles are remapped conservatively onto ``dx`` (cell averages of
+    mass and momentum) and interpolated linearly in time onto multiples of ``dt``;
+    a ``dx`` or ``dt`` finer than the data would invent data and is refused.
+
+    Parameters
+    ----------
+    dx : float, default=0.01
+        Spacing of the fixed points, in the scaled units of eq. 3.
+    dt : float, default=0.005
+        Time increment between collected steps.
+    dry_depth : float, default=1e-3
+        Sites whose stencil heights are all at most this are dry: left out of
+        the collected rows, and kept dry in rollout.  Predicted heights below it
+        count as dry too, so that regression noise cannot creep ahead of the
+        front.
+    targets : {"absolute", "increment"}, default="absolute"
+        What the regressor learns: the next values themselves, as in the paper,
+        or the change of ``h`` and ``u`` over one step (the step adds it back;
+        resting material then has increments of exactly zero).  In this
+        project's experiments the paper's absolute targets gave the steadier
+        rollouts.
+
+    Attributes
+    ----------
+    n_features_in_ : int
+        Number of columns of the site rows seen by :meth:`fit`.
+    feature_names_in_ : ndarray of shape (`n_features_in_`,)
+        Column names seen by :meth:`fit`, when it got a DataFrame.
+
+    See Also
+    --------
+    LagrangianStencilTransformer : the framework of material points.
+
+    Examples
+    --------
+    >>> from skgranular import EulerianStencilTransformer, simulate_collapse
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.01)
+    >>> stencil = EulerianStencilTransformer(dx=0.02, dt=0.02)
+    >>> X, y, groups = stencil.collect([traj])
+    >>> X.shape[1], y.shape[1], int(groups.max())
+    (6, 2, 0)
+    >>> stencil.fit(X).get_feature_names_out()[:3].tolist()
+    ['H[i-1]', 'H[i]', 'H[i+1]']
+    """
+
+    def site_columns(self) -> tuple[str, ...]:
+        """``H`` and ``U`` at ``i-1, i, i+1``."""
+        return ("H[i-1]", "H[i]", "H[i+1]", "U[i-1]", "U[i]", "U[i+1]")
+
+    def height_columns(self) -> list[int]:
+        """The three heights."""
+        return [0, 1, 2]
+
+    def centre_columns(self) -> list[int]:
+        """``H[i]`` and ``U[i]``."""
+        return [1, 4]
+
+    def _grid(self, traj: CollapseTrajectory):
+        check_not_finer(self.dx, traj.dx, "dx", "grid spacing")
+        length = traj.x[-1] + 0.5 * traj.dx
+        n_points = points_on(length, self.dx)
+        if n_points < 3:
+            raise ValueError(
+                f"dx={self.dx!r} leaves fewer than 3 fixed points on the trajectory's "
+                f"domain of length {length:g}."
+            )
+        return (np.arange(n_points) + 0.5) * self.dx, n_points
+
+    def _collect_one(self, traj: CollapseTrajectory):
+        X, n_points = self._grid(traj)
+        _, h, u = resample_times(traj, self.dt)
+        H, U = remap_profiles(traj.x, h, u, self.dx, n_points)
+        rows = eulerian_rows(H[:-1], U[:-1])
+        x_next = X[None, :] + U[:-1] * self.dt
+        h_next = sample_profiles(X, H[1:], x_next)
+        u_next = sample_profiles(X, U[1:], x_next, odd=True)
+        targets = np.stack((h_next.ravel(), u_next.ravel()), axis=1)
+        return rows, targets
+
+    def _trajectory_state(self, trajectory, domain_length):
+        if domain_length is None:
+            _, n_points = self._grid(trajectory)
+        else:
+            n_points = points_on(domain_length, self.dx)
+        H, U = remap_profiles(trajectory.x, trajectory.h[:1], trajectory.u[:1], self.dx, n_points)
+        X = (np.arange(n_points) + 0.5) * self.dx
+        return FrameworkState(float(trajectory.t[0]), X, H[0], U[0])
+
+    def _column_state(self, column_width, domain_length):
+        if domain_length is None:
+            domain_length = self.default_domain_length(column_width)
+        count = self._point_count(domain_length, "fixed points", "a domain")
+        n_points = int(np.floor(count + 1e-6))
+        X = (np.arange(n_points) + 0.5) * self.dx
+        H = column_profile(column_width, self.dx, n_points)
+        return FrameworkState(0.0, X, H, np.zeros_like(H))
+
+    def advance(
+        self, state: FrameworkState, predictor, cache: PredictionCache | None = None
+    ) -> StepResult:
+        """Advance a state by one ``dt`` with a fitted model (paper Fig. 2b).
+
+        The model maps site rows to ``(h, u)`` of the material points at
+        ``X_i + U_i dt``; those are interpolated back onto the fixed points.
+        Dry sites stay dry; predicted heights at most ``dry_depth`` are dry.
+
+        Parameters
+        ----------
+        state : FrameworkState
+            Current heights and velocities at the fixed points.
+        predictor : estimator
+            Fitted; its ``predict`` takes site rows.
+        cache : PredictionCache, optional
+            Predictions of the previous step of the same rollout.
+
+        Returns
+        -------
+        StepResult
+        """
+        rows = eulerian_rows(state.h[None, :], state.u[None, :])
+        pred, wet = self.site_predictions(predictor, rows, cache)
+        h_mat, u_mat = clip_dry(pred[:, 0], pred[:, 1], self.dry_depth)
+        x_mat = state.x + state.u * self.dt
+        h_new, u_new = material_to_fixed(x_mat, h_mat, u_mat, state.x)
+        new = FrameworkState(state.t + self.dt, state.x, h_new, u_new)
+        return StepResult(new, pred[:, 0], wet)
