@@ -13,6 +13,7 @@ import statistics
 import time
 
 from skgranular import simulate_collapse
+from skgranular.defaults import DOMAIN_PAD_CELLS, default_domain_length
 from skgranular.scaling import column_width_from_aspect_ratio
 
 
@@ -25,8 +26,9 @@ def main() -> None:
     args = parser.parse_args()
 
     width = column_width_from_aspect_ratio(args.aspect_ratio)
-    # the default domain is L + 1.15 * 2 + 0.1 + 10 dx; pick dx so that it holds `cells` cells
-    dx = (width + 2.4) / (args.cells - 10)
+    # the default domain is default_domain_length(L, dx) = (its length at dx = 0) + pad * dx;
+    # pick dx so that it holds `cells` cells
+    dx = default_domain_length(width, 0.0) / (args.cells - DOMAIN_PAD_CELLS)
     simulate_collapse(column_width=width, dx=0.05)  # compile (or load the cache) once
 
     def run(engine: str, repeats: int):

@@ -20,13 +20,14 @@ extensions = [
 
 autosummary_generate = True
 # the metadata-routing setters and mixin methods scikit-learn adds to every estimator
-# are documented by scikit-learn; their docstrings cite its own glossary.  (So is
-# the regressor's R^2 score; CollapseForecaster.score is described in the user guide.)
+# are documented by scikit-learn; their docstrings cite its own glossary.  Inherited
+# members (the regressor's R^2 score) stay out; every class's own methods, such as
+# CollapseForecaster.score (eq. 18), are documented.
 autodoc_default_options = {
     "members": True,
     "inherited-members": False,
     "exclude-members": "set_fit_request, set_score_request, set_predict_request, "
-    "set_transform_request, set_output, fit_transform, score",
+    "set_transform_request, set_output, fit_transform",
 }
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False

@@ -14,5 +14,5 @@ import sys
 from skgranular.experiments import reproduce, results_table
 
 full = "--full" in sys.argv
-results = reproduce(quick=not full, out_dir="paper-results-full" if full else "paper-results")
+results = reproduce(full=full, output_dir="paper-results-full" if full else "paper-results")
 print(results_table(results))

@@ -22,7 +22,8 @@ from functools import cached_property
 
 import numpy as np
 
-from .frameworks.base import FrameworkState, StencilFramework, StepResult
+from .frameworks.base import StencilFramework
+from .frameworks.state import FrameworkState, StepResult
 
 __all__ = [
     "DEFAULT_GUARDS",

@@ -220,10 +220,16 @@ def load_profiles(
         if np.any(x < 0):
             raise ValueError(f"{path!r}: positions must be at or beyond the wall x = 0.")
     if h0 is not None:
-        scale = lambda **kw: scale_to_model(  # noqa: E731
-            h0=h0, internal_friction_angle=internal_friction_angle,
-            basal_friction_angle=basal_friction_angle, g=g, **kw,
-        )  # fmt: skip
+        scales = {
+            "h0": h0,
+            "internal_friction_angle": internal_friction_angle,
+            "basal_friction_angle": basal_friction_angle,
+            "g": g,
+        }
+
+        def scale(**kw):
+            return scale_to_model(**scales, **kw)
+
         times = scale(t=times)["t"]
         profiles = [
             (scale(x=x)["x"], scale(h=h)["h"], None if u is None else scale(u=u)["u"])
@@ -268,7 +274,7 @@ def load_profiles(
         column_width=column_width,
         aspect_ratio=aspect_ratio_from_width(
             column_width, internal_friction_angle, basal_friction_angle
-        ),  # fmt: skip
+        ),
         settings={
             "source": path,
             "velocity": "measured" if known_u else "estimated from mass conservation",

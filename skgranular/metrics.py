@@ -74,9 +74,9 @@ def final_profile_error(truth: CollapseTrajectory, pred: CollapseTrajectory) -> 
     --------
     >>> from skgranular import simulate_collapse
     >>> from skgranular.metrics import final_profile_error
-    >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
-    >>> final_profile_error(traj, traj)
-    0.0
+    >>> fine, coarse = (simulate_collapse(column_width=0.5, dx=d) for d in (0.01, 0.02))
+    >>> bool(final_profile_error(fine, fine) == 0.0 < final_profile_error(fine, coarse) < 0.05)
+    True
     """
     ref = _reference_on(pred, truth)[-1]
     footprint = (ref > 0) | (pred.h[-1] > 0)
@@ -132,14 +132,15 @@ def score_forecasts(error, forecasts, references=None) -> float:
     Returns
     -------
     float
+        Higher is better, as scikit-learn's scorers are.
 
     Examples
     --------
     >>> from skgranular import simulate_collapse
-    >>> from skgranular.metrics import rollout_rmse, score_forecasts
-    >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
-    >>> score_forecasts(rollout_rmse, [traj], [traj])
-    -0.0
+    >>> from skgranular.metrics import mass_drift, rollout_rmse, score_forecasts
+    >>> solved = [simulate_collapse(column_width=w, dx=0.02) for w in (0.5, 1.0)]
+    >>> score_forecasts(rollout_rmse, solved, solved), score_forecasts(mass_drift, solved) > -1e-12
+    (-0.0, True)
     """
     if any(p.settings.get("rollout_status", "ok") != "ok" for p in forecasts):
         return -np.inf

@@ -40,8 +40,6 @@ def plot_profiles(
 
     Examples
     --------
-    >>> import matplotlib
-    >>> matplotlib.use("Agg")
     >>> from skgranular import simulate_collapse
     >>> from skgranular.plotting import plot_profiles
     >>> ax = plot_profiles(simulate_collapse(column_width=0.5, dx=0.02), times=[0.0, 1.0])
@@ -104,8 +102,6 @@ def plot_spacetime(trajectory: CollapseTrajectory, *, ax=None, cmap: str = "viri
 
     Examples
     --------
-    >>> import matplotlib
-    >>> matplotlib.use("Agg")
     >>> from skgranular import simulate_collapse
     >>> from skgranular.plotting import plot_spacetime
     >>> traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.1)
@@ -150,8 +146,6 @@ def plot_rmse(values, rmse, *, label: str = "parameter", ax=None, threshold: flo
 
     Examples
     --------
-    >>> import matplotlib
-    >>> matplotlib.use("Agg")
     >>> from skgranular.plotting import plot_rmse
     >>> ax = plot_rmse([0.1, 0.05, 0.02], [0.03, None, 0.008], label="dx / l0")
     >>> ax.lines[0].get_ydata().tolist()[0]

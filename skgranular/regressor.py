@@ -204,9 +204,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         blas_threads = self.n_threads if self.n_threads is not None else (os.cpu_count() or 1)
         with np.errstate(all="ignore"), threadpool_limits(limits=blas_threads, user_api="blas"):
             if self.n_fit_rows is None:
-                weights, method, cond = solve_square(
-                    centres, Y[centre_idx], eps, float(self.alpha)
-                )
+                weights, method, cond = solve_square(centres, Y[centre_idx], eps, float(self.alpha))
                 fit_X, fit_Y = centres, Y[centre_idx]
             else:
                 n_rows = min(max(self.n_fit_rows, n_c), first.size)

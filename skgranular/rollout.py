@@ -17,7 +17,8 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 
 from .configurations import configuration_label
-from .frameworks.base import PredictionCache, StencilFramework, points_on
+from .frameworks.base import StencilFramework, points_on
+from .frameworks.state import PredictionCache
 from .guards import DEFAULT_GUARDS, GuardLimits, RolloutStep
 from .regressor import MultiquadricRBFRegressor
 from .scaling import column_width_from_aspect_ratio
@@ -231,7 +232,9 @@ def roll_out(
             )
             if on_failure == "raise":
                 raise RolloutError(message)
-            warnings.warn(message + "; returning the steps before it.", RolloutWarning, stacklevel=3)
+            warnings.warn(
+                message + "; returning the steps before it.", RolloutWarning, stacklevel=3
+            )
             status, failed_step = cause, n
             break
         state = result.state
@@ -267,4 +270,3 @@ def roll_out(
         settings=settings,
         **material,
     )
-

@@ -141,10 +141,9 @@ def aspect_ratio_from_width(
     ----------
     column_width : float
         Scaled width L of the column; positive.
-    internal_friction_angle : float, default=27.4
-        Internal friction angle phi in degrees.
-    basal_friction_angle : float, default=22.0
-        Basal friction angle delta in degrees.
+    internal_friction_angle, basal_friction_angle : float, default=27.4, 22.0
+        Friction angles phi and delta in degrees, as for
+        :func:`column_width_from_aspect_ratio`.
 
     Returns
     -------

@@ -26,8 +26,9 @@ Method
   interface between two resting cells whose height difference is at most
   ``dx`` (slope at most 1, so the Coulomb yield condition holds there) is
   therefore *locked* for the step: no mass crosses it and only the pressure
-  ``h^2 / 2`` of the neighbouring cell averages acts.  A resting heap whose slope is below one everywhere stays
-  exactly as it is, and a deposit stops to the last bit.
+  ``h^2 / 2`` of the neighbouring cell averages acts.  A resting heap whose slope
+  is below one everywhere stays exactly as it is, and a deposit stops to the last
+  bit.
 """
 
 from __future__ import annotations
@@ -205,19 +206,9 @@ def _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_mate
     mx = material_point_positions(x, h, m0)
     mh = sample_profiles(x, h, mx)
     mu = sample_profiles(x, u, mx, odd=True)
+    material = {"material_x0": x0, "material_x": mx, "material_h": mh, "material_u": mu}
     return CollapseTrajectory(
-        t=t,
-        x=x,
-        h=h,
-        u=u,
-        column_width=column_width,
-        aspect_ratio=aspect_ratio,
-        settings=settings,
-        material_x0=x0,
-        material_x=mx,
-        material_h=mh,
-        material_u=mu,
-        t_rest=t_rest,
+        t, x, h, u, column_width, aspect_ratio, settings, **material, t_rest=t_rest
     )
 
 
@@ -291,17 +282,9 @@ def simulate_flow(
                 f"got shape {u0.shape}."
             )
     q0 = np.where(h0 > DRY_DEPTH, h0 * u0, 0.0)
-    t, h, u, t_rest, n_steps, wall_time = _run(
-        h0,
-        q0,
-        dx,
-        t_end=t_end,
-        output_interval=output_interval,
-        friction=friction,
-        cfl=cfl,
-        max_time=max_time,
-        engine=engine,
-    )
+    options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
+    options.update(cfl=cfl, max_time=max_time, engine=engine)
+    t, h, u, t_rest, n_steps, wall_time = _run(h0, q0, dx, **options)
     x = (np.arange(h0.size) + 0.5) * dx
     wet_extent = float((np.flatnonzero(h0 > 0)[-1] + 1) * dx)
     run = (max_time, n_steps, wall_time)
@@ -436,17 +419,9 @@ def simulate_collapse(
     n_cells = int(n_cells_f)
     x = (np.arange(n_cells) + 0.5) * dx
     h0 = column_profile(column_width, dx, n_cells)
-    t, h, u, t_rest, n_steps, wall_time = _run(
-        h0,
-        np.zeros_like(h0),
-        dx,
-        t_end=t_end,
-        output_interval=output_interval,
-        friction=friction,
-        cfl=cfl,
-        max_time=max_time,
-        engine=engine,
-    )
+    options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
+    options.update(cfl=cfl, max_time=max_time, engine=engine)
+    t, h, u, t_rest, n_steps, wall_time = _run(h0, np.zeros_like(h0), dx, **options)
     angles = {
         "internal_friction_angle": internal_friction_angle,
         "basal_friction_angle": basal_friction_angle,

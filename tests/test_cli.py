@@ -1,35 +1,72 @@
 """The command line covers the workflow: simulate, fit, forecast, with clean errors."""
 
+import joblib
 import numpy as np
 import pytest
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.pipeline import make_pipeline
 
-from skgranular import CollapseTrajectory
+from skgranular import (
+    CollapseForecaster,
+    CollapseTrajectory,
+    EulerianStencilTransformer,
+    RolloutWarning,
+)
 from skgranular.cli import main
 
 
+def run(command: str, **paths) -> int:
+    """``main`` on a command line written as one string, with ``{name}`` paths filled in."""
+    return main([word.format(**{k: str(v) for k, v in paths.items()}) for word in command.split()])
+
+
 def test_simulate_fit_forecast(tmp_path, capsys):
-    traj = tmp_path / "a05.npz"
-    assert main(["simulate", "--aspect-ratio", "0.5", "--dx", "0.01", "--output-interval",
-                 "0.01", "--output", str(traj), "--figure", str(tmp_path / "a.png")]) == 0  # fmt: skip
+    traj, png = tmp_path / "a05.npz", tmp_path / "a.png"
+    cmd = "simulate --aspect-ratio 0.5 --dx 0.01 --output-interval 0.01"
+    cmd += " --output {traj} --figure {png}"
+    assert run(cmd, traj=traj, png=png) == 0
     saved = CollapseTrajectory.load(traj)
     assert saved.aspect_ratio == 0.5 and saved.t_rest is not None
     out = capsys.readouterr().out
     assert f"at rest at t = {saved.t_rest:.4g}" in out
     model = tmp_path / "m.joblib"
-    assert main(["fit", "--trajectories", str(traj), "--aspect-ratios", "1.5", "--dx", "0.04",
-                 "--dt", "0.01", "--n-centers", "800", "--epsilon", "100", "--solver-dx",
-                 "0.01", "--output", str(model), "--quiet"]) == 0  # fmt: skip
+    cmd = "fit --trajectories {traj} --aspect-ratios 1.5 --dx 0.04 --dt 0.01 --n-centers 800"
+    cmd += " --epsilon 100 --solver-dx 0.01 --output {model} --quiet"
+    assert run(cmd, traj=traj, model=model) == 0
     csv = tmp_path / "a05.csv"
-    assert main(["simulate", "--aspect-ratio", "0.5", "--dx", "0.02", "--output", str(csv),
-                 "--quiet"]) == 0  # fmt: skip
+    assert run("simulate --aspect-ratio 0.5 --dx 0.02 --output {csv} --quiet", csv=csv) == 0
     assert csv.read_text().splitlines()[0] == "t,x,h,u"
-    fc = tmp_path / "f.npz"
-    status = main(["forecast", "--model", str(model), "--aspect-ratio", "1.0", "--output",
-                   str(fc), "--figure", str(tmp_path / "f.png"), "--on-failure", "flag"])  # fmt: skip
+    fc, fig = tmp_path / "f.npz", tmp_path / "f.png"
+    cmd = "forecast --model {model} --aspect-ratio 1.0 --output {fc} --figure {fig}"
+    assert run(cmd, model=model, fc=fc, fig=fig) == 0
     forecast = CollapseTrajectory.load(fc)
-    assert status == (0 if forecast.settings["rollout_status"] == "ok" else 3)
+    assert forecast.settings["rollout_status"] == "ok"
     assert forecast.aspect_ratio == 1.0 and np.all(forecast.h >= 0)
-    assert (tmp_path / "f.png").stat().st_size > 1000
+    assert fig.stat().st_size > 1000
+
+
+class Leaky(RegressorMixin, BaseEstimator):
+    """A 'model' that loses a tenth of every height each step: the mass guard trips."""
+
+    def fit(self, X, y):
+        self.fitted_ = True
+        return self
+
+    def predict(self, rows):
+        return np.column_stack((0.9 * rows[:, 1], rows[:, 4]))
+
+
+def test_forecast_that_fails_its_guards_exits_3(tmp_path, capsys):
+    pipe = make_pipeline(EulerianStencilTransformer(dx=0.02, dt=0.01), Leaky())
+    pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
+    model = tmp_path / "leaky.joblib"
+    joblib.dump(CollapseForecaster(pipe, t_end=0.5), model)
+    fc = tmp_path / "f.npz"
+    cmd = "forecast --model {model} --aspect-ratio 1.0 --on-failure flag --output {fc}"
+    with pytest.warns(RolloutWarning, match="mass drifted"):
+        assert run(cmd, model=model, fc=fc) == 3
+    assert CollapseTrajectory.load(fc).settings["rollout_failed_step"] == 3
+    assert "status: mass drifted" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(

@@ -29,8 +29,7 @@ def forecaster(memory, n_jobs=None):
         StandardScaler(),
         MultiquadricRBFRegressor(epsilon=30.0, n_centers=600, alpha=1e-4, random_state=7),
     )
-    return CollapseForecaster(pipe, solver_dx=0.02, memory=memory, n_jobs=n_jobs,
-                              on_failure="flag")  # fmt: skip
+    return CollapseForecaster(pipe, solver_dx=0.02, memory=memory, n_jobs=n_jobs, on_failure="flag")
 
 
 GRID = {
@@ -65,8 +64,9 @@ def test_same_random_state_same_bits_whatever_n_jobs(tmp_path):
 def test_grid_search_on_a_dask_cluster_matches_one_process(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     reference = search(tmp_path, n_jobs=1)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         with distributed.Client(cluster), joblib.parallel_config(backend="dask"):
             on_dask = search(tmp_path, n_jobs=-1)
     for key in ["mean_test_score", "split0_test_score", "split1_test_score"]:

@@ -154,9 +154,11 @@ class BadModel(RegressorMixin, BaseEstimator):
 
 def bad_forecaster(kind, **kwargs):
     pipe = Pipeline(
-        [("stencil", EulerianStencilTransformer(dx=0.02, dt=0.01, targets="absolute")),
-         ("model", BadModel(kind))]
-    )  # fmt: skip
+        [
+            ("stencil", EulerianStencilTransformer(dx=0.02, dt=0.01, targets="absolute")),
+            ("model", BadModel(kind)),
+        ]
+    )
     pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
     return CollapseForecaster(pipe, t_end=0.5, **kwargs)
 
@@ -228,8 +230,13 @@ def test_grid_search_over_epsilon_dx_and_dt(tmp_path):
     aspect_ratios = [0.5, 0.75, 1.25, 1.5]
     results = []
     for n_jobs in [1, 2]:
-        search = GridSearchCV(forecaster, grid, cv=KFold(2, shuffle=True, random_state=0),
-                              n_jobs=n_jobs, error_score="raise")  # fmt: skip
+        search = GridSearchCV(
+            forecaster,
+            grid,
+            cv=KFold(2, shuffle=True, random_state=0),
+            n_jobs=n_jobs,
+            error_score="raise",
+        )
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", IllConditionedWarning)
             warnings.simplefilter("ignore", RolloutWarning)
@@ -265,3 +272,38 @@ def test_rollout_predictor_is_the_pipeline_to_the_bit(fitted, rng):
     np.testing.assert_array_equal(fast.predict(rows), pipe.predict(rows))
     odd = make_pipeline(EulerianStencilTransformer(), PCA(), MultiquadricRBFRegressor())
     assert unchecked_predictor(odd) is odd  # unknown steps: the pipeline itself
+
+
+def test_forecasting_contract_list_in_trajectories_out_minus_rmse(fitted):
+    """Configurations in (any mix of aspect ratios and trajectories), one forecast per
+    configuration out in the same order, and a score of minus the mean eq. 18 RMSE
+    against independently solved references."""
+    truth = simulate_collapse(1.2, dx=0.01, output_interval=0.01)
+    configs = [0.8, truth, 1.4]
+    preds = fitted.predict(configs)
+    assert [p.aspect_ratio for p in preds] == [0.8, 1.2, 1.4]
+    assert all(isinstance(p, CollapseTrajectory) for p in preds)
+    refs = [simulate_collapse(a, dx=0.01, output_interval=0.01) for a in (0.8, 1.4)]
+    refs.insert(1, truth)
+    expected = -np.mean([rollout_rmse(r, p) for r, p in zip(refs, preds, strict=True)])
+    assert fitted.score(configs) == pytest.approx(expected, rel=1e-12)
+    forecasts, references = fitted.forecast_with_reference(configs)
+    assert references[1] is truth
+    np.testing.assert_array_equal(references[0].h, refs[0].h)
+
+
+def test_a_guard_of_ones_own_stops_the_rollout_where_it_says(fitted):
+    """extra_guards run after the built-in ones at every step."""
+    [free] = fitted.predict([1.0])
+    reach = int(np.searchsorted(free.x, 1.5))
+
+    def past_x_1_5(step):
+        return "front passed x = 1.5" if step.profiles[0][reach:].any() else None
+
+    first = int(np.argmax(free.h[:, reach:].any(axis=1)))  # first step beyond 1.5
+    assert first > 0
+    guarded = CollapseForecaster(fitted.pipeline_, t_end=fitted.t_end_, extra_guards=[past_x_1_5])
+    with pytest.raises(RolloutError, match=rf"failed at step {first} .*: front passed x = 1.5"):
+        guarded.predict([1.0])
+    with pytest.raises(TypeError, match=r"extra_guards\[0\] must be callable"):
+        CollapseForecaster(fitted.pipeline_, extra_guards=["no"]).predict([1.0])

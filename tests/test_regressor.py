@@ -208,8 +208,9 @@ def test_narrow_and_generic_kernels_agree(rng):
     weights = rng.normal(size=(300, 3))
     points = rng.normal(size=(40, 6))
     generic = _evaluate(points, centres, weights, 2.0)  # 3 outputs: the generic kernel
-    narrow = np.column_stack([_evaluate(points, centres, weights[:, k : k + 2], 2.0)[:, 0]
-                              for k in range(3)])  # fmt: skip
+    narrow = np.column_stack(
+        [_evaluate(points, centres, weights[:, k : k + 2], 2.0)[:, 0] for k in range(3)]
+    )
     np.testing.assert_allclose(narrow, generic, rtol=1e-12, atol=1e-12)
     ref = kernel_matrix(points, centres, 2.0) @ weights[:, :2]
     np.testing.assert_allclose(_evaluate(points, centres, weights[:, :2], 2.0), ref, rtol=1e-12)

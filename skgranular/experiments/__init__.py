@@ -20,7 +20,6 @@ import os
 import time
 import warnings
 from contextlib import contextmanager
-from dataclasses import dataclass
 
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
 
@@ -33,6 +32,7 @@ from ..rollout import RolloutWarning
 from ..scaling import column_width_from_aspect_ratio
 from ..solver import simulate_collapse
 from .figures import figure_profiles, figure_sensitivity
+from .settings import ExperimentSettings
 from .tables import results_table
 
 __all__ = [
@@ -53,83 +53,6 @@ TRAIN = [0.5, 1.5]
 VALIDATE = [0.625, 1.125]
 TEST = [0.75, 1.0, 1.25]
 SENSITIVITY_TRAIN = [1.5, 2.5]
-
-
-@dataclass(frozen=True)
-class ExperimentSettings:
-    """Sizes of one run of the experiments.
-
-    Examples
-    --------
-    >>> from skgranular.experiments import ExperimentSettings
-    >>> s = ExperimentSettings.paper()
-    >>> s.dx, s.dt, s.n_centers
-    (0.01, 0.005, 10000)
-
-    Parameters
-    ----------
-    dx, dt : float
-        The frameworks' spacing and time increment.
-    n_centers : int
-        RBF centres.
-    solver_dx : float
-        Cell size of the bundled solver.
-    epsilons, alphas : tuple of float
-        The grid searched for the shape parameter and the ridge term.
-    sensitivity_dx, sensitivity_dt : tuple of float
-        ``dx / l0`` and ``dt / t_end`` of Figs. 5 and 6.
-    fixed_dx, fixed_dt : float
-        ``dx / l0`` held while ``dt`` varies, and ``dt / t_end`` held while ``dx``
-        varies (the paper: 1/50 and 1/400).
-    """
-
-    dx: float
-    dt: float
-    n_centers: int
-    solver_dx: float
-    epsilons: tuple = (3.0, 10.0, 30.0, 100.0)
-    alphas: tuple = (1e-6, 1e-4, 1e-2)
-    sensitivity_dx: tuple = (1 / 10, 1 / 20, 1 / 30, 1 / 50, 1 / 80)
-    sensitivity_dt: tuple = (1 / 100, 1 / 150, 1 / 250, 1 / 400, 1 / 600)
-    fixed_dx: float = 1 / 50
-    fixed_dt: float = 1 / 400
-
-    @classmethod
-    def tiny(cls) -> ExperimentSettings:
-        """Toy sizes for a smoke run in seconds (the doctests); not for conclusions."""
-        return cls(
-            dx=0.04,
-            dt=0.02,
-            n_centers=300,
-            solver_dx=0.02,
-            epsilons=(30.0,),
-            alphas=(1e-2,),
-            sensitivity_dx=(1 / 5,),
-            sensitivity_dt=(1 / 50,),
-            fixed_dx=1 / 5,
-            fixed_dt=1 / 50,
-        )
-
-    @classmethod
-    def paper(cls) -> ExperimentSettings:
-        """The paper's sizes: dx = 0.01, dt = 0.005, 1e4 centres."""
-        return cls(dx=0.01, dt=0.005, n_centers=10_000, solver_dx=0.005)
-
-    @classmethod
-    def quick(cls) -> ExperimentSettings:
-        """Coarse grids and 1500 centres (the default of :func:`reproduce`)."""
-        return cls(
-            dx=0.02,
-            dt=0.01,
-            n_centers=1500,
-            solver_dx=0.01,
-            epsilons=(10.0, 30.0, 100.0),
-            alphas=(1e-4, 1e-2),
-            sensitivity_dx=(1 / 10, 1 / 15, 1 / 20),
-            sensitivity_dt=(1 / 100, 1 / 200, 1 / 400),
-            fixed_dx=1 / 15,
-            fixed_dt=1 / 200,
-        )
 
 
 def _forecaster(pipe, settings: ExperimentSettings, memory, **kwargs) -> CollapseForecaster:
@@ -228,6 +151,23 @@ def _forecasts(forecaster, configs):
         return preds, truths, time.perf_counter() - start
 
 
+def _forecast_experiment(forecasters, configs, times, title, path, timed=False) -> dict:
+    results, panels = {}, {}
+    for name, forecaster in forecasters.items():
+        preds, truths, elapsed = _forecasts(forecaster, configs)
+        results[name] = [_summary(t, p) for t, p in zip(truths, preds, strict=True)]
+        if timed:
+            results[name + "_rollout_seconds"] = elapsed / len(configs)
+        panels[name] = (truths, preds)
+    if path is not None:
+        figure_profiles(panels, configs, times, title, path)
+    return results
+
+
+def _figure_path(output_dir, name):
+    return None if output_dir is None else os.path.join(output_dir, name)
+
+
 def validation(forecasters: dict, output_dir=None) -> dict:
     """Fig. 3: roll out the training columns themselves (A = 0.5 and 1.5); profiles at
     steps 50, 100, 200 and 400 of dt = 0.005 (t = 0.25, 0.5, 1, 2).
@@ -237,55 +177,32 @@ def validation(forecasters: dict, output_dir=None) -> dict:
     forecasters : dict of str to CollapseForecaster
         Fitted forecasters by framework name.
     output_dir : str, optional
-        Folder for the figure.
+        Folder for the figure ``fig3_validation.png``.
 
     Returns
     -------
     dict
         A summary per framework and configuration.
     """
-    results, panels = {}, {}
-    for name, forecaster in forecasters.items():
-        preds, truths, _ = _forecasts(forecaster, TRAIN)
-        results[name] = [_summary(t, p) for t, p in zip(truths, preds, strict=True)]
-        panels[name] = (truths, preds)
-    if output_dir is not None:
-        path = os.path.join(output_dir, "fig3_validation.png")
-        figure_profiles(panels, TRAIN, [0.25, 0.5, 1.0, 2.0], "Fig. 3: validation", path)
-    return results
+    path = _figure_path(output_dir, "fig3_validation.png")
+    return _forecast_experiment(
+        forecasters, TRAIN, [0.25, 0.5, 1.0, 2.0], "Fig. 3: validation", path
+    )
 
 
 def generalisation(forecasters: dict, output_dir=None) -> dict:
     """Fig. 4: trained on A = 0.5 and 1.5, forecast A = 0.75, 1.0 and 1.25.
 
-    Parameters
-    ----------
-    forecasters : dict of str to CollapseForecaster
-        Fitted forecasters by framework name.
-    output_dir : str, optional
-        Folder for the figure.
-
-    Returns
-    -------
-    dict
-        A summary per framework and configuration, and the rollout time per
-        configuration (``"<name>_rollout_seconds"``).
+    Takes and returns what :func:`validation` does, plus the mean rollout time of a
+    configuration under ``"<framework>_rollout_seconds"``; the figure is
+    ``fig4_generalisation.png`` (final profiles).
     """
-    results, panels = {}, {}
-    for name, forecaster in forecasters.items():
-        preds, truths, elapsed = _forecasts(forecaster, TEST)
-        results[name] = [_summary(t, p) for t, p in zip(truths, preds, strict=True)]
-        results[name + "_rollout_seconds"] = elapsed / len(TEST)
-        panels[name] = (truths, preds)
-    if output_dir is not None:
-        path = os.path.join(output_dir, "fig4_generalisation.png")
-        figure_profiles(panels, TEST, [None], "Fig. 4: generalisation (final profiles)", path)
-    return results
+    path = _figure_path(output_dir, "fig4_generalisation.png")
+    title = "Fig. 4: generalisation (final profiles)"
+    return _forecast_experiment(forecasters, TEST, [None], title, path, timed=True)
 
 
-def sensitivity(
-    settings: ExperimentSettings, params: dict, memory=None, output_dir=None
-) -> dict:
+def sensitivity(settings: ExperimentSettings, params: dict, memory=None, output_dir=None) -> dict:
     """Figs. 5-6: A = 2, Eulerian; RMSE/h0 against dx/l0 at fixed dt/t_end (the paper:
     1/400) and against dt/t_end at fixed dx/l0 (the paper: 1/50).
 
@@ -328,9 +245,7 @@ def sensitivity(
         pipe = rbf_pipeline(
             "eulerian", dx, dt, params["epsilon"], settings.n_centers, params["alpha"]
         )
-        forecaster = CollapseForecaster(
-            pipe, solver_dx=solver_dx, memory=memory, on_failure="flag"
-        )
+        forecaster = CollapseForecaster(pipe, solver_dx=solver_dx, memory=memory, on_failure="flag")
         with _quiet():
             forecaster.fit(SENSITIVITY_TRAIN)
             preds, truths = forecaster.forecast_with_reference([aspect])

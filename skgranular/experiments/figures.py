@@ -34,7 +34,11 @@ def figure_profiles(panels: dict, configs, times, title: str, path) -> None:
                 n_p = int(np.argmin(np.abs(pred.t - tt)))
                 n_t = int(np.argmin(np.abs(truth.t - tt)))
                 ax.plot(
-                    truth.x, truth.h[n_t], color=colour, lw=1.5, label=f"solver, t = {truth.t[n_t]:.2f}"
+                    truth.x,
+                    truth.h[n_t],
+                    color=colour,
+                    lw=1.5,
+                    label=f"solver, t = {truth.t[n_t]:.2f}",
                 )
                 ax.plot(
                     pred.x,

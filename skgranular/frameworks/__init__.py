@@ -14,9 +14,10 @@ Examples
 
 from __future__ import annotations
 
-from .base import FrameworkState, PredictionCache, StencilFramework, StepResult
+from .base import StencilFramework, framework_docstring
 from .eulerian import EulerianStencilTransformer
 from .lagrangian import LagrangianStencilTransformer
+from .state import FrameworkState, PredictionCache, StepResult
 
 __all__ = [
     "FRAMEWORKS",
@@ -26,6 +27,7 @@ __all__ = [
     "PredictionCache",
     "StencilFramework",
     "StepResult",
+    "framework_docstring",
     "register_framework",
     "unregister_framework",
 ]

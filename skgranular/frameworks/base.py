@@ -37,8 +37,8 @@ A new framework is one module in this package plus one line in its
 from __future__ import annotations
 
 import math
+import textwrap
 from abc import ABCMeta, abstractmethod
-from dataclasses import dataclass
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
@@ -48,108 +48,54 @@ from .._resample import as_trajectory_list
 from .._validation import check_choice, check_exactly_one, check_params, check_real
 from ..defaults import default_domain_length
 from ..trajectory import CollapseTrajectory
+from .state import FrameworkState, PredictionCache, StepResult
 
-__all__ = ["FrameworkState", "PredictionCache", "StencilFramework", "StepResult"]
+__all__ = ["StencilFramework", "framework_docstring", "points_on"]
 
 #: Most points a framework lays on one profile (a mistyped dx must not exhaust memory).
 MAX_POINTS = 10_000_000
 
 
-@dataclass
-class FrameworkState:
-    """The state a framework advances: points, their heights and velocities.
-
-    Parameters
-    ----------
-    t : float
-        Time of the state.
-    x : ndarray of shape (n_points,)
-        Positions: the fixed points ``X_i`` (Eulerian) or the material points
-        (Lagrangian).
-    h, u : ndarray of shape (n_points,)
-        Height and velocity at the points.
-
-    Examples
-    --------
-    >>> from skgranular import EulerianStencilTransformer
-    >>> state = EulerianStencilTransformer(dx=0.125).initial_state(0.5)
-    >>> state.t, state.h[:5].tolist()
-    (0.0, [1.0, 1.0, 1.0, 1.0, 0.0])
-    """
-
-    t: float
-    x: np.ndarray
-    h: np.ndarray
-    u: np.ndarray
+#: Docstring entries every framework shares, filled in by :func:`framework_docstring`.
+SHARED_DOCS = {
+    "{shared_parameters}": """\
+dry_depth : float, default=1e-3
+    Sites whose stencil heights are all at most this are dry: left out of
+    the collected rows, and kept dry in rollout.  Predicted heights below it
+    count as dry too, so that regression noise cannot creep ahead of the
+    front.
+targets : {"absolute", "increment"}, default="absolute"
+    What the regressor learns: the next values themselves, as in the paper,
+    or the change of ``h`` and ``u`` over one step (the step adds it back;
+    resting material then has increments of exactly zero).  In this
+    project's experiments the paper's absolute targets gave the steadier
+    rollouts.""",
+    "{shared_attributes}": """\
+Attributes
+----------
+n_features_in_ : int
+    Number of columns of the site rows seen by :meth:`fit`.
+feature_names_in_ : ndarray of shape (`n_features_in_`,)
+    Column names seen by :meth:`fit`, when it got a DataFrame.""",
+}
 
 
-@dataclass
-class StepResult:
-    """What one step of a framework gives the rollout: the new state, the heights the
-    model predicted at every site (zero at dry sites) and which sites were wet.
-
-    Examples
-    --------
-    >>> from skgranular import EulerianStencilTransformer
-    >>> from skgranular.frameworks import StepResult
-    >>> class NoChange:  # a 'model' that predicts the centre values of each stencil
-    ...     def predict(self, rows):
-    ...         return rows[:, [1, 4]]
-    >>> stencil = EulerianStencilTransformer(dx=0.125)
-    >>> result = stencil.advance(stencil.initial_state(0.5), NoChange())
-    >>> isinstance(result, StepResult), result.state.h[:5].tolist()
-    (True, [1.0, 1.0, 1.0, 1.0, 0.0])
-    """
-
-    state: FrameworkState
-    predicted_heights: np.ndarray
-    wet: np.ndarray
+def framework_docstring(cls: type) -> type:
+    """Class decorator: replace the lines ``{shared_parameters}`` and
+    ``{shared_attributes}`` of a framework's docstring by the shared entries."""
+    lines = []
+    for line in (cls.__doc__ or "").splitlines():
+        key = line.strip()
+        if key in SHARED_DOCS:
+            indent = line[: len(line) - len(line.lstrip())]
+            lines.append(textwrap.indent(SHARED_DOCS[key], indent))
+        else:
+            lines.append(line)
+    cls.__doc__ = "\n".join(lines)
+    return cls
 
 
-class PredictionCache:
-    """Predictions of the previous step of one rollout, by site.
-
-    A site whose stencil is exactly what it was at the previous step reuses its
-    previous prediction: the model is deterministic, so the answer is the same,
-    and resting material costs nothing.
-
-    Examples
-    --------
-    >>> from skgranular.frameworks import PredictionCache
-    >>> PredictionCache().rows is None
-    True
-    """
-
-    def __init__(self) -> None:
-        self.rows: np.ndarray | None = None
-        self.wet: np.ndarray | None = None
-        self.pred: np.ndarray | None = None
-
-    def predict(self, predictor, rows: np.ndarray, wet: np.ndarray) -> np.ndarray:
-        """Predictions ``(h, u)`` of the wet sites, zero at dry ones."""
-        pred = np.zeros((rows.shape[0], 2))
-        todo = wet.copy()
-        if self.rows is not None and self.rows.shape == rows.shape:
-            same = wet & self.wet & np.all(rows == self.rows, axis=1)
-            pred[same] = self.pred[same]
-            todo &= ~same
-        if todo.any():
-            pred[todo] = predict_targets(predictor, rows[todo])
-        self.rows, self.wet, self.pred = rows, wet, pred
-        return pred
-
-
-def predict_targets(predictor, rows: np.ndarray) -> np.ndarray:
-    """``predictor.predict(rows)``, checked to give two targets per row."""
-    pred = np.asarray(predictor.predict(rows), dtype=float)
-    if pred.ndim != 2 or pred.shape != (rows.shape[0], 2):
-        raise ValueError(
-            "the model must predict two targets (h_next, u_next) per site row, "
-            f"got predictions of shape {pred.shape} for {rows.shape[0]} rows."
-        )
-    return pred
-
-
+@framework_docstring
 class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
     """Base of the data-collection frameworks (see the module docstring).
 
@@ -158,14 +104,11 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
 
     Parameters
     ----------
-    dx : float, default=0.01
-        Spacing of the framework's points, in the scaled units of eq. 3.
-    dt : float, default=0.005
-        Time increment between collected steps.
-    dry_depth : float, default=1e-3
-        Sites whose stencil heights are all at most this are dry.
-    targets : {"absolute", "increment"}, default="absolute"
-        The next values, or their change over one step.
+    dx, dt : float, default=0.01, 0.005
+        Spacing of the framework's points and its time step (scaled units of eq. 3).
+    {shared_parameters}
+
+    {shared_attributes}
     """
 
     #: The rollout records the state's points as material paths.
@@ -215,7 +158,24 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
     def advance(
         self, state: FrameworkState, predictor, cache: PredictionCache | None = None
     ) -> StepResult:
-        """Advance a state by one ``dt`` with a fitted model."""
+        """Advance a state by one ``dt`` with a fitted model.
+
+        Parameters
+        ----------
+        state : FrameworkState
+            The current state.
+        predictor : estimator
+            Fitted; its ``predict`` takes site rows and returns ``(h, u)`` or their
+            increments per row.
+        cache : PredictionCache, optional
+            Predictions of the previous step of the same rollout, reused where a
+            site's stencil has not changed.
+
+        Returns
+        -------
+        StepResult
+            The new state, the predicted heights and the wet sites.
+        """
 
     def features(self, rows: np.ndarray) -> np.ndarray:
         """Regression features of site rows, without input checks (the rows themselves)."""

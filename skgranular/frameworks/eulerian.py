@@ -13,7 +13,8 @@ from .._resample import (
     resample_times,
 )
 from ..trajectory import CollapseTrajectory, sample_profiles
-from .base import FrameworkState, PredictionCache, StencilFramework, StepResult, points_on
+from .base import StencilFramework, framework_docstring, points_on
+from .state import FrameworkState, PredictionCache, StepResult
 
 __all__ = ["EulerianStencilTransformer", "eulerian_rows"]
 
@@ -31,6 +32,7 @@ def eulerian_rows(H: np.ndarray, U: np.ndarray) -> np.ndarray:
     return rows.reshape(n * m, 6)
 
 
+@framework_docstring
 class EulerianStencilTransformer(StencilFramework):
     """Eulerian framework (paper eqs. 9-11): stencils at fixed points.
 
@@ -53,28 +55,14 @@ class EulerianStencilTransformer(StencilFramework):
         Spacing of the fixed points, in the scaled units of eq. 3.
     dt : float, default=0.005
         Time increment between collected steps.
-    dry_depth : float, default=1e-3
-        Sites whose stencil heights are all at most this are dry: left out of
-        the collected rows, and kept dry in rollout.  Predicted heights below it
-        count as dry too, so that regression noise cannot creep ahead of the
-        front.
-    targets : {"absolute", "increment"}, default="absolute"
-        What the regressor learns: the next values themselves, as in the paper,
-        or the change of ``h`` and ``u`` over one step (the step adds it back;
-        resting material then has increments of exactly zero).  In this
-        project's experiments the paper's absolute targets gave the steadier
-        rollouts.
+    {shared_parameters}
 
-    Attributes
-    ----------
-    n_features_in_ : int
-        Number of columns of the site rows seen by :meth:`fit`.
-    feature_names_in_ : ndarray of shape (`n_features_in_`,)
-        Column names seen by :meth:`fit`, when it got a DataFrame.
+    {shared_attributes}
 
     See Also
     --------
     LagrangianStencilTransformer : the framework of material points.
+    skgranular.frameworks.StencilFramework : what every framework provides.
 
     Examples
     --------
@@ -149,18 +137,8 @@ class EulerianStencilTransformer(StencilFramework):
         ``X_i + U_i dt``; those are interpolated back onto the fixed points.
         Dry sites stay dry; predicted heights at most ``dry_depth`` are dry.
 
-        Parameters
-        ----------
-        state : FrameworkState
-            Current heights and velocities at the fixed points.
-        predictor : estimator
-            Fitted; its ``predict`` takes site rows.
-        cache : PredictionCache, optional
-            Predictions of the previous step of the same rollout.
-
-        Returns
-        -------
-        StepResult
+        Takes and returns what :meth:`StencilFramework.advance
+        <skgranular.frameworks.StencilFramework.advance>` does.
         """
         rows = eulerian_rows(state.h[None, :], state.u[None, :])
         pred, wet = self.site_predictions(predictor, rows, cache)

@@ -13,7 +13,8 @@ from ..trajectory import (
     material_point_positions,
     sample_profiles,
 )
-from .base import MAX_POINTS, FrameworkState, PredictionCache, StencilFramework, StepResult
+from .base import MAX_POINTS, StencilFramework, framework_docstring
+from .state import FrameworkState, PredictionCache, StepResult
 
 __all__ = ["LagrangianStencilTransformer", "lagrangian_rows"]
 
@@ -36,6 +37,7 @@ def lagrangian_rows(x: np.ndarray, h: np.ndarray, u: np.ndarray) -> np.ndarray:
     return np.stack(columns, axis=-1).reshape(n * m, 9)
 
 
+@framework_docstring
 class LagrangianStencilTransformer(StencilFramework):
     """Lagrangian framework (paper eqs. 6-8): stencils of material points.
 
@@ -58,27 +60,12 @@ class LagrangianStencilTransformer(StencilFramework):
         Initial spacing of the material points, in the scaled units of eq. 3.
     dt : float, default=0.005
         Time increment between collected steps.
-    dry_depth : float, default=1e-3
-        Sites whose stencil heights are all at most this are dry: left out of
-        the collected rows, and kept dry in rollout.  Predicted heights below it
-        count as dry too, so that regression noise cannot creep ahead of the
-        front.
-    targets : {"absolute", "increment"}, default="absolute"
-        What the regressor learns: the next values themselves, as in the paper,
-        or the change of ``h`` and ``u`` over one step (the step adds it back;
-        resting material then has increments of exactly zero).  In this
-        project's experiments the paper's absolute targets gave the steadier
-        rollouts.
+    {shared_parameters}
     relative_positions : bool, default=True
         Replace positions by the offsets to the centre point; ``False`` keeps
         the nine inputs of eqs. 7-8.
 
-    Attributes
-    ----------
-    n_features_in_ : int
-        Number of columns of the site rows seen by :meth:`fit`.
-    feature_names_in_ : ndarray of shape (`n_features_in_`,)
-        Column names seen by :meth:`fit`, when it got a DataFrame.
+    {shared_attributes}
 
     See Also
     --------
@@ -87,9 +74,8 @@ class LagrangianStencilTransformer(StencilFramework):
     Examples
     --------
     >>> from skgranular import LagrangianStencilTransformer, simulate_collapse
-    >>> traj = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.01)
     >>> stencil = LagrangianStencilTransformer(dx=0.02, dt=0.02)
-    >>> X, y, groups = stencil.collect(traj)
+    >>> X, y, groups = stencil.collect(simulate_collapse(1.0, dx=0.01, output_interval=0.02))
     >>> X.shape[1], stencil.fit(X).transform(X).shape[1]
     (9, 8)
     >>> stencil.get_feature_names_out()[:2].tolist()
@@ -103,9 +89,9 @@ class LagrangianStencilTransformer(StencilFramework):
         dx: float = 0.01,
         dt: float = 0.005,
         *,
+        relative_positions: bool = True,
         dry_depth: float = 1e-3,
         targets: str = "absolute",
-        relative_positions: bool = True,
     ) -> None:
         super().__init__(dx=dx, dt=dt, dry_depth=dry_depth, targets=targets)
         self.relative_positions = relative_positions
@@ -192,18 +178,8 @@ class LagrangianStencilTransformer(StencilFramework):
         Heights and velocities come from the model; positions from eq. 6,
         ``x^{n+1} = x^n + u^n dt``, kept off the far side of the wall and in order.
 
-        Parameters
-        ----------
-        state : FrameworkState
-            Current material points.
-        predictor : estimator
-            Fitted; its ``predict`` takes site rows.
-        cache : PredictionCache, optional
-            Predictions of the previous step of the same rollout.
-
-        Returns
-        -------
-        StepResult
+        Takes and returns what :meth:`StencilFramework.advance
+        <skgranular.frameworks.StencilFramework.advance>` does.
         """
         rows = lagrangian_rows(state.x[None, :], state.h[None, :], state.u[None, :])
         pred, wet = self.site_predictions(predictor, rows, cache)
