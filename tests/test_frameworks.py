@@ -224,3 +224,67 @@ def test_measured_profiles_on_another_grid_are_collected():
     X, y, g = EulerianStencilTransformer(dx=0.04, dt=0.1, targets="absolute").collect(traj)
     assert X.shape[1] == 6 and y.shape[1] == 2 and set(g) == {0}
     np.testing.assert_allclose(y[:, 0].reshape(2, -1)[0][:5], 0.5 * (h[1, 0:10:2] + h[1, 1:10:2]))
+
+
+def test_radius_two_rows_follow_the_mirror_and_dry_rules(small_collapses):
+    """Stencils of half-width 2 at the data's own resolution: cell -1-k mirrors cell k
+    (heights even, velocities odd) and cells beyond the end are dry (independent
+    index arithmetic)."""
+    traj = small_collapses[0]
+    st = EulerianStencilTransformer(dx=traj.dx, dt=0.01, radius=2, dry_depth=0.0)
+    X, _, _ = st.collect(traj)
+    m = traj.x.size
+    idx = np.arange(m)[:, None] + np.arange(-2, 3)[None, :]
+    mirror = np.where(idx < 0, -1 - idx, idx)
+    sign = np.where(idx < 0, -1.0, 1.0)
+    dry = idx >= m
+    h, u = traj.h[:-1], traj.u[:-1]
+    H = np.where(dry, 0.0, h[:, np.minimum(mirror, m - 1)])
+    U = np.where(dry, 0.0, sign * u[:, np.minimum(mirror, m - 1)])
+    full = np.concatenate((H, U), axis=-1)
+    wet = H.max(axis=-1) > 0.0
+    np.testing.assert_array_equal(X, full[wet])
+    assert st.fit(X).get_feature_names_out().tolist() == [
+        "H[i-2]", "H[i-1]", "H[i]", "H[i+1]", "H[i+2]",
+        "U[i-2]", "U[i-1]", "U[i]", "U[i+1]", "U[i+2]",
+    ]  # fmt: skip
+
+
+def test_lagrangian_radius_two_names_and_offsets(small_collapses):
+    st = LagrangianStencilTransformer(dx=0.02, dt=0.02, radius=2)
+    X, _, _ = st.collect(small_collapses[1])
+    assert X.shape[1] == 15
+    names = st.fit(X).get_feature_names_out().tolist()
+    assert names[:4] == ["x[i-2] - x[i]", "x[i-1] - x[i]", "x[i+1] - x[i]", "x[i+2] - x[i]"]
+    assert names[4:9] == ["h[i-2]", "h[i-1]", "h[i]", "h[i+1]", "h[i+2]"]
+    F = st.transform(X)
+    np.testing.assert_array_equal(F[:, 0], X[:, 0] - X[:, 2])
+    np.testing.assert_array_equal(F[:, 3], X[:, 4] - X[:, 2])
+    # the first material point's left neighbours are the mirror images of points 0 and 1
+    first = X[0]
+    np.testing.assert_allclose(first[[0, 1]], -first[[3, 2]])
+
+
+@pytest.mark.parametrize(("dt", "radius"), [(0.01, 2), (0.015, 3), (0.02, 3), (0.005, 1)])
+def test_auto_radius_is_the_ceiling_of_the_courant_number(dt, radius):
+    """h = 0.25 and u = 1 on the wet part: |u| + sqrt(h) = 1.5, so C = 1.5 dt / dx."""
+    x = (np.arange(100) + 0.5) * 0.01
+    t = np.arange(0, 0.2001, 0.005)
+    h = np.where(x < 0.5, 0.25, 0.0)[None, :].repeat(t.size, axis=0)
+    u = np.where(h > 0, 1.0, 0.0)
+    traj = CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=0.5)
+    st = EulerianStencilTransformer(dx=0.01, dt=dt, radius="auto")
+    X, _, _ = st.collect(traj)
+    assert st.courant_number_ == pytest.approx(1.5 * dt / 0.01)
+    assert st.radius_ == radius and X.shape[1] == 2 * (2 * radius + 1)
+    assert st.fit(X).n_features_in_ == X.shape[1]
+
+
+def test_auto_radius_needs_collect_before_a_step():
+    from sklearn.exceptions import NotFittedError
+
+    st = EulerianStencilTransformer(radius="auto")
+    with pytest.raises(NotFittedError, match="radius='auto' is chosen from the data"):
+        st.step(EulerianStencilTransformer().initial_state(0.5), CentreOracle(1, 4))
+    with pytest.raises(ValueError, match="radius == 0, must be >= 1"):
+        EulerianStencilTransformer(radius=0).collect([])

@@ -39,7 +39,7 @@ KEEP = [0, 1, 2, 4]  # H[i-1], H[i], H[i+1], U[i] of the Eulerian row
 class ToyStencil(StencilFramework):
     """Heights at i-1, i, i+1 and the velocity at i, on fixed points."""
 
-    def site_columns(self):
+    def _site_columns_of(self, radius):
         return ("H[i-1]", "H[i]", "H[i+1]", "U[i]")
 
     def height_columns(self):

@@ -8,8 +8,10 @@ scikit-learn transformer interface); a subclass says what is particular to it.
 
 What a subclass provides
 ------------------------
-``site_columns()``
-    Names of the site-row columns (they are also the default feature names).
+``_site_columns_of(radius)``
+    Names of the site-row columns of a stencil of that half-width (they are also
+    the default feature names; ``site_columns()`` gives those of the framework's
+    own ``radius``).
 ``height_columns()``, ``centre_columns()``
     Indices of the stencil's heights (a site whose heights are all at most
     ``dry_depth`` is dry) and of the site's own ``(h, u)`` (increment targets are
@@ -42,6 +44,7 @@ from abc import ABCMeta, abstractmethod
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
+from sklearn.exceptions import NotFittedError
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from .._resample import as_trajectory_list
@@ -54,11 +57,19 @@ __all__ = ["StencilFramework", "framework_docstring", "points_on"]
 
 #: Most points a framework lays on one profile (a mistyped dx must not exhaust memory).
 MAX_POINTS = 10_000_000
+#: Widest stencil half-width (``radius="auto"`` stops there too).
+MAX_RADIUS = 16
 
 
 #: Docstring entries every framework shares, filled in by :func:`framework_docstring`.
 SHARED_DOCS = {
     "{shared_parameters}": """\
+radius : int or "auto", default=1
+    Half-width of the stencil: a site row holds the points ``i - radius`` to
+    ``i + radius`` (1 is the paper's three points).  ``"auto"`` lets
+    :meth:`collect` choose the smallest radius not below the data's largest
+    Courant number ``max(|u| + sqrt(h)) dt / dx`` (``radius_``), so that the
+    stencil sees where the material of the next step comes from.
 dry_depth : float, default=1e-3
     Sites whose stencil heights are all at most this are dry: left out of
     the collected rows, and kept dry in rollout.  Predicted heights below it
@@ -75,6 +86,11 @@ Attributes
 ----------
 n_features_in_ : int
     Number of columns of the site rows seen by :meth:`fit`.
+courant_number_ : float
+    Largest Courant number ``max(|u| + sqrt(h)) dt / dx`` of the data
+    :meth:`collect` last read.
+radius_ : int
+    The radius ``radius="auto"`` chose (only then).
 feature_names_in_ : ndarray of shape (`n_features_in_`,)
     Column names seen by :meth:`fit`, when it got a DataFrame.""",
 }
@@ -119,18 +135,24 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         dx: float = 0.01,
         dt: float = 0.005,
         *,
+        radius: int | str = 1,
         dry_depth: float = 1e-3,
         targets: str = "absolute",
     ) -> None:
         self.dx = dx
         self.dt = dt
+        self.radius = radius
         self.dry_depth = dry_depth
         self.targets = targets
 
     # -- what a framework provides -------------------------------------------------
-    @abstractmethod
     def site_columns(self) -> tuple[str, ...]:
-        """Names of the site-row columns."""
+        """Names of the site-row columns at the stencil's radius."""
+        return self._site_columns_of(self.stencil_radius())
+
+    @abstractmethod
+    def _site_columns_of(self, radius: int) -> tuple[str, ...]:
+        """Names of the site-row columns of a stencil of half-width ``radius``."""
 
     @abstractmethod
     def height_columns(self) -> list[int]:
@@ -189,6 +211,9 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         """Heights and velocities of a state at the fixed points ``grid``."""
         return state.h, state.u
 
+    def _fixed_radius(self) -> int:
+        return 1 if self.radius == "auto" else int(self.radius)
+
     def default_domain_length(self, column_width: float) -> float:
         """Extent of the fixed points of a rollout from a column of this width."""
         return default_domain_length(column_width, self.dx)
@@ -196,8 +221,31 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
     # -- the shared workflow -----------------------------------------------------------
     def _check_params(self) -> None:
         check_params(self, ("dx", "dt"))
+        if self.radius != "auto":
+            check_real(self.radius, "radius", min_val=1, include_min=True, integral=True)
+            if self.radius > MAX_RADIUS:
+                raise ValueError(f"radius must be at most {MAX_RADIUS}, got {self.radius!r}.")
         check_real(self.dry_depth, "dry_depth", include_min=True)
         check_choice("targets", self.targets, ("increment", "absolute"))
+
+    def stencil_radius(self) -> int:
+        """The stencil's half-width: ``radius``, or the one ``collect`` chose for
+        ``radius="auto"`` (``radius_``)."""
+        if self.radius != "auto":
+            return int(self.radius)
+        if not hasattr(self, "radius_"):
+            raise NotFittedError(
+                f"radius='auto' is chosen from the data by collect(); call collect() on this "
+                f"{type(self).__name__} (or fit a forecaster with it) first."
+            )
+        return self.radius_
+
+    def _choose_radius(self, trajs: list[CollapseTrajectory]) -> None:
+        """Record the data's Courant number and, for ``radius="auto"``, the radius."""
+        speed = max(float(np.max(np.abs(t.u) + np.sqrt(np.maximum(t.h, 0.0)))) for t in trajs)
+        self.courant_number_ = speed * float(self.dt) / float(self.dx)
+        if self.radius == "auto":
+            self.radius_ = int(min(max(math.ceil(self.courant_number_ - 1e-9), 1), MAX_RADIUS))
 
     def _wet_sites(self, rows: np.ndarray) -> np.ndarray:
         return rows[:, self.height_columns()].max(axis=1) > self.dry_depth
@@ -238,6 +286,7 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         """
         self._check_params()
         trajs = as_trajectory_list(trajectories)
+        self._choose_radius(trajs)
         Xs, ys, gs = [], [], []
         for k, traj in enumerate(trajs):
             rows, targets = self._collect_one(traj)
@@ -325,7 +374,20 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         """
         self._check_params()
         validate_data(self, X, dtype=np.float64)
+        if self.radius == "auto" and not hasattr(self, "radius_"):
+            self.radius_ = self._radius_of_width(self.n_features_in_)
         return self
+
+    def _radius_of_width(self, n_columns: int) -> int:
+        """The radius whose site rows have ``n_columns`` columns (for ``radius="auto"``
+        fitted on rows without ``collect``)."""
+        for r in range(1, MAX_RADIUS + 1):
+            if len(self._site_columns_of(r)) == n_columns:
+                return r
+        raise ValueError(
+            f"radius='auto': no stencil radius gives site rows of {n_columns} columns; "
+            "collect() the rows with this framework."
+        )
 
     def transform(self, X) -> np.ndarray:
         """Site rows to regression features, row by row.
@@ -372,7 +434,7 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
             return names
         if known is not None:
             return np.asarray(known, dtype=object)
-        columns = self.site_columns()
+        columns = self._site_columns_of(getattr(self, "radius_", None) or self._fixed_radius())
         if self.n_features_in_ == len(columns):
             return np.asarray(columns, dtype=object)
         return np.asarray([f"x{i}" for i in range(self.n_features_in_)], dtype=object)

@@ -19,24 +19,39 @@ from .state import FrameworkState, PredictionCache, StepResult
 __all__ = ["EulerianStencilTransformer", "eulerian_rows"]
 
 
-def eulerian_rows(H: np.ndarray, U: np.ndarray) -> np.ndarray:
-    """Site rows ``[H_{i-1}, H_i, H_{i+1}, U_{i-1}, U_i, U_{i+1}]`` for every row of
-    profiles H, U (n_profiles, n_points), stacked profile by profile.  The wall is a
-    mirror (heights even, velocities odd); beyond the last point the bed is dry."""
+def padded_stencil(H: np.ndarray, U: np.ndarray, radius: int):
+    """Profiles (n_profiles, n_points) padded by ``radius`` ghost points either side: the
+    wall at ``x = 0`` is a mirror (point ``-1-k`` is point ``k``, heights even and
+    velocities odd), and beyond the last point the bed is dry."""
+    pad = ((0, 0), (radius, 0))
+    Hp = np.pad(np.pad(H, pad, mode="symmetric"), ((0, 0), (0, radius)))
+    Up = np.pad(U, pad, mode="symmetric")
+    Up[:, :radius] *= -1.0
+    return Hp, np.pad(Up, ((0, 0), (0, radius)))
+
+
+def eulerian_rows(H: np.ndarray, U: np.ndarray, radius: int = 1) -> np.ndarray:
+    """Site rows ``[H_{i-r} .. H_{i+r}, U_{i-r} .. U_{i+r}]`` for every row of profiles
+    H, U (n_profiles, n_points), stacked profile by profile; ghosts as in
+    :func:`padded_stencil`."""
     n, m = H.shape
-    Hp = np.concatenate((H[:, :1], H, np.zeros((n, 1))), axis=1)
-    Up = np.concatenate((-U[:, :1], U, np.zeros((n, 1))), axis=1)
-    rows = np.stack(
-        (Hp[:, :-2], Hp[:, 1:-1], Hp[:, 2:], Up[:, :-2], Up[:, 1:-1], Up[:, 2:]), axis=-1
-    )
-    return rows.reshape(n * m, 6)
+    Hp, Up = padded_stencil(H, U, radius)
+    width = 2 * radius + 1
+    columns = [a[:, k : k + m] for a in (Hp, Up) for k in range(width)]
+    return np.stack(columns, axis=-1).reshape(n * m, 2 * width)
+
+
+def offsets(radius: int) -> list[str]:
+    """``["-r", ..., "-1", "", "+1", ..., "+r"]``: the stencil's index offsets as text."""
+    return [f"{k:+d}" if k else "" for k in range(-radius, radius + 1)]
 
 
 @framework_docstring
 class EulerianStencilTransformer(StencilFramework):
     """Eulerian framework (paper eqs. 9-11): stencils at fixed points.
 
-    Site rows are ``[H_{i-1}, H_i, H_{i+1}, U_{i-1}, U_i, U_{i+1}]`` at the fixed
+    Site rows are ``[H_{i-1}, H_i, H_{i+1}, U_{i-1}, U_i, U_{i+1}]`` (``radius=1``;
+    ``H`` and ``U`` at ``i - radius .. i + radius`` in general) at the fixed
     points ``X_i = (i + 1/2) dx``, sampled every ``dt``; the targets are the height
     and velocity of the material point that sat at ``X_i`` at step n, found at
     ``x_i^{n+1} = X_i + U_i^n dt`` by linear interpolation of the next profiles.
@@ -76,17 +91,18 @@ class EulerianStencilTransformer(StencilFramework):
     ['H[i-1]', 'H[i]', 'H[i+1]']
     """
 
-    def site_columns(self) -> tuple[str, ...]:
-        """``H`` and ``U`` at ``i-1, i, i+1``."""
-        return ("H[i-1]", "H[i]", "H[i+1]", "U[i-1]", "U[i]", "U[i+1]")
+    def _site_columns_of(self, radius: int) -> tuple[str, ...]:
+        """``H`` and ``U`` at ``i-r .. i+r``."""
+        return tuple(f"{v}[i{k}]" for v in "HU" for k in offsets(radius))
 
     def height_columns(self) -> list[int]:
-        """The three heights."""
-        return [0, 1, 2]
+        """The stencil's heights."""
+        return list(range(2 * self.stencil_radius() + 1))
 
     def centre_columns(self) -> list[int]:
         """``H[i]`` and ``U[i]``."""
-        return [1, 4]
+        r = self.stencil_radius()
+        return [r, 3 * r + 1]
 
     def _grid(self, traj: CollapseTrajectory):
         check_not_finer(self.dx, traj.dx, "dx", "grid spacing")
@@ -103,7 +119,7 @@ class EulerianStencilTransformer(StencilFramework):
         X, n_points = self._grid(traj)
         _, h, u = resample_times(traj, self.dt)
         H, U = remap_profiles(traj.x, h, u, self.dx, n_points)
-        rows = eulerian_rows(H[:-1], U[:-1])
+        rows = eulerian_rows(H[:-1], U[:-1], self.stencil_radius())
         x_next = X[None, :] + U[:-1] * self.dt
         h_next = sample_profiles(X, H[1:], x_next)
         u_next = sample_profiles(X, U[1:], x_next, odd=True)
@@ -140,7 +156,7 @@ class EulerianStencilTransformer(StencilFramework):
         Takes and returns what :meth:`StencilFramework.advance
         <skgranular.frameworks.StencilFramework.advance>` does.
         """
-        rows = eulerian_rows(state.h[None, :], state.u[None, :])
+        rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
         pred, wet = self.site_predictions(predictor, rows, cache)
         h_mat, u_mat = clip_dry(pred[:, 0], pred[:, 1], self.dry_depth)
         x_mat = state.x + state.u * self.dt

@@ -14,27 +14,34 @@ from ..trajectory import (
     sample_profiles,
 )
 from .base import MAX_POINTS, StencilFramework, framework_docstring
+from .eulerian import offsets
 from .state import FrameworkState, PredictionCache, StepResult
 
 __all__ = ["LagrangianStencilTransformer", "lagrangian_rows"]
 
 
-def lagrangian_rows(x: np.ndarray, h: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Site rows ``[x, h, u]`` at ``i-1, i, i+1`` for material points (n_profiles, n_points).
+def lagrangian_rows(x: np.ndarray, h: np.ndarray, u: np.ndarray, radius: int = 1) -> np.ndarray:
+    """Site rows ``[x, h, u]`` at ``i-r .. i+r`` for material points (n_profiles, n_points).
 
-    The wall is a mirror (positions and velocities odd, heights even); the right
-    neighbour of the last point is a dry ghost (``h = 0``) one spacing further on,
-    moving with the last point's velocity."""
+    The wall is a mirror (point ``-1-k`` is point ``k``: positions and velocities
+    odd, heights even); beyond the last point lie dry ghosts (``h = 0``), one
+    spacing apart, moving with the last point's velocity."""
     n, m = x.shape
-    if m >= 2:
-        x_end = 2 * x[:, -1:] - x[:, -2:-1]
-    else:
-        x_end = x[:, -1:] + np.abs(x[:, -1:]) + 1.0
-    xp = np.concatenate((-x[:, :1], x, x_end), axis=1)
-    hp = np.concatenate((h[:, :1], h, np.zeros((n, 1))), axis=1)
-    up = np.concatenate((-u[:, :1], u, u[:, -1:]), axis=1)
-    columns = [a[:, k : k + m] for a in (xp, hp, up) for k in range(3)]
-    return np.stack(columns, axis=-1).reshape(n * m, 9)
+    last = x[:, -1:]
+    step = last - x[:, -2:-1] if m >= 2 else np.abs(last) + 1.0
+    k = np.arange(1, radius + 1)
+    # (k + 1) x_m - k x_{m-1}: for k = 1 exactly 2 x_m - x_{m-1}
+    x_end = (k + 1) * last - k * x[:, -2:-1] if m >= 2 else last + k * step
+    pad = ((0, 0), (radius, 0))
+    xp = np.concatenate((-np.pad(x, pad, mode="symmetric")[:, :radius], x, x_end), axis=1)
+    hp = np.pad(np.pad(h, pad, mode="symmetric"), ((0, 0), (0, radius)))
+    up = np.concatenate(
+        (-np.pad(u, pad, mode="symmetric")[:, :radius], u, np.repeat(u[:, -1:], radius, axis=1)),
+        axis=1,
+    )
+    width = 2 * radius + 1
+    columns = [a[:, j : j + m] for a in (xp, hp, up) for j in range(width)]
+    return np.stack(columns, axis=-1).reshape(n * m, 3 * width)
 
 
 @framework_docstring
@@ -90,37 +97,50 @@ class LagrangianStencilTransformer(StencilFramework):
         dt: float = 0.005,
         *,
         relative_positions: bool = True,
+        radius: int | str = 1,
         dry_depth: float = 1e-3,
         targets: str = "absolute",
     ) -> None:
-        super().__init__(dx=dx, dt=dt, dry_depth=dry_depth, targets=targets)
+        super().__init__(dx=dx, dt=dt, radius=radius, dry_depth=dry_depth, targets=targets)
         self.relative_positions = relative_positions
 
-    def site_columns(self) -> tuple[str, ...]:
-        """``x``, ``h`` and ``u`` at ``i-1, i, i+1``."""
-        return tuple(f"{v}[i{k}]" for v in "xhu" for k in ("-1", "", "+1"))
+    def _site_columns_of(self, radius: int) -> tuple[str, ...]:
+        """``x``, ``h`` and ``u`` at ``i-r .. i+r``."""
+        return tuple(f"{v}[i{k}]" for v in "xhu" for k in offsets(radius))
 
     def height_columns(self) -> list[int]:
-        """The three heights."""
-        return [3, 4, 5]
+        """The stencil's heights."""
+        width = 2 * self.stencil_radius() + 1
+        return list(range(width, 2 * width))
 
     def centre_columns(self) -> list[int]:
         """``h[i]`` and ``u[i]``."""
-        return [4, 7]
+        r = self.stencil_radius()
+        return [3 * r + 1, 5 * r + 2]
+
+    def _position_width(self, n_columns: int) -> int:
+        """Number of leading position columns in rows of this width (0: none)."""
+        width = 2 * (getattr(self, "radius_", None) or self._fixed_radius()) + 1
+        return width if n_columns >= width else 0
 
     def features(self, rows: np.ndarray) -> np.ndarray:
-        """Offsets ``x[i-1] - x[i]``, ``x[i+1] - x[i]``, then the other columns."""
-        if not self.relative_positions or rows.shape[1] < 3:
+        """Offsets ``x[i+k] - x[i]`` (k = -r .. r, k != 0), then the other columns."""
+        width = self._position_width(rows.shape[1])
+        if not self.relative_positions or width == 0:
             return rows
-        offsets = np.stack((rows[:, 0] - rows[:, 1], rows[:, 2] - rows[:, 1]), axis=1)
-        return np.concatenate((offsets, rows[:, 3:]), axis=1)
+        r = width // 2
+        centre = rows[:, r : r + 1]
+        others = np.concatenate((rows[:, :r], rows[:, r + 1 : width]), axis=1)
+        return np.concatenate((others - centre, rows[:, width:]), axis=1)
 
     def feature_names(self, names: np.ndarray) -> np.ndarray:
         """The offsets' names, then the other columns'."""
-        if not self.relative_positions or names.size < 3:
+        width = self._position_width(names.size)
+        if not self.relative_positions or width == 0:
             return names
-        head = [f"{names[0]} - {names[1]}", f"{names[2]} - {names[1]}"]
-        return np.asarray(head + list(names[3:]), dtype=object)
+        r = width // 2
+        head = [f"{names[j]} - {names[r]}" for j in range(width) if j != r]
+        return np.asarray(head + list(names[width:]), dtype=object)
 
     def to_grid(self, state: FrameworkState, grid: np.ndarray):
         """The material points' values interpolated onto the fixed points ``grid``."""
@@ -155,7 +175,7 @@ class LagrangianStencilTransformer(StencilFramework):
 
     def _collect_one(self, traj: CollapseTrajectory):
         _, px, ph, pu = self._paths(traj)
-        rows = lagrangian_rows(px[:-1], ph[:-1], pu[:-1])
+        rows = lagrangian_rows(px[:-1], ph[:-1], pu[:-1], self.stencil_radius())
         targets = np.stack((ph[1:].ravel(), pu[1:].ravel()), axis=1)
         return rows, targets
 
@@ -181,7 +201,8 @@ class LagrangianStencilTransformer(StencilFramework):
         Takes and returns what :meth:`StencilFramework.advance
         <skgranular.frameworks.StencilFramework.advance>` does.
         """
-        rows = lagrangian_rows(state.x[None, :], state.h[None, :], state.u[None, :])
+        r = self.stencil_radius()
+        rows = lagrangian_rows(state.x[None, :], state.h[None, :], state.u[None, :], r)
         pred, wet = self.site_predictions(predictor, rows, cache)
         h_new, u_new = clip_dry(pred[:, 0], pred[:, 1], self.dry_depth)
         x_new = np.maximum.accumulate(np.abs(state.x + state.u * self.dt))
