@@ -2,6 +2,7 @@
 
 from .forecaster import CollapseForecaster
 from .frameworks import (
+    ConservativeStencilTransformer,
     EulerianStencilTransformer,
     FrameworkState,
     LagrangianStencilTransformer,
@@ -22,6 +23,7 @@ __version__ = "0.1.0"
 __all__ = [
     "CollapseForecaster",
     "CollapseTrajectory",
+    "ConservativeStencilTransformer",
     "DomainTooShortError",
     "EulerianStencilTransformer",
     "FrameworkState",

@@ -282,7 +282,7 @@ class CollapseForecaster(BaseEstimator):
     def _row_mode(self) -> bool:
         return getattr(self, "fit_mode_", "configurations") == "rows"
 
-    def predict(self, X):
+    def predict(self, X, *, on_failure: str | None = None):
         """Roll the learned map out for each configuration (paper Fig. 2).
 
         Parameters
@@ -291,6 +291,8 @@ class CollapseForecaster(BaseEstimator):
             Each rollout starts from the configuration's initial column sampled
             at the framework's ``dx`` (a trajectory's first profile).  In row mode,
             site rows.
+        on_failure : {"raise", "flag"}, optional
+            Overrides the forecaster's ``on_failure`` for this call.
 
         Returns
         -------
@@ -304,6 +306,8 @@ class CollapseForecaster(BaseEstimator):
         if self._row_mode():
             return pipe.predict(X)
         configs = check_configurations(X)
+        on_failure = self.on_failure if on_failure is None else on_failure
+        check_choice("on_failure", on_failure, ("raise", "flag"))
         limits = GuardLimits(
             self.mass_tolerance, self.negative_tolerance, self.max_height, self.max_speed
         )
@@ -315,18 +319,20 @@ class CollapseForecaster(BaseEstimator):
                 t_end=t_end,
                 limits=limits,
                 guards=guards,
-                on_failure=self.on_failure,
+                on_failure=on_failure,
                 index=k,
             )
             for k, c in enumerate(configs)
         )
 
-    def forecast_with_reference(self, X) -> tuple[list, list]:
+    def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
         """Forecasts of configurations and the trajectories to compare them with.
 
         Parameters
         ----------
         X : list of CollapseTrajectory or of aspect ratios
+        on_failure : {"raise", "flag"}, optional
+            Overrides the forecaster's ``on_failure`` for this call.
 
         Returns
         -------
@@ -350,7 +356,7 @@ class CollapseForecaster(BaseEstimator):
         """
         pipe, _ = self._fitted()
         configs = check_configurations(X)
-        return self.predict(configs), self._references(configs, pipe)
+        return self.predict(configs, on_failure=on_failure), self._references(configs, pipe)
 
     def score(self, X, y=None) -> float:
         """Minus the RMSE of heights over the whole process (eq. 18), over h0.
@@ -359,8 +365,12 @@ class CollapseForecaster(BaseEstimator):
         bundled solver (or with the trajectory given) by
         :func:`skgranular.metrics.rollout_rmse`: every step after the first, the
         points wet at some time in either trajectory, heights in units of the
-        initial column height.  ``-inf`` when a rollout failed (with
-        ``on_failure="flag"``).  In row mode, the R^2 of the one-step predictions.
+        initial column height.  Scoring never raises for a failed rollout: it warns
+        (:class:`RolloutWarning`, naming the configuration, step and cause) and
+        charges the failed configuration
+        :data:`~skgranular.metrics.FAILED_ROLLOUT_ERROR` (1000), so that a search
+        ranks failed candidates last with finite scores.  In row mode, the R^2 of
+        the one-step predictions.
 
         Parameters
         ----------
@@ -375,4 +385,4 @@ class CollapseForecaster(BaseEstimator):
         pipe, _ = self._fitted()
         if self._row_mode():
             return float(r2_score(y, pipe.predict(X)))
-        return score_forecasts(rollout_rmse, *self.forecast_with_reference(X))
+        return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))

@@ -15,15 +15,18 @@ from ._resample import remap_profiles
 from .trajectory import CollapseTrajectory
 
 __all__ = [
+    "FAILED_ROLLOUT_ERROR",
+    "failed_rollouts",
     "final_profile_error",
     "final_profile_scorer",
     "mass_drift",
     "mass_drift_scorer",
-    "rollout_rmse",
     "rmse_scorer",
+    "rollout_rmse",
     "runout_error",
     "runout_scorer",
     "score_forecasts",
+    "search_scorer",
 ]
 
 
@@ -115,8 +118,15 @@ def mass_drift(pred: CollapseTrajectory) -> float:
     return float(np.max(np.abs(mass - mass[0])) / mass[0])
 
 
+#: The error charged for a forecast whose rollout failed: far beyond any forecast that
+#: ran (RMSE/h0 of a still column is about 0.3), finite so that a search's means
+#: and standard deviations stay numbers and failed candidates rank last.
+FAILED_ROLLOUT_ERROR = 1000.0
+
+
 def score_forecasts(error, forecasts, references=None) -> float:
-    """Minus the mean ``error`` over forecasts, or ``-inf`` if any rollout failed.
+    """Minus the mean ``error`` over forecasts; a failed rollout counts as
+    :data:`FAILED_ROLLOUT_ERROR`.
 
     The one implementation of a forecast score: :meth:`CollapseForecaster.score
     <skgranular.CollapseForecaster.score>` and the scorers below call it.
@@ -132,7 +142,7 @@ def score_forecasts(error, forecasts, references=None) -> float:
     Returns
     -------
     float
-        Higher is better, as scikit-learn's scorers are.
+        Higher is better, as scikit-learn's scorers are; always finite.
 
     Examples
     --------
@@ -142,24 +152,33 @@ def score_forecasts(error, forecasts, references=None) -> float:
     >>> score_forecasts(rollout_rmse, solved, solved), score_forecasts(mass_drift, solved) > -1e-12
     (-0.0, True)
     """
-    if any(p.settings.get("rollout_status", "ok") != "ok" for p in forecasts):
-        return -np.inf
     if references is None:
-        return -float(np.mean([error(p) for p in forecasts]))
-    pairs = zip(references, forecasts, strict=True)
-    return -float(np.mean([error(t, p) for t, p in pairs]))
+        references = [None] * len(forecasts)
+    errors = []
+    for ref, pred in zip(references, forecasts, strict=True):
+        if pred.settings.get("rollout_status", "ok") != "ok":
+            errors.append(FAILED_ROLLOUT_ERROR)
+        else:
+            errors.append(error(pred) if ref is None else error(ref, pred))
+    return -float(np.mean(errors))
+
+
+def failed_rollouts(forecasts) -> int:
+    """Number of forecasts whose rollout failed (``settings["rollout_status"]`` not "ok")."""
+    return sum(p.settings.get("rollout_status", "ok") != "ok" for p in forecasts)
 
 
 def _scorer(error, name, needs_reference=True):
     def scorer(estimator, X, y=None) -> float:
         if needs_reference:
-            return score_forecasts(error, *estimator.forecast_with_reference(X))
-        return score_forecasts(error, estimator.predict(X))
+            return score_forecasts(error, *estimator.forecast_with_reference(X, on_failure="flag"))
+        return score_forecasts(error, estimator.predict(X, on_failure="flag"))
 
     scorer.__name__ = name
     scorer.__doc__ = (
         f"Scorer for ``scoring=``: minus the mean :func:`{error.__name__}` over the\n"
-        "configurations X (``-inf`` if a rollout failed); ``(estimator, X, y=None)``.\n\n"
+        "configurations X (a failed rollout counts as ``FAILED_ROLLOUT_ERROR``, with a\n"
+        ":class:`~skgranular.RolloutWarning`); ``(estimator, X, y=None)``.\n\n"
         "Examples\n--------\n"
         ">>> from sklearn.pipeline import make_pipeline\n"
         ">>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,\n"
@@ -173,6 +192,33 @@ def _scorer(error, name, needs_reference=True):
         "True\n"
     )
     return scorer
+
+
+def search_scorer(estimator, X, y=None) -> dict:
+    """Multi-metric scorer for searches: ``{"rmse": ..., "failed_rollouts": ...}``.
+
+    ``"rmse"`` is :func:`rmse_scorer`'s value; ``"failed_rollouts"`` counts the
+    configurations of the fold whose rollout failed, so that ``cv_results_`` says
+    which candidates failed even when the search runs in parallel and the
+    warnings stay in the workers.  Use it with ``refit="rmse"``.
+
+    Examples
+    --------
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,
+    ...                         MultiquadricRBFRegressor)
+    >>> from skgranular.metrics import search_scorer
+    >>> pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02),
+    ...     MultiquadricRBFRegressor(epsilon=30, n_centers=300, alpha=1e-2, random_state=0))
+    >>> f = CollapseForecaster(pipe, solver_dx=0.02).fit([0.5, 1.5])
+    >>> sorted(search_scorer(f, [1.0]))
+    ['failed_rollouts', 'rmse']
+    """
+    forecasts, references = estimator.forecast_with_reference(X, on_failure="flag")
+    return {
+        "rmse": score_forecasts(rollout_rmse, forecasts, references),
+        "failed_rollouts": failed_rollouts(forecasts),
+    }
 
 
 rmse_scorer = _scorer(rollout_rmse, "rmse_scorer")

@@ -33,7 +33,7 @@ def test_reproduce_writes_figures_and_tables(quick_run):
 def test_grid_search_picks_the_best_validated_setting(quick_run):
     _, results = quick_run
     for name, chosen in results["hyperparameters"].items():
-        finite = [row for row in chosen["grid"] if row["rmse"] != float("inf")]
+        finite = [row for row in chosen["grid"] if row["rmse"] is not None]
         best = min(finite, key=lambda row: row["rmse"])
         assert (chosen["epsilon"], chosen["alpha"]) == (best["epsilon"], best["alpha"]), name
         assert chosen["validation_rmse"] == pytest.approx(best["rmse"])

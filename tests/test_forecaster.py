@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.decomposition import PCA
-from sklearn.model_selection import GridSearchCV, KFold
+from sklearn.model_selection import GridSearchCV, KFold, PredefinedSplit
 from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 
@@ -23,6 +23,7 @@ from skgranular import (
     simulate_collapse,
 )
 from skgranular.metrics import (
+    FAILED_ROLLOUT_ERROR,
     mass_drift,
     mass_drift_scorer,
     rmse_scorer,
@@ -178,15 +179,18 @@ def test_rollout_guards_name_the_step_and_the_cause(kind, kwargs, step, cause):
         bad_forecaster(kind, **kwargs).predict([1.0])
 
 
-def test_flagged_rollout_returns_the_good_steps_and_scores_minus_inf():
+def test_flagged_rollout_returns_the_good_steps_and_scores_the_failure_penalty():
     forecaster = bad_forecaster("leak", on_failure="flag")
     with pytest.warns(RolloutWarning, match="failed at step 3"):
         [pred] = forecaster.predict([1.0])
     assert pred.n_times == 3  # t = 0 and the two good steps
     assert pred.settings["rollout_status"].startswith("mass drifted")
     assert pred.settings["rollout_failed_step"] == 3
-    with pytest.warns(RolloutWarning):
-        assert forecaster.score([1.0]) == -np.inf
+    with pytest.warns(RolloutWarning, match="failed at step 3"):
+        assert forecaster.score([1.0]) == -FAILED_ROLLOUT_ERROR
+    with pytest.warns(RolloutWarning):  # one failed configuration of two
+        score = forecaster.score([1.0, simulate_collapse(1.0, dx=0.02, output_interval=0.01)])
+    assert score == -FAILED_ROLLOUT_ERROR
 
 
 @pytest.mark.parametrize(
@@ -244,7 +248,7 @@ def test_grid_search_over_epsilon_dx_and_dt(tmp_path):
         results.append(search.cv_results_["mean_test_score"])
         assert np.all(search.cv_results_["mean_test_score"] <= 0)
     np.testing.assert_array_equal(results[0], results[1])
-    assert np.all(np.isfinite(results[0]) | (results[0] == -np.inf))
+    assert np.all(np.isfinite(results[0]))
 
 
 def test_extra_metrics_as_scorers(fitted):
@@ -307,3 +311,34 @@ def test_a_guard_of_ones_own_stops_the_rollout_where_it_says(fitted):
         guarded.predict([1.0])
     with pytest.raises(TypeError, match=r"extra_guards\[0\] must be callable"):
         CollapseForecaster(fitted.pipeline_, extra_guards=["no"]).predict([1.0])
+
+
+def test_a_search_with_a_diverging_candidate_picks_a_working_one(tmp_path):
+    """Default settings (on_failure="raise"): the failing candidate scores the finite
+    penalty, ranks last, is named in a RolloutWarning, and nothing prints a numpy
+    RuntimeWarning or turns the table into NaN."""
+    pipe = Pipeline(
+        [
+            ("stencil", EulerianStencilTransformer(dx=0.04, dt=0.01)),
+            ("scaler", StandardScaler()),
+            ("model", MultiquadricRBFRegressor(epsilon=100.0, n_centers=1000, alpha=1e-4)),
+        ]
+    )
+    working = MultiquadricRBFRegressor(epsilon=100.0, n_centers=1000, alpha=1e-4, random_state=0)
+    grid = {"pipeline__model": [BadModel("nan"), working]}
+    search = GridSearchCV(
+        CollapseForecaster(pipe, solver_dx=0.01, memory=tmp_path),
+        grid,
+        cv=PredefinedSplit([-1, -1, 0, 1]),  # learn 0.5 and 1.5, score 1.0, then 0.75
+    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        search.fit([0.5, 1.5, 1.0, 0.75])
+    scores = search.cv_results_["mean_test_score"]
+    assert np.all(np.isfinite(scores))
+    assert scores[0] == -FAILED_ROLLOUT_ERROR and -0.1 < scores[1] < 0
+    assert search.best_params_["pipeline__model"] is working
+    assert list(search.cv_results_["rank_test_score"]) == [2, 1]
+    assert not [w for w in caught if issubclass(w.category, RuntimeWarning)]
+    failures = [str(w.message) for w in caught if issubclass(w.category, RolloutWarning)]
+    assert len(failures) == 2 and all("non-finite" in m for m in failures)  # one per fold

@@ -21,12 +21,13 @@ import time
 import warnings
 from contextlib import contextmanager
 
+import numpy as np
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
 
 from .._validation import check_choice
 from ..forecaster import CollapseForecaster, rbf_pipeline
 from ..frameworks import FRAMEWORKS
-from ..metrics import final_profile_error, mass_drift, rollout_rmse, runout_error
+from ..metrics import final_profile_error, mass_drift, rollout_rmse, runout_error, search_scorer
 from ..regressor import IllConditionedWarning
 from ..rollout import RolloutWarning
 from ..scaling import column_width_from_aspect_ratio
@@ -68,9 +69,6 @@ def _quiet():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IllConditionedWarning)
         warnings.simplefilter("ignore", RolloutWarning)
-        # a flagged rollout scores -inf, which GridSearchCV remarks on
-        warnings.filterwarnings("ignore", "One or more of the test scores are non-finite")
-        warnings.filterwarnings("ignore", "invalid value encountered", RuntimeWarning)
         yield
 
 
@@ -104,19 +102,23 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
     grid = {step + "epsilon": list(settings.epsilons), step + "alpha": list(settings.alphas)}
     X = TRAIN + VALIDATE
     split = PredefinedSplit([-1] * len(TRAIN) + [0] * len(VALIDATE))
-    search = GridSearchCV(base, grid, cv=split, refit=False, error_score="raise")
+    search = GridSearchCV(
+        base, grid, cv=split, scoring=search_scorer, refit=False, error_score="raise"
+    )
     with _quiet():
         search.fit(X)
-    scores = zip(search.cv_results_["params"], search.cv_results_["mean_test_score"], strict=True)
-    table = [
-        {"epsilon": p[step + "epsilon"], "alpha": p[step + "alpha"], "rmse": -float(s)}
-        for p, s in scores
-    ]
-    best = search.best_params_
+    res = search.cv_results_
+    table = []
+    for p, s, failed in zip(
+        res["params"], res["mean_test_rmse"], res["mean_test_failed_rollouts"], strict=True
+    ):
+        row = {"epsilon": p[step + "epsilon"], "alpha": p[step + "alpha"]}
+        table.append({**row, "rmse": None if failed else -float(s), "failed_rollouts": failed})
+    best = int(np.argmax(res["mean_test_rmse"]))
     return {
-        "epsilon": best[step + "epsilon"],
-        "alpha": best[step + "alpha"],
-        "validation_rmse": -float(search.best_score_),
+        "epsilon": table[best]["epsilon"],
+        "alpha": table[best]["alpha"],
+        "validation_rmse": table[best]["rmse"],
         "grid": table,
     }
 

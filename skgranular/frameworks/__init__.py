@@ -9,18 +9,20 @@ Examples
 --------
 >>> from skgranular.frameworks import FRAMEWORKS
 >>> sorted(FRAMEWORKS)
-['eulerian', 'lagrangian']
+['conservative', 'eulerian', 'lagrangian']
 """
 
 from __future__ import annotations
 
 from .base import StencilFramework, framework_docstring
+from .conservative import ConservativeStencilTransformer
 from .eulerian import EulerianStencilTransformer
 from .lagrangian import LagrangianStencilTransformer
 from .state import FrameworkState, PredictionCache, StepResult
 
 __all__ = [
     "FRAMEWORKS",
+    "ConservativeStencilTransformer",
     "EulerianStencilTransformer",
     "FrameworkState",
     "LagrangianStencilTransformer",
@@ -81,3 +83,4 @@ def unregister_framework(name: str) -> None:
 
 register_framework("eulerian", EulerianStencilTransformer)
 register_framework("lagrangian", LagrangianStencilTransformer)
+register_framework("conservative", ConservativeStencilTransformer)

@@ -1,0 +1,153 @@
+"""A conservative (flux-form) Eulerian framework: the model learns face fluxes.
+
+The Eulerian framework of the paper predicts the next height of every fixed point,
+so nothing ties the predicted heights to the mass that was there: a rollout drifts
+by 1-3 %.  Here the model predicts, for every cell ``i``, the mass ``F_{i+1/2}``
+that crosses its right face over one step (in units of height times ``dx``) and
+its next velocity; the heights follow from flux differences,
+
+    H_i^{n+1} = H_i^n - (F_{i+1/2} - F_{i-1/2}),
+
+so mass is conserved to round-off whatever the model predicts.  The flux target
+follows exactly from two consecutive profiles: zero at the wall, and at face
+``i+1/2`` minus the running sum of the height changes of cells ``0..i``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .._resample import remap_profiles, resample_times
+from .._validation import check_choice
+from ..trajectory import CollapseTrajectory
+from .base import framework_docstring
+from .eulerian import EulerianStencilTransformer, eulerian_rows
+from .state import FrameworkState, PredictionCache, StepResult
+
+__all__ = ["ConservativeStencilTransformer", "face_fluxes", "limit_fluxes"]
+
+#: Heights below this carry no velocity after a conservative step.
+VELOCITY_DEPTH = 1e-12
+
+
+def face_fluxes(H: np.ndarray, H_next: np.ndarray) -> np.ndarray:
+    """Mass (over ``dx``) crossing the right face of every cell between two profiles.
+
+    ``F_{i+1/2} = -sum_{j <= i} (H_next_j - H_j)``; rows are profiles.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.frameworks.conservative import face_fluxes
+    >>> face_fluxes(np.array([[1.0, 0.0, 0.0]]), np.array([[0.5, 0.3, 0.2]]))
+    array([[0.5, 0.2, 0. ]])
+    """
+    return np.cumsum(H - H_next, axis=-1)
+
+
+def limit_fluxes(H: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Scale face fluxes so that no cell gives more than it holds.
+
+    ``F[i]`` is the flux through the right face of cell ``i`` (positive to the
+    right); the wall face left of cell 0 carries none, nor does the right face of
+    the last cell.  A cell's outflow through both faces is scaled down, where it
+    exceeds the cell's height, to exactly the height: every new height is then
+    non-negative, and the fluxes stay one number per face, so mass is conserved.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.frameworks.conservative import limit_fluxes
+    >>> limit_fluxes(np.array([0.1, 0.0, 0.0]), np.array([0.4, 0.0, 0.0]))
+    array([0.1, 0. , 0. ])
+    """
+    F = F.copy()
+    F[-1] = 0.0
+    left = np.concatenate(([0.0], F[:-1]))
+    out = np.maximum(F, 0.0) + np.maximum(-left, 0.0)
+    scale = np.ones_like(H)
+    over = out > H
+    scale[over] = H[over] / out[over]
+    donor = np.where(F > 0.0, np.arange(F.size), np.minimum(np.arange(F.size) + 1, F.size - 1))
+    return F * scale[donor]
+
+
+@framework_docstring
+class ConservativeStencilTransformer(EulerianStencilTransformer):
+    """Conservative Eulerian framework: stencils at fixed points, face fluxes as targets.
+
+    Site rows are the Eulerian stencils (``H`` and ``U`` at ``i - radius .. i +
+    radius`` of the fixed points ``X_i = (i + 1/2) dx``).  The two targets are the
+    mass ``F_{i+1/2}`` that crosses the cell's right face over one step (over
+    ``dx``, so in units of height) and the next velocity ``U_i^{n+1}`` at the cell.
+    In a rollout the predicted fluxes are limited so that no cell gives more than
+    it holds (:func:`limit_fluxes`), the wall face and the far end carry none, and
+    the heights are updated by flux differences: mass is conserved to round-off and
+    heights stay non-negative by construction.  Sites whose stencil is dry carry no
+    flux; velocities are kept wherever the new height is positive.
+
+    Parameters
+    ----------
+    dx : float, default=0.01
+        Spacing of the fixed points (cell size), in the scaled units of eq. 3.
+    dt : float, default=0.005
+        Time increment between collected steps.
+    {shared_parameters}
+
+    {shared_attributes}
+
+    See Also
+    --------
+    EulerianStencilTransformer : the paper's framework of fixed points.
+
+    Notes
+    -----
+    ``targets`` must be ``"absolute"``: a flux is already a change over one step.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import ConservativeStencilTransformer, simulate_collapse
+    >>> stencil = ConservativeStencilTransformer(dx=0.02, dt=0.02, radius=2)
+    >>> X, y, groups = stencil.collect(simulate_collapse(column_width=0.5, dx=0.01))
+    >>> X.shape[1], y.shape[1]
+    (10, 2)
+    >>> class Fluxes:  # a 'model' that moves a tenth of every cell to the right
+    ...     def predict(self, rows):
+    ...         return np.column_stack((0.1 * rows[:, 2], rows[:, 7]))
+    >>> state = stencil.initial_state(0.5)
+    >>> new = stencil.step(state, Fluxes())
+    >>> bool(abs(new.h.sum() - state.h.sum()) < 1e-12), bool(new.h.min() >= 0)
+    (True, True)
+    """
+
+    def _check_params(self) -> None:
+        super()._check_params()
+        check_choice("targets", self.targets, ("absolute",))
+
+    def _collect_one(self, traj: CollapseTrajectory):
+        _, n_points = self._grid(traj)
+        _, h, u = resample_times(traj, self.dt)
+        H, U = remap_profiles(traj.x, h, u, self.dx, n_points)
+        rows = eulerian_rows(H[:-1], U[:-1], self.stencil_radius())
+        flux = face_fluxes(H[:-1], H[1:])
+        targets = np.stack((flux.ravel(), U[1:].ravel()), axis=1)
+        return rows, targets
+
+    def advance(
+        self, state: FrameworkState, predictor, cache: PredictionCache | None = None
+    ) -> StepResult:
+        """Advance a state by one ``dt``: predicted face fluxes, limited, move the mass.
+
+        Takes and returns what :meth:`StencilFramework.advance
+        <skgranular.frameworks.StencilFramework.advance>` does; the result's
+        ``predicted_heights`` are the new heights.
+        """
+        rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
+        pred, wet = self.site_predictions(predictor, rows, cache)
+        flux = limit_fluxes(state.h, np.where(wet, pred[:, 0], 0.0))
+        h_new = state.h - (flux - np.concatenate(([0.0], flux[:-1])))
+        np.maximum(h_new, 0.0, out=h_new)  # round-off only
+        u_new = np.where(h_new > VELOCITY_DEPTH, pred[:, 1], 0.0)
+        new = FrameworkState(state.t + self.dt, state.x, h_new, u_new)
+        return StepResult(new, h_new, wet)

@@ -1,0 +1,94 @@
+"""The conservative (flux-form) framework: exact targets, exact mass, h >= 0."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import (
+    CollapseForecaster,
+    ConservativeStencilTransformer,
+    MultiquadricRBFRegressor,
+    simulate_collapse,
+)
+from skgranular.frameworks.conservative import face_fluxes, limit_fluxes
+
+
+def test_flux_targets_rebuild_the_next_profile_exactly(small_collapses):
+    """H^n - (F_{i+1/2} - F_{i-1/2}) is H^{n+1}: the targets hold the whole step."""
+    traj = small_collapses[1]
+    stencil = ConservativeStencilTransformer(dx=traj.dx, dt=0.01, radius=2)
+    rows, targets = stencil._collect_one(traj)
+    m = traj.x.size
+    flux = targets[:, 0].reshape(-1, m)
+    H = rows[:, 2].reshape(-1, m)  # H[i] of radius-2 rows
+    rebuilt = H - np.diff(flux, axis=1, prepend=0.0)
+    np.testing.assert_allclose(rebuilt, traj.h[1:], atol=1e-13)
+    np.testing.assert_array_equal(targets[:, 1].reshape(-1, m), traj.u[1:])
+    assert np.abs(flux[:, -1]).max() < 1e-12  # nothing leaves the domain
+
+
+@given(
+    h=st.lists(st.floats(0, 2), min_size=3, max_size=40),
+    seed=st.integers(0, 2**31 - 1),
+    size=st.floats(0, 5),
+)
+def test_limited_fluxes_keep_mass_and_positivity(h, seed, size):
+    H = np.array(h)
+    F = np.random.default_rng(seed).normal(scale=size, size=H.size)
+    G = limit_fluxes(H, F)
+    new = H - np.diff(G, prepend=0.0)
+    assert new.min() >= -1e-12 * max(1.0, H.max())
+    assert abs(new.sum() - H.sum()) <= 1e-12 * max(1.0, H.sum())
+    assert G[-1] == 0.0
+    # where no cell is over-drained the fluxes pass unchanged
+    out = np.maximum(F, 0) + np.maximum(-np.concatenate(([0.0], F[:-1])), 0)
+    if np.all(out[:-1] <= H[:-1]) and out[-1] <= H[-1]:
+        np.testing.assert_array_equal(G[:-1], F[:-1])
+
+
+class RandomFluxes:
+    """An adversarial 'model': large random fluxes and velocities."""
+
+    def __init__(self, seed=0):
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, rows):
+        return self.rng.normal(scale=0.5, size=(rows.shape[0], 2))
+
+
+def test_hundred_steps_of_any_model_keep_mass_to_round_off():
+    stencil = ConservativeStencilTransformer(dx=0.02, dt=0.01, radius=2)
+    state = stencil.initial_state(0.7)
+    mass0 = state.h.sum() * stencil.dx
+    model = RandomFluxes()
+    for _ in range(100):
+        state = stencil.step(state, model)
+        assert state.h.min() >= 0.0
+    assert abs(state.h.sum() * stencil.dx - mass0) < 1e-12
+
+
+def test_fitted_conservative_rollout_keeps_mass_and_spreads(tmp_path):
+    pipe = make_pipeline(
+        ConservativeStencilTransformer(dx=0.04, dt=0.01, radius=2),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=10.0, n_centers=1000, alpha=1e-4, random_state=0),
+    )
+    forecaster = CollapseForecaster(pipe, solver_dx=0.01, memory=tmp_path, on_failure="flag")
+    forecaster.fit([0.5, 1.5])
+    [pred] = forecaster.predict([1.0])
+    assert pred.n_times > 100 and pred.settings["rollout_status"] == "ok"
+    mass = pred.mass()
+    assert np.abs(mass - mass[0]).max() < 1e-12
+    assert pred.h.min() >= 0.0
+    assert pred.front_position()[-1] > pred.front_position()[0] + 1.0
+    truth = simulate_collapse(1.0, dx=0.01, output_interval=0.01)
+    assert -forecaster.score([truth]) < 0.1
+
+
+def test_conservative_targets_must_be_absolute():
+    with pytest.raises(ValueError, match="targets must be 'absolute', got 'increment'"):
+        ConservativeStencilTransformer(targets="increment").initial_state(0.5)
+    assert np.array_equal(face_fluxes(np.zeros((1, 3)), np.zeros((1, 3))), np.zeros((1, 3)))
