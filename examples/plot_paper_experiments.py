@@ -4,7 +4,7 @@ Reproduce the paper's experiments
 
 Validation (Fig. 3), generalisation to unseen aspect ratios (Fig. 4) and the
 sensitivity to dx and dt (Figs. 5-6) of Yang & Hambleton, in one call.  The quick
-mode runs on coarse grids in about half a minute; ``python plot_paper_experiments.py
+mode runs on coarse grids in under half a minute; ``python plot_paper_experiments.py
 --full`` uses the paper's sizes (dx = 0.01, dt = 0.005, 1e4 centres).
 """
 
