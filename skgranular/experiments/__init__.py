@@ -204,7 +204,14 @@ def generalisation(forecasters: dict, output_dir=None) -> dict:
     return _forecast_experiment(forecasters, TEST, [None], title, path, timed=True)
 
 
-def sensitivity(settings: ExperimentSettings, params: dict, memory=None, output_dir=None) -> dict:
+def sensitivity(
+    settings: ExperimentSettings,
+    params: dict,
+    memory=None,
+    output_dir=None,
+    framework: str = "eulerian",
+    radius: int | str = 1,
+) -> dict:
     """Figs. 5-6: A = 2, Eulerian; RMSE/h0 against dx/l0 at fixed dt/t_end (the paper:
     1/400) and against dt/t_end at fixed dx/l0 (the paper: 1/50).
 
@@ -224,6 +231,10 @@ def sensitivity(settings: ExperimentSettings, params: dict, memory=None, output_
         Cache of the simulations.
     output_dir : str, optional
         Folder for the figures.
+    framework : str, default="eulerian"
+        The registered framework (the paper's study is Eulerian).
+    radius : int or "auto", default=1
+        The framework's stencil radius.
 
     Returns
     -------
@@ -234,6 +245,7 @@ def sensitivity(settings: ExperimentSettings, params: dict, memory=None, output_
     l0 = column_width_from_aspect_ratio(aspect)
     t_end = simulate_collapse(aspect, dx=settings.solver_dx).t_rest
     out = {
+        "framework": framework,
         "l0": l0,
         "t_end": t_end,
         "fixed_dx": settings.fixed_dx,
@@ -245,13 +257,18 @@ def sensitivity(settings: ExperimentSettings, params: dict, memory=None, output_
     def run(dx, dt):
         solver_dx = min(settings.solver_dx, dx / 2)
         pipe = rbf_pipeline(
-            "eulerian", dx, dt, params["epsilon"], settings.n_centers, params["alpha"]
+            framework, dx, dt, params["epsilon"], settings.n_centers, params["alpha"]
         )
+        pipe[0].set_params(radius=radius)
         forecaster = CollapseForecaster(pipe, solver_dx=solver_dx, memory=memory, on_failure="flag")
         with _quiet():
             forecaster.fit(SENSITIVITY_TRAIN)
             preds, truths = forecaster.forecast_with_reference([aspect])
-        return _summary(truths[0], preds[0]), preds[0], truths[0]
+        summary = _summary(truths[0], preds[0])
+        stencil = forecaster.pipeline_[0]
+        summary["radius"] = stencil.stencil_radius()
+        summary["courant_number"] = stencil.courant_number_
+        return summary, preds[0], truths[0]
 
     dt_fixed = t_end * settings.fixed_dt
     dx_fixed = l0 * settings.fixed_dx

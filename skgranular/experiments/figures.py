@@ -88,6 +88,7 @@ def figure_sensitivity(out: dict, profiles: dict, out_dir) -> None:
             top = ax_b.get_ylim()[1]
             ax_b.plot(failed_at, [top] * len(failed_at), "rx", label="rollout failed")
             ax_b.legend(fontsize=7)
-        fig.suptitle(f"Fig. {fig_no}: sensitivity to {key}, A = 2, Eulerian")
+        framework = out.get("framework", "eulerian")
+        fig.suptitle(f"Fig. {fig_no}: sensitivity to {key}, A = 2, {framework}")
         fig.tight_layout()
         fig.savefig(os.path.join(out_dir, fname), dpi=110)
