@@ -10,16 +10,18 @@ error (% of the solver's runout, front at h = 1e-2), largest mass drift, rollout
 time per column, and the fraction of the 12 candidates whose validation rollouts
 all ran.  Means over the three unseen columns.
 
-    python benchmarks/ablation.py --output ablation.json [--n-centers 10000] [--rows a,b]
+    python benchmarks/ablation.py --output ablation.json [--n-centers 10000] [--rows "a;b"]
 
 A row ``name`` is one entry of ``ROWS`` below; ``--rows`` runs a subset.  The
-results are printed as a Markdown table and written as JSON.
+results are printed as a Markdown table and written as JSON; rows already in the
+output file are kept, not rerun.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 import warnings
 
@@ -153,11 +155,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", default="ablation.json")
     parser.add_argument("--n-centers", type=int, default=10_000)
-    parser.add_argument("--rows", default=",".join(ROWS))
+    parser.add_argument("--rows", default=";".join(ROWS), help="row names separated by ';'")
     parser.add_argument("--memory", default=None, help="cache of the solver's runs")
     args = parser.parse_args()
     results = []
-    for row in args.rows.split(","):
+    if os.path.exists(args.output):  # resume: keep the rows already measured
+        with open(args.output) as fh:
+            results = [r for r in json.load(fh) if r["row"] in ROWS]
+    done = {r["row"] for r in results}
+    for row in args.rows.split(";"):
+        if row in done:
+            continue
         start = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the grid visits unstable settings on purpose

@@ -8,7 +8,7 @@ from .frameworks import (
     LagrangianStencilTransformer,
 )
 from .io import load_profiles
-from .regressor import IllConditionedWarning, MultiquadricRBFRegressor
+from .regressor import IllConditionedWarning, MultiquadricRBFRegressor, PoorFitWarning
 from .rollout import RolloutError, RolloutWarning
 from .scaling import (
     aspect_ratio_from_width,
@@ -30,6 +30,7 @@ __all__ = [
     "IllConditionedWarning",
     "LagrangianStencilTransformer",
     "MultiquadricRBFRegressor",
+    "PoorFitWarning",
     "RolloutError",
     "RolloutWarning",
     "aspect_ratio_from_width",

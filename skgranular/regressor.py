@@ -20,7 +20,7 @@ from threadpoolctl import threadpool_limits
 from ._rbf import distinct_rows, evaluate, solve_least_squares, solve_square
 from ._validation import check_real
 
-__all__ = ["IllConditionedWarning", "MultiquadricRBFRegressor"]
+__all__ = ["IllConditionedWarning", "MultiquadricRBFRegressor", "PoorFitWarning"]
 
 
 class IllConditionedWarning(UserWarning):
@@ -35,6 +35,22 @@ class IllConditionedWarning(UserWarning):
     ...     warnings.simplefilter("always")
     ...     _ = MultiquadricRBFRegressor(epsilon=1e-6, alpha=0.0).fit(X, X.sum(axis=1))
     >>> any(issubclass(w.category, IllConditionedWarning) for w in caught)
+    True
+    """
+
+
+class PoorFitWarning(UserWarning):
+    """The fitted RBF network misses its own training rows by more than ``fit_tolerance``.
+
+    Examples
+    --------
+    >>> import numpy as np, warnings
+    >>> from skgranular import MultiquadricRBFRegressor, PoorFitWarning
+    >>> X = np.random.default_rng(0).uniform(size=(100, 2))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = MultiquadricRBFRegressor(epsilon=1e-12, alpha=1e-2).fit(X, np.sin(5 * X[:, 0]))
+    >>> any(issubclass(w.category, PoorFitWarning) for w in caught)
     True
     """
 
@@ -71,6 +87,11 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         number near ``||A|| / alpha`` when collected rows hold near-duplicate
         states (resting material, say) and leaves well-posed fits unchanged to
         about ``alpha``.
+    fit_tolerance : float, default=0.1
+        Warn with a :class:`PoorFitWarning` when the network's relative error on its
+        own fitting rows, ``training_error_``, exceeds this: a ridge ``alpha`` too
+        large for the kernel's scale (a tiny ``epsilon`` makes every kernel entry
+        nearly one) smooths the data away.
     cond_warning : float, default=1e15
         Warn with an :class:`IllConditionedWarning` when the estimated 1-norm
         condition number of the system exceeds this.
@@ -98,6 +119,9 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         ``pocon`` on the factorised matrix).
     solver_ : str
         ``"cholesky"``, ``"lu"``, ``"direct"`` or ``"normal-equations"``.
+    training_error_ : float
+        Relative error ``||f(a_k) - y_k|| / ||y_k||`` of the fitted network on up to
+        1000 of its fitting rows (the ridge included).
     fit_residual_ : float
         Relative residual ``||A w - y|| / ||y||`` of the solved system, on up to
         1000 of the fitting rows.
@@ -139,6 +163,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         *,
         n_fit_rows: int | None = None,
         alpha: float = 1e-8,
+        fit_tolerance: float = 0.1,
         cond_warning: float = 1e15,
         working_memory: float | None = None,
         n_threads: int | None = None,
@@ -148,6 +173,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         self.n_centers = n_centers
         self.n_fit_rows = n_fit_rows
         self.alpha = alpha
+        self.fit_tolerance = fit_tolerance
         self.cond_warning = cond_warning
         self.working_memory = working_memory
         self.n_threads = n_threads
@@ -164,6 +190,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         if self.n_fit_rows is not None:
             check_real(self.n_fit_rows, "n_fit_rows", min_val=1, include_min=True, integral=True)
         check_real(self.alpha, "alpha", include_min=True)
+        check_real(self.fit_tolerance, "fit_tolerance")
         check_real(self.cond_warning, "cond_warning", min_val=1, include_min=True)
         if self.n_threads is not None:
             check_real(self.n_threads, "n_threads", min_val=1, include_min=True, integral=True)
@@ -226,12 +253,12 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         check = np.sort(rng.permutation(fit_X.shape[0])[:1000])
         residual = evaluate(fit_X[check], centres, weights, eps, self.working_memory)
         residual -= fit_Y[check]
+        y_norm = max(np.linalg.norm(fit_Y[check]), np.finfo(float).tiny)
+        self.training_error_ = float(np.linalg.norm(residual) / y_norm)
         exact = method != "normal-equations"
         if exact:
             residual -= float(self.alpha) * weights[check]  # the system is (A - alpha I) w = y
-        self.fit_residual_ = float(
-            np.linalg.norm(residual) / max(np.linalg.norm(fit_Y[check]), np.finfo(float).tiny)
-        )
+        self.fit_residual_ = float(np.linalg.norm(residual) / y_norm)
         if self.condition_number_ > self.cond_warning or (exact and self.fit_residual_ > 1e-6):
             warnings.warn(
                 f"the multiquadric RBF system is ill-conditioned: estimated condition number "
@@ -240,6 +267,15 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
                 "inaccurate: increase epsilon, standardise the features, remove near-duplicate "
                 "rows or set alpha > 0.",
                 IllConditionedWarning,
+                stacklevel=2,
+            )
+        if self.training_error_ > self.fit_tolerance:
+            warnings.warn(
+                f"the RBF network misses its own fitting rows by {self.training_error_:.3g} "
+                f"(relative), beyond fit_tolerance={self.fit_tolerance!r} (epsilon="
+                f"{self.epsilon!r}, alpha={self.alpha!r}): the ridge smooths the data away; "
+                "lower alpha or raise epsilon.",
+                PoorFitWarning,
                 stacklevel=2,
             )
         return self

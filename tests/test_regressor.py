@@ -214,3 +214,40 @@ def test_narrow_and_generic_kernels_agree(rng):
     np.testing.assert_allclose(narrow, generic, rtol=1e-12, atol=1e-12)
     ref = kernel_matrix(points, centres, 2.0) @ weights[:, :2]
     np.testing.assert_allclose(_evaluate(points, centres, weights[:, :2], 2.0), ref, rtol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ({"alpha": float("inf")}, "alpha must be finite"),
+        ({"cond_warning": float("nan")}, "cond_warning"),
+        ({"epsilon": float("nan")}, "epsilon"),
+        ({"fit_tolerance": 0.0}, "fit_tolerance == 0.0, must be > 0"),
+    ],
+)
+def test_non_finite_or_out_of_range_parameters_are_refused(params, match, rng):
+    X = rng.uniform(size=(20, 2))
+    with pytest.raises(ValueError, match=match):
+        MultiquadricRBFRegressor(**params).fit(X, X[:, 0])
+
+
+def test_a_fit_that_misses_its_own_rows_warns(rng):
+    """epsilon = 1e-12 makes every kernel entry one: with a ridge the network can only
+    return a smoothed constant, and says so."""
+    from skgranular import PoorFitWarning
+
+    X = rng.uniform(size=(200, 3))
+    y = np.sin(4 * X[:, 0])
+    with pytest.warns(PoorFitWarning, match="misses its own fitting rows"):
+        model = MultiquadricRBFRegressor(epsilon=1e-12, alpha=1e-4, random_state=0).fit(X, y)
+    assert model.training_error_ > 0.1
+    good = MultiquadricRBFRegressor(epsilon=4.0, alpha=1e-8, random_state=0).fit(X, y)
+    assert good.training_error_ < 1e-6
+
+
+@pytest.mark.parametrize("t_end", [float("inf"), float("nan"), -1.0])
+def test_forecaster_refuses_a_non_finite_end_time_at_fit(t_end):
+    from skgranular import CollapseForecaster
+
+    with pytest.raises(ValueError, match="t_end"):
+        CollapseForecaster(t_end=t_end).fit([1.0])
