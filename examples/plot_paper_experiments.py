@@ -14,5 +14,8 @@ import sys
 from skgranular.experiments import reproduce, results_table
 
 full = "--full" in sys.argv
-results = reproduce(full=full, output_dir="paper-results-full" if full else "paper-results")
+# overwrite=True: a rerun replaces the results of the previous one (reproduce refuses
+# a folder that holds them otherwise)
+folder = "paper-results-full" if full else "paper-results"
+results = reproduce(full=full, output_dir=folder, overwrite=True)
 print(results_table(results))

@@ -9,14 +9,56 @@ from collections.abc import Sequence
 __all__ = ["main"]
 
 
+FORCE_HINT = "use --force"
+
+
+def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "profiles") -> None:
+    """Refuse bad or existing output paths before any work: suffixes the writers do not
+    write, two outputs at one path, an existing file without ``--force``."""
+    import os
+
+    from ._atomic import check_destination
+
+    outputs = [("--output", args.output)]
+    if figure:
+        outputs.append(("--figure", args.figure))
+    outputs = [(flag, path) for flag, path in outputs if path]
+    if len(outputs) == 2 and os.path.abspath(outputs[0][1]) == os.path.abspath(outputs[1][1]):
+        raise ValueError(f"--output and --figure name the same file {outputs[0][1]!r}.")
+    for flag, path in outputs:
+        ext = os.path.splitext(path)[1].lower()
+        if flag == "--output" and kind == "profiles" and ext not in (".npz", ".csv"):
+            raise ValueError(f"--output must end in .npz or .csv (in any case), got {path!r}.")
+        if flag == "--figure":
+            from matplotlib.backend_bases import FigureCanvasBase
+
+            formats = sorted(FigureCanvasBase.get_supported_filetypes())
+            if ext[1:] not in formats:
+                raise ValueError(
+                    f"--figure must end in one of {', '.join('.' + f for f in formats)}, "
+                    f"got {path!r}."
+                )
+        check_destination(path, args.force, hint=FORCE_HINT)
+
+
+def _wrote(args: argparse.Namespace, path: str, existed: bool) -> None:
+    if not args.quiet:
+        print(f"wrote {path}" + (" (replaced the old file)" if existed else ""))
+
+
 def _write(traj, args: argparse.Namespace, title: str) -> None:
-    """Write a trajectory to ``--output`` (.npz or .csv) and a figure to ``--figure``."""
+    """Write a trajectory to ``--output`` (.npz or .csv) and a figure to ``--figure``,
+    each atomically, at exactly the paths given."""
+    import os
+
+    from ._atomic import atomic_path
+
     if args.output:
         from .io import save_profiles
 
-        save_profiles(traj, args.output)
-        if not args.quiet:
-            print(f"wrote {args.output}")
+        existed = os.path.lexists(args.output)
+        save_profiles(traj, args.output, overwrite=args.force)
+        _wrote(args, args.output, existed)
     if args.figure:
         import matplotlib
 
@@ -26,13 +68,16 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         ax = plot_profiles(traj)
         ax.set_title(title)
         ax.figure.tight_layout()
-        ax.figure.savefig(args.figure, dpi=120)
-        if not args.quiet:
-            print(f"wrote {args.figure}")
+        existed = os.path.lexists(args.figure)
+        with atomic_path(args.figure, args.force, hint=FORCE_HINT) as tmp:
+            ax.figure.savefig(tmp, dpi=120)
+        _wrote(args, args.figure, existed)
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .solver import simulate_collapse
+
+    _check_outputs(args)
 
     kwargs = {"dx": args.dx, "t_end": args.t_end, "output_interval": args.output_interval}
     if args.aspect_ratio is not None:
@@ -60,7 +105,11 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     from .experiments import reproduce
 
     results = reproduce(
-        full=args.full, output_dir=args.output_dir, memory=args.memory, log=_log(args)
+        full=args.full,
+        output_dir=args.output_dir,
+        memory=args.memory,
+        log=_log(args),
+        overwrite=args.force,
     )
     if not args.quiet:
         from .experiments import results_table
@@ -75,9 +124,11 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     import joblib
 
+    from ._atomic import atomic_path
     from .forecaster import CollapseForecaster, rbf_pipeline
     from .io import load_profiles
 
+    _check_outputs(args, figure=False, kind="model")
     pipe = rbf_pipeline(args.framework, args.dx, args.dt, args.epsilon, args.n_centers, args.alpha)
     configs = [load_profiles(p, h0=args.h0) for p in args.trajectories or []]
     configs += list(args.aspect_ratios or [])
@@ -93,7 +144,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     for w in caught:
         if log:
             log(f"warning: {w.message}")
-    joblib.dump(forecaster, args.output)
+    # the temporary file keeps the suffix, so joblib picks the same compression
+    with atomic_path(args.output, args.force, hint=FORCE_HINT) as tmp:
+        joblib.dump(forecaster, tmp)
     if log:
         log(f"{forecaster.n_training_rows_} rows collected; wrote {args.output}")
     return 0
@@ -102,6 +155,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_forecast(args: argparse.Namespace) -> int:
     import joblib
 
+    _check_outputs(args)
     forecaster = joblib.load(args.model)
     if args.on_failure:
         forecaster.set_params(on_failure=args.on_failure)
@@ -121,6 +175,7 @@ def _parser() -> argparse.ArgumentParser:
     from .frameworks import FRAMEWORKS
 
     memory_help = "folder to cache simulations in (it holds pickles: use one only you write to)"
+    force_help = "replace output files that already exist (without it they are an error)"
     parser = argparse.ArgumentParser(
         prog="skgranular", description="Data-driven modelling of granular column collapse."
     )
@@ -137,6 +192,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--output", help="write the trajectory to this .npz or .csv file")
     sim.add_argument("--figure", help="write a figure of the profiles to this file (.png, .pdf)")
     sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    sim.add_argument("--force", action="store_true", help=force_help)
     sim.set_defaults(func=_cmd_simulate)
 
     rep = sub.add_parser("reproduce", help="reproduce the paper's experiments (Figs. 3-6)")
@@ -146,6 +202,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--output-dir", default="paper-results", help="folder for figures, tables")
     rep.add_argument("--memory", default=None, help=memory_help)
     rep.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    rep.add_argument("--force", action="store_true", help=force_help)
     rep.set_defaults(func=_cmd_reproduce)
 
     fit = sub.add_parser("fit", help="fit a forecaster and save it with joblib")
@@ -171,6 +228,7 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--memory", default=None, help=memory_help)
     fit.add_argument("--output", required=True, help="where to write the fitted model")
     fit.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fit.add_argument("--force", action="store_true", help=force_help)
     fit.set_defaults(func=_cmd_fit)
 
     fc = sub.add_parser("forecast", help="forecast a new column with a fitted model")
@@ -180,6 +238,7 @@ def _parser() -> argparse.ArgumentParser:
     fc.add_argument("--output", help="write the forecast to this .npz or .csv file")
     fc.add_argument("--figure", help="write a figure of the forecast profiles")
     fc.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fc.add_argument("--force", action="store_true", help=force_help)
     fc.set_defaults(func=_cmd_forecast)
     return parser
 

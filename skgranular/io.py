@@ -5,7 +5,11 @@ Formats
 CSV (long format)
     A header line naming the columns, then one row per sample: ``t``, ``x``, ``h`` and,
     where known, ``u``.  Rows may come in any order; each distinct ``t`` is a profile.
-    Profiles may be sampled at different positions.
+    Profiles may be sampled at different positions.  A CSV written by
+    :func:`save_profiles` has a second line ``# written by skgranular ...`` and ends with
+    a line ``# end: <n> rows``; the reader refuses such a file when that last line is
+    missing or the count is wrong (a truncated file), and reads CSVs from elsewhere,
+    which have neither line, as they are.
 .npz
     Arrays ``t`` (n_times,), ``x`` (n_points,), ``h`` (n_times, n_points) and
     optionally ``u``, on one grid for all times.  A file written by
@@ -26,9 +30,12 @@ from __future__ import annotations
 
 import math
 import os
+import re
+import warnings
 
 import numpy as np
 
+from ._atomic import atomic_path
 from .scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -95,6 +102,32 @@ def scale_to_model(
     return out
 
 
+#: Second line of every CSV written by :func:`save_profiles`.
+CSV_MARKER = "# written by skgranular"
+_TRAILER = re.compile(r"# end: (\d+) rows")
+
+
+def _csv_row_count(path) -> int | None:
+    """The number of data rows a CSV written by skgranular says it holds, checked
+    against its last line; None for a CSV from elsewhere (no marker line)."""
+    with open(path, "rb") as fh:
+        fh.readline()
+        if not fh.readline().startswith(CSV_MARKER.encode()):
+            return None
+        size = fh.seek(0, os.SEEK_END)
+        fh.seek(max(0, size - 4096))
+        tail = fh.read()
+    last = tail.rstrip(b"\r\n").rsplit(b"\n", 1)[-1].decode("utf-8", "replace").strip()
+    match = _TRAILER.fullmatch(last)
+    if match is None:
+        shown = last if len(last) <= 40 else last[:37] + "..."
+        raise ValueError(
+            f"{os.fspath(path)!r} is incomplete (truncated?): a CSV written by skgranular "
+            f"ends with a line '# end: <n> rows', this one ends with {shown!r}."
+        )
+    return int(match.group(1))
+
+
 def _read_csv(path):
     with open(path, encoding="utf-8") as fh:
         header = fh.readline().strip()
@@ -105,10 +138,20 @@ def _read_csv(path):
                 f"{os.fspath(path)!r}: the CSV header must name columns t, x and h "
                 f"(and optionally u), got {header!r}."
             )
+    expected_rows = _csv_row_count(path)
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:
         raise ValueError(f"{os.fspath(path)!r}: not a numeric CSV file: {exc}") from None
+    if data.size == 0:
+        raise ValueError(f"{os.fspath(path)!r} holds no rows of data after its header.")
+    if expected_rows is not None and data.shape[0] != expected_rows:
+        raise ValueError(
+            f"{os.fspath(path)!r} is incomplete: its last line says {expected_rows} rows, "
+            f"it holds {data.shape[0]}."
+        )
     if data.shape[1] != len(names):
         raise ValueError(
             f"{os.fspath(path)!r}: rows have {data.shape[1]} values, the header names "
@@ -284,11 +327,33 @@ def load_profiles(
     )
 
 
-def save_profiles(trajectory: CollapseTrajectory, path: str | os.PathLike) -> None:
+def save_profiles(
+    trajectory: CollapseTrajectory, path: str | os.PathLike, *, overwrite: bool = False
+) -> None:
     """Write a trajectory's profiles as a long-format CSV (``t,x,h,u``) or, for a
     ``.npz`` path, losslessly with :meth:`CollapseTrajectory.save`.
 
-    :func:`load_profiles` reads either back.
+    :func:`load_profiles` reads either back.  The write is atomic (the file is written
+    under a temporary name beside ``path`` and renamed into place when complete), and
+    a CSV ends with a line ``# end: <n> rows`` by which the reader tells a complete
+    file from a truncated one.
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        The profiles to write.
+    path : str or path-like
+        The file to write, exactly: it must end in ``.csv`` or ``.npz`` (in any case).
+    overwrite : bool, default=False
+        Whether to replace an existing file at ``path``; without it an existing file
+        is an error.
+
+    Raises
+    ------
+    ValueError
+        When ``path`` ends in neither ``.csv`` nor ``.npz``.
+    FileExistsError
+        When ``path`` exists and ``overwrite`` is False.
 
     Examples
     --------
@@ -301,13 +366,19 @@ def save_profiles(trajectory: CollapseTrajectory, path: str | os.PathLike) -> No
     >>> back = load_profiles(path, dx=traj.dx)
     >>> bool(abs(back.h - traj.h[:, : back.x.size]).max() < 1e-12)
     True
+    >>> from pathlib import Path
+    >>> Path(path).read_text().splitlines()[-1]
+    '# end: 775 rows'
     """
-    path = os.fspath(path)
-    if path.lower().endswith(".npz"):
-        trajectory.save(path)
+    path = os.fsdecode(path)
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".npz":
+        trajectory.save(path, overwrite=overwrite)
         return
-    if not path.lower().endswith(".csv"):
-        raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
+    if ext != ".csv":
+        raise ValueError(f"path must end in .csv or .npz (in any case), got {path!r}.")
+    from . import __version__
+
     n_t, n_x = trajectory.h.shape
     table = np.column_stack(
         (
@@ -317,4 +388,7 @@ def save_profiles(trajectory: CollapseTrajectory, path: str | os.PathLike) -> No
             trajectory.u.ravel(),
         )
     )
-    np.savetxt(path, table, delimiter=",", header="t,x,h,u", comments="", fmt="%.17g")
+    with atomic_path(path, overwrite) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(f"t,x,h,u\n{CSV_MARKER} {__version__}; a complete file ends with an end line\n")
+        np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+        fh.write(f"# end: {table.shape[0]} rows\n")

@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from ._atomic import atomic_path
+
 __all__ = ["CollapseTrajectory", "material_point_positions", "sample_profiles"]
 
 
@@ -259,8 +261,27 @@ class CollapseTrajectory:
         return self.h[n], self.u[n]
 
     # -- persistence --------------------------------------------------------
-    def save(self, path: str | os.PathLike) -> None:
+    def save(self, path: str | os.PathLike, *, overwrite: bool = False) -> None:
         """Write the trajectory to one ``.npz`` file, losslessly.
+
+        The write is atomic: the file is written beside ``path`` under a temporary
+        name and renamed into place when complete, so an interrupted save leaves
+        either the old file or the complete new one.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file to write, exactly: it must end in ``.npz`` (in any case).
+        overwrite : bool, default=False
+            Whether to replace an existing file at ``path``; without it an existing
+            file is an error.
+
+        Raises
+        ------
+        ValueError
+            When ``path`` does not end in ``.npz``.
+        FileExistsError
+            When ``path`` exists and ``overwrite`` is False.
 
         Examples
         --------
@@ -275,6 +296,12 @@ class CollapseTrajectory:
         >>> bool(np.array_equal(CollapseTrajectory.load(path).h, traj.h))
         True
         """
+        path = os.fsdecode(path)
+        if os.path.splitext(path)[1].lower() != ".npz":
+            raise ValueError(
+                f"path must end in .npz (CollapseTrajectory.save writes .npz files; "
+                f"skgranular.io.save_profiles also writes .csv), got {path!r}."
+            )
         arrays: dict[str, np.ndarray] = {"t": self.t, "x": self.x, "h": self.h, "u": self.u}
         for name in ("material_x0", "material_x", "material_h", "material_u"):
             value = getattr(self, name)
@@ -289,7 +316,9 @@ class CollapseTrajectory:
             "settings": self.settings,
         }
         arrays["meta"] = np.array(json.dumps(meta))
-        np.savez(path, **arrays)
+        # through a file object: numpy would append ".npz" to a path lacking it
+        with atomic_path(path, overwrite) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> CollapseTrajectory:

@@ -83,3 +83,10 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
     assert "Traceback" not in err[0]
+
+
+@pytest.mark.parametrize("command", ["simulate", "fit", "forecast", "reproduce"])
+def test_every_subcommand_that_writes_takes_force(command, capsys):
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    assert "--force" in capsys.readouterr().out

@@ -103,3 +103,28 @@ def test_bad_paths(tmp_path):
     other.write_text("t,x,h\n")
     with pytest.raises(ValueError, match=r"must end in \.csv or \.npz"):
         load_profiles(other)
+
+
+def test_csv_from_elsewhere_needs_no_trailer(tmp_path, small_collapses):
+    """Only a CSV that says it was written by skgranular must end with its trailer;
+    others, with or without comment lines, load as before."""
+    traj = small_collapses[0]
+    short = type(traj)(t=traj.t[:5], x=traj.x, h=traj.h[:5], u=traj.u[:5], column_width=0.3)
+    path = tmp_path / "lab.csv"
+    write_csv(path, short)
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text(lines[0] + "# measured in the lab\n" + "".join(lines[1:]))
+    back = load_profiles(path, dx=traj.dx)
+    np.testing.assert_allclose(back.h, short.h[:, : back.x.size], atol=1e-12)
+
+
+def test_save_profiles_csv_ends_with_its_row_count(tmp_path, small_collapses):
+    from skgranular.io import save_profiles
+
+    traj = small_collapses[1]
+    path = tmp_path / "c.csv"
+    save_profiles(traj, path)
+    lines = path.read_text().splitlines()
+    assert lines[0] == "t,x,h,u" and lines[1].startswith("# written by skgranular")
+    assert lines[-1] == f"# end: {traj.h.size} rows" == f"# end: {len(lines) - 3} rows"
+    np.testing.assert_array_equal(load_profiles(path, dx=traj.dx).t, traj.t)

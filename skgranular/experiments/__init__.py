@@ -24,6 +24,7 @@ from contextlib import contextmanager
 import numpy as np
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
 
+from .._atomic import staged_folder
 from .._validation import check_choice
 from ..forecaster import CollapseForecaster, rbf_pipeline
 from ..frameworks import FRAMEWORKS
@@ -293,8 +294,14 @@ def reproduce(
     log=print,
     settings: ExperimentSettings | None = None,
     frameworks: tuple[str, ...] = PAPER_FRAMEWORKS,
+    overwrite: bool = False,
 ) -> dict:
     """Run every experiment; write figures, ``results.json`` and ``results.md``.
+
+    The files are written together: into a hidden folder inside ``output_dir`` while
+    the experiments run, and moved into ``output_dir`` (each by one rename, the
+    results last) once they all are complete, so an interrupted run leaves
+    ``output_dir`` as it was.
 
     Parameters
     ----------
@@ -313,6 +320,10 @@ def reproduce(
         Sizes of your own, instead of those ``full`` picks.
     frameworks : tuple of str, default=("eulerian", "lagrangian")
         Registered frameworks to run.
+    overwrite : bool, default=False
+        Whether to replace the files of an earlier run.  Without it, an ``output_dir``
+        that already holds any of the files this writes is an error, raised before
+        anything runs.  The command line's ``--force``.
 
     Returns
     -------
@@ -332,8 +343,24 @@ def reproduce(
     mode = "custom" if settings is not None else ("paper" if full else "quick")
     if settings is None:
         settings = ExperimentSettings.paper() if full else ExperimentSettings.quick()
-    if output_dir is not None:
-        os.makedirs(output_dir, exist_ok=True)
+    outputs = [
+        "fig3_validation.png",
+        "fig4_generalisation.png",
+        "fig5_dx.png",
+        "fig6_dt.png",
+        "results.json",
+        "results.md",
+    ]
+    hint = "pass overwrite=True (on the command line, --force)"
+    staged = staged_folder(
+        output_dir, outputs, overwrite, hint=hint, last=("results.json", "results.md")
+    )
+    with staged as staging:
+        return _reproduce(mode, settings, frameworks, staging, memory, log)
+
+
+def _reproduce(mode, settings, frameworks, output_dir, memory, log) -> dict:
+    """The body of :func:`reproduce`, writing into the staging folder ``output_dir``."""
     start = time.perf_counter()
     n_stages = len(frameworks) + 3
 
@@ -359,8 +386,8 @@ def reproduce(
     results["seconds"] = time.perf_counter() - start
     log(f"done in {results['seconds']:.0f} s")
     if output_dir is not None:
-        with open(os.path.join(output_dir, "results.json"), "w") as fh:
+        with open(os.path.join(output_dir, "results.json"), "w", encoding="utf-8") as fh:
             json.dump(results, fh, indent=2, default=float)
-        with open(os.path.join(output_dir, "results.md"), "w") as fh:
+        with open(os.path.join(output_dir, "results.md"), "w", encoding="utf-8") as fh:
             fh.write(results_table(results))
     return results

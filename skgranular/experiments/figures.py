@@ -11,6 +11,7 @@ import os
 import numpy as np
 from matplotlib.figure import Figure
 
+from .._atomic import atomic_path
 from ..metrics import rollout_rmse
 from ..plotting import plot_rmse
 from .tables import format_value
@@ -59,7 +60,8 @@ def figure_profiles(panels: dict, configs, times, title: str, path) -> None:
     axes[0, 0].legend(fontsize=6)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path, overwrite=True) as tmp:  # reproduce checks for old files
+        fig.savefig(tmp, dpi=110)
 
 
 def figure_sensitivity(out: dict, profiles: dict, out_dir) -> None:
@@ -91,4 +93,5 @@ def figure_sensitivity(out: dict, profiles: dict, out_dir) -> None:
         framework = out.get("framework", "eulerian")
         fig.suptitle(f"Fig. {fig_no}: sensitivity to {key}, A = 2, {framework}")
         fig.tight_layout()
-        fig.savefig(os.path.join(out_dir, fname), dpi=110)
+        with atomic_path(os.path.join(out_dir, fname), overwrite=True) as tmp:
+            fig.savefig(tmp, dpi=110)
