@@ -47,11 +47,14 @@ class PoorFitWarning(UserWarning):
     >>> import numpy as np, warnings
     >>> from skgranular import MultiquadricRBFRegressor, PoorFitWarning
     >>> X = np.random.default_rng(0).uniform(size=(100, 2))
-    >>> with warnings.catch_warnings(record=True) as caught:
-    ...     warnings.simplefilter("always")
-    ...     _ = MultiquadricRBFRegressor(epsilon=1e-12, alpha=1e-2).fit(X, np.sin(5 * X[:, 0]))
-    >>> any(issubclass(w.category, PoorFitWarning) for w in caught)
-    True
+    >>> smooth = MultiquadricRBFRegressor(epsilon=1e-12, alpha=1e-2)  # kernel entries ~ 1
+    >>> warnings.simplefilter("error", PoorFitWarning)
+    >>> try:
+    ...     smooth.fit(X, np.sin(5 * X[:, 0]))
+    ... except PoorFitWarning as warning:
+    ...     print(str(warning).split(" (")[0])
+    the RBF network misses its own fitting rows by 0.9...
+    >>> warnings.resetwarnings()
     """
 
 

@@ -88,10 +88,8 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
 
     Parameters
     ----------
-    dx : float, default=0.01
-        Spacing of the fixed points (cell size), in the scaled units of eq. 3.
-    dt : float, default=0.005
-        Time increment between collected steps.
+    dx, dt : float, default=0.01, 0.005
+        Cell size and time increment, in the scaled units of eq. 3.
     {shared_parameters}
 
     {shared_attributes}
