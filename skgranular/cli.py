@@ -232,7 +232,12 @@ def _parser() -> argparse.ArgumentParser:
     fit.set_defaults(func=_cmd_fit)
 
     fc = sub.add_parser("forecast", help="forecast a new column with a fitted model")
-    fc.add_argument("--model", required=True, help="a model written by 'skgranular fit'")
+    fc.add_argument(
+        "--model",
+        required=True,
+        help="a model written by 'skgranular fit'; it is a pickle, and loading it runs the "
+        "code it holds: load only files you trust",
+    )
     fc.add_argument("--aspect-ratio", type=float, required=True)
     fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
     fc.add_argument("--output", help="write the forecast to this .npz or .csv file")
