@@ -254,6 +254,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        # every output is written under a temporary name and renamed only when complete,
+        # so an interruption leaves no partial file behind
+        print(f"skgranular {args.command}: interrupted; no partial output written", file=sys.stderr)
+        return 130
     except (ValueError, TypeError, RuntimeError, OSError) as exc:
         print(f"skgranular {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -90,3 +90,17 @@ def test_every_subcommand_that_writes_takes_force(command, capsys):
     with pytest.raises(SystemExit):
         main([command, "--help"])
     assert "--force" in capsys.readouterr().out
+
+
+def test_ctrl_c_is_one_line_exit_130_and_leaves_no_file(tmp_path, capsys, monkeypatch):
+    import skgranular.solver
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(skgranular.solver, "simulate_collapse", interrupted)
+    out = tmp_path / "a.csv"
+    assert run("simulate --aspect-ratio 1 --output {out}", out=out) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["skgranular simulate: interrupted; no partial output written"]
+    assert list(tmp_path.iterdir()) == []
