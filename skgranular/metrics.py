@@ -3,11 +3,15 @@
 All errors are in the scaled units of eq. 3, where the initial column height
 ``h0`` is one, so an error is already relative to ``h0``.  Both trajectories are
 compared on the forecast's grid: the reference is remapped onto it (conservative
-cell averages) and sampled at its times; after the reference has come to rest
-its last profile stands for all later times.
+cell averages) and interpolated linearly in time onto the forecast's times (the
+stored profile itself where the times coincide); after the reference ends its last
+profile stands for all later times, with a :class:`ShortReferenceWarning` unless the
+reference is known to be at rest.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -16,6 +20,7 @@ from .trajectory import CollapseTrajectory
 
 __all__ = [
     "FAILED_ROLLOUT_ERROR",
+    "ShortReferenceWarning",
     "failed_rollouts",
     "final_profile_error",
     "final_profile_scorer",
@@ -30,12 +35,49 @@ __all__ = [
 ]
 
 
+class ShortReferenceWarning(UserWarning):
+    """A reference ends before the forecast it scores, and is not known to be at rest:
+    its last profile stands for the later times.
+
+    Examples
+    --------
+    >>> from skgranular.metrics import ShortReferenceWarning
+    >>> issubclass(ShortReferenceWarning, UserWarning)
+    True
+    """
+
+
 def _reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndarray:
-    """Heights of ``truth`` on the grid and at the times of ``pred``."""
-    idx = np.searchsorted(truth.t, pred.t - 1e-9 * max(1.0, float(pred.t[-1])), side="left")
-    idx = np.minimum(idx, truth.n_times - 1)
-    h, _ = remap_profiles(truth.x, truth.h[idx], truth.u[idx], pred.dx, pred.x.size)
-    return h
+    """Heights of ``truth`` on the grid and at the times of ``pred``: linear in time
+    between stored profiles (the stored profile itself where the times coincide), and
+    the last profile after the reference ends."""
+    t = pred.t
+    tol = 1e-9 * max(1.0, float(abs(t[-1])))
+    late = t > truth.t[-1] + tol
+    if late.any() and truth.t_rest is None:
+        warnings.warn(
+            f"the reference ends at t={truth.t[-1]:.4g}, before the forecast (t={t[-1]:.4g}), "
+            f"and is not known to be at rest: its last profile stands for the last "
+            f"{int(late.sum())} times of the forecast.",
+            ShortReferenceWarning,
+            stacklevel=3,
+        )
+    if truth.n_times == 1:
+        h = np.repeat(truth.h, t.size, axis=0)
+        u = np.repeat(truth.u, t.size, axis=0)
+    else:
+        k = np.clip(np.searchsorted(truth.t, t, side="right") - 1, 0, truth.n_times - 2)
+        w = np.clip((t - truth.t[k]) / (truth.t[k + 1] - truth.t[k]), 0.0, 1.0)[:, None]
+        h = truth.h[k] * (1.0 - w) + truth.h[k + 1] * w
+        u = truth.u[k] * (1.0 - w) + truth.u[k + 1] * w
+        # times that coincide with stored ones take the stored profile, free of round-off
+        nearest = np.clip(np.searchsorted(truth.t, t - tol, side="left"), 0, truth.n_times - 1)
+        hit = np.abs(truth.t[nearest] - t) <= tol
+        hit |= late
+        nearest[late] = truth.n_times - 1
+        h[hit], u[hit] = truth.h[nearest[hit]], truth.u[nearest[hit]]
+    H, _ = remap_profiles(truth.x, h, u, pred.dx, pred.x.size)
+    return H
 
 
 def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:

@@ -99,3 +99,35 @@ def test_lagrangian_seeds_tile_the_column():
     seeds = st.seeds(0.5)
     np.testing.assert_allclose(np.diff(seeds), 0.05)
     assert seeds[0] == pytest.approx(0.025) and seeds[-1] == pytest.approx(0.475)
+
+
+def test_references_are_interpolated_in_time_not_taken_from_the_next_output():
+    """Profiles linear in time, stored every 0.1, against a forecast every 0.01: linear
+    interpolation is exact, so the error is zero (taking the next stored profile, as
+    before, gave an error of the size of the change over one output interval)."""
+    from skgranular import CollapseTrajectory
+    from skgranular.metrics import rollout_rmse
+
+    x = (np.arange(50) + 0.5) * 0.02
+    base = np.clip(1.0 - x, 0.0, None)
+
+    def traj(times):
+        h = base[None, :] * (1.0 + 0.5 * times[:, None])
+        return CollapseTrajectory(t=times, x=x, h=h, u=np.zeros_like(h), column_width=1.0)
+
+    coarse, fine = traj(np.linspace(0.0, 1.0, 11)), traj(np.linspace(0.0, 1.0, 101))
+    assert rollout_rmse(coarse, fine) == pytest.approx(0.0, abs=1e-14)
+
+
+def test_a_reference_shorter_than_the_forecast_is_said_to_be():
+    from skgranular import CollapseTrajectory
+    from skgranular.metrics import ShortReferenceWarning, rollout_rmse
+
+    solved = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.05)
+    cut = CollapseTrajectory(
+        t=solved.t[:10], x=solved.x, h=solved.h[:10], u=solved.u[:10], column_width=0.5
+    )
+    with pytest.warns(ShortReferenceWarning, match="the reference ends at t=0.45"):
+        rollout_rmse(cut, solved)
+    assert solved.t_rest is not None  # a reference at rest stands for later times silently
+    rollout_rmse(solved, solved)
