@@ -133,7 +133,7 @@ def run_row(row: str, n_centers: int, memory) -> dict:
 
 def table(results: list[dict]) -> str:
     head = (
-        "| configuration | epsilon, alpha | RMSE/h0 | final RMS | runout error | mass drift "
+        "| configuration | epsilon, alpha | RMSE/h0 | final RMS | runout error [%] | mass drift "
         "| rollout [s] | candidates rolling out |\n" + "| --- " * 8 + "|"
     )
     lines = [head]
@@ -144,7 +144,7 @@ def table(results: list[dict]) -> str:
 
         lines.append(
             f"| {r['row']} | {r['epsilon']:g}, {r['alpha']:g} | {f(r['rmse'], '.4f')} | "
-            f"{f(r['final_rms'], '.4f')} | {f(r['runout_error_percent'], '.1f')} % | "
+            f"{f(r['final_rms'], '.4f')} | {f(r['runout_error_percent'], '.1f')} | "
             f"{r['mass_drift']:.1e} | {r['rollout_seconds']:.2f} | "
             f"{round(12 * r['candidates_rolling_out'])} of 12 |"
         )
