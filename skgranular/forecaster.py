@@ -132,6 +132,11 @@ class CollapseForecaster(BaseEstimator):
         Checks of your own, run after the built-in ones at every step: each takes
         a :class:`skgranular.guards.RolloutStep` and returns the cause of a
         failure as a string, or None.
+    hold_after_rest : bool, default=True
+        A rollout asked to run past ``rest_time_`` (the latest time at which the
+        training trajectories came to rest) holds its deposit at rest from then on
+        instead of predicting states the model never saw; the trajectory's
+        ``settings["held_from"]`` says from when.
 
     Attributes
     ----------
@@ -141,6 +146,9 @@ class CollapseForecaster(BaseEstimator):
         What ``fit`` was given.
     t_end_ : float
         End time of rollouts.
+    rest_time_ : float or None
+        The latest time at which a training trajectory came to rest; None when one
+        of them did not, in row mode, or for a wrapped pipeline.
     training_trajectories_ : list of CollapseTrajectory
         The trajectories learned from (configurations mode).
     n_training_rows_ : int
@@ -184,6 +192,7 @@ class CollapseForecaster(BaseEstimator):
         max_height: float = 2.0,
         max_speed: float = 5.0,
         extra_guards: Sequence[Callable] | None = None,
+        hold_after_rest: bool = True,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -196,6 +205,7 @@ class CollapseForecaster(BaseEstimator):
         self.max_height = max_height
         self.max_speed = max_speed
         self.extra_guards = extra_guards
+        self.hold_after_rest = hold_after_rest
 
     def _check_params(self) -> None:
         check_choice("on_failure", self.on_failure, ("raise", "flag"))
@@ -204,6 +214,7 @@ class CollapseForecaster(BaseEstimator):
         )
         if self.t_end is not None:
             check_real(self.t_end, "t_end")
+        check_choice("hold_after_rest", self.hold_after_rest, (True, False))
         for k, guard in enumerate(self.extra_guards or ()):
             if not callable(guard):
                 raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
@@ -248,6 +259,7 @@ class CollapseForecaster(BaseEstimator):
             self.training_trajectories_ = []
             self.n_training_rows_ = len(y)
             self.t_end_ = float(self.t_end) if self.t_end is not None else COLLAPSE_TIME
+            self.rest_time_ = None
         else:
             trajs = self._references(check_configurations(X), pipe)
             rows, targets, _ = framework_of(pipe).collect(trajs)
@@ -255,6 +267,8 @@ class CollapseForecaster(BaseEstimator):
             self.fit_mode_ = "configurations"
             self.training_trajectories_ = trajs
             self.n_training_rows_ = int(rows.shape[0])
+            rests = [t.t_rest for t in trajs]
+            self.rest_time_ = None if None in rests else float(max(rests))
             if self.t_end is not None:
                 self.t_end_ = float(self.t_end)
             else:
@@ -312,6 +326,7 @@ class CollapseForecaster(BaseEstimator):
             self.mass_tolerance, self.negative_tolerance, self.max_height, self.max_speed
         )
         guards = (*DEFAULT_GUARDS, *(self.extra_guards or ()))
+        rest_time = getattr(self, "rest_time_", None) if self.hold_after_rest else None
         return Parallel(n_jobs=self.n_jobs)(
             delayed(roll_out)(
                 pipe,
@@ -321,6 +336,7 @@ class CollapseForecaster(BaseEstimator):
                 guards=guards,
                 on_failure=on_failure,
                 index=k,
+                rest_time=rest_time,
             )
             for k, c in enumerate(configs)
         )

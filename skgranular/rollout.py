@@ -18,7 +18,7 @@ from sklearn.preprocessing import StandardScaler
 
 from .configurations import configuration_label
 from .frameworks.base import StencilFramework, points_on
-from .frameworks.state import PredictionCache
+from .frameworks.state import FrameworkState, PredictionCache
 from .guards import DEFAULT_GUARDS, GuardLimits, RolloutStep
 from .regressor import MultiquadricRBFRegressor
 from .scaling import column_width_from_aspect_ratio
@@ -155,6 +155,7 @@ def roll_out(
     guards: Sequence[Callable[[RolloutStep], str | None]] = DEFAULT_GUARDS,
     on_failure: str = "raise",
     index: int = 0,
+    rest_time: float | None = None,
 ) -> CollapseTrajectory:
     """Roll a fitted pipeline out from a configuration's initial column to ``t_end``.
 
@@ -176,6 +177,12 @@ def roll_out(
         the steps before the failure with the cause in ``settings["rollout_status"]``.
     index : int, default=0
         Position of the configuration in the caller's list, for messages.
+    rest_time : float, optional
+        The time by which the training data had come to rest.  Steps from a state
+        beyond it are not predicted: the deposit is held as it is, at rest (the
+        learned map has seen no state after rest, and a thin layer left to it can
+        creep on).
+        ``settings["held_from"]`` records the first held time.
 
     Returns
     -------
@@ -220,7 +227,15 @@ def roll_out(
     cache = PredictionCache()
     predictor = unchecked_predictor(pipe)
     status, failed_step = "ok", None
+    held_from = None
     for n in range(1, n_steps + 1):
+        if rest_time is not None and state.t > rest_time + 1e-9 * max(1.0, rest_time):
+            # the current state already lies beyond the data's rest: hold it
+            if held_from is None:
+                held_from = state.t + dt
+            state = FrameworkState(state.t + dt, state.x, state.h, np.zeros_like(state.u))
+            record(n, state, framework.to_grid(state, grid))
+            continue
         with np.errstate(all="ignore"):
             result = framework.advance(state, predictor, cache)
         step = RolloutStep(n, result, framework, grid, mass0, h_max0, limits)
@@ -250,6 +265,8 @@ def roll_out(
         "t_end": float(t_end),
         "rollout_status": status,
         "rollout_failed_step": failed_step,
+        "radius": framework.stencil_radius(),
+        "held_from": None if held_from is None else float(held_from),
     }
     sl = slice(0, n_done + 1)
     material = {}

@@ -342,3 +342,23 @@ def test_a_search_with_a_diverging_candidate_picks_a_working_one(tmp_path):
     assert not [w for w in caught if issubclass(w.category, RuntimeWarning)]
     failures = [str(w.message) for w in caught if issubclass(w.category, RolloutWarning)]
     assert len(failures) == 2 and all("non-finite" in m for m in failures)  # one per fold
+
+
+def test_a_rollout_past_the_datas_rest_holds_the_deposit(fitted):
+    """Asked to run past the time the training data came to rest, the forecast holds
+    its deposit at rest instead of predicting states the model never saw."""
+    rest = fitted.rest_time_
+    assert rest == max(t.t_rest for t in fitted.training_trajectories_)
+    late = CollapseForecaster(small_pipeline(), solver_dx=0.01, t_end=rest + 0.5)
+    [held] = late.fit([0.5, 1.5]).predict([1.0])
+    assert late.rest_time_ == rest
+    [normal] = fitted.predict([1.0])
+    after = held.t > rest + 0.01 + 1e-9
+    assert held.settings["held_from"] is not None and after.any()
+    np.testing.assert_array_equal(
+        held.h[after], np.broadcast_to(held.h[after][0], held.h[after].shape)
+    )
+    assert np.all(held.u[after] == 0.0)
+    n = normal.n_times
+    np.testing.assert_array_equal(held.h[:n], normal.h)  # identical up to the default end
+    assert normal.settings["held_from"] is None
