@@ -26,6 +26,7 @@ from numba import njit, prange
 from scipy import linalg
 from sklearn import get_config
 from sklearn.utils import gen_batches
+from threadpoolctl import threadpool_limits
 
 __all__ = [
     "chunk_rows",
@@ -186,6 +187,23 @@ def distinct_rows(X: np.ndarray, resolution: float = 1e-9) -> np.ndarray:
     return np.sort(first)
 
 
+#: Matrices of at least this many bytes are factorised on one BLAS thread.  The
+#: OpenBLAS of numpy's and scipy's wheels (0.3.31, SkylakeX kernels) crashes the
+#: process in a multithreaded Cholesky of any matrix over 2 GiB (n = 15,000 works,
+#: 17,000 does not); one thread is safe at any size (n = 20,000 in about 40 s;
+#: ``benchmarks/bench_large_fit.py`` checks it in a subprocess).
+SINGLE_THREAD_BYTES = 2**31
+
+
+def cholesky_in_place(mat: np.ndarray):
+    """LAPACK ``dpotrf`` of the lower triangle of ``mat``; on one BLAS thread for
+    matrices of :data:`SINGLE_THREAD_BYTES` or more (see there why)."""
+    if mat.nbytes < SINGLE_THREAD_BYTES:
+        return linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+
+
 def solve_square(centres, targets, epsilon, ridge):
     """Weights of the square interpolation system ``(A - ridge I) w = targets``.
 
@@ -209,7 +227,7 @@ def solve_square(centres, targets, epsilon, ridge):
             centres, epsilon, shift, ridge, mat, 4 * numba.get_num_threads()
         )
         m_norm1 = float(row_sums.max())
-        factor, info = linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
+        factor, info = cholesky_in_place(mat)
         del mat
         if info == 0:
             chol = factor
@@ -266,7 +284,7 @@ def solve_least_squares(rows, targets, centres, epsilon, ridge):
         rhs += block.T @ targets[sl]
     gram[np.diag_indices(m)] += ridge
     norm1 = float(np.abs(gram).sum(axis=0).max())
-    chol, info = linalg.lapack.dpotrf(gram, lower=1, overwrite_a=1, clean=0)
+    chol, info = cholesky_in_place(gram)
     if info != 0:
         raise np.linalg.LinAlgError(
             "the normal equations of the least-squares RBF fit are singular; "
