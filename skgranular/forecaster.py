@@ -8,6 +8,7 @@ configurations are validated and solved by :mod:`skgranular.configurations`.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Sequence
 
 from joblib import Parallel, delayed
@@ -25,7 +26,7 @@ from .frameworks import FRAMEWORKS
 from .guards import DEFAULT_GUARDS, GuardLimits
 from .metrics import rollout_rmse, score_forecasts
 from .regressor import MultiquadricRBFRegressor
-from .rollout import framework_of, roll_out
+from .rollout import RolloutWarning, framework_of, roll_out
 from .trajectory import CollapseTrajectory
 
 __all__ = ["CollapseForecaster", "rbf_pipeline"]
@@ -71,6 +72,18 @@ def rbf_pipeline(
         StandardScaler(),
         MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n_centers, alpha=alpha, random_state=0),
     )
+
+
+def _roll_out_reporting(pipe, config, **kwargs):
+    """:func:`roll_out`, returning its RolloutWarnings' messages with the forecast."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RolloutWarning)
+        forecast = roll_out(pipe, config, **kwargs)
+    messages = [str(w.message) for w in caught if issubclass(w.category, RolloutWarning)]
+    for w in caught:  # anything else is raised again as it was
+        if not issubclass(w.category, RolloutWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return forecast, messages
 
 
 class CollapseForecaster(BaseEstimator):
@@ -327,8 +340,8 @@ class CollapseForecaster(BaseEstimator):
         )
         guards = (*DEFAULT_GUARDS, *(self.extra_guards or ()))
         rest_time = getattr(self, "rest_time_", None) if self.hold_after_rest else None
-        return Parallel(n_jobs=self.n_jobs)(
-            delayed(roll_out)(
+        done = Parallel(n_jobs=self.n_jobs)(
+            delayed(_roll_out_reporting)(
                 pipe,
                 c,
                 t_end=t_end,
@@ -340,6 +353,12 @@ class CollapseForecaster(BaseEstimator):
             )
             for k, c in enumerate(configs)
         )
+        # warnings raised in joblib's worker processes never reach this one: they travel
+        # back with the results and are raised here, so filters apply as with n_jobs=1
+        for _, messages in done:
+            for message in messages:
+                warnings.warn(message, RolloutWarning, stacklevel=2)
+        return [forecast for forecast, _ in done]
 
     def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
         """Forecasts of configurations and the trajectories to compare them with.

@@ -362,3 +362,17 @@ def test_a_rollout_past_the_datas_rest_holds_the_deposit(fitted):
     n = normal.n_times
     np.testing.assert_array_equal(held.h[:n], normal.h)  # identical up to the default end
     assert normal.settings["held_from"] is None
+
+
+def test_flagged_rollouts_warn_in_the_caller_also_with_two_jobs():
+    """The RolloutWarning of a rollout run in a joblib worker reaches the caller, so
+    ``simplefilter("error", RolloutWarning)`` makes flagged rollouts fatal there too."""
+    forecaster = bad_forecaster("leak", on_failure="flag", n_jobs=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RolloutWarning)
+        with pytest.raises(RolloutWarning, match=r"configuration 0 \(A=1\) failed at step 3"):
+            forecaster.predict([1.0, 1.2])
+    with pytest.warns(RolloutWarning) as record:
+        preds = forecaster.predict([1.0, 1.2])
+    assert len([w for w in record if issubclass(w.category, RolloutWarning)]) == 2
+    assert [p.settings["rollout_failed_step"] for p in preds] == [3, 3]
