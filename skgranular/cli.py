@@ -3,13 +3,80 @@
 from __future__ import annotations
 
 import argparse
+import pickle
 import sys
+import zipfile
 from collections.abc import Sequence
 
 __all__ = ["main"]
 
 
 FORCE_HINT = "use --force"
+
+#: The model file format ``skgranular fit`` writes; ``forecast --model`` reads it and
+#: older ones (and a CollapseForecaster dumped with joblib, which carries no record).
+MODEL_FORMAT = 1
+_MODEL_RECORD = "_skgranular_model_file"
+
+
+def _version_key(version: str):
+    try:
+        from packaging.version import Version
+
+        return Version(version)
+    except Exception:  # no packaging, or a version it cannot parse
+        import re
+
+        return tuple(int(n) for n in re.findall(r"\d+", version)[:3])
+
+
+def _load_model(path: str):
+    """The fitted forecaster in the model file ``path``, checked: a file that is not a
+    model is a one-line ValueError naming it; an older skgranular's model a warning."""
+    import os
+    import warnings
+
+    import joblib
+
+    from . import __version__
+    from .forecaster import CollapseForecaster
+
+    if not os.path.isfile(path):
+        raise ValueError(
+            f"--model {path!r} " + ("is not a file." if os.path.exists(path) else "does not exist.")
+        )
+    if os.path.getsize(path) == 0:
+        raise ValueError(f"--model {path!r} is empty (0 bytes); write one with 'skgranular fit'.")
+    try:
+        model = joblib.load(path)
+    except Exception as exc:  # UnpicklingError, EOFError, KeyError, ImportError, ...
+        problem = " ".join(f"{type(exc).__name__}: {exc}".split())
+        raise ValueError(
+            f"--model {path!r} is not a model file written by 'skgranular fit' (loading it "
+            f"failed with {problem[:200]})."
+        ) from None
+    if not isinstance(model, CollapseForecaster):
+        raise ValueError(
+            f"--model {path!r} holds a {type(model).__module__}.{type(model).__qualname__}, "
+            "not a CollapseForecaster written by 'skgranular fit'."
+        )
+    record = getattr(model, _MODEL_RECORD, None)
+    if isinstance(record, dict):
+        fmt, written_by = record.get("format_version"), str(record.get("skgranular_version"))
+        if not isinstance(fmt, int) or fmt > MODEL_FORMAT:
+            raise ValueError(
+                f"--model {path!r} was written by skgranular {written_by} in model format "
+                f"{fmt!r}; this skgranular ({__version__}) reads formats up to {MODEL_FORMAT}: "
+                "upgrade skgranular, or refit the model with this one."
+            )
+        if _version_key(written_by) < _version_key(__version__):
+            warnings.warn(
+                f"--model {path!r} was written by skgranular {written_by}, this is "
+                f"skgranular {__version__}; if its forecasts look wrong, refit it.",
+                UserWarning,
+                stacklevel=2,
+            )
+    return model
 
 
 def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "profiles") -> None:
@@ -130,7 +197,12 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     _check_outputs(args, figure=False, kind="model")
     pipe = rbf_pipeline(args.framework, args.dx, args.dt, args.epsilon, args.n_centers, args.alpha)
-    configs = [load_profiles(p, h0=args.h0) for p in args.trajectories or []]
+    configs = []
+    for path in args.trajectories or []:
+        try:
+            configs.append(load_profiles(path, h0=args.h0))
+        except ValueError as exc:
+            raise ValueError(f"--trajectories: {exc}") from None
     configs += list(args.aspect_ratios or [])
     if not configs:
         raise ValueError("give --aspect-ratios or --trajectories to learn from")
@@ -144,6 +216,14 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     for w in caught:
         if log:
             log(f"warning: {w.message}")
+    from . import __version__
+
+    # a record of what wrote the file, checked by 'forecast --model'
+    setattr(
+        forecaster,
+        _MODEL_RECORD,
+        {"format_version": MODEL_FORMAT, "skgranular_version": __version__},
+    )
     # the temporary file keeps the suffix, so joblib picks the same compression
     with atomic_path(args.output, args.force, hint=FORCE_HINT) as tmp:
         joblib.dump(forecaster, tmp)
@@ -153,10 +233,14 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
 
 def _cmd_forecast(args: argparse.Namespace) -> int:
-    import joblib
+    import warnings
 
     _check_outputs(args)
-    forecaster = joblib.load(args.model)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecaster = _load_model(args.model)
+    for w in caught:
+        print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
     if args.on_failure:
         forecaster.set_params(on_failure=args.on_failure)
     [pred] = forecaster.predict([args.aspect_ratio])
@@ -236,7 +320,8 @@ def _parser() -> argparse.ArgumentParser:
         "--model",
         required=True,
         help="a model written by 'skgranular fit'; it is a pickle, and loading it runs the "
-        "code it holds: load only files you trust",
+        "code it holds: load only files you trust (a file that does not hold a model, or "
+        "holds one of a newer format, is refused once loaded)",
     )
     fc.add_argument("--aspect-ratio", type=float, required=True)
     fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
@@ -259,9 +344,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         # so an interruption leaves no partial file behind
         print(f"skgranular {args.command}: interrupted; no partial output written", file=sys.stderr)
         return 130
-    except (ValueError, TypeError, RuntimeError, OSError) as exc:
-        print(f"skgranular {args.command}: error: {exc}", file=sys.stderr)
+    except _FILE_ERRORS as exc:
+        # readers turn malformed files into ValueErrors naming the file; EOFError,
+        # KeyError, zipfile.BadZipFile and pickle.UnpicklingError are a safety net
+        message = str(exc)
+        if not isinstance(exc, (ValueError, TypeError, RuntimeError, OSError)):
+            message = f"{type(exc).__name__}: {message}"
+        print(f"skgranular {args.command}: error: {_one_line(message)}", file=sys.stderr)
         return 2
+
+
+def _one_line(message: str) -> str:
+    return " ".join(part.strip() for part in message.splitlines() if part.strip())
+
+
+_FILE_ERRORS = (
+    ValueError,
+    TypeError,
+    RuntimeError,
+    OSError,
+    EOFError,
+    KeyError,
+    zipfile.BadZipFile,
+    pickle.UnpicklingError,
+)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -24,18 +24,41 @@ nothing through), and that is recorded in the trajectory's settings.
 Dimensional data (metres, seconds) are scaled with eq. 3 when ``h0`` is given:
 ``x = x_hat tan(delta) / (h0 K)``, ``t = t_hat tan(delta) sqrt(g / (h0 K))``,
 ``h = h_hat / h0``, ``u = u_hat / sqrt(g h0 K)``.
+
+Checks and limits
+-----------------
+:func:`load_profiles` refuses, with a one-line ``ValueError`` naming the file, what it
+cannot read faithfully: files that are empty, not UTF-8 (a byte order mark is
+allowed), not an .npz archive, truncated or damaged; a header naming a column twice;
+fields that are not numbers, not finite, or beyond ``MAX_ABS_VALUE`` (1e12) in
+magnitude; two rows for one ``(t, x)``, identical or not; a time that lacks positions
+the fullest profile has, or a profile that does not span the grid (it would be padded
+with ``h = 0``); repeated times or positions in an .npz (reversed or shuffled ones are
+sorted); and a grid of more than ``MAX_GRID_VALUES`` (5e6) values, ``n_times x
+n_cells``, computed from the spacings before anything is allocated (pass a coarser
+``dx``).  The limits live in :mod:`skgranular.trajectory` (there too: .npz arrays of more than
+``MAX_ARRAY_VALUES``, 2e7 values, are refused from their headers).
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 import os
-import re
-import warnings
 
 import numpy as np
 
 from ._atomic import atomic_path
+from ._npz import check_values
+from ._profile_files import (
+    CSV_MARKER,
+    check_complete,
+    check_coverage,
+    grid_size,
+    read_csv,
+    read_npz_profiles,
+    trajectory_file,
+)
 from .scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -102,100 +125,6 @@ def scale_to_model(
     return out
 
 
-#: Second line of every CSV written by :func:`save_profiles`.
-CSV_MARKER = "# written by skgranular"
-_TRAILER = re.compile(r"# end: (\d+) rows")
-
-
-def _csv_row_count(path) -> int | None:
-    """The number of data rows a CSV written by skgranular says it holds, checked
-    against its last line; None for a CSV from elsewhere (no marker line)."""
-    with open(path, "rb") as fh:
-        fh.readline()
-        if not fh.readline().startswith(CSV_MARKER.encode()):
-            return None
-        size = fh.seek(0, os.SEEK_END)
-        fh.seek(max(0, size - 4096))
-        tail = fh.read()
-    last = tail.rstrip(b"\r\n").rsplit(b"\n", 1)[-1].decode("utf-8", "replace").strip()
-    match = _TRAILER.fullmatch(last)
-    if match is None:
-        shown = last if len(last) <= 40 else last[:37] + "..."
-        raise ValueError(
-            f"{os.fspath(path)!r} is incomplete (truncated?): a CSV written by skgranular "
-            f"ends with a line '# end: <n> rows', this one ends with {shown!r}."
-        )
-    return int(match.group(1))
-
-
-def _read_csv(path):
-    with open(path, encoding="utf-8") as fh:
-        header = fh.readline().strip()
-    names = [n.strip().lower() for n in header.split(",")]
-    for required in ("t", "x", "h"):
-        if required not in names:
-            raise ValueError(
-                f"{os.fspath(path)!r}: the CSV header must name columns t, x and h "
-                f"(and optionally u), got {header!r}."
-            )
-    expected_rows = _csv_row_count(path)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "input contained no data"
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as exc:
-        raise ValueError(f"{os.fspath(path)!r}: not a numeric CSV file: {exc}") from None
-    if data.size == 0:
-        raise ValueError(f"{os.fspath(path)!r} holds no rows of data after its header.")
-    if expected_rows is not None and data.shape[0] != expected_rows:
-        raise ValueError(
-            f"{os.fspath(path)!r} is incomplete: its last line says {expected_rows} rows, "
-            f"it holds {data.shape[0]}."
-        )
-    if data.shape[1] != len(names):
-        raise ValueError(
-            f"{os.fspath(path)!r}: rows have {data.shape[1]} values, the header names "
-            f"{len(names)} columns."
-        )
-    cols = {n: data[:, i] for i, n in enumerate(names)}
-    times = np.unique(cols["t"])
-    profiles = []
-    for time in times:
-        sel = cols["t"] == time
-        order = np.argsort(cols["x"][sel])
-        profiles.append(
-            (
-                cols["x"][sel][order],
-                cols["h"][sel][order],
-                cols["u"][sel][order] if "u" in cols else None,
-            )
-        )
-    return times, profiles
-
-
-def _read_npz(path):
-    with np.load(path, allow_pickle=False) as data:
-        if "meta" in data.files:
-            return None
-        for required in ("t", "x", "h"):
-            if required not in data.files:
-                raise ValueError(
-                    f"{os.fspath(path)!r}: an .npz file of profiles needs arrays t, x and h, "
-                    f"it has {sorted(data.files)}."
-                )
-        t, x, h = (
-            np.asarray(data["t"], float),
-            np.asarray(data["x"], float),
-            np.asarray(data["h"], float),
-        )
-        u = np.asarray(data["u"], float) if "u" in data.files else None
-    if h.shape != (t.size, x.size):
-        raise ValueError(f"h must have shape (len(t), len(x)) = {(t.size, x.size)}, got {h.shape}.")
-    if u is not None and u.shape != h.shape:
-        raise ValueError(f"u must have the shape of h {h.shape}, got {u.shape}.")
-    return t, [(x, h[n], None if u is None else u[n]) for n in range(t.size)]
-
-
 def load_profiles(
     path: str | os.PathLike,
     *,
@@ -207,6 +136,20 @@ def load_profiles(
     g: float = 9.81,
 ) -> CollapseTrajectory:
     """Load measured or computed profiles h(x, t), and u where known, as a trajectory.
+
+    What is read is checked, and every problem is a one-line ``ValueError`` naming the
+    file: a file that is empty, not UTF-8 (a byte order mark is fine), not an .npz
+    archive, truncated or damaged; a header naming a column twice; a value that is not
+    a number, not finite or beyond :data:`~skgranular.trajectory.MAX_ABS_VALUE`;
+    two rows for one ``(t, x)`` (identical or not); a time in a CSV that lacks rows the
+    others have, or a profile that does not span the grid (it would be padded with
+    ``h = 0``); repeated times or positions in an .npz (reversed or shuffled ones are
+    sorted); and a grid of more than :data:`~skgranular.trajectory.MAX_GRID_VALUES`
+    values (``n_times x n_cells``), refused before anything is allocated.
+
+    Data files are read as text or with ``allow_pickle=False``, so loading one runs no
+    code.  Model files (``skgranular fit``) are pickles, and loading one runs the code
+    it holds: load only model files you trust.
 
     Parameters
     ----------
@@ -224,6 +167,11 @@ def load_profiles(
     internal_friction_angle, basal_friction_angle, g : float
         For the scaling.
 
+    A trajectory file written by :meth:`CollapseTrajectory.save` is read as it is,
+    with :meth:`CollapseTrajectory.load`: ``h0``, the angles and ``g`` are refused
+    for it (it is already scaled), and ``dx`` and ``column_width`` unless they equal
+    the file's.
+
     Returns
     -------
     CollapseTrajectory
@@ -240,28 +188,41 @@ def load_profiles(
     >>> traj.t.tolist(), round(traj.dx, 12), traj.h.shape
     ([0.0, 0.1], 0.2, (2, 3))
     """
-    path = os.fspath(path)
+    path = os.fsdecode(path)
     if not os.path.exists(path):
         raise ValueError(f"path {path!r} does not exist.")
+    if not os.path.isfile(path):
+        raise ValueError(f"path {path!r} is not a file.")
     ext = os.path.splitext(path)[1].lower()
     if ext == ".npz":
-        read = _read_npz(path)
-        if read is None:
-            return CollapseTrajectory.load(path)
+        read = read_npz_profiles(path)
+        if isinstance(read, dict):
+            angles = {
+                "internal_friction_angle": internal_friction_angle,
+                "basal_friction_angle": basal_friction_angle,
+                "g": g,
+            }
+            return trajectory_file(path, read, column_width, dx, h0, angles)
     elif ext == ".csv":
-        read = _read_csv(path)
+        read = read_csv(path)
     else:
         raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
     times, profiles = read
     if times.size < 2:
         raise ValueError(f"{path!r} holds {times.size} profile(s); a trajectory needs at least 2.")
-    for x, h, _ in profiles:
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(h))):
-            raise ValueError(f"{path!r}: positions and heights must be finite.")
+    for time, (x, h, _) in zip(times, profiles, strict=True):
         if np.any(h < 0):
-            raise ValueError(f"{path!r}: heights must be non-negative, found {h.min()!r}.")
+            raise ValueError(
+                f"{path!r}: heights must be non-negative, found {float(h.min())!r} at "
+                f"t={float(time)!r}."
+            )
         if np.any(x < 0):
-            raise ValueError(f"{path!r}: positions must be at or beyond the wall x = 0.")
+            raise ValueError(
+                f"{path!r}: positions must be at or beyond the wall x = 0, found "
+                f"{float(x.min())!r}."
+            )
+    check_complete(path, times, profiles)
+    units = ""
     if h0 is not None:
         scales = {
             "h0": h0,
@@ -273,58 +234,80 @@ def load_profiles(
         def scale(**kw):
             return scale_to_model(**scales, **kw)
 
-        times = scale(t=times)["t"]
-        profiles = [
-            (scale(x=x)["x"], scale(h=h)["h"], None if u is None else scale(u=u)["u"])
-            for x, h, u in profiles
-        ]
-        if column_width is not None:
-            column_width = float(scale(x=[column_width])["x"][0])
+        with np.errstate(over="ignore"):
+            times = scale(t=times)["t"]
+            profiles = [
+                (scale(x=x)["x"], scale(h=h)["h"], None if u is None else scale(u=u)["u"])
+                for x, h, u in profiles
+            ]
+            if column_width is not None:
+                column_width = float(scale(x=[column_width])["x"][0])
+        label = f"scaled with h0={h0!r}"
+        check_values(path, "t", times, lambda i: f"t={float(times[i])!r} ({label})")
+        for x, h, u in profiles:
+            for name, values in (("x", x), ("h", h), ("u", u)):
+                if values is not None:
+                    check_values(
+                        path, name, values, lambda i, n=name, v=values: f"{n}={v[i]!r} ({label})"
+                    )
+        units = " (in the model's units)"
     extent = max(float(x[-1]) for x, _, _ in profiles)
+    given = dx is not None
     if dx is None:
         spacings = [np.diff(x) for x, _, _ in profiles if x.size > 1]
-        positive = np.concatenate(spacings)
-        positive = positive[positive > 0]
-        if positive.size == 0:
+        if not spacings:
             raise ValueError(f"{path!r}: every profile has a single position.")
-        dx = float(np.min(positive))
-    elif not (math.isfinite(dx) and dx > 0):
+        dx = float(np.min(np.concatenate(spacings)))
+    elif isinstance(dx, bool) or not (
+        isinstance(dx, numbers.Real) and math.isfinite(dx) and dx > 0
+    ):
         raise ValueError(f"dx must be positive and finite, got {dx!r}.")
-    n_cells = int(math.floor(extent / dx + 1e-6))
+    n_cells = grid_size(path, times, profiles, extent, dx, given)
     if n_cells < 3:
         raise ValueError(f"dx={dx!r} leaves fewer than 3 cells on the data's extent {extent:g}.")
     centres = (np.arange(n_cells) + 0.5) * dx
+    check_coverage(path, times, profiles, centres, dx, units)
     H = np.stack([np.interp(centres, x, h, right=0.0) for x, h, _ in profiles])
     known_u = all(u is not None for _, _, u in profiles)
     if known_u:
         U = np.stack([np.interp(centres, x, u, right=0.0) for x, _, u in profiles])
     else:
         # mass between the wall and x changes only by the flux through x
-        cum = np.cumsum(H, axis=1) * dx
-        flux = -np.gradient(cum, times, axis=0)
-        U = np.divide(flux, H, out=np.zeros_like(H), where=H > 1e-6)
+        with np.errstate(all="ignore"):
+            cum = np.cumsum(H, axis=1) * dx
+            flux = -np.gradient(cum, times, axis=0)
+            U = np.divide(flux, H, out=np.zeros_like(H), where=H > 1e-6)
+        if not np.all(np.isfinite(U)):
+            n = int(np.argmin(np.diff(times)))
+            raise ValueError(
+                f"{path!r}: the velocity estimated from mass conservation overflows; the "
+                f"times t={float(times[n])!r} and t={float(times[n + 1])!r} are too close for it."
+            )
     U = np.where(H > 0, U, 0.0)
     if column_width is None:
         wet = np.flatnonzero(H[0] > 0)
         if wet.size == 0:
             raise ValueError(f"{path!r}: the first profile holds no material.")
         column_width = float((wet[-1] + 1) * dx)
-    return CollapseTrajectory(
-        t=times,
-        x=centres,
-        h=H,
-        u=U,
-        column_width=column_width,
-        aspect_ratio=aspect_ratio_from_width(
-            column_width, internal_friction_angle, basal_friction_angle
-        ),
-        settings={
-            "source": path,
-            "velocity": "measured" if known_u else "estimated from mass conservation",
-            "dimensional_h0": h0,
-            "dx": dx,
-        },
-    )
+    try:
+        return CollapseTrajectory(
+            t=times,
+            x=centres,
+            h=H,
+            u=U,
+            column_width=column_width,
+            aspect_ratio=aspect_ratio_from_width(
+                column_width, internal_friction_angle, basal_friction_angle
+            ),
+            settings={
+                "source": path,
+                "velocity": "measured" if known_u else "estimated from mass conservation",
+                "dimensional_h0": h0,
+                "dx": dx,
+            },
+        )
+    except ValueError as exc:
+        raise ValueError(f"{path!r}: {exc}") from None
 
 
 def save_profiles(

@@ -16,6 +16,18 @@ from typing import Any
 import numpy as np
 
 from ._atomic import atomic_path
+from ._npz import (  # noqa: F401 (the limits are documented here, on the type)
+    ARRAY_NAMES,
+    MAX_ABS_VALUE,
+    MAX_ARRAY_VALUES,
+    MAX_FILE_VALUES,
+    MAX_GRID_VALUES,
+    TRAJECTORY_FORMAT,
+    check_material_shapes,
+    check_values,
+    read_meta,
+    read_npz_arrays,
+)
 
 __all__ = ["CollapseTrajectory", "material_point_positions", "sample_profiles"]
 
@@ -307,9 +319,12 @@ class CollapseTrajectory:
             value = getattr(self, name)
             if value is not None:
                 arrays[name] = value
+        from . import __version__
+
         meta = {
             "format": "skgranular.CollapseTrajectory",
-            "version": 1,
+            "version": TRAJECTORY_FORMAT,
+            "skgranular_version": __version__,
             "column_width": self.column_width,
             "aspect_ratio": self.aspect_ratio,
             "t_rest": self.t_rest,
@@ -322,21 +337,70 @@ class CollapseTrajectory:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> CollapseTrajectory:
-        """Read a trajectory written by :meth:`save`."""
-        with np.load(path, allow_pickle=False) as data:
-            if "meta" not in data.files:
-                raise ValueError(
-                    f"{os.fspath(path)!r} is not a skgranular trajectory file (no 'meta')."
-                )
-            meta = json.loads(str(data["meta"]))
-            kwargs = {name: data[name] for name in data.files if name != "meta"}
-        return cls(
-            column_width=meta["column_width"],
-            aspect_ratio=meta["aspect_ratio"],
-            t_rest=meta["t_rest"],
-            settings=meta["settings"],
-            **kwargs,
-        )
+        """Read a trajectory written by :meth:`save`, checking what it reads.
+
+        The file is read with ``allow_pickle=False``: a trajectory file holds arrays
+        and a JSON string only, and loading one runs no code.  (Model files, written
+        by ``skgranular fit`` and read by ``joblib.load`` or ``skgranular forecast
+        --model``, are pickles: loading one runs the code it holds, so load only model
+        files you trust.)
+
+        Parameters
+        ----------
+        path : str or path-like
+            A ``.npz`` file written by :meth:`save`.
+
+        Returns
+        -------
+        CollapseTrajectory
+
+        Raises
+        ------
+        ValueError
+            With one line naming the file and the problem: not a file, empty, not a zip
+            archive, truncated or damaged; not a trajectory file (no metadata, or
+            metadata that is not what :meth:`save` writes); a trajectory format newer
+            than this skgranular reads (:data:`TRAJECTORY_FORMAT`); missing or
+            unexpected arrays, arrays of the wrong shape or type, pickled arrays;
+            values that are not finite or exceed :data:`MAX_ABS_VALUE`; arrays over
+            :data:`MAX_ARRAY_VALUES` values; and whatever the constructor refuses
+            (``t`` not increasing, ``x`` not uniform and increasing, ``h < 0``).
+        """
+        path = os.fsdecode(path)
+        return cls._from_arrays(path, read_npz_arrays(path))
+
+    @classmethod
+    def _from_arrays(cls, path: str, arrays: dict[str, np.ndarray]) -> CollapseTrajectory:
+        """The trajectory from the arrays :func:`read_npz_arrays` read from ``path``."""
+        arrays = dict(arrays)
+        if "meta" not in arrays:
+            raise ValueError(
+                f"{path!r} is not a skgranular trajectory file (no 'meta'); an .npz of plain "
+                "arrays t, x, h loads with skgranular.io.load_profiles."
+            )
+        meta = read_meta(path, arrays.pop("meta"))
+        missing = sorted({"t", "x", "h", "u"} - set(arrays))
+        if missing:
+            raise ValueError(f"{path!r}: the trajectory file lacks the arrays {missing}.")
+        unknown = sorted(set(arrays) - ARRAY_NAMES)
+        if unknown:
+            raise ValueError(
+                f"{path!r}: unexpected arrays {unknown} in a trajectory file "
+                f"(format {meta['version']} holds {sorted(ARRAY_NAMES)})."
+            )
+        for name, values in arrays.items():
+            check_values(path, name, values)
+        check_material_shapes(path, arrays)
+        try:
+            return cls(
+                column_width=meta["column_width"],
+                aspect_ratio=meta["aspect_ratio"],
+                t_rest=meta["t_rest"],
+                settings=meta["settings"],
+                **arrays,
+            )
+        except ValueError as exc:
+            raise ValueError(f"{path!r}: {exc}") from None
 
     def __repr__(self) -> str:
         a = "None" if self.aspect_ratio is None else f"{self.aspect_ratio:g}"

@@ -160,3 +160,85 @@ def test_forecaster_rejects_bad_configurations_by_name(items):
         return
     with pytest.raises((ValueError, TypeError), match=r"X"):
         CollapseForecaster(t_end=0.1).fit(items)
+
+
+# -- readers and the command line, end to end (issue 11) ---------------------------------
+
+_CSV = "t,x,h,u\n" + "".join(
+    f"{t},{0.05 + 0.1 * i:.2f},{max(0.0, 1 - 0.1 * i - t):.3f},{t * i / 10}\n"
+    for t in (0.0, 0.1, 0.2)
+    for i in range(10)
+)
+
+
+@given(
+    suffix=st.sampled_from([".csv", ".npz"]),
+    content=st.one_of(
+        st.binary(max_size=200),
+        st.text(max_size=200).map(lambda s: s.encode("utf-8")),
+        st.integers(0, len(_CSV)).map(lambda n: _CSV[:n].encode()),
+    ),
+)
+def test_readers_answer_any_bytes_with_a_value_error_naming_the_file(
+    tmp_path_factory, suffix, content
+):
+    from skgranular.io import load_profiles
+
+    path = tmp_path_factory.mktemp("f") / f"data{suffix}"
+    path.write_bytes(content)
+    try:
+        load_profiles(path)
+    except ValueError as exc:
+        assert "data" + suffix in str(exc) and "\n" not in str(exc)
+
+
+@given(
+    edits=st.lists(
+        st.tuples(st.integers(0, len(_CSV) - 1), st.sampled_from(list(",\n-.e0189#xnaif \ufeff"))),
+        min_size=1,
+        max_size=4,
+    ),
+    delete=st.booleans(),
+)
+def test_a_mutated_csv_loads_validly_or_is_refused_in_one_line(tmp_path_factory, edits, delete):
+    """Characters replaced or removed anywhere: either a valid trajectory (finite, on a
+    grid within the cap) or a one-line ValueError naming the file, never another error."""
+    from skgranular.io import load_profiles
+    from skgranular.trajectory import MAX_GRID_VALUES
+
+    text = list(_CSV)
+    for pos, char in sorted(edits, reverse=True):
+        if delete:
+            del text[pos]
+        else:
+            text[pos] = char
+    path = tmp_path_factory.mktemp("m") / "mut.csv"
+    path.write_text("".join(text), encoding="utf-8")
+    try:
+        traj = load_profiles(path)
+    except ValueError as exc:
+        assert "mut.csv" in str(exc) and "\n" not in str(exc)
+        return
+    assert traj.h.size <= MAX_GRID_VALUES and np.all(np.isfinite(traj.h))
+    assert np.all(np.isfinite(traj.u))
+
+
+@given(content=st.binary(max_size=64), command=st.sampled_from(["fit", "forecast"]))
+def test_the_cli_exits_2_in_one_line_on_any_bad_input_file(tmp_path_factory, content, command):
+    import contextlib
+    import io
+
+    from skgranular.cli import main
+
+    folder = tmp_path_factory.mktemp("c")
+    path = folder / ("in.csv" if command == "fit" else "in.joblib")
+    path.write_bytes(content)
+    if command == "fit":
+        argv = ["fit", "--trajectories", str(path), "--output", str(folder / "m.joblib")]
+    else:
+        argv = ["forecast", "--model", str(path), "--aspect-ratio", "1.0"]
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert main(argv) == 2
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1 and path.name in lines[0]

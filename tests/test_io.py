@@ -128,3 +128,16 @@ def test_save_profiles_csv_ends_with_its_row_count(tmp_path, small_collapses):
     assert lines[0] == "t,x,h,u" and lines[1].startswith("# written by skgranular")
     assert lines[-1] == f"# end: {traj.h.size} rows" == f"# end: {len(lines) - 3} rows"
     np.testing.assert_array_equal(load_profiles(path, dx=traj.dx).t, traj.t)
+
+
+def test_times_too_close_for_the_estimated_velocity_are_named(tmp_path):
+    """Not "u must be finite": the cause, two times too close, is named."""
+    path = tmp_path / "close.csv"
+    rows = [
+        (t, x, h)
+        for t, hs in ((0.0, (1, 1, 0, 0)), (1e-310, (1, 0.5, 0.5, 0)))
+        for x, h in zip((0.1, 0.3, 0.5, 0.7), hs, strict=True)
+    ]
+    path.write_text("t,x,h\n" + "".join(f"{t!r},{x},{h}\n" for t, x, h in rows))
+    with pytest.raises(ValueError, match=r"close.csv.*times t=0.0 and t=1e-310 are too close"):
+        load_profiles(path)
