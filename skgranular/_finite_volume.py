@@ -102,8 +102,9 @@ def rhs_compiled(h, q, m, dx, locked, use_lock, dh, dq, u, sh, su):
 
 
 @njit(cache=True)
-def advance_compiled(h, q, dx, cfl, friction, t, t_target):
-    """Step the scheme from t to t_target (or until the deposit rests).
+def advance_compiled(h, q, dx, cfl, friction, t, t_target, max_steps):
+    """Step the scheme from t to t_target (or until the deposit rests), at most
+    ``max_steps`` steps, so that the caller gets control back (Ctrl-C, step limits).
 
     Returns ``(t, n_steps, at_rest, reached_end)``."""
     n = h.size
@@ -117,7 +118,7 @@ def advance_compiled(h, q, dx, cfl, friction, t, t_target):
     q0 = np.empty(n)
     locked = np.zeros(n + 1, dtype=np.bool_)
     n_steps = 0
-    while t < t_target:
+    while t < t_target and n_steps < max_steps:
         last = 0
         for i in range(n - 1, -1, -1):
             if h[i] > 0.0:
@@ -288,11 +289,11 @@ class FiniteVolumeCollapse:
         self.q[:m] = q2
 
 
-def advance_numpy(h, q, dx, cfl, friction, t, t_target):
+def advance_numpy(h, q, dx, cfl, friction, t, t_target, max_steps):
     """Reference twin of :func:`advance_compiled` in plain numpy (slower)."""
     scheme = FiniteVolumeCollapse(h, q, dx, friction)
     n_steps = 0
-    while t < t_target:
+    while t < t_target and n_steps < max_steps:
         m = scheme.active_cells()
         dt = cfl * dx / max(scheme.max_speed(m), 1e-12)
         landing = t + dt >= t_target - 1e-12 * max(1.0, t_target)

@@ -62,6 +62,24 @@ MIN_CELLS_PER_COLUMN = 8
 #: Limits that keep a mistyped size from exhausting memory.
 MAX_CELLS = 20_000_000
 MAX_STORED_BYTES = 4 * 2**30
+#: Most time steps one run may take, and the steps the compiled loop takes between
+#: returns to Python.
+MAX_STEPS = 10_000_000
+STEP_CHUNK = 20_000
+
+
+def _check_work(dx, cfl, horizon, h0, u0) -> None:
+    """Refuse a run whose time steps would exceed :data:`MAX_STEPS`, before it starts.
+
+    The fastest signal of a dam break moves at ``|u| + 2 sqrt(h)``; every step covers
+    ``cfl dx`` over that speed."""
+    speed = float(np.max(np.abs(u0))) + 2.0 * math.sqrt(float(np.max(h0)))
+    estimate = horizon * speed / (cfl * dx)
+    if estimate > MAX_STEPS:
+        raise ValueError(
+            f"cfl={cfl!r} and dx={dx!r} need about {estimate:.3g} time steps to t={horizon:g}, "
+            f"more than {MAX_STEPS:g}; raise cfl (at most 0.5) or dx."
+        )
 
 
 class DomainTooShortError(RuntimeError):
@@ -150,8 +168,11 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine)
                 f"the deposit did not come to rest by max_time={max_time!r}; "
                 "raise max_time or give t_end."
             )
-        if t_rest is None and t < t_target:
-            t, steps, at_rest, reached_end = advance(h, q, dx, cfl, friction, t, t_target)
+        while t_rest is None and t < t_target:
+            # chunks of steps: Python regains control between them (Ctrl-C, the step limit)
+            t, steps, at_rest, reached_end = advance(
+                h, q, dx, cfl, friction, t, t_target, STEP_CHUNK
+            )
             n_steps += steps
             if reached_end:
                 raise DomainTooShortError(
@@ -161,6 +182,11 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine)
             if at_rest:
                 # the state is a fixed point of the step: nothing changes from here on
                 t_rest = t
+            if n_steps > MAX_STEPS:
+                raise RuntimeError(
+                    f"the solver took more than {MAX_STEPS:g} steps by t={t:.4g}; "
+                    "raise cfl or dx, or give a shorter t_end."
+                )
         t = t_target
         times.append(t)
         hs.append(h.copy())
@@ -282,6 +308,7 @@ def simulate_flow(
                 f"got shape {u0.shape}."
             )
     q0 = np.where(h0 > DRY_DEPTH, h0 * u0, 0.0)
+    _check_work(dx, cfl, COLLAPSE_TIME if t_end is None else t_end, h0, u0)
     options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
     options.update(cfl=cfl, max_time=max_time, engine=engine)
     t, h, u, t_rest, n_steps, wall_time = _run(h0, q0, dx, **options)
@@ -419,6 +446,7 @@ def simulate_collapse(
     n_cells = int(n_cells_f)
     x = (np.arange(n_cells) + 0.5) * dx
     h0 = column_profile(column_width, dx, n_cells)
+    _check_work(dx, cfl, horizon, h0, np.zeros(1))
     options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
     options.update(cfl=cfl, max_time=max_time, engine=engine)
     t, h, u, t_rest, n_steps, wall_time = _run(h0, np.zeros_like(h0), dx, **options)

@@ -131,3 +131,21 @@ def test_a_reference_shorter_than_the_forecast_is_said_to_be():
         rollout_rmse(cut, solved)
     assert solved.t_rest is not None  # a reference at rest stands for later times silently
     rollout_rmse(solved, solved)
+
+
+def test_unbounded_solver_work_is_refused_with_its_estimate():
+    with pytest.raises(ValueError, match=r"cfl=1e-12 and dx=0.02 need about .* time steps"):
+        simulate_collapse(1, dx=0.02, cfl=1e-12)
+
+
+def test_the_step_loop_in_chunks_gives_the_same_bits(monkeypatch):
+    """The compiled loop returns to Python every STEP_CHUNK steps; cutting the run into
+    chunks of 7 steps changes nothing."""
+    import skgranular.solver as solver
+
+    whole = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.25)
+    monkeypatch.setattr(solver, "STEP_CHUNK", 7)
+    chunked = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.25)
+    np.testing.assert_array_equal(chunked.h, whole.h)
+    np.testing.assert_array_equal(chunked.u, whole.u)
+    assert chunked.settings["n_steps"] == whole.settings["n_steps"]
