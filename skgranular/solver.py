@@ -68,6 +68,22 @@ MAX_STEPS = 10_000_000
 STEP_CHUNK = 20_000
 
 
+#: Measured peak bytes per cell and per material point at every output (tracemalloc):
+#: the stored profiles, their stacking into arrays, the velocities, and the material
+#: points' search through the cumulative mass.
+BYTES_PER_CELL_OUTPUT = 38
+BYTES_PER_POINT_OUTPUT = 80
+
+
+def peak_memory(n_cells: float, t_end, output_interval: float, n_material_points: int) -> float:
+    """Estimated peak memory of a run in bytes (``tests/test_properties.py`` measures
+    it); a run to rest is taken to end by t = 2.5."""
+    horizon = t_end if t_end is not None else 1.25 * COLLAPSE_TIME
+    n_outputs = math.ceil(horizon / output_interval) + 1
+    per_output = BYTES_PER_CELL_OUTPUT * n_cells + BYTES_PER_POINT_OUTPUT * n_material_points
+    return float(per_output * n_outputs)
+
+
 def _check_work(dx, cfl, horizon, h0, u0) -> None:
     """Refuse a run whose time steps would exceed :data:`MAX_STEPS`, before it starts.
 
@@ -309,6 +325,13 @@ def simulate_flow(
             )
     q0 = np.where(h0 > DRY_DEPTH, h0 * u0, 0.0)
     _check_work(dx, cfl, COLLAPSE_TIME if t_end is None else t_end, h0, u0)
+    needed = peak_memory(h0.size, t_end, output_interval, n_material_points)
+    if needed > MAX_STORED_BYTES:
+        raise ValueError(
+            f"the run would need about {needed / 2**30:.3g} GiB of memory for {h0.size} cells "
+            f"and {n_material_points} material points; raise output_interval or track fewer "
+            "material points."
+        )
     options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
     options.update(cfl=cfl, max_time=max_time, engine=engine)
     t, h, u, t_rest, n_steps, wall_time = _run(h0, q0, dx, **options)
@@ -435,13 +458,13 @@ def simulate_collapse(
             )
     n_cells_f = domain_length / dx
     n_cells_f = math.ceil(n_cells_f - 1e-9) if math.isfinite(n_cells_f) else math.inf
-    n_outputs = math.ceil((t_end if t_end is not None else 2.5) / output_interval) + 1
-    stored = 16.0 * n_cells_f * n_outputs  # h and u at every output
-    if n_cells_f > MAX_CELLS or stored > MAX_STORED_BYTES:
+    needed = peak_memory(n_cells_f, t_end, output_interval, n_material_points)
+    if n_cells_f > MAX_CELLS or needed > MAX_STORED_BYTES:
         raise ValueError(
             f"the grid is too large: a column of width {column_width:g} (aspect_ratio="
-            f"{aspect_ratio:g}) on dx={dx!r} needs {n_cells_f:.3g} cells and would store "
-            f"{stored / 2**30:.3g} GiB of profiles; raise dx or output_interval."
+            f"{aspect_ratio:g}) on dx={dx!r} needs {n_cells_f:.3g} cells and about "
+            f"{needed / 2**30:.3g} GiB of memory for its {n_material_points} material points "
+            "and profiles; raise dx or output_interval, or track fewer material points."
         )
     n_cells = int(n_cells_f)
     x = (np.arange(n_cells) + 0.5) * dx

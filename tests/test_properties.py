@@ -149,3 +149,28 @@ def test_the_step_loop_in_chunks_gives_the_same_bits(monkeypatch):
     np.testing.assert_array_equal(chunked.h, whole.h)
     np.testing.assert_array_equal(chunked.u, whole.u)
     assert chunked.settings["n_steps"] == whole.settings["n_steps"]
+
+
+@pytest.mark.parametrize(("dx", "n_points"), [(0.004, 101), (0.01, 4000)])
+def test_the_memory_estimate_matches_the_measured_peak(dx, n_points):
+    """The solver's guard compares this estimate with its limit: it must match the
+    measured peak (profiles and material points) within 30 %."""
+    import tracemalloc
+
+    from skgranular.solver import peak_memory
+
+    simulate_collapse(column_width=0.5, dx=0.05)  # compile outside the measurement
+    tracemalloc.start()
+    traj = simulate_collapse(
+        column_width=0.5, dx=dx, output_interval=0.005, n_material_points=n_points
+    )
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    # the estimate for the run as it went (rest near t = 2, not the 2.5 assumed upfront)
+    estimate = peak_memory(traj.x.size, float(traj.t[-1]), 0.005, n_points)
+    assert 0.7 < peak / estimate < 1.3, (peak, estimate)
+
+
+def test_material_points_count_in_the_memory_guard():
+    with pytest.raises(ValueError, match=r"GiB of memory for its 100000000 material points"):
+        simulate_collapse(column_width=0.5, dx=0.02, n_material_points=100_000_000)
