@@ -197,6 +197,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     _check_outputs(args, figure=False, kind="model")
     pipe = rbf_pipeline(args.framework, args.dx, args.dt, args.epsilon, args.n_centers, args.alpha)
+    pipe[0].set_params(radius=args.radius)
     configs = []
     for path in args.trajectories or []:
         try:
@@ -254,6 +255,16 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     return 0 if status == "ok" else 3
 
 
+def _radius(text: str):
+    """``--radius``: a positive integer or ``auto``."""
+    if text == "auto":
+        return text
+    value = int(text) if text.isdigit() else 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     from .defaults import PIPELINE_DEFAULTS as D
     from .frameworks import FRAMEWORKS
@@ -305,6 +316,12 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--framework", choices=sorted(FRAMEWORKS), default=D["framework"])
     fit.add_argument("--dx", type=float, default=D["dx"])
     fit.add_argument("--dt", type=float, default=D["dt"])
+    fit.add_argument(
+        "--radius",
+        type=_radius,
+        default=1,
+        help="stencil half-width: an integer, or 'auto' (from the data's Courant number)",
+    )
     fit.add_argument("--epsilon", type=float, default=D["epsilon"])
     fit.add_argument("--alpha", type=float, default=D["alpha"])
     fit.add_argument("--n-centers", type=int, default=D["n_centers"])

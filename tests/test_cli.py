@@ -104,3 +104,22 @@ def test_ctrl_c_is_one_line_exit_130_and_leaves_no_file(tmp_path, capsys, monkey
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["skgranular simulate: interrupted; no partial output written"]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fit_takes_the_conservative_framework_and_an_auto_radius(tmp_path):
+    import joblib
+
+    model = tmp_path / "m.joblib"
+    cmd = "fit --framework conservative --radius auto --aspect-ratios 0.5 1.5 --dx 0.04"
+    cmd += " --dt 0.02 --n-centers 300 --epsilon 10 --solver-dx 0.02 --output {model} --quiet"
+    assert run(cmd, model=model) == 0
+    stencil = joblib.load(model).pipeline_[0]
+    assert type(stencil).__name__ == "ConservativeStencilTransformer"
+    assert stencil.radius_ == max(1, int(np.ceil(stencil.courant_number_)))
+
+
+def test_a_bad_radius_is_refused_by_the_parser(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["fit", "--radius", "0", "--aspect-ratios", "1", "--output", "x"])
+    assert exit_info.value.code == 2
+    assert "must be a positive integer or 'auto', got '0'" in capsys.readouterr().err
