@@ -8,6 +8,8 @@ import sys
 import zipfile
 from collections.abc import Sequence
 
+from .quantities import FRONT_THRESHOLD, runout_distance
+
 __all__ = ["main"]
 
 
@@ -155,7 +157,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         rest = "not at rest" if traj.t_rest is None else f"at rest at t = {traj.t_rest:.4g}"
         print(
             f"simulated A = {traj.aspect_ratio:.4g} (L = {traj.column_width:.4g}): "
-            f"{traj.n_times} profiles, {rest}, runout {traj.front_position()[-1]:.4g}, "
+            f"{traj.n_times} profiles, {rest}, runout {runout_distance(traj):.4g} "
+            f"(front at h = {FRONT_THRESHOLD:g}), "
             f"{traj.settings['n_steps']} steps in {traj.settings['wall_time']:.3g} s"
         )
     _write(traj, args, f"Collapse of a column, A = {traj.aspect_ratio:.3g}")
@@ -249,7 +252,8 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     if not args.quiet:
         print(
             f"forecast A = {args.aspect_ratio:g}: {pred.n_times} steps to t = {pred.t[-1]:.4g}, "
-            f"runout {pred.front_position()[-1]:.4g}, status: {status}"
+            f"runout {runout_distance(pred):.4g} (front at h = {FRONT_THRESHOLD:g}), "
+            f"status: {status}"
         )
     _write(pred, args, f"Forecast of A = {args.aspect_ratio:g}")
     return 0 if status == "ok" else 3

@@ -16,6 +16,7 @@ import warnings
 import numpy as np
 
 from ._resample import remap_profiles
+from .quantities import runout_distance
 from .trajectory import CollapseTrajectory
 
 __all__ = [
@@ -143,7 +144,7 @@ def runout_error(
     >>> bool(0 < runout_error(fine, coarse) < 0.2)
     True
     """
-    return float(abs(pred.front_position(threshold)[-1] - truth.front_position(threshold)[-1]))
+    return abs(runout_distance(pred, threshold) - runout_distance(truth, threshold))
 
 
 def mass_drift(pred: CollapseTrajectory) -> float:

@@ -21,6 +21,7 @@ DOCUMENTED_MODULES = [
     "io",
     "metrics",
     "plotting",
+    "quantities",
     "rollout",
 ]
 

@@ -1,0 +1,149 @@
+"""Engineering quantities of a collapse: runout, front, stopping time, wall height, mass.
+
+Each is a function of one :class:`~skgranular.CollapseTrajectory` (solved, forecast or
+measured), in the trajectory's own units (the scaled units of eq. 3 unless the
+trajectory says otherwise), with its definition stated and its threshold or tolerance
+a parameter:
+
+* the *front* at a time is the right face of the last sample whose height exceeds
+  ``threshold`` (default 1e-2 of the initial column height);
+* the *runout distance* is the final front position, and the *normalised runout* is
+  ``(l_inf - l0) / l0`` with ``l0`` the initial column width;
+* the *stopping time* is the first output time from which every later profile has
+  ``|u| <= tolerance`` wherever it is wet (``h > threshold``);
+* the *final wall height* is the height of the first sample, next to the wall;
+* the *deposit mass* is ``sum(h) dx`` of the last profile.
+
+For the model's Coulomb problem (Kerswell 2005) the front moves as ``L + 2 t - t^2 / 2``
+and stops at ``t = 2``, ``2`` beyond the gate, so the normalised runout is ``2 / L =
+2 K A / tan(delta)`` (see :func:`~skgranular.column_width_from_aspect_ratio`).
+
+Examples
+--------
+>>> from skgranular import simulate_collapse
+>>> from skgranular.quantities import normalised_runout, runout_distance, stopping_time
+>>> traj = simulate_collapse(column_width=0.5, dx=0.005)
+>>> round(runout_distance(traj), 2), round(stopping_time(traj), 2)
+(2.01, 1.86)
+>>> round(normalised_runout(traj), 2)
+3.02
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._validation import check_real
+from .trajectory import CollapseTrajectory
+
+__all__ = [
+    "FRONT_THRESHOLD",
+    "REST_TOLERANCE",
+    "deposit_mass",
+    "final_wall_height",
+    "front_positions",
+    "normalised_runout",
+    "runout_distance",
+    "stopping_time",
+]
+
+#: Default height threshold of the front, as a fraction of the initial column height.
+FRONT_THRESHOLD = 1e-2
+#: Default speed below which a wet sample counts as at rest.
+REST_TOLERANCE = 1e-3
+
+
+def _check(traj, threshold: float) -> None:
+    if not isinstance(traj, CollapseTrajectory):
+        raise TypeError(f"trajectory must be a CollapseTrajectory, got {type(traj).__name__}.")
+    check_real(threshold, "threshold")
+
+
+def front_positions(trajectory: CollapseTrajectory, threshold: float = FRONT_THRESHOLD):
+    """Front position at every output time (shape ``(n_times,)``).
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+    threshold : float, default=1e-2
+        Height below which the bed counts as dry.
+
+    Returns
+    -------
+    ndarray
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.quantities import front_positions
+    >>> front = front_positions(simulate_collapse(column_width=0.5, dx=0.01))
+    >>> float(front[0]), round(float(front[-1]), 2)
+    (0.5, 1.99)
+    """
+    _check(trajectory, threshold)
+    return trajectory.front_position(threshold)
+
+
+def runout_distance(trajectory: CollapseTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
+    """The final front position ``l_inf`` (from the wall), see :func:`front_positions`."""
+    return float(front_positions(trajectory, threshold)[-1])
+
+
+def normalised_runout(trajectory: CollapseTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
+    """``(l_inf - l0) / l0``, with ``l0`` the trajectory's initial column width."""
+    l0 = float(trajectory.column_width) if isinstance(trajectory, CollapseTrajectory) else 0.0
+    return (runout_distance(trajectory, threshold) - l0) / l0
+
+
+def stopping_time(
+    trajectory: CollapseTrajectory,
+    tolerance: float = REST_TOLERANCE,
+    threshold: float = FRONT_THRESHOLD,
+) -> float | None:
+    """First output time from which the deposit is at rest to ``tolerance``.
+
+    At rest: ``|u| <= tolerance`` wherever ``h > threshold``, at that output time and
+    every later one.  ``None`` if the last profile is not at rest.
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+    tolerance : float, default=1e-3
+        Largest speed of material at rest.
+    threshold : float, default=1e-2
+        Height below which a sample is dry and its speed does not count.
+
+    Returns
+    -------
+    float or None
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.quantities import stopping_time
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> 1.8 < stopping_time(traj) <= traj.t_rest + 1e-12
+    True
+    """
+    _check(trajectory, threshold)
+    check_real(tolerance, "tolerance")
+    moving = (np.abs(trajectory.u) > tolerance) & (trajectory.h > threshold)
+    still = ~moving.any(axis=1)
+    if not still[-1]:
+        return None
+    # the first index of the final run of resting profiles
+    moving_times = np.flatnonzero(~still)
+    first = 0 if moving_times.size == 0 else int(moving_times[-1]) + 1
+    return float(trajectory.t[first])
+
+
+def final_wall_height(trajectory: CollapseTrajectory) -> float:
+    """Height of the last profile next to the wall (its first sample)."""
+    _check(trajectory, 1.0)
+    return float(trajectory.h[-1, 0])
+
+
+def deposit_mass(trajectory: CollapseTrajectory) -> float:
+    """Mass ``sum(h) dx`` of the last profile (per unit width)."""
+    _check(trajectory, 1.0)
+    return float(trajectory.mass()[-1])

@@ -1,0 +1,80 @@
+"""Engineering quantities against the model's exact results (Kerswell 2005)."""
+
+import numpy as np
+import pytest
+
+from skgranular import (
+    aspect_ratio_from_width,
+    column_width_from_aspect_ratio,
+    earth_pressure_coefficient,
+    front_position_exact,
+    simulate_collapse,
+)
+from skgranular.quantities import (
+    deposit_mass,
+    final_wall_height,
+    front_positions,
+    normalised_runout,
+    runout_distance,
+    stopping_time,
+)
+
+
+@pytest.fixture(scope="module")
+def refinements():
+    return [simulate_collapse(column_width=0.5, dx=dx) for dx in (0.02, 0.01, 0.005)]
+
+
+def test_front_follows_the_exact_coulomb_front_ever_closer(refinements):
+    """x_f = L + 2 t - t^2 / 2 (the wave from the wall never catches the front)."""
+    errors = []
+    for traj in refinements:
+        early = traj.t <= 1.5
+        front = front_positions(traj, threshold=1e-6)[early]
+        errors.append(np.abs(front - front_position_exact(traj.t[early], 0.5)).max())
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 0.25
+
+
+def test_runout_approaches_two_beyond_the_gate_as_dx_shrinks(refinements):
+    runouts = [runout_distance(t, threshold=1e-6) - 0.5 for t in refinements]
+    errors = [2.0 - r for r in runouts]
+    assert 0 < errors[2] < errors[1] < errors[0] < 0.5
+    assert errors[2] < 0.25
+
+
+def test_normalised_runout_approaches_the_models_2_K_A_over_tan_delta(refinements):
+    aspect = aspect_ratio_from_width(0.5)
+    L = column_width_from_aspect_ratio(aspect)
+    K = earth_pressure_coefficient()
+    exact = 2 * K * aspect / np.tan(np.radians(22.0))
+    assert exact == pytest.approx(2 / L, rel=1e-12)
+    errors = [abs(normalised_runout(t, threshold=1e-6) - 2 / 0.5) for t in refinements]
+    assert errors[2] < errors[1] < errors[0]
+    assert errors[2] < 0.5
+
+
+def test_the_deposit_stops_near_t_two(refinements):
+    for traj in refinements:
+        stop = stopping_time(traj)
+        assert 1.8 <= stop <= 2.05
+        assert stop <= traj.t_rest + 1e-12
+    moving = simulate_collapse(column_width=0.5, dx=0.02, t_end=1.0)
+    assert stopping_time(moving) is None
+
+
+def test_wall_height_and_deposit_mass(refinements):
+    traj = refinements[-1]
+    assert deposit_mass(traj) == pytest.approx(0.5, rel=1e-12)  # h = 1 on 0 < x < 0.5
+    assert final_wall_height(traj) == traj.h[-1, 0]
+    assert 0.6 < final_wall_height(traj) < 1.0  # the static wedge at the wall survives
+
+
+def test_quantities_name_bad_arguments():
+    traj = simulate_collapse(column_width=0.5, dx=0.02)
+    with pytest.raises(TypeError, match="trajectory must be a CollapseTrajectory"):
+        runout_distance([1.0])
+    with pytest.raises(ValueError, match="threshold == -1"):
+        front_positions(traj, threshold=-1)
+    with pytest.raises(ValueError, match="tolerance must be finite"):
+        stopping_time(traj, tolerance=float("nan"))
