@@ -39,6 +39,16 @@ import time as _time
 import numpy as np
 
 from ._finite_volume import DRY_DEPTH, ENGINES
+from ._limits import (
+    MAX_CELLS,
+    MAX_STEPS,
+    MAX_STORED_BYTES,
+    MIN_CELLS_PER_COLUMN,
+    STEP_CHUNK,
+    check_common,
+    check_work,
+    peak_memory,
+)
 from ._resample import column_profile
 from ._validation import check_exactly_one, check_positive
 from .defaults import COLLAPSE_TIME, default_domain_length
@@ -56,46 +66,6 @@ from .trajectory import (
 )
 
 __all__ = ["DomainTooShortError", "front_position_exact", "simulate_collapse", "simulate_flow"]
-
-#: Fewest cells across the initial column that still resolve it.
-MIN_CELLS_PER_COLUMN = 8
-#: Limits that keep a mistyped size from exhausting memory.
-MAX_CELLS = 20_000_000
-MAX_STORED_BYTES = 4 * 2**30
-#: Most time steps one run may take, and the steps the compiled loop takes between
-#: returns to Python.
-MAX_STEPS = 10_000_000
-STEP_CHUNK = 20_000
-
-
-#: Measured peak bytes per cell and per material point at every output (tracemalloc):
-#: the stored profiles, their stacking into arrays, the velocities, and the material
-#: points' search through the cumulative mass.
-BYTES_PER_CELL_OUTPUT = 38
-BYTES_PER_POINT_OUTPUT = 80
-
-
-def peak_memory(n_cells: float, t_end, output_interval: float, n_material_points: int) -> float:
-    """Estimated peak memory of a run in bytes (``tests/test_properties.py`` measures
-    it); a run to rest is taken to end by t = 2.5."""
-    horizon = t_end if t_end is not None else 1.25 * COLLAPSE_TIME
-    n_outputs = math.ceil(horizon / output_interval) + 1
-    per_output = BYTES_PER_CELL_OUTPUT * n_cells + BYTES_PER_POINT_OUTPUT * n_material_points
-    return float(per_output * n_outputs)
-
-
-def _check_work(dx, cfl, horizon, h0, u0) -> None:
-    """Refuse a run whose time steps would exceed :data:`MAX_STEPS`, before it starts.
-
-    The fastest signal of a dam break moves at ``|u| + 2 sqrt(h)``; every step covers
-    ``cfl dx`` over that speed."""
-    speed = float(np.max(np.abs(u0))) + 2.0 * math.sqrt(float(np.max(h0)))
-    estimate = horizon * speed / (cfl * dx)
-    if estimate > MAX_STEPS:
-        raise ValueError(
-            f"cfl={cfl!r} and dx={dx!r} need about {estimate:.3g} time steps to t={horizon:g}, "
-            f"more than {MAX_STEPS:g}; raise cfl (at most 0.5) or dx."
-        )
 
 
 class DomainTooShortError(RuntimeError):
@@ -139,28 +109,6 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     """
     t = np.minimum(np.asarray(t, dtype=float), COLLAPSE_TIME)
     return column_width + 2.0 * t - 0.5 * t**2
-
-
-def _check_common(dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine):
-    dx = check_positive("dx", dx)
-    output_interval = check_positive("output_interval", output_interval)
-    max_time = check_positive("max_time", max_time)
-    if t_end is not None:
-        t_end = check_positive("t_end", t_end)
-    elif not friction:
-        raise ValueError("t_end=None (run to rest) needs friction=True; give t_end.")
-    cfl = check_positive("cfl", cfl)
-    if cfl > 0.5:
-        raise ValueError(f"cfl must be in (0, 0.5] for a positive scheme, got {cfl!r}.")
-    if (
-        isinstance(n_material_points, bool)
-        or not isinstance(n_material_points, (int, np.integer))
-        or n_material_points < 2
-    ):
-        raise ValueError(f"n_material_points must be an integer >= 2, got {n_material_points!r}.")
-    if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {sorted(ENGINES)}, got {engine!r}.")
-    return dx, output_interval, max_time, t_end, cfl, int(n_material_points)
 
 
 def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine):
@@ -302,7 +250,7 @@ def simulate_flow(
     >>> bool(np.abs(np.diff(traj.h[-1])).max() <= 0.01), bool((traj.u[-1] == 0).all())
     (True, True)
     """
-    dx, output_interval, max_time, t_end, cfl, n_material_points = _check_common(
+    dx, output_interval, max_time, t_end, cfl, n_material_points = check_common(
         dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine
     )
     h0 = np.asarray(initial_height, dtype=float)
@@ -324,7 +272,7 @@ def simulate_flow(
                 f"got shape {u0.shape}."
             )
     q0 = np.where(h0 > DRY_DEPTH, h0 * u0, 0.0)
-    _check_work(dx, cfl, COLLAPSE_TIME if t_end is None else t_end, h0, u0)
+    check_work(dx, cfl, COLLAPSE_TIME if t_end is None else t_end, h0, u0)
     needed = peak_memory(h0.size, t_end, output_interval, n_material_points)
     if needed > MAX_STORED_BYTES:
         raise ValueError(
@@ -433,7 +381,7 @@ def simulate_collapse(
         aspect_ratio = aspect_ratio_from_width(
             column_width, internal_friction_angle, basal_friction_angle
         )
-    dx, output_interval, max_time, t_end, cfl, n_material_points = _check_common(
+    dx, output_interval, max_time, t_end, cfl, n_material_points = check_common(
         dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine
     )
     if column_width / dx < MIN_CELLS_PER_COLUMN:
@@ -469,7 +417,7 @@ def simulate_collapse(
     n_cells = int(n_cells_f)
     x = (np.arange(n_cells) + 0.5) * dx
     h0 = column_profile(column_width, dx, n_cells)
-    _check_work(dx, cfl, horizon, h0, np.zeros(1))
+    check_work(dx, cfl, horizon, h0, np.zeros(1))
     options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
     options.update(cfl=cfl, max_time=max_time, engine=engine)
     t, h, u, t_rest, n_steps, wall_time = _run(h0, np.zeros_like(h0), dx, **options)

@@ -39,7 +39,6 @@ A new framework is one module in this package plus one line in its
 from __future__ import annotations
 
 import math
-import textwrap
 from abc import ABCMeta, abstractmethod
 
 import numpy as np
@@ -51,6 +50,7 @@ from .._resample import as_trajectory_list
 from .._validation import check_choice, check_exactly_one, check_params, check_real
 from ..defaults import default_domain_length
 from ..trajectory import CollapseTrajectory
+from .docstrings import framework_docstring
 from .state import FrameworkState, PredictionCache, StepResult
 
 __all__ = ["StencilFramework", "framework_docstring", "points_on"]
@@ -59,56 +59,6 @@ __all__ = ["StencilFramework", "framework_docstring", "points_on"]
 MAX_POINTS = 10_000_000
 #: Widest stencil half-width (``radius="auto"`` stops there too).
 MAX_RADIUS = 16
-
-
-#: Docstring entries every framework shares, filled in by :func:`framework_docstring`.
-SHARED_DOCS = {
-    "{shared_parameters}": """\
-radius : int or "auto", default=1
-    Half-width of the stencil: a site row holds the points ``i - radius`` to
-    ``i + radius`` (1 is the paper's three points).  ``"auto"`` lets
-    :meth:`collect` choose the smallest radius not below the data's largest
-    Courant number ``max(|u| + sqrt(h)) dt / dx`` (``radius_``), so that the
-    stencil sees where the material of the next step comes from.
-dry_depth : float, default=1e-3
-    Sites whose stencil heights are all at most this are dry: left out of
-    the collected rows, and kept dry in rollout.  Predicted heights below it
-    count as dry too, so that regression noise cannot creep ahead of the
-    front.
-targets : {"absolute", "increment"}, default="absolute"
-    What the regressor learns: the next values themselves, as in the paper,
-    or the change of ``h`` and ``u`` over one step (the step adds it back;
-    resting material then has increments of exactly zero).  In this
-    project's experiments the paper's absolute targets gave the steadier
-    rollouts.""",
-    "{shared_attributes}": """\
-Attributes
-----------
-n_features_in_ : int
-    Number of columns of the site rows seen by :meth:`fit`.
-courant_number_ : float
-    Largest Courant number ``max(|u| + sqrt(h)) dt / dx`` of the data
-    :meth:`collect` last read.
-radius_ : int
-    The radius ``radius="auto"`` chose (only then).
-feature_names_in_ : ndarray of shape (`n_features_in_`,)
-    Column names seen by :meth:`fit`, when it got a DataFrame.""",
-}
-
-
-def framework_docstring(cls: type) -> type:
-    """Class decorator: replace the lines ``{shared_parameters}`` and
-    ``{shared_attributes}`` of a framework's docstring by the shared entries."""
-    lines = []
-    for line in (cls.__doc__ or "").splitlines():
-        key = line.strip()
-        if key in SHARED_DOCS:
-            indent = line[: len(line) - len(line.lstrip())]
-            lines.append(textwrap.indent(SHARED_DOCS[key], indent))
-        else:
-            lines.append(line)
-    cls.__doc__ = "\n".join(lines)
-    return cls
 
 
 @framework_docstring
