@@ -23,6 +23,7 @@ __all__ = [
     "clip_dry",
     "column_profile",
     "material_to_fixed",
+    "profiles_at",
     "remap_profiles",
     "resample_times",
 ]
@@ -82,15 +83,24 @@ def resample_times(traj: CollapseTrajectory, dt: float):
         )
     times = traj.t[0] + dt * np.arange(n + 1)
     times[-1] = min(times[-1], traj.t[-1])
-    k = np.clip(np.searchsorted(traj.t, times, side="right") - 1, 0, traj.n_times - 2)
-    span = traj.t[k + 1] - traj.t[k]
-    w = np.clip((times - traj.t[k]) / span, 0.0, 1.0)[:, None]
-    h = traj.h[k] * (1 - w) + traj.h[k + 1] * w
-    u = traj.u[k] * (1 - w) + traj.u[k + 1] * w
-    # an exact hit takes the stored profile itself, without round-off
-    for hit, idx in ((w[:, 0] < 1e-9, k), (w[:, 0] > 1 - 1e-9, k + 1)):
-        h[hit], u[hit] = traj.h[idx[hit]], traj.u[idx[hit]]
+    h, u = profiles_at(traj.t, traj.h, traj.u, times)
     return times, h, u
+
+
+def profiles_at(t: np.ndarray, h: np.ndarray, u: np.ndarray, times: np.ndarray):
+    """Profiles ``(h, u)`` stored at times ``t``, interpolated linearly onto ``times``
+    and held at the first and last stored profiles outside them.  A time within 1e-9
+    of an interval's length of a stored one takes the stored profile itself, free of
+    round-off."""
+    if t.size == 1:
+        return np.repeat(h, times.size, axis=0), np.repeat(u, times.size, axis=0)
+    k = np.clip(np.searchsorted(t, times, side="right") - 1, 0, t.size - 2)
+    w = np.clip((times - t[k]) / (t[k + 1] - t[k]), 0.0, 1.0)[:, None]
+    H = h[k] * (1 - w) + h[k + 1] * w
+    U = u[k] * (1 - w) + u[k + 1] * w
+    for hit, idx in ((w[:, 0] < 1e-9, k), (w[:, 0] > 1 - 1e-9, k + 1)):
+        H[hit], U[hit] = h[idx[hit]], u[idx[hit]]
+    return H, U
 
 
 def remap_profiles(x: np.ndarray, h: np.ndarray, u: np.ndarray, dx: float, n_points: int):

@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from ._resample import remap_profiles
+from ._resample import profiles_at, remap_profiles
 from .quantities import runout_distance
 from .trajectory import CollapseTrajectory
 
@@ -63,20 +63,7 @@ def _reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.nda
             ShortReferenceWarning,
             stacklevel=3,
         )
-    if truth.n_times == 1:
-        h = np.repeat(truth.h, t.size, axis=0)
-        u = np.repeat(truth.u, t.size, axis=0)
-    else:
-        k = np.clip(np.searchsorted(truth.t, t, side="right") - 1, 0, truth.n_times - 2)
-        w = np.clip((t - truth.t[k]) / (truth.t[k + 1] - truth.t[k]), 0.0, 1.0)[:, None]
-        h = truth.h[k] * (1.0 - w) + truth.h[k + 1] * w
-        u = truth.u[k] * (1.0 - w) + truth.u[k + 1] * w
-        # times that coincide with stored ones take the stored profile, free of round-off
-        nearest = np.clip(np.searchsorted(truth.t, t - tol, side="left"), 0, truth.n_times - 1)
-        hit = np.abs(truth.t[nearest] - t) <= tol
-        hit |= late
-        nearest[late] = truth.n_times - 1
-        h[hit], u[hit] = truth.h[nearest[hit]], truth.u[nearest[hit]]
+    h, u = profiles_at(truth.t, truth.h, truth.u, t)
     H, _ = remap_profiles(truth.x, h, u, pred.dx, pred.x.size)
     return H
 
