@@ -8,6 +8,7 @@ from .frameworks import (
     LagrangianStencilTransformer,
 )
 from .io import load_profiles
+from .physical import PhysicalColumn, PhysicalTrajectory
 from .regressor import IllConditionedWarning, MultiquadricRBFRegressor, PoorFitWarning
 from .rollout import RolloutError, RolloutWarning
 from .scaling import (
@@ -30,6 +31,8 @@ __all__ = [
     "IllConditionedWarning",
     "LagrangianStencilTransformer",
     "MultiquadricRBFRegressor",
+    "PhysicalColumn",
+    "PhysicalTrajectory",
     "PoorFitWarning",
     "RolloutError",
     "RolloutWarning",

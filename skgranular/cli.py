@@ -126,7 +126,8 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         from .io import save_profiles
 
         existed = os.path.lexists(args.output)
-        save_profiles(traj, args.output, overwrite=args.force)
+        units = "physical" if "physical_column" in traj.settings else "scaled"
+        save_profiles(traj, args.output, overwrite=args.force, units=units)
         _wrote(args, args.output, existed)
     if args.figure:
         import matplotlib
@@ -134,7 +135,7 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         matplotlib.use("Agg")
         from .plotting import plot_profiles
 
-        ax = plot_profiles(traj)
+        ax = plot_profiles(traj.to_physical() if "physical_column" in traj.settings else traj)
         ax.set_title(title)
         ax.figure.tight_layout()
         existed = os.path.lexists(args.figure)
@@ -143,17 +144,60 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         _wrote(args, args.figure, existed)
 
 
+def _column(args: argparse.Namespace):
+    """The physical column of ``--height --width [--friction PHI DELTA] [--gravity G]``,
+    or None when the column is given otherwise."""
+    from .physical import PhysicalColumn
+
+    physical = {"--width": args.width, "--friction": args.friction, "--gravity": args.gravity}
+    if args.height is None:
+        given = [flag for flag, value in physical.items() if value is not None]
+        if given:
+            verb = "describes" if len(given) == 1 else "describe"
+            raise ValueError(f"{', '.join(given)} {verb} a physical column: give --height too.")
+        return None
+    if args.width is None:
+        raise ValueError("--height needs --width: the column's initial width in metres.")
+    angles = {}
+    if args.friction is not None:
+        angles = dict(
+            zip(("internal_friction_angle", "basal_friction_angle"), args.friction, strict=True)
+        )
+    gravity = {} if args.gravity is None else {"g": args.gravity}
+    try:
+        return PhysicalColumn(args.height, args.width, **angles, **gravity)
+    except (TypeError, ValueError) as exc:
+        names = {"height": "--height", "width": "--width", "g": "--gravity"}
+        names |= {"internal_friction_angle": "--friction PHI", "basal_friction_angle":
+                  "--friction DELTA"}  # fmt: skip
+        message = str(exc)
+        for name, flag in names.items():
+            if message.startswith(name):
+                message = f"{flag} ({name}){message[len(name) :]}"
+                break
+        raise ValueError(message) from None
+
+
+def _physical_summary(traj) -> str:
+    return f"{traj.to_physical().summary()}; front at h = {FRONT_THRESHOLD:g} h0"
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .solver import simulate_collapse
 
+    column = _column(args)
     _check_outputs(args)
 
     kwargs = {"dx": args.dx, "t_end": args.t_end, "output_interval": args.output_interval}
-    if args.aspect_ratio is not None:
+    if column is not None:
+        traj = simulate_collapse(column=column, **kwargs)
+    elif args.aspect_ratio is not None:
         traj = simulate_collapse(args.aspect_ratio, **kwargs)
     else:
         traj = simulate_collapse(column_width=args.column_width, **kwargs)
-    if not args.quiet:
+    if not args.quiet and column is not None:
+        print(f"simulated {column}: {traj.n_times} profiles; {_physical_summary(traj)}")
+    elif not args.quiet:
         rest = "not at rest" if traj.t_rest is None else f"at rest at t = {traj.t_rest:.4g}"
         print(
             f"simulated A = {traj.aspect_ratio:.4g} (L = {traj.column_width:.4g}): "
@@ -239,6 +283,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_forecast(args: argparse.Namespace) -> int:
     import warnings
 
+    column = _column(args)
     _check_outputs(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -247,15 +292,24 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
         print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
     if args.on_failure:
         forecaster.set_params(on_failure=args.on_failure)
-    [pred] = forecaster.predict([args.aspect_ratio])
+    config = column if column is not None else args.aspect_ratio
+    name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        [pred] = forecaster.predict([config])
+    for w in caught:
+        print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
     status = pred.settings["rollout_status"]
     if not args.quiet:
+        if column is not None:
+            summary = _physical_summary(pred)
+        else:
+            summary = f"runout {runout_distance(pred):.4g} (front at h = {FRONT_THRESHOLD:g})"
         print(
-            f"forecast A = {args.aspect_ratio:g}: {pred.n_times} steps to t = {pred.t[-1]:.4g}, "
-            f"runout {runout_distance(pred):.4g} (front at h = {FRONT_THRESHOLD:g}), "
-            f"status: {status}"
+            f"forecast {name}: {pred.n_times} steps to t = {pred.t[-1]:.4g} (scaled), "
+            f"{summary}, status: {status}"
         )
-    _write(pred, args, f"Forecast of A = {args.aspect_ratio:g}")
+    _write(pred, args, f"Forecast of {name}")
     return 0 if status == "ok" else 3
 
 
@@ -267,6 +321,25 @@ def _radius(text: str):
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}")
     return value
+
+
+HEIGHT_HELP = (
+    "initial column height in metres: a physical column (with --width and, optionally, "
+    "--friction and --gravity); results are then reported in metres and seconds and a "
+    ".csv output is written in s, m, m, m/s"
+)
+
+
+def _physical_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--width", type=float, help="initial column width in metres (--height)")
+    parser.add_argument(
+        "--friction",
+        type=float,
+        nargs=2,
+        metavar=("PHI", "DELTA"),
+        help="internal and basal friction angles in degrees, DELTA < PHI (default 27.4 22)",
+    )
+    parser.add_argument("--gravity", type=float, help="g in m/s^2 (default 9.81)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -283,6 +356,8 @@ def _parser() -> argparse.ArgumentParser:
     which = sim.add_mutually_exclusive_group(required=True)
     which.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
     which.add_argument("--column-width", type=float, help="initial width L in scaled units")
+    which.add_argument("--height", type=float, help=HEIGHT_HELP)
+    _physical_arguments(sim)
     sim.add_argument("--dx", type=float, default=0.005, help="cell size (default 0.005)")
     sim.add_argument("--t-end", type=float, default=None, help="final time (default: at rest)")
     sim.add_argument(
@@ -344,7 +419,10 @@ def _parser() -> argparse.ArgumentParser:
         "code it holds: load only files you trust (a file that does not hold a model, or "
         "holds one of a newer format, is refused once loaded)",
     )
-    fc.add_argument("--aspect-ratio", type=float, required=True)
+    column = fc.add_mutually_exclusive_group(required=True)
+    column.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
+    column.add_argument("--height", type=float, help=HEIGHT_HELP)
+    _physical_arguments(fc)
     fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
     fc.add_argument("--output", help="write the forecast to this .npz or .csv file")
     fc.add_argument("--figure", help="write a figure of the forecast profiles")

@@ -1,7 +1,8 @@
 """Configurations: what the forecaster learns from and forecasts.
 
-A configuration is a :class:`~skgranular.CollapseTrajectory` (solved or measured)
-or an aspect ratio, which the bundled solver turns into a trajectory.  This module
+A configuration is a :class:`~skgranular.CollapseTrajectory` (solved or measured),
+an aspect ratio, or a :class:`~skgranular.PhysicalColumn` (a column in metres with its
+friction angles); the bundled solver turns the last two into trajectories.  This module
 validates lists of them and solves the aspect ratios (cached, in parallel).
 """
 
@@ -14,6 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from joblib import Memory, Parallel, delayed
 
+from .physical import PhysicalColumn
 from .solver import simulate_collapse
 from .trajectory import CollapseTrajectory
 
@@ -21,16 +23,16 @@ __all__ = ["check_configurations", "configuration_label", "solve_configurations"
 
 
 def check_configurations(X) -> list:
-    """Validate configurations: trajectories or positive finite aspect ratios.
+    """Validate configurations: trajectories, physical columns or aspect ratios.
 
     Parameters
     ----------
-    X : CollapseTrajectory, list of CollapseTrajectory or of aspect ratios, or 1-D array
+    X : CollapseTrajectory, PhysicalColumn, list of them or of aspect ratios, or 1-D array
 
     Returns
     -------
     list
-        Trajectories and floats.
+        Trajectories, physical columns and floats.
 
     Examples
     --------
@@ -38,7 +40,7 @@ def check_configurations(X) -> list:
     >>> check_configurations([0.5, 1])
     [0.5, 1.0]
     """
-    if isinstance(X, CollapseTrajectory):
+    if isinstance(X, (CollapseTrajectory, PhysicalColumn)):
         return [X]
     if isinstance(X, np.ndarray):
         if X.ndim != 1:
@@ -50,13 +52,14 @@ def check_configurations(X) -> list:
         X = X.tolist()
     if isinstance(X, (str, bytes)) or not isinstance(X, Sequence):
         raise TypeError(
-            f"X must be a list of CollapseTrajectory or of aspect ratios, got {type(X).__name__}."
+            "X must be a list of CollapseTrajectory, PhysicalColumn or aspect ratios, got "
+            f"{type(X).__name__}."
         )
     if len(X) == 0:
         raise ValueError("X must hold at least one configuration, got none.")
     configs = []
     for k, item in enumerate(X):
-        if isinstance(item, CollapseTrajectory):
+        if isinstance(item, (CollapseTrajectory, PhysicalColumn)):
             configs.append(item)
         elif isinstance(item, numbers.Real) and not isinstance(item, bool):
             if not (math.isfinite(item) and item > 0):
@@ -64,14 +67,15 @@ def check_configurations(X) -> list:
             configs.append(float(item))
         else:
             raise TypeError(
-                f"X[{k}] must be a CollapseTrajectory or an aspect ratio, got "
+                f"X[{k}] must be a CollapseTrajectory, a PhysicalColumn or an aspect ratio, got "
                 f"{type(item).__name__}."
             )
     return configs
 
 
 def configuration_label(config) -> str:
-    """``"A=1.5"`` for an aspect ratio or a trajectory that knows its own, else ``"L=..."``.
+    """``"A=1.5"`` for an aspect ratio, a physical column or a trajectory that knows its
+    own, else ``"L=..."``.
 
     Examples
     --------
@@ -83,6 +87,8 @@ def configuration_label(config) -> str:
         if config.aspect_ratio is not None:
             return f"A={config.aspect_ratio:g}"
         return f"L={config.column_width:g}"
+    if isinstance(config, PhysicalColumn):
+        return f"A={config.aspect_ratio:g} ({config.height:g} m high)"
     return f"A={config:g}"
 
 
@@ -93,11 +99,18 @@ def _simulator(memory):
     return memory.cache(simulate_collapse)
 
 
+def _solver_argument(config) -> dict:
+    if isinstance(config, PhysicalColumn):
+        return {"column": config}
+    return {"aspect_ratio": config}
+
+
 def solve_configurations(
     configs: list, *, dx: float, output_interval: float, memory=None, n_jobs=None
 ) -> list[CollapseTrajectory]:
-    """Trajectories of configurations: given trajectories as they are, aspect ratios
-    simulated by the bundled solver at ``dx`` with outputs every ``output_interval``.
+    """Trajectories of configurations: given trajectories as they are, aspect ratios and
+    physical columns simulated by the bundled solver at ``dx`` with outputs every
+    ``output_interval``.
 
     Parameters
     ----------
@@ -124,7 +137,8 @@ def solve_configurations(
     simulate = _simulator(memory)
     jobs = [c for c in configs if not isinstance(c, CollapseTrajectory)]
     solved = Parallel(n_jobs=n_jobs)(
-        delayed(simulate)(a, dx=dx, output_interval=output_interval) for a in jobs
+        delayed(simulate)(**_solver_argument(c), dx=dx, output_interval=output_interval)
+        for c in jobs
     )
     it = iter(solved)
     return [c if isinstance(c, CollapseTrajectory) else next(it) for c in configs]

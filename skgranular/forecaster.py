@@ -20,8 +20,9 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from ._validation import check_choice, check_params, check_real
-from .configurations import check_configurations, solve_configurations
+from .configurations import check_configurations, configuration_label, solve_configurations
 from .defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
+from .extrapolation import ExtrapolationWarning, extrapolation_messages, training_range
 from .frameworks import FRAMEWORKS
 from .guards import DEFAULT_GUARDS, GuardLimits
 from .metrics import rollout_rmse, score_forecasts
@@ -74,23 +75,32 @@ def rbf_pipeline(
     )
 
 
-def _roll_out_reporting(pipe, config, **kwargs):
-    """:func:`roll_out`, returning its RolloutWarnings' messages with the forecast."""
+def _roll_out_reporting(pipe, config, *, known=None, share=None, **kwargs):
+    """:func:`roll_out`, returning the messages of its RolloutWarnings and of the
+    ExtrapolationWarnings it deserves (when the training range is ``known``)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RolloutWarning)
         forecast = roll_out(pipe, config, **kwargs)
-    messages = [str(w.message) for w in caught if issubclass(w.category, RolloutWarning)]
+    messages = [(str(w.message), RolloutWarning) for w in caught
+                if issubclass(w.category, RolloutWarning)]  # fmt: skip
     for w in caught:  # anything else is raised again as it was
         if not issubclass(w.category, RolloutWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if known is not None and share is not None:
+        label = configuration_label(config)
+        found = extrapolation_messages(
+            known, pipe, framework_of(pipe), forecast.column_width, label, forecast, share
+        )
+        messages += [(message, ExtrapolationWarning) for message in found]
     return forecast, messages
 
 
 class CollapseForecaster(BaseEstimator):
     """Forecast granular column collapses with a learned one-step map.
 
-    ``fit`` takes *configurations* (trajectories, or aspect ratios that the bundled
-    solver simulates), collects their site rows at the framework's ``dx`` and ``dt``
+    ``fit`` takes *configurations* (trajectories, or aspect ratios or
+    :class:`~skgranular.PhysicalColumn` columns in metres, which the bundled solver
+    simulates), collects their site rows at the framework's ``dx`` and ``dt``
     and fits a clone of the pipeline; ``predict`` rolls the learned map out from
     each new configuration's initial column; ``score`` is minus the RMSE of eq. 18,
     so :class:`~sklearn.model_selection.GridSearchCV` tunes epsilon, the number of
@@ -150,6 +160,12 @@ class CollapseForecaster(BaseEstimator):
         training trajectories came to rest) holds its deposit at rest from then on
         instead of predicting states the model never saw; the trajectory's
         ``settings["held_from"]`` says from when.
+    extrapolation_share : float or None, default=0.1
+        Warn (:class:`~skgranular.extrapolation.ExtrapolationWarning`) when a forecast
+        leaves the training range: always when the column's scaled width is outside the
+        training columns', and when more than this share of the stencil states the
+        rollout visited are novel (see :mod:`skgranular.extrapolation`).  ``None``
+        checks nothing.
 
     Attributes
     ----------
@@ -168,6 +184,9 @@ class CollapseForecaster(BaseEstimator):
         Number of site rows collected.
     n_features_in_ : int
         Width of the site rows.
+    training_range_ : TrainingRange or None
+        The training columns' widths and a sample of their stencil states
+        (configurations mode), against which forecasts are checked.
 
     See Also
     --------
@@ -206,6 +225,7 @@ class CollapseForecaster(BaseEstimator):
         max_speed: float = 5.0,
         extra_guards: Sequence[Callable] | None = None,
         hold_after_rest: bool = True,
+        extrapolation_share: float | None = 0.1,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -219,6 +239,7 @@ class CollapseForecaster(BaseEstimator):
         self.max_speed = max_speed
         self.extra_guards = extra_guards
         self.hold_after_rest = hold_after_rest
+        self.extrapolation_share = extrapolation_share
 
     def _check_params(self) -> None:
         check_choice("on_failure", self.on_failure, ("raise", "flag"))
@@ -228,6 +249,13 @@ class CollapseForecaster(BaseEstimator):
         if self.t_end is not None:
             check_real(self.t_end, "t_end")
         check_choice("hold_after_rest", self.hold_after_rest, (True, False))
+        if self.extrapolation_share is not None:
+            check_real(self.extrapolation_share, "extrapolation_share", include_min=True)
+            if self.extrapolation_share > 1.0:
+                raise ValueError(
+                    "extrapolation_share must be in [0, 1] or None, got "
+                    f"{self.extrapolation_share!r}."
+                )
         for k, guard in enumerate(self.extra_guards or ()):
             if not callable(guard):
                 raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
@@ -254,7 +282,7 @@ class CollapseForecaster(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
             Configurations to learn from; aspect ratios are simulated with the
             bundled solver.  With ``y`` (row mode), site rows as made by ``collect``.
         y : array-like of shape (n_rows, 2), default=None
@@ -273,6 +301,7 @@ class CollapseForecaster(BaseEstimator):
             self.n_training_rows_ = len(y)
             self.t_end_ = float(self.t_end) if self.t_end is not None else COLLAPSE_TIME
             self.rest_time_ = None
+            self.training_range_ = None
         else:
             trajs = self._references(check_configurations(X), pipe)
             rows, targets, _ = framework_of(pipe).collect(trajs)
@@ -280,6 +309,7 @@ class CollapseForecaster(BaseEstimator):
             self.fit_mode_ = "configurations"
             self.training_trajectories_ = trajs
             self.n_training_rows_ = int(rows.shape[0])
+            self.training_range_ = training_range(pipe, trajs, rows)
             rests = [t.t_rest for t in trajs]
             self.rest_time_ = None if None in rests else float(max(rests))
             if self.t_end is not None:
@@ -314,7 +344,7 @@ class CollapseForecaster(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
             Each rollout starts from the configuration's initial column sampled
             at the framework's ``dx`` (a trajectory's first profile).  In row mode,
             site rows.
@@ -350,14 +380,16 @@ class CollapseForecaster(BaseEstimator):
                 on_failure=on_failure,
                 index=k,
                 rest_time=rest_time,
+                known=getattr(self, "training_range_", None),
+                share=self.extrapolation_share,
             )
             for k, c in enumerate(configs)
         )
         # warnings raised in joblib's worker processes never reach this one: they travel
         # back with the results and are raised here, so filters apply as with n_jobs=1
         for _, messages in done:
-            for message in messages:
-                warnings.warn(message, RolloutWarning, stacklevel=2)
+            for message, category in messages:
+                warnings.warn(message, category, stacklevel=2)
         return [forecast for forecast, _ in done]
 
     def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
@@ -365,7 +397,7 @@ class CollapseForecaster(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
         on_failure : {"raise", "flag"}, optional
             Overrides the forecaster's ``on_failure`` for this call.
 
@@ -409,7 +441,7 @@ class CollapseForecaster(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
         y : array-like, default=None
             Targets of site rows (row mode); unused for configurations.
 

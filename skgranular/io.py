@@ -59,6 +59,7 @@ from ._profile_files import (
     read_npz_profiles,
     trajectory_file,
 )
+from ._validation import check_choice
 from .scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -311,7 +312,11 @@ def load_profiles(
 
 
 def save_profiles(
-    trajectory: CollapseTrajectory, path: str | os.PathLike, *, overwrite: bool = False
+    trajectory: CollapseTrajectory,
+    path: str | os.PathLike,
+    *,
+    overwrite: bool = False,
+    units: str = "scaled",
 ) -> None:
     """Write a trajectory's profiles as a long-format CSV (``t,x,h,u``) or, for a
     ``.npz`` path, losslessly with :meth:`CollapseTrajectory.save`.
@@ -330,11 +335,19 @@ def save_profiles(
     overwrite : bool, default=False
         Whether to replace an existing file at ``path``; without it an existing file
         is an error.
+    units : {"scaled", "physical"}, default="scaled"
+        For a CSV: the scaled units of eq. 3, or seconds, metres and metres per second
+        through the trajectory's :class:`~skgranular.PhysicalColumn` (a trajectory
+        simulated or forecast from one records it); the second line then names the
+        column, and ``load_profiles(path, h0=..., internal_friction_angle=...,
+        basal_friction_angle=...)`` with its values reads the file back.  An ``.npz``
+        is always the scaled trajectory, which keeps its column.
 
     Raises
     ------
     ValueError
-        When ``path`` ends in neither ``.csv`` nor ``.npz``.
+        When ``path`` ends in neither ``.csv`` nor ``.npz``, or ``units="physical"``
+        for a trajectory that records no physical column.
     FileExistsError
         When ``path`` exists and ``overwrite`` is False.
 
@@ -354,6 +367,7 @@ def save_profiles(
     '# end: 775 rows'
     """
     path = os.fsdecode(path)
+    check_choice("units", units, ("scaled", "physical"))
     ext = os.path.splitext(path)[1].lower()
     if ext == ".npz":
         trajectory.save(path, overwrite=overwrite)
@@ -362,16 +376,16 @@ def save_profiles(
         raise ValueError(f"path must end in .csv or .npz (in any case), got {path!r}.")
     from . import __version__
 
+    view, note = trajectory, ""
+    if units == "physical":
+        view = trajectory.to_physical()
+        note = f"; t in s, x in m, h in m, u in m/s; {view.column}"
     n_t, n_x = trajectory.h.shape
     table = np.column_stack(
-        (
-            np.repeat(trajectory.t, n_x),
-            np.tile(trajectory.x, n_t),
-            trajectory.h.ravel(),
-            trajectory.u.ravel(),
-        )
+        (np.repeat(view.t, n_x), np.tile(view.x, n_t), view.h.ravel(), view.u.ravel())
     )
+    marker = f"{CSV_MARKER} {__version__}{note}; a complete file ends with an end line"
     with atomic_path(path, overwrite) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(f"t,x,h,u\n{CSV_MARKER} {__version__}; a complete file ends with an end line\n")
+        fh.write(f"t,x,h,u\n{marker}\n")
         np.savetxt(fh, table, delimiter=",", fmt="%.17g")
         fh.write(f"# end: {table.shape[0]} rows\n")

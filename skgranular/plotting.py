@@ -22,11 +22,14 @@ def plot_profiles(
 
     Parameters
     ----------
-    trajectories : CollapseTrajectory or sequence of them
-        Drawn with one line style each (solid, dashed, dotted, ...).
+    trajectories : CollapseTrajectory, PhysicalTrajectory or sequence of them
+        Drawn with one line style each (solid, dashed, dotted, ...).  Physical
+        trajectories (:meth:`CollapseTrajectory.to_physical`) are drawn in metres
+        and labelled in seconds; do not mix them with scaled ones.
     times : sequence of float, optional
-        Times to draw, each at the nearest output time; by default the first
-        output, three in between and the last output of the first trajectory.
+        Times to draw, each at the nearest output time, in the trajectories' units;
+        by default the first output, three in between and the last output of the
+        first trajectory.
     labels : sequence of str, optional
         One label per trajectory for the legend.
     ax : matplotlib Axes, optional
@@ -48,11 +51,21 @@ def plot_profiles(
     """
     import matplotlib.pyplot as plt
 
-    if isinstance(trajectories, CollapseTrajectory):
+    from .physical import PhysicalTrajectory
+
+    if isinstance(trajectories, (CollapseTrajectory, PhysicalTrajectory)):
         trajectories = [trajectories]
     trajectories = list(trajectories)
     if not trajectories:
         raise ValueError("trajectories must hold at least one trajectory, got none.")
+    physical = {isinstance(traj, PhysicalTrajectory) for traj in trajectories}
+    if len(physical) > 1:
+        raise ValueError(
+            "trajectories mixes physical and scaled trajectories; convert them all with "
+            "to_physical() or draw them on separate axes."
+        )
+    physical = physical.pop()
+    time_unit = " s" if physical else ""
     if labels is not None and len(labels) != len(trajectories):
         raise ValueError(
             f"labels must have one entry per trajectory ({len(trajectories)}), got {len(labels)}."
@@ -67,7 +80,7 @@ def plot_profiles(
     for k, traj in enumerate(trajectories):
         for j, time in enumerate(times):
             n = int(np.argmin(np.abs(traj.t - time)))
-            label = f"t = {traj.t[n]:.3g}"
+            label = f"t = {traj.t[n]:.3g}{time_unit}"
             if labels is not None:
                 label = f"{labels[k]}, {label}"
             ax.plot(
@@ -77,8 +90,8 @@ def plot_profiles(
                 color=colours[j % len(colours)],
                 label=label,
             )
-    ax.set_xlabel("x (scaled)")
-    ax.set_ylabel("h (scaled)")
+    ax.set_xlabel("x (m)" if physical else "x (scaled)")
+    ax.set_ylabel("h (m)" if physical else "h (scaled)")
     ax.legend(fontsize="small", ncol=2)
     return ax
 

@@ -20,6 +20,8 @@ from .configurations import configuration_label
 from .frameworks.base import StencilFramework, points_on
 from .frameworks.state import FrameworkState, PredictionCache
 from .guards import DEFAULT_GUARDS, GuardLimits, RolloutStep
+from .physical import SETTINGS_KEY as PHYSICAL_KEY
+from .physical import PhysicalColumn
 from .regressor import MultiquadricRBFRegressor
 from .scaling import column_width_from_aspect_ratio
 from .trajectory import CollapseTrajectory
@@ -141,9 +143,21 @@ def _start(framework: StencilFramework, config):
     if isinstance(config, CollapseTrajectory):
         state = framework.initial_state(trajectory=config)
         return state, config.column_width, config.aspect_ratio, config.x[-1] + 0.5 * config.dx
-    width = column_width_from_aspect_ratio(config)
+    if isinstance(config, PhysicalColumn):
+        width, aspect = config.column_width, config.aspect_ratio
+    else:
+        width, aspect = column_width_from_aspect_ratio(config), config
     domain = framework.default_domain_length(width)
-    return framework.initial_state(width, domain_length=domain), width, config, domain
+    return framework.initial_state(width, domain_length=domain), width, aspect, domain
+
+
+def _column_record(config) -> dict:
+    """The physical column a forecast of ``config`` records, if the configuration has one."""
+    if isinstance(config, PhysicalColumn):
+        return {PHYSICAL_KEY: config.to_dict()}
+    if isinstance(config, CollapseTrajectory) and PHYSICAL_KEY in config.settings:
+        return {PHYSICAL_KEY: dict(config.settings[PHYSICAL_KEY])}
+    return {}
 
 
 def roll_out(
@@ -163,9 +177,11 @@ def roll_out(
     ----------
     pipe : Pipeline
         Fitted; its first step is the framework.
-    config : CollapseTrajectory or float
-        A trajectory (the rollout starts from its first profile, on its domain)
-        or an aspect ratio (a column at rest, on the framework's default domain).
+    config : CollapseTrajectory, PhysicalColumn or float
+        A trajectory (the rollout starts from its first profile, on its domain),
+        or a physical column or an aspect ratio (a column at rest, on the
+        framework's default domain).  A physical column is recorded in the
+        forecast's settings, so ``forecast.to_physical()`` works.
     t_end : float
         End time.
     limits : GuardLimits, optional
@@ -267,6 +283,7 @@ def roll_out(
         "rollout_failed_step": failed_step,
         "radius": framework.stencil_radius(),
         "held_from": None if held_from is None else float(held_from),
+        **_column_record(config),
     }
     sl = slice(0, n_done + 1)
     material = {}

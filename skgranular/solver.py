@@ -52,6 +52,8 @@ from ._limits import (
 from ._resample import column_profile
 from ._validation import check_exactly_one, check_positive
 from .defaults import COLLAPSE_TIME, default_domain_length
+from .physical import SETTINGS_KEY as PHYSICAL_KEY
+from .physical import PhysicalColumn
 from .scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -296,6 +298,7 @@ def simulate_collapse(
     aspect_ratio: float | None = None,
     *,
     column_width: float | None = None,
+    column: PhysicalColumn | None = None,
     dx: float = 0.005,
     t_end: float | None = None,
     output_interval: float = 0.005,
@@ -303,8 +306,8 @@ def simulate_collapse(
     cfl: float = 0.45,
     domain_length: float | None = None,
     n_material_points: int = 101,
-    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
-    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+    internal_friction_angle: float | None = None,
+    basal_friction_angle: float | None = None,
     max_time: float = 20.0,
     engine: str = "compiled",
 ) -> CollapseTrajectory:
@@ -318,9 +321,13 @@ def simulate_collapse(
     aspect_ratio : float, optional
         Initial aspect ratio ``A = h0 / l0``, mapped to the scaled width
         ``L = tan(delta) / (K A)`` (see :mod:`skgranular.scaling`).  Give exactly
-        one of ``aspect_ratio`` and ``column_width``.
+        one of ``aspect_ratio``, ``column_width`` and ``column``.
     column_width : float, optional
         Initial width L of the column in scaled units.
+    column : PhysicalColumn, optional
+        A column in metres with its own friction angles: the run is that of its
+        scaled width, and the trajectory records the column, so that
+        ``traj.to_physical()`` gives it in metres and seconds.
     dx : float, default=0.005
         Cell size in scaled units.  The column must span at least 8 cells.
     t_end : float, optional
@@ -339,9 +346,9 @@ def simulate_collapse(
     n_material_points : int, default=101
         Material points seeded uniformly across the initial column (wall and edge
         included) and tracked with the flow.
-    internal_friction_angle, basal_friction_angle : float, default=27.4, 22.0
-        Friction angles in degrees, used only to relate ``aspect_ratio`` and
-        ``column_width``.
+    internal_friction_angle, basal_friction_angle : float, optional
+        Friction angles in degrees (default 27.4 and 22.0), used only to relate
+        ``aspect_ratio`` and ``column_width``; a ``column`` carries its own.
     max_time : float, default=20.0
         With ``t_end=None``, give up (``RuntimeError``) if the deposit has not
         come to rest by this time.
@@ -370,8 +377,28 @@ def simulate_collapse(
     >>> bool(abs(traj.mass()[-1] / traj.mass()[0] - 1) < 1e-12)
     True
     """
-    check_exactly_one(aspect_ratio=aspect_ratio, column_width=column_width)
-    if aspect_ratio is not None:
+    check_exactly_one(aspect_ratio=aspect_ratio, column_width=column_width, column=column)
+    if column is not None:
+        if not isinstance(column, PhysicalColumn):
+            raise TypeError(f"column must be a PhysicalColumn, got {type(column).__name__}.")
+        for name, value in (
+            ("internal_friction_angle", internal_friction_angle),
+            ("basal_friction_angle", basal_friction_angle),
+        ):
+            if value is not None:
+                raise ValueError(
+                    f"{name}={value!r} was given with a column, which has its own "
+                    f"{name}={getattr(column, name)!r}: give the angles on the column."
+                )
+        internal_friction_angle = column.internal_friction_angle
+        basal_friction_angle = column.basal_friction_angle
+    if internal_friction_angle is None:
+        internal_friction_angle = DEFAULT_INTERNAL_FRICTION_ANGLE
+    if basal_friction_angle is None:
+        basal_friction_angle = DEFAULT_BASAL_FRICTION_ANGLE
+    if column is not None:
+        aspect_ratio, column_width = column.aspect_ratio, column.column_width
+    elif aspect_ratio is not None:
         aspect_ratio = check_positive("aspect_ratio", aspect_ratio)
         column_width = column_width_from_aspect_ratio(
             aspect_ratio, internal_friction_angle, basal_friction_angle
@@ -429,4 +456,6 @@ def simulate_collapse(
     settings = _settings(
         dx, cfl, friction, output_interval, t_end, n_cells, n_material_points, run, engine, **angles
     )
+    if column is not None:
+        settings[PHYSICAL_KEY] = column.to_dict()
     return _trajectory(x, t, h, u, column_width, aspect_ratio, settings, t_rest, n_material_points)

@@ -267,6 +267,39 @@ class CollapseTrajectory:
         last = np.where(wet.any(axis=1), self.x.size - 1 - np.argmax(wet[:, ::-1], axis=1), -1)
         return np.where(last >= 0, self.x[np.maximum(last, 0)] + 0.5 * self.dx, 0.0)
 
+    def to_physical(self, column=None):
+        """This trajectory in metres, seconds and metres per second (eq. 3).
+
+        Parameters
+        ----------
+        column : PhysicalColumn, optional
+            The column whose scales apply; by default the one the trajectory records
+            (``settings["physical_column"]``: trajectories simulated or forecast from a
+            :class:`~skgranular.PhysicalColumn` record theirs).
+
+        Returns
+        -------
+        PhysicalTrajectory
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
+        >>> column = PhysicalColumn.from_scaled(0.5, height=0.1)
+        >>> round(traj.to_physical(column).runout_distance(), 3)
+        0.387
+        """
+        from .physical import PhysicalTrajectory, physical_column_of
+
+        if column is None:
+            column = physical_column_of(self)
+            if column is None:
+                raise ValueError(
+                    "this trajectory records no physical column: pass column=PhysicalColumn(...)"
+                    " to say which column's scales apply."
+                )
+        return PhysicalTrajectory(self, column)
+
     def at_time(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         """Profiles ``(h, u)`` at the output time nearest to ``time``."""
         n = int(np.argmin(np.abs(self.t - time)))

@@ -10,7 +10,6 @@ from skgranular import (
     CollapseForecaster,
     CollapseTrajectory,
     EulerianStencilTransformer,
-    RolloutWarning,
 )
 from skgranular.cli import main
 
@@ -63,10 +62,13 @@ def test_forecast_that_fails_its_guards_exits_3(tmp_path, capsys):
     joblib.dump(CollapseForecaster(pipe, t_end=0.5), model)
     fc = tmp_path / "f.npz"
     cmd = "forecast --model {model} --aspect-ratio 1.0 --on-failure flag --output {fc}"
-    with pytest.warns(RolloutWarning, match="mass drifted"):
-        assert run(cmd, model=model, fc=fc) == 3
+    assert run(cmd, model=model, fc=fc) == 3
     assert CollapseTrajectory.load(fc).settings["rollout_failed_step"] == 3
-    assert "status: mass drifted" in capsys.readouterr().out
+    captured = capsys.readouterr()
+    assert "status: mass drifted" in captured.out
+    # the warning is one line of the command's own, not a Python warning with a source line
+    assert "skgranular forecast: warning: rollout of configuration 0" in captured.err
+    assert "RolloutWarning" not in captured.err
 
 
 @pytest.mark.parametrize(

@@ -200,7 +200,11 @@ def test_flagged_rollout_returns_the_good_steps_and_scores_the_failure_penalty()
         ([1.0, float("nan")], ValueError, r"X\[1\] must be a positive finite aspect ratio"),
         ([], ValueError, "at least one configuration"),
         ("1.0", TypeError, "X must be a list"),
-        ([1.0, "a"], TypeError, r"X\[1\] must be a CollapseTrajectory or an aspect ratio"),
+        (
+            [1.0, "a"],
+            TypeError,
+            r"X\[1\] must be a CollapseTrajectory, a PhysicalColumn or an aspect ratio",
+        ),
         (np.ones((3, 2)), ValueError, "requires y to be passed"),
     ],
 )

@@ -200,6 +200,16 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
     def _wet_sites(self, rows: np.ndarray) -> np.ndarray:
         return rows[:, self.height_columns()].max(axis=1) > self.dry_depth
 
+    def visited_rows(self, trajectory: CollapseTrajectory) -> np.ndarray:
+        """Site rows of a trajectory's wet sites, as :meth:`collect` makes them but with
+        no targets and nothing refitted (``collect`` chooses ``radius="auto"`` anew):
+        the stencil states a rollout visited, for :mod:`skgranular.extrapolation`."""
+        self._check_params()
+        if trajectory.n_times < 2:
+            return np.empty((0, len(self.site_columns())))
+        rows, _ = self._collect_one(trajectory)
+        return rows[self._wet_sites(rows)]
+
     def site_predictions(
         self, predictor, rows: np.ndarray, cache: PredictionCache | None = None
     ) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,83 @@
+"""Know when it is guessing: forecasts outside the training range are named."""
+
+import warnings
+
+import joblib
+import numpy as np
+import pytest
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import CollapseForecaster, EulerianStencilTransformer, MultiquadricRBFRegressor
+from skgranular.extrapolation import NOVELTY_QUANTILE, ExtrapolationWarning, TrainingRange
+
+
+def small(**kwargs):
+    pipe = make_pipeline(
+        EulerianStencilTransformer(dx=0.04, dt=0.02),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=3, n_centers=300, alpha=1e-3, random_state=0),
+    )
+    return CollapseForecaster(pipe, solver_dx=0.02, on_failure="flag", **kwargs)
+
+
+@pytest.fixture(scope="module")
+def forecaster():
+    return small().fit([0.5, 1.5])
+
+
+def extrapolation_warnings(forecaster, X, **kwargs):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecaster.predict(X, **kwargs)
+    return [str(w.message) for w in caught if issubclass(w.category, ExtrapolationWarning)]
+
+
+def test_novel_share_counts_states_beyond_the_training_quantile():
+    rng = np.random.default_rng(1)
+    known = TrainingRange.from_rows(np.array([0.5, 1.0]), rng.normal(size=(8000, 4)))
+    # states drawn like the training states are novel at the rate the quantile sets
+    share = known.novel_share(rng.normal(size=(20_000, 4)))
+    expected = 1 - NOVELTY_QUANTILE
+    assert abs(share - expected) < 5 * np.sqrt(expected * (1 - expected) / 20_000) + 0.005
+    assert known.novel_share(rng.normal(size=(100, 4)) + 10.0) == 1.0
+    assert known.novel_share(np.empty((0, 4))) == 0.0
+
+
+def test_the_configuration_range_is_the_training_widths():
+    known = TrainingRange.from_rows(np.array([0.4, 0.2, 0.8]), np.zeros((10, 2)))
+    assert known.configuration_problem(0.2) is None and known.configuration_problem(0.8) is None
+    assert "L in [0.2, 0.8]" in known.configuration_problem(0.19)
+    assert "L in [0.2, 0.8]" in known.configuration_problem(0.81)
+
+
+def test_inside_the_range_no_word_outside_a_warning_naming_it(forecaster):
+    assert not any("extrapolates" in m for m in extrapolation_warnings(forecaster, [1.0]))
+    messages = extrapolation_warnings(forecaster, [3.0])
+    assert any("A=3 extrapolates" in m and "A in [0.5, 1.5]" in m for m in messages)
+
+
+def test_state_share_threshold_and_none(forecaster):
+    # a share of 0 flags any novel state at all; a share of 1 never flags states
+    strict = small(extrapolation_share=0.0).fit([0.5, 1.5])
+    assert any("left the training data" in m for m in extrapolation_warnings(strict, [1.0]))
+    lax = small(extrapolation_share=1.0).fit([0.5, 1.5])
+    assert not any("left the training data" in m for m in extrapolation_warnings(lax, [3.0]))
+    quiet = small(extrapolation_share=None).fit([0.5, 1.5])
+    assert extrapolation_warnings(quiet, [3.0]) == []
+
+
+@pytest.mark.parametrize("share", [-0.1, 1.5, float("nan"), "a"])
+def test_bad_share_is_named(share):
+    with pytest.raises((ValueError, TypeError), match="extrapolation_share"):
+        small(extrapolation_share=share).fit([0.5, 1.5])
+
+
+def test_warnings_survive_a_model_file_and_worker_processes(forecaster, tmp_path):
+    here = extrapolation_warnings(forecaster, [3.0])  # builds the search tree here
+    joblib.dump(forecaster, tmp_path / "m.joblib")
+    loaded = joblib.load(tmp_path / "m.joblib")
+    assert loaded.training_range_._tree is None  # the file keeps the sample, not the tree
+    assert extrapolation_warnings(loaded, [3.0]) == here
+    loaded.set_params(n_jobs=2)
+    assert extrapolation_warnings(loaded, [3.0, 1.0]) == here
