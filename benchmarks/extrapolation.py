@@ -26,7 +26,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.quick:
         pipe = rbf_pipeline(dx=0.04, dt=0.02, n_centers=1000)
-        forecaster = CollapseForecaster(pipe, solver_dx=0.02, on_failure="flag")
+        forecaster = CollapseForecaster(pipe, solver_dx=0.01, on_failure="flag")
     else:
         forecaster = CollapseForecaster(on_failure="flag")
     forecaster.fit([0.5, 1.5])

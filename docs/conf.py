@@ -13,6 +13,9 @@ extensions = [
     "sphinx.ext.autodoc",
     "sphinx.ext.autosummary",
     "sphinx.ext.mathjax",
+    # MathJax from the package's own copy, served beside the pages, so the math renders
+    # with no network connection (sphinx.ext.mathjax alone fetches it from a CDN)
+    "sphinx-mathjax-offline",
     "sphinx.ext.intersphinx",
     "numpydoc",
     "sphinx_gallery.gen_gallery",

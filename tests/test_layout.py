@@ -10,7 +10,8 @@ import skgranular
 from skgranular.cli import _parser
 from skgranular.frameworks import FRAMEWORKS
 
-API = Path(__file__).resolve().parents[1] / "docs" / "api.rst"
+ROOT = Path(__file__).resolve().parents[1]
+API = ROOT / "docs" / "api.rst"
 DOCUMENTED_MODULES = [
     "configurations",
     "defaults",
@@ -59,3 +60,12 @@ def test_cli_framework_choices_are_the_registry():
     fit = next(a for a in parser._subparsers._actions if a.dest == "command").choices["fit"]
     choices = next(a for a in fit._actions if a.dest == "framework").choices
     assert sorted(choices) == sorted(FRAMEWORKS)
+
+
+def test_docs_math_renders_offline():
+    """The docs serve their own MathJax (sphinx-mathjax-offline) instead of a CDN's, so the
+    math of the user guide renders with no network connection."""
+    conf = (ROOT / "docs" / "conf.py").read_text()
+    assert '"sphinx-mathjax-offline"' in conf
+    assert "mathjax_path" not in conf or "http" not in conf.split("mathjax_path", 1)[1][:200]
+    assert "sphinx-mathjax-offline" in (ROOT / "pyproject.toml").read_text()
