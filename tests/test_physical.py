@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from sklearn.pipeline import make_pipeline
 
 from skgranular import (
@@ -204,3 +206,57 @@ def test_cli_bad_physical_columns_are_one_line_exit_2(extra, message, capsys):
     assert main(["simulate", *extra, "--dx", "0.02"]) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_data_reader_scales_as_the_physical_column_does():
+    # two implementations of eq. 3: the readers' scale_to_model and PhysicalColumn
+    from skgranular.io import scale_to_model
+
+    one = np.ones(1)
+    out = scale_to_model(t=one, x=one, h=one, u=one, h0=0.2, internal_friction_angle=32,
+                         basal_friction_angle=24, g=9.81)  # fmt: skip
+    assert out["t"][0] == pytest.approx(1 / SAND.time_scale, rel=1e-14)
+    assert out["x"][0] == pytest.approx(1 / SAND.length_scale, rel=1e-14)
+    assert out["h"][0] == pytest.approx(1 / SAND.height, rel=1e-14)
+    assert out["u"][0] == pytest.approx(1 / SAND.velocity_scale, rel=1e-14)
+
+
+finite = {"allow_nan": False, "allow_infinity": False}
+
+
+@given(
+    height=st.floats(1e-3, 1e3, **finite),
+    width=st.floats(1e-3, 1e3, **finite),
+    phi=st.floats(0.5, 89.5, **finite),
+    fraction=st.floats(0.01, 0.99, **finite),
+    g=st.floats(0.1, 100, **finite),
+)
+@settings(max_examples=200, deadline=None)
+def test_any_valid_column_round_trips(height, width, phi, fraction, g):
+    column = PhysicalColumn(height, width, phi, phi * fraction, g)
+    assert PhysicalColumn.from_dict(column.to_dict()) == column
+    back = PhysicalColumn.from_scaled(column.column_width, height, phi, phi * fraction, g)
+    assert back.width == pytest.approx(width, rel=1e-12)
+    assert column.velocity_scale == pytest.approx(column.length_scale / column.time_scale, 1e-12)
+
+
+@given(
+    name=st.sampled_from(
+        ["height", "width", "internal_friction_angle", "basal_friction_angle", "g"]
+    ),  # fmt: skip
+    value=st.one_of(
+        st.floats(max_value=0.0),
+        st.just(float("nan")),
+        st.just(float("inf")),
+        st.floats(min_value=90.0, allow_infinity=False),
+    ),
+)
+@settings(max_examples=200, deadline=None)
+def test_any_bad_value_names_its_argument(name, value):
+    args = {"height": 0.2, "width": 0.1, "internal_friction_angle": 32,
+            "basal_friction_angle": 24, "g": 9.81}  # fmt: skip
+    args[name] = value
+    if name in ("height", "width", "g") and value >= 90.0:
+        return  # large sizes and g are fine
+    with pytest.raises(ValueError, match=name):
+        PhysicalColumn(**args)

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from skgranular import (
+    CollapseTrajectory,
     aspect_ratio_from_width,
     column_width_from_aspect_ratio,
     earth_pressure_coefficient,
@@ -78,3 +79,18 @@ def test_quantities_name_bad_arguments():
         front_positions(traj, threshold=-1)
     with pytest.raises(ValueError, match="tolerance must be finite"):
         stopping_time(traj, tolerance=float("nan"))
+
+
+def test_stopping_time_is_the_first_profile_of_the_final_rest():
+    # moving at the first three outputs, at rest from the fourth (index 3) on; a dry
+    # sample's speed does not count, nor does a speed at the tolerance itself
+    t = np.arange(6) * 0.5
+    x = np.array([0.25, 0.75, 1.25])
+    h = np.tile([1.0, 0.5, 0.0], (6, 1))
+    u = np.zeros((6, 3))
+    u[:3, 1] = [0.3, 0.2, 0.1]
+    u[3:, 1] = 1e-3
+    u[:, 2] = 5.0  # dry: ignored
+    traj = CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0)
+    assert stopping_time(traj) == 1.5
+    assert stopping_time(traj, tolerance=0.5) == 0.0
