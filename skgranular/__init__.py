@@ -1,5 +1,6 @@
 """skgranular: data-driven modelling of granular column collapse, the scikit-learn way."""
 
+from .dem import load_dem_collapses, particles_to_profiles
 from .forecaster import CollapseForecaster
 from .frameworks import (
     ConservativeStencilTransformer,
@@ -40,8 +41,10 @@ __all__ = [
     "column_width_from_aspect_ratio",
     "earth_pressure_coefficient",
     "front_position_exact",
+    "load_dem_collapses",
     "load_profiles",
     "material_point_positions",
+    "particles_to_profiles",
     "sample_profiles",
     "simulate_collapse",
     "simulate_flow",

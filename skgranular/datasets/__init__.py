@@ -1,0 +1,1 @@
+"""Datasets shipped with skgranular: ``dem/``, 2D DEM column collapses (:mod:`skgranular.dem`)."""
