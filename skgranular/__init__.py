@@ -1,6 +1,7 @@
 """skgranular: data-driven modelling of granular column collapse, the scikit-learn way."""
 
 from .dem import load_dem_collapses, particles_to_profiles
+from .denoise import smooth_profiles
 from .forecaster import CollapseForecaster
 from .frameworks import (
     ConservativeStencilTransformer,
@@ -48,4 +49,5 @@ __all__ = [
     "sample_profiles",
     "simulate_collapse",
     "simulate_flow",
+    "smooth_profiles",
 ]

@@ -254,7 +254,9 @@ def load_dem_collapses(
     scales of eq. 3 (``"length_m"``, ``"time_s"``, ``"velocity_m_s"``: metres, seconds
     and metres per second per scaled unit); when ``basal_friction_angle <
     internal_friction_angle`` it also records its :class:`~skgranular.PhysicalColumn`,
-    so ``traj.to_physical()`` gives the profiles back in metres and seconds.
+    so ``traj.to_physical()`` gives the profiles back in metres and seconds.  Every run
+    ended once its discs were at rest (``benchmarks/dem/README.md``), so ``t_rest`` is
+    the last output time.
 
     Parameters
     ----------
@@ -325,5 +327,6 @@ def load_dem_collapses(
                 h0, record["l0"], internal_friction_angle, basal_friction_angle, g
             )
             traj.settings[SETTINGS_KEY] = column.to_dict()
+        traj.t_rest = float(traj.t[-1])  # every run ended once its discs were at rest
         out.append(traj)
     return out

@@ -33,6 +33,9 @@ from .trajectory import CollapseTrajectory
 __all__ = ["CollapseForecaster", "rbf_pipeline"]
 
 _D = PIPELINE_DEFAULTS
+#: Parameters added since the first model format, with the defaults that model files
+#: written before them load with.
+_ADDED_PARAMETERS = {"extrapolation_share": 0.1}
 
 
 def rbf_pipeline(
@@ -240,6 +243,13 @@ class CollapseForecaster(BaseEstimator):
         self.extra_guards = extra_guards
         self.hold_after_rest = hold_after_rest
         self.extrapolation_share = extrapolation_share
+
+    def __setstate__(self, state: dict) -> None:
+        # a model file written before a parameter existed loads with its default, so
+        # get_params, clone and predict work on it (it predicts as it did)
+        for name, default in _ADDED_PARAMETERS.items():
+            state.setdefault(name, default)
+        super().__setstate__(state)
 
     def _check_params(self) -> None:
         check_choice("on_failure", self.on_failure, ("raise", "flag"))

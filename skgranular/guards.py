@@ -138,9 +138,16 @@ def speed_growth(step: RolloutStep) -> str | None:
     return None
 
 
+#: Heights up to this fraction of the initial maximum are round-off, not material (a
+#: remap onto cells that are not whole multiples of the data's leaves about 1e-15).
+ROUND_OFF_HEIGHT = 1e-12
+
+
 def domain_end(step: RolloutStep) -> str | None:
-    """Material at the last fixed point, or a material point beyond it."""
-    if step.state.x[-1] > step.grid[-1] or step.profiles[0][-1] > 0.0:
+    """Material at the last fixed point (more than :data:`ROUND_OFF_HEIGHT` of the initial
+    maximum height), or a material point beyond it."""
+    end_height = step.profiles[0][-1]
+    if step.state.x[-1] > step.grid[-1] or end_height > ROUND_OFF_HEIGHT * step.initial_max_height:
         return "material reached the end of the domain"
     return None
 

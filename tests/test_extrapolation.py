@@ -81,3 +81,15 @@ def test_warnings_survive_a_model_file_and_worker_processes(forecaster, tmp_path
     assert extrapolation_warnings(loaded, [3.0]) == here
     loaded.set_params(n_jobs=2)
     assert extrapolation_warnings(loaded, [3.0, 1.0]) == here
+
+
+def test_a_model_file_from_before_the_parameter_loads_with_its_default(forecaster, tmp_path):
+    import copy
+
+    old = copy.deepcopy(forecaster)
+    del old.__dict__["extrapolation_share"], old.__dict__["training_range_"]
+    joblib.dump(old, tmp_path / "old.joblib")
+    loaded = joblib.load(tmp_path / "old.joblib")
+    assert loaded.get_params()["extrapolation_share"] == 0.1
+    [forecast] = loaded.predict([1.0])  # no training range recorded: nothing to check
+    np.testing.assert_array_equal(forecast.h, forecaster.predict([1.0])[0].h)
