@@ -183,6 +183,10 @@ def read_meta(path: str, raw: np.ndarray) -> dict:
         meta = json.loads(text.decode("utf-8") if isinstance(text, bytes) else text)
     except ValueError as exc:  # also UnicodeDecodeError
         raise ValueError(f"{path!r}: its metadata is not valid JSON ({exc}).") from None
+    except RecursionError:
+        raise ValueError(
+            f"{path!r}: its metadata is JSON nested too deeply to read (damaged or hand-made?)."
+        ) from None
     if not isinstance(meta, dict) or meta.get("format") != "skgranular.CollapseTrajectory":
         raise ValueError(
             f"{path!r} is not a skgranular trajectory file: its metadata does not say "

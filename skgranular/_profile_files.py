@@ -6,8 +6,10 @@ interface is :func:`skgranular.io.load_profiles`.
 
 from __future__ import annotations
 
+import json
 import math
 import re
+from collections import Counter
 
 import numpy as np
 
@@ -18,6 +20,10 @@ from .trajectory import CollapseTrajectory
 #: Second line of every CSV written by :func:`save_profiles`.
 CSV_MARKER = "# written by skgranular"
 TRAILER = re.compile(r"# end: (\d+) rows")
+#: What the second line of a CSV in physical units says (``units="physical"``); the
+#: line then records the column as ``column {...}`` (JSON of ``PhysicalColumn.to_dict``).
+PHYSICAL_UNITS = "t in s, x in m, h in m, u in m/s"
+RECORDED_COLUMN = re.compile(r"; column (\{[^{}]*\})")
 
 
 def read_text(path: str) -> str:
@@ -55,7 +61,8 @@ def read_csv(path):
             f"{path!r} is empty; a CSV of profiles starts with a header line naming the "
             "columns t, x and h (and optionally u)."
         )
-    lines = text.split("\n")
+    # CRLF and old Mac CR-only line ends are line ends too
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     header = lines[0].strip()
     names = [n.strip().strip("\"'").lower() for n in header.split(",")]
     for required in ("t", "x", "h"):
@@ -64,7 +71,8 @@ def read_csv(path):
                 f"{path!r}: the CSV header must name columns t, x and h "
                 f"(and optionally u), got {header!r}."
             )
-    twice = sorted({n for n in names if n and names.count(n) > 1})
+    counts = Counter(names)  # names.count in a loop is quadratic in a huge header
+    twice = sorted(n for n, c in counts.items() if n and c > 1)
     if twice:
         raise ValueError(
             f"{path!r}: the header names the column(s) {', '.join(twice)} more than once "
@@ -275,3 +283,43 @@ def grid_size(path, times, profiles, extent, dx, given) -> int:
             "coarser dx."
         )
     return int(math.floor(ratio + 1e-6))
+
+
+def check_recorded_units(path: str, given: dict) -> None:
+    """A CSV that says it is in seconds and metres (written with ``units="physical"``)
+    is read only with ``h0``, and with the height, angles and ``g`` it records: read as
+    scaled, or scaled with another column, it would be silently wrong."""
+    with open(path, encoding="utf-8-sig", errors="replace") as fh:
+        fh.readline()
+        second = fh.readline()
+    if not (second.startswith(CSV_MARKER) and PHYSICAL_UNITS in second):
+        return
+    record = None
+    match = RECORDED_COLUMN.search(second)
+    if match is not None:
+        try:
+            record = json.loads(match.group(1))
+        except ValueError:
+            record = None
+    record = record if isinstance(record, dict) else {}
+    held = {
+        k: v
+        for k, v in record.items()
+        if k in given and isinstance(v, (int, float)) and not isinstance(v, bool)
+    }
+    names = {"height": "h0"}
+    if given["height"] is None:
+        hint = ", ".join(f"{names.get(k, k)}={v!r}" for k, v in held.items())
+        raise ValueError(
+            f"{path!r} is in seconds and metres (its second line says {PHYSICAL_UNITS}), not in "
+            "the model's units: load it with h0, the column height in metres, and the "
+            "column's friction angles and g" + (f" ({hint})." if hint else ".")
+        )
+    for key, value in held.items():
+        if not math.isclose(given[key], value, rel_tol=1e-9):
+            name = names.get(key, key)
+            raise ValueError(
+                f"{name}={given[key]!r} differs from the {name}={value!r} of the column "
+                f"{path!r} records (its second line): scaled with it, the profiles would be "
+                f"wrong; load it with {name}={value!r}."
+            )

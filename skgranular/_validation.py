@@ -10,9 +10,17 @@ import math
 import numbers
 from typing import Any
 
+import numpy as np
 from sklearn.utils import check_scalar
 
-__all__ = ["check_choice", "check_exactly_one", "check_params", "check_positive", "check_real"]
+__all__ = [
+    "check_choice",
+    "check_exactly_one",
+    "check_not_bool",
+    "check_params",
+    "check_positive",
+    "check_real",
+]
 
 
 def check_real(
@@ -23,7 +31,9 @@ def check_real(
     include_min: bool = False,
     integral: bool = False,
 ) -> Any:
-    """A finite real (or integer) above ``min_val`` (or at it, with ``include_min``)."""
+    """A finite real (or integer) above ``min_val`` (or at it, with ``include_min``);
+    not a bool (``check_scalar`` takes ``True`` for the number 1)."""
+    check_not_bool(name, value)
     check_scalar(
         value,
         name,
@@ -42,8 +52,17 @@ def check_params(obj: Any, names: tuple[str, ...], **kwargs: Any) -> None:
         check_real(getattr(obj, name), name, **kwargs)
 
 
+def check_not_bool(name: str, value: Any) -> None:
+    """Refuse a bool or a string where a number is taken: ``True`` would count as 1 and
+    ``"0.2"`` would be converted, silently."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}.")
+
+
 def check_positive(name: str, value: Any) -> float:
-    """A positive finite number, converted to float (for plain-function arguments)."""
+    """A positive finite number, converted to float (for plain-function arguments);
+    bools and strings are refused, not converted."""
+    check_not_bool(name, value)
     try:
         v = float(value)
     except (TypeError, ValueError):

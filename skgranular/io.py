@@ -42,6 +42,7 @@ n_cells``, computed from the spacings before anything is allocated (pass a coars
 
 from __future__ import annotations
 
+import json
 import math
 import numbers
 import os
@@ -52,14 +53,17 @@ from ._atomic import atomic_path
 from ._npz import check_values
 from ._profile_files import (
     CSV_MARKER,
+    PHYSICAL_UNITS,
     check_complete,
     check_coverage,
+    check_recorded_units,
     grid_size,
     read_csv,
     read_npz_profiles,
     trajectory_file,
 )
 from ._validation import check_choice
+from .physical import SETTINGS_KEY as PHYSICAL_KEY
 from .scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -108,12 +112,28 @@ def scale_to_model(
     >>> out["h"].tolist()
     [1.0, 0.5]
     """
+    for name, value in (
+        ("h0", h0),
+        ("internal_friction_angle", internal_friction_angle),
+        ("basal_friction_angle", basal_friction_angle),
+        ("g", g),
+    ):
+        check_number(name, value)
     if not (math.isfinite(h0) and h0 > 0):
         raise ValueError(f"h0 must be a positive finite height, got {h0!r}.")
     if not (math.isfinite(g) and g > 0):
         raise ValueError(f"g must be positive and finite, got {g!r}.")
     k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
     tan_d = math.tan(math.radians(basal_friction_angle))
+    with np.errstate(all="ignore"):
+        scales = (k, tan_d, math.sqrt(g / (h0 * k)) if k > 0 else math.nan, h0 * k, g * h0 * k)
+    if not all(math.isfinite(v) and v > 0 for v in scales):
+        raise ValueError(
+            f"the scales of eq. 3 for h0={h0!r}, internal_friction_angle="
+            f"{internal_friction_angle!r}, basal_friction_angle={basal_friction_angle!r} and "
+            f"g={g!r} are not positive finite numbers (K = {k!r}, tan(delta) = {tan_d!r}): "
+            "the values are beyond what floating point resolves."
+        )
     out = {}
     if t is not None:
         out["t"] = np.asarray(t, dtype=float) * tan_d * math.sqrt(g / (h0 * k))
@@ -124,6 +144,12 @@ def scale_to_model(
     if u is not None:
         out["u"] = np.asarray(u, dtype=float) / math.sqrt(g * h0 * k)
     return out
+
+
+def check_number(name: str, value) -> None:
+    """A real number, not a bool or a string (which would be converted silently)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}.")
 
 
 def load_profiles(
@@ -190,6 +216,16 @@ def load_profiles(
     ([0.0, 0.1], 0.2, (2, 3))
     """
     path = os.fsdecode(path)
+    for name, value in (
+        ("column_width", column_width),
+        ("dx", dx),
+        ("h0", h0),
+        ("internal_friction_angle", internal_friction_angle),
+        ("basal_friction_angle", basal_friction_angle),
+        ("g", g),
+    ):
+        if value is not None or name in ("internal_friction_angle", "basal_friction_angle", "g"):
+            check_number(name, value)
     if not os.path.exists(path):
         raise ValueError(f"path {path!r} does not exist.")
     if not os.path.isfile(path):
@@ -206,6 +242,15 @@ def load_profiles(
             return trajectory_file(path, read, column_width, dx, h0, angles)
     elif ext == ".csv":
         read = read_csv(path)
+        check_recorded_units(
+            path,
+            {
+                "height": h0,
+                "internal_friction_angle": internal_friction_angle,
+                "basal_friction_angle": basal_friction_angle,
+                "g": g,
+            },
+        )
     else:
         raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
     times, profiles = read
@@ -223,6 +268,7 @@ def load_profiles(
                 f"{float(x.min())!r}."
             )
     check_complete(path, times, profiles)
+    given_width = column_width
     units = ""
     if h0 is not None:
         scales = {
@@ -285,6 +331,15 @@ def load_profiles(
                 f"times t={float(times[n])!r} and t={float(times[n + 1])!r} are too close for it."
             )
     U = np.where(H > 0, U, 0.0)
+    if column_width is not None and not (0 < column_width <= n_cells * dx * (1 + 1e-9)):
+        scaled = "" if h0 is None else f", L = {column_width:.6g} in the model's units,"
+        why = (
+            "not positive"
+            if not column_width > 0
+            else f"beyond the data's extent x = {extent:.6g}{units}: a column lies where the "
+            "first profile is sampled"
+        )
+        raise ValueError(f"{path!r}: column_width={given_width!r}{scaled} is {why}.")
     if column_width is None:
         wet = np.flatnonzero(H[0] > 0)
         if wet.size == 0:
@@ -366,20 +421,38 @@ def save_profiles(
     >>> Path(path).read_text().splitlines()[-1]
     '# end: 775 rows'
     """
+    from .physical import PhysicalTrajectory
+
+    if isinstance(trajectory, PhysicalTrajectory):
+        raise TypeError(
+            "trajectory must be a CollapseTrajectory, got a PhysicalTrajectory: pass its "
+            ".to_scaled() with units='physical' to write it in s, m and m/s."
+        )
+    if not isinstance(trajectory, CollapseTrajectory):
+        raise TypeError(
+            f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
+        )
     path = os.fsdecode(path)
     check_choice("units", units, ("scaled", "physical"))
     ext = os.path.splitext(path)[1].lower()
+    if ext not in (".csv", ".npz"):
+        raise ValueError(f"path must end in .csv or .npz (in any case), got {path!r}.")
+    view, note = trajectory, ""
+    if units == "physical":
+        if trajectory.settings.get(PHYSICAL_KEY) is None:
+            raise ValueError(
+                "units='physical' needs a trajectory that records its physical column (one "
+                "simulated or forecast from a PhysicalColumn), and this one records none; "
+                "write it with units='scaled'."
+            )
+        view = trajectory.to_physical()
+        record = json.dumps(view.column.to_dict())
+        note = f"; {PHYSICAL_UNITS}; {view.column}; column {record}"
     if ext == ".npz":
         trajectory.save(path, overwrite=overwrite)
         return
-    if ext != ".csv":
-        raise ValueError(f"path must end in .csv or .npz (in any case), got {path!r}.")
     from . import __version__
 
-    view, note = trajectory, ""
-    if units == "physical":
-        view = trajectory.to_physical()
-        note = f"; t in s, x in m, h in m, u in m/s; {view.column}"
     n_t, n_x = trajectory.h.shape
     table = np.column_stack(
         (np.repeat(view.t, n_x), np.tile(view.x, n_t), view.h.ravel(), view.u.ravel())

@@ -123,6 +123,30 @@ class PhysicalColumn:
             )
         set_(self, "internal_friction_angle", phi)
         set_(self, "basal_friction_angle", delta)
+        # sizes and angles that are each valid can still give scales of eq. 3 that
+        # overflow, vanish or divide by zero (a subnormal delta, h0 = 1e308, phi at
+        # 90 degrees to round-off): refuse the column, not its first use
+        try:
+            scales = {
+                "K": self.earth_pressure_coefficient,
+                "length_scale": self.length_scale,
+                "time_scale": self.time_scale,
+                "velocity_scale": self.velocity_scale,
+                "aspect_ratio": self.aspect_ratio,
+                "column_width": self.column_width,
+            }
+        except (ArithmeticError, ValueError) as exc:
+            scales = {"scales": f"not computable ({type(exc).__name__}: {exc})"}
+        bad = {k: v for k, v in scales.items()
+               if not (isinstance(v, float) and math.isfinite(v) and v > 0)}  # fmt: skip
+        if bad:
+            shown = ", ".join(f"{k}={v!r}" for k, v in bad.items())
+            raise ValueError(
+                f"the column height={self.height!r}, width={self.width!r}, "
+                f"internal_friction_angle={phi!r}, basal_friction_angle={delta!r}, "
+                f"g={self.g!r} has no positive finite scales of eq. 3 ({shown}): its sizes or "
+                "angles are beyond what floating point resolves."
+            )
 
     @classmethod
     def from_scaled(
@@ -155,9 +179,12 @@ class PhysicalColumn:
         if not isinstance(record, dict):
             raise TypeError(f"a physical column record must be a dict, got {record!r}.")
         names = ("height", "width", "internal_friction_angle", "basal_friction_angle", "g")
-        unknown = sorted(set(record) - set(names))
+        unknown = sorted(set(record) - set(names), key=repr)
         if unknown:
             raise ValueError(f"unknown keys {unknown} in physical column record {record!r}.")
+        missing = [n for n in ("height", "width") if n not in record]
+        if missing:
+            raise ValueError(f"physical column record {record!r} lacks {missing}.")
         return cls(**record)
 
     def to_dict(self) -> dict[str, float]:
@@ -210,7 +237,14 @@ def physical_column_of(trajectory: CollapseTrajectory) -> PhysicalColumn | None:
     True
     """
     record = trajectory.settings.get(SETTINGS_KEY)
-    return None if record is None else PhysicalColumn.from_dict(dict(record))
+    if record is None:
+        return None
+    if not isinstance(record, dict):
+        raise TypeError(
+            f"the trajectory's settings[{SETTINGS_KEY!r}] must be a dict (a physical column "
+            f"record), got {record!r}."
+        )
+    return PhysicalColumn.from_dict(dict(record))
 
 
 @dataclass(frozen=True, eq=False)

@@ -78,7 +78,8 @@ def failed_folds(cv_results: dict) -> np.ndarray:
         key=lambda k: int(k[5 : k.index("_")]),
     )
     if splits:
-        return sum((np.asarray(cv_results[k]) > 0).astype(int) for k in splits)
+        # NaN (a fit that raised, scored with error_score=nan) counts as failed
+        return sum((~(np.asarray(cv_results[k], dtype=float) <= 0)).astype(int) for k in splits)
     metric = _metric(cv_results)
     splits = [k for k in cv_results if re.fullmatch(rf"split\d+_test_{re.escape(metric)}", k)]
     if not splits:

@@ -240,6 +240,16 @@ class CollapseTrajectory:
         self.column_width = float(self.column_width)
         if self.aspect_ratio is not None:
             self.aspect_ratio = float(self.aspect_ratio)
+        if self.t_rest is not None:
+            # a forecaster fitted on this trajectory rolls out to its rest time: one
+            # beyond the stored profiles would ask for work without bound
+            t_rest = float(self.t_rest)
+            if not (self.t[0] <= t_rest <= self.t[-1] + 1e-12 * abs(self.t[-1])):
+                raise ValueError(
+                    f"t_rest={self.t_rest!r} is outside the stored times [{float(self.t[0])!r}, "
+                    f"{float(self.t[-1])!r}]; a deposit comes to rest at a stored time."
+                )
+            self.t_rest = t_rest
         for name in ("material_x0", "material_x", "material_h", "material_u"):
             value = getattr(self, name)
             if value is not None:
@@ -425,7 +435,7 @@ class CollapseTrajectory:
             check_values(path, name, values)
         check_material_shapes(path, arrays)
         try:
-            return cls(
+            traj = cls(
                 column_width=meta["column_width"],
                 aspect_ratio=meta["aspect_ratio"],
                 t_rest=meta["t_rest"],
@@ -434,6 +444,14 @@ class CollapseTrajectory:
             )
         except ValueError as exc:
             raise ValueError(f"{path!r}: {exc}") from None
+        from .physical import SETTINGS_KEY, PhysicalTrajectory, physical_column_of
+
+        if traj.settings.get(SETTINGS_KEY) is not None:
+            try:
+                PhysicalTrajectory(traj, physical_column_of(traj))
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{path!r}: its settings' {SETTINGS_KEY!r}: {exc}") from None
+        return traj
 
     def __repr__(self) -> str:
         a = "None" if self.aspect_ratio is None else f"{self.aspect_ratio:g}"

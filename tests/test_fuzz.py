@@ -242,3 +242,260 @@ def test_the_cli_exits_2_in_one_line_on_any_bad_input_file(tmp_path_factory, con
         assert main(argv) == 2
     lines = err.getvalue().strip().splitlines()
     assert len(lines) == 1 and path.name in lines[0]
+
+
+# -- adversarial pass, second round: the classes again, with other inputs ----------------
+
+from skgranular import PhysicalColumn  # noqa: E402
+from skgranular.cli import main  # noqa: E402
+from skgranular.io import load_profiles  # noqa: E402
+
+
+def _one_line_exit_2(capsys, argv, *needles):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    for needle in needles:
+        assert needle in err[0], err[0]
+    return err[0]
+
+
+@pytest.fixture(scope="module")
+def saved_collapse(tmp_path_factory):
+    traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.1)
+    path = tmp_path_factory.mktemp("saved") / "saved.npz"
+    traj.save(path)
+    return traj, path
+
+
+def _edited_meta(tmp_path, path, edit):
+    import json
+
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays["meta"] = np.array(edit(json.loads(str(arrays["meta"]))))
+    out = tmp_path / "edited.npz"
+    np.savez(out, **arrays)
+    return out
+
+
+def test_metadata_nested_too_deeply_is_a_value_error_not_a_recursion_error(
+    tmp_path, saved_collapse
+):
+    import json
+
+    def deep(meta):
+        return json.dumps(meta)[:-1] + ', "deep": ' + "[" * 100_000 + "]" * 100_000 + "}"
+
+    path = _edited_meta(tmp_path, saved_collapse[1], deep)
+    for load in (CollapseTrajectory.load, load_profiles):
+        with pytest.raises(ValueError, match="edited.npz.*nested too deeply"):
+            load(path)
+
+
+@pytest.mark.parametrize("t_rest", [-5.0, 1e9, 1e12, 2.5])
+def test_a_rest_time_outside_the_stored_times_is_refused(tmp_path, saved_collapse, t_rest):
+    """A file with t_rest = 1e9 loaded fine; a forecaster fitted on it asked for a
+    rollout to t = 1e9 (a 29.8 TiB MemoryError at predict)."""
+    traj, path = saved_collapse
+
+    def edit(meta):
+        import json
+
+        return json.dumps({**meta, "t_rest": t_rest})
+
+    edited = _edited_meta(tmp_path, path, edit)
+    with pytest.raises(ValueError, match=rf"edited.npz.*t_rest={t_rest!r} is outside the stored"):
+        CollapseTrajectory.load(edited)
+    with pytest.raises(ValueError, match="t_rest"):
+        CollapseTrajectory(traj.t, traj.x, traj.h, traj.u, traj.column_width, t_rest=t_rest)
+    CollapseTrajectory(traj.t, traj.x, traj.h, traj.u, traj.column_width, t_rest=traj.t[-1])
+
+
+_READER_NUMBERS = ["column_width", "dx", "h0", "internal_friction_angle",
+                   "basal_friction_angle", "g"]  # fmt: skip
+
+
+@given(
+    name=st.sampled_from(_READER_NUMBERS),
+    value=st.sampled_from([True, False, np.bool_(True), "0.2", "32", b"1", [0.2], {}, 1j]),
+    suffix=st.sampled_from([".csv", ".npz"]),
+)
+def test_reader_options_that_are_not_numbers_are_refused_by_name(
+    tmp_path_factory, name, value, suffix
+):
+    """h0=True read metres as if h0 were 1, column_width="0.1" was converted, and a
+    string h0 or angle was a TypeError naming nothing."""
+    folder = tmp_path_factory.mktemp("opt")
+    path = folder / f"p{suffix}"
+    if suffix == ".csv":
+        path.write_text(_CSV)
+    else:
+        np.savez(path, t=np.array([0.0, 0.1]), x=np.array([0.05, 0.15, 0.25]),
+                 h=np.array([[1.0, 1.0, 0.0], [1.0, 0.5, 0.2]]))  # fmt: skip
+    with pytest.raises(TypeError, match=rf"^{name} must be a real number, got"):
+        load_profiles(path, **{name: value})
+
+
+def test_a_column_width_beyond_the_data_is_refused(tmp_path):
+    path = tmp_path / "p.csv"
+    path.write_text(_CSV)
+    assert load_profiles(path, column_width=0.5).column_width == 0.5
+    with pytest.raises(ValueError, match=r"p.csv.*column_width=1000000.0 is beyond the data's"):
+        load_profiles(path, column_width=1e6)
+    with pytest.raises(ValueError, match=r"column_width=1000000.0, L = .* beyond the data's"):
+        load_profiles(path, column_width=1e6, h0=1.0)
+
+
+def _variant(text, ending, separator):
+    return text.replace(",", separator).replace("\n", ending)
+
+
+@given(
+    ending=st.sampled_from(["\n", "\r\n", "\r"]),
+    separator=st.sampled_from([",", " ,", ", ", "\t,\t", ",\u00a0"]),
+    bom=st.booleans(),
+)
+def test_line_ends_and_blanks_do_not_change_what_is_read(tmp_path_factory, ending, separator, bom):
+    """Old Mac CR-only line ends were one long header line ('names the column(s) 0.0,
+    ... more than once'); CRLF, blanks around commas and a leading BOM were fine."""
+    folder = tmp_path_factory.mktemp("v")
+    plain = folder / "plain.csv"
+    plain.write_text(_CSV, encoding="utf-8")
+    path = folder / "variant.csv"
+    text = ("\ufeff" if bom else "") + _variant(_CSV, ending, separator)
+    path.write_bytes(text.encode())
+    a, b = load_profiles(plain), load_profiles(path)
+    np.testing.assert_array_equal(a.h, b.h)
+    np.testing.assert_array_equal(a.u, b.u)
+    np.testing.assert_array_equal(a.t, b.t)
+
+
+def test_a_huge_header_is_read_in_linear_time(tmp_path):
+    """A 3.3 MB CSV with 50,000 extra header columns took minutes (names.count in a
+    loop); now it is read in a fraction of a second."""
+    import time
+
+    n = 50_000
+    head, body = _CSV.split("\n", 1)
+    extra = "," + ",".join("0" for _ in range(n))
+    path = tmp_path / "wide.csv"
+    path.write_text(
+        head + "," + ",".join(f"c{i}" for i in range(n)) + "\n"
+        + "".join(line + extra + "\n" for line in body.splitlines())
+    )  # fmt: skip
+    start = time.perf_counter()
+    traj = load_profiles(path)
+    assert time.perf_counter() - start < 10.0
+    assert traj.h.shape == load_profiles(_plain(tmp_path)).h.shape
+
+
+def _plain(tmp_path):
+    path = tmp_path / "plain.csv"
+    path.write_text(_CSV)
+    return path
+
+
+def test_a_search_fold_whose_fit_raised_counts_as_failed():
+    """GridSearchCV's default error_score=nan gives NaN in every column, the
+    failed_rollouts one too, which counted as 'never failed': refit_working chose the
+    candidate that could not even be fitted, without a word."""
+    from skgranular.search import FailedSearchWarning, failed_folds, refit_working
+
+    results = {
+        "mean_test_rmse": np.array([np.nan, -500.0]),
+        "split0_test_rmse": np.array([np.nan, -1000.0]),
+        "split1_test_rmse": np.array([np.nan, -0.1]),
+        "split0_test_failed_rollouts": np.array([np.nan, 1.0]),
+        "split1_test_failed_rollouts": np.array([np.nan, 0.0]),
+    }
+    assert failed_folds(results).tolist() == [2, 1]
+    with pytest.warns(FailedSearchWarning, match="fewest folds"):
+        assert refit_working(results) == 1
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda v: simulate_collapse(v, dx=0.02), "aspect_ratio"),
+        (lambda v: simulate_collapse(column_width=8.0, dx=v), "dx"),
+        (lambda v: simulate_collapse(column_width=0.5, dx=0.02, t_end=v), "t_end"),
+        (lambda v: CollapseForecaster(mass_tolerance=v).fit([1.0]), "mass_tolerance"),
+        (lambda v: CollapseForecaster(extrapolation_share=v).fit([1.0]), "extrapolation_share"),
+        (lambda v: CollapseForecaster(t_end=v).fit([1.0]), "t_end"),
+        (
+            lambda v: MultiquadricRBFRegressor(n_centers=v).fit(np.ones((4, 2)), np.ones(4)),
+            "n_centers",
+        ),  # fmt: skip
+        (lambda v: EulerianStencilTransformer(dx=v, dt=0.01).fit(None), "dx"),
+        (lambda v: PhysicalColumn.from_scaled(v, height=0.1), "column_width"),
+    ],
+)
+@pytest.mark.parametrize("value", [True, np.bool_(True)])
+def test_a_bool_is_not_a_number_anywhere(call, name, value):
+    """True was taken as 1: simulate_collapse(True) simulated A = 1, n_centers=True fitted
+    one centre, extrapolation_share=True checked nothing."""
+    with pytest.raises(TypeError, match=rf"{name} must be .*bool"):
+        call(value)
+
+
+# -- defects outside this pass's files (cli.py, forecaster.py): expected to fail -------
+
+
+@pytest.fixture(scope="module")
+def row_mode_model(tmp_path_factory):
+    import joblib
+
+    from skgranular.forecaster import rbf_pipeline
+
+    pipe = rbf_pipeline(dx=0.04, dt=0.02, n_centers=50, epsilon=30, alpha=1e-2)
+    X, y, _ = pipe[0].collect(simulate_collapse(1.0, dx=0.02, output_interval=0.02))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        forecaster = CollapseForecaster(pipe).fit(X, y)
+    path = tmp_path_factory.mktemp("rows") / "rows.joblib"
+    joblib.dump(forecaster, path)
+    return forecaster, path
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="cli._load_model accepts a CollapseForecaster fitted in row mode; its predict "
+    "then fails with sklearn's 'Expected 2D array' or 'float() argument ... PhysicalColumn'",
+)
+@pytest.mark.parametrize(
+    "column", [["--aspect-ratio", "1"], ["--height", "0.2", "--width", "0.1"]]
+)  # fmt: skip
+def test_forecast_refuses_a_model_fitted_on_site_rows(row_mode_model, capsys, column):
+    _, path = row_mode_model
+    _one_line_exit_2(capsys, ["forecast", "--model", str(path), *column], "rows.joblib", "rows")
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="forecaster.predict in row mode hands configurations to the pipeline as rows",
+)
+def test_a_row_mode_forecaster_refuses_configurations(row_mode_model):
+    forecaster, _ = row_mode_model
+    with pytest.raises((TypeError, ValueError), match="row mode|site rows"):
+        forecaster.predict([PhysicalColumn(0.2, 0.1)])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="cli._check_outputs does not compare --output with --model: with --force the "
+    "forecast replaces the model it was made with",
+)
+def test_forecast_refuses_to_write_over_its_own_model(tmp_path, capsys):
+    import joblib
+
+    from skgranular.forecaster import rbf_pipeline
+
+    pipe = rbf_pipeline(dx=0.04, dt=0.02, n_centers=100, epsilon=30, alpha=1e-2)
+    model = tmp_path / "model.npz"  # joblib writes any name; .npz passes --output's check
+    joblib.dump(CollapseForecaster(pipe, solver_dx=0.02).fit([1.0]), model)
+    before = model.read_bytes()
+    argv = ["forecast", "--model", str(model), "--aspect-ratio", "1", "--on-failure", "flag"]
+    status = main([*argv, "--output", str(model), "--force", "--quiet"])
+    capsys.readouterr()
+    assert model.read_bytes() == before and status == 2

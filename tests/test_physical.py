@@ -1,6 +1,7 @@
 """Physical columns: eq. 3 both ways, one scaled model for every material."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -260,3 +261,236 @@ def test_any_bad_value_names_its_argument(name, value):
         return  # large sizes and g are fine
     with pytest.raises(ValueError, match=name):
         PhysicalColumn(**args)
+
+
+# -- adversarial pass on the physical surface (issue 11's classes) ------------------------
+
+
+@pytest.mark.parametrize("name", ["height", "width", "g"])
+@pytest.mark.parametrize("value", [True, np.bool_(True), "0.2", b"0.2"])
+def test_bools_and_strings_are_not_numbers_of_a_column(name, value):
+    # True would be 1 m (or g = 1) and "0.2" would be converted, silently
+    args = {"height": 0.2, "width": 0.1, "g": 9.81, name: value}
+    with pytest.raises(TypeError, match=rf"{name} must be a real number, got"):
+        PhysicalColumn(**args)
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        (np.float32(0.2), np.float32(0.1), np.float32(32), np.float32(24), np.float32(9.81)),
+        (np.int64(2), np.int64(1), np.int64(32), np.int64(24), np.int64(10)),
+        (np.float16(0.5), 1, np.float64(32.0), np.int8(24), np.uint8(10)),
+    ],
+)
+def test_numpy_scalars_make_the_same_column_as_floats(values):
+    column = PhysicalColumn(*values)
+    assert column == PhysicalColumn(*(float(v) for v in values))
+    assert all(type(v) is float for v in column.to_dict().values())
+
+
+extreme = st.sampled_from(
+    [5e-324, 1e-320, 1e-308, 1e-300, 1e-150, 1e150, 1e300, 1e308, 1.7976931348623157e308,
+     89.9999999999999, 89.99999999, 89.99999, 1e-12, -0.0, 0.5, 45.0]
+)  # fmt: skip
+
+
+@given(height=extreme, width=extreme, phi=extreme, delta=extreme, g=extreme)
+@settings(max_examples=150, deadline=None)
+def test_extreme_columns_have_finite_scales_or_are_refused(height, width, phi, delta, g):
+    """Subnormal angles divided by zero, h0 = 1e308 overflowed the length scale to inf
+    and phi at 90 to round-off gave K = -1: a ValueError naming the values, or scales
+    that are all positive and finite."""
+    try:
+        column = PhysicalColumn(height, width, phi, delta, g)
+    except ValueError as exc:
+        assert "\n" not in str(exc)
+        return
+    scales = [column.earth_pressure_coefficient, column.length_scale, column.time_scale,
+              column.velocity_scale, column.aspect_ratio, column.column_width]  # fmt: skip
+    assert all(math.isfinite(v) and v > 0 for v in scales), scales
+
+
+@pytest.mark.parametrize(
+    "args, shown",
+    [
+        ((0.2, 0.1, 30, 5e-324), "basal_friction_angle=5e-324"),
+        ((1e308, 1.0), "height=1e+308"),
+        ((0.2, 5e-324), "width=5e-324"),
+        ((0.2, 0.1, 89.99999999, 22), "internal_friction_angle=89.99999999"),
+    ],
+)
+def test_columns_whose_scales_do_not_exist_are_refused_at_once(args, shown):
+    with pytest.raises(ValueError, match=rf"{re.escape(shown)}.*no positive finite scales of eq"):
+        PhysicalColumn(*args)
+
+
+def test_cli_subnormal_friction_is_one_line_exit_2(capsys):
+    # was a ZeroDivisionError traceback out of simulate_collapse
+    from skgranular.cli import main
+
+    argv = ["simulate", "--height", "0.2", "--width", "0.1", "--friction", "30", "5e-324"]
+    assert main([*argv, "--dx", "0.02"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "basal_friction_angle=5e-324" in err[0]
+
+
+@pytest.mark.parametrize(
+    "record, error, match",
+    [
+        ([0.2, 0.1], TypeError, r"settings\['physical_column'\] must be a dict"),
+        ("0.2 m", TypeError, r"settings\['physical_column'\] must be a dict"),
+        ({"width": 0.1}, ValueError, r"lacks \['height'\]"),
+        ({"height": "0.2", "width": 0.1}, TypeError, "height must be a real number"),
+    ],
+)
+def test_physical_column_of_a_bad_record_names_it(record, error, match):
+    traj = simulate_collapse(column_width=0.5, dx=0.02)
+    traj.settings["physical_column"] = record
+    with pytest.raises(error, match=match):
+        physical_column_of(traj)
+
+
+def _with_record(tmp_path, change):
+    import json
+
+    path = tmp_path / "sand.npz"
+    simulate_collapse(column=SAND, dx=0.02, output_interval=0.1).save(path)
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    meta = json.loads(str(arrays["meta"]))
+    change(meta["settings"])
+    arrays["meta"] = np.array(json.dumps(meta))
+    edited = tmp_path / "edited sand é.npz"  # a space and a non-ASCII letter too
+    np.savez(edited, **arrays)
+    return edited
+
+
+@pytest.mark.parametrize(
+    "change, match",
+    [
+        (lambda s: s.__setitem__("physical_column", [0.2, 0.1]), "must be a dict"),
+        (lambda s: s["physical_column"].__setitem__("extra", 1), r"unknown keys \['extra'\]"),
+        (lambda s: s["physical_column"].__setitem__("height", "0.2"), "height must be a real"),
+        (lambda s: s["physical_column"].__setitem__("height", True), "height must be a real"),
+        (lambda s: s["physical_column"].__setitem__("basal_friction_angle", 32.0), "below"),
+        (lambda s: s["physical_column"].__setitem__("g", -9.81), "g must be a positive"),
+        (lambda s: s["physical_column"].__setitem__("height", 0.4), "different collapses"),
+        (lambda s: s["physical_column"].pop("width"), r"lacks \['width'\]"),
+    ],
+)
+def test_a_trajectory_file_with_a_bad_physical_column_is_refused_on_load(tmp_path, change, match):
+    """The record was read as it was, to fail (a TypeError from dict() of a list) or to
+    give metres of another column at the first to_physical."""
+    from skgranular.io import load_profiles
+
+    path = _with_record(tmp_path, change)
+    for load in (CollapseTrajectory.load, load_profiles):
+        with pytest.raises(ValueError, match=match) as info:
+            load(path)
+        message = str(info.value)
+        assert "edited sand é.npz" in message and "physical_column" in message
+        assert "\n" not in message
+
+
+def test_save_profiles_refuses_a_physical_view_and_unbacked_physical_units(tmp_path):
+    from skgranular.io import save_profiles
+
+    traj = simulate_collapse(column=SAND, dx=0.02, output_interval=0.1)
+    for name in ("view.csv", "view.npz"):  # the CSV was written in metres, marked scaled
+        with pytest.raises(TypeError, match=r"PhysicalTrajectory: pass its .to_scaled\(\)"):
+            save_profiles(traj.to_physical(), tmp_path / name)
+        assert not (tmp_path / name).exists()
+    plain = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.1)
+    for name in ("plain.csv", "plain.npz"):  # units="physical" was ignored for an .npz
+        with pytest.raises(ValueError, match="units='physical' needs a trajectory that records"):
+            save_profiles(plain, tmp_path / name, units="physical")
+        assert not (tmp_path / name).exists()
+
+
+MOON = PhysicalColumn(0.2, 0.1, internal_friction_angle=32, basal_friction_angle=24, g=1.62)
+
+
+@pytest.fixture(scope="module")
+def moon_csv(tmp_path_factory):
+    from skgranular.io import save_profiles
+
+    path = tmp_path_factory.mktemp("moon") / "moon.csv"
+    save_profiles(simulate_collapse(column=MOON, dx=0.02, output_interval=0.1), path,
+                  units="physical")  # fmt: skip
+    return path
+
+
+RIGHT = {"h0": 0.2, "internal_friction_angle": 32, "basal_friction_angle": 24, "g": 1.62}
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({}, r"is in seconds and metres.*h0=0.2, internal_friction_angle=32.0.*g=1.62"),
+        ({**RIGHT, "h0": 0.1}, r"h0=0.1 differs from the h0=0.2 of the column"),
+        ({**RIGHT, "g": 9.81}, r"g=9.81 differs from the g=1.62"),
+        ({**RIGHT, "internal_friction_angle": 27.4}, r"internal_friction_angle=27.4 differs"),
+        ({**RIGHT, "basal_friction_angle": 22.0}, r"basal_friction_angle=22.0 differs"),
+    ],
+)
+def test_a_csv_in_metres_is_read_only_with_its_own_column(moon_csv, kwargs, match):
+    """It was read as scaled without h0, and scaled with any h0, angles and g given."""
+    from skgranular.io import load_profiles
+
+    with pytest.raises(ValueError, match=match) as info:
+        load_profiles(moon_csv, **kwargs)
+    assert "moon.csv" in str(info.value)
+
+
+def test_a_csv_in_metres_reads_back_with_its_column(moon_csv):
+    from skgranular.io import load_profiles
+
+    traj = simulate_collapse(column=MOON, dx=0.02, output_interval=0.1)
+    back = load_profiles(moon_csv, dx=traj.dx, **RIGHT)
+    np.testing.assert_allclose(back.h, traj.h[:, : back.x.size], atol=1e-12)
+    np.testing.assert_allclose(back.t, traj.t, rtol=1e-12)
+    assert "column {" in moon_csv.read_text().splitlines()[1]  # exact, with g
+
+
+def test_fit_refuses_a_csv_in_metres_without_h0(moon_csv, tmp_path, capsys):
+    from skgranular.cli import main
+
+    argv = ["fit", "--trajectories", str(moon_csv), "--output", str(tmp_path / "m.joblib")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "moon.csv" in err[0] and "seconds and metres" in err[0]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="cli.py: 'fit' has --h0 but no --friction/--gravity, so a CSV written in metres "
+    "for a column of non-default angles or g cannot be read by the command line",
+)
+def test_fit_reads_a_csv_in_metres_with_its_angles_and_gravity(moon_csv, tmp_path):
+    from skgranular.cli import main
+
+    argv = ["fit", "--trajectories", str(moon_csv), "--h0", "0.2", "--friction", "32", "24",
+            "--gravity", "1.62", "--dx", "0.04", "--dt", "0.02", "--n-centers", "100",
+            "--output", str(tmp_path / "m.joblib"), "--quiet"]  # fmt: skip
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse: unrecognized arguments
+        code = exc.code
+    assert code == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="scaling.py: K = 2 sec^2(phi) (1 - sqrt(1 - cos^2 phi / cos^2 delta)) - 1 "
+    "cancels catastrophically as phi -> 90 (K = -1 at 89.99999999 deg); "
+    "1 - r = (cos^2 phi / cos^2 delta) / (1 + r) is exact",
+)
+def test_earth_pressure_coefficient_keeps_its_precision_near_90_degrees():
+    from skgranular import earth_pressure_coefficient
+
+    for phi in (89.999, 89.9999, 89.99999):
+        p, d = math.radians(phi), math.radians(22.0)
+        r = math.sqrt(1 - math.cos(p) ** 2 / math.cos(d) ** 2)
+        exact = 2 / (math.cos(d) ** 2 * (1 + r)) - 1
+        assert earth_pressure_coefficient(phi, 22.0) == pytest.approx(exact, rel=1e-9)
