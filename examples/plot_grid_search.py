@@ -23,6 +23,7 @@ from skgranular import (
     MultiquadricRBFRegressor,
 )
 from skgranular.metrics import search_scorer
+from skgranular.search import refit_working
 
 # the conservative framework keeps mass exactly, so far more candidates roll out
 # than with the paper's Eulerian stencils (see the ablation in the docs)
@@ -40,15 +41,18 @@ grid = {
 }
 aspect_ratios = [0.5, 0.75, 1.0, 1.25, 1.5]
 # search_scorer adds a column that counts failed rollouts, which the workers of
-# n_jobs=2 could not report as warnings; a failed rollout would rank its candidate last
-search = GridSearchCV(forecaster, grid, cv=KFold(5), n_jobs=2, scoring=search_scorer, refit="rmse")
+# n_jobs=2 could not report as warnings; a failed rollout ranks its candidate last, and
+# refit_working refits the best candidate that never failed (or warns, if none did)
+search = GridSearchCV(
+    forecaster, grid, cv=KFold(5), n_jobs=2, scoring=search_scorer, refit=refit_working
+)
 search.fit(aspect_ratios)
 
 # %%
 # Each fold trains on four columns and scores the fifth.
 results = search.cv_results_
 print("best parameters:", search.best_params_)
-print(f"best mean RMSE/h0: {-search.best_score_:.4f}")
+print(f"best mean RMSE/h0: {-results['mean_test_rmse'][search.best_index_]:.4f}")
 n_ok = int(np.sum(results["mean_test_failed_rollouts"] == 0))
 print(f"candidates whose rollouts all ran: {n_ok} of {len(results['params'])}")
 for k in np.argsort(results["rank_test_rmse"]):

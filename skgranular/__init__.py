@@ -2,6 +2,8 @@
 
 from .dem import load_dem_collapses, particles_to_profiles
 from .denoise import smooth_profiles
+from .ensemble import CollapseEnsemble
+from .ensemble_forecast import EnsembleForecast
 from .forecaster import CollapseForecaster
 from .frameworks import (
     ConservativeStencilTransformer,
@@ -24,10 +26,12 @@ from .trajectory import CollapseTrajectory, material_point_positions, sample_pro
 __version__ = "0.1.0"
 
 __all__ = [
+    "CollapseEnsemble",
     "CollapseForecaster",
     "CollapseTrajectory",
     "ConservativeStencilTransformer",
     "DomainTooShortError",
+    "EnsembleForecast",
     "EulerianStencilTransformer",
     "FrameworkState",
     "IllConditionedWarning",

@@ -8,6 +8,14 @@ import sys
 import zipfile
 from collections.abc import Sequence
 
+from ._cli_columns import (
+    HEIGHT_HELP,
+    add_physical_arguments,
+    column_from_args,
+    ensemble_forecast,
+    ensemble_summary,
+    physical_summary,
+)
 from .quantities import FRONT_THRESHOLD, runout_distance
 
 __all__ = ["main"]
@@ -62,6 +70,12 @@ def _load_model(path: str):
             f"--model {path!r} holds a {type(model).__module__}.{type(model).__qualname__}, "
             "not a CollapseForecaster written by 'skgranular fit'."
         )
+    if getattr(model, "fit_mode_", "configurations") == "rows":
+        raise ValueError(
+            f"--model {path!r} holds a CollapseForecaster fitted on site rows (row mode): it "
+            "predicts one step of given rows, not a collapse; fit one on configurations with "
+            "'skgranular fit'."
+        )
     record = getattr(model, _MODEL_RECORD, None)
     if isinstance(record, dict):
         fmt, written_by = record.get("format_version"), str(record.get("skgranular_version"))
@@ -92,6 +106,12 @@ def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "p
     if figure:
         outputs.append(("--figure", args.figure))
     outputs = [(flag, path) for flag, path in outputs if path]
+    inputs = [("--model", getattr(args, "model", None))]
+    inputs += [("--trajectories", p) for p in getattr(args, "trajectories", None) or []]
+    for flag, path in outputs:
+        for in_flag, source in inputs:
+            if source and os.path.realpath(path) == os.path.realpath(source):
+                raise ValueError(f"{flag} {path!r} is the {in_flag} file: it would be replaced.")
     if len(outputs) == 2 and os.path.abspath(outputs[0][1]) == os.path.abspath(outputs[1][1]):
         raise ValueError(f"--output and --figure name the same file {outputs[0][1]!r}.")
     for flag, path in outputs:
@@ -144,48 +164,10 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         _wrote(args, args.figure, existed)
 
 
-def _column(args: argparse.Namespace):
-    """The physical column of ``--height --width [--friction PHI DELTA] [--gravity G]``,
-    or None when the column is given otherwise."""
-    from .physical import PhysicalColumn
-
-    physical = {"--width": args.width, "--friction": args.friction, "--gravity": args.gravity}
-    if args.height is None:
-        given = [flag for flag, value in physical.items() if value is not None]
-        if given:
-            verb = "describes" if len(given) == 1 else "describe"
-            raise ValueError(f"{', '.join(given)} {verb} a physical column: give --height too.")
-        return None
-    if args.width is None:
-        raise ValueError("--height needs --width: the column's initial width in metres.")
-    angles = {}
-    if args.friction is not None:
-        angles = dict(
-            zip(("internal_friction_angle", "basal_friction_angle"), args.friction, strict=True)
-        )
-    gravity = {} if args.gravity is None else {"g": args.gravity}
-    try:
-        return PhysicalColumn(args.height, args.width, **angles, **gravity)
-    except (TypeError, ValueError) as exc:
-        names = {"height": "--height", "width": "--width", "g": "--gravity"}
-        names |= {"internal_friction_angle": "--friction PHI", "basal_friction_angle":
-                  "--friction DELTA"}  # fmt: skip
-        message = str(exc)
-        for name, flag in names.items():
-            if message.startswith(name):
-                message = f"{flag} ({name}){message[len(name) :]}"
-                break
-        raise ValueError(message) from None
-
-
-def _physical_summary(traj) -> str:
-    return f"{traj.to_physical().summary()}; front at h = {FRONT_THRESHOLD:g} h0"
-
-
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from .solver import simulate_collapse
 
-    column = _column(args)
+    column = column_from_args(args)
     _check_outputs(args)
 
     kwargs = {"dx": args.dx, "t_end": args.t_end, "output_interval": args.output_interval}
@@ -196,7 +178,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     else:
         traj = simulate_collapse(column_width=args.column_width, **kwargs)
     if not args.quiet and column is not None:
-        print(f"simulated {column}: {traj.n_times} profiles; {_physical_summary(traj)}")
+        print(f"simulated {column}: {traj.n_times} profiles; {physical_summary(traj)}")
     elif not args.quiet:
         rest = "not at rest" if traj.t_rest is None else f"at rest at t = {traj.t_rest:.4g}"
         print(
@@ -233,6 +215,20 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _material(args: argparse.Namespace) -> dict:
+    """``fit --friction PHI DELTA --gravity G``: the scaling of dimensional profiles."""
+    given = {}
+    if args.friction is not None:
+        given.update(
+            internal_friction_angle=args.friction[0], basal_friction_angle=args.friction[1]
+        )
+    if args.gravity is not None:
+        given["g"] = args.gravity
+    if given and args.h0 is None:
+        raise ValueError("--friction and --gravity scale dimensional profiles: give --h0 too.")
+    return given
+
+
 def _cmd_fit(args: argparse.Namespace) -> int:
     import warnings
 
@@ -248,7 +244,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     configs = []
     for path in args.trajectories or []:
         try:
-            configs.append(load_profiles(path, h0=args.h0))
+            configs.append(load_profiles(path, h0=args.h0, **_material(args)))
         except ValueError as exc:
             raise ValueError(f"--trajectories: {exc}") from None
     configs += list(args.aspect_ratios or [])
@@ -283,7 +279,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_forecast(args: argparse.Namespace) -> int:
     import warnings
 
-    column = _column(args)
+    column = column_from_args(args)
     _check_outputs(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -296,13 +292,19 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        [pred] = forecaster.predict([config])
+        if args.ensemble is not None:
+            members = ensemble_forecast(forecaster, config, args)
+            pred = members.mean_trajectory()
+        else:
+            [pred] = forecaster.predict([config])
     for w in caught:
         print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
+    if args.ensemble is not None and not args.quiet:
+        print(ensemble_summary(members, column))
     status = pred.settings["rollout_status"]
     if not args.quiet:
         if column is not None:
-            summary = _physical_summary(pred)
+            summary = physical_summary(pred)
         else:
             summary = f"runout {runout_distance(pred):.4g} (front at h = {FRONT_THRESHOLD:g})"
         print(
@@ -323,25 +325,6 @@ def _radius(text: str):
     return value
 
 
-HEIGHT_HELP = (
-    "initial column height in metres: a physical column (with --width and, optionally, "
-    "--friction and --gravity); results are then reported in metres and seconds and a "
-    ".csv output is written in s, m, m, m/s"
-)
-
-
-def _physical_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--width", type=float, help="initial column width in metres (--height)")
-    parser.add_argument(
-        "--friction",
-        type=float,
-        nargs=2,
-        metavar=("PHI", "DELTA"),
-        help="internal and basal friction angles in degrees, DELTA < PHI (default 27.4 22)",
-    )
-    parser.add_argument("--gravity", type=float, help="g in m/s^2 (default 9.81)")
-
-
 def _parser() -> argparse.ArgumentParser:
     from .defaults import PIPELINE_DEFAULTS as D
     from .frameworks import FRAMEWORKS
@@ -357,7 +340,7 @@ def _parser() -> argparse.ArgumentParser:
     which.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
     which.add_argument("--column-width", type=float, help="initial width L in scaled units")
     which.add_argument("--height", type=float, help=HEIGHT_HELP)
-    _physical_arguments(sim)
+    add_physical_arguments(sim)
     sim.add_argument("--dx", type=float, default=0.005, help="cell size (default 0.005)")
     sim.add_argument("--t-end", type=float, default=None, help="final time (default: at rest)")
     sim.add_argument(
@@ -392,6 +375,15 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="initial column height of dimensional profiles (scaled by eq. 3)",
     )
+    fit.add_argument(
+        "--friction",
+        type=float,
+        nargs=2,
+        metavar=("PHI", "DELTA"),
+        help="with --h0: the internal and basal friction angles (degrees) of the scaling "
+        "(default 27.4 22)",
+    )
+    fit.add_argument("--gravity", type=float, help="with --h0: g in m/s^2 (default 9.81)")
     fit.add_argument("--framework", choices=sorted(FRAMEWORKS), default=D["framework"])
     fit.add_argument("--dx", type=float, default=D["dx"])
     fit.add_argument("--dt", type=float, default=D["dt"])
@@ -422,8 +414,16 @@ def _parser() -> argparse.ArgumentParser:
     column = fc.add_mutually_exclusive_group(required=True)
     column.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
     column.add_argument("--height", type=float, help=HEIGHT_HELP)
-    _physical_arguments(fc)
+    add_physical_arguments(fc)
     fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
+    fc.add_argument(
+        "--ensemble",
+        type=int,
+        metavar="N",
+        help="also refit N members like the model, each with centres of its own, on its "
+        "training data, and print the 90 %% band of the runout and stop time; --output "
+        "and --figure get the members' mean",
+    )
     fc.add_argument("--output", help="write the forecast to this .npz or .csv file")
     fc.add_argument("--figure", help="write a figure of the forecast profiles")
     fc.add_argument("--quiet", action="store_true", help="print nothing but errors")

@@ -56,7 +56,15 @@ NOVELTY_QUANTILE = 0.99
 
 class ExtrapolationWarning(UserWarning):
     """A forecast left the range of its training data: the column's scaled width, or
-    too many of the stencil states the rollout visited."""
+    too many of the stencil states the rollout visited.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from skgranular.extrapolation import ExtrapolationWarning
+    >>> warnings.simplefilter("error", ExtrapolationWarning)   # make extrapolation fatal
+    >>> warnings.resetwarnings()
+    """
 
 
 class TrainingRange:
@@ -72,6 +80,14 @@ class TrainingRange:
         Sampled training states, in the regressor's input space.
     threshold : float
         Distance beyond which a state counts as novel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.extrapolation import TrainingRange
+    >>> known = TrainingRange.from_rows(np.array([0.5, 1.0]), np.zeros((100, 2)))
+    >>> known.configuration_problem(0.75) is None, known.novel_share(np.ones((10, 2)))
+    (True, 1.0)
     """
 
     def __init__(self, widths: np.ndarray, reference: np.ndarray, threshold: float) -> None:

@@ -26,6 +26,7 @@ from .extrapolation import ExtrapolationWarning, extrapolation_messages, trainin
 from .frameworks import FRAMEWORKS
 from .guards import DEFAULT_GUARDS, GuardLimits
 from .metrics import rollout_rmse, score_forecasts
+from .physical import PhysicalColumn
 from .regressor import MultiquadricRBFRegressor
 from .rollout import RolloutWarning, framework_of, roll_out
 from .trajectory import CollapseTrajectory
@@ -96,6 +97,17 @@ def _roll_out_reporting(pipe, config, *, known=None, share=None, **kwargs):
         )
         messages += [(message, ExtrapolationWarning) for message in found]
     return forecast, messages
+
+
+def _refuse_configurations(X) -> None:
+    """Row mode takes site rows: a trajectory or a physical column is not one."""
+    items = X if isinstance(X, (list, tuple)) else [X]
+    if any(isinstance(item, (CollapseTrajectory, PhysicalColumn)) for item in items):
+        raise TypeError(
+            "this CollapseForecaster was fitted in row mode (fit(X, y) on site rows), so it "
+            "predicts and scores site rows, not configurations; fit it on configurations "
+            "(fit(X) without y) to forecast collapses."
+        )
 
 
 class CollapseForecaster(BaseEstimator):
@@ -371,6 +383,7 @@ class CollapseForecaster(BaseEstimator):
         self._check_params()
         pipe, t_end = self._fitted()
         if self._row_mode():
+            _refuse_configurations(X)
             return pipe.predict(X)
         configs = check_configurations(X)
         on_failure = self.on_failure if on_failure is None else on_failure
@@ -461,5 +474,6 @@ class CollapseForecaster(BaseEstimator):
         """
         pipe, _ = self._fitted()
         if self._row_mode():
+            _refuse_configurations(X)
             return float(r2_score(y, pipe.predict(X)))
         return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))

@@ -8,7 +8,14 @@ import numpy as np
 
 from .trajectory import CollapseTrajectory
 
-__all__ = ["animate_collapse", "plot_profiles", "plot_rmse", "plot_spacetime"]
+__all__ = [
+    "animate_collapse",
+    "plot_band",
+    "plot_profiles",
+    "plot_rmse",
+    "plot_runout_distribution",
+    "plot_spacetime",
+]
 
 
 def plot_profiles(
@@ -258,3 +265,109 @@ def animate_collapse(
     anim.save(path, writer=PillowWriter(fps=fps))
     plt.close(fig)
     return anim
+
+
+def plot_band(forecast, time: float, *, ax=None, reference=None, level: float = 0.9):
+    """A forecast profile of an ensemble with its band, and optionally the reference's.
+
+    Parameters
+    ----------
+    forecast : EnsembleForecast
+        One configuration's forecast by a :class:`~skgranular.CollapseEnsemble`.
+    time : float
+        Drawn at the nearest output time (of the reference too).
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure by default.
+    reference : CollapseTrajectory, optional
+        E.g. the solver's solution, drawn as a dashed black line.
+    level : float, default=0.9
+        Of the band, :meth:`EnsembleForecast.band <skgranular.EnsembleForecast.band>`.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        Its ``collections[0]`` is the band, ``lines[0]`` the members' mean and
+        ``lines[1]`` the reference.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import EnsembleForecast, simulate_collapse
+    >>> from skgranular.plotting import plot_band
+    >>> solved = [simulate_collapse(column_width=w, dx=0.02, t_end=1.5, domain_length=3.0)
+    ...           for w in (0.48, 0.5, 0.52)]
+    >>> ax = plot_band(EnsembleForecast(solved[::2]), 1.0, reference=solved[1])
+    >>> len(ax.collections), len(ax.lines)
+    (1, 2)
+    """
+    import matplotlib.pyplot as plt
+
+    from .ensemble_forecast import EnsembleForecast
+
+    if not isinstance(forecast, EnsembleForecast):
+        raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(7, 3.5))
+    n = int(np.argmin(np.abs(forecast.t - time)))
+    lower, upper = forecast.band(level)
+    label = f"{level:.0%} band of {forecast.n_members} members"
+    ax.fill_between(forecast.x, lower[n], upper[n], alpha=0.35, color="C0", label=label)
+    ax.plot(forecast.x, forecast.mean[n], color="C0", label="ensemble mean")
+    if reference is not None:
+        h, _ = reference.at_time(forecast.t[n])
+        ax.plot(reference.x, h, "k--", lw=1, label="reference")
+    ax.set_title(f"t = {forecast.t[n]:.3g}")
+    ax.set_xlabel("x (scaled)")
+    ax.set_ylabel("h (scaled)")
+    ax.legend(fontsize="small")
+    return ax
+
+
+def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float = 0.9):
+    """Histogram of an ensemble forecast's runout distances, with their band.
+
+    Parameters
+    ----------
+    forecast : EnsembleForecast
+    ax : matplotlib Axes, optional
+        Where to draw; a new figure by default.
+    reference : CollapseTrajectory, optional
+        Its runout is drawn as a dashed black line.
+    level : float, default=0.9
+        The band, drawn as a shaded span: :meth:`EnsembleForecast.quantity_band
+        <skgranular.EnsembleForecast.quantity_band>` of ``"runout_distance"``.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        Its ``patches`` are the histogram's bars (and the span is the last of them).
+
+    Examples
+    --------
+    >>> from skgranular import EnsembleForecast, simulate_collapse
+    >>> from skgranular.plotting import plot_runout_distribution
+    >>> solved = [simulate_collapse(column_width=w, dx=0.02, t_end=1.5, domain_length=3.0)
+    ...           for w in (0.48, 0.5, 0.52)]
+    >>> ax = plot_runout_distribution(EnsembleForecast(solved))
+    >>> ax.get_xlabel()
+    'runout distance (scaled)'
+    """
+    import matplotlib.pyplot as plt
+
+    from .ensemble_forecast import EnsembleForecast
+    from .quantities import runout_distance
+
+    if not isinstance(forecast, EnsembleForecast):
+        raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.5))
+    runouts = forecast.runout_distances()
+    ax.hist(runouts, bins=max(1, min(10, runouts.size)), color="C0", alpha=0.8, label="members")
+    lower, upper = forecast.quantity_band("runout_distance", level)
+    ax.axvspan(lower, upper, color="C0", alpha=0.15, label=f"{level:.0%} band")
+    if reference is not None:
+        ax.axvline(runout_distance(reference), color="k", ls="--", label="reference")
+    ax.set_xlabel("runout distance (scaled)")
+    ax.set_ylabel("members")
+    ax.legend(fontsize="small")
+    return ax

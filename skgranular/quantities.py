@@ -85,12 +85,30 @@ def front_positions(trajectory: CollapseTrajectory, threshold: float = FRONT_THR
 
 
 def runout_distance(trajectory: CollapseTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
-    """The final front position ``l_inf`` (from the wall), see :func:`front_positions`."""
+    """The final front position ``l_inf`` (from the wall), see :func:`front_positions`.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.quantities import runout_distance
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> round(runout_distance(traj), 2), round(runout_distance(traj, threshold=1e-6), 2)
+    (1.99, 2.2)
+    """
     return float(front_positions(trajectory, threshold)[-1])
 
 
 def normalised_runout(trajectory: CollapseTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
-    """``(l_inf - l0) / l0``, with ``l0`` the trajectory's initial column width."""
+    """``(l_inf - l0) / l0``, with ``l0`` the trajectory's initial column width.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.quantities import normalised_runout, runout_distance
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> normalised_runout(traj) == (runout_distance(traj) - 0.5) / 0.5
+    True
+    """
     l0 = float(trajectory.column_width) if isinstance(trajectory, CollapseTrajectory) else 0.0
     return (runout_distance(trajectory, threshold) - l0) / l0
 
@@ -138,12 +156,28 @@ def stopping_time(
 
 
 def final_wall_height(trajectory: CollapseTrajectory) -> float:
-    """Height of the last profile next to the wall (its first sample)."""
+    """Height of the last profile next to the wall (its first sample).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.quantities import final_wall_height
+    >>> 0.6 < final_wall_height(simulate_collapse(column_width=0.5, dx=0.01)) < 1.0
+    True
+    """
     _check(trajectory, 1.0)
     return float(trajectory.h[-1, 0])
 
 
 def deposit_mass(trajectory: CollapseTrajectory) -> float:
-    """Mass ``sum(h) dx`` of the last profile (per unit width)."""
+    """Mass ``sum(h) dx`` of the last profile (per unit width).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.quantities import deposit_mass
+    >>> round(deposit_mass(simulate_collapse(column_width=0.5, dx=0.01)), 12)   # h = 1 on L
+    0.5
+    """
     _check(trajectory, 1.0)
     return float(trajectory.mass()[-1])

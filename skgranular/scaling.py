@@ -90,10 +90,13 @@ def earth_pressure_coefficient(
         raise ValueError(f"branch must be 'active' or 'passive', got {branch!r}.")
     phi = math.radians(internal_friction_angle)
     delta = math.radians(basal_friction_angle)
-    sec2 = 1.0 / math.cos(phi) ** 2
-    root = math.sqrt(max(0.0, 1.0 - math.cos(phi) ** 2 / math.cos(delta) ** 2))
-    sign = -1.0 if branch == "active" else 1.0
-    return 2.0 * sec2 * (1.0 + sign * root) - 1.0
+    ratio = math.cos(phi) ** 2 / math.cos(delta) ** 2
+    root = math.sqrt(max(0.0, 1.0 - ratio))
+    if branch == "passive":
+        return 2.0 * (1.0 + root) / math.cos(phi) ** 2 - 1.0
+    # the active branch, 2 sec^2(phi) (1 - root) - 1, with 1 - root = ratio / (1 + root):
+    # the difference cancels catastrophically as phi -> 90 deg, the quotient does not
+    return 2.0 / (math.cos(delta) ** 2 * (1.0 + root)) - 1.0
 
 
 def column_width_from_aspect_ratio(

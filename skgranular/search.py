@@ -40,7 +40,15 @@ FAILED_FOLD_SCORE = -FAILED_ROLLOUT_ERROR / 100
 
 
 class FailedSearchWarning(RolloutWarning):
-    """Every candidate of a search had a rollout fail in at least one fold."""
+    """Every candidate of a search had a rollout fail in at least one fold.
+
+    Examples
+    --------
+    >>> from skgranular import RolloutWarning
+    >>> from skgranular.search import FailedSearchWarning
+    >>> issubclass(FailedSearchWarning, RolloutWarning)   # filters on RolloutWarning apply
+    True
+    """
 
 
 def _metric(cv_results: dict) -> str:

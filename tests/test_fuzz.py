@@ -458,11 +458,6 @@ def row_mode_model(tmp_path_factory):
     return forecaster, path
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cli._load_model accepts a CollapseForecaster fitted in row mode; its predict "
-    "then fails with sklearn's 'Expected 2D array' or 'float() argument ... PhysicalColumn'",
-)
 @pytest.mark.parametrize(
     "column", [["--aspect-ratio", "1"], ["--height", "0.2", "--width", "0.1"]]
 )  # fmt: skip
@@ -471,21 +466,12 @@ def test_forecast_refuses_a_model_fitted_on_site_rows(row_mode_model, capsys, co
     _one_line_exit_2(capsys, ["forecast", "--model", str(path), *column], "rows.joblib", "rows")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="forecaster.predict in row mode hands configurations to the pipeline as rows",
-)
 def test_a_row_mode_forecaster_refuses_configurations(row_mode_model):
     forecaster, _ = row_mode_model
     with pytest.raises((TypeError, ValueError), match="row mode|site rows"):
         forecaster.predict([PhysicalColumn(0.2, 0.1)])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cli._check_outputs does not compare --output with --model: with --force the "
-    "forecast replaces the model it was made with",
-)
 def test_forecast_refuses_to_write_over_its_own_model(tmp_path, capsys):
     import joblib
 

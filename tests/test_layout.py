@@ -15,15 +15,22 @@ API = ROOT / "docs" / "api.rst"
 DOCUMENTED_MODULES = [
     "configurations",
     "defaults",
+    "dem",
+    "denoise",
+    "ensemble",
+    "ensemble_forecast",
     "experiments",
+    "extrapolation",
     "forecaster",
     "frameworks",
     "guards",
     "io",
     "metrics",
+    "physical",
     "plotting",
     "quantities",
     "rollout",
+    "search",
 ]
 
 

@@ -317,12 +317,20 @@ def test_extreme_columns_have_finite_scales_or_are_refused(height, width, phi, d
         ((0.2, 0.1, 30, 5e-324), "basal_friction_angle=5e-324"),
         ((1e308, 1.0), "height=1e+308"),
         ((0.2, 5e-324), "width=5e-324"),
-        ((0.2, 0.1, 89.99999999, 22), "internal_friction_angle=89.99999999"),
     ],
 )
 def test_columns_whose_scales_do_not_exist_are_refused_at_once(args, shown):
     with pytest.raises(ValueError, match=rf"{re.escape(shown)}.*no positive finite scales of eq"):
         PhysicalColumn(*args)
+
+
+def test_a_steep_internal_angle_keeps_its_scales():
+    # K = 2 sec^2(phi) (1 - r) - 1 used to cancel to -1 at phi = 89.99999999 deg; computed
+    # as 2 / (cos^2(delta) (1 + r)) - 1 it stays accurate, so the column exists
+    column = PhysicalColumn(0.2, 0.1, 89.99999999, 22)
+    d = math.radians(22.0)
+    r = math.sqrt(1 - math.cos(math.radians(89.99999999)) ** 2 / math.cos(d) ** 2)
+    assert column.earth_pressure_coefficient == pytest.approx(2 / (math.cos(d) ** 2 * (1 + r)) - 1)
 
 
 def test_cli_subnormal_friction_is_one_line_exit_2(capsys):
@@ -462,16 +470,11 @@ def test_fit_refuses_a_csv_in_metres_without_h0(moon_csv, tmp_path, capsys):
     assert len(err) == 1 and "moon.csv" in err[0] and "seconds and metres" in err[0]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="cli.py: 'fit' has --h0 but no --friction/--gravity, so a CSV written in metres "
-    "for a column of non-default angles or g cannot be read by the command line",
-)
 def test_fit_reads_a_csv_in_metres_with_its_angles_and_gravity(moon_csv, tmp_path):
     from skgranular.cli import main
 
     argv = ["fit", "--trajectories", str(moon_csv), "--h0", "0.2", "--friction", "32", "24",
-            "--gravity", "1.62", "--dx", "0.04", "--dt", "0.02", "--n-centers", "100",
+            "--gravity", "1.62", "--dx", "0.04", "--dt", "0.1", "--n-centers", "100",
             "--output", str(tmp_path / "m.joblib"), "--quiet"]  # fmt: skip
     try:
         code = main(argv)
@@ -480,12 +483,6 @@ def test_fit_reads_a_csv_in_metres_with_its_angles_and_gravity(moon_csv, tmp_pat
     assert code == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="scaling.py: K = 2 sec^2(phi) (1 - sqrt(1 - cos^2 phi / cos^2 delta)) - 1 "
-    "cancels catastrophically as phi -> 90 (K = -1 at 89.99999999 deg); "
-    "1 - r = (cos^2 phi / cos^2 delta) / (1 + r) is exact",
-)
 def test_earth_pressure_coefficient_keeps_its_precision_near_90_degrees():
     from skgranular import earth_pressure_coefficient
 

@@ -1,0 +1,346 @@
+"""CollapseEnsemble and EnsembleForecast: seeds, bands, failures, scikit-learn composition."""
+
+import copy
+import warnings
+
+import joblib
+import matplotlib
+import numpy as np
+import pytest
+from sklearn.base import clone
+from sklearn.exceptions import NotFittedError
+from sklearn.model_selection import GridSearchCV, KFold
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.estimator_checks import check_estimator
+
+import skgranular.configurations
+from skgranular import (
+    CollapseEnsemble,
+    CollapseForecaster,
+    CollapseTrajectory,
+    EnsembleForecast,
+    EulerianStencilTransformer,
+    MultiquadricRBFRegressor,
+    RolloutError,
+    RolloutWarning,
+    simulate_collapse,
+)
+from skgranular.metrics import FAILED_ROLLOUT_ERROR, rollout_rmse
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.collections import PolyCollection  # noqa: E402
+
+from skgranular.plotting import plot_band, plot_runout_distribution  # noqa: E402
+
+SEED = "pipeline__multiquadricrbfregressor__random_state"
+EPSILON = "forecaster__pipeline__multiquadricrbfregressor__epsilon"
+
+
+def small_forecaster(**kwargs):
+    """dx = 0.04, dt = 0.02, 300 centres, to t = 1: every seed tried rolls out."""
+    pipe = make_pipeline(
+        EulerianStencilTransformer(dx=0.04, dt=0.02),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=10.0, n_centers=300, alpha=1e-3, random_state=0),
+    )
+    return CollapseForecaster(pipe, solver_dx=0.02, t_end=1.0, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    return CollapseEnsemble(small_forecaster(), n_members=4, random_state=0).fit([0.5, 1.5])
+
+
+@pytest.fixture(scope="module")
+def forecast_and_reference(fitted):
+    [forecast], [reference] = fitted.forecast_with_reference([1.0])
+    return forecast, reference
+
+
+def regressor(member):
+    return member.pipeline_[-1]
+
+
+def test_members_draw_distinct_seeds_and_share_one_solve(fitted, monkeypatch):
+    seeds = [s[SEED] for s in fitted.member_seeds_]
+    assert list(fitted.member_seeds_[0]) == [SEED]
+    assert len(set(seeds)) == 4
+    assert [regressor(m).random_state for m in fitted.members_] == seeds
+    centres = [regressor(m).centers_ for m in fitted.members_]
+    assert not any(np.array_equal(centres[0], c) for c in centres[1:])
+    for member in fitted.members_:
+        assert member.t_end_ == fitted.t_end_ == 1.0
+        for mine, shared in zip(
+            member.training_trajectories_, fitted.training_trajectories_, strict=True
+        ):
+            assert mine is shared
+    calls = []
+    real = skgranular.configurations.simulate_collapse
+
+    def counting(*args, **kwargs):
+        calls.append(args)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(skgranular.configurations, "simulate_collapse", counting)
+    CollapseEnsemble(small_forecaster(), n_members=3, random_state=1).fit([0.5, 1.5])
+    assert len(calls) == 2  # once per configuration, not once per member
+
+
+def test_members_forecast_differently(forecast_and_reference):
+    forecast, _ = forecast_and_reference
+    assert forecast.n_members == 4 and forecast.member_ids == [0, 1, 2, 3]
+    assert forecast.failed == {}
+    h = forecast.heights
+    assert h.shape == (4, forecast.t.size, forecast.x.size)
+    assert all(np.abs(h[0] - h[k]).max() > 1e-4 for k in range(1, 4))
+    np.testing.assert_array_equal(forecast.mean, h.mean(axis=0))
+
+
+def test_same_random_state_same_members_other_state_other_members():
+    kw = {"n_members": 2}
+    a = CollapseEnsemble(small_forecaster(), random_state=7, **kw).fit([0.5, 1.5])
+    b = CollapseEnsemble(small_forecaster(), random_state=7, **kw).fit([0.5, 1.5])
+    rs = np.random.RandomState(7)
+    c = CollapseEnsemble(small_forecaster(), random_state=rs, **kw).fit([0.5, 1.5])
+    d = CollapseEnsemble(small_forecaster(), random_state=8, **kw).fit([0.5, 1.5])
+    assert a.member_seeds_ == b.member_seeds_ == c.member_seeds_ != d.member_seeds_
+    for ma, mb in zip(a.members_, b.members_, strict=True):
+        np.testing.assert_array_equal(regressor(ma).dual_coef_, regressor(mb).dual_coef_)
+    [fa], [fb] = a.predict([1.0]), b.predict([1.0])
+    np.testing.assert_array_equal(fa.heights, fb.heights)
+
+
+def test_band_holds_the_mean_and_is_the_members_quantiles(forecast_and_reference):
+    forecast, _ = forecast_and_reference
+    lower, upper = forecast.band(0.9)
+    assert (lower <= forecast.mean + 1e-12).all() and (forecast.mean <= upper + 1e-12).all()
+    assert (upper - lower).max() > 1e-3
+    # by hand: 4 sorted members, quantile 0.05 sits at rank 0.15, 0.95 at rank 2.85
+    s = np.sort(forecast.heights, axis=0)
+    np.testing.assert_allclose(lower, s[0] + 0.15 * (s[1] - s[0]), atol=1e-12)
+    np.testing.assert_allclose(upper, s[2] + 0.85 * (s[3] - s[2]), atol=1e-12)
+    np.testing.assert_allclose(forecast.quantile(0.5), 0.5 * (s[1] + s[2]), atol=1e-12)
+
+
+def test_bands_grow_with_level(forecast_and_reference):
+    forecast, _ = forecast_and_reference
+    bands = [forecast.band(level) for level in (0.2, 0.5, 0.9, 0.99)]
+    for (lo_in, up_in), (lo_out, up_out) in zip(bands, bands[1:], strict=False):
+        assert (lo_out <= lo_in + 1e-12).all() and (up_in <= up_out + 1e-12).all()
+    widths = [float((up - lo).sum()) for lo, up in bands]
+    assert widths == sorted(widths) and widths[0] < widths[-1]
+
+
+def test_one_member_gives_a_zero_width_band():
+    ensemble = CollapseEnsemble(small_forecaster(), n_members=1, random_state=0)
+    [forecast] = ensemble.fit([0.5, 1.5]).predict([1.0])
+    lower, upper = forecast.band(0.9)
+    np.testing.assert_array_equal(lower, upper)
+    np.testing.assert_array_equal(lower, forecast.members[0].h)
+    assert forecast.quantity_band("runout_distance") == (forecast.runout_distances()[0],) * 2
+
+
+def test_quantities_per_member(forecast_and_reference):
+    forecast, _ = forecast_and_reference
+    runouts = forecast.runout_distances()
+    for member, runout in zip(forecast.members, runouts, strict=True):
+        wet = np.flatnonzero(member.h[-1] > 1e-2)  # the right face of the last wet cell
+        assert runout == pytest.approx(member.x[wet[-1]] + 0.02)
+    assert runouts.std() > 0
+    lower, upper = forecast.quantity_band("runout_distance", 0.9)
+    assert runouts.min() <= lower < upper <= runouts.max()
+    np.testing.assert_allclose([lower, upper], np.quantile(runouts, [0.05, 0.95]))
+    walls = forecast.final_wall_heights()
+    np.testing.assert_array_equal(walls, [m.h[-1, 0] for m in forecast.members])
+    stops = forecast.stopping_times()
+    assert stops.shape == (4,) and np.all(np.isnan(stops) | (stops <= forecast.t[-1]))
+    masses = forecast.quantity(lambda m: float(m.mass()[-1]))
+    np.testing.assert_allclose(masses, forecast.quantity("deposit_mass"))
+    with pytest.raises(ValueError, match="name_or_callable .* got 'runout'"):
+        forecast.quantity_band("runout")
+
+
+def test_score_is_minus_eq18_of_the_mean_trajectory(fitted, forecast_and_reference):
+    forecast, reference = forecast_and_reference
+    mean = forecast.mean_trajectory()
+    assert isinstance(mean, CollapseTrajectory)
+    np.testing.assert_array_equal(mean.h, forecast.mean)
+    np.testing.assert_array_equal(mean.u, np.mean([m.u for m in forecast.members], axis=0))
+    assert mean.settings["rollout_status"] == "ok" and mean.settings["n_members"] == 4
+    assert fitted.score([1.0]) == pytest.approx(-rollout_rmse(reference, mean), rel=1e-12)
+    # on one mask the error of the mean is at most the members' mean error (triangle ineq.)
+    ref = reference.h[:: round(forecast.t[1] / reference.t[1])][: forecast.t.size]
+    n = min(forecast.x.size, ref.shape[1] // 2)
+    ref = ref[:, : 2 * n].reshape(ref.shape[0], n, 2).mean(axis=2)  # cells of 0.02 -> 0.04
+    rms = [np.sqrt(np.mean((h[:, :n] - ref) ** 2)) for h in forecast.heights]
+    assert np.sqrt(np.mean((forecast.mean[:, :n] - ref) ** 2)) <= np.mean(rms) + 1e-15
+
+
+def test_failed_members_are_left_out_with_a_warning_even_in_parallel(
+    fitted, forecast_and_reference
+):
+    ensemble = copy.deepcopy(fitted).set_params(n_jobs=2)
+    ensemble.members_[1].set_params(max_height=0.5)  # fails its first step
+    with pytest.warns(
+        RolloutWarning,
+        match=r"ensemble member 1 failed on configuration 0 "
+        r"\(A=1\) at step 1: .*max_height.*3 of 4 members remain",
+    ):
+        [forecast] = ensemble.predict([1.0])
+    assert forecast.member_ids == [0, 2, 3] and list(forecast.failed) == [1]
+    assert "max_height" in forecast.failed[1]
+    expected, _ = forecast_and_reference
+    np.testing.assert_array_equal(forecast.heights, expected.heights[[0, 2, 3]])
+    for member in ensemble.members_:
+        member.set_params(max_height=0.5)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(RolloutError, match="every member .* configuration 0"):
+            ensemble.predict([1.0])
+        assert ensemble.score([1.0]) == -FAILED_ROLLOUT_ERROR
+    assert sum(issubclass(w.category, RolloutWarning) for w in caught) == 8
+
+
+def test_members_on_different_grids_are_refused():
+    a = simulate_collapse(column_width=0.5, dx=0.02, t_end=0.5, domain_length=3.0)
+    b = simulate_collapse(column_width=0.5, dx=0.04, t_end=0.5, domain_length=3.0)
+    with pytest.raises(ValueError, match="share one grid: member 0 has 150 points of dx=0.02"):
+        EnsembleForecast([a, b])
+    with pytest.raises(ValueError, match="members must hold at least one"):
+        EnsembleForecast([])
+
+
+def test_bootstrap_fits_members_on_resamples():
+    ensemble = CollapseEnsemble(small_forecaster(), n_members=3, bootstrap=True, random_state=0)
+    ensemble.fit([0.5, 1.0, 1.5])
+    trajs = ensemble.training_trajectories_
+    assert len(ensemble.bootstrap_indices_) == 3
+    assert any(len(set(idx)) < 3 for idx in ensemble.bootstrap_indices_)
+    for member, idx in zip(ensemble.members_, ensemble.bootstrap_indices_, strict=True):
+        assert len(idx) == 3 and all(0 <= i < 3 for i in idx)
+        assert all(m is trajs[i] for m, i in zip(member.training_trajectories_, idx, strict=True))
+        rows = EulerianStencilTransformer(dx=0.04, dt=0.02).collect([trajs[i] for i in idx])[0]
+        assert member.n_training_rows_ == rows.shape[0]
+    [forecast] = ensemble.predict([0.75])
+    assert forecast.t[-1] == pytest.approx(1.0)
+
+
+def test_clone_params_and_grid_search():
+    ensemble = CollapseEnsemble(small_forecaster(), n_members=2, random_state=0)
+    params = ensemble.get_params(deep=True)
+    assert params[EPSILON] == 10.0 and params["forecaster__t_end"] == 1.0
+    other = clone(ensemble).set_params(**{EPSILON: 3.0})
+    assert other.forecaster.pipeline[-1].epsilon == 3.0 and params[EPSILON] == 10.0
+    search = GridSearchCV(ensemble, {EPSILON: [3.0, 10.0]}, cv=KFold(2))
+    search.fit([0.5, 1.0, 1.5, 0.75])
+    scores = search.cv_results_["mean_test_score"]
+    assert np.all(np.isfinite(scores)) and np.all(scores < 0)
+    best = search.best_params_[EPSILON]
+    assert best == [3.0, 10.0][int(np.argmax(scores))]
+    assert all(regressor(m).epsilon == best for m in search.best_estimator_.members_)
+
+
+def test_joblib_round_trip_gives_identical_forecasts(fitted, forecast_and_reference, tmp_path):
+    path = tmp_path / "ensemble.joblib"
+    joblib.dump(fitted, path)
+    [again] = joblib.load(path).predict([1.0])
+    forecast, _ = forecast_and_reference
+    np.testing.assert_array_equal(again.heights, forecast.heights)
+
+
+@pytest.mark.parametrize("n_members", [0, 1.5, "a", True, -2])
+def test_bad_n_members(n_members):
+    with pytest.raises(
+        ValueError, match=f"n_members must be a positive integer, got {n_members!r}"
+    ):
+        CollapseEnsemble(small_forecaster(), n_members=n_members).fit([0.5])
+
+
+@pytest.mark.parametrize("level", [0, 1, -0.1, 1.5, "a", float("nan")])
+def test_bad_level(forecast_and_reference, level):
+    forecast, _ = forecast_and_reference
+    with pytest.raises(ValueError, match=f"level must be .* got {level!r}"):
+        forecast.band(level)
+    with pytest.raises(ValueError, match=f"level must be .* got {level!r}"):
+        forecast.quantity_band("runout_distance", level)
+
+
+def test_other_bad_arguments(fitted, forecast_and_reference):
+    forecast, _ = forecast_and_reference
+    with pytest.raises(ValueError, match=r"q must be .* got 1.5"):
+        forecast.quantile(1.5)
+    with pytest.raises(ValueError, match="bootstrap must be True or False, got 'yes'"):
+        CollapseEnsemble(small_forecaster(), bootstrap="yes").fit([0.5])
+    with pytest.raises(TypeError, match="forecaster must be a CollapseForecaster"):
+        CollapseEnsemble(object()).fit([0.5])
+    with pytest.raises(NotFittedError):
+        CollapseEnsemble(small_forecaster()).predict([1.0])
+
+
+def test_row_mode_with_bootstrap_passes_sklearn_checks():
+    # the default ensemble is checked with every public estimator in test_common.py
+    check_estimator(CollapseEnsemble(n_members=2, bootstrap=True, random_state=0))
+
+
+def test_plot_band_draws_the_band_mean_and_reference(forecast_and_reference):
+    forecast, reference = forecast_and_reference
+    ax = plot_band(forecast, 0.5, reference=reference, level=0.8)
+    n = int(np.argmin(np.abs(forecast.t - 0.5)))
+    [band] = ax.collections
+    assert isinstance(band, PolyCollection)
+    lower, upper = forecast.band(0.8)
+    ys = band.get_paths()[0].vertices[:, 1]
+    assert ys.min() == pytest.approx(lower[n].min()) and ys.max() == pytest.approx(upper[n].max())
+    np.testing.assert_array_equal(ax.lines[0].get_ydata(), forecast.mean[n])
+    np.testing.assert_array_equal(ax.lines[1].get_ydata(), reference.at_time(0.5)[0])
+    assert ax.get_title() == f"t = {forecast.t[n]:.3g}"
+    assert band.get_label() == "80% band of 4 members"
+    plt.close("all")
+    with pytest.raises(TypeError, match="EnsembleForecast"):
+        plot_band(reference, 0.5)
+
+
+def test_plot_runout_distribution(forecast_and_reference):
+    forecast, reference = forecast_and_reference
+    ax = plot_runout_distribution(forecast, reference=reference)
+    bars = ax.containers[0]
+    assert sum(bar.get_height() for bar in bars) == 4
+    lo, up = forecast.quantity_band("runout_distance")
+    span = ax.patches[-1]  # axvspan's rectangle, in data units along x
+    assert span.get_x() == pytest.approx(lo) and span.get_x() + span.get_width() == pytest.approx(
+        up
+    )
+    assert ax.lines[-1].get_xdata()[0] == pytest.approx(reference.front_position(1e-2)[-1])
+    plt.close("all")
+
+
+def test_the_mean_of_a_physical_forecast_keeps_its_column_and_the_cli_prints_its_band(
+    tmp_path, capsys
+):
+    import joblib
+
+    from skgranular import PhysicalColumn, cli
+    from skgranular.physical import physical_column_of
+
+    pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02), StandardScaler(),
+                         MultiquadricRBFRegressor(epsilon=10, n_centers=300, alpha=1e-3,
+                                                  random_state=0))  # fmt: skip
+    model = CollapseForecaster(pipe, solver_dx=0.02, t_end=1.0).fit([0.5, 1.5])
+    column = PhysicalColumn.from_scaled(0.5, height=0.1, internal_friction_angle=32,
+                                        basal_friction_angle=24)  # fmt: skip
+    ensemble = CollapseEnsemble(model, n_members=3, random_state=0).fit([0.5, 1.5])
+    [forecast] = ensemble.predict([column])
+    assert physical_column_of(forecast.mean_trajectory()) == column
+    metres = forecast.runout_distances() * column.length_scale
+    setattr(model, cli._MODEL_RECORD, {"format_version": cli.MODEL_FORMAT,
+                                       "skgranular_version": "0.1.0"})  # fmt: skip
+    joblib.dump(model, tmp_path / "m.joblib")
+    argv = ["forecast", "--model", str(tmp_path / "m.joblib"), "--height", "0.1", "--width",
+            f"{column.width!r}", "--friction", "32", "24", "--ensemble", "3"]  # fmt: skip
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    # the command refits the same members (random_state=0) and reports their band in metres
+    lo, hi = np.quantile(metres, [0.05, 0.95])
+    assert f"90 % band {lo:.3g}-{hi:.3g} m" in out and "ensemble of 3 members" in out
