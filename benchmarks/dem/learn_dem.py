@@ -13,7 +13,8 @@ smoothed ones, as the reference); the final runout (``skgranular.quantities.runo
 at 1e-2 h0 and at 0.05 h0, above a single disc in a bin, 0.016 h0) as a percentage of the
 DEM's; failed rollouts (guards); fit time (collect + fit) and rollout time (the four
 held-out columns).  The training columns' own rollouts are scored too ("train RMSE"): the
-only number a variant may be chosen by without looking at the held-out columns.
+only numbers (RMSE/h0 and runout error) a variant may be chosen by without looking at the
+held-out columns.
 
 The DEM runs stop once the deposit is at rest (``benchmarks/dem/README.md``), so the
 training trajectories get ``t_rest`` = their last output time; the forecaster then holds a
@@ -60,6 +61,9 @@ from skgranular import (  # noqa: E402
 )
 from skgranular.dem import load_dem_collapses  # noqa: E402
 from skgranular.denoise import smooth_profiles  # noqa: E402
+from skgranular.frameworks.conservative import VELOCITY_DEPTH, limit_fluxes  # noqa: E402
+from skgranular.frameworks.eulerian import eulerian_rows  # noqa: E402
+from skgranular.frameworks.state import FrameworkState, StepResult  # noqa: E402
 from skgranular.metrics import rollout_rmse  # noqa: E402
 from skgranular.quantities import runout_distance, stopping_time  # noqa: E402
 
@@ -98,10 +102,101 @@ class Variant:
     rest_tolerance: float | None = 0.02
     guards: dict = field(default_factory=dict)
     start: str = "as trained"  # the held-out initial profile: smoothed as the training data
+    # lever against the front packet, at the rest hold: dry gaps (cells below this depth
+    # between the deposit and material beyond it) are closed, mass-exact (reattach_packets)
+    reattach_gap: float | None = None
+    # lever in the rollout: no flux through a face whose donor cell is below this depth
+    # (the training rows keep dry_depth; DonorCutConservative)
+    donor_depth: float | None = None
     note: str = ""
 
 
 DEFAULT = Variant()
+
+
+class DonorCutConservative(ConservativeStencilTransformer):
+    """The conservative framework whose rollout stops the flux out of nearly dry cells.
+
+    Collection is the parent's (rows and targets at ``dry_depth``); in ``advance`` a
+    face whose donor cell (upwind of the predicted flux) holds less than
+    ``donor_depth`` carries no flux.  Fluxes stay one number per face, so mass is kept
+    to round-off.
+    """
+
+    def __init__(
+        self,
+        dx: float = 0.01,
+        dt: float = 0.005,
+        *,
+        radius: int | str = 1,
+        dry_depth: float = 1e-3,
+        targets: str = "absolute",
+        donor_depth: float = 0.0,
+    ) -> None:
+        super().__init__(dx, dt, radius=radius, dry_depth=dry_depth, targets=targets)
+        self.donor_depth = donor_depth
+
+    def advance(self, state, predictor, cache=None):
+        rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
+        pred, wet = self.site_predictions(predictor, rows, cache)
+        flux = np.where(wet, pred[:, 0], 0.0)
+        right = np.concatenate((state.h[1:], [0.0]))
+        donor = np.where(flux > 0.0, state.h, right)
+        flux = limit_fluxes(state.h, np.where(donor < self.donor_depth, 0.0, flux))
+        h_new = state.h - (flux - np.concatenate(([0.0], flux[:-1])))
+        np.maximum(h_new, 0.0, out=h_new)  # round-off only
+        u_new = np.where(h_new > VELOCITY_DEPTH, pred[:, 1], 0.0)
+        new = FrameworkState(state.t + self.dt, state.x, h_new, u_new)
+        return StepResult(new, h_new, wet)
+
+
+def reattach_packets(h: np.ndarray, gap: float) -> np.ndarray:
+    """Close the dry gaps ahead of a deposit, keeping its mass exactly.
+
+    Beyond the highest cell, every run of cells below ``gap`` that has material above
+    it further on (a trough: the deposit ends, a packet follows) is removed: its mass
+    goes to the cell before it and everything beyond moves back by the run's length.
+    """
+    h = np.array(h, dtype=float, copy=True)
+    k = int(np.argmax(h)) + 1
+    while k < h.size:
+        if h[k] >= gap:
+            k += 1
+            continue
+        end = k
+        while end < h.size and h[end] < gap:
+            end += 1
+        if end == h.size:  # no material beyond: the deposit's own edge
+            break
+        width = end - k
+        h[k - 1] += h[k:end].sum()
+        h[k : h.size - width] = h[end:]
+        h[h.size - width :] = 0.0
+    return h
+
+
+def reattached(forecast: CollapseTrajectory, gap: float) -> CollapseTrajectory:
+    """The forecast with its held deposit's gaps closed (``reattach_packets``) from the
+    first held time on: the same as closing them at the hold, as held states are
+    unchanged."""
+    held_from = forecast.settings.get("held_from")
+    if held_from is None:
+        return forecast
+    h = forecast.h.copy()
+    u = forecast.u.copy()
+    late = forecast.t >= held_from - 1e-9
+    h[late] = [reattach_packets(row, gap) for row in h[late]]
+    u[late] = 0.0
+    return CollapseTrajectory(
+        t=forecast.t,
+        x=forecast.x,
+        h=h,
+        u=u,
+        column_width=forecast.column_width,
+        aspect_ratio=forecast.aspect_ratio,
+        settings=dict(forecast.settings, reattach_gap=gap),
+        t_rest=forecast.t_rest,
+    )
 
 
 def variants() -> dict[str, Variant]:
@@ -150,6 +245,14 @@ def variants() -> dict[str, Variant]:
         # starting state and scaling
         "raw initial profile": replace(d, start="raw"),
         "calibrated angles' scaling": replace(d, angles="calibrated"),
+        # levers against the front packet (chosen by the training columns' rollouts)
+        "reattach packets at rest (gap 0.01)": replace(d, reattach_gap=0.01),
+        "reattach packets at rest (gap 0.02)": replace(d, reattach_gap=0.02),
+        "no flux from donors below 0.03": replace(d, donor_depth=0.03),
+        "no flux from donors below 0.05": replace(d, donor_depth=0.05),
+        "epsilon 100": replace(d, epsilon=100.0),
+        "epsilon 30 + alpha 1e-2": replace(d, epsilon=30.0, alpha=1e-2),
+        "epsilon 100 + alpha 1e-2": replace(d, epsilon=100.0, alpha=1e-2),
     }
 
 
@@ -169,7 +272,14 @@ def at_rest(traj: CollapseTrajectory) -> CollapseTrajectory:
 def build(v: Variant, columns: list[CollapseTrajectory]) -> CollapseForecaster:
     dx = v.dx * max(c.dx for c in columns) * (1 + 1e-9)
     dt = v.dt * max(float(np.max(np.diff(c.t))) for c in columns) * (1 + 1e-9)
-    framework = FRAMEWORKS[v.framework](dx=dx, dt=dt, radius=v.radius, dry_depth=v.dry_depth)
+    if v.donor_depth is not None:
+        if v.framework != "conservative":
+            raise ValueError("donor_depth is a lever of the conservative framework")
+        framework = DonorCutConservative(
+            dx=dx, dt=dt, radius=v.radius, dry_depth=v.dry_depth, donor_depth=v.donor_depth
+        )
+    else:
+        framework = FRAMEWORKS[v.framework](dx=dx, dt=dt, radius=v.radius, dry_depth=v.dry_depth)
     pipe = make_pipeline(
         framework,
         StandardScaler(),
@@ -271,6 +381,8 @@ def run_variant(name: str, v: Variant) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             forecasts = forecaster.predict(configs)
+        if v.reattach_gap is not None:
+            forecasts = [reattached(f, v.reattach_gap) for f in forecasts]
         if split == "test":
             t_roll = time.perf_counter() - t0
         rows[split] = [score(f, by_a[a]) for f, a in zip(forecasts, ratios, strict=True)]
@@ -288,6 +400,10 @@ def run_variant(name: str, v: Variant) -> dict:
         "dt_scaled": float(framework.dt),
         "condition_number": float(forecaster.pipeline_[-1].condition_number_),
         "train_mean_rmse": _mean([r.get("rmse") for r in rows["train"]]),
+        "train_mean_runout_error_pct": _mean([r.get("runout_error_pct") for r in rows["train"]]),
+        "train_worst_runout_error_pct": max(
+            (r.get("runout_error_pct", np.inf) for r in rows["train"]), default=None
+        ),
     }
     if failed == 0:
         summary.update(
