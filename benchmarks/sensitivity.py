@@ -7,14 +7,287 @@ dt/t_end <= 1/250, no failed rollout, the error falling as dx and dt shrink.
 
     python benchmarks/sensitivity.py --framework conservative --radius auto \\
         --epsilon 10 --alpha 1e-4 --output sensitivity.json [--figures DIR]
+
+By default one epsilon and alpha serve every point of the sweeps
+(:func:`skgranular.experiments.sensitivity`).  With ``--tune`` they are chosen per
+point, by a validation that never sees the test column A = 2: at every point the
+candidates are fitted on A = 1.5 and 2.5, rolled out for the validation columns
+(``--validate``, default A = 1.75 and 2.25) and scored by the mean RMSE/h0 of eq. 18
+against the solver (a failed rollout ranks last); the pair with the lowest validation
+error is the one whose A = 2 error is reported.  ``--search grid`` tries all of
+epsilon in {3, 10, 30, 100} x alpha in {1e-6, 1e-4, 1e-2}; ``--search coordinate``
+(the default, half the fits) tries every epsilon at alpha = 1e-4, then every alpha at
+the best epsilon.  Every candidate's test error is recorded too (``"test_rmse"`` in the
+JSON), so the gap between the chosen pair and the best pair in hindsight is visible;
+it plays no part in the choice.
+
+    python benchmarks/sensitivity.py --framework eulerian --radius auto --tune \\
+        --memory cache --output sensitivity_tuned.json
+
+The tuned run writes the JSON after every point and, given the same ``--output``,
+skips the points already in it.  ``--epsilons``, ``--alphas`` (comma-separated) narrow
+the grid and ``--dry-depth`` sets the framework's, so one lever at one point with a
+fixed pair is, e.g.::
+
+    python benchmarks/sensitivity.py --radius 4 --tune --search grid --epsilons 3 \
+        --alphas 1e-4 --points "dt 1/250" --output lever.json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import time
+import warnings
+from fractions import Fraction
 
+import numpy as np
+
+from skgranular import CollapseForecaster, simulate_collapse
 from skgranular.experiments import ExperimentSettings, sensitivity
+from skgranular.forecaster import rbf_pipeline
+from skgranular.metrics import final_profile_error, mass_drift, rollout_rmse, runout_error
+from skgranular.scaling import column_width_from_aspect_ratio
+
+TEST = 2.0
+TRAIN = (1.5, 2.5)
+EPSILONS = (3.0, 10.0, 30.0, 100.0)
+ALPHAS = (1e-6, 1e-4, 1e-2)
+#: alpha of the first pass of the coordinate search (the paper-setup choice)
+FIRST_ALPHA = 1e-4
+
+
+def sweep_points(settings: ExperimentSettings) -> list[tuple[str, float, float]]:
+    """The points of both sweeps as ``(label, dx/l0, dt/t_end)``.
+
+    Parameters
+    ----------
+    settings : ExperimentSettings
+        The sweeps and the fixed ratios.
+
+    Returns
+    -------
+    list of tuple
+        ``("dx 1/50", 0.02, 0.0025)`` and so on, the dx sweep first.
+    """
+    points = [(f"dx {_fraction(r)}", r, settings.fixed_dt) for r in settings.sensitivity_dx]
+    points += [(f"dt {_fraction(r)}", settings.fixed_dx, r) for r in settings.sensitivity_dt]
+    return points
+
+
+def _fraction(ratio: float) -> str:
+    f = Fraction(ratio).limit_denominator(10_000)
+    return f"{f.numerator}/{f.denominator}"
+
+
+def _fit(framework, radius, dx, dt, epsilon, alpha, n_centers, memory, dry_depth=None):
+    pipe = rbf_pipeline(framework, dx, dt, epsilon, n_centers, alpha)
+    pipe[0].set_params(radius=radius)
+    if dry_depth is not None:
+        pipe[0].set_params(dry_depth=dry_depth)
+    solver_dx = min(0.005, dx / 2)
+    forecaster = CollapseForecaster(pipe, solver_dx=solver_dx, memory=memory, on_failure="flag")
+    return forecaster.fit(list(TRAIN))
+
+
+def _scores(forecaster, columns):
+    """RMSE/h0 per column (None for a failed rollout), with the forecasts."""
+    preds, refs = forecaster.forecast_with_reference(list(columns))
+    out = []
+    for pred, ref in zip(preds, refs, strict=True):
+        ok = pred.settings["rollout_status"] == "ok"
+        out.append(rollout_rmse(ref, pred) if ok else None)
+    return out, preds, refs
+
+
+def _candidate(forecaster, validate):
+    """Validation and test errors of one fitted candidate."""
+    val, _, _ = _scores(forecaster, validate)
+    (test,), (pred,), (ref,) = _scores(forecaster, [TEST])
+    failed = sum(v is None for v in val)
+    row = {
+        "validation_rmse": None if failed else float(np.mean(val)),
+        "validation_per_column": val,
+        "validation_failed": failed,
+        "test_rmse": test,
+        "test_status": pred.settings["rollout_status"],
+    }
+    return row, pred, ref
+
+
+def _rank(row) -> float:
+    return np.inf if row["validation_rmse"] is None else row["validation_rmse"]
+
+
+def tune_point(
+    framework,
+    radius,
+    dx,
+    dt,
+    n_centers,
+    memory,
+    validate,
+    search,
+    save=None,
+    epsilons=EPSILONS,
+    alphas=ALPHAS,
+    dry_depth=None,
+) -> dict:
+    """Choose epsilon and alpha at one sweep point by validation, and test the choice.
+
+    Parameters
+    ----------
+    framework : str
+        A registered framework.
+    radius : int or "auto"
+        The framework's stencil radius.
+    dx, dt : float
+        The framework's spacing and time step (scaled units).
+    n_centers : int
+        RBF centres.
+    memory : str or None
+        Cache folder of the solver's runs.
+    validate : sequence of float
+        Aspect ratios of the validation columns.
+    search : {"grid", "coordinate"}
+        Every pair of the grid, or every epsilon at ``FIRST_ALPHA`` and then every
+        alpha at the best epsilon.
+    save : str, optional
+        Folder for the A = 2 forecast of every candidate and the solver's reference
+        (``.npz``), for diagnostics.
+    epsilons, alphas : sequence of float, default=EPSILONS, ALPHAS
+        The grid.
+    dry_depth : float, optional
+        The framework's ``dry_depth``; its default if None.
+
+    Returns
+    -------
+    dict
+        The chosen pair, its A = 2 summary, the radius, the Courant number and every
+        candidate's validation and test errors.
+    """
+    tried: dict[tuple, dict] = {}
+
+    def evaluate(epsilon, alpha):
+        if (epsilon, alpha) in tried:
+            return tried[(epsilon, alpha)]
+        start = time.perf_counter()
+        forecaster = _fit(framework, radius, dx, dt, epsilon, alpha, n_centers, memory, dry_depth)
+        row, pred, ref = _candidate(forecaster, validate)
+        stencil = forecaster.pipeline_[0]
+        row.update(epsilon=epsilon, alpha=alpha, seconds=time.perf_counter() - start)
+        row["radius"] = stencil.stencil_radius()
+        row["courant_number"] = stencil.courant_number_
+        if row["test_rmse"] is not None:
+            row["final_profile_error"] = final_profile_error(ref, pred)
+            row["runout_error"] = runout_error(ref, pred)
+        row["mass_drift"] = mass_drift(pred)
+        if save is not None:
+            os.makedirs(save, exist_ok=True)
+            pred.save(os.path.join(save, f"eps{epsilon:g}_alpha{alpha:g}.npz"), overwrite=True)
+            ref_path = os.path.join(save, "reference.npz")
+            if not os.path.exists(ref_path):
+                ref.save(ref_path)
+        tried[(epsilon, alpha)] = row
+        return row
+
+    if search == "grid":
+        for epsilon in epsilons:
+            for alpha in alphas:
+                evaluate(epsilon, alpha)
+    else:
+        first_alpha = FIRST_ALPHA if FIRST_ALPHA in alphas else alphas[0]
+        first = [evaluate(epsilon, first_alpha) for epsilon in epsilons]
+        best_epsilon = min(first, key=_rank)["epsilon"]
+        for alpha in alphas:
+            evaluate(best_epsilon, alpha)
+    candidates = list(tried.values())
+    chosen = min(candidates, key=_rank)
+    return {
+        "epsilon": chosen["epsilon"],
+        "alpha": chosen["alpha"],
+        "validation_rmse": chosen["validation_rmse"],
+        "rmse": chosen["test_rmse"],
+        "rollout_status": chosen["test_status"],
+        "final_profile_error": chosen.get("final_profile_error"),
+        "runout_error": chosen.get("runout_error"),
+        "mass_drift": chosen["mass_drift"],
+        "radius": chosen["radius"],
+        "courant_number": chosen["courant_number"],
+        "candidates": candidates,
+    }
+
+
+def tuned_sensitivity(args, radius) -> dict:
+    """Both sweeps with epsilon and alpha tuned per point (``--tune``); see the module
+    docstring.  Resumes from ``args.output`` when it holds points of the same setup."""
+    settings = ExperimentSettings.paper()
+    l0 = column_width_from_aspect_ratio(TEST)
+    solve = simulate_collapse
+    if args.memory is not None:
+        from joblib import Memory
+
+        solve = Memory(args.memory, verbose=0).cache(simulate_collapse)
+    t_end = solve(TEST, dx=settings.solver_dx).t_rest
+    validate = [float(a) for a in args.validate.split(",")]
+    epsilons = [float(e) for e in args.epsilons.split(",")]
+    alphas = [float(a) for a in args.alphas.split(",")]
+    setup = {
+        "framework": args.framework,
+        "radius_setting": args.radius,
+        "epsilons": epsilons,
+        "alphas": alphas,
+        "dry_depth": args.dry_depth,
+        "n_centers": args.n_centers,
+        "search": args.search,
+        "validate": validate,
+        "train": list(TRAIN),
+        "test": TEST,
+        "l0": l0,
+        "t_end": t_end,
+    }
+    out = {**setup, "points": []}
+    if os.path.exists(args.output):
+        with open(args.output) as fh:
+            old = json.load(fh)
+        if all(old.get(k) == v for k, v in setup.items() if k not in ("l0", "t_end")):
+            out["points"] = old.get("points", [])
+    done = {p["point"] for p in out["points"]}
+    only = None if args.points is None else set(args.points.split(";"))
+    seen: dict[tuple, dict] = {(p["dx_over_l0"], p["dt_over_t_end"]): p for p in out["points"]}
+    for label, rx, rt in sweep_points(settings):
+        if label in done or (only is not None and label not in only):
+            continue
+        start = time.perf_counter()
+        if (rx, rt) in seen:  # dx 1/50 at dt 1/400 is the same point as dt 1/400 at dx 1/50
+            result = {k: v for k, v in seen[(rx, rt)].items() if k not in ("point",)}
+        else:
+            save = (
+                None
+                if args.save_forecasts is None
+                else os.path.join(args.save_forecasts, label.replace(" ", "_").replace("/", "-"))
+            )
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the grid visits unstable settings on purpose
+                result = tune_point(
+                    args.framework, radius, rx * l0, rt * t_end, args.n_centers,
+                    args.memory, validate, args.search, save, epsilons, alphas, args.dry_depth,
+                )  # fmt: skip
+            result.update(dx_over_l0=rx, dt_over_t_end=rt)
+        point = {"point": label, **result}
+        seen[(rx, rt)] = point
+        out["points"].append(point)
+        rmse = "failed" if point["rmse"] is None else f"{point['rmse']:.4f}"
+        print(
+            f"{label}: epsilon {point['epsilon']:g}, alpha {point['alpha']:g}, radius "
+            f"{point['radius']}, validation {point['validation_rmse']}, RMSE/h0 {rmse} "
+            f"({point['rollout_status']}; {time.perf_counter() - start:.0f} s)",
+            flush=True,
+        )
+        with open(args.output, "w") as fh:
+            json.dump(out, fh, indent=2, default=float)
+    return out
 
 
 def main() -> None:
@@ -27,8 +300,27 @@ def main() -> None:
     parser.add_argument("--output", default="sensitivity.json")
     parser.add_argument("--figures", default=None)
     parser.add_argument("--memory", default=None)
+    parser.add_argument(
+        "--tune", action="store_true", help="choose epsilon and alpha per point by validation"
+    )
+    parser.add_argument("--search", choices=("coordinate", "grid"), default="coordinate")
+    parser.add_argument("--validate", default="1.75,2.25", help="validation aspect ratios")
+    parser.add_argument("--epsilons", default=",".join(f"{e:g}" for e in EPSILONS))
+    parser.add_argument("--alphas", default=",".join(f"{a:g}" for a in ALPHAS))
+    parser.add_argument(
+        "--dry-depth", type=float, default=None, help="with --tune: the framework's dry_depth"
+    )
+    parser.add_argument(
+        "--points", default=None, help="with --tune: labels like 'dt 1/250;dx 1/50'"
+    )
+    parser.add_argument(
+        "--save-forecasts", default=None, help="with --tune: folder for the A = 2 forecasts"
+    )
     args = parser.parse_args()
     radius = args.radius if args.radius == "auto" else int(args.radius)
+    if args.tune:
+        tuned_sensitivity(args, radius)
+        return
     settings = ExperimentSettings(dx=0.01, dt=0.005, n_centers=args.n_centers, solver_dx=0.005)
     params = {"epsilon": args.epsilon, "alpha": args.alpha}
     out = sensitivity(settings, params, args.memory, args.figures, args.framework, radius)

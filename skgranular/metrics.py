@@ -27,6 +27,7 @@ __all__ = [
     "final_profile_scorer",
     "mass_drift",
     "mass_drift_scorer",
+    "reference_on",
     "rmse_scorer",
     "rollout_rmse",
     "runout_error",
@@ -48,10 +49,21 @@ class ShortReferenceWarning(UserWarning):
     """
 
 
-def _reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndarray:
-    """Heights of ``truth`` on the grid and at the times of ``pred``: linear in time
+def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndarray:
+    """Heights of ``truth`` on the grid and at the times of ``pred``, as every error here
+    compares them: remapped conservatively onto the forecast's cells, linear in time
     between stored profiles (the stored profile itself where the times coincide), and
-    the last profile after the reference ends."""
+    the last profile after the reference ends.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import reference_on
+    >>> fine = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.05)
+    >>> coarse = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.1)
+    >>> reference_on(coarse, fine).shape == coarse.h.shape
+    True
+    """
     t = pred.t
     tol = 1e-9 * max(1.0, float(abs(t[-1])))
     late = t > truth.t[-1] + tol
@@ -94,7 +106,7 @@ def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
     >>> rollout_rmse(traj, traj)
     0.0
     """
-    ref = _reference_on(pred, truth)
+    ref = reference_on(pred, truth)
     footprint = (ref > 0).any(axis=0) | (pred.h > 0).any(axis=0)
     diff = (pred.h[1:] - ref[1:])[:, footprint]
     return float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
@@ -111,7 +123,7 @@ def final_profile_error(truth: CollapseTrajectory, pred: CollapseTrajectory) -> 
     >>> bool(final_profile_error(fine, fine) == 0.0 < final_profile_error(fine, coarse) < 0.05)
     True
     """
-    ref = _reference_on(pred, truth)[-1]
+    ref = reference_on(pred, truth)[-1]
     footprint = (ref > 0) | (pred.h[-1] > 0)
     diff = (pred.h[-1] - ref)[footprint]
     return float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
