@@ -58,8 +58,15 @@ SENSITIVITY_TRAIN = [1.5, 2.5]
 
 
 def _forecaster(pipe, settings: ExperimentSettings, memory, **kwargs) -> CollapseForecaster:
+    # the experiments measure every forecast's error against the solver and report it,
+    # so the warning that a forecast left its training data would only repeat that
     return CollapseForecaster(
-        pipe, solver_dx=settings.solver_dx, memory=memory, on_failure="flag", **kwargs
+        pipe,
+        solver_dx=settings.solver_dx,
+        memory=memory,
+        on_failure="flag",
+        extrapolation_share=None,
+        **kwargs,
     )
 
 
@@ -261,7 +268,9 @@ def sensitivity(
             framework, dx, dt, params["epsilon"], settings.n_centers, params["alpha"]
         )
         pipe[0].set_params(radius=radius)
-        forecaster = CollapseForecaster(pipe, solver_dx=solver_dx, memory=memory, on_failure="flag")
+        forecaster = CollapseForecaster(
+            pipe, solver_dx=solver_dx, memory=memory, on_failure="flag", extrapolation_share=None
+        )
         with _quiet():
             forecaster.fit(SENSITIVITY_TRAIN)
             preds, truths = forecaster.forecast_with_reference([aspect])
