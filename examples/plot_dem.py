@@ -78,10 +78,10 @@ print(f"{forecaster.n_training_rows_} rows, held from t = {forecaster.rest_time_
 # %%
 # The forecast of the held-out column A = 1, from its first DEM profile (smoothed in
 # space as the training data were), and the solver with the friction angles fitted to
-# A = 0.5 and 1.5 (40.01 and 10.00 deg, ``benchmarks/dem/results/baseline.json``).
+# A = 0.5 and 1.5 (40.03 and 9.99 deg, ``benchmarks/dem/results/baseline.json``).
 dem = columns[1.0]
 [forecast] = forecaster.predict([smooth_profiles(dem, space=2)])
-phi, delta = 40.01106872418519, 9.99703435415697
+phi, delta = 40.02626819698006, 9.987249395296205
 [dem_cal] = load_dem_collapses([1.0], internal_friction_angle=phi, basal_friction_angle=delta)
 solver = simulate_collapse(
     column_width=dem_cal.column_width,

@@ -83,16 +83,17 @@ def ensemble_summary(forecast, column) -> str:
     length = 1.0 if column is None else column.length_scale
     time = 1.0 if column is None else column.time_scale
     unit, second = ("", "") if column is None else (" m", " s")
-    runouts = forecast.runout_distances() * length
-    lo, hi = np.quantile(runouts, [0.05, 0.95])
+    # a positive scale commutes with quantiles: the bands in scaled units, then scaled
+    lo, hi = np.array(forecast.quantity_band("runout_distance", 0.9)) * length
     text = (
         f"ensemble of {forecast.n_members} members ({len(forecast.failed)} failed, left out): "
-        f"runout {np.median(runouts):.3g}{unit}, 90 % band {lo:.3g}-{hi:.3g}{unit}"
+        f"runout {np.median(forecast.runout_distances()) * length:.3g}{unit}, "
+        f"90 % band {lo:.3g}-{hi:.3g}{unit}"
     )
-    stops = forecast.stopping_times() * time
-    at_rest = stops[np.isfinite(stops)]
+    stops = forecast.stopping_times()
+    at_rest = stops[np.isfinite(stops)] * time
     if at_rest.size:
-        lo, hi = np.quantile(at_rest, [0.05, 0.95])
+        lo, hi = np.array(forecast.quantity_band("stopping_time", 0.9)) * time
         text += (
             f"; stops at {np.median(at_rest):.3g}{second} (90 % band {lo:.3g}-{hi:.3g}{second}, "
             f"{at_rest.size} of {stops.size} members at rest)"

@@ -76,13 +76,18 @@ def evaluate(aspect_ratio: float, phi: float, delta: float, dx: float) -> dict:
     )
     # the solver's cells no coarser than half the DEM's bins (the error remaps onto those)
     sol = solver_on(dem, phi, delta, min(dx, 0.5 * dem.dx))
-    metres = dem.settings["scaling"]["length_m"]
     # on the DEM's grid and times: the solver is the reference remapped onto them
+    return scores(sol, dem)
+
+
+def scores(model: CollapseTrajectory, dem: CollapseTrajectory) -> dict:
+    """RMSE/h0 of ``model`` against the DEM column, and both runouts in metres."""
+    metres = dem.settings["scaling"]["length_m"]
     return {
-        "rmse": rollout_rmse(sol, dem),
-        "runout": runout_distance(sol) * metres,
+        "rmse": rollout_rmse(model, dem),
+        "runout": runout_distance(model) * metres,
         "dem_runout": runout_distance(dem) * metres,
-        "runout_thick": runout_distance(sol, THICK) * metres,
+        "runout_thick": runout_distance(model, THICK) * metres,
         "dem_runout_thick": runout_distance(dem, THICK) * metres,
     }
 
@@ -97,14 +102,7 @@ def still(aspect_ratio: float) -> dict:
         u=np.zeros_like(dem.h),
         column_width=dem.column_width,
     )
-    scale = dem.settings["scaling"]["length_m"]
-    return {
-        "rmse": rollout_rmse(held, dem),
-        "runout": runout_distance(held) * scale,
-        "dem_runout": runout_distance(dem) * scale,
-        "runout_thick": runout_distance(held, THICK) * scale,
-        "dem_runout_thick": runout_distance(dem, THICK) * scale,
-    }
+    return scores(held, dem)
 
 
 def objective(angles, dx: float) -> float:
