@@ -42,6 +42,9 @@ from skgranular.metrics import failed_rollouts, final_profile_error, mass_drift,
 TRAIN, VALIDATE, TEST = [0.5, 1.5], [0.625, 1.125], [0.75, 1.0, 1.25]
 EPSILONS, ALPHAS = (3.0, 10.0, 30.0, 100.0), (1e-6, 1e-4, 1e-2)
 
+#: The conservative framework learning the whole flux (its first rows, before baselines).
+WHOLE = {"flux_baseline": "none"}
+
 #: name -> (framework class, its keyword arguments, training noise)
 ROWS = {
     "eulerian (paper)": (EulerianStencilTransformer, {}, 0.0),
@@ -50,9 +53,41 @@ ROWS = {
     "eulerian, radius 3": (EulerianStencilTransformer, {"radius": 3}, 0.0),
     "eulerian, dry depth 1e-4": (EulerianStencilTransformer, {"dry_depth": 1e-4}, 0.0),
     "lagrangian, radius 2": (LagrangianStencilTransformer, {"radius": 2}, 0.0),
-    "conservative, radius 1": (ConservativeStencilTransformer, {"radius": 1}, 0.0),
-    "conservative, radius 2": (ConservativeStencilTransformer, {"radius": 2}, 0.0),
-    "conservative, radius 3": (ConservativeStencilTransformer, {"radius": 3}, 0.0),
+    "conservative, whole flux, radius 1": (
+        ConservativeStencilTransformer,
+        {"radius": 1, **WHOLE},
+        0.0,
+    ),
+    "conservative, whole flux, radius 2": (
+        ConservativeStencilTransformer,
+        {"radius": 2, **WHOLE},
+        0.0,
+    ),
+    "conservative, whole flux, radius 3": (
+        ConservativeStencilTransformer,
+        {"radius": 3, **WHOLE},
+        0.0,
+    ),
+    "conservative, Rusanov baseline, radius 1": (
+        ConservativeStencilTransformer,
+        {"radius": 1, "flux_baseline": "rusanov"},
+        0.0,
+    ),
+    "conservative, Rusanov baseline, radius 2": (
+        ConservativeStencilTransformer,
+        {"radius": 2, "flux_baseline": "rusanov"},
+        0.0,
+    ),
+    "conservative, Rusanov baseline, radius 3": (
+        ConservativeStencilTransformer,
+        {"radius": 3, "flux_baseline": "rusanov"},
+        0.0,
+    ),
+    "conservative, HLL baseline, radius 2": (
+        ConservativeStencilTransformer,
+        {"radius": 2, "flux_baseline": "hll"},
+        0.0,
+    ),
     "eulerian, input noise 1e-3": (EulerianStencilTransformer, {}, 1e-3),
 }
 

@@ -71,10 +71,15 @@ CONFIGS = {
     "conservative 0.04/0.04 auto 1k": ("conservative", 0.04, 0.04, "auto", 1_000),
 }
 
+#: The conservative rows above were measured before the framework corrected a flux
+#: baseline; they keep learning the whole flux, so that they rerun as documented.
+FRAMEWORK_PARAMS = {"conservative": {"flux_baseline": "none"}}
+
 
 def _forecaster(config, epsilon, alpha, memory) -> CollapseForecaster:
     framework, dx, dt, radius, n_centers = config
-    pipe = rbf_pipeline(framework, dx, dt, epsilon, n_centers, alpha)
+    params = FRAMEWORK_PARAMS.get(framework)
+    pipe = rbf_pipeline(framework, dx, dt, epsilon, n_centers, alpha, framework_params=params)
     pipe[0].set_params(radius=radius)
     return CollapseForecaster(
         pipe, solver_dx=SOLVER_DX, memory=memory, on_failure="flag", extrapolation_share=None

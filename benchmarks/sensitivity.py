@@ -81,9 +81,13 @@ def _fraction(ratio: float) -> str:
     return f"{f.numerator}/{f.denominator}"
 
 
+#: Further framework parameters of every fit (``--flux-baseline``).
+FRAMEWORK_PARAMS: dict = {}
+
+
 def _fit(framework, radius, dx, dt, epsilon, alpha, n_centers, memory, dry_depth=None):
     pipe = rbf_pipeline(framework, dx, dt, epsilon, n_centers, alpha)
-    pipe[0].set_params(radius=radius)
+    pipe[0].set_params(radius=radius, **FRAMEWORK_PARAMS)
     if dry_depth is not None:
         pipe[0].set_params(dry_depth=dry_depth)
     solver_dx = min(0.005, dx / 2)
@@ -316,14 +320,24 @@ def main() -> None:
     parser.add_argument(
         "--save-forecasts", default=None, help="with --tune: folder for the A = 2 forecasts"
     )
+    parser.add_argument(
+        "--flux-baseline",
+        default=None,
+        help="the conservative framework's flux_baseline (default: the framework's); the "
+        "whole-flux runs in docs/figures/levers predate the baseline: --flux-baseline none",
+    )
     args = parser.parse_args()
     radius = args.radius if args.radius == "auto" else int(args.radius)
+    if args.flux_baseline is not None:
+        FRAMEWORK_PARAMS["flux_baseline"] = args.flux_baseline
     if args.tune:
         tuned_sensitivity(args, radius)
         return
     settings = ExperimentSettings(dx=0.01, dt=0.005, n_centers=args.n_centers, solver_dx=0.005)
     params = {"epsilon": args.epsilon, "alpha": args.alpha}
-    out = sensitivity(settings, params, args.memory, args.figures, args.framework, radius)
+    out = sensitivity(
+        settings, params, args.memory, args.figures, args.framework, radius, FRAMEWORK_PARAMS
+    )
     with open(args.output, "w") as fh:
         json.dump(out, fh, indent=2, default=float)
     for key, ratio in (("dx", "dx_over_l0"), ("dt", "dt_over_t_end")):

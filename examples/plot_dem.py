@@ -61,13 +61,16 @@ fig.tight_layout()
 # a stencil of radius 2 (the Courant number of the data is 1.03 there).  A dry depth of
 # 0.02 h0, above a single disc in a bin, keeps lone discs from being learned as flow,
 # and the forecasts are held once the training columns came to rest: the first time
-# from which their denoised profiles move slower than 0.02 wherever h > 0.05.
+# from which their denoised profiles move slower than 0.02 wherever h > 0.05.  The
+# model learns the whole flux (``flux_baseline="none"``): correcting a Rusanov flux
+# instead forecasts the held-out columns' RMSE and thick front better but the training
+# columns' runout worse (2.1 % against 9.4 %), and the training columns chose.
 for traj in train:
     traj.t_rest = stopping_time(traj, 0.02, 0.05)
 dx = 2 * max(c.dx for c in columns.values()) * (1 + 1e-9)
 dt = 2 * max(float(np.max(np.diff(c.t))) for c in columns.values()) * (1 + 1e-9)
 pipe = make_pipeline(
-    ConservativeStencilTransformer(dx=dx, dt=dt, radius=2, dry_depth=0.02),
+    ConservativeStencilTransformer(dx=dx, dt=dt, radius=2, dry_depth=0.02, flux_baseline="none"),
     StandardScaler(),
     MultiquadricRBFRegressor(epsilon=10, n_centers=2000, alpha=1e-3, random_state=0),
 )

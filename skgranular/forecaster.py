@@ -46,6 +46,7 @@ def rbf_pipeline(
     epsilon: float = _D["epsilon"],
     n_centers: int = _D["n_centers"],
     alpha: float = _D["alpha"],
+    framework_params: dict | None = None,
 ) -> Pipeline:
     """``framework -> StandardScaler -> MultiquadricRBFRegressor(random_state=0)``.
 
@@ -60,6 +61,8 @@ def rbf_pipeline(
         The framework's spacing and time step.
     epsilon, n_centers, alpha
         The regressor's shape parameter, number of centres and ridge term.
+    framework_params : dict, optional
+        Further parameters of the framework, e.g. ``{"radius": 3}``.
 
     Returns
     -------
@@ -73,7 +76,7 @@ def rbf_pipeline(
     """
     check_choice("framework", framework, tuple(FRAMEWORKS))
     return make_pipeline(
-        FRAMEWORKS[framework](dx=dx, dt=dt),
+        FRAMEWORKS[framework](dx=dx, dt=dt, **(framework_params or {})),
         StandardScaler(),
         MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n_centers, alpha=alpha, random_state=0),
     )

@@ -13,16 +13,24 @@ from skgranular import (
     MultiquadricRBFRegressor,
     simulate_collapse,
 )
-from skgranular.frameworks.conservative import face_fluxes, limit_fluxes
+from skgranular.frameworks.conservative import (
+    FLUX_BASELINES,
+    face_fluxes,
+    hll_flux,
+    limit_fluxes,
+    rusanov_flux,
+)
 
 
-def test_flux_targets_rebuild_the_next_profile_exactly(small_collapses):
-    """H^n - (F_{i+1/2} - F_{i-1/2}) is H^{n+1}: the targets hold the whole step."""
+@pytest.mark.parametrize("baseline", sorted(FLUX_BASELINES))
+def test_flux_targets_rebuild_the_next_profile_exactly(small_collapses, baseline):
+    """H^n - (F_{i+1/2} - F_{i-1/2}) is H^{n+1}: the targets (with the baseline added
+    back) hold the whole step."""
     traj = small_collapses[1]
-    stencil = ConservativeStencilTransformer(dx=traj.dx, dt=0.01, radius=2)
+    stencil = ConservativeStencilTransformer(dx=traj.dx, dt=0.01, radius=2, flux_baseline=baseline)
     rows, targets = stencil._collect_one(traj)
     m = traj.x.size
-    flux = targets[:, 0].reshape(-1, m)
+    flux = (targets[:, 0] + stencil.baseline_fluxes(rows)).reshape(-1, m)
     H = rows[:, 2].reshape(-1, m)  # H[i] of radius-2 rows
     rebuilt = H - np.diff(flux, axis=1, prepend=0.0)
     np.testing.assert_allclose(rebuilt, traj.h[1:], atol=1e-13)
@@ -92,3 +100,39 @@ def test_conservative_targets_must_be_absolute():
     with pytest.raises(ValueError, match="targets must be 'absolute', got 'increment'"):
         ConservativeStencilTransformer(targets="increment").initial_state(0.5)
     assert np.array_equal(face_fluxes(np.zeros((1, 3)), np.zeros((1, 3))), np.zeros((1, 3)))
+
+
+@pytest.mark.parametrize("flux", [rusanov_flux, hll_flux])
+def test_baseline_fluxes_are_consistent_and_mirror_symmetric(flux):
+    """A numerical flux of a uniform state is the exact flux ``h u``; mirroring the two
+    states (left <-> right, u -> -u) reverses it; a state at rest on both sides
+    with equal heights moves nothing."""
+    rng = np.random.default_rng(3)
+    h, u = rng.uniform(0.0, 2.0, 50), rng.normal(size=50)
+    np.testing.assert_allclose(flux(h, u, h, u, 0.5), 0.5 * h * u, atol=1e-15)
+    hl, hr, ul, ur = rng.uniform(0.0, 2.0, 50), rng.uniform(0.0, 2.0, 50), *rng.normal(size=(2, 50))
+    np.testing.assert_allclose(flux(hr, -ur, hl, -ul, 0.5), -flux(hl, ul, hr, ur, 0.5), atol=1e-14)
+    assert np.all(flux(h, 0.0 * h, h, 0.0 * h, 0.5) == 0.0)
+
+
+def test_dam_break_baselines_match_their_wave_speeds():
+    """Dry bed right of a still column of depth 1: Rusanov diffuses at a = 1, so it
+    moves half the height per unit of dt/dx; HLL's waves run at -1 and +2
+    (the dry front's 2 sqrt(h)), so 2/3 of it (Toro, Shock-capturing methods, 10.4)."""
+    assert rusanov_flux(1.0, 0.0, 0.0, 0.0, 1.0) == pytest.approx(0.5)
+    assert hll_flux(1.0, 0.0, 0.0, 0.0, 1.0) == pytest.approx(2.0 / 3.0)
+    # wet-wet: h_l = 1, h_r = 0.25, at rest: HLL speeds -1 and +1
+    assert hll_flux(1.0, 0.0, 0.25, 0.0, 1.0) == pytest.approx(0.375)
+
+
+def test_flux_baseline_is_checked_and_old_model_files_keep_learning_the_whole_flux():
+    import pickle
+
+    with pytest.raises(ValueError, match="flux_baseline must be .*, got 'roe'"):
+        ConservativeStencilTransformer(flux_baseline="roe").initial_state(0.5)
+    old = ConservativeStencilTransformer(dx=0.02, dt=0.01)
+    del old.flux_baseline  # as pickled before the parameter existed
+    restored = pickle.loads(pickle.dumps(old))
+    assert restored.flux_baseline == "none"
+    rows = np.array([[1.0, 1.0, 0.0, 0.0, 0.0, 0.0]])
+    assert restored.baseline_fluxes(rows)[0] == 0.0

@@ -30,7 +30,9 @@ def test_a_small_fit_beats_the_still_column_by_half(columns):
     dx = 2 * max(c.dx for c in columns.values()) * (1 + 1e-9)
     dt = 2 * max(float(np.max(np.diff(c.t))) for c in columns.values()) * (1 + 1e-9)
     pipe = make_pipeline(
-        ConservativeStencilTransformer(dx=dx, dt=dt, radius=2, dry_depth=0.02),
+        ConservativeStencilTransformer(
+            dx=dx, dt=dt, radius=2, dry_depth=0.02, flux_baseline="none"
+        ),
         StandardScaler(),
         MultiquadricRBFRegressor(epsilon=10, n_centers=500, alpha=1e-3, random_state=0),
     )

@@ -108,6 +108,9 @@ class Variant:
     # lever in the rollout: no flux through a face whose donor cell is below this depth
     # (the training rows keep dry_depth; DonorCutConservative)
     donor_depth: float | None = None
+    # the conservative framework's flux_baseline; "none" (the whole flux learned) is the
+    # choice this table was first run with
+    flux_baseline: str = "none"
     note: str = ""
 
 
@@ -131,15 +134,18 @@ class DonorCutConservative(ConservativeStencilTransformer):
         radius: int | str = 1,
         dry_depth: float = 1e-3,
         targets: str = "absolute",
+        flux_baseline: str = "none",
         donor_depth: float = 0.0,
     ) -> None:
-        super().__init__(dx, dt, radius=radius, dry_depth=dry_depth, targets=targets)
+        super().__init__(
+            dx, dt, radius=radius, dry_depth=dry_depth, targets=targets, flux_baseline=flux_baseline
+        )
         self.donor_depth = donor_depth
 
     def advance(self, state, predictor, cache=None):
         rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
         pred, wet = self.site_predictions(predictor, rows, cache)
-        flux = np.where(wet, pred[:, 0], 0.0)
+        flux = np.where(wet, pred[:, 0] + self.baseline_fluxes(rows), 0.0)
         right = np.concatenate((state.h[1:], [0.0]))
         donor = np.where(flux > 0.0, state.h, right)
         flux = limit_fluxes(state.h, np.where(donor < self.donor_depth, 0.0, flux))
@@ -253,6 +259,13 @@ def variants() -> dict[str, Variant]:
         "epsilon 100": replace(d, epsilon=100.0),
         "epsilon 30 + alpha 1e-2": replace(d, epsilon=30.0, alpha=1e-2),
         "epsilon 100 + alpha 1e-2": replace(d, epsilon=100.0, alpha=1e-2),
+        # the model corrects a first-order flux (ConservativeStencilTransformer.flux_baseline)
+        "Rusanov flux baseline": replace(d, flux_baseline="rusanov"),
+        "HLL flux baseline": replace(d, flux_baseline="hll"),
+        "Rusanov flux baseline + radius 1": replace(d, flux_baseline="rusanov", radius=1),
+        "Rusanov flux baseline + epsilon 30": replace(d, flux_baseline="rusanov", epsilon=30.0),
+        "Rusanov flux baseline + epsilon 3": replace(d, flux_baseline="rusanov", epsilon=3.0),
+        "Rusanov flux baseline + alpha 1e-2": replace(d, flux_baseline="rusanov", alpha=1e-2),
     }
 
 
@@ -276,10 +289,18 @@ def build(v: Variant, columns: list[CollapseTrajectory]) -> CollapseForecaster:
         if v.framework != "conservative":
             raise ValueError("donor_depth is a lever of the conservative framework")
         framework = DonorCutConservative(
-            dx=dx, dt=dt, radius=v.radius, dry_depth=v.dry_depth, donor_depth=v.donor_depth
+            dx=dx,
+            dt=dt,
+            radius=v.radius,
+            dry_depth=v.dry_depth,
+            donor_depth=v.donor_depth,
+            flux_baseline=v.flux_baseline,
         )
     else:
-        framework = FRAMEWORKS[v.framework](dx=dx, dt=dt, radius=v.radius, dry_depth=v.dry_depth)
+        extra = {"flux_baseline": v.flux_baseline} if v.framework == "conservative" else {}
+        framework = FRAMEWORKS[v.framework](
+            dx=dx, dt=dt, radius=v.radius, dry_depth=v.dry_depth, **extra
+        )
     pipe = make_pipeline(
         framework,
         StandardScaler(),

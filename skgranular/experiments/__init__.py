@@ -11,6 +11,10 @@ Epsilon and the ridge term are chosen with scikit-learn's own
 :class:`~sklearn.model_selection.GridSearchCV`: fitted on the training columns
 (A = 0.5 and 1.5) and scored (minus the RMSE of eq. 18) on two validation columns,
 A = 0.625 and 1.125, that are not among the columns of any figure.
+
+Beside the paper's two frameworks, :func:`reproduce` runs the best configuration of
+this project's ablation (:data:`BEYOND_PAPER`), through the same grid search and the
+same figures; the sensitivity study stays the paper's, Eulerian.
 """
 
 from __future__ import annotations
@@ -38,9 +42,12 @@ from .settings import ExperimentSettings
 from .tables import results_table
 
 __all__ = [
+    "BEYOND_PAPER",
     "PAPER_FRAMEWORKS",
+    "REPRODUCED",
     "ExperimentSettings",
     "choose_hyperparameters",
+    "experiment_pipeline",
     "generalisation",
     "reproduce",
     "results_table",
@@ -48,8 +55,33 @@ __all__ = [
     "validation",
 ]
 
-#: The frameworks of the paper, run by :func:`reproduce` unless told otherwise.
+#: The frameworks of the paper, run first by :func:`reproduce`.
 PAPER_FRAMEWORKS = ("eulerian", "lagrangian")
+
+#: Configurations beyond the paper, by name: ``(registered framework, its parameters)``.
+#: ``"conservative r3"`` is the best of the ablation in docs/reproduction.rst: the
+#: conservative framework correcting a Rusanov flux with a stencil of radius 3.
+BEYOND_PAPER = {"conservative r3": ("conservative", {"radius": 3, "flux_baseline": "rusanov"})}
+
+#: What :func:`reproduce` runs unless told otherwise: the paper's frameworks, then the
+#: best configuration beside them.
+REPRODUCED = (*PAPER_FRAMEWORKS, "conservative r3")
+
+
+def experiment_pipeline(name: str, dx, dt, epsilon=None, n_centers=None, alpha=None):
+    """The pipeline of a registered framework or of a :data:`BEYOND_PAPER` configuration.
+
+    Examples
+    --------
+    >>> from skgranular.experiments import experiment_pipeline
+    >>> experiment_pipeline("conservative r3", 0.02, 0.01)[0].radius
+    3
+    """
+    framework, params = BEYOND_PAPER.get(name, (name, {}))
+    given = {"epsilon": epsilon, "n_centers": n_centers, "alpha": alpha}
+    given = {k: v for k, v in given.items() if v is not None}
+    return rbf_pipeline(framework, dx, dt, framework_params=params, **given)
+
 
 TRAIN = [0.5, 1.5]
 VALIDATE = [0.625, 1.125]
@@ -86,7 +118,7 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
     Parameters
     ----------
     framework : str
-        A name in :data:`skgranular.frameworks.FRAMEWORKS`.
+        A name in :data:`skgranular.frameworks.FRAMEWORKS` or :data:`BEYOND_PAPER`.
     settings : ExperimentSettings
         Sizes and the grid.
     memory : str or joblib.Memory, optional
@@ -104,7 +136,7 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
     >>> best["epsilon"], best["alpha"]
     (30.0, 0.01)
     """
-    pipe = rbf_pipeline(framework, settings.dx, settings.dt, n_centers=settings.n_centers)
+    pipe = experiment_pipeline(framework, settings.dx, settings.dt, n_centers=settings.n_centers)
     base = _forecaster(pipe, settings, memory)
     step = "pipeline__multiquadricrbfregressor__"
     grid = {step + "epsilon": list(settings.epsilons), step + "alpha": list(settings.alphas)}
@@ -144,7 +176,7 @@ def _summary(truth, pred) -> dict:
 
 
 def _fitted(framework, settings, params, memory):
-    pipe = rbf_pipeline(
+    pipe = experiment_pipeline(
         framework, settings.dx, settings.dt, params["epsilon"], settings.n_centers, params["alpha"]
     )
     forecaster = _forecaster(pipe, settings, memory)
@@ -219,6 +251,7 @@ def sensitivity(
     output_dir=None,
     framework: str = "eulerian",
     radius: int | str = 1,
+    framework_params: dict | None = None,
 ) -> dict:
     """Figs. 5-6: A = 2, Eulerian; RMSE/h0 against dx/l0 at fixed dt/t_end (the paper:
     1/400) and against dt/t_end at fixed dx/l0 (the paper: 1/50).
@@ -243,6 +276,8 @@ def sensitivity(
         The registered framework (the paper's study is Eulerian).
     radius : int or "auto", default=1
         The framework's stencil radius.
+    framework_params : dict, optional
+        Further parameters of the framework, e.g. ``{"flux_baseline": "none"}``.
 
     Returns
     -------
@@ -254,6 +289,7 @@ def sensitivity(
     t_end = simulate_collapse(aspect, dx=settings.solver_dx).t_rest
     out = {
         "framework": framework,
+        "framework_params": dict(framework_params or {}),
         "l0": l0,
         "t_end": t_end,
         "fixed_dx": settings.fixed_dx,
@@ -264,10 +300,10 @@ def sensitivity(
 
     def run(dx, dt):
         solver_dx = min(settings.solver_dx, dx / 2)
-        pipe = rbf_pipeline(
+        pipe = experiment_pipeline(
             framework, dx, dt, params["epsilon"], settings.n_centers, params["alpha"]
         )
-        pipe[0].set_params(radius=radius)
+        pipe[0].set_params(radius=radius, **(framework_params or {}))
         forecaster = CollapseForecaster(
             pipe, solver_dx=solver_dx, memory=memory, on_failure="flag", extrapolation_share=None
         )
@@ -302,7 +338,7 @@ def reproduce(
     memory=None,
     log=print,
     settings: ExperimentSettings | None = None,
-    frameworks: tuple[str, ...] = PAPER_FRAMEWORKS,
+    frameworks: tuple[str, ...] = REPRODUCED,
     overwrite: bool = False,
 ) -> dict:
     """Run every experiment; write figures, ``results.json`` and ``results.md``.
@@ -327,8 +363,10 @@ def reproduce(
         Progress messages; ``None`` for silence.
     settings : ExperimentSettings, optional
         Sizes of your own, instead of those ``full`` picks.
-    frameworks : tuple of str, default=("eulerian", "lagrangian")
-        Registered frameworks to run.
+    frameworks : tuple of str, default=("eulerian", "lagrangian", "conservative r3")
+        Registered frameworks or :data:`BEYOND_PAPER` configurations to run: by
+        default the paper's two, then the best configuration of this project's
+        ablation beside them.
     overwrite : bool, default=False
         Whether to replace the files of an earlier run.  Without it, an ``output_dir``
         that already holds any of the files this writes is an error, raised before
@@ -343,11 +381,11 @@ def reproduce(
     --------
     >>> from skgranular.experiments import ExperimentSettings, reproduce
     >>> results = reproduce(settings=ExperimentSettings.tiny(), log=None)
-    >>> sorted(results["generalisation"])[:2]
-    ['eulerian', 'eulerian_rollout_seconds']
+    >>> [name for name in results["generalisation"] if not name.endswith("_seconds")]
+    ['eulerian', 'lagrangian', 'conservative r3']
     """
     for name in frameworks:
-        check_choice("frameworks[...]", name, tuple(FRAMEWORKS))
+        check_choice("frameworks[...]", name, (*FRAMEWORKS, *BEYOND_PAPER))
     log = log or (lambda *a, **k: None)
     mode = "custom" if settings is not None else ("paper" if full else "quick")
     if settings is None:
@@ -377,6 +415,11 @@ def _reproduce(mode, settings, frameworks, output_dir, memory, log) -> dict:
         log(f"[{k}/{n_stages}] {what} ({time.perf_counter() - start:.0f} s)")
 
     results: dict = {"mode": mode, "settings": settings.__dict__}
+    results["beyond_paper"] = {
+        name: {"framework": BEYOND_PAPER[name][0], **BEYOND_PAPER[name][1]}
+        for name in frameworks
+        if name in BEYOND_PAPER
+    }
     chosen, forecasters = {}, {}
     for k, name in enumerate(frameworks, 1):
         stage(k, f"grid search of epsilon and alpha, {name} framework")

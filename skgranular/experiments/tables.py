@@ -87,6 +87,14 @@ def results_table(results: dict) -> str:
         "",
         *_hyperparameter_lines(results),
     ]
+    for name, params in results.get("beyond_paper", {}).items():
+        given = ", ".join(f"{k}={v!r}" for k, v in params.items() if k != "framework")
+        lines += [
+            "",
+            f"Beyond the paper: *{name}* is the {params['framework']} framework with {given}, "
+            "the best configuration of the ablation at the paper's sizes "
+            '(docs/reproduction.rst, "Rollout levers").',
+        ]
     for key, title in [
         ("validation", "Validation (Fig. 3)"),
         ("generalisation", "Generalisation (Fig. 4)"),

@@ -15,7 +15,7 @@ Examples
 from __future__ import annotations
 
 from .base import StencilFramework, framework_docstring
-from .conservative import ConservativeStencilTransformer
+from .conservative import ConservativeStencilTransformer, hll_flux, rusanov_flux
 from .eulerian import EulerianStencilTransformer
 from .lagrangian import LagrangianStencilTransformer
 from .state import FrameworkState, PredictionCache, StepResult
@@ -30,7 +30,9 @@ __all__ = [
     "StencilFramework",
     "StepResult",
     "framework_docstring",
+    "hll_flux",
     "register_framework",
+    "rusanov_flux",
     "unregister_framework",
 ]
 

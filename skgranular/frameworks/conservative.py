@@ -11,6 +11,12 @@ its next velocity; the heights follow from flux differences,
 so mass is conserved to round-off whatever the model predicts.  The flux target
 follows exactly from two consecutive profiles: zero at the wall, and at face
 ``i+1/2`` minus the running sum of the height changes of cells ``0..i``.
+
+The model need not learn the flux from nothing: with ``flux_baseline="rusanov"``
+(the default) it learns the correction to a first-order finite-volume flux of the
+two cells beside the face (:func:`rusanov_flux`), which already moves the dam
+break at about the right rate; the correction is what the coarse grid, friction
+and the sub-cell structure add.
 """
 
 from __future__ import annotations
@@ -24,10 +30,60 @@ from .base import framework_docstring
 from .eulerian import EulerianStencilTransformer, eulerian_rows
 from .state import FrameworkState, PredictionCache, StepResult
 
-__all__ = ["ConservativeStencilTransformer", "face_fluxes", "limit_fluxes"]
+__all__ = [
+    "FLUX_BASELINES",
+    "ConservativeStencilTransformer",
+    "face_fluxes",
+    "hll_flux",
+    "limit_fluxes",
+    "rusanov_flux",
+]
 
 #: Heights below this carry no velocity after a conservative step.
 VELOCITY_DEPTH = 1e-12
+
+
+def rusanov_flux(hl, ul, hr, ur, ratio: float) -> np.ndarray:
+    """Rusanov (local Lax-Friedrichs) mass flux over one step, in units of height.
+
+    ``ratio * (0.5 (h_l u_l + h_r u_r) - 0.5 a (h_r - h_l))`` with ``a`` the larger
+    of ``|u| + sqrt(h)`` on the two sides (the scaled equations' wave speed) and
+    ``ratio = dt / dx``.
+
+    Examples
+    --------
+    >>> from skgranular.frameworks import rusanov_flux
+    >>> float(rusanov_flux(1.0, 0.0, 0.0, 0.0, ratio=0.5))  # dam break: a = 1
+    0.25
+    """
+    hl, hr = np.maximum(hl, 0.0), np.maximum(hr, 0.0)
+    speed = np.maximum(np.abs(ul) + np.sqrt(hl), np.abs(ur) + np.sqrt(hr))
+    return ratio * (0.5 * (hl * ul + hr * ur) - 0.5 * speed * (hr - hl))
+
+
+def hll_flux(hl, ul, hr, ur, ratio: float) -> np.ndarray:
+    """HLL mass flux over one step (Einfeldt's bounds, dry-bed speeds), in units of height.
+
+    The first-order flux of the bundled solver's scheme, times ``ratio = dt / dx``.
+
+    Examples
+    --------
+    >>> from skgranular.frameworks import hll_flux
+    >>> float(hll_flux(1.0, 0.0, 0.0, 0.0, ratio=0.5))  # waves at -1 and +2
+    0.3333333333333333
+    """
+    hl, hr = np.maximum(hl, 0.0), np.maximum(hr, 0.0)
+    cl, cr = np.sqrt(hl), np.sqrt(hr)
+    sl = np.where(hl <= VELOCITY_DEPTH, ur - 2.0 * cr, np.minimum(ul - cl, ur - cr))
+    sr = np.where(hr <= VELOCITY_DEPTH, ul + 2.0 * cl, np.maximum(ul + cl, ur + cr))
+    sl, sr = np.minimum(sl, 0.0), np.maximum(sr, 0.0)
+    span = sr - sl
+    flux = (sr * hl * ul - sl * hr * ur + sl * sr * (hr - hl)) / np.where(span > 0, span, 1.0)
+    return ratio * np.where(span > 0, flux, 0.0)
+
+
+#: ``flux_baseline`` name -> the flux the model corrects (None: it learns the flux itself).
+FLUX_BASELINES = {"none": None, "rusanov": rusanov_flux, "hll": hll_flux}
 
 
 def face_fluxes(H: np.ndarray, H_next: np.ndarray) -> np.ndarray:
@@ -79,8 +135,9 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     Site rows are the Eulerian stencils (``H`` and ``U`` at ``i - radius .. i +
     radius`` of the fixed points ``X_i = (i + 1/2) dx``).  The two targets are the
     mass ``F_{i+1/2}`` that crosses the cell's right face over one step (over
-    ``dx``, so in units of height) and the next velocity ``U_i^{n+1}`` at the cell.
-    In a rollout the predicted fluxes are limited so that no cell gives more than
+    ``dx``, so in units of height), less the ``flux_baseline`` flux of cells ``i``
+    and ``i + 1``, and the next velocity ``U_i^{n+1}`` at the cell.  In a rollout
+    the baseline is added back and the fluxes are limited so that no cell gives more than
     it holds (:func:`limit_fluxes`), the wall face and the far end carry none, and
     the heights are updated by flux differences: mass is conserved to round-off and
     heights stay non-negative by construction.  Sites whose stencil is dry carry no
@@ -91,6 +148,15 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     dx, dt : float, default=0.01, 0.005
         Cell size and time increment, in the scaled units of eq. 3.
     {shared_parameters}
+    flux_baseline : {"rusanov", "hll", "none"}, default="rusanov"
+        The first-order flux of the face's two cells that the model corrects
+        (:func:`~skgranular.frameworks.rusanov_flux`,
+        :func:`~skgranular.frameworks.hll_flux`): the flux target is the exact face
+        flux minus the baseline, and a rollout adds the baseline back before
+        limiting.  ``"none"``: the model learns the whole flux.  On the paper's
+        generalisation setup the Rusanov baseline cut the error (eq. 18) by a factor
+        of 3.1 at radius 1, 3.6 at radius 2 and 20 at radius 3
+        (docs/reproduction.rst, "Rollout levers").
 
     {shared_attributes}
 
@@ -119,17 +185,56 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     (True, True)
     """
 
+    def __init__(
+        self,
+        dx: float = 0.01,
+        dt: float = 0.005,
+        *,
+        radius: int | str = 1,
+        dry_depth: float = 1e-3,
+        targets: str = "absolute",
+        flux_baseline: str = "rusanov",
+    ) -> None:
+        super().__init__(dx, dt, radius=radius, dry_depth=dry_depth, targets=targets)
+        self.flux_baseline = flux_baseline
+
+    def __setstate__(self, state: dict) -> None:
+        # a model file written before flux_baseline existed learned the whole flux
+        state.setdefault("flux_baseline", "none")
+        super().__setstate__(state)
+
     def _check_params(self) -> None:
         super()._check_params()
         check_choice("targets", self.targets, ("absolute",))
+        check_choice("flux_baseline", self.flux_baseline, tuple(FLUX_BASELINES))
+
+    def baseline_fluxes(self, rows: np.ndarray) -> np.ndarray:
+        """The ``flux_baseline`` flux through the right face of every site row's cell
+        (zeros for ``"none"``), from the heights and velocities of cells ``i`` and
+        ``i + 1``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import ConservativeStencilTransformer
+        >>> rows = np.array([[1.0, 1.0, 0.0, 0.0, 0.0, 0.0]])  # H, U at i-1, i, i+1
+        >>> ConservativeStencilTransformer(dx=0.01, dt=0.005).baseline_fluxes(rows)
+        array([0.25])
+        """
+        flux = FLUX_BASELINES[self.flux_baseline]
+        if flux is None:
+            return np.zeros(rows.shape[0])
+        r = self.stencil_radius()
+        hl, hr, ul, ur = (rows[:, k] for k in (r, r + 1, 3 * r + 1, 3 * r + 2))
+        return flux(hl, ul, hr, ur, float(self.dt) / float(self.dx))
 
     def _collect_one(self, traj: CollapseTrajectory):
         _, n_points = self._grid(traj)
         _, h, u = resample_times(traj, self.dt)
         H, U = remap_profiles(traj.x, h, u, self.dx, n_points)
         rows = eulerian_rows(H[:-1], U[:-1], self.stencil_radius())
-        flux = face_fluxes(H[:-1], H[1:])
-        targets = np.stack((flux.ravel(), U[1:].ravel()), axis=1)
+        flux = face_fluxes(H[:-1], H[1:]).ravel() - self.baseline_fluxes(rows)
+        targets = np.stack((flux, U[1:].ravel()), axis=1)
         return rows, targets
 
     def advance(
@@ -143,7 +248,8 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         """
         rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
         pred, wet = self.site_predictions(predictor, rows, cache)
-        flux = limit_fluxes(state.h, np.where(wet, pred[:, 0], 0.0))
+        flux = np.where(wet, pred[:, 0] + self.baseline_fluxes(rows), 0.0)
+        flux = limit_fluxes(state.h, flux)
         h_new = state.h - (flux - np.concatenate(([0.0], flux[:-1])))
         np.maximum(h_new, 0.0, out=h_new)  # round-off only
         u_new = np.where(h_new > VELOCITY_DEPTH, pred[:, 1], 0.0)
