@@ -97,6 +97,59 @@ def kernel_apply_narrow(points8, centres8, w0, w1, epsilon, out):
 
 
 @njit(parallel=True, fastmath=True, cache=True)
+def kernel_apply_wide(points, centres3, weights3, epsilon, out, first, second, block):
+    """The same sum for 9 to 16 features and 2 outputs, over tiles of the centres.
+
+    ``centres3`` (n_tiles, n_features, tile) and ``weights3`` (n_tiles, 2, tile) hold
+    the centres in tiles of contiguous centres (the last one padded with zero
+    weights, which add exact zeros); ``first`` and ``second`` are tuples whose
+    lengths, constants at compile time, split the features into two passes over a
+    tile: the first leaves each centre's partial distance in a buffer of one tile,
+    the second adds the rest and sums the kernel.  So each pass unrolls its few
+    features into registers and vectorises over the centres, with no padded
+    features, and a block of ``block`` rows reuses every tile from the cache.  About
+    twice as fast as :func:`kernel_apply` on the stencils' 10 to 14 features."""
+    n = points.shape[0]
+    n_tiles = centres3.shape[0]
+    tile = centres3.shape[2]
+    h1 = len(first)
+    h2 = len(second)
+    n_blocks = (n + block - 1) // block
+    for b in prange(n_blocks):
+        lo = b * block
+        hi = min(lo + block, n)
+        r2 = np.empty(tile)
+        for i in range(lo, hi):
+            out[i, 0] = 0.0
+            out[i, 1] = 0.0
+        for t in range(n_tiles):
+            c = centres3[t]
+            w = weights3[t]
+            for i in range(lo, hi):
+                p = points[i]
+                # indices from zero plus constants: numba's negative-index fix-up
+                # folds away and the loops over the tile vectorise
+                for k in range(tile):
+                    s = 0.0
+                    for j in range(h1):
+                        diff = p[j] - c[j, k]
+                        s += diff * diff
+                    r2[k] = s
+                a0 = 0.0
+                a1 = 0.0
+                for k in range(tile):
+                    s = r2[k]
+                    for j in range(h2):
+                        diff = p[h1 + j] - c[h1 + j, k]
+                        s += diff * diff
+                    phi = math.sqrt(1.0 + epsilon * s)
+                    a0 += phi * w[0, k]
+                    a1 += phi * w[1, k]
+                out[i, 0] += a0
+                out[i, 1] += a1
+
+
+@njit(parallel=True, fastmath=True, cache=True)
 def fill_shifted_lower(centres, epsilon, shift, ridge, mat, n_chunks):
     """Lower triangle of ``M = shift 1 1^T - A + ridge I`` into the Fortran-ordered
     ``mat``; returns the row sums of the full symmetric M (its 1-norm, as every
@@ -147,8 +200,52 @@ def chunk_rows(row_bytes: int, n_rows: int, working_memory: float | None = None)
     return int(max(1, min(n_rows, working_memory * 2**20 // row_bytes)))
 
 
+#: :func:`evaluate` sums rows of up to 8 features with :func:`kernel_apply_narrow` and
+#: of up to this many with :func:`kernel_apply_wide` (both for at most 2 outputs); wider
+#: rows or more outputs take :func:`kernel_apply`.
+WIDE_FEATURES = 16
+
+#: Bytes of one tile of centres in :func:`kernel_apply_wide`, small enough to stay in a
+#: core's L2 cache while a block of rows passes over it (tiles of 56 to 224 KiB ran
+#: alike on the machine of ``benchmarks/bench_wide_predict.py``).
+WIDE_TILE_BYTES = 2**17
+
+#: Rows per block in :func:`kernel_apply_wide`, the unit of work of a thread.
+WIDE_BLOCK_ROWS = 16
+
+
+def tile_centres(centres, weights, tile_bytes=WIDE_TILE_BYTES):
+    """Centres and up to 2 columns of weights in tiles for :func:`kernel_apply_wide`.
+
+    Returns ``(centres3, weights3)`` of shapes (n_tiles, n_features, tile) and
+    (n_tiles, 2, tile): each tile a multiple of 8 contiguous centres, of about
+    ``tile_bytes`` at most, the tiles as even as the rounding allows; the last one
+    is padded with centres at the origin of weight zero, and missing outputs with
+    zero weights."""
+    m, d = centres.shape
+    n_out = weights.shape[1]
+    n_tiles = max(1, -(-8 * m * d // tile_bytes))
+    tile = 8 * -(-m // (8 * n_tiles))
+    n_tiles = -(-m // tile)
+    centres3 = np.zeros((n_tiles, d, tile))
+    weights3 = np.zeros((n_tiles, 2, tile))
+    full = m // tile
+    stop = full * tile
+    centres3[:full] = centres[:stop].reshape(full, tile, d).transpose(0, 2, 1)
+    weights3[:full, :n_out] = weights[:stop].reshape(full, tile, n_out).transpose(0, 2, 1)
+    if stop < m:
+        centres3[full, :, : m - stop] = centres[stop:].T
+        weights3[full, :n_out, : m - stop] = weights[stop:].T
+    return centres3, weights3
+
+
 def evaluate(points, centres, weights, epsilon, working_memory=None):
-    """Evaluate the RBF expansion at ``points`` in chunks under ``working_memory`` MiB."""
+    """Evaluate the RBF expansion at ``points`` in chunks under ``working_memory`` MiB.
+
+    At most 2 outputs take the kernels made for them, :func:`kernel_apply_narrow` for
+    up to 8 features and :func:`kernel_apply_wide` for up to :data:`WIDE_FEATURES`; the
+    rest :func:`kernel_apply`.  All sum the same terms, in orders that differ by
+    rounding only."""
     n, d = points.shape
     n_out = weights.shape[1]
     out = np.empty((n, n_out))
@@ -167,6 +264,27 @@ def evaluate(points, centres, weights, epsilon, working_memory=None):
             points8 = np.zeros((sl.stop - sl.start, 8))
             points8[:, :d] = points[sl]
             kernel_apply_narrow(points8, centres8, w0, w1, epsilon, out2[sl])
+        out[:] = out2[:, :n_out]
+        return out
+    if d <= WIDE_FEATURES and n_out <= 2:
+        centres3, weights3 = tile_centres(centres, weights)
+        # two passes of about half the features each: one pass of all of them spills
+        # registers (15-30 % slower on 10 to 16 features), three were faster at 16
+        # features only (by 7 %); numba compiles and caches a kernel for each split
+        h1 = (d + 1) // 2
+        first, second = (0,) * h1, (0,) * (d - h1)
+        out2 = np.empty((n, 2))
+        for sl in gen_batches(n, max(chunk, 1)):
+            kernel_apply_wide(
+                np.ascontiguousarray(points[sl]),
+                centres3,
+                weights3,
+                epsilon,
+                out2[sl],
+                first,
+                second,
+                WIDE_BLOCK_ROWS,
+            )
         out[:] = out2[:, :n_out]
         return out
     centres_t = np.ascontiguousarray(centres.T)

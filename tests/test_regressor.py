@@ -216,6 +216,30 @@ def test_narrow_and_generic_kernels_agree(rng):
     np.testing.assert_allclose(_evaluate(points, centres, weights[:, :2], 2.0), ref, rtol=1e-12)
 
 
+@pytest.mark.parametrize("n_features", range(9, 17))
+@pytest.mark.parametrize("n_outputs", [1, 2])
+def test_wide_kernel_equals_numpy(rng, n_features, n_outputs):
+    """The tiled kernel for 9 to 16 features (the stencils' 10, 12 and 14) and <= 2
+    outputs against numpy, in one chunk, in chunks of 3 rows and on a single row;
+    1003 centres fill no whole number of tiles, so the zero-weight padding counts."""
+    from scipy.spatial.distance import cdist
+
+    from skgranular._rbf import evaluate as _evaluate
+
+    eps = 2.0
+    centres = rng.normal(size=(1003, n_features))
+    weights = rng.normal(size=(1003, n_outputs))
+    points = rng.normal(size=(40, n_features))
+    ref = np.sqrt(1.0 + eps * cdist(points, centres, "sqeuclidean")) @ weights
+    # relative to each entry, and to the scale of the sum for an entry that cancels
+    tol = {"rtol": 1e-12, "atol": 1e-12 * np.abs(ref).max()}
+    np.testing.assert_allclose(_evaluate(points, centres, weights, eps), ref, **tol)
+    row_mib = 8 * (1003 + 16 + n_outputs) / 2**20
+    chunked = _evaluate(points, centres, weights, eps, working_memory=3.5 * row_mib)
+    np.testing.assert_allclose(chunked, ref, **tol)
+    np.testing.assert_allclose(_evaluate(points[:1], centres, weights, eps), ref[:1], **tol)
+
+
 @pytest.mark.parametrize(
     ("params", "match"),
     [
