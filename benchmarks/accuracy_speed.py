@@ -55,7 +55,10 @@ TARGET = 0.01
 #: the whole grid is searched up to this many centres, a coordinate search above
 GRID_CENTERS = 3_000
 
-#: name -> (framework, dx, dt, radius, n_centers)
+RUSANOV = {"flux_baseline": "rusanov"}
+SUBSTEPPED = {"flux_baseline": "rusanov_substepped"}
+
+#: name -> (framework, dx, dt, radius, n_centers[, framework parameters])
 CONFIGS = {
     "eulerian 0.01/0.005 r1 10k (paper)": ("eulerian", 0.01, 0.005, 1, 10_000),
     "eulerian 0.01/0.005 r1 3k": ("eulerian", 0.01, 0.005, 1, 3_000),
@@ -69,16 +72,21 @@ CONFIGS = {
     "eulerian 0.04/0.04 auto 300": ("eulerian", 0.04, 0.04, "auto", 300),
     "conservative 0.02/0.02 auto 3k": ("conservative", 0.02, 0.02, "auto", 3_000),
     "conservative 0.04/0.04 auto 1k": ("conservative", 0.04, 0.04, "auto", 1_000),
+    # the conservative framework correcting the Rusanov flux (a sixth entry: parameters)
+    "conservative rusanov 0.02/0.01 r3 3k": ("conservative", 0.02, 0.01, 3, 3_000, RUSANOV),
+    "conservative rusanov 0.02/0.02 r3 3k": ("conservative", 0.02, 0.02, 3, 3_000, RUSANOV),
+    "conservative rusanov 0.04/0.04 r3 1k": ("conservative", 0.04, 0.04, 3, 1_000, RUSANOV),
+    "conservative rusanov 0.04/0.08 r3 1k": ("conservative", 0.04, 0.08, 3, 1_000, SUBSTEPPED),
 }
 
-#: The conservative rows above were measured before the framework corrected a flux
+#: The first conservative rows were measured before the framework corrected a flux
 #: baseline; they keep learning the whole flux, so that they rerun as documented.
 FRAMEWORK_PARAMS = {"conservative": {"flux_baseline": "none"}}
 
 
 def _forecaster(config, epsilon, alpha, memory) -> CollapseForecaster:
-    framework, dx, dt, radius, n_centers = config
-    params = FRAMEWORK_PARAMS.get(framework)
+    framework, dx, dt, radius, n_centers, *extra = config
+    params = {**FRAMEWORK_PARAMS.get(framework, {}), **(extra[0] if extra else {})}
     pipe = rbf_pipeline(framework, dx, dt, epsilon, n_centers, alpha, framework_params=params)
     pipe[0].set_params(radius=radius)
     return CollapseForecaster(
@@ -184,7 +192,7 @@ def run_config(name: str, memory, repeats: int) -> dict:
             solve.append(median_seconds(lambda c=column: simulate_collapse(c, dx=SOLVER_DX), 1))
         seconds.append(statistics.median(roll))
         solver.append(statistics.median(solve))
-    framework, dx, dt, radius, n_centers = config
+    framework, dx, dt, radius, n_centers, *_ = config
     failed = sum(e is None for e in test)
     return {
         "name": name,
@@ -282,11 +290,20 @@ def figure(results: dict, path: str) -> None:
     """
     fig = Figure(figsize=(7.5, 4.8))
     ax = fig.subplots()
-    colours = {"eulerian": "C0", "conservative": "C2", "lagrangian": "C1"}
+    colours = {
+        "eulerian": "C0",
+        "conservative": "C2",
+        "conservative, Rusanov baseline": "C3",
+        "lagrangian": "C1",
+    }
+
+    def kind(r):
+        return f"{r['framework']}, Rusanov baseline" if "rusanov" in r["name"] else r["framework"]
+
     for r in results["configurations"]:
         if r["rmse"] is None:
             continue
-        ax.scatter(r["mean_rollout_seconds"], r["rmse"], color=colours.get(r["framework"], "k"))
+        ax.scatter(r["mean_rollout_seconds"], r["rmse"], color=colours.get(kind(r), "k"))
         label = f"{r['dx']:g}/{r['dt']:g} r{r['radius']} {r['n_centers'] / 1000:g}k"
         ax.annotate(
             label, (r["mean_rollout_seconds"], r["rmse"]), fontsize=6, xytext=(3, 3),
@@ -307,7 +324,7 @@ def figure(results: dict, path: str) -> None:
     ax.axvline(solver, color="k", ls="--", lw=1, label=f"solver, dx = {SOLVER_DX:g}")
     ax.axhline(TARGET, color="r", ls=":", lw=1, label=f"target RMSE/h0 = {TARGET:g}")
     for framework, colour in colours.items():
-        if any(r["framework"] == framework for r in results["configurations"]):
+        if any(kind(r) == framework for r in results["configurations"]):
             ax.scatter([], [], color=colour, label=framework)
     ax.set_xscale("log")
     ax.set_xlabel("rollout seconds per column (median of repeats, mean over A = 0.75, 1, 1.25)")

@@ -3,9 +3,11 @@
 The case: A = 1, dx = 0.01, dt = 0.005, 1e4 centres, trained on A = 0.5 and 1.5.  The
 rollout runs from t = 0 to the training data's time to rest; the solver solves the
 same column to rest at its default resolution (dx = 0.005) and at the framework's
-(dx = 0.01).  Medians of repeats; the fit is timed once.
+(dx = 0.01).  Medians of repeats; the fit is timed once.  ``--beside`` also fits the
+ablation's best configuration (the conservative framework correcting a Rusanov flux,
+radius 3, epsilon 10, alpha 1e-2) and times the two rollouts in turns.
 
-    python benchmarks/bench_rollout.py [--repeats 5] [--n-centers 10000]
+    python benchmarks/bench_rollout.py [--repeats 5] [--n-centers 10000] [--beside]
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from sklearn.preprocessing import StandardScaler
 
 from skgranular import (
     CollapseForecaster,
+    ConservativeStencilTransformer,
     EulerianStencilTransformer,
     IllConditionedWarning,
     MultiquadricRBFRegressor,
@@ -40,6 +43,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--n-centers", type=int, default=10_000)
+    parser.add_argument("--beside", action="store_true", help="also the conservative r3 rollout")
     args = parser.parse_args()
     pipe = make_pipeline(
         EulerianStencilTransformer(dx=0.01, dt=0.005),
@@ -75,6 +79,35 @@ def main() -> None:
     print(
         f"rollout / solver(0.005) = {t_roll / t_solve:.2f}; target rollout < 2 s: "
         f"{'met' if t_roll < 2 else 'MISSED'}"
+    )
+    if args.beside:
+        beside(forecaster, args)
+
+
+def beside(paper, args) -> None:
+    """The conservative r3 rollout and the paper's, timed in turns."""
+    pipe = make_pipeline(
+        ConservativeStencilTransformer(dx=0.01, dt=0.005, radius=3),
+        StandardScaler(),
+        MultiquadricRBFRegressor(
+            epsilon=10.0, n_centers=args.n_centers, alpha=1e-2, random_state=0
+        ),
+    )
+    best = CollapseForecaster(pipe)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IllConditionedWarning)
+        best.fit([0.5, 1.5])
+    best.predict([1.0])  # warm the compiled kernels of 14 features
+    times = {"paper": [], "best": []}
+    for _ in range(args.repeats):
+        for name, f in (("paper", paper), ("best", best)):
+            start = time.perf_counter()
+            f.predict([1.0])
+            times[name].append(time.perf_counter() - start)
+    t_paper, t_best = (statistics.median(times[k]) for k in ("paper", "best"))
+    print(
+        f"in turns: paper {t_paper:.3f} s, conservative r3 {t_best:.3f} s, "
+        f"ratio {t_best / t_paper:.2f}"
     )
 
 

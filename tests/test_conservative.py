@@ -67,8 +67,10 @@ class RandomFluxes:
         return self.rng.normal(scale=0.5, size=(rows.shape[0], 2))
 
 
-def test_hundred_steps_of_any_model_keep_mass_to_round_off():
-    stencil = ConservativeStencilTransformer(dx=0.02, dt=0.01, radius=2)
+@pytest.mark.parametrize("baseline", sorted(FLUX_BASELINES))
+def test_hundred_steps_of_any_model_keep_mass_to_round_off(baseline):
+    stencil = ConservativeStencilTransformer(dx=0.02, dt=0.05, radius=2, flux_baseline=baseline)
+    stencil.courant_number_ = 2.4  # as if collected from fast data: two substeps
     state = stencil.initial_state(0.7)
     mass0 = state.h.sum() * stencil.dx
     model = RandomFluxes()
@@ -136,3 +138,36 @@ def test_flux_baseline_is_checked_and_old_model_files_keep_learning_the_whole_fl
     assert restored.flux_baseline == "none"
     rows = np.array([[1.0, 1.0, 0.0, 0.0, 0.0, 0.0]])
     assert restored.baseline_fluxes(rows)[0] == 0.0
+
+
+def test_substepped_rusanov_is_one_rusanov_step_for_one_substep_and_consistent():
+    """One substep is the two-cell Rusanov flux; any number of substeps of a uniform
+    state moves ``ratio h u`` through the face (the exact flux, nothing changes);
+    mirroring the window reverses the flux."""
+    from skgranular.frameworks.conservative import substepped_rusanov_flux
+
+    rng = np.random.default_rng(5)
+    H, U = rng.uniform(0.0, 1.5, (40, 7)), rng.normal(size=(40, 7))
+    one = substepped_rusanov_flux(H, U, 0.5, 1)
+    np.testing.assert_allclose(one, rusanov_flux(H[:, 3], U[:, 3], H[:, 4], U[:, 4], 0.5))
+    h, u = rng.uniform(0.1, 1.5, 40), rng.normal(size=40)
+    uniform = substepped_rusanov_flux(np.tile(h[:, None], 7), np.tile(u[:, None], 7), 2.0, 3)
+    np.testing.assert_allclose(uniform, 2.0 * h * u, rtol=1e-12)
+    # a window of 2r + 1 = 7 cells centred on cell i: face i+1/2 mirrors to face i-1/2 of
+    # the reversed window, so shift by one cell with an 8-cell window cut both ways
+    W_h, W_u = rng.uniform(0.0, 1.5, (40, 8)), rng.normal(size=(40, 8))
+    right = substepped_rusanov_flux(W_h[:, :7], W_u[:, :7], 0.5, 2)
+    mirrored = substepped_rusanov_flux(W_h[:, ::-1][:, :7], -W_u[:, ::-1][:, :7], 0.5, 2)
+    np.testing.assert_allclose(mirrored, -right, atol=1e-13)
+
+
+def test_substeps_follow_the_courant_number_up_to_the_radius(small_collapses):
+    stencil = ConservativeStencilTransformer(
+        dx=0.02, dt=0.05, radius=3, flux_baseline="rusanov_substepped"
+    )
+    assert stencil._substepping() == (2.5, 1)  # before collect: one substep
+    stencil.collect(small_collapses)
+    assert stencil.courant_number_ > 2.0
+    assert stencil._substepping()[1] == min(3, int(np.ceil(stencil.courant_number_)))
+    stencil.set_params(radius=2).collect(small_collapses)
+    assert stencil._substepping()[1] == 2  # never beyond the window

@@ -15,7 +15,12 @@ Examples
 from __future__ import annotations
 
 from .base import StencilFramework, framework_docstring
-from .conservative import ConservativeStencilTransformer, hll_flux, rusanov_flux
+from .conservative import (
+    ConservativeStencilTransformer,
+    hll_flux,
+    rusanov_flux,
+    substepped_rusanov_flux,
+)
 from .eulerian import EulerianStencilTransformer
 from .lagrangian import LagrangianStencilTransformer
 from .state import FrameworkState, PredictionCache, StepResult
@@ -33,6 +38,7 @@ __all__ = [
     "hll_flux",
     "register_framework",
     "rusanov_flux",
+    "substepped_rusanov_flux",
     "unregister_framework",
 ]
 

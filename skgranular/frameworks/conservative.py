@@ -21,6 +21,8 @@ and the sub-cell structure add.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._resample import remap_profiles, resample_times
@@ -37,6 +39,7 @@ __all__ = [
     "hll_flux",
     "limit_fluxes",
     "rusanov_flux",
+    "substepped_rusanov_flux",
 ]
 
 #: Heights below this carry no velocity after a conservative step.
@@ -82,8 +85,56 @@ def hll_flux(hl, ul, hr, ur, ratio: float) -> np.ndarray:
     return ratio * np.where(span > 0, flux, 0.0)
 
 
-#: ``flux_baseline`` name -> the flux the model corrects (None: it learns the flux itself).
-FLUX_BASELINES = {"none": None, "rusanov": rusanov_flux, "hll": hll_flux}
+def substepped_rusanov_flux(H, U, ratio: float, substeps: int) -> np.ndarray:
+    """Mass through the middle face of stencil windows over ``substeps`` Rusanov steps.
+
+    ``H`` and ``U`` (n_rows, 2r + 1) are windows of cells ``i - r .. i + r``; the
+    frictionless shallow-water equations of the scaled variables (flux ``(hu, hu^2 +
+    h^2/2)``) advance ``substeps`` steps of ``ratio / substeps`` within each window
+    (its end cells held), and the mass through the face between cells ``i`` and
+    ``i + 1`` is summed over them, in units of height.  One substep is
+    :func:`rusanov_flux`; ``substeps`` of at least the Courant number keep every
+    substep within the explicit scheme's limit, as long as ``substeps <= r`` keeps
+    the window's ends out of the face's domain of dependence.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.frameworks import substepped_rusanov_flux
+    >>> H, U = np.array([[1.0, 1.0, 0.0]]), np.zeros((1, 3))
+    >>> substepped_rusanov_flux(H, U, ratio=0.5, substeps=1)  # the two-cell flux
+    array([0.25])
+    """
+    r = H.shape[1] // 2
+    h = np.maximum(np.array(H, dtype=float), 0.0)
+    q = h * U
+    step = ratio / substeps
+    total = np.zeros(h.shape[0])
+    for _ in range(substeps):
+        wet = h > VELOCITY_DEPTH
+        u = np.where(wet, q / np.where(wet, h, 1.0), 0.0)
+        speed = np.abs(u) + np.sqrt(h)
+        a = np.maximum(speed[:, :-1], speed[:, 1:])
+        f_h = 0.5 * (q[:, :-1] + q[:, 1:]) - 0.5 * a * (h[:, 1:] - h[:, :-1])
+        p = q * u + 0.5 * h * h
+        f_q = 0.5 * (p[:, :-1] + p[:, 1:]) - 0.5 * a * (q[:, 1:] - q[:, :-1])
+        total += step * f_h[:, r]
+        h[:, 1:-1] -= step * np.diff(f_h, axis=1)
+        q[:, 1:-1] -= step * np.diff(f_q, axis=1)
+        dry = h <= 0.0
+        h[dry] = 0.0
+        q[dry] = 0.0
+    return total
+
+
+#: ``flux_baseline`` name -> the flux the model corrects (None: it learns the flux itself;
+#: "rusanov_substepped" is :func:`substepped_rusanov_flux`, called by the framework).
+FLUX_BASELINES = {
+    "none": None,
+    "rusanov": rusanov_flux,
+    "hll": hll_flux,
+    "rusanov_substepped": substepped_rusanov_flux,
+}
 
 
 def face_fluxes(H: np.ndarray, H_next: np.ndarray) -> np.ndarray:
@@ -148,12 +199,16 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     dx, dt : float, default=0.01, 0.005
         Cell size and time increment, in the scaled units of eq. 3.
     {shared_parameters}
-    flux_baseline : {"rusanov", "hll", "none"}, default="rusanov"
+    flux_baseline : {"rusanov", "rusanov_substepped", "hll", "none"}, default="rusanov"
         The first-order flux of the face's two cells that the model corrects
         (:func:`~skgranular.frameworks.rusanov_flux`,
         :func:`~skgranular.frameworks.hll_flux`): the flux target is the exact face
         flux minus the baseline, and a rollout adds the baseline back before
-        limiting.  ``"none"``: the model learns the whole flux.  On the paper's
+        limiting.  ``"rusanov_substepped"`` advances the Rusanov scheme within the
+        stencil in as many substeps as the data's Courant number (at most
+        ``radius``; :func:`~skgranular.frameworks.substepped_rusanov_flux`),
+        for steps longer than a cell's crossing time, where one Rusanov step moves
+        more than a cell can give.  ``"none"``: the model learns the whole flux.  On the paper's
         generalisation setup the Rusanov baseline cut the error (eq. 18) by a factor
         of 3.1 at radius 1, 3.6 at radius 2 and 20 at radius 3
         (docs/reproduction.rst, "Rollout levers").
@@ -225,8 +280,18 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         if flux is None:
             return np.zeros(rows.shape[0])
         r = self.stencil_radius()
+        if flux is substepped_rusanov_flux:
+            return flux(rows[:, : 2 * r + 1], rows[:, 2 * r + 1 :], *self._substepping())
         hl, hr, ul, ur = (rows[:, k] for k in (r, r + 1, 3 * r + 1, 3 * r + 2))
         return flux(hl, ul, hr, ur, float(self.dt) / float(self.dx))
+
+    def _substepping(self) -> tuple[float, int]:
+        """``dt / dx`` and the substeps of ``"rusanov_substepped"``: the data's Courant
+        number rounded up (``courant_number_``, 1 before ``collect``), at most the
+        radius."""
+        courant = getattr(self, "courant_number_", 1.0)
+        substeps = min(max(math.ceil(courant - 1e-9), 1), self.stencil_radius())
+        return float(self.dt) / float(self.dx), substeps
 
     def _collect_one(self, traj: CollapseTrajectory):
         _, n_points = self._grid(traj)
