@@ -266,6 +266,8 @@ def variants() -> dict[str, Variant]:
         "Rusanov flux baseline + epsilon 30": replace(d, flux_baseline="rusanov", epsilon=30.0),
         "Rusanov flux baseline + epsilon 3": replace(d, flux_baseline="rusanov", epsilon=3.0),
         "Rusanov flux baseline + alpha 1e-2": replace(d, flux_baseline="rusanov", alpha=1e-2),
+        "Rusanov flux baseline + radius 3": replace(d, flux_baseline="rusanov", radius=3),
+        "sub-stepped Rusanov baseline": replace(d, flux_baseline="rusanov_substepped"),
     }
 
 
