@@ -162,12 +162,17 @@ def test_substepped_rusanov_is_one_rusanov_step_for_one_substep_and_consistent()
 
 
 def test_substeps_follow_the_courant_number_up_to_the_radius(small_collapses):
+    import warnings
+
     stencil = ConservativeStencilTransformer(
-        dx=0.02, dt=0.05, radius=3, flux_baseline="rusanov_substepped"
+        dx=0.02, dt=0.03, radius=3, flux_baseline="rusanov_substepped"
     )
-    assert stencil._substepping() == (2.5, 1)  # before collect: one substep
-    stencil.collect(small_collapses)
-    assert stencil.courant_number_ > 2.0
-    assert stencil._substepping()[1] == min(3, int(np.ceil(stencil.courant_number_)))
-    stencil.set_params(radius=2).collect(small_collapses)
+    assert stencil._substepping() == (1.5, 1)  # before collect: one substep
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # three substeps fit a stencil of radius 3
+        stencil.collect(small_collapses)
+    assert 2.0 < stencil.courant_number_ <= 3.0
+    assert stencil._substepping()[1] == 3
+    with pytest.warns(UserWarning, match=r"takes 3 substeps .* radius 2 holds only 2"):
+        stencil.set_params(radius=2).collect(small_collapses)
     assert stencil._substepping()[1] == 2  # never beyond the window

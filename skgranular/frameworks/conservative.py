@@ -22,6 +22,7 @@ and the sub-cell structure add.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -284,6 +285,20 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
             return flux(rows[:, : 2 * r + 1], rows[:, 2 * r + 1 :], *self._substepping())
         hl, hr, ul, ur = (rows[:, k] for k in (r, r + 1, 3 * r + 1, 3 * r + 2))
         return flux(hl, ul, hr, ur, float(self.dt) / float(self.dx))
+
+    def _choose_radius(self, trajs) -> None:
+        super()._choose_radius(trajs)
+        needed = math.ceil(self.courant_number_ - 1e-9)
+        if self.flux_baseline == "rusanov_substepped" and needed > self.stencil_radius():
+            warnings.warn(
+                f"flux_baseline='rusanov_substepped' takes {needed} substeps at the data's "
+                f"Courant number {self.courant_number_:.3g}, but a stencil of radius "
+                f"{self.stencil_radius()} holds only {self.stencil_radius()}: each substep "
+                "exceeds the explicit scheme's limit; use radius='auto' or a radius of at "
+                f"least {needed}.",
+                UserWarning,
+                stacklevel=3,
+            )
 
     def _substepping(self) -> tuple[float, int]:
         """``dt / dx`` and the substeps of ``"rusanov_substepped"``: the data's Courant
