@@ -176,3 +176,24 @@ def test_substeps_follow_the_courant_number_up_to_the_radius(small_collapses):
     with pytest.warns(UserWarning, match=r"takes 3 substeps .* radius 2 holds only 2"):
         stencil.set_params(radius=2).collect(small_collapses)
     assert stencil._substepping()[1] == 2  # never beyond the window
+
+
+def test_correcting_the_rusanov_flux_beats_learning_the_whole_flux(tmp_path):
+    """The lever of the ablation on a small grid: A = 1 unseen, radius 2, 1000 centres.
+    Measured: 0.0088 against 0.0475 (eq. 18)."""
+    truth = simulate_collapse(1.0, dx=0.01, output_interval=0.01)
+    scores = {}
+    for baseline in ("none", "rusanov"):
+        pipe = make_pipeline(
+            ConservativeStencilTransformer(dx=0.04, dt=0.01, radius=2, flux_baseline=baseline),
+            StandardScaler(),
+            MultiquadricRBFRegressor(epsilon=10.0, n_centers=1000, alpha=1e-2, random_state=0),
+        )
+        # the whole-flux rollout leaves its training states (that is the point); the
+        # accuracy is measured here, so the extrapolation check is off
+        forecaster = CollapseForecaster(
+            pipe, solver_dx=0.01, memory=tmp_path, extrapolation_share=None
+        )
+        scores[baseline] = -forecaster.fit([0.5, 1.5]).score([truth])
+    assert scores["rusanov"] < 0.015
+    assert scores["rusanov"] < 0.5 * scores["none"]
