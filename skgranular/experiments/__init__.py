@@ -27,6 +27,7 @@ from contextlib import contextmanager
 
 import numpy as np
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
+from sklearn.pipeline import Pipeline
 
 from .._atomic import staged_folder
 from .._validation import check_choice
@@ -65,11 +66,20 @@ BEYOND_PAPER = {"conservative r3": ("conservative", {"radius": 3, "flux_baseline
 
 #: What :func:`reproduce` runs unless told otherwise: the paper's frameworks, then the
 #: best configuration beside them.
-REPRODUCED = (*PAPER_FRAMEWORKS, "conservative r3")
+REPRODUCED = (*PAPER_FRAMEWORKS, *BEYOND_PAPER)
 
 
-def experiment_pipeline(name: str, dx, dt, epsilon=None, n_centers=None, alpha=None):
-    """The pipeline of a registered framework or of a :data:`BEYOND_PAPER` configuration.
+def experiment_pipeline(
+    name: str,
+    dx: float,
+    dt: float,
+    epsilon: float | None = None,
+    n_centers: int | None = None,
+    alpha: float | None = None,
+) -> Pipeline:
+    """The pipeline of a registered framework or of a :data:`BEYOND_PAPER` configuration:
+    :func:`~skgranular.forecaster.rbf_pipeline` with the configuration's framework
+    parameters, and its defaults where epsilon, n_centers or alpha are None.
 
     Examples
     --------
