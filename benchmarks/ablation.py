@@ -88,6 +88,11 @@ ROWS = {
         {"radius": 2, "flux_baseline": "hll"},
         0.0,
     ),
+    "conservative, solver baseline, radius 1": (
+        ConservativeStencilTransformer,
+        {"radius": 1, "flux_baseline": "solver"},
+        0.0,
+    ),
     "eulerian, input noise 1e-3": (EulerianStencilTransformer, {}, 1e-3),
 }
 

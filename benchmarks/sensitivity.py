@@ -279,6 +279,7 @@ def tuned_sensitivity(args, radius) -> dict:
                     args.memory, validate, args.search, save, epsilons, alphas, args.dry_depth,
                 )  # fmt: skip
             result.update(dx_over_l0=rx, dt_over_t_end=rt)
+            result["coarse_solver_rmse"] = coarse_solver_rmse(rx * l0, rt * t_end, args.memory)
         point = {"point": label, **result}
         seen[(rx, rt)] = point
         out["points"].append(point)
@@ -286,7 +287,8 @@ def tuned_sensitivity(args, radius) -> dict:
         print(
             f"{label}: epsilon {point['epsilon']:g}, alpha {point['alpha']:g}, radius "
             f"{point['radius']}, validation {point['validation_rmse']}, RMSE/h0 {rmse} "
-            f"({point['rollout_status']}; {time.perf_counter() - start:.0f} s)",
+            f"({point['rollout_status']}; {time.perf_counter() - start:.0f} s); the bundled "
+            f"solver alone on the same grid {point['coarse_solver_rmse']:.4f}",
             flush=True,
         )
         with open(args.output, "w") as fh:
@@ -338,6 +340,10 @@ def main() -> None:
     out = sensitivity(
         settings, params, args.memory, args.figures, args.framework, radius, FRAMEWORK_PARAMS
     )
+    for key, ratio in (("dx", "dx_over_l0"), ("dt", "dt_over_t_end")):
+        for r in out[key]:
+            dx, dt = _point_steps(out, key, r[ratio])
+            r["coarse_solver_rmse"] = coarse_solver_rmse(dx, dt, args.memory)
     with open(args.output, "w") as fh:
         json.dump(out, fh, indent=2, default=float)
     for key, ratio in (("dx", "dx_over_l0"), ("dt", "dt_over_t_end")):
@@ -345,8 +351,42 @@ def main() -> None:
             rmse = "failed" if r["rmse"] is None else f"{r['rmse']:.4f}"
             print(
                 f"{key} 1/{1 / r[ratio]:.0f}: RMSE/h0 {rmse}, radius {r['radius']}, "
-                f"C = {r['courant_number']:.2f}, {r['rollout_status']}"
+                f"C = {r['courant_number']:.2f}, {r['rollout_status']}; the bundled solver "
+                f"alone on the same grid {r['coarse_solver_rmse']:.4f}"
             )
+
+
+def _point_steps(out: dict, key: str, ratio: float) -> tuple[float, float]:
+    """``dx`` and ``dt`` of a sweep point."""
+    if key == "dx":
+        return ratio * out["l0"], out["fixed_dt"] * out["t_end"]
+    return out["fixed_dx"] * out["l0"], ratio * out["t_end"]
+
+
+def coarse_solver_rmse(dx: float, dt: float, memory=None) -> float:
+    """RMSE/h0 (eq. 18) of the bundled solver run on the learned model's own grid
+    (``dx``, outputs every ``dt``) against the sweep's reference (the solver at
+    ``min(0.005, dx / 2)``), at A = 2: what a learned stepper on that grid has to beat.
+
+    Parameters
+    ----------
+    dx, dt : float
+        The point's grid spacing and time increment, in the scaled units.
+    memory : str, optional
+        Folder of a joblib cache of the solver's runs.
+
+    Returns
+    -------
+    float
+    """
+    solve = simulate_collapse
+    if memory is not None:
+        from joblib import Memory
+
+        solve = Memory(memory, verbose=0).cache(simulate_collapse)
+    reference = solve(TEST, dx=min(0.005, dx / 2), output_interval=dt)
+    coarse = solve(TEST, dx=dx, output_interval=dt, t_end=float(reference.t[-1]))
+    return rollout_rmse(reference, coarse)
 
 
 if __name__ == "__main__":

@@ -30,11 +30,12 @@ def test_flux_targets_rebuild_the_next_profile_exactly(small_collapses, baseline
     stencil = ConservativeStencilTransformer(dx=traj.dx, dt=0.01, radius=2, flux_baseline=baseline)
     rows, targets = stencil._collect_one(traj)
     m = traj.x.size
-    flux = (targets[:, 0] + stencil.baseline_fluxes(rows)).reshape(-1, m)
-    H = rows[:, 2].reshape(-1, m)  # H[i] of radius-2 rows
+    H, U = rows[:, 2].reshape(-1, m), rows[:, 7].reshape(-1, m)  # H[i], U[i] of radius 2
+    flux_base, u_base = stencil._baselines(H, U, rows)
+    flux = (targets[:, 0] + flux_base).reshape(-1, m)
     rebuilt = H - np.diff(flux, axis=1, prepend=0.0)
     np.testing.assert_allclose(rebuilt, traj.h[1:], atol=1e-13)
-    np.testing.assert_array_equal(targets[:, 1].reshape(-1, m), traj.u[1:])
+    np.testing.assert_allclose((targets[:, 1] + u_base).reshape(-1, m), traj.u[1:], atol=1e-13)
     assert np.abs(flux[:, -1]).max() < 1e-12  # nothing leaves the domain
 
 
@@ -51,10 +52,59 @@ def test_limited_fluxes_keep_mass_and_positivity(h, seed, size):
     assert new.min() >= -1e-12 * max(1.0, H.max())
     assert abs(new.sum() - H.sum()) <= 1e-12 * max(1.0, H.sum())
     assert G[-1] == 0.0
-    # where no cell is over-drained the fluxes pass unchanged
-    out = np.maximum(F, 0) + np.maximum(-np.concatenate(([0.0], F[:-1])), 0)
-    if np.all(out[:-1] <= H[:-1]) and out[-1] <= H[-1]:
-        np.testing.assert_array_equal(G[:-1], F[:-1])
+    # where no cell would end below zero the fluxes pass unchanged, even where material
+    # passes through a cell within the step (outflow above the height, made up by inflow)
+    F[-1] = 0.0
+    if np.all(H - np.diff(F, prepend=0.0) >= 0.0):
+        np.testing.assert_array_equal(G, F)
+    # and the limiter only ever scales fluxes down, never turns them round
+    assert np.all(np.abs(G) <= np.abs(F)) and np.all(G * F >= 0.0)
+
+
+def test_limiter_lets_material_cross_a_cell_within_one_step():
+    """At Courant numbers above 1 material crosses whole cells in one step: a flux
+    through a cell larger than its height is kept when the inflow makes up for it."""
+    H = np.array([1.0, 0.2, 0.0, 0.0])
+    F = np.array([0.5, 0.6, 0.1, 0.0])  # cell 1 gives 0.6 out of 0.2 + 0.5
+    np.testing.assert_array_equal(limit_fluxes(H, F), F)
+    F = np.array([0.5, 0.9, 0.1, 0.0])  # 0.9 > 0.7: cell 1's outflow scaled to 0.7
+    G = limit_fluxes(H, F)
+    new = H - np.diff(G, prepend=0.0)
+    np.testing.assert_allclose(G[:2], [0.5, 0.7])
+    assert new.min() >= -1e-15 and abs(new[1]) < 1e-15
+    np.testing.assert_allclose(new.sum(), H.sum(), rtol=1e-15)
+
+
+@pytest.mark.parametrize("dt", [0.005, 0.02])
+def test_solver_baseline_with_no_correction_is_the_bundled_solver(dt):
+    """flux_baseline="solver" with a model that corrects nothing rolls out the bundled
+    solver on the framework's grid, to round-off: at a Courant number below 1 and at
+    one of about 2 (dt = 0.02 on dx = 0.02)."""
+    dx, width = 0.02, 0.6
+    truth = simulate_collapse(column_width=width, dx=dx, output_interval=dt, t_end=50 * dt)
+    stencil = ConservativeStencilTransformer(dx=dx, dt=dt, flux_baseline="solver")
+    state = stencil.initial_state(width)
+
+    class NoCorrection:
+        def predict(self, rows):
+            return np.zeros((rows.shape[0], 2))
+
+    m = truth.x.size
+    for k in range(1, 51):
+        state = stencil.step(state, NoCorrection())
+        np.testing.assert_allclose(state.h[:m], truth.h[k], atol=1e-12)
+        # momentum, as u = q / h at the front's thinnest cells amplifies the rounding
+        np.testing.assert_allclose(state.h[:m] * state.u[:m], truth.h[k] * truth.u[k], atol=1e-12)
+        assert not state.h[m:].any()
+    assert truth.front_position()[-1] > width + 10 * dx  # the front crossed many cells
+    courant = ((np.abs(truth.u) + np.sqrt(truth.h)) * dt / dx).max()
+    assert courant > 1.5 if dt > dx / 2 else courant < 1.0
+
+
+def test_solver_baseline_needs_whole_profiles():
+    stencil = ConservativeStencilTransformer(dx=0.02, dt=0.01, flux_baseline="solver")
+    with pytest.raises(ValueError, match="steps whole profiles"):
+        stencil.baseline_fluxes(np.zeros((1, 6)))
 
 
 class RandomFluxes:

@@ -268,6 +268,14 @@ def variants() -> dict[str, Variant]:
         "Rusanov flux baseline + alpha 1e-2": replace(d, flux_baseline="rusanov", alpha=1e-2),
         "Rusanov flux baseline + radius 3": replace(d, flux_baseline="rusanov", radius=3),
         "sub-stepped Rusanov baseline": replace(d, flux_baseline="rusanov_substepped"),
+        # the bundled solver's step as the baseline: the model learns what the DEM adds to it
+        "solver baseline": replace(d, flux_baseline="solver"),
+        "solver baseline + radius 1": replace(d, flux_baseline="solver", radius=1),
+        "solver baseline + alpha 1e-2": replace(d, flux_baseline="solver", alpha=1e-2),
+        "solver baseline + epsilon 3": replace(d, flux_baseline="solver", epsilon=3.0),
+        "solver baseline + calibrated angles' scaling": replace(
+            d, flux_baseline="solver", angles="calibrated"
+        ),
     }
 
 

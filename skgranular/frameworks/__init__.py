@@ -19,6 +19,7 @@ from .conservative import (
     ConservativeStencilTransformer,
     hll_flux,
     rusanov_flux,
+    solver_step,
     substepped_rusanov_flux,
 )
 from .eulerian import EulerianStencilTransformer
@@ -38,6 +39,7 @@ __all__ = [
     "hll_flux",
     "register_framework",
     "rusanov_flux",
+    "solver_step",
     "substepped_rusanov_flux",
     "unregister_framework",
 ]

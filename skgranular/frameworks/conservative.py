@@ -26,6 +26,7 @@ import warnings
 
 import numpy as np
 
+from .._finite_volume import ENGINES
 from .._resample import remap_profiles, resample_times
 from .._validation import check_choice
 from ..trajectory import CollapseTrajectory
@@ -40,6 +41,7 @@ __all__ = [
     "hll_flux",
     "limit_fluxes",
     "rusanov_flux",
+    "solver_step",
     "substepped_rusanov_flux",
 ]
 
@@ -128,6 +130,62 @@ def substepped_rusanov_flux(H, U, ratio: float, substeps: int) -> np.ndarray:
     return total
 
 
+#: Dry cells added beyond the last point while the solver takes a baseline step, so that
+#: the scheme's far wall stays out of reach.
+SOLVER_MARGIN = 8
+
+
+def solver_step(
+    H: np.ndarray, U: np.ndarray, dx: float, dt: float, *, cfl: float = 0.45
+) -> tuple[np.ndarray, np.ndarray]:
+    """One ``dt`` of the bundled solver from every profile: face fluxes and velocities.
+
+    Each row of ``H`` and ``U`` (n_profiles, n_points) is a state on cells of width
+    ``dx`` with the wall at ``x = 0``; it is advanced by the scheme of
+    :func:`~skgranular.simulate_collapse` (HLL, MUSCL, Heun, Coulomb friction and
+    locked resting interfaces) in as many substeps of at most ``cfl`` as it takes.
+    Returned are the mass that crossed every cell's right face over the step (over
+    ``dx``, as :func:`face_fluxes`) and the new velocities.  The state beyond the
+    last point is dry, and the scheme's far wall is kept out of reach.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.frameworks import solver_step
+    >>> H = np.array([[1.0, 1.0, 0.0, 0.0]])
+    >>> F, U_next = solver_step(H, np.zeros_like(H), dx=0.1, dt=0.01)
+    >>> bool(F[0, 1] > 0), bool(abs(F[0, -1]) < 1e-15), bool(U_next[0, 2] > 0)
+    (True, True, True)
+    """
+    H = np.atleast_2d(np.asarray(H, dtype=float))
+    U = np.atleast_2d(np.asarray(U, dtype=float))
+    advance = ENGINES["compiled"]
+    n = H.shape[1]
+    h = np.zeros(n + SOLVER_MARGIN)
+    q = np.zeros(n + SOLVER_MARGIN)
+    H_next = np.empty_like(H)
+    U_next = np.empty_like(U)
+    for k in range(H.shape[0]):
+        h[:n] = np.maximum(H[k], 0.0)
+        h[n:] = 0.0
+        q[:n] = h[:n] * U[k]
+        q[n:] = 0.0
+        t = 0.0
+        while t < dt:
+            t, _, at_rest, reached_end = advance(h, q, float(dx), cfl, True, t, float(dt), 10_000)
+            if at_rest or reached_end:
+                break
+        H_next[k] = h[:n]
+        wet = h[:n] > VELOCITY_DEPTH
+        U_next[k] = np.where(wet, q[:n] / np.where(wet, h[:n], 1.0), 0.0)
+    flux = face_fluxes(H, H_next)
+    # beyond the last cell wet before or after the step nothing moved: no rounding there
+    wet = (H > 0.0) | (H_next > 0.0)
+    last = n - 1 - np.argmax(wet[:, ::-1], axis=1)
+    flux[np.arange(n)[None, :] >= last[:, None]] = 0.0
+    return flux, U_next
+
+
 #: ``flux_baseline`` name -> the flux the model corrects (None: it learns the flux itself;
 #: "rusanov_substepped" is :func:`substepped_rusanov_flux`, called by the framework).
 FLUX_BASELINES = {
@@ -135,6 +193,7 @@ FLUX_BASELINES = {
     "rusanov": rusanov_flux,
     "hll": hll_flux,
     "rusanov_substepped": substepped_rusanov_flux,
+    "solver": solver_step,
 }
 
 
@@ -153,14 +212,25 @@ def face_fluxes(H: np.ndarray, H_next: np.ndarray) -> np.ndarray:
     return np.cumsum(H - H_next, axis=-1)
 
 
+#: Passes of :func:`limit_fluxes` before it falls back to its strict rule.
+LIMIT_PASSES = 50
+#: Negative heights :func:`limit_fluxes` leaves, relative to the largest height: rounding.
+ROUND_OFF = 1e-14
+
+
 def limit_fluxes(H: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Scale face fluxes so that no cell gives more than it holds.
+    """Scale face fluxes so that no cell ends a step with a negative height.
 
     ``F[i]`` is the flux through the right face of cell ``i`` (positive to the
     right); the wall face left of cell 0 carries none, nor does the right face of
-    the last cell.  A cell's outflow through both faces is scaled down, where it
-    exceeds the cell's height, to exactly the height: every new height is then
-    non-negative, and the fluxes stay one number per face, so mass is conserved.
+    the last cell.  Where a cell would end below zero (``H - F_right + F_left <
+    0``), its outflow through both faces is scaled down to what it holds plus
+    what flows in; that lowers the inflow of its neighbours, so the pass repeats
+    until every cell ends at or above zero.  Material may thus pass through a cell
+    within one step, as it does when the step is longer than a cell's crossing
+    time (Courant numbers above 1).  Should the passes not settle, every cell's
+    outflow is capped at what it holds, which is positive whatever flows in.  The
+    fluxes stay one number per face, so mass is conserved.
 
     Examples
     --------
@@ -168,15 +238,29 @@ def limit_fluxes(H: np.ndarray, F: np.ndarray) -> np.ndarray:
     >>> from skgranular.frameworks.conservative import limit_fluxes
     >>> limit_fluxes(np.array([0.1, 0.0, 0.0]), np.array([0.4, 0.0, 0.0]))
     array([0.1, 0. , 0. ])
+    >>> limit_fluxes(np.array([0.3, 0.0, 0.0]), np.array([0.3, 0.3, 0.0]))  # passes through
+    array([0.3, 0.3, 0. ])
     """
-    F = F.copy()
+    F = np.array(F, dtype=float)
     F[-1] = 0.0
+    cells = np.arange(F.size)
+    donor = np.where(F > 0.0, cells, np.minimum(cells + 1, F.size - 1))
+    slack = ROUND_OFF * max(1.0, float(np.max(H, initial=0.0)))  # the scaling's own rounding
+    for _ in range(LIMIT_PASSES):
+        left = np.concatenate(([0.0], F[:-1]))
+        out = np.maximum(F, 0.0) + np.maximum(-left, 0.0)
+        held = H + np.maximum(left, 0.0) + np.maximum(-F, 0.0)
+        over = out > held + slack
+        if not over.any():
+            return F
+        scale = np.ones_like(H)
+        scale[over] = held[over] / out[over]
+        F = F * scale[donor]
     left = np.concatenate(([0.0], F[:-1]))
     out = np.maximum(F, 0.0) + np.maximum(-left, 0.0)
     scale = np.ones_like(H)
     over = out > H
     scale[over] = H[over] / out[over]
-    donor = np.where(F > 0.0, np.arange(F.size), np.minimum(np.arange(F.size) + 1, F.size - 1))
     return F * scale[donor]
 
 
@@ -188,9 +272,10 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     radius`` of the fixed points ``X_i = (i + 1/2) dx``).  The two targets are the
     mass ``F_{i+1/2}`` that crosses the cell's right face over one step (over
     ``dx``, so in units of height), less the ``flux_baseline`` flux of cells ``i``
-    and ``i + 1``, and the next velocity ``U_i^{n+1}`` at the cell.  In a rollout
-    the baseline is added back and the fluxes are limited so that no cell gives more than
-    it holds (:func:`limit_fluxes`), the wall face and the far end carry none, and
+    and ``i + 1``, and the next velocity ``U_i^{n+1}`` at the cell (less the
+    solver's, with ``flux_baseline="solver"``).  In a rollout
+    the baseline is added back and the fluxes are limited so that no cell ends the step
+    below zero (:func:`limit_fluxes`), the wall face and the far end carry none, and
     the heights are updated by flux differences: mass is conserved to round-off and
     heights stay non-negative by construction.  Sites whose stencil is dry carry no
     flux; velocities are kept wherever the new height is positive.
@@ -200,7 +285,8 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     dx, dt : float, default=0.01, 0.005
         Cell size and time increment, in the scaled units of eq. 3.
     {shared_parameters}
-    flux_baseline : {"rusanov", "rusanov_substepped", "hll", "none"}, default="rusanov"
+    flux_baseline : {"rusanov", "rusanov_substepped", "hll", "solver", "none"}, \
+default="rusanov"
         The first-order flux of the face's two cells that the model corrects
         (:func:`~skgranular.frameworks.rusanov_flux`,
         :func:`~skgranular.frameworks.hll_flux`): the flux target is the exact face
@@ -209,7 +295,11 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         stencil in as many substeps as the data's Courant number (at most
         ``radius``; :func:`~skgranular.frameworks.substepped_rusanov_flux`),
         for steps longer than a cell's crossing time, where one Rusanov step moves
-        more than a cell can give.  ``"none"``: the model learns the whole flux.  On the paper's
+        more than a cell can give.  ``"solver"`` steps the whole profile by the
+        bundled solver on the framework's grid (:func:`~skgranular.frameworks.solver_step`,
+        friction included); the model then learns the corrections to both its face
+        fluxes and its velocities, so a model that predicts zeros rolls out the
+        coarse solver itself.  ``"none"``: the model learns the whole flux.  On the paper's
         generalisation setup the Rusanov baseline cut the error (eq. 18) by a factor
         of 3.1 at radius 1, 3.6 at radius 2 and 20 at radius 3
         (docs/reproduction.rst, "Rollout levers").
@@ -280,6 +370,11 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         flux = FLUX_BASELINES[self.flux_baseline]
         if flux is None:
             return np.zeros(rows.shape[0])
+        if flux is solver_step:
+            raise ValueError(
+                "flux_baseline='solver' steps whole profiles, not site rows; "
+                "see skgranular.frameworks.solver_step."
+            )
         r = self.stencil_radius()
         if flux is substepped_rusanov_flux:
             return flux(rows[:, : 2 * r + 1], rows[:, 2 * r + 1 :], *self._substepping())
@@ -313,9 +408,18 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         _, h, u = resample_times(traj, self.dt)
         H, U = remap_profiles(traj.x, h, u, self.dx, n_points)
         rows = eulerian_rows(H[:-1], U[:-1], self.stencil_radius())
-        flux = face_fluxes(H[:-1], H[1:]).ravel() - self.baseline_fluxes(rows)
-        targets = np.stack((flux, U[1:].ravel()), axis=1)
+        flux_base, u_base = self._baselines(H[:-1], U[:-1], rows)
+        flux = face_fluxes(H[:-1], H[1:]).ravel() - flux_base
+        targets = np.stack((flux, U[1:].ravel() - u_base), axis=1)
         return rows, targets
+
+    def _baselines(self, H: np.ndarray, U: np.ndarray, rows: np.ndarray):
+        """The baseline face fluxes and velocities of the site rows of profiles ``H``,
+        ``U`` (zero velocities but for ``"solver"``, whose model corrects both)."""
+        if self.flux_baseline == "solver":
+            flux, u_next = solver_step(H, U, float(self.dx), float(self.dt))
+            return flux.ravel(), u_next.ravel()
+        return self.baseline_fluxes(rows), np.zeros(rows.shape[0])
 
     def advance(
         self, state: FrameworkState, predictor, cache: PredictionCache | None = None
@@ -328,10 +432,13 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         """
         rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
         pred, wet = self.site_predictions(predictor, rows, cache)
-        flux = np.where(wet, pred[:, 0] + self.baseline_fluxes(rows), 0.0)
+        flux_base, u_base = self._baselines(state.h[None, :], state.u[None, :], rows)
+        # dry stencils carry no learned correction; the solver still moves their thin layers
+        dry_flux = flux_base if self.flux_baseline == "solver" else 0.0
+        flux = np.where(wet, pred[:, 0] + flux_base, dry_flux)
         flux = limit_fluxes(state.h, flux)
         h_new = state.h - (flux - np.concatenate(([0.0], flux[:-1])))
         np.maximum(h_new, 0.0, out=h_new)  # round-off only
-        u_new = np.where(h_new > VELOCITY_DEPTH, pred[:, 1], 0.0)
+        u_new = np.where(h_new > VELOCITY_DEPTH, pred[:, 1] + u_base, 0.0)
         new = FrameworkState(state.t + self.dt, state.x, h_new, u_new)
         return StepResult(new, h_new, wet)
