@@ -60,9 +60,9 @@ def runouts(x: np.ndarray, h: np.ndarray, h0: float, bin_width: float) -> dict:
 def committed(aspect_ratio: float) -> dict:
     """The committed run's runouts, from the shipped dataset."""
     [traj] = load_dem_collapses([aspect_ratio])
-    metres = traj.settings["scaling"]["length_m"]
+    metres = traj.settings["scaling"]["length_m"]  # x is scaled by L, heights by h0
     h0 = traj.settings["dem"]["h0"]
-    x, h = traj.x * metres, traj.h * metres
+    x, h = traj.x * metres, traj.h * h0
     return {"seed": traj.settings["dem"]["seed"], **runouts(x, h, h0, traj.dx * metres)}
 
 
@@ -109,6 +109,41 @@ def summary(records: list[dict], aspect_ratio: float) -> dict:
     return out
 
 
+def against_replicas(columns: dict, learning: dict, baseline: dict) -> list[dict]:
+    """Runout errors (%) of the example's default and of the calibrated solver on every
+    held-out column, against the committed run and against the mean of all its runs.
+
+    ``columns`` is the ``"columns"`` part of this script's output; ``learning`` and
+    ``baseline`` are ``learn_dem.py``'s and ``calibrate_solver.py``'s results.
+    """
+    [default] = [v for v in learning["variants"] if v["name"] == "default"]
+    learned = {r["A"]: r for r in default["rows"]["test"]}
+    solver = {
+        r["A"]: r
+        for r in baseline["rows"]
+        if r["split"] == "test" and r["model"] == "calibrated solver"
+    }
+    out = []
+    for a, column in columns.items():
+        a = float(a)
+        if a not in learned or a not in solver:
+            continue
+        for key, thresh, solver_key in (("runout_m", "1e-2", "runout"),):
+            values = np.array(column[key]["values"])
+            mean = float(values.mean())
+            row = {"A": a, "threshold": thresh, "committed_m": values[0], "mean_m": mean}
+            row["n_runs"] = int(values.size)
+            for name, forecast in (
+                ("learned", learned[a][key]),
+                ("calibrated solver", solver[a][solver_key]),
+            ):
+                row[f"{name} m"] = forecast
+                row[f"{name} vs committed %"] = 100 * abs(forecast / values[0] - 1)
+                row[f"{name} vs mean %"] = 100 * abs(forecast / mean - 1)
+            out.append(row)
+    return out
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--aspect-ratios", type=float, nargs="+", default=[1.0, 1.25, 2.0])
@@ -134,6 +169,10 @@ def main(argv=None) -> None:
             )
             _write(args.output, records, args.aspect_ratios)
     out = _write(args.output, records, args.aspect_ratios)
+    learning = json.loads((HERE / "results" / "learning.json").read_text())
+    baseline = json.loads((HERE / "results" / "baseline.json").read_text())
+    out["against_replicas"] = against_replicas(out["columns"], learning, baseline)
+    args.output.write_text(json.dumps(out, indent=1) + "\n")  # the runs are written above
     for a, s in out["columns"].items():
         thin, thick = s["runout_m"], s["runout_thick_m"]
         print(
@@ -141,6 +180,15 @@ def main(argv=None) -> None:
             f"the committed run {thin['largest_departure_from_committed_pct']:.1f} %); 0.05 h0 "
             f"{_metres(thick['values'])} m "
             f"({thick['largest_departure_from_committed_pct']:.1f} %)"
+        )
+    for r in out["against_replicas"]:
+        print(
+            f"A={r['A']:g}: DEM {r['committed_m']:.3f} m (mean of {r['n_runs']} runs "
+            f"{r['mean_m']:.3f}); learned {r['learned m']:.3f} m, "
+            f"{r['learned vs committed %']:.1f} % off the committed run, "
+            f"{r['learned vs mean %']:.1f} % off the mean; calibrated solver "
+            f"{r['calibrated solver m']:.3f} m, {r['calibrated solver vs committed %']:.1f} % "
+            f"and {r['calibrated solver vs mean %']:.1f} %"
         )
 
 
