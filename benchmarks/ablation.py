@@ -93,6 +93,11 @@ ROWS = {
         {"radius": 1, "flux_baseline": "solver"},
         0.0,
     ),
+    "conservative, solver flux baseline, radius 1": (
+        ConservativeStencilTransformer,
+        {"radius": 1, "flux_baseline": "solver_flux"},
+        0.0,
+    ),
     "eulerian, input noise 1e-3": (EulerianStencilTransformer, {}, 1e-3),
 }
 

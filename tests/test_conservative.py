@@ -75,19 +75,22 @@ def test_limiter_lets_material_cross_a_cell_within_one_step():
     np.testing.assert_allclose(new.sum(), H.sum(), rtol=1e-15)
 
 
+@pytest.mark.parametrize("baseline", ["solver", "solver_flux"])
 @pytest.mark.parametrize("dt", [0.005, 0.02])
-def test_solver_baseline_with_no_correction_is_the_bundled_solver(dt):
-    """flux_baseline="solver" with a model that corrects nothing rolls out the bundled
+def test_solver_baseline_with_no_correction_is_the_bundled_solver(dt, baseline):
+    """The solver's baselines with a model that corrects no flux roll out the bundled
     solver on the framework's grid, to round-off: at a Courant number below 1 and at
-    one of about 2 (dt = 0.02 on dx = 0.02)."""
+    one of about 2 (dt = 0.02 on dx = 0.02).  With "solver_flux" the velocities are
+    the solver's whatever the model says of them."""
     dx, width = 0.02, 0.6
     truth = simulate_collapse(column_width=width, dx=dx, output_interval=dt, t_end=50 * dt)
-    stencil = ConservativeStencilTransformer(dx=dx, dt=dt, flux_baseline="solver")
+    stencil = ConservativeStencilTransformer(dx=dx, dt=dt, flux_baseline=baseline)
     state = stencil.initial_state(width)
+    ignored = 5.0 if baseline == "solver_flux" else 0.0
 
     class NoCorrection:
         def predict(self, rows):
-            return np.zeros((rows.shape[0], 2))
+            return np.column_stack((np.zeros(rows.shape[0]), np.full(rows.shape[0], ignored)))
 
     m = truth.x.size
     for k in range(1, 51):
@@ -99,6 +102,25 @@ def test_solver_baseline_with_no_correction_is_the_bundled_solver(dt):
     assert truth.front_position()[-1] > width + 10 * dx  # the front crossed many cells
     courant = ((np.abs(truth.u) + np.sqrt(truth.h)) * dt / dx).max()
     assert courant > 1.5 if dt > dx / 2 else courant < 1.0
+
+
+def test_solver_flux_baseline_learns_no_velocity(small_collapses):
+    """ "solver_flux": the velocity targets are zero (the solver's velocity stands) and the
+    flux targets are the data's face fluxes less the solver's, a small correction."""
+    traj = small_collapses[1]
+    flux_only = ConservativeStencilTransformer(dx=0.02, dt=0.02, flux_baseline="solver_flux")
+    both = ConservativeStencilTransformer(dx=0.02, dt=0.02, flux_baseline="solver")
+    rows, y = flux_only._collect_one(traj)
+    rows2, y2 = both._collect_one(traj)
+    np.testing.assert_array_equal(rows, rows2)
+    np.testing.assert_array_equal(y[:, 0], y2[:, 0])
+    assert not y[:, 1].any() and np.abs(y2[:, 1]).max() > 1e-3
+    m = flux_only._grid(traj)[1]
+    H, U = rows[:, 1].reshape(-1, m), rows[:, 4].reshape(-1, m)  # H[i], U[i] at radius 1
+    flux_base, _ = flux_only._baselines(H, U, rows)
+    exact = y[:, 0] + flux_base
+    assert np.abs(exact).max() > 0.05  # the data move mass
+    assert np.abs(y[:, 0]).mean() < 0.05 * np.abs(exact).mean()  # 0.012 measured
 
 
 def test_solver_baseline_needs_whole_profiles():

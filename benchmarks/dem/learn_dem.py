@@ -32,6 +32,7 @@ Usage::
     python benchmarks/dem/learn_dem.py                 # every variant -> results/learning.json
     python benchmarks/dem/learn_dem.py --only default  # some variants (comma-separated)
     python benchmarks/dem/learn_dem.py --list          # the variants and their settings
+    python benchmarks/dem/learn_dem.py --rst           # docs/dem.rst's tables from the results
 """
 
 from __future__ import annotations
@@ -491,6 +492,98 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _reason(status: str) -> str:
+    """A guard's message shortened to its cause, for the docs' table."""
+    for cause in ("runaway growth", "mass drifted", "material reached the end of the domain"):
+        if status.startswith(cause):
+            return cause
+    return status
+
+
+def rst_table(results: list[dict]) -> str:
+    """The ablation as the reStructuredText list-table of ``docs/dem.rst`` (``--rst``)."""
+    head = (
+        "variant",
+        "RMSE/h0 mean",
+        "worst",
+        "runout error, mean (worst)",
+        "at 0.05 h0, mean (worst)",
+        "failed",
+        "train RMSE/h0",
+        "fit [s]",
+        "rollout [s]",
+    )
+    lines = [
+        ".. list-table:: Ablation (held-out columns; every row differs from the default in "
+        "what its name says)",
+        "   :header-rows: 1",
+        "",
+    ]
+    rows = [head]
+    for r in results:
+        s = r["summary"]
+        if s["failed"]:
+            [first] = [t["status"] for t in r["rows"]["test"] if t["status"] != "ok"][:1]
+            cells = [
+                f"failed ({_reason(first)})",
+                f"{fmt(s.get('mean_rmse_of_completed'))} of completed",
+                "",
+                "",
+            ]
+        else:
+            cells = [
+                f"{s['mean_rmse']:.4f}",
+                f"{s['worst_rmse']:.4f}",
+                f"{s['mean_runout_error_pct']:.1f} % ({s['worst_runout_error_pct']:.1f} %)",
+                f"{s['mean_runout_thick_error_pct']:.1f} % "
+                f"({s['worst_runout_thick_error_pct']:.1f} %)",
+            ]
+        rows.append(
+            (r["name"], *cells, str(s["failed"]), fmt(s["train_mean_rmse"]))
+            + (f"{s['fit_s']:.1f}", f"{s['rollout_s']:.1f}")
+        )
+    for row in rows:
+        lines.append(f"   * - {row[0]}")
+        lines.extend(f"     - {cell}".rstrip() for cell in row[1:])
+    return "\n".join(lines)
+
+
+def rst_baseline_table(results: list[dict]) -> str:
+    """The default and the flux-baseline variants with their training scores, as the
+    second list-table of ``docs/dem.rst`` (``--rst``)."""
+    lines = [
+        ".. list-table:: The flux baseline on the DEM columns (held out A = 0.75, 1.0, 1.25, 2.0)",
+        "   :header-rows: 1",
+        "",
+        "   * - variant",
+        "     - RMSE/h0 mean (worst)",
+        "     - runout error, mean (worst)",
+        "     - at 0.05 h0, mean (worst)",
+        "     - train RMSE/h0",
+        "     - train runout error, mean (worst)",
+    ]
+    for r in results:
+        if r["name"] != "default" and r["variant"]["flux_baseline"] == "none":
+            continue
+        s = r["summary"]
+        train = (
+            "failed"
+            if s["train_mean_runout_error_pct"] is None
+            else f"{s['train_mean_runout_error_pct']:.1f} % "
+            f"({s['train_worst_runout_error_pct']:.1f} %)"
+        )
+        lines += [
+            f"   * - {r['name']}",
+            f"     - {fmt(s['mean_rmse'])} ({fmt(s['worst_rmse'])})",
+            f"     - {s['mean_runout_error_pct']:.1f} % ({s['worst_runout_error_pct']:.1f} %)",
+            f"     - {s['mean_runout_thick_error_pct']:.1f} % "
+            f"({s['worst_runout_thick_error_pct']:.1f} %)",
+            f"     - {fmt(s['train_mean_rmse'])}",
+            f"     - {train}",
+        ]
+    return "\n".join(lines)
+
+
 def baseline_rows() -> dict:
     """The solver baselines of ``calibrate_solver.py``, as percentages of the DEM runout."""
     base = json.loads(BASELINE.read_text())
@@ -519,8 +612,16 @@ def main(argv=None) -> None:
     parser.add_argument("--only", help="comma-separated variant names")
     parser.add_argument("--list", action="store_true", help="print the variants and exit")
     parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--rst", action="store_true", help="print the docs' table from --output and exit"
+    )
     args = parser.parse_args(argv)
     table_of = variants()
+    if args.rst:
+        results = {r["name"]: r for r in json.loads(args.output.read_text())["variants"]}
+        ordered = [results[n] for n in table_of if n in results]
+        print(rst_table(ordered), rst_baseline_table(ordered), sep="\n\n\n")
+        return
     if args.list:
         for name, v in table_of.items():
             print(f"{name}: {asdict(v)}")

@@ -194,7 +194,11 @@ FLUX_BASELINES = {
     "hll": hll_flux,
     "rusanov_substepped": substepped_rusanov_flux,
     "solver": solver_step,
+    "solver_flux": solver_step,
 }
+#: The baselines that step whole profiles with the bundled solver; with "solver_flux" the
+#: velocities are the solver's, uncorrected.
+SOLVER_BASELINES = ("solver", "solver_flux")
 
 
 def face_fluxes(H: np.ndarray, H_next: np.ndarray) -> np.ndarray:
@@ -273,7 +277,8 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     mass ``F_{i+1/2}`` that crosses the cell's right face over one step (over
     ``dx``, so in units of height), less the ``flux_baseline`` flux of cells ``i``
     and ``i + 1``, and the next velocity ``U_i^{n+1}`` at the cell (less the
-    solver's, with ``flux_baseline="solver"``).  In a rollout
+    solver's with ``flux_baseline="solver"``, and zero, the velocity being the
+    solver's, with ``"solver_flux"``).  In a rollout
     the baseline is added back and the fluxes are limited so that no cell ends the step
     below zero (:func:`limit_fluxes`), the wall face and the far end carry none, and
     the heights are updated by flux differences: mass is conserved to round-off and
@@ -285,8 +290,8 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     dx, dt : float, default=0.01, 0.005
         Cell size and time increment, in the scaled units of eq. 3.
     {shared_parameters}
-    flux_baseline : {"rusanov", "rusanov_substepped", "hll", "solver", "none"}, \
-default="rusanov"
+    flux_baseline : {"rusanov", "rusanov_substepped", "hll", "solver", "solver_flux", \
+"none"}, default="rusanov"
         The first-order flux of the face's two cells that the model corrects
         (:func:`~skgranular.frameworks.rusanov_flux`,
         :func:`~skgranular.frameworks.hll_flux`): the flux target is the exact face
@@ -299,9 +304,12 @@ default="rusanov"
         bundled solver on the framework's grid (:func:`~skgranular.frameworks.solver_step`,
         friction included); the model then learns the corrections to both its face
         fluxes and its velocities, so a model that predicts zeros rolls out the
-        coarse solver itself.  ``"none"``: the model learns the whole flux.  On the paper's
-        generalisation setup the Rusanov baseline cut the error (eq. 18) by a factor
-        of 3.1 at radius 1, 3.6 at radius 2 and 20 at radius 3
+        coarse solver itself.  ``"solver_flux"`` corrects the solver's face fluxes
+        only: the velocities are the solver's (the velocity target is zero), which
+        kept rollouts stable where correcting both made a thin layer run on
+        (docs/reproduction.rst, "Sensitivity").  ``"none"``: the model learns the
+        whole flux.  On the paper's generalisation setup the Rusanov baseline cut the
+        error (eq. 18) by a factor of 3.1 at radius 1, 3.6 at radius 2 and 20 at radius 3
         (docs/reproduction.rst, "Rollout levers").
 
     {shared_attributes}
@@ -372,7 +380,7 @@ default="rusanov"
             return np.zeros(rows.shape[0])
         if flux is solver_step:
             raise ValueError(
-                "flux_baseline='solver' steps whole profiles, not site rows; "
+                f"flux_baseline={self.flux_baseline!r} steps whole profiles, not site rows; "
                 "see skgranular.frameworks.solver_step."
             )
         r = self.stencil_radius()
@@ -410,13 +418,15 @@ default="rusanov"
         rows = eulerian_rows(H[:-1], U[:-1], self.stencil_radius())
         flux_base, u_base = self._baselines(H[:-1], U[:-1], rows)
         flux = face_fluxes(H[:-1], H[1:]).ravel() - flux_base
-        targets = np.stack((flux, U[1:].ravel() - u_base), axis=1)
-        return rows, targets
+        velocity = U[1:].ravel() - u_base
+        if self.flux_baseline == "solver_flux":
+            velocity = np.zeros_like(velocity)  # the solver's velocity stands
+        return rows, np.stack((flux, velocity), axis=1)
 
     def _baselines(self, H: np.ndarray, U: np.ndarray, rows: np.ndarray):
         """The baseline face fluxes and velocities of the site rows of profiles ``H``,
-        ``U`` (zero velocities but for ``"solver"``, whose model corrects both)."""
-        if self.flux_baseline == "solver":
+        ``U`` (zero velocities but for the solver's baselines)."""
+        if self.flux_baseline in SOLVER_BASELINES:
             flux, u_next = solver_step(H, U, float(self.dx), float(self.dt))
             return flux.ravel(), u_next.ravel()
         return self.baseline_fluxes(rows), np.zeros(rows.shape[0])
@@ -434,11 +444,12 @@ default="rusanov"
         pred, wet = self.site_predictions(predictor, rows, cache)
         flux_base, u_base = self._baselines(state.h[None, :], state.u[None, :], rows)
         # dry stencils carry no learned correction; the solver still moves their thin layers
-        dry_flux = flux_base if self.flux_baseline == "solver" else 0.0
+        dry_flux = flux_base if self.flux_baseline in SOLVER_BASELINES else 0.0
         flux = np.where(wet, pred[:, 0] + flux_base, dry_flux)
         flux = limit_fluxes(state.h, flux)
         h_new = state.h - (flux - np.concatenate(([0.0], flux[:-1])))
         np.maximum(h_new, 0.0, out=h_new)  # round-off only
-        u_new = np.where(h_new > VELOCITY_DEPTH, pred[:, 1] + u_base, 0.0)
+        u_fix = 0.0 if self.flux_baseline == "solver_flux" else pred[:, 1]
+        u_new = np.where(h_new > VELOCITY_DEPTH, u_fix + u_base, 0.0)
         new = FrameworkState(state.t + self.dt, state.x, h_new, u_new)
         return StepResult(new, h_new, wet)
