@@ -14,7 +14,7 @@ all ran.  Means over the three unseen columns.
 
 A row ``name`` is one entry of ``ROWS`` below; ``--rows`` runs a subset.  The
 results are printed as a Markdown table and written as JSON; rows already in the
-output file are kept, not rerun.
+output file are kept, not rerun.  ``--rst`` prints the docs' table from the output file.
 """
 
 from __future__ import annotations
@@ -196,13 +196,63 @@ def table(results: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def rst_table(results: list[dict]) -> str:
+    """The table as the reStructuredText list-table of docs/reproduction.rst (``--rst``)."""
+
+    def f(v, spec):
+        return "failed" if v is None else format(v, spec)
+
+    lines = [
+        ".. list-table:: Ablation, generalisation setup (means over A = 0.75, 1.0, 1.25)",
+        "   :header-rows: 1",
+        "",
+    ]
+    head = (
+        "configuration",
+        "epsilon, alpha",
+        "RMSE/h0 (eq. 18)",
+        "final-profile RMS",
+        "runout error",
+        "mass drift",
+        "rollout [s]",
+        "candidates rolling out",
+    )
+    rows = [head]
+    for r in results:
+        runout = f(r["runout_error_percent"], ".1f")
+        rows.append(
+            (
+                r["row"],
+                f"{r['epsilon']:g}, {r['alpha']:g}",
+                f(r["rmse"], ".4f"),
+                f(r["final_rms"], ".4f"),
+                runout if runout == "failed" else f"{runout} %",
+                f"{r['mass_drift']:.1e}",
+                f"{r['rollout_seconds']:.2f}",
+                f"{round(12 * r['candidates_rolling_out'])} of 12",
+            )
+        )
+    for row in rows:
+        lines.append(f"   * - {row[0]}")
+        lines.extend(f"     - {cell}" for cell in row[1:])
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", default="ablation.json")
     parser.add_argument("--n-centers", type=int, default=10_000)
     parser.add_argument("--rows", default=";".join(ROWS), help="row names separated by ';'")
     parser.add_argument("--memory", default=None, help="cache of the solver's runs")
+    parser.add_argument(
+        "--rst", action="store_true", help="print the docs' table from --output and exit"
+    )
     args = parser.parse_args()
+    if args.rst:
+        with open(args.output) as fh:
+            measured = {r["row"]: r for r in json.load(fh)}
+        print(rst_table([measured[row] for row in ROWS if row in measured]))
+        return
     results = []
     if os.path.exists(args.output):  # resume: keep the rows already measured
         with open(args.output) as fh:

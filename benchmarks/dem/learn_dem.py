@@ -274,6 +274,8 @@ def variants() -> dict[str, Variant]:
         "solver baseline + radius 1": replace(d, flux_baseline="solver", radius=1),
         "solver baseline + alpha 1e-2": replace(d, flux_baseline="solver", alpha=1e-2),
         "solver baseline + epsilon 3": replace(d, flux_baseline="solver", epsilon=3.0),
+        "solver flux baseline": replace(d, flux_baseline="solver_flux"),
+        "solver flux baseline + radius 1": replace(d, flux_baseline="solver_flux", radius=1),
         "solver baseline + calibrated angles' scaling": replace(
             d, flux_baseline="solver", angles="calibrated"
         ),
