@@ -25,7 +25,7 @@ turns.
 A configuration ``name`` is one entry of ``CONFIGS`` below; ``--configs`` runs a subset,
 and configurations already in the output file are kept, not rerun.  The figure
 (``--figure``, default next to the JSON) plots RMSE/h0 against the rollout seconds on a
-log axis, with the solver's time as a vertical line and the target 0.01 as a
+log-log axes, with the solver's time as a vertical line and the target 0.01 as a
 horizontal one; grey crosses are the solver itself at each configuration's dx (outputs
 every dt), timed and scored the same way, the fair baseline of a coarse grid (eq. 18
 compares on the forecast's grid, to which the reference is remapped).
@@ -57,6 +57,7 @@ GRID_CENTERS = 3_000
 
 RUSANOV = {"flux_baseline": "rusanov"}
 SUBSTEPPED = {"flux_baseline": "rusanov_substepped"}
+SOLVER = {"flux_baseline": "solver_flux"}
 
 #: name -> (framework, dx, dt, radius, n_centers[, framework parameters])
 CONFIGS = {
@@ -77,6 +78,9 @@ CONFIGS = {
     "conservative rusanov 0.02/0.02 r3 3k": ("conservative", 0.02, 0.02, 3, 3_000, RUSANOV),
     "conservative rusanov 0.04/0.04 r3 1k": ("conservative", 0.04, 0.04, 3, 1_000, RUSANOV),
     "conservative rusanov 0.04/0.08 r3 1k": ("conservative", 0.04, 0.08, 3, 1_000, SUBSTEPPED),
+    # the model correcting the bundled solver's fluxes on the coarse grid
+    "conservative solver-flux 0.04/0.04 r1 300": ("conservative", 0.04, 0.04, 1, 300, SOLVER),
+    "conservative solver-flux 0.02/0.02 r1 1k": ("conservative", 0.02, 0.02, 1, 1_000, SOLVER),
 }
 
 #: The first conservative rows were measured before the framework corrected a flux
@@ -279,7 +283,7 @@ def coarse_solver(dx: float, dt: float, repeats: int, memory) -> dict:
 
 
 def figure(results: dict, path: str) -> None:
-    """RMSE/h0 against the rollout seconds (log axis); the solver's time and the target.
+    """RMSE/h0 against the rollout seconds (log-log); the solver's time and the target.
 
     Parameters
     ----------
@@ -294,11 +298,16 @@ def figure(results: dict, path: str) -> None:
         "eulerian": "C0",
         "conservative": "C2",
         "conservative, Rusanov baseline": "C3",
+        "conservative, solver-flux baseline": "C4",
         "lagrangian": "C1",
     }
 
     def kind(r):
-        return f"{r['framework']}, Rusanov baseline" if "rusanov" in r["name"] else r["framework"]
+        if "rusanov" in r["name"]:
+            return f"{r['framework']}, Rusanov baseline"
+        if "solver-flux" in r["name"]:
+            return f"{r['framework']}, solver-flux baseline"
+        return r["framework"]
 
     for r in results["configurations"]:
         if r["rmse"] is None:
@@ -327,12 +336,45 @@ def figure(results: dict, path: str) -> None:
         if any(kind(r) == framework for r in results["configurations"]):
             ax.scatter([], [], color=colour, label=framework)
     ax.set_xscale("log")
+    ax.set_yscale("log")  # errors from 1e-3 to 0.2: the region round the target is what matters
     ax.set_xlabel("rollout seconds per column (median of repeats, mean over A = 0.75, 1, 1.25)")
     ax.set_ylabel("RMSE/h0 (eq. 18), mean over A = 0.75, 1, 1.25")
     ax.set_title("Accuracy against rollout time (labels: dx/dt, radius, centres)", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
+
+
+def rst_table(results: dict) -> str:
+    """The docs' list-table of every configuration (``--rst``)."""
+    coarse = {(c["dx"], c["dt"]): c for c in results.get("coarse_solver", [])}
+    lines = [
+        ".. list-table:: Accuracy against rollout time, means over A = 0.75, 1.0, 1.25",
+        "   :header-rows: 1",
+        "",
+        "   * - configuration (framework dx/dt, radius, centres)",
+        "     - epsilon, alpha",
+        "     - radius (C)",
+        "     - RMSE/h0",
+        "     - runout error",
+        "     - rollout [s]",
+        "     - solver dx 0.005, in turns [s]",
+        "     - solver at this dx: RMSE/h0, [s]",
+    ]
+    for r in results["configurations"]:
+        c = coarse.get((r["dx"], r["dt"]))
+        failed = r["rmse"] is None
+        lines += [
+            f"   * - {r['name']}",
+            f"     - {r['epsilon']:g}, {r['alpha']:g}",
+            f"     - {r['radius']} ({r['courant_number']:.2f})",
+            "     - failed" if failed else f"     - {r['rmse']:.4f}",
+            "     - failed" if failed else f"     - {r['mean_runout_error']:.2f}",
+            f"     - {r['mean_rollout_seconds']:.3f}",
+            f"     - {r['mean_solver_seconds']:.3f}",
+            "     - " + ("" if c is None else f"{c['mean_rmse']:.4f}, {c['mean_seconds']:.3f}"),
+        ]
+    return "\n".join(lines)
 
 
 def main() -> None:
@@ -345,7 +387,14 @@ def main() -> None:
     parser.add_argument(
         "--numba-threads", type=int, default=None, help="threads of the compiled kernels"
     )
+    parser.add_argument(
+        "--rst", action="store_true", help="print the docs' table from --output and exit"
+    )
     args = parser.parse_args()
+    if args.rst:
+        with open(args.output) as fh:
+            print(rst_table(json.load(fh)))
+        return
     if args.numba_threads is not None:
         import numba
 

@@ -309,7 +309,7 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         kept rollouts stable where correcting both made a thin layer run on
         (docs/reproduction.rst, "Sensitivity").  ``"none"``: the model learns the
         whole flux.  On the paper's generalisation setup the Rusanov baseline cut the
-        error (eq. 18) by a factor of 3.1 at radius 1, 3.6 at radius 2 and 20 at radius 3
+        error (eq. 18) by a factor of 3.1 at radius 1, 4.8 at radius 2 and 18 at radius 3
         (docs/reproduction.rst, "Rollout levers").
 
     {shared_attributes}
