@@ -269,3 +269,21 @@ def test_correcting_the_rusanov_flux_beats_learning_the_whole_flux(tmp_path):
         scores[baseline] = -forecaster.fit([0.5, 1.5]).score([truth])
     assert scores["rusanov"] < 0.015
     assert scores["rusanov"] < 0.5 * scores["none"]
+
+
+def test_solver_baseline_reports_a_runaway_speed_instead_of_stepping_part_way(monkeypatch):
+    """A state that needs more substeps than the budget comes back as NaN (which the
+    rollout's non-finite guard reports), not as a state advanced part of dt; an
+    infinite speed ends within the budget instead of looping."""
+    from skgranular.frameworks import conservative, solver_step
+
+    H = np.array([[1.0, 1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    flux, _ = solver_step(H, np.zeros_like(H), dx=0.01, dt=0.01)  # about 3 substeps
+    assert np.isfinite(flux).all() and flux[0, 1] > 0
+    monkeypatch.setattr(conservative, "SOLVER_SUBSTEPS", 1)
+    flux, u_next = solver_step(H, np.zeros_like(H), dx=0.01, dt=0.01)
+    assert np.isnan(flux[0, :2]).all() and np.isnan(u_next).all()
+    monkeypatch.undo()
+    U = np.array([[0.0, np.inf, np.inf, 0.0, 0.0, 0.0, 0.0, 0.0]])
+    flux, u_next = solver_step(H, U, dx=0.01, dt=0.01)
+    assert not np.isfinite(flux).all() or not np.isfinite(u_next).all()

@@ -133,6 +133,9 @@ def substepped_rusanov_flux(H, U, ratio: float, substeps: int) -> np.ndarray:
 #: Dry cells added beyond the last point while the solver takes a baseline step, so that
 #: the scheme's far wall stays out of reach.
 SOLVER_MARGIN = 8
+#: Most substeps of one baseline step; a state that needs more (a runaway speed) comes
+#: back as NaN, which the rollout's guards report.
+SOLVER_SUBSTEPS = 100_000
 
 
 def solver_step(
@@ -146,7 +149,9 @@ def solver_step(
     locked resting interfaces) in as many substeps of at most ``cfl`` as it takes.
     Returned are the mass that crossed every cell's right face over the step (over
     ``dx``, as :func:`face_fluxes`) and the new velocities.  The state beyond the
-    last point is dry, and the scheme's far wall is kept out of reach.
+    last point is dry, and the scheme's far wall is kept out of reach.  A profile
+    that would take more than ``SOLVER_SUBSTEPS`` substeps (a runaway speed) comes
+    back as NaN, so that a rollout's guards report it instead of a partial step.
 
     Examples
     --------
@@ -170,11 +175,18 @@ def solver_step(
         h[n:] = 0.0
         q[:n] = h[:n] * U[k]
         q[n:] = 0.0
-        t = 0.0
-        while t < dt:
-            t, _, at_rest, reached_end = advance(h, q, float(dx), cfl, True, t, float(dt), 10_000)
+        t, taken = 0.0, 0
+        while t < dt and taken < SOLVER_SUBSTEPS:
+            t, steps, at_rest, reached_end = advance(
+                h, q, float(dx), cfl, True, t, float(dt), SOLVER_SUBSTEPS - taken
+            )
+            taken += steps
             if at_rest or reached_end:
                 break
+        if t < dt and taken >= SOLVER_SUBSTEPS:
+            # a runaway speed: report it through the rollout's guards, not a partial step
+            H_next[k], U_next[k] = np.nan, np.nan
+            continue
         H_next[k] = h[:n]
         wet = h[:n] > VELOCITY_DEPTH
         U_next[k] = np.where(wet, q[:n] / np.where(wet, h[:n], 1.0), 0.0)
