@@ -31,9 +31,9 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parents[1]))
 
-from run_dem import PARAMETERS, load_lammps, run_column  # noqa: E402
+from run_dem import PARAMETERS, load_lammps, run_column, run_profiles  # noqa: E402
 
-from skgranular.dem import load_dem_collapses, particles_to_profiles  # noqa: E402
+from skgranular.dem import load_dem_collapses  # noqa: E402
 
 RESULTS = HERE / "results" / "replicas.json"
 THRESHOLDS = {"runout_m": 1e-2, "runout_thick_m": 0.05}
@@ -71,15 +71,7 @@ def replica(lammps, aspect_ratio: float, seed: int) -> dict:
     start = time.perf_counter()
     run = run_column(lammps, aspect_ratio, seed)
     b = PARAMETERS["bin_width_m"]
-    n_bins = int(round(run["x_max"] / b)) + 1
-    centres, h, _ = particles_to_profiles(
-        run["x"],
-        run["radius"],
-        run["vx"],
-        bin_width=b,
-        packing_fraction=run["packing_fraction"],
-        n_bins=n_bins,
-    )
+    centres, h, _ = run_profiles(run)
     return {
         "aspect_ratio_nominal": aspect_ratio,
         "seed": seed,

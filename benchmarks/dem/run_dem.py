@@ -289,13 +289,13 @@ thermo 1000
     }
 
 
-def reduce_and_save(run: dict, force: bool) -> dict:
-    """Profiles of one run into the dataset; returns its metadata record."""
+def run_profiles(run: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bin centres, h and u (m, m, m/s) of one run, reduced as the dataset is."""
     b = PARAMETERS["bin_width_m"]
     # one bin beyond the far wall, always empty: load_profiles lays its grid up to the
     # last sample, so every bin inside the box is kept
     n_bins = int(round(run["x_max"] / b)) + 1
-    centres, h, u = particles_to_profiles(
+    return particles_to_profiles(
         run["x"],
         run["radius"],
         run["vx"],
@@ -303,6 +303,12 @@ def reduce_and_save(run: dict, force: bool) -> dict:
         packing_fraction=run["packing_fraction"],
         n_bins=n_bins,
     )
+
+
+def reduce_and_save(run: dict, force: bool) -> dict:
+    """Profiles of one run into the dataset; returns its metadata record."""
+    b = PARAMETERS["bin_width_m"]
+    centres, h, u = run_profiles(run)
     a = run["aspect_ratio_nominal"]
     name = f"collapse_A{a:.2f}.npz"
     path = DATASET / name
