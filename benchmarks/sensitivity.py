@@ -228,11 +228,7 @@ def tuned_sensitivity(args, radius) -> dict:
     docstring.  Resumes from ``args.output`` when it holds points of the same setup."""
     settings = ExperimentSettings.paper()
     l0 = column_width_from_aspect_ratio(TEST)
-    solve = simulate_collapse
-    if args.memory is not None:
-        from joblib import Memory
-
-        solve = Memory(args.memory, verbose=0).cache(simulate_collapse)
+    solve = _solver(args.memory)
     t_end = solve(TEST, dx=settings.solver_dx).t_rest
     validate = [float(a) for a in args.validate.split(",")]
     epsilons = [float(e) for e in args.epsilons.split(",")]
@@ -356,6 +352,15 @@ def main() -> None:
             )
 
 
+def _solver(memory):
+    """``simulate_collapse``, cached in ``memory`` when it is given."""
+    if memory is None:
+        return simulate_collapse
+    from joblib import Memory
+
+    return Memory(memory, verbose=0).cache(simulate_collapse)
+
+
 def _point_steps(out: dict, key: str, ratio: float) -> tuple[float, float]:
     """``dx`` and ``dt`` of a sweep point."""
     if key == "dx":
@@ -379,11 +384,7 @@ def coarse_solver_rmse(dx: float, dt: float, memory=None) -> float:
     -------
     float
     """
-    solve = simulate_collapse
-    if memory is not None:
-        from joblib import Memory
-
-        solve = Memory(memory, verbose=0).cache(simulate_collapse)
+    solve = _solver(memory)
     reference = solve(TEST, dx=min(0.005, dx / 2), output_interval=dt)
     coarse = solve(TEST, dx=dx, output_interval=dt, t_end=float(reference.t[-1]))
     return rollout_rmse(reference, coarse)
