@@ -74,6 +74,10 @@ from .trajectory import CollapseTrajectory
 
 __all__ = ["load_profiles", "save_profiles", "scale_to_model"]
 
+#: Heights of the first profile at most this fraction of its largest are round-off of
+#: the interpolation, not material, for the default ``column_width``.
+WET_FRACTION = 1e-9
+
 
 def scale_to_model(
     t=None,
@@ -152,6 +156,21 @@ def check_number(name: str, value) -> None:
         raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}.")
 
 
+def _uniform_spacing(profiles, finest: float) -> float:
+    """The spacing of positions on a uniform grid, or ``finest`` for others.
+
+    Positions written with round-off make the finest difference undershoot the spacing
+    by the round-off of the largest one, and the centres ``(i + 1/2) dx`` then drift from
+    the samples by ``i`` times that (1e-9 of a cell at 3e4 cells): the fullest profile's
+    mean spacing does not drift."""
+    x = max((x for x, _, _ in profiles), key=len)
+    mean = float(x[-1] - x[0]) / (x.size - 1)
+    tol = 1e-9 * mean
+    if abs(mean - finest) <= tol and np.all(np.abs(np.diff(x) - mean) <= tol):
+        return mean
+    return finest
+
+
 def load_profiles(
     path: str | os.PathLike,
     *,
@@ -184,7 +203,9 @@ def load_profiles(
         A ``.csv`` or ``.npz`` file (see the module docstring for the layouts).
     column_width : float, optional
         Initial width of the column in the file's units; by default the extent of
-        the first profile's material (h > 0).
+        the first profile's material (h above ``1e-9`` of its largest height: the
+        interpolation onto the grid leaves round-off beyond the last wet sample, which
+        is not material).
     dx : float, optional
         Spacing of the uniform grid, in the model's units; by default the finest
         spacing of the data.
@@ -304,7 +325,7 @@ def load_profiles(
         spacings = [np.diff(x) for x, _, _ in profiles if x.size > 1]
         if not spacings:
             raise ValueError(f"{path!r}: every profile has a single position.")
-        dx = float(np.min(np.concatenate(spacings)))
+        dx = _uniform_spacing(profiles, float(np.min(np.concatenate(spacings))))
     elif isinstance(dx, bool) or not (
         isinstance(dx, numbers.Real) and math.isfinite(dx) and dx > 0
     ):
@@ -341,7 +362,9 @@ def load_profiles(
         )
         raise ValueError(f"{path!r}: column_width={given_width!r}{scaled} is {why}.")
     if column_width is None:
-        wet = np.flatnonzero(H[0] > 0)
+        # centres a hair left of a dry sample get round-off from its wet neighbour
+        # (1e-12 for the solver's own profiles), which would widen the column by a cell
+        wet = np.flatnonzero(H[0] > WET_FRACTION * H[0].max())
         if wet.size == 0:
             raise ValueError(f"{path!r}: the first profile holds no material.")
         column_width = float((wet[-1] + 1) * dx)

@@ -141,3 +141,24 @@ def test_times_too_close_for_the_estimated_velocity_are_named(tmp_path):
     path.write_text("t,x,h\n" + "".join(f"{t!r},{x},{h}\n" for t, x, h in rows))
     with pytest.raises(ValueError, match=r"close.csv.*times t=0.0 and t=1e-310 are too close"):
         load_profiles(path)
+
+
+def test_default_column_width_is_the_wet_extent_without_round_off(tmp_path):
+    """Interpolating onto the grid leaves round-off (1e-12) in the first dry cell, and the
+    finest difference of positions written with round-off undershoots the spacing: neither
+    may widen the column by a cell (A = 1.003 read as 0.983 before)."""
+    traj = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.05)
+    path = tmp_path / "p.npz"
+    np.savez(path, t=traj.t, x=traj.x, h=traj.h)
+    back = load_profiles(path)
+    assert back.column_width == pytest.approx(0.5, rel=1e-12)
+    assert back.aspect_ratio == pytest.approx(traj.aspect_ratio, rel=1e-12)
+    # a long grid: the centres must not drift from the samples (1e-6 of a cell at 3e5)
+    x = (np.arange(30_000) + 0.5) * 0.01
+    h = np.stack([(x < 60.0).astype(float), (x < 61.0) * 0.9])
+    long = tmp_path / "long.npz"
+    np.savez(long, t=[0.0, 0.1], x=x, h=h)
+    back = load_profiles(long)
+    assert back.dx == pytest.approx(0.01, rel=1e-14)
+    assert back.column_width == pytest.approx(60.0, rel=1e-12)
+    assert np.array_equal(back.h[0] > 0, h[0, : back.x.size] > 0)
