@@ -43,6 +43,7 @@ import os
 
 import numpy as np
 
+from ._npz import MAX_ARRAY_VALUES
 from .scaling import DEFAULT_BASAL_FRICTION_ANGLE, DEFAULT_INTERNAL_FRICTION_ANGLE
 from .trajectory import CollapseTrajectory
 
@@ -58,6 +59,14 @@ __all__ = [
 DEM_ASPECT_RATIOS = (0.5, 0.75, 1.0, 1.25, 1.5, 2.0)
 
 _METADATA = "metadata.json"
+
+#: Most bins over all frames (``n_frames x n_bins``) the reduction lays out, and most
+#: disc-bin visits it makes (``(span + 1) x n_frames x (n_discs + n_bins)``, span the
+#: bins a disc covers), checked before anything is allocated: a bin width in the wrong
+#: units must be refused, not exhaust memory or run for hours.  The shipped columns
+#: need 1.4e4 values and 7e5 visits.
+MAX_BIN_VALUES = MAX_ARRAY_VALUES
+MAX_BIN_VISITS = 1e9
 
 
 def _positive(name: str, value) -> float:
@@ -161,8 +170,9 @@ def particles_to_profiles(
     r = np.asarray(radius, dtype=float)
     if r.ndim != 1 or r.size == 0:
         raise ValueError(f"radius must have shape (n_discs,), got shape {np.shape(radius)}.")
-    if not np.all(np.isfinite(r) & (r > 0)):
-        raise ValueError(f"radius must be positive and finite, found {r[~(r > 0)][0]!r}.")
+    bad = ~(np.isfinite(r) & (r > 0))
+    if bad.any():
+        raise ValueError(f"radius must be positive and finite, found {float(r[bad][0])!r}.")
     squeeze = np.ndim(x) == 1
     X = _as_frames("x", x, r.size)
     V = _as_frames("vx", vx, r.size)
@@ -170,16 +180,31 @@ def particles_to_profiles(
         raise ValueError(f"vx must have the shape of x {np.shape(x)}, got {np.shape(vx)}.")
     if np.any(X < 0):
         raise ValueError(f"x must be at or beyond the wall x = 0, found {float(X.min())!r}.")
-    needed = int(math.floor(float(np.max(X + r)) / bin_width)) + 1
+    edge = float(np.max(X + r))
     if n_bins is None:
-        n_bins = needed
+        n_bins = math.floor(edge / bin_width) + 1 if edge / bin_width < 2**62 else math.inf
     elif isinstance(n_bins, bool) or not isinstance(n_bins, numbers.Integral) or n_bins < 1:
         raise ValueError(f"n_bins must be a positive integer, got {n_bins!r}.")
-    n_bins = int(n_bins)
     n_frames, n_discs = X.shape
+    if n_frames * n_bins > MAX_BIN_VALUES:
+        raise ValueError(
+            f"bin_width={bin_width!r} gives {n_frames} frame(s) of {float(n_bins):.3g} bins "
+            f"(the rightmost disc reaches x = {edge:g}), more than {MAX_BIN_VALUES:g} values; "
+            "use wider bins or fewer n_bins."
+        )
+    n_bins = int(n_bins)
     # the bins a disc overlaps, k0 .. k0 + span, clipped to the grid
     span = int(math.ceil(2.0 * float(r.max()) / bin_width)) + 1
-    k0 = np.clip(np.floor((X - r) / bin_width).astype(np.int64), 0, n_bins - 1)
+    visits = (span + 1) * n_frames * (n_discs + n_bins)
+    if visits > MAX_BIN_VISITS:
+        raise ValueError(
+            f"bin_width={bin_width!r} is {2.0 * float(r.max()) / bin_width:.3g} times narrower "
+            f"than the largest disc (radius {float(r.max()):g}): splitting {n_discs} discs "
+            f"over {n_bins} bins in {n_frames} frame(s) would take {visits:.3g} steps, more "
+            f"than {MAX_BIN_VISITS:g}; use wider bins."
+        )
+    # in float, then to integers: a disc far beyond the last bin goes to it
+    k0 = np.clip(np.floor((X - r) / bin_width), 0, n_bins - 1).astype(np.int64)
     area = np.zeros((n_frames, n_bins))
     mom = np.zeros((n_frames, n_bins))
     row = (np.arange(n_frames) * n_bins)[:, None]

@@ -3,6 +3,7 @@
 import math
 import os
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -132,6 +133,10 @@ def test_velocity_is_the_area_weighted_mean():
         ({"x": [0.1, np.nan, 0.3]}, "x must be finite"),
         ({"vx": [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]}, "vx must have the shape of x"),
         ({"radius": [0.01, 0.0, 0.01]}, "radius must be positive"),
+        ({"radius": [0.01, np.inf, 0.01]}, "radius must be positive and finite, found inf"),
+        ({"x": [0.1, 0.2, 1e12]}, r"bin_width=0.05 gives 1 frame\(s\) of 2e\+13 bins"),
+        ({"n_bins": 10**12}, r"1e\+12 bins.*more than 2e\+07 values"),
+        ({"bin_width": 1e-7}, r"bin_width=1e-07 is 2e\+05 times narrower than the largest disc"),
         ({"radius": [[0.01, 0.01, 0.01]]}, "radius must have shape"),
     ],
 )
@@ -236,3 +241,15 @@ def test_the_data_files_are_package_data():
     patterns = globs["skgranular.datasets"]
     for name in os.listdir(dem_data_dir()):
         assert any(fnmatch.fnmatch(f"dem/{name}", pat) for pat in patterns), name
+
+
+def test_a_disc_beyond_the_last_bin_goes_to_it_whatever_its_distance():
+    """Its first bin was cast to an integer before clipping: a disc at x = 1e300 wrapped
+    to bin 0, with a numpy RuntimeWarning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, h, _ = particles_to_profiles(
+            [0.125, 1e300], [0.01, 0.01], [0.0, 0.0], bin_width=0.05, packing_fraction=1.0, n_bins=4
+        )
+    area = np.pi * 0.01**2 / 0.05
+    np.testing.assert_allclose(h, [0.0, 0.0, area, area], rtol=1e-12)
