@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from ._finite_volume import ENGINES
-from ._validation import check_positive
+from ._validation import check_choice, check_positive
 from .defaults import COLLAPSE_TIME
 
 #: Fewest cells across the initial column that still resolve it.
@@ -58,6 +58,7 @@ def check_work(dx, cfl, horizon, h0, u0) -> None:
 
 def check_common(dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine):
     dx = check_positive("dx", dx)
+    check_choice("friction", friction, (True, False))
     output_interval = check_positive("output_interval", output_interval)
     max_time = check_positive("max_time", max_time)
     if t_end is not None:

@@ -20,6 +20,9 @@ angle and repose angle 22 degrees as the basal friction angle, which gives
 from __future__ import annotations
 
 import math
+import numbers
+
+from ._validation import check_not_bool, check_positive
 
 DEFAULT_INTERNAL_FRICTION_ANGLE = 27.4
 """Internal friction angle phi in degrees (Lajeunesse et al. 2004, avalanche angle)."""
@@ -41,6 +44,11 @@ def _check_angles(internal_friction_angle: float, basal_friction_angle: float) -
         ("internal_friction_angle", internal_friction_angle),
         ("basal_friction_angle", basal_friction_angle),
     ):
+        check_not_bool(name, value)
+        if not isinstance(value, numbers.Real):
+            raise TypeError(
+                f"{name} must be a real number of degrees, got {type(value).__name__} {value!r}."
+            )
         if not (math.isfinite(value) and 0.0 < value < 90.0):
             raise ValueError(
                 f"{name} must be an angle in degrees strictly between 0 and 90, got {value!r}."
@@ -126,10 +134,9 @@ def column_width_from_aspect_ratio(
     >>> round(column_width_from_aspect_ratio(1.0), 3)
     0.501
     """
-    if not (math.isfinite(aspect_ratio) and aspect_ratio > 0):
-        raise ValueError(f"aspect_ratio must be positive and finite, got {aspect_ratio!r}.")
+    a = check_positive("aspect_ratio", aspect_ratio)
     k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
-    return math.tan(math.radians(basal_friction_angle)) / (k * aspect_ratio)
+    return _finite_ratio(math.tan(math.radians(basal_friction_angle)), k * a, "aspect_ratio", a)
 
 
 def aspect_ratio_from_width(
@@ -159,7 +166,21 @@ def aspect_ratio_from_width(
     >>> round(aspect_ratio_from_width(column_width_from_aspect_ratio(1.5)), 12)
     1.5
     """
-    if not (math.isfinite(column_width) and column_width > 0):
-        raise ValueError(f"column_width must be positive and finite, got {column_width!r}.")
+    w = check_positive("column_width", column_width)
     k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
-    return math.tan(math.radians(basal_friction_angle)) / (k * column_width)
+    return _finite_ratio(math.tan(math.radians(basal_friction_angle)), k * w, "column_width", w)
+
+
+def _finite_ratio(numerator: float, denominator: float, name: str, value: float) -> float:
+    """``numerator / denominator``, refused when it is not a positive finite number (an
+    aspect ratio of 1e-320 has no finite width)."""
+    try:
+        ratio = numerator / denominator
+    except ZeroDivisionError:
+        ratio = math.inf
+    if not (math.isfinite(ratio) and ratio > 0):
+        raise ValueError(
+            f"{name}={value!r} maps to {ratio!r} in eq. 3, not a positive finite number: "
+            "it is beyond what floating point resolves."
+        )
+    return ratio

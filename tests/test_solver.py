@@ -12,7 +12,11 @@ from skgranular import (
     simulate_collapse,
     simulate_flow,
 )
-from skgranular.scaling import column_width_from_aspect_ratio, earth_pressure_coefficient
+from skgranular.scaling import (
+    aspect_ratio_from_width,
+    column_width_from_aspect_ratio,
+    earth_pressure_coefficient,
+)
 
 TALL = 0.25  # a tall column: L < 0.7216, the whole column fails
 SHORT = 1.0  # a short column: L > 0.7216, a static region stays at the wall
@@ -202,6 +206,9 @@ def test_save_load_round_trip_is_lossless(tmp_path):
         ({"column_width": 1.0, "t_end": 0.0}, "t_end must be a positive finite number, got 0.0"),
         ({"column_width": 1.0, "output_interval": float("nan")}, "output_interval"),
         ({"column_width": 1.0, "friction": False}, "needs friction=True"),
+        ({"column_width": 1.0, "friction": "no"}, "friction must be True or False, got 'no'"),
+        ({"column_width": 1.0, "friction": None}, "friction must be True or False, got None"),
+        ({"aspect_ratio": 1e-320}, "aspect_ratio=1e-320 maps to inf in eq. 3"),
         ({"column_width": 1.0, "cfl": 0.9}, "cfl must be in"),
         ({"column_width": 1.0, "n_material_points": 1}, "n_material_points"),
         ({"column_width": 1.0, "engine": "fortran"}, "engine must be one of"),
@@ -211,6 +218,34 @@ def test_save_load_round_trip_is_lossless(tmp_path):
 def test_bad_input_names_argument_and_value(kwargs, match):
     with pytest.raises(ValueError, match=match):
         simulate_collapse(**kwargs)
+
+
+@pytest.mark.parametrize(
+    ("func", "args", "error", "match"),
+    [
+        (earth_pressure_coefficient, ("30", 20), TypeError, "internal_friction_angle .* str '30'"),
+        (earth_pressure_coefficient, (30, True), TypeError, "basal_friction_angle .* bool True"),
+        (earth_pressure_coefficient, (None, 20), TypeError, "internal_friction_angle .* None"),
+        (column_width_from_aspect_ratio, ("1.0",), TypeError, "aspect_ratio .* str '1.0'"),
+        (column_width_from_aspect_ratio, (True,), TypeError, "aspect_ratio .* bool True"),
+        (column_width_from_aspect_ratio, (None,), ValueError, "aspect_ratio .* got None"),
+        (column_width_from_aspect_ratio, (1e-320,), ValueError, "aspect_ratio=1e-320 maps to inf"),
+        (aspect_ratio_from_width, ("0.5",), TypeError, "column_width .* str '0.5'"),
+        (aspect_ratio_from_width, (1e-320,), ValueError, "column_width=1e-320 maps to inf"),
+    ],
+)
+def test_scaling_names_bad_arguments(func, args, error, match):
+    """Strings and None were a TypeError naming no argument, True an angle of one degree
+    or an aspect ratio of one, and a subnormal aspect ratio an infinite width."""
+    with pytest.raises(error, match=match):
+        func(*args)
+
+
+def test_the_solver_names_bad_friction_angles():
+    with pytest.raises(TypeError, match="internal_friction_angle must be a real number, got str"):
+        simulate_collapse(1.0, dx=0.02, internal_friction_angle="30")
+    with pytest.raises(TypeError, match="basal_friction_angle must be a real number, got bool"):
+        simulate_collapse(1.0, dx=0.02, basal_friction_angle=True)
 
 
 def test_domain_too_short_is_reported():
