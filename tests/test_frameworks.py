@@ -5,6 +5,7 @@ import pytest
 
 from skgranular import (
     CollapseTrajectory,
+    ConservativeStencilTransformer,
     EulerianStencilTransformer,
     FrameworkState,
     LagrangianStencilTransformer,
@@ -288,3 +289,32 @@ def test_auto_radius_needs_collect_before_a_step():
         st.step(EulerianStencilTransformer().initial_state(0.5), CentreOracle(1, 4))
     with pytest.raises(ValueError, match="radius == 0, must be >= 1"):
         EulerianStencilTransformer(radius=0).collect([])
+
+
+@pytest.mark.parametrize(
+    "cls",
+    [EulerianStencilTransformer, LagrangianStencilTransformer, ConservativeStencilTransformer],
+)
+@pytest.mark.parametrize(
+    ("domain_length", "error", "match"),
+    [
+        (-1.0, ValueError, "domain_length == -1.0, must be > 0"),
+        (float("inf"), ValueError, "domain_length must be finite, got inf"),
+        ("3", TypeError, "domain_length must be a real number, got str '3'"),
+        (0.3, ValueError, "domain_length=0.3 does not hold the initial column, .* x = 0.5"),
+    ],
+)
+def test_initial_state_names_a_domain_that_cannot_hold_the_column(
+    cls, domain_length, error, match, small_collapses
+):
+    """A negative domain gave an empty state, a short one cut the column off (its mass
+    lost), a string a TypeError from an arithmetic operator."""
+    with pytest.raises(error, match=match):
+        cls(dx=0.05, dt=0.01).initial_state(0.5, domain_length=domain_length)
+    traj = small_collapses[0]
+    reach = traj.x[np.flatnonzero(traj.h[0] > 0)[-1]] + 0.5 * traj.dx
+    with pytest.raises(ValueError, match="does not hold the initial column"):
+        cls(dx=0.05, dt=0.01).initial_state(trajectory=traj, domain_length=0.5 * reach)
+    state = cls(dx=0.05, dt=0.01).initial_state(0.5, domain_length=2.0)
+    if cls is not LagrangianStencilTransformer:  # its points lie in the column, domain or not
+        assert np.sum(state.h) * 0.05 == pytest.approx(0.5)

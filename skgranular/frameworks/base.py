@@ -284,8 +284,25 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         self._check_params()
         check_exactly_one(column_width=column_width, trajectory=trajectory)
         if trajectory is not None:
+            if not isinstance(trajectory, CollapseTrajectory):
+                raise TypeError(
+                    f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
+                )
+            wet = np.flatnonzero(trajectory.h[0] > 0)
+            extent = float(trajectory.x[wet[-1]] + 0.5 * trajectory.dx) if wet.size else 0.0
+        else:
+            check_real(column_width, "column_width")
+            extent = float(column_width)
+        if domain_length is not None:
+            # a domain that does not hold the column would cut it off (or leave no points)
+            check_real(domain_length, "domain_length")
+            if domain_length < extent:
+                raise ValueError(
+                    f"domain_length={domain_length!r} does not hold the initial column, "
+                    f"which reaches x = {extent:g}."
+                )
+        if trajectory is not None:
             return self._trajectory_state(trajectory, domain_length)
-        check_real(column_width, "column_width")
         return self._column_state(column_width, domain_length)
 
     def step(self, state: FrameworkState, predictor, *, cache=None) -> FrameworkState:
