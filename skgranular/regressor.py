@@ -23,6 +23,18 @@ from ._validation import check_real
 __all__ = ["IllConditionedWarning", "MultiquadricRBFRegressor", "PoorFitWarning"]
 
 
+def _relative_norm(a: np.ndarray, b: np.ndarray) -> float:
+    """``||a|| / ||b||`` without overflow in the norms: targets of 1e200 squared are
+    infinite, which gave NaN (or 0 from 1e154) and a numpy RuntimeWarning."""
+    scale_a, scale_b = float(np.max(np.abs(a), initial=0.0)), float(np.max(np.abs(b), initial=0.0))
+    if scale_a == 0.0:
+        return 0.0
+    scale_b = max(scale_b, np.finfo(float).tiny)
+    ratio = np.linalg.norm(a / scale_a) / max(np.linalg.norm(b / scale_b), 1.0)
+    with np.errstate(over="ignore"):
+        return float(scale_a / scale_b * ratio)
+
+
 class IllConditionedWarning(UserWarning):
     """The RBF system is so ill-conditioned that its weights may be inaccurate.
 
@@ -256,12 +268,11 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         check = np.sort(rng.permutation(fit_X.shape[0])[:1000])
         residual = evaluate(fit_X[check], centres, weights, eps, self.working_memory)
         residual -= fit_Y[check]
-        y_norm = max(np.linalg.norm(fit_Y[check]), np.finfo(float).tiny)
-        self.training_error_ = float(np.linalg.norm(residual) / y_norm)
+        self.training_error_ = _relative_norm(residual, fit_Y[check])
         exact = method != "normal-equations"
         if exact:
             residual -= float(self.alpha) * weights[check]  # the system is (A - alpha I) w = y
-        self.fit_residual_ = float(np.linalg.norm(residual) / y_norm)
+        self.fit_residual_ = _relative_norm(residual, fit_Y[check])
         if self.condition_number_ > self.cond_warning or (exact and self.fit_residual_ > 1e-6):
             warnings.warn(
                 f"the multiquadric RBF system is ill-conditioned: estimated condition number "

@@ -275,3 +275,17 @@ def test_forecaster_refuses_a_non_finite_end_time_at_fit(t_end):
 
     with pytest.raises(ValueError, match="t_end"):
         CollapseForecaster(t_end=t_end).fit([1.0])
+
+
+@pytest.mark.parametrize("scale", [1e154, 1e200, 1e300])
+def test_fit_diagnostics_of_huge_targets_neither_overflow_nor_warn(scale):
+    """The relative errors squared targets of 1e154 and more: training_error_ came out 0
+    (1e154) or NaN (1e200), silencing PoorFitWarning, with numpy RuntimeWarnings."""
+    X = np.random.default_rng(0).uniform(size=(50, 3))
+    y = X.sum(axis=1)
+    plain = MultiquadricRBFRegressor().fit(X, y)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = MultiquadricRBFRegressor().fit(X, y * scale)
+    assert model.training_error_ == pytest.approx(plain.training_error_, rel=1e-6)
+    assert 0 < model.fit_residual_ < 1e-10
