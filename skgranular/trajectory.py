@@ -8,7 +8,6 @@ as it, so plots and metrics work on solved and predicted collapses alike.
 from __future__ import annotations
 
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,6 +27,7 @@ from ._npz import (  # noqa: F401 (the limits are documented here, on the type)
     read_meta,
     read_npz_arrays,
 )
+from ._validation import check_not_bool, check_positive
 
 __all__ = ["CollapseTrajectory", "material_point_positions", "sample_profiles"]
 
@@ -233,17 +233,19 @@ class CollapseTrajectory:
             raise ValueError("x must be uniformly spaced and increasing.")
         if np.any(self.h < 0):
             raise ValueError(f"h must be non-negative, its minimum is {self.h.min()!r}.")
-        if not (math.isfinite(self.column_width) and self.column_width > 0):
-            raise ValueError(
-                f"column_width must be positive and finite, got {self.column_width!r}."
-            )
-        self.column_width = float(self.column_width)
+        # bools and strings are refused, not converted; a negative or NaN aspect ratio
+        # would label forecasts and training ranges with it
+        self.column_width = check_positive("column_width", self.column_width)
         if self.aspect_ratio is not None:
-            self.aspect_ratio = float(self.aspect_ratio)
+            self.aspect_ratio = check_positive("aspect_ratio", self.aspect_ratio)
         if self.t_rest is not None:
             # a forecaster fitted on this trajectory rolls out to its rest time: one
             # beyond the stored profiles would ask for work without bound
-            t_rest = float(self.t_rest)
+            check_not_bool("t_rest", self.t_rest)
+            try:
+                t_rest = float(self.t_rest)
+            except (TypeError, ValueError):
+                raise ValueError(f"t_rest must be a number, got {self.t_rest!r}.") from None
             if not (self.t[0] <= t_rest <= self.t[-1] + 1e-12 * abs(self.t[-1])):
                 raise ValueError(
                     f"t_rest={self.t_rest!r} is outside the stored times [{float(self.t[0])!r}, "

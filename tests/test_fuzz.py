@@ -84,6 +84,43 @@ def test_trajectory_rejects_bad_arrays(shape, poison):
             CollapseTrajectory(t=t[:n_t], x=x[:n_x], h=h, u=np.zeros(shape), column_width=0.1)
 
 
+@pytest.mark.parametrize(
+    ("name", "value", "error", "match"),
+    [
+        ("column_width", "0.1", TypeError, "column_width must be a real number, got str '0.1'"),
+        ("column_width", True, TypeError, "column_width must be a real number, got bool True"),
+        (
+            "column_width",
+            None,
+            ValueError,
+            "column_width must be a positive finite number, got None",
+        ),
+        (
+            "aspect_ratio",
+            -1.0,
+            ValueError,
+            "aspect_ratio must be a positive finite number, got -1.0",
+        ),
+        (
+            "aspect_ratio",
+            math.nan,
+            ValueError,
+            "aspect_ratio must be a positive finite number, got nan",
+        ),
+        ("aspect_ratio", "x", TypeError, "aspect_ratio must be a real number, got str 'x'"),
+        ("t_rest", True, TypeError, "t_rest must be a real number, got bool True"),
+        ("t_rest", "x", TypeError, "t_rest must be a real number, got str 'x'"),
+    ],
+)
+def test_trajectory_names_bad_scalars(name, value, error, match):
+    """A negative or NaN aspect ratio was kept (and labelled forecasts), True became 1 and
+    strings raised errors naming no argument."""
+    arrays = {"t": [0.0, 1.0], "x": [0.05, 0.15, 0.25], "h": np.ones((2, 3)), "u": np.zeros((2, 3))}
+    kwargs = {**arrays, "column_width": 0.1, name: value}
+    with pytest.raises(error, match=match):
+        CollapseTrajectory(**kwargs)
+
+
 @given(
     cls=st.sampled_from([EulerianStencilTransformer, LagrangianStencilTransformer]),
     dx=any_float,
