@@ -67,7 +67,12 @@ def resample_times(traj: CollapseTrajectory, dt: float):
 
     Returns ``(t, h, u)`` with ``t`` of shape (n_samples,).
     """
-    spacing = float(np.max(np.diff(traj.t))) if traj.n_times > 1 else math.inf
+    if traj.n_times < 2:
+        raise ValueError(
+            f"the trajectory holds a single profile (t={float(traj.t[0])!r}): no step to "
+            f"learn from at dt={dt!r}."
+        )
+    spacing = float(np.max(np.diff(traj.t)))
     check_not_finer(
         dt,
         spacing,

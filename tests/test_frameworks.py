@@ -318,3 +318,17 @@ def test_initial_state_names_a_domain_that_cannot_hold_the_column(
     state = cls(dx=0.05, dt=0.01).initial_state(0.5, domain_length=2.0)
     if cls is not LagrangianStencilTransformer:  # its points lie in the column, domain or not
         assert np.sum(state.h) * 0.05 == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize(
+    "cls",
+    [EulerianStencilTransformer, LagrangianStencilTransformer, ConservativeStencilTransformer],
+)
+def test_a_single_profile_is_no_step_to_learn_from(cls, small_collapses):
+    """It was refused as a dt 'finer than the trajectory's output interval inf'."""
+    traj = small_collapses[0]
+    one = CollapseTrajectory(
+        t=traj.t[:1], x=traj.x, h=traj.h[:1], u=traj.u[:1], column_width=traj.column_width
+    )
+    with pytest.raises(ValueError, match=r"a single profile \(t=0.0\): no step to learn from"):
+        cls(dx=0.04, dt=0.02).collect([one])
