@@ -26,13 +26,13 @@ any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
 @given(a=any_float)
 def test_simulate_rejects_bad_aspect_ratios_by_name(a):
     """Zero, negative, NaN or inf: named; huge: the grid is too coarse for the narrow
-    column; tiny: the wide column's grid would not fit in memory."""
+    column; tiny: the wide column's grid would not fit in memory, or its width overflows."""
     if not (math.isfinite(a) and a > 0):
         match = "aspect_ratio must be a positive finite number"
     elif a > 3.2:
         match = "too coarse to resolve a column"
-    elif a < 1e-4:
-        match = r"grid is too large.*aspect_ratio="
+    elif a < 1e-4:  # too wide for memory, or (below ~1e-308) for floating point
+        match = r"grid is too large.*aspect_ratio=|aspect_ratio=.* maps to inf in eq. 3"
     else:
         return  # a valid column: the invariant test below runs such ones
     with pytest.raises(ValueError, match=match):
