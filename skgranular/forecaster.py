@@ -19,6 +19,7 @@ from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from ._limits import MIN_CELLS_PER_COLUMN
 from ._validation import check_choice, check_params, check_real
 from .configurations import check_configurations, configuration_label, solve_configurations
 from .defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
@@ -29,6 +30,7 @@ from .metrics import rollout_rmse, score_forecasts
 from .physical import PhysicalColumn
 from .regressor import MultiquadricRBFRegressor
 from .rollout import RolloutWarning, framework_of, roll_out
+from .scaling import column_width_from_aspect_ratio
 from .trajectory import CollapseTrajectory
 
 __all__ = ["CollapseForecaster", "rbf_pipeline"]
@@ -294,9 +296,27 @@ class CollapseForecaster(BaseEstimator):
 
     def _references(self, configs: list, pipe: Pipeline) -> list[CollapseTrajectory]:
         framework = framework_of(pipe)
+        dx = min(float(self.solver_dx), float(framework.dx))
+        for config in configs:
+            if isinstance(config, CollapseTrajectory):
+                continue
+            # the solver would refuse its own dx; the user set solver_dx
+            width = (
+                config.column_width
+                if isinstance(config, PhysicalColumn)
+                else column_width_from_aspect_ratio(config)
+            )
+            if width / dx < MIN_CELLS_PER_COLUMN:
+                raise ValueError(
+                    f"solver_dx={self.solver_dx!r} is too coarse for the reference solver to "
+                    f"resolve {configuration_label(config)} (scaled width {width:g}): the "
+                    f"solver runs at min(solver_dx, the framework's dx) = {dx:g} and needs "
+                    f"{MIN_CELLS_PER_COLUMN} cells across the column, so solver_dx <= "
+                    f"{width / MIN_CELLS_PER_COLUMN:g}."
+                )
         return solve_configurations(
             configs,
-            dx=min(float(self.solver_dx), float(framework.dx)),
+            dx=dx,
             output_interval=float(framework.dt),
             memory=self.memory,
             n_jobs=self.n_jobs,

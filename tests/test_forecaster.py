@@ -380,3 +380,14 @@ def test_flagged_rollouts_warn_in_the_caller_also_with_two_jobs():
         preds = forecaster.predict([1.0, 1.2])
     assert len([w for w in record if issubclass(w.category, RolloutWarning)]) == 2
     assert [p.settings["rollout_failed_step"] for p in preds] == [3, 3]
+
+
+def test_a_solver_dx_too_coarse_for_the_column_is_named():
+    """The reference solver runs at min(solver_dx, dx): a column it cannot resolve is
+    refused naming solver_dx, the parameter the user set, and its bound."""
+    from skgranular.scaling import column_width_from_aspect_ratio
+
+    bound = column_width_from_aspect_ratio(10.0) / 8
+    forecaster = CollapseForecaster(small_pipeline(), solver_dx=0.02)
+    with pytest.raises(ValueError, match=rf"solver_dx=0.02 .*A=10.*solver_dx <= {bound:.6g}"):
+        forecaster.fit([10.0])

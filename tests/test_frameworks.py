@@ -9,7 +9,9 @@ from skgranular import (
     EulerianStencilTransformer,
     FrameworkState,
     LagrangianStencilTransformer,
+    simulate_collapse,
 )
+from skgranular.frameworks import FRAMEWORKS
 
 
 class CentreOracle:
@@ -332,3 +334,13 @@ def test_a_single_profile_is_no_step_to_learn_from(cls, small_collapses):
     )
     with pytest.raises(ValueError, match=r"a single profile \(t=0.0\): no step to learn from"):
         cls(dx=0.04, dt=0.02).collect([one])
+
+
+@pytest.mark.parametrize("framework", sorted(FRAMEWORKS))
+def test_collect_with_every_site_dry_names_dry_depth(framework):
+    """A dry_depth above every height leaves no rows: said at collect, by name, not
+    later by the regressor's '0 sample(s)'."""
+    traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.05, t_end=0.2)
+    stencil = FRAMEWORKS[framework](dx=0.04, dt=0.05, dry_depth=2.0)
+    with pytest.raises(ValueError, match=r"every site is dry at dry_depth=2.0.*deepest height"):
+        stencil.collect(traj)

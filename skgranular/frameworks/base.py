@@ -256,7 +256,15 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
             Xs.append(rows[wet])
             ys.append(targets[wet])
             gs.append(np.full(int(wet.sum()), k, dtype=np.int64))
-        return np.concatenate(Xs), np.concatenate(ys), np.concatenate(gs)
+        X = np.concatenate(Xs)
+        if X.shape[0] == 0:
+            deepest = max(float(np.max(traj.h)) for traj in trajs)
+            raise ValueError(
+                f"every site is dry at dry_depth={self.dry_depth!r}: the deepest height of "
+                f"the trajectories is {deepest:g}, so there is no row to learn from; lower "
+                "dry_depth."
+            )
+        return X, np.concatenate(ys), np.concatenate(gs)
 
     def initial_state(
         self,
