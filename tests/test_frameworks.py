@@ -344,3 +344,13 @@ def test_collect_with_every_site_dry_names_dry_depth(framework):
     stencil = FRAMEWORKS[framework](dx=0.04, dt=0.05, dry_depth=2.0)
     with pytest.raises(ValueError, match=r"every site is dry at dry_depth=2.0.*deepest height"):
         stencil.collect(traj)
+
+
+def test_step_names_a_bad_state_or_predictor():
+    """step refuses what is not a state or has no predict, by name."""
+    stencil = EulerianStencilTransformer(dx=0.04, dt=0.02)
+    state = stencil.initial_state(0.5)
+    with pytest.raises(TypeError, match="predictor must have a predict method.*str"):
+        stencil.step(state, "model")
+    with pytest.raises(TypeError, match="state must be a FrameworkState, got str"):
+        stencil.step("state", CentreOracle(1, 4))

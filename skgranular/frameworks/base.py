@@ -331,6 +331,13 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         -------
         FrameworkState
         """
+        if not isinstance(state, FrameworkState):
+            raise TypeError(f"state must be a FrameworkState, got {type(state).__name__}.")
+        if not callable(getattr(predictor, "predict", None)):
+            raise TypeError(
+                f"predictor must have a predict method (a fitted pipeline or regressor), "
+                f"got {type(predictor).__name__}."
+            )
         return self.advance(state, predictor, cache).state
 
     def _point_count(self, length: float, what: str, where: str) -> float:

@@ -147,7 +147,20 @@ class LagrangianStencilTransformer(StencilFramework):
         return material_to_fixed(state.x, state.h, state.u, grid)
 
     def seeds(self, column_width: float) -> np.ndarray:
-        """Initial positions ``(i + 1/2) dx`` of the material points in a column."""
+        """Initial positions ``(i + 1/2) dx`` of the material points in a column.
+
+        A column narrower than two points (``column_width < 1.5 dx``) still gets two,
+        at the spacing ``column_width / 2``: a single point has no neighbours to form
+        a stencil with.
+
+        Examples
+        --------
+        >>> from skgranular import LagrangianStencilTransformer
+        >>> LagrangianStencilTransformer(dx=0.1).seeds(0.5)
+        array([0.05, 0.15, 0.25, 0.35, 0.45])
+        >>> LagrangianStencilTransformer(dx=10.0).seeds(0.5)
+        array([0.125, 0.375])
+        """
         count = column_width / self.dx + 0.5
         if not count < MAX_POINTS:
             raise ValueError(
