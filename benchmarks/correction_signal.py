@@ -14,8 +14,9 @@ whether that correction is learnable, in two ways:
   ``KNeighborsRegressor`` on every row;
 * **rollout**: RMSE/h0 (eq. 18) and runout error of the A = 2 forecast with the
   correction of ``KNeighborsRegressor`` against the correction of zero (the coarse
-  solver itself); with ``--pure``, also the purely learned steppers of ``PURE`` with
-  the neighbours as their regressor.
+  solver itself), and with the correction learned from rows whose velocities are the
+  solver's own (:class:`TrackedVelocities`); with ``--pure``, also the purely learned
+  steppers of ``PURE`` with the neighbours as their regressor.
 
     python benchmarks/correction_signal.py --memory CACHE \\
         --pure --output docs/figures/levers/correction_signal.json
@@ -46,8 +47,11 @@ from skgranular import (
     MultiquadricRBFRegressor,
     simulate_collapse,
 )
+from skgranular._resample import remap_profiles, resample_times
 from skgranular.experiments import ExperimentSettings
-from skgranular.frameworks import FRAMEWORKS
+from skgranular.frameworks import FRAMEWORKS, solver_step
+from skgranular.frameworks.conservative import VELOCITY_DEPTH, face_fluxes
+from skgranular.frameworks.eulerian import eulerian_rows
 from skgranular.metrics import rollout_rmse, runout_error
 from skgranular.scaling import column_width_from_aspect_ratio
 
@@ -130,23 +134,62 @@ def one_step(stencil, solve, dx, dt, n_centers, k) -> dict:
     return out
 
 
+class TrackedVelocities(ConservativeStencilTransformer):
+    """Solver-flux rows whose velocities are the solver's own along the data's heights.
+
+    In a solver-flux rollout the velocities are the coarse solver's, not the data's, so
+    a correction learned from the data's velocities is applied at velocities it never
+    saw.  Here the rows carry the velocities a rollout would have if its heights were
+    the data's: ``U^{n+1}`` is the solver's step from ``(H^n, U^n)``, starting at the
+    data's ``U^0``; the targets are the data's face fluxes less the solver's from those
+    states.  A training lever of the kind "rows from the states the rollout visits".
+    """
+
+    def _collect_one(self, traj):
+        _, n_points = self._grid(traj)
+        _, h, u = resample_times(traj, self.dt)
+        H, U = remap_profiles(traj.x, h, u, self.dx, n_points)
+        tracked = np.empty_like(U)
+        tracked[0] = U[0]
+        for n in range(H.shape[0] - 1):
+            _, u_next = solver_step(H[n][None], tracked[n][None], float(self.dx), float(self.dt))
+            tracked[n + 1] = np.where(H[n + 1] > VELOCITY_DEPTH, u_next[0], 0.0)
+        rows = eulerian_rows(H[:-1], tracked[:-1], self.stencil_radius())
+        flux_base, _ = self._baselines(H[:-1], tracked[:-1], rows)
+        flux = face_fluxes(H[:-1], H[1:]).ravel() - flux_base
+        return rows, np.stack((flux, np.zeros_like(flux)), axis=1)
+
+
 def rollouts(dx, dt, memory, k) -> dict:
-    """A = 2 forecasts with the neighbours' correction and with none."""
+    """A = 2 forecasts with no correction, the neighbours', and the tracked-velocity ones."""
     out = {}
-    for name, model in (
-        ("zero", DummyRegressor(strategy="constant", constant=[0.0, 0.0])),
-        (f"knn {k}", KNeighborsRegressor(k, weights="distance")),
+    rbf = MultiquadricRBFRegressor(epsilon=100.0, alpha=1e-2, n_centers=10_000, random_state=0)
+    for name, framework, model in (
+        (
+            "zero",
+            ConservativeStencilTransformer,
+            DummyRegressor(strategy="constant", constant=[0.0, 0.0]),
+        ),
+        (f"knn {k}", ConservativeStencilTransformer, KNeighborsRegressor(k, weights="distance")),
+        (
+            f"tracked velocities, knn {k}",
+            TrackedVelocities,
+            KNeighborsRegressor(k, weights="distance"),
+        ),
+        ("tracked velocities, rbf epsilon 100 alpha 0.01", TrackedVelocities, rbf),
     ):
         pipe = make_pipeline(
-            ConservativeStencilTransformer(dx=dx, dt=dt, radius=1, flux_baseline="solver_flux"),
+            framework(dx=dx, dt=dt, radius=1, flux_baseline="solver_flux"),
             StandardScaler(),
             model,
         )
         fc = CollapseForecaster(
             pipe, solver_dx=min(0.005, dx / 2), memory=memory, on_failure="flag"
         )
-        fc.fit(list(TRAIN))
-        (pred,), (ref,) = fc.forecast_with_reference([TEST])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the rollout's own warnings; its status is kept
+            fc.fit(list(TRAIN))
+            (pred,), (ref,) = fc.forecast_with_reference([TEST])
         status = pred.settings["rollout_status"]
         ok = status == "ok"
         out[name] = {
@@ -202,6 +245,7 @@ def main() -> None:
     parser.add_argument("--n-centers", type=int, default=10_000)
     parser.add_argument("--neighbours", type=int, default=5)
     parser.add_argument("--memory", default=None)
+    parser.add_argument("--rollouts-only", action="store_true", help="skip the one-step fits")
     parser.add_argument(
         "--pure", action="store_true", help="also roll out purely learned steppers (PURE)"
     )
@@ -221,7 +265,8 @@ def main() -> None:
             dx=dx, dt=dt, radius=1, flux_baseline="solver_flux"
         )
         point = {"point": label, "dx": dx, "dt": dt}
-        point.update(one_step(stencil, solve, dx, dt, args.n_centers, args.neighbours))
+        if not args.rollouts_only:
+            point.update(one_step(stencil, solve, dx, dt, args.n_centers, args.neighbours))
         point["rollout"] = rollouts(dx, dt, args.memory, args.neighbours)
         if args.pure:
             point["purely_learned"] = pure_rollouts(dx, dt, args.memory, args.neighbours)
