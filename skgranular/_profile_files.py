@@ -285,15 +285,17 @@ def grid_size(path, times, profiles, extent, dx, given) -> int:
     return int(math.floor(ratio + 1e-6))
 
 
-def check_recorded_units(path: str, given: dict) -> None:
+def check_recorded_units(path: str, given: dict) -> dict | None:
     """A CSV that says it is in seconds and metres (written with ``units="physical"``)
     is read only with ``h0``, and with the height, angles and ``g`` it records: read as
-    scaled, or scaled with another column, it would be silently wrong."""
+    scaled, or scaled with another column, it would be silently wrong.  Returns the
+    column the file records (``{}`` when its record is unreadable), or None for a CSV
+    that is not in physical units."""
     with open(path, encoding="utf-8-sig", errors="replace") as fh:
         fh.readline()
         second = fh.readline()
     if not (second.startswith(CSV_MARKER) and PHYSICAL_UNITS in second):
-        return
+        return None
     record = None
     match = RECORDED_COLUMN.search(second)
     if match is not None:
@@ -323,3 +325,4 @@ def check_recorded_units(path: str, given: dict) -> None:
                 f"{path!r} records (its second line): scaled with it, the profiles would be "
                 f"wrong; load it with {name}={value!r}."
             )
+    return record

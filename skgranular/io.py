@@ -205,7 +205,9 @@ def load_profiles(
         Initial width of the column in the file's units; by default the extent of
         the first profile's material (h above ``1e-9`` of its largest height: the
         interpolation onto the grid leaves round-off beyond the last wet sample, which
-        is not material).
+        is not material); for a CSV in metres written by :func:`save_profiles`, the
+        width of the column it records, which the trajectory then records too
+        (``settings["physical_column"]``), so ``to_physical()`` works on it.
     dx : float, optional
         Spacing of the uniform grid, in the model's units; by default the finest
         spacing of the data.
@@ -263,7 +265,7 @@ def load_profiles(
             return trajectory_file(path, read, column_width, dx, h0, angles)
     elif ext == ".csv":
         read = read_csv(path)
-        check_recorded_units(
+        recorded = check_recorded_units(
             path,
             {
                 "height": h0,
@@ -274,6 +276,22 @@ def load_profiles(
         )
     else:
         raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
+    column = None
+    if ext == ".csv" and recorded is not None and "width" in recorded:
+        # a CSV in metres records its column: its width, not the wet extent of the
+        # first profile on the grid (up to a cell wider), is the column's
+        from .physical import PhysicalColumn
+
+        try:
+            column = PhysicalColumn(
+                h0, recorded["width"], internal_friction_angle, basal_friction_angle, g
+            )
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path!r}: the column its second line records: {exc}") from None
+        if column_width is None:
+            column_width = column.width
+        elif not math.isclose(column_width, column.width, rel_tol=1e-9):
+            column = None  # a width of the caller's own: the recorded column is not this one
     times, profiles = read
     if times.size < 2:
         raise ValueError(f"{path!r} holds {times.size} profile(s); a trajectory needs at least 2.")
@@ -383,6 +401,7 @@ def load_profiles(
                 "velocity": "measured" if known_u else "estimated from mass conservation",
                 "dimensional_h0": h0,
                 "dx": dx,
+                **({} if column is None else {PHYSICAL_KEY: column.to_dict()}),
             },
         )
     except ValueError as exc:

@@ -461,6 +461,24 @@ def test_a_csv_in_metres_reads_back_with_its_column(moon_csv):
     assert "column {" in moon_csv.read_text().splitlines()[1]  # exact, with g
 
 
+def test_a_csv_in_metres_reads_back_its_column_width(moon_csv):
+    # the width was the wet extent of the first profile, up to a cell wider than the
+    # column (0.300 against 0.298 here): the aspect ratio and normalised runout were off
+    from skgranular.io import load_profiles
+
+    traj = simulate_collapse(column=MOON, dx=0.02, output_interval=0.1)
+    back = load_profiles(moon_csv, **RIGHT)
+    assert back.column_width == pytest.approx(MOON.column_width, rel=1e-12)
+    assert back.aspect_ratio == pytest.approx(0.2 / 0.1, rel=1e-12)
+    assert physical_column_of(back) == MOON
+    phys, expected = back.to_physical(), traj.to_physical()
+    assert phys.normalised_runout() == pytest.approx(expected.normalised_runout(), rel=1e-9)
+    assert phys.runout_distance() == pytest.approx(expected.runout_distance(), rel=1e-9)
+    # a width of the caller's own is kept, and the recorded column then does not apply
+    own = load_profiles(moon_csv, column_width=0.05, **RIGHT)
+    assert physical_column_of(own) is None
+
+
 def test_fit_refuses_a_csv_in_metres_without_h0(moon_csv, tmp_path, capsys):
     from skgranular.cli import main
 
