@@ -305,8 +305,11 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     if not args.quiet:
         if column is not None:
             summary = physical_summary(pred)
-        else:
+        elif status == "ok":
             summary = f"runout {runout_distance(pred):.4g} (front at h = {FRONT_THRESHOLD:g})"
+        else:  # the front where the rollout stopped is no runout
+            front = float(pred.front_position(FRONT_THRESHOLD)[-1])
+            summary = f"failed: front {front:.4g} at its last good step (h = {FRONT_THRESHOLD:g})"
         print(
             f"forecast {name}: {pred.n_times} steps to t = {pred.t[-1]:.4g} (scaled), "
             f"{summary}, status: {status}"

@@ -32,6 +32,7 @@ Examples
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -360,7 +361,21 @@ class PhysicalTrajectory:
         return quantities.deposit_mass(self.scaled) * scale
 
     def summary(self) -> str:
-        """One line: runout in metres, stop time in seconds, height at the wall."""
+        """One line: runout in metres, stop time in seconds, height at the wall; for a
+        forecast that failed part-way, the front and wall height where it stopped."""
+        note = quantities.failure_note(self.scaled)
+        if note is not None:
+            from .rollout import RolloutWarning
+
+            with warnings.catch_warnings():  # the line says it, not a warning
+                warnings.simplefilter("ignore", RolloutWarning)
+                front, wall = self.runout_distance(), self.final_wall_height()
+                ratio = self.normalised_runout()
+            return (
+                f"{note}: at its last good time, {self.t[-1]:.3g} s, the front was "
+                f"{front:.3g} m from the wall ({ratio:.3g} l0 beyond the gate), {wall:.3g} m "
+                "high at the wall; no runout or stop time"
+            )
         stop = self.stopping_time()
         stop_text = "not at rest" if stop is None else f"stops at {stop:.3g} s"
         return (

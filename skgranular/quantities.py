@@ -14,6 +14,11 @@ a parameter:
 * the *final wall height* is the height of the first sample, next to the wall;
 * the *deposit mass* is ``sum(h) dx`` of the last profile.
 
+A forecast whose rollout failed part-way (``on_failure="flag"``) ends at its last good
+step, so what these read off its last profile is not the end of the collapse: each of
+them warns (:class:`~skgranular.RolloutWarning`, with the cause and the time) for such
+a trajectory, as :func:`front_positions`, which is per time, does not.
+
 For the model's Coulomb problem (Kerswell 2005) the front moves as ``L + 2 t - t^2 / 2``
 and stops at ``t = 2``, ``2`` beyond the gate, so the normalised runout is ``2 / L =
 2 K A / tan(delta)`` (see :func:`~skgranular.column_width_from_aspect_ratio`).
@@ -30,6 +35,8 @@ Examples
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -57,6 +64,29 @@ def _check(traj, threshold: float) -> None:
     if not isinstance(traj, CollapseTrajectory):
         raise TypeError(f"trajectory must be a CollapseTrajectory, got {type(traj).__name__}.")
     check_real(threshold, "threshold")
+
+
+def failure_note(trajectory: CollapseTrajectory) -> str | None:
+    """What a forecast that failed part-way says of itself, or None when it did not."""
+    status = trajectory.settings.get("rollout_status", "ok")
+    if status == "ok":
+        return None
+    step = trajectory.settings.get("rollout_failed_step")
+    return f"its rollout failed at step {step} ({status})"
+
+
+def _warn_if_failed(trajectory: CollapseTrajectory, quantity: str) -> None:
+    note = failure_note(trajectory)
+    if note is not None:
+        from .rollout import RolloutWarning
+
+        warnings.warn(
+            f"{quantity} of a forecast whose rollout failed part-way: {note}, so this is the "
+            f"{quantity} of its last good profile, at (scaled) t = {trajectory.t[-1]:.4g}, "
+            "not of the end of the collapse.",
+            RolloutWarning,
+            stacklevel=3,
+        )
 
 
 def front_positions(trajectory: CollapseTrajectory, threshold: float = FRONT_THRESHOLD):
@@ -95,7 +125,9 @@ def runout_distance(trajectory: CollapseTrajectory, threshold: float = FRONT_THR
     >>> round(runout_distance(traj), 2), round(runout_distance(traj, threshold=1e-6), 2)
     (1.99, 2.2)
     """
-    return float(front_positions(trajectory, threshold)[-1])
+    front = front_positions(trajectory, threshold)
+    _warn_if_failed(trajectory, "runout_distance")
+    return float(front[-1])
 
 
 def normalised_runout(trajectory: CollapseTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
@@ -110,7 +142,9 @@ def normalised_runout(trajectory: CollapseTrajectory, threshold: float = FRONT_T
     True
     """
     l0 = float(trajectory.column_width) if isinstance(trajectory, CollapseTrajectory) else 0.0
-    return (runout_distance(trajectory, threshold) - l0) / l0
+    front = front_positions(trajectory, threshold)
+    _warn_if_failed(trajectory, "normalised_runout")
+    return (float(front[-1]) - l0) / l0
 
 
 def stopping_time(
@@ -145,6 +179,7 @@ def stopping_time(
     """
     _check(trajectory, threshold)
     check_real(tolerance, "tolerance")
+    _warn_if_failed(trajectory, "stopping_time")
     moving = (np.abs(trajectory.u) > tolerance) & (trajectory.h > threshold)
     still = ~moving.any(axis=1)
     if not still[-1]:
@@ -166,6 +201,7 @@ def final_wall_height(trajectory: CollapseTrajectory) -> float:
     True
     """
     _check(trajectory, 1.0)
+    _warn_if_failed(trajectory, "final_wall_height")
     return float(trajectory.h[-1, 0])
 
 
@@ -180,4 +216,5 @@ def deposit_mass(trajectory: CollapseTrajectory) -> float:
     0.5
     """
     _check(trajectory, 1.0)
+    _warn_if_failed(trajectory, "deposit_mass")
     return float(trajectory.mass()[-1])

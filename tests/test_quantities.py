@@ -1,10 +1,18 @@
 """Engineering quantities against the model's exact results (Kerswell 2005)."""
 
+import warnings
+
 import numpy as np
 import pytest
+from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.pipeline import make_pipeline
 
 from skgranular import (
+    CollapseForecaster,
     CollapseTrajectory,
+    EulerianStencilTransformer,
+    PhysicalColumn,
+    RolloutWarning,
     aspect_ratio_from_width,
     column_width_from_aspect_ratio,
     earth_pressure_coefficient,
@@ -94,3 +102,50 @@ def test_stopping_time_is_the_first_profile_of_the_final_rest():
     traj = CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0)
     assert stopping_time(traj) == 1.5
     assert stopping_time(traj, tolerance=0.5) == 0.0
+
+
+class _Leaky(RegressorMixin, BaseEstimator):
+    """Loses a tenth of every height each step: the mass guard trips at step 3."""
+
+    def fit(self, X, y):
+        self.fitted_ = True
+        return self
+
+    def predict(self, rows):
+        return np.column_stack((0.9 * rows[:, 1], rows[:, 4]))
+
+
+@pytest.fixture(scope="module")
+def failed_forecast():
+    pipe = make_pipeline(EulerianStencilTransformer(dx=0.02, dt=0.01), _Leaky())
+    pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
+    column = PhysicalColumn(0.05, 0.05, internal_friction_angle=24, basal_friction_angle=18)
+    with pytest.warns(RolloutWarning, match="failed at step 3"):
+        [forecast] = CollapseForecaster(pipe, t_end=0.5, on_failure="flag").predict([column])
+    assert forecast.settings["rollout_failed_step"] == 3
+    return forecast
+
+
+@pytest.mark.parametrize(
+    "quantity",
+    [runout_distance, normalised_runout, stopping_time, final_wall_height, deposit_mass],
+)
+def test_a_quantity_of_a_failed_forecast_warns(failed_forecast, quantity):
+    # the front at t = 0.02, where the rollout stopped, was returned as the runout
+    # without a word; now the value is the same, and it says what it is
+    name = quantity.__name__
+    with pytest.warns(RolloutWarning, match=rf"{name} of a forecast whose rollout failed"):
+        quantity(failed_forecast)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quantity(simulate_collapse(column_width=0.5, dx=0.02))  # a solved one does not
+
+
+def test_the_summary_of_a_failed_forecast_gives_no_runout(failed_forecast):
+    phys = failed_forecast.to_physical()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the line says it: no warning besides
+        line = phys.summary()
+    assert line.startswith("its rollout failed at step 3 (mass drifted")
+    assert "no runout or stop time" in line and "runout " not in line.replace("no runout", "")
+    assert f"{phys.t[-1]:.3g} s" in line
