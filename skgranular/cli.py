@@ -311,7 +311,7 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
             front = float(pred.front_position(FRONT_THRESHOLD)[-1])
             summary = f"failed: front {front:.4g} at its last good step (h = {FRONT_THRESHOLD:g})"
         print(
-            f"forecast {name}: {pred.n_times} steps to t = {pred.t[-1]:.4g} (scaled), "
+            f"forecast {name}: {pred.n_times - 1} steps to t = {pred.t[-1]:.4g} (scaled), "
             f"{summary}, status: {status}"
         )
     _write(pred, args, f"Forecast of {name}")

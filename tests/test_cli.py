@@ -66,6 +66,8 @@ def test_forecast_that_fails_its_guards_exits_3(tmp_path, capsys):
     assert CollapseTrajectory.load(fc).settings["rollout_failed_step"] == 3
     captured = capsys.readouterr()
     assert "status: mass drifted" in captured.out
+    # it said "3 steps": the profiles at steps 0, 1 and 2, which are 2 steps of dt
+    assert "2 steps to t = 0.02 (scaled)" in captured.out
     # the front where the rollout stopped was printed as the runout
     assert "runout" not in captured.out and "failed: front" in captured.out
     # the warning is one line of the command's own, not a Python warning with a source line
