@@ -344,10 +344,16 @@ def _parser() -> argparse.ArgumentParser:
     which.add_argument("--column-width", type=float, help="initial width L in scaled units")
     which.add_argument("--height", type=float, help=HEIGHT_HELP)
     add_physical_arguments(sim)
-    sim.add_argument("--dx", type=float, default=0.005, help="cell size (default 0.005)")
-    sim.add_argument("--t-end", type=float, default=None, help="final time (default: at rest)")
+    scaled = "in the scaled units of eq. 3, also for a physical column"
+    sim.add_argument("--dx", type=float, default=0.005, help=f"cell size {scaled} (default 0.005)")
     sim.add_argument(
-        "--output-interval", type=float, default=0.005, help="time between stored profiles"
+        "--t-end", type=float, default=None, help=f"final time {scaled} (default: at rest)"
+    )
+    sim.add_argument(
+        "--output-interval",
+        type=float,
+        default=0.005,
+        help=f"time between stored profiles {scaled} (default 0.005)",
     )
     sim.add_argument("--output", help="write the trajectory to this .npz or .csv file")
     sim.add_argument("--figure", help="write a figure of the profiles to this file (.png, .pdf)")
@@ -388,8 +394,16 @@ def _parser() -> argparse.ArgumentParser:
     )
     fit.add_argument("--gravity", type=float, help="with --h0: g in m/s^2 (default 9.81)")
     fit.add_argument("--framework", choices=sorted(FRAMEWORKS), default=D["framework"])
-    fit.add_argument("--dx", type=float, default=D["dx"])
-    fit.add_argument("--dt", type=float, default=D["dt"])
+    in_scaled = "in the scaled units of eq. 3, also with --h0"
+    fit.add_argument(
+        "--dx",
+        type=float,
+        default=D["dx"],
+        help=f"stencil spacing {in_scaled} (default %(default)s)",
+    )
+    fit.add_argument(
+        "--dt", type=float, default=D["dt"], help=f"time step {in_scaled} (default %(default)s)"
+    )
     fit.add_argument(
         "--radius",
         type=_radius,
@@ -399,7 +413,12 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--epsilon", type=float, default=D["epsilon"])
     fit.add_argument("--alpha", type=float, default=D["alpha"])
     fit.add_argument("--n-centers", type=int, default=D["n_centers"])
-    fit.add_argument("--solver-dx", type=float, default=0.005)
+    fit.add_argument(
+        "--solver-dx",
+        type=float,
+        default=0.005,
+        help=f"the solver's cell size {in_scaled} (default %(default)s)",
+    )
     fit.add_argument("--memory", default=None, help=memory_help)
     fit.add_argument("--output", required=True, help="where to write the fitted model")
     fit.add_argument("--quiet", action="store_true", help="print nothing but errors")

@@ -98,6 +98,24 @@ def test_every_subcommand_that_writes_takes_force(command, capsys):
     assert "--force" in capsys.readouterr().out
 
 
+@pytest.mark.parametrize(
+    "command, flags",
+    [
+        ("simulate", ["--dx", "--t-end", "--output-interval"]),
+        ("fit", ["--dx", "--dt", "--solver-dx"]),
+    ],
+)
+def test_grid_and_time_options_say_they_are_scaled(command, flags, capsys):
+    # with --height a newcomer reads --t-end 0.2 as seconds; it is 0.2 scaled units
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    for flag in flags:
+        entry = f"{flag} {flag[2:].upper().replace('-', '_')} "
+        help_text = out.rsplit(entry, 1)[1].split(" --")[0]
+        assert "in the scaled units of eq. 3" in help_text, (flag, help_text)
+
+
 def test_ctrl_c_is_one_line_exit_130_and_leaves_no_file(tmp_path, capsys, monkeypatch):
     import skgranular.solver
 
