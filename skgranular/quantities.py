@@ -36,6 +36,7 @@ Examples
 
 from __future__ import annotations
 
+import numbers
 import warnings
 
 import numpy as np
@@ -155,7 +156,11 @@ def stopping_time(
     """First output time from which the deposit is at rest to ``tolerance``.
 
     At rest: ``|u| <= tolerance`` wherever ``h > threshold``, at that output time and
-    every later one.  ``None`` if the last profile is not at rest.
+    every later one.  ``None`` if the last profile is not at rest.  A forecast held at
+    rest past the training data's rest (``settings["held_from"]``, see
+    ``CollapseForecaster(hold_after_rest=True)``) is judged by its predicted profiles
+    only: its held ones are at rest by decree, so a deposit still moving when the hold
+    began has no stopping time (None), as without the hold.
 
     Parameters
     ----------
@@ -181,6 +186,11 @@ def stopping_time(
     check_real(tolerance, "tolerance")
     _warn_if_failed(trajectory, "stopping_time")
     moving = (np.abs(trajectory.u) > tolerance) & (trajectory.h > threshold)
+    held = trajectory.settings.get("held_from")
+    if isinstance(held, numbers.Real) and not isinstance(held, bool):
+        # the profiles from held_from on were not predicted: u = 0 was set
+        predicted = int(np.searchsorted(trajectory.t, held - 1e-9 * max(1.0, abs(held))))
+        moving = moving[: max(predicted, 1)]
     still = ~moving.any(axis=1)
     if not still[-1]:
         return None

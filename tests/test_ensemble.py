@@ -344,3 +344,23 @@ def test_the_mean_of_a_physical_forecast_keeps_its_column_and_the_cli_prints_its
     # the command refits the same members (random_state=0) and reports their band in metres
     lo, hi = np.quantile(metres, [0.05, 0.95])
     assert f"90 % band {lo:.3g}-{hi:.3g} m" in out and "ensemble of 3 members" in out
+
+
+def test_the_mean_of_held_members_is_held_from_the_first_of_them():
+    # a member held from t = 1 (u = 0 set) while still moving: the mean's u fell to
+    # zero there, and without held_from its stop time was the start of the hold
+    from skgranular.quantities import stopping_time
+
+    t, x = np.arange(6) * 0.5, np.array([0.25, 0.75, 1.25])
+    h = np.tile([1.0, 0.5, 0.0], (6, 1))
+    u = np.zeros((6, 3))
+    u[:2, 1] = 0.3
+    members = [
+        CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0, settings={"held_from": 1.0}),
+        CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0, settings={"held_from": 2.0}),
+    ]
+    mean = EnsembleForecast(members).mean_trajectory()
+    assert mean.settings["held_from"] == 1.0
+    assert stopping_time(mean) is None
+    free = [CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0)]
+    assert EnsembleForecast(free).mean_trajectory().settings["held_from"] is None

@@ -149,3 +149,20 @@ def test_the_summary_of_a_failed_forecast_gives_no_runout(failed_forecast):
     assert line.startswith("its rollout failed at step 3 (mass drifted")
     assert "no runout or stop time" in line and "runout " not in line.replace("no runout", "")
     assert f"{phys.t[-1]:.3g} s" in line
+
+
+def test_a_held_forecast_stops_by_its_predicted_profiles_only():
+    # held from t = 2 (u = 0 set, not predicted) while still moving at 0.3: its stop
+    # time was 2.0, the start of the hold; a deposit at rest before the hold keeps its own
+    t = np.arange(8) * 0.5
+    x = np.array([0.25, 0.75, 1.25])
+    h = np.tile([1.0, 0.5, 0.0], (8, 1))
+    u = np.zeros((8, 3))
+    u[:4, 1] = 0.3
+    held = CollapseTrajectory(t=t, x=x, h=h, u=u.copy(), column_width=1.0,
+                              settings={"held_from": 2.0})  # fmt: skip
+    assert stopping_time(held) is None
+    assert stopping_time(CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0)) == 2.0
+    u[2:4, 1] = 0.0
+    rested = CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0, settings={"held_from": 2.0})
+    assert stopping_time(rested) == 1.0
