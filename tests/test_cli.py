@@ -66,6 +66,10 @@ def test_forecast_that_fails_its_guards_exits_3(tmp_path, capsys):
     assert CollapseTrajectory.load(fc).settings["rollout_failed_step"] == 3
     captured = capsys.readouterr()
     assert "status: mass drifted" in captured.out
+    # it said "3 steps": the profiles at steps 0, 1 and 2, which are 2 steps of dt
+    assert "2 steps to t = 0.02 (scaled)" in captured.out
+    # the front where the rollout stopped was printed as the runout
+    assert "runout" not in captured.out and "failed: front" in captured.out
     # the warning is one line of the command's own, not a Python warning with a source line
     assert "skgranular forecast: warning: rollout of configuration 0" in captured.err
     assert "RolloutWarning" not in captured.err
@@ -92,6 +96,24 @@ def test_every_subcommand_that_writes_takes_force(command, capsys):
     with pytest.raises(SystemExit):
         main([command, "--help"])
     assert "--force" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "command, flags",
+    [
+        ("simulate", ["--dx", "--t-end", "--output-interval"]),
+        ("fit", ["--dx", "--dt", "--solver-dx"]),
+    ],
+)
+def test_grid_and_time_options_say_they_are_scaled(command, flags, capsys):
+    # with --height a newcomer reads --t-end 0.2 as seconds; it is 0.2 scaled units
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    for flag in flags:
+        entry = f"{flag} {flag[2:].upper().replace('-', '_')} "
+        help_text = out.rsplit(entry, 1)[1].split(" --")[0]
+        assert "in the scaled units of eq. 3" in help_text, (flag, help_text)
 
 
 def test_ctrl_c_is_one_line_exit_130_and_leaves_no_file(tmp_path, capsys, monkeypatch):
