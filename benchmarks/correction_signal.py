@@ -160,6 +160,24 @@ class TrackedVelocities(ConservativeStencilTransformer):
         return rows, np.stack((flux, np.zeros_like(flux)), axis=1)
 
 
+def forecast_test(pipe, dx, memory) -> tuple[dict, CollapseForecaster]:
+    """Fit a pipeline's forecaster on ``TRAIN`` and score its ``TEST`` forecast: the
+    rollout's status, RMSE/h0 (eq. 18) and runout error (None for a failed rollout)."""
+    fc = CollapseForecaster(pipe, solver_dx=min(0.005, dx / 2), memory=memory, on_failure="flag")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the rollout's own warnings; its status is kept
+        fc.fit(list(TRAIN))
+        (pred,), (ref,) = fc.forecast_with_reference([TEST])
+    status = pred.settings["rollout_status"]
+    ok = status == "ok"
+    scores = {
+        "status": status,
+        "rmse": rollout_rmse(ref, pred) if ok else None,
+        "runout_error": runout_error(ref, pred) if ok else None,
+    }
+    return scores, fc
+
+
 def rollouts(dx, dt, memory, k) -> dict:
     """A = 2 forecasts with no correction, the neighbours', and the tracked-velocity ones."""
     out = {}
@@ -183,20 +201,7 @@ def rollouts(dx, dt, memory, k) -> dict:
             StandardScaler(),
             model,
         )
-        fc = CollapseForecaster(
-            pipe, solver_dx=min(0.005, dx / 2), memory=memory, on_failure="flag"
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the rollout's own warnings; its status is kept
-            fc.fit(list(TRAIN))
-            (pred,), (ref,) = fc.forecast_with_reference([TEST])
-        status = pred.settings["rollout_status"]
-        ok = status == "ok"
-        out[name] = {
-            "status": status,
-            "rmse": rollout_rmse(ref, pred) if ok else None,
-            "runout_error": runout_error(ref, pred) if ok else None,
-        }
+        out[name], _ = forecast_test(pipe, dx, memory)
         print(f"  rollout, {name} correction: {out[name]}", flush=True)
     return out
 
@@ -219,20 +224,12 @@ def pure_rollouts(dx, dt, memory, k) -> list[dict]:
             StandardScaler(),
             KNeighborsRegressor(k, weights="distance"),
         )
-        fc = CollapseForecaster(
-            pipe, solver_dx=min(0.005, dx / 2), memory=memory, on_failure="flag"
-        )
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the rollout's own warnings; its status is kept
-            fc.fit(list(TRAIN))
-            (pred,), (ref,) = fc.forecast_with_reference([TEST])
-        status = pred.settings["rollout_status"]
+        scores, fc = forecast_test(pipe, dx, memory)
         row = {
             "framework": framework,
             "radius": fc.pipeline_[0].stencil_radius(),
             **params,
-            "status": status,
-            "rmse": rollout_rmse(ref, pred) if status == "ok" else None,
+            **scores,
         }
         out.append(row)
         print(f"  purely learned, neighbours: {row}", flush=True)
