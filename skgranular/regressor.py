@@ -309,7 +309,17 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
-        return self._predict_checked(X)
+        out = self._predict_checked(X)
+        if not np.isfinite(out).all():
+            # finite rows so far from the centres that their squared distances overflow
+            bad = np.flatnonzero(~np.isfinite(out.reshape(X.shape[0], -1)).all(axis=1))
+            raise ValueError(
+                f"X has {bad.size} row(s) whose prediction is not finite (first: row "
+                f"{bad[0]}, largest |value| {float(np.abs(X[bad[0]]).max()):.3g}): their "
+                "squared distances to the centres overflow; such rows lie far outside "
+                "the training data."
+            )
+        return out
 
     def _predict_checked(self, X: np.ndarray) -> np.ndarray:
         """``predict`` without the input checks, for callers that made ``X`` themselves

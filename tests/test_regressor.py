@@ -289,3 +289,15 @@ def test_fit_diagnostics_of_huge_targets_neither_overflow_nor_warn(scale):
         model = MultiquadricRBFRegressor().fit(X, y * scale)
     assert model.training_error_ == pytest.approx(plain.training_error_, rel=1e-6)
     assert 0 < model.fit_residual_ < 1e-10
+
+
+def test_predict_refuses_rows_whose_prediction_overflows():
+    """Finite rows far enough away overflow the squared distances: an error naming X and
+    the row, not NaN predictions."""
+    rng = np.random.default_rng(0)
+    X = rng.uniform(size=(50, 2))
+    model = MultiquadricRBFRegressor(epsilon=1.0, n_centers=50).fit(X, X.sum(axis=1))
+    far = np.array([[0.5, 0.5], [1e200, 0.0]])
+    with pytest.raises(ValueError, match=r"X has 1 row\(s\) .*row 1, largest \|value\| 1e\+200"):
+        model.predict(far)
+    assert np.isfinite(model.predict(far[:1])).all()
