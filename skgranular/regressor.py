@@ -306,6 +306,12 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         -------
         ndarray of shape (n_samples,) or (n_samples, n_outputs)
             Predictions, 1-D when the training targets were.
+
+        Raises
+        ------
+        ValueError
+            For rows so far from the centres (around 1e154 and beyond) that their
+            squared distances overflow and the prediction is not finite.
         """
         check_is_fitted(self)
         X = validate_data(self, X, reset=False, dtype=np.float64)
