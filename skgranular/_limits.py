@@ -17,6 +17,22 @@ from .defaults import COLLAPSE_TIME
 
 #: Fewest cells across the initial column that still resolve it.
 MIN_CELLS_PER_COLUMN = 8
+
+
+def check_resolved(column_width, dx, *, name="dx", value=None, what=None, where="") -> None:
+    """Refuse a ``dx`` with fewer than ``MIN_CELLS_PER_COLUMN`` cells across the column,
+    naming the parameter the caller set (``name=value``, ``dx`` itself by default)."""
+    if column_width / dx >= MIN_CELLS_PER_COLUMN:
+        return
+    value = dx if value is None else value
+    what = f"a column of width {column_width:g}" if what is None else what
+    raise ValueError(
+        f"{name}={value!r} is too coarse to resolve {what}{where}: it needs at least "
+        f"{MIN_CELLS_PER_COLUMN} cells across the column, so {name} <= "
+        f"{column_width / MIN_CELLS_PER_COLUMN:g}."
+    )
+
+
 #: Limits that keep a mistyped size from exhausting memory.
 MAX_CELLS = 20_000_000
 MAX_STORED_BYTES = 4 * 2**30

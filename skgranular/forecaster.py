@@ -19,7 +19,7 @@ from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
-from ._limits import MIN_CELLS_PER_COLUMN
+from ._limits import check_resolved
 from ._validation import check_choice, check_params, check_real
 from .configurations import check_configurations, configuration_label, solve_configurations
 from .defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
@@ -300,20 +300,21 @@ class CollapseForecaster(BaseEstimator):
         for config in configs:
             if isinstance(config, CollapseTrajectory):
                 continue
-            # the solver would refuse its own dx; the user set solver_dx
+            # named as the user set it: the solver itself would name its own dx
             width = (
                 config.column_width
                 if isinstance(config, PhysicalColumn)
                 else column_width_from_aspect_ratio(config)
             )
-            if width / dx < MIN_CELLS_PER_COLUMN:
-                raise ValueError(
-                    f"solver_dx={self.solver_dx!r} is too coarse for the reference solver to "
-                    f"resolve {configuration_label(config)} (scaled width {width:g}): the "
-                    f"solver runs at min(solver_dx, the framework's dx) = {dx:g} and needs "
-                    f"{MIN_CELLS_PER_COLUMN} cells across the column, so solver_dx <= "
-                    f"{width / MIN_CELLS_PER_COLUMN:g}."
-                )
+            check_resolved(
+                width,
+                dx,
+                name="solver_dx",
+                value=self.solver_dx,
+                what=f"{configuration_label(config)} (scaled width {width:g})",
+                where=f" in the reference solver, which runs at min(solver_dx, the "
+                f"framework's dx) = {dx:g}",
+            )
         return solve_configurations(
             configs,
             dx=dx,

@@ -43,9 +43,9 @@ from ._limits import (
     MAX_CELLS,
     MAX_STEPS,
     MAX_STORED_BYTES,
-    MIN_CELLS_PER_COLUMN,
     STEP_CHUNK,
     check_common,
+    check_resolved,
     check_work,
     peak_memory,
 )
@@ -411,12 +411,7 @@ def simulate_collapse(
     dx, output_interval, max_time, t_end, cfl, n_material_points = check_common(
         dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine
     )
-    if column_width / dx < MIN_CELLS_PER_COLUMN:
-        raise ValueError(
-            f"dx={dx!r} is too coarse to resolve a column of width {column_width:g}: "
-            f"it needs at least {MIN_CELLS_PER_COLUMN} cells across the column, "
-            f"so dx <= {column_width / MIN_CELLS_PER_COLUMN:g}."
-        )
+    check_resolved(column_width, dx)
     horizon = COLLAPSE_TIME if t_end is None else t_end
     if domain_length is None:
         # the Coulomb front's advance by the horizon (the runout, at rest), or the
