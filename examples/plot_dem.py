@@ -29,8 +29,8 @@ from skgranular import (
     simulate_collapse,
     smooth_profiles,
 )
+from skgranular.core.quantities import runout_distance, stopping_time
 from skgranular.metrics import rollout_rmse
-from skgranular.quantities import runout_distance, stopping_time
 
 # scaled with the package's friction angles (27.4 and 22 deg); each run ended at rest
 columns = {c.settings["dem"]["aspect_ratio_nominal"]: c for c in load_dem_collapses()}

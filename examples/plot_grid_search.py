@@ -22,8 +22,8 @@ from skgranular import (
     ConservativeStencilTransformer,
     MultiquadricRBFRegressor,
 )
+from skgranular.forecasting.search import refit_working
 from skgranular.metrics import search_scorer
-from skgranular.search import refit_working
 
 # the conservative framework keeps mass exactly, so far more candidates roll out
 # than with the paper's Eulerian stencils (see the ablation in the docs)

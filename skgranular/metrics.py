@@ -15,13 +15,13 @@ import warnings
 
 import numpy as np
 
-from ._resample import profiles_at, remap_profiles
-from .quantities import runout_distance
-from .trajectory import CollapseTrajectory
+from skgranular.core._resample import profiles_at, remap_profiles
+from skgranular.core.quantities import runout_distance
+from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import ShortReferenceWarning
 
 __all__ = [
     "FAILED_ROLLOUT_ERROR",
-    "ShortReferenceWarning",
     "failed_rollouts",
     "final_profile_error",
     "final_profile_scorer",
@@ -35,18 +35,6 @@ __all__ = [
     "score_forecasts",
     "search_scorer",
 ]
-
-
-class ShortReferenceWarning(UserWarning):
-    """A reference ends before the forecast it scores, and is not known to be at rest:
-    its last profile stands for the later times.
-
-    Examples
-    --------
-    >>> from skgranular.metrics import ShortReferenceWarning
-    >>> issubclass(ShortReferenceWarning, UserWarning)
-    True
-    """
 
 
 def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndarray:
@@ -198,7 +186,7 @@ def score_forecasts(error, forecasts, references=None) -> float:
         references = [None] * len(forecasts)
     errors = []
     for ref, pred in zip(references, forecasts, strict=True):
-        if pred.settings.get("rollout_status", "ok") != "ok":
+        if not pred.rollout_status.ok:
             errors.append(FAILED_ROLLOUT_ERROR)
         else:
             errors.append(error(pred) if ref is None else error(ref, pred))
@@ -206,8 +194,8 @@ def score_forecasts(error, forecasts, references=None) -> float:
 
 
 def failed_rollouts(forecasts) -> int:
-    """Number of forecasts whose rollout failed (``settings["rollout_status"]`` not "ok")."""
-    return sum(p.settings.get("rollout_status", "ok") != "ok" for p in forecasts)
+    """Number of forecasts whose rollout failed (whose ``rollout_status`` is not ``ok``)."""
+    return sum(not p.rollout_status.ok for p in forecasts)
 
 
 def _scorer(error, name, needs_reference=True):

@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .trajectory import CollapseTrajectory
+from skgranular.core.trajectory import CollapseTrajectory
 
 __all__ = [
     "animate_collapse",
@@ -58,7 +58,7 @@ def plot_profiles(
     """
     import matplotlib.pyplot as plt
 
-    from .physical import PhysicalTrajectory
+    from skgranular.core.physical import PhysicalTrajectory
 
     if isinstance(trajectories, (CollapseTrajectory, PhysicalTrajectory)):
         trajectories = [trajectories]
@@ -302,7 +302,7 @@ def plot_band(forecast, time: float, *, ax=None, reference=None, level: float = 
     """
     import matplotlib.pyplot as plt
 
-    from .ensemble_forecast import EnsembleForecast
+    from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 
     if not isinstance(forecast, EnsembleForecast):
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
@@ -354,8 +354,8 @@ def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float 
     """
     import matplotlib.pyplot as plt
 
-    from .ensemble_forecast import EnsembleForecast
-    from .quantities import runout_distance
+    from skgranular.core.quantities import runout_distance
+    from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 
     if not isinstance(forecast, EnsembleForecast):
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")

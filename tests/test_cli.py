@@ -10,6 +10,7 @@ from skgranular import (
     CollapseForecaster,
     CollapseTrajectory,
     EulerianStencilTransformer,
+    load_model,
 )
 from skgranular.cli import main
 
@@ -131,13 +132,12 @@ def test_ctrl_c_is_one_line_exit_130_and_leaves_no_file(tmp_path, capsys, monkey
 
 
 def test_fit_takes_the_conservative_framework_and_an_auto_radius(tmp_path):
-    import joblib
 
     model = tmp_path / "m.joblib"
     cmd = "fit --framework conservative --radius auto --aspect-ratios 0.5 1.5 --dx 0.04"
     cmd += " --dt 0.02 --n-centers 300 --epsilon 10 --solver-dx 0.02 --output {model} --quiet"
     assert run(cmd, model=model) == 0
-    stencil = joblib.load(model).pipeline_[0]
+    stencil = load_model(model).pipeline_[0]
     assert type(stencil).__name__ == "ConservativeStencilTransformer"
     assert stencil.radius_ == max(1, int(np.ceil(stencil.courant_number_)))
 

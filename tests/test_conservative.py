@@ -4,6 +4,13 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from skgranular.frameworks.conservative import (
+    FLUX_BASELINES,
+    face_fluxes,
+    hll_flux,
+    limit_fluxes,
+    rusanov_flux,
+)
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
@@ -12,13 +19,6 @@ from skgranular import (
     ConservativeStencilTransformer,
     MultiquadricRBFRegressor,
     simulate_collapse,
-)
-from skgranular.frameworks.conservative import (
-    FLUX_BASELINES,
-    face_fluxes,
-    hll_flux,
-    limit_fluxes,
-    rusanov_flux,
 )
 
 
@@ -275,12 +275,13 @@ def test_solver_baseline_reports_a_runaway_speed_instead_of_stepping_part_way(mo
     """A state that needs more substeps than the budget comes back as NaN (which the
     rollout's non-finite guard reports), not as a state advanced part of dt; an
     infinite speed ends within the budget instead of looping."""
-    from skgranular.frameworks import conservative, solver_step
+    from skgranular.solver import fluxes
+    from skgranular.solver.fluxes import solver_step
 
     H = np.array([[1.0, 1.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]])
     flux, _ = solver_step(H, np.zeros_like(H), dx=0.01, dt=0.01)  # about 3 substeps
     assert np.isfinite(flux).all() and flux[0, 1] > 0
-    monkeypatch.setattr(conservative, "SOLVER_SUBSTEPS", 1)
+    monkeypatch.setattr(fluxes, "SOLVER_SUBSTEPS", 1)
     flux, u_next = solver_step(H, np.zeros_like(H), dx=0.01, dt=0.01)
     assert np.isnan(flux[0, :2]).all() and np.isnan(u_next).all()
     monkeypatch.undo()

@@ -8,8 +8,6 @@ import warnings
 import numpy as np
 import pytest
 from scipy.integrate import quad
-
-from skgranular import load_profiles
 from skgranular.dem import (
     DEM_ASPECT_RATIOS,
     dem_data_dir,
@@ -17,6 +15,8 @@ from skgranular.dem import (
     load_dem_metadata,
     particles_to_profiles,
 )
+
+from skgranular import load_profiles
 
 
 def chord_area(xc, r, a, b):

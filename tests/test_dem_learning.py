@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from skgranular.quantities import stopping_time
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
@@ -14,7 +15,6 @@ from skgranular import (
     smooth_profiles,
 )
 from skgranular.metrics import rollout_rmse
-from skgranular.quantities import stopping_time
 
 
 @pytest.fixture(scope="module")

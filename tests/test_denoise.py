@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 from scipy.special import comb
+from skgranular.dem import load_dem_collapses
 
 from skgranular import CollapseTrajectory, simulate_collapse, smooth_profiles
-from skgranular.dem import load_dem_collapses
 
 
 def noisy_trajectory(seed=0, n_times=30, n_cells=80):

@@ -7,6 +7,7 @@ import joblib
 import matplotlib
 import numpy as np
 import pytest
+import skgranular.configurations
 from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.model_selection import GridSearchCV, KFold
@@ -14,7 +15,6 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.estimator_checks import check_estimator
 
-import skgranular.configurations
 from skgranular import (
     CollapseEnsemble,
     CollapseForecaster,
@@ -320,9 +320,9 @@ def test_the_mean_of_a_physical_forecast_keeps_its_column_and_the_cli_prints_its
     tmp_path, capsys
 ):
     import joblib
+    from skgranular.physical import physical_column_of
 
     from skgranular import PhysicalColumn, cli
-    from skgranular.physical import physical_column_of
 
     pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02), StandardScaler(),
                          MultiquadricRBFRegressor(epsilon=10, n_centers=300, alpha=1e-3,

@@ -5,11 +5,11 @@ import warnings
 import joblib
 import numpy as np
 import pytest
+from skgranular.extrapolation import NOVELTY_QUANTILE, ExtrapolationWarning, TrainingRange
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from skgranular import CollapseForecaster, EulerianStencilTransformer, MultiquadricRBFRegressor
-from skgranular.extrapolation import NOVELTY_QUANTILE, ExtrapolationWarning, TrainingRange
 
 
 def small(**kwargs):

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from skgranular.frameworks import FRAMEWORKS
 
 from skgranular import (
     CollapseTrajectory,
@@ -11,7 +12,6 @@ from skgranular import (
     LagrangianStencilTransformer,
     simulate_collapse,
 )
-from skgranular.frameworks import FRAMEWORKS
 
 
 class CentreOracle:

@@ -240,8 +240,9 @@ def test_readers_answer_any_bytes_with_a_value_error_naming_the_file(
 def test_a_mutated_csv_loads_validly_or_is_refused_in_one_line(tmp_path_factory, edits, delete):
     """Characters replaced or removed anywhere: either a valid trajectory (finite, on a
     grid within the cap) or a one-line ValueError naming the file, never another error."""
-    from skgranular.io import load_profiles
     from skgranular.trajectory import MAX_GRID_VALUES
+
+    from skgranular.io import load_profiles
 
     text = list(_CSV)
     for pos, char in sorted(edits, reverse=True):
@@ -482,7 +483,6 @@ def test_a_bool_is_not_a_number_anywhere(call, name, value):
 @pytest.fixture(scope="module")
 def row_mode_model(tmp_path_factory):
     import joblib
-
     from skgranular.forecaster import rbf_pipeline
 
     pipe = rbf_pipeline(dx=0.04, dt=0.02, n_centers=50, epsilon=30, alpha=1e-2)
@@ -511,7 +511,6 @@ def test_a_row_mode_forecaster_refuses_configurations(row_mode_model):
 
 def test_forecast_refuses_to_write_over_its_own_model(tmp_path, capsys):
     import joblib
-
     from skgranular.forecaster import rbf_pipeline
 
     pipe = rbf_pipeline(dx=0.04, dt=0.02, n_centers=100, epsilon=30, alpha=1e-2)

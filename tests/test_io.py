@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from skgranular.scaling import earth_pressure_coefficient
 
 from skgranular import EulerianStencilTransformer, simulate_collapse
 from skgranular.io import load_profiles, scale_to_model
-from skgranular.scaling import earth_pressure_coefficient
 
 
 def write_csv(path, traj, with_u=True, stride=1):

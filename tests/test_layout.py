@@ -5,32 +5,37 @@ import re
 from pathlib import Path
 
 import pytest
+from skgranular.frameworks import FRAMEWORKS
 
 import skgranular
 from skgranular.cli import _parser
-from skgranular.frameworks import FRAMEWORKS
 
 ROOT = Path(__file__).resolve().parents[1]
 API = ROOT / "docs" / "api.rst"
 DOCUMENTED_MODULES = [
-    "configurations",
-    "defaults",
-    "dem",
-    "denoise",
-    "ensemble",
-    "ensemble_forecast",
+    "core.base",
+    "core.defaults",
+    "core.physical",
+    "core.quantities",
+    "core.scaling",
+    "exceptions",
     "experiments",
-    "extrapolation",
-    "forecaster",
-    "frameworks",
-    "guards",
-    "io",
+    "forecasting.configurations",
+    "forecasting.ensemble",
+    "forecasting.ensemble_forecast",
+    "forecasting.extrapolation",
+    "forecasting.forecaster",
+    "forecasting.guards",
+    "forecasting.persistence",
+    "forecasting.rollout",
+    "forecasting.search",
+    "io.dem",
+    "io.denoise",
+    "io.profiles",
+    "learning.frameworks",
     "metrics",
-    "physical",
     "plotting",
-    "quantities",
-    "rollout",
-    "search",
+    "solver.fluxes",
 ]
 
 
@@ -53,7 +58,7 @@ def test_every_top_level_name_is_on_the_api_page_and_only_those():
 def test_module_all_and_the_api_page_agree(module):
     mod = importlib.import_module(f"skgranular.{module}")
     entries = api_entries()
-    documented = {e.split(".", 1)[1] for e in entries if e.startswith(module + ".")}
+    documented = {e[len(module) + 1 :] for e in entries if e.startswith(module + ".")}
     for name in mod.__all__:
         if name.isupper():  # constants are listed in the page's Constants section
             assert name in constants_documented(), name

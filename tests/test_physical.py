@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from skgranular.physical import physical_column_of
 from sklearn.pipeline import make_pipeline
 
 from skgranular import (
@@ -19,7 +20,6 @@ from skgranular import (
     front_position_exact,
     simulate_collapse,
 )
-from skgranular.physical import physical_column_of
 
 SAND = PhysicalColumn(0.2, 0.1, internal_friction_angle=32, basal_friction_angle=24)
 

@@ -2,6 +2,10 @@
 
 import numpy as np
 import pytest
+from skgranular._resample import remap_profiles
+from skgranular.frameworks.lagrangian import lagrangian_rows
+from skgranular.frameworks.state import FrameworkState, StepResult
+from skgranular.guards import GuardLimits, RolloutStep, mass_drift
 
 from skgranular import (
     EulerianStencilTransformer,
@@ -10,10 +14,6 @@ from skgranular import (
     simulate_collapse,
     simulate_flow,
 )
-from skgranular._resample import remap_profiles
-from skgranular.frameworks.lagrangian import lagrangian_rows
-from skgranular.frameworks.state import FrameworkState, StepResult
-from skgranular.guards import GuardLimits, RolloutStep, mass_drift
 
 
 @pytest.mark.parametrize("engine", ["compiled", "numpy"])
@@ -141,7 +141,7 @@ def test_unbounded_solver_work_is_refused_with_its_estimate():
 def test_the_step_loop_in_chunks_gives_the_same_bits(monkeypatch):
     """The compiled loop returns to Python every STEP_CHUNK steps; cutting the run into
     chunks of 7 steps changes nothing."""
-    import skgranular.solver as solver
+    import skgranular.solver.simulate as solver
 
     whole = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.25)
     monkeypatch.setattr(solver, "STEP_CHUNK", 7)

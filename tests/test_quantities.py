@@ -4,6 +4,14 @@ import warnings
 
 import numpy as np
 import pytest
+from skgranular.quantities import (
+    deposit_mass,
+    final_wall_height,
+    front_positions,
+    normalised_runout,
+    runout_distance,
+    stopping_time,
+)
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.pipeline import make_pipeline
 
@@ -18,14 +26,6 @@ from skgranular import (
     earth_pressure_coefficient,
     front_position_exact,
     simulate_collapse,
-)
-from skgranular.quantities import (
-    deposit_mass,
-    final_wall_height,
-    front_positions,
-    normalised_runout,
-    runout_distance,
-    stopping_time,
 )
 
 

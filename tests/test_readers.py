@@ -21,6 +21,11 @@ import pytest
 hypothesis = pytest.importorskip("hypothesis")
 from hypothesis import given  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
+from skgranular.trajectory import (  # noqa: E402
+    MAX_ABS_VALUE,
+    MAX_GRID_VALUES,
+    TRAJECTORY_FORMAT,
+)
 
 from skgranular import (  # noqa: E402
     CollapseForecaster,
@@ -31,11 +36,6 @@ from skgranular import (  # noqa: E402
 from skgranular import cli as cli_module  # noqa: E402
 from skgranular.cli import main  # noqa: E402
 from skgranular.io import load_profiles, save_profiles  # noqa: E402
-from skgranular.trajectory import (  # noqa: E402
-    MAX_ABS_VALUE,
-    MAX_GRID_VALUES,
-    TRAJECTORY_FORMAT,
-)
 
 T = (0.0, 0.1, 0.2)
 X = tuple(round(0.05 + 0.1 * i, 10) for i in range(10))
@@ -515,8 +515,12 @@ def test_fit_records_the_version_and_format(tmp_path):
     argv = ["fit", "--aspect-ratios", "0.5", "--dx", "0.04", "--dt", "0.02", "--n-centers"]
     argv += ["50", "--epsilon", "100", "--solver-dx", "0.02", "--output", str(model), "--quiet"]
     assert main(argv) == 0
-    record = joblib.load(model)._skgranular_model_file
-    assert record == {"format_version": cli_module.MODEL_FORMAT, "skgranular_version": __version__}
+    import json
+
+    with np.load(model) as archive:  # the npz model format: its record is JSON
+        record = json.loads(str(archive["skgranular_model"]))
+    assert record["format_version"] == cli_module.MODEL_FORMAT
+    assert record["skgranular_version"] == __version__
 
 
 # -- 4. trajectory files record what wrote them ---------------------------------------

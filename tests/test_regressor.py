@@ -223,7 +223,6 @@ def test_wide_kernel_equals_numpy(rng, n_features, n_outputs):
     outputs against numpy, in one chunk, in chunks of 3 rows and on a single row;
     1003 centres fill no whole number of tiles, so the zero-weight padding counts."""
     from scipy.spatial.distance import cdist
-
     from skgranular._rbf import evaluate as _evaluate
 
     eps = 2.0

@@ -4,12 +4,12 @@ import warnings
 
 import numpy as np
 import pytest
+from skgranular.forecaster import rbf_pipeline
+from skgranular.search import FailedSearchWarning, failed_folds, refit_working
 from sklearn.model_selection import GridSearchCV
 
 from skgranular import CollapseForecaster
-from skgranular.forecaster import rbf_pipeline
 from skgranular.metrics import search_scorer
-from skgranular.search import FailedSearchWarning, failed_folds, refit_working
 
 # train on the outer columns, score on each inner one: two folds of interpolation
 FOLDS = [([0, 3], [1]), ([0, 3], [2])]

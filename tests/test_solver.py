@@ -4,6 +4,11 @@ import math
 
 import numpy as np
 import pytest
+from skgranular.scaling import (
+    aspect_ratio_from_width,
+    column_width_from_aspect_ratio,
+    earth_pressure_coefficient,
+)
 
 from skgranular import (
     CollapseTrajectory,
@@ -11,11 +16,6 @@ from skgranular import (
     front_position_exact,
     simulate_collapse,
     simulate_flow,
-)
-from skgranular.scaling import (
-    aspect_ratio_from_width,
-    column_width_from_aspect_ratio,
-    earth_pressure_coefficient,
 )
 
 TALL = 0.25  # a tall column: L < 0.7216, the whole column fails

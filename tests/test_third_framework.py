@@ -7,22 +7,9 @@ and scikit-learn's checks take it without any change elsewhere.
 
 import warnings
 
-import joblib
 import numpy as np
 import pytest
-from sklearn.model_selection import GridSearchCV, PredefinedSplit
-from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import StandardScaler
-from sklearn.utils.estimator_checks import check_estimator
-
-from skgranular import (
-    CollapseForecaster,
-    EulerianStencilTransformer,
-    MultiquadricRBFRegressor,
-    simulate_collapse,
-)
 from skgranular._resample import clip_dry, material_to_fixed
-from skgranular.cli import main
 from skgranular.frameworks import (
     FRAMEWORKS,
     FrameworkState,
@@ -32,6 +19,19 @@ from skgranular.frameworks import (
     unregister_framework,
 )
 from skgranular.frameworks.eulerian import eulerian_rows
+from sklearn.model_selection import GridSearchCV, PredefinedSplit
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.estimator_checks import check_estimator
+
+from skgranular import (
+    CollapseForecaster,
+    EulerianStencilTransformer,
+    MultiquadricRBFRegressor,
+    load_model,
+    simulate_collapse,
+)
+from skgranular.cli import main
 
 KEEP = [0, 1, 2, 4]  # H[i-1], H[i], H[i+1], U[i] of the Eulerian row
 
@@ -133,7 +133,7 @@ def test_cli_fits_with_the_toy_framework(tmp_path):
     argv = ["fit", "--framework", "toy", "--aspect-ratios", "0.5", "1.5", "--dx", "0.04"]
     argv += ["--dt", "0.01", "--n-centers", "1000", "--epsilon", "100", "--solver-dx", "0.01"]
     assert main([*argv, "--output", str(model), "--quiet"]) == 0
-    fitted = joblib.load(model)
+    fitted = load_model(model)
     assert isinstance(fitted.pipeline_[0], ToyStencil)
     assert (
         fitted.n_training_rows_

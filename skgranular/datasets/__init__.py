@@ -1,1 +1,2 @@
-"""Datasets shipped with skgranular: ``dem/``, 2D DEM column collapses (:mod:`skgranular.dem`)."""
+"""Datasets shipped with skgranular: ``dem/``, 2D DEM column collapses
+(:mod:`skgranular.io.dem`)."""

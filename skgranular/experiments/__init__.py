@@ -29,18 +29,23 @@ import numpy as np
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
 from sklearn.pipeline import Pipeline
 
-from .._atomic import staged_folder
-from .._validation import check_choice
-from ..forecaster import CollapseForecaster, rbf_pipeline
-from ..frameworks import FRAMEWORKS
-from ..metrics import final_profile_error, mass_drift, rollout_rmse, runout_error, search_scorer
-from ..regressor import IllConditionedWarning
-from ..rollout import RolloutWarning
-from ..scaling import column_width_from_aspect_ratio
-from ..solver import simulate_collapse
-from .figures import figure_profiles, figure_sensitivity
-from .settings import ExperimentSettings
-from .tables import results_table
+from skgranular._atomic import staged_folder
+from skgranular._validation import check_choice
+from skgranular.core.scaling import column_width_from_aspect_ratio
+from skgranular.exceptions import IllConditionedWarning, RolloutWarning
+from skgranular.experiments.figures import figure_profiles, figure_sensitivity
+from skgranular.experiments.settings import ExperimentSettings
+from skgranular.experiments.tables import results_table
+from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
+from skgranular.learning.frameworks import FRAMEWORKS
+from skgranular.metrics import (
+    final_profile_error,
+    mass_drift,
+    rollout_rmse,
+    runout_error,
+    search_scorer,
+)
+from skgranular.solver.simulate import simulate_collapse
 
 __all__ = [
     "BEYOND_PAPER",
@@ -78,7 +83,7 @@ def experiment_pipeline(
     alpha: float | None = None,
 ) -> Pipeline:
     """The pipeline of a registered framework or of a :data:`BEYOND_PAPER` configuration:
-    :func:`~skgranular.forecaster.rbf_pipeline` with the configuration's framework
+    :func:`~skgranular.forecasting.forecaster.rbf_pipeline` with the configuration's framework
     parameters, and its defaults where epsilon, n_centers or alpha are None.
 
     Examples
@@ -128,7 +133,7 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
     Parameters
     ----------
     framework : str
-        A name in :data:`skgranular.frameworks.FRAMEWORKS` or :data:`BEYOND_PAPER`.
+        A name in :data:`skgranular.learning.frameworks.FRAMEWORKS` or :data:`BEYOND_PAPER`.
     settings : ExperimentSettings
         Sizes and the grid.
     memory : str or joblib.Memory, optional
@@ -174,10 +179,10 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
 
 
 def _summary(truth, pred) -> dict:
-    ok = pred.settings["rollout_status"] == "ok"
+    ok = pred.rollout_status.ok
     return {
         "aspect_ratio": pred.aspect_ratio,
-        "rollout_status": pred.settings["rollout_status"],
+        "rollout_status": pred.rollout_status.cause,
         "rmse": rollout_rmse(truth, pred) if ok else None,
         "final_profile_error": final_profile_error(truth, pred) if ok else None,
         "runout_error": runout_error(truth, pred) if ok else None,

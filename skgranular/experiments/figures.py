@@ -11,10 +11,10 @@ import os
 import numpy as np
 from matplotlib.figure import Figure
 
-from .._atomic import atomic_path
-from ..metrics import rollout_rmse
-from ..plotting import plot_rmse
-from .tables import format_value
+from skgranular._atomic import atomic_path
+from skgranular.experiments.tables import format_value
+from skgranular.metrics import rollout_rmse
+from skgranular.plotting import plot_rmse
 
 __all__ = ["figure_profiles", "figure_sensitivity"]
 
@@ -49,13 +49,13 @@ def figure_profiles(panels: dict, configs, times, title: str, path) -> None:
                     lw=1.5,
                     label=f"data-driven, t = {pred.t[n_p]:.2f}",
                 )
-            ok = pred.settings["rollout_status"] == "ok"
+            ok = pred.rollout_status.ok
             rmse = rollout_rmse(truth, pred) if ok else None
             ax.set_title(
                 f"{name}, A = {pred.aspect_ratio:g}, RMSE/h0 = {format_value(rmse)}", fontsize=9
             )
             ax.set_xlabel("x")
-            ax.set_xlim(0, truth.front_position()[-1] * 1.15)
+            ax.set_xlim(0, truth.front_position(1e-3)[-1] * 1.15)  # the thin tail too
         axes[r, 0].set_ylabel("h")
     axes[0, 0].legend(fontsize=6)
     fig.suptitle(title)
@@ -76,7 +76,7 @@ def figure_sensitivity(out: dict, profiles: dict, out_dir) -> None:
         ax_a.plot(truth.x, truth.h[-1], "k", lw=2, label="solver")
         for ratio, pred, _ in profiles[key]:
             label_k = f"{label} = 1/{1 / ratio:.0f}"
-            failed = pred.settings["rollout_status"] != "ok"
+            failed = not pred.rollout_status.ok
             if failed:  # the last good profile, at the time the guard stopped it
                 label_k += f" (stopped at t = {pred.t[-1]:.2f})"
             ax_a.plot(pred.x, pred.h[-1], ls=":" if failed else "--", label=label_k)

@@ -1,0 +1,221 @@
+"""Engineering quantities of a collapse: runout, front, stopping time, wall height, mass.
+
+Each is a function of one :class:`~skgranular.CollapseTrajectory` (solved, forecast or
+measured), in the trajectory's own units (the scaled units of eq. 3 unless the
+trajectory says otherwise), with its definition stated and its threshold or tolerance
+a parameter:
+
+* the *front* at a time is the right face of the last sample whose height exceeds
+  ``threshold`` (default 1e-2 of the initial column height);
+* the *runout distance* is the final front position, and the *normalised runout* is
+  ``(l_inf - l0) / l0`` with ``l0`` the initial column width;
+* the *stopping time* is the first output time from which every later profile has
+  ``|u| <= tolerance`` wherever it is wet (``h > threshold``);
+* the *final wall height* is the height of the first sample, next to the wall;
+* the *deposit mass* is ``sum(h) dx`` of the last profile.
+
+A forecast whose rollout failed part-way (``on_failure="flag"``) ends at its last good
+step, so what these read off its last profile is not the end of the collapse: each of
+them warns (:class:`~skgranular.RolloutWarning`, with the cause and the time) for such
+a trajectory, as :func:`front_positions`, which is per time, does not.
+
+For the model's Coulomb problem (Kerswell 2005) the front moves as ``L + 2 t - t^2 / 2``
+and stops at ``t = 2``, ``2`` beyond the gate, so the normalised runout is ``2 / L =
+2 K A / tan(delta)`` (see :func:`~skgranular.column_width_from_aspect_ratio`).
+
+Examples
+--------
+>>> from skgranular import simulate_collapse
+>>> from skgranular.core.quantities import normalised_runout, runout_distance, stopping_time
+>>> traj = simulate_collapse(column_width=0.5, dx=0.005)
+>>> round(runout_distance(traj), 2), round(stopping_time(traj), 2)
+(2.01, 1.86)
+>>> round(normalised_runout(traj), 2)
+3.02
+"""
+
+from __future__ import annotations
+
+import numbers
+import warnings
+
+import numpy as np
+
+from skgranular._validation import check_real
+from skgranular.core.base import RolloutStatus, ScaledTrajectory
+from skgranular.core.defaults import FRONT_THRESHOLD, REST_TOLERANCE
+from skgranular.exceptions import RolloutWarning
+
+__all__ = [
+    "FRONT_THRESHOLD",
+    "REST_TOLERANCE",
+    "deposit_mass",
+    "final_wall_height",
+    "front_positions",
+    "normalised_runout",
+    "runout_distance",
+    "stopping_time",
+]
+
+
+def _check(traj, threshold: float) -> None:
+    if not isinstance(traj, ScaledTrajectory):
+        raise TypeError(f"trajectory must be a CollapseTrajectory, got {type(traj).__name__}.")
+    check_real(threshold, "threshold")
+
+
+def failure_note(trajectory: ScaledTrajectory) -> str | None:
+    """What a forecast that failed part-way says of itself, or None when it did not."""
+    return RolloutStatus.from_settings(trajectory.settings).note()
+
+
+def _warn_if_failed(trajectory: ScaledTrajectory, quantity: str) -> None:
+    note = failure_note(trajectory)
+    if note is not None:
+        warnings.warn(
+            f"{quantity} of a forecast whose rollout failed part-way: {note}, so this is the "
+            f"{quantity} of its last good profile, at (scaled) t = {trajectory.t[-1]:.4g}, "
+            "not of the end of the collapse.",
+            RolloutWarning,
+            stacklevel=3,
+        )
+
+
+def front_positions(trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD):
+    """Front position at every output time (shape ``(n_times,)``).
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+    threshold : float, default=1e-2
+        Height below which the bed counts as dry.
+
+    Returns
+    -------
+    ndarray
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.core.quantities import front_positions
+    >>> front = front_positions(simulate_collapse(column_width=0.5, dx=0.01))
+    >>> float(front[0]), round(float(front[-1]), 2)
+    (0.5, 1.99)
+    """
+    _check(trajectory, threshold)
+    return trajectory.front_position(threshold)
+
+
+def runout_distance(trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
+    """The final front position ``l_inf`` (from the wall), see :func:`front_positions`.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.core.quantities import runout_distance
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> round(runout_distance(traj), 2), round(runout_distance(traj, threshold=1e-6), 2)
+    (1.99, 2.2)
+    """
+    front = front_positions(trajectory, threshold)
+    _warn_if_failed(trajectory, "runout_distance")
+    return float(front[-1])
+
+
+def normalised_runout(trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
+    """``(l_inf - l0) / l0``, with ``l0`` the trajectory's initial column width.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.core.quantities import normalised_runout, runout_distance
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> normalised_runout(traj) == (runout_distance(traj) - 0.5) / 0.5
+    True
+    """
+    l0 = float(trajectory.column_width) if isinstance(trajectory, ScaledTrajectory) else 0.0
+    front = front_positions(trajectory, threshold)
+    _warn_if_failed(trajectory, "normalised_runout")
+    return (float(front[-1]) - l0) / l0
+
+
+def stopping_time(
+    trajectory: ScaledTrajectory,
+    tolerance: float = REST_TOLERANCE,
+    threshold: float = FRONT_THRESHOLD,
+) -> float | None:
+    """First output time from which the deposit is at rest to ``tolerance``.
+
+    At rest: ``|u| <= tolerance`` wherever ``h > threshold``, at that output time and
+    every later one.  ``None`` if the last profile is not at rest.  A forecast held at
+    rest past the training data's rest (``settings["held_from"]``, see
+    ``CollapseForecaster(hold_after_rest=True)``) is judged by its predicted profiles
+    only: its held ones are at rest by decree, so a deposit still moving when the hold
+    began has no stopping time (None), as without the hold.
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+    tolerance : float, default=1e-3
+        Largest speed of material at rest.
+    threshold : float, default=1e-2
+        Height below which a sample is dry and its speed does not count.
+
+    Returns
+    -------
+    float or None
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.core.quantities import stopping_time
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> 1.8 < stopping_time(traj) <= traj.t_rest + 1e-12
+    True
+    """
+    _check(trajectory, threshold)
+    check_real(tolerance, "tolerance")
+    _warn_if_failed(trajectory, "stopping_time")
+    moving = (np.abs(trajectory.u) > tolerance) & (trajectory.h > threshold)
+    held = trajectory.settings.get("held_from")
+    if isinstance(held, numbers.Real) and not isinstance(held, bool):
+        # the profiles from held_from on were not predicted: u = 0 was set
+        predicted = int(np.searchsorted(trajectory.t, held - 1e-9 * max(1.0, abs(held))))
+        moving = moving[: max(predicted, 1)]
+    still = ~moving.any(axis=1)
+    if not still[-1]:
+        return None
+    # the first index of the final run of resting profiles
+    moving_times = np.flatnonzero(~still)
+    first = 0 if moving_times.size == 0 else int(moving_times[-1]) + 1
+    return float(trajectory.t[first])
+
+
+def final_wall_height(trajectory: ScaledTrajectory) -> float:
+    """Height of the last profile next to the wall (its first sample).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.core.quantities import final_wall_height
+    >>> 0.6 < final_wall_height(simulate_collapse(column_width=0.5, dx=0.01)) < 1.0
+    True
+    """
+    _check(trajectory, 1.0)
+    _warn_if_failed(trajectory, "final_wall_height")
+    return float(trajectory.h[-1, 0])
+
+
+def deposit_mass(trajectory: ScaledTrajectory) -> float:
+    """Mass ``sum(h) dx`` of the last profile (per unit width).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.core.quantities import deposit_mass
+    >>> round(deposit_mass(simulate_collapse(column_width=0.5, dx=0.01)), 12)   # h = 1 on L
+    0.5
+    """
+    _check(trajectory, 1.0)
+    _warn_if_failed(trajectory, "deposit_mass")
+    return float(trajectory.mass()[-1])

@@ -1,0 +1,135 @@
+"""Every warning and error skgranular raises, in one module at the bottom of the package.
+
+Any layer may import from here without climbing (scikit-learn keeps its own in
+``sklearn/exceptions.py`` for the same reason).  The public ones are also re-exported by
+the package root, and each is still importable from the module that raises it.
+
+Examples
+--------
+>>> from skgranular.exceptions import RolloutError, RolloutWarning
+>>> issubclass(RolloutError, RuntimeError), issubclass(RolloutWarning, UserWarning)
+(True, True)
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "DomainTooShortError",
+    "ExtrapolationWarning",
+    "FailedSearchWarning",
+    "IllConditionedWarning",
+    "PoorFitWarning",
+    "RolloutError",
+    "RolloutWarning",
+    "ShortReferenceWarning",
+]
+
+
+class RolloutError(RuntimeError):
+    """A rollout went wrong: non-finite values, negative heights, mass drift or
+    runaway growth.  The message names the configuration, the step and the cause.
+
+    Examples
+    --------
+    >>> from skgranular import RolloutError
+    >>> issubclass(RolloutError, RuntimeError)
+    True
+    """
+
+
+class RolloutWarning(UserWarning):
+    """A rollout was stopped early and returned flagged (``on_failure="flag"``).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from skgranular import RolloutWarning
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error", RolloutWarning)  # make flagged rollouts fatal
+    """
+
+
+class FailedSearchWarning(RolloutWarning):
+    """Every candidate of a search had a rollout fail in at least one fold.
+
+    Examples
+    --------
+    >>> from skgranular import RolloutWarning
+    >>> from skgranular.exceptions import FailedSearchWarning
+    >>> issubclass(FailedSearchWarning, RolloutWarning)   # filters on RolloutWarning apply
+    True
+    """
+
+
+class DomainTooShortError(RuntimeError):
+    """Raised when material reaches the far end of the computational domain.
+
+    Examples
+    --------
+    >>> from skgranular import DomainTooShortError, simulate_collapse
+    >>> try:
+    ...     simulate_collapse(column_width=0.5, dx=0.01, domain_length=1.0)
+    ... except DomainTooShortError as exc:
+    ...     print(str(exc).split(";")[1].strip())
+    give a larger domain_length.
+    """
+
+
+class IllConditionedWarning(UserWarning):
+    """The RBF system is so ill-conditioned that its weights may be inaccurate.
+
+    Examples
+    --------
+    >>> import numpy as np, warnings
+    >>> from skgranular import IllConditionedWarning, MultiquadricRBFRegressor
+    >>> X = np.random.default_rng(0).uniform(size=(100, 3))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = MultiquadricRBFRegressor(epsilon=1e-6, alpha=0.0).fit(X, X.sum(axis=1))
+    >>> any(issubclass(w.category, IllConditionedWarning) for w in caught)
+    True
+    """
+
+
+class PoorFitWarning(UserWarning):
+    """The fitted RBF network misses its own training rows by more than ``fit_tolerance``.
+
+    Examples
+    --------
+    >>> import numpy as np, warnings
+    >>> from skgranular import MultiquadricRBFRegressor, PoorFitWarning
+    >>> X = np.random.default_rng(0).uniform(size=(100, 2))
+    >>> smooth = MultiquadricRBFRegressor(epsilon=1e-12, alpha=1e-2)  # kernel entries ~ 1
+    >>> warnings.simplefilter("error", PoorFitWarning)
+    >>> try:
+    ...     smooth.fit(X, np.sin(5 * X[:, 0]))
+    ... except PoorFitWarning as warning:
+    ...     print(str(warning).split(" (")[0])
+    the RBF network misses its own fitting rows by 0.9...
+    >>> warnings.resetwarnings()
+    """
+
+
+class ExtrapolationWarning(UserWarning):
+    """A forecast left the range of its training data: the column's scaled width, or
+    too many of the stencil states the rollout visited.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from skgranular.exceptions import ExtrapolationWarning
+    >>> warnings.simplefilter("error", ExtrapolationWarning)   # make extrapolation fatal
+    >>> warnings.resetwarnings()
+    """
+
+
+class ShortReferenceWarning(UserWarning):
+    """A reference ends before the forecast it scores, and is not known to be at rest:
+    its last profile stands for the later times.
+
+    Examples
+    --------
+    >>> from skgranular.exceptions import ShortReferenceWarning
+    >>> issubclass(ShortReferenceWarning, UserWarning)
+    True
+    """

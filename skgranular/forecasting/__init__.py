@@ -1,0 +1,19 @@
+"""Rolling a learned map out: the forecaster and everything it runs.
+
+- ``configurations.py``: what is learned from and forecast (validation, solving);
+- ``guards.py`` and ``rollout.py``: the checks and the rollout loop (the controller);
+- ``forecaster.py``: :class:`~skgranular.CollapseForecaster`, the thin estimator;
+- ``extrapolation.py``: the training range and the warning for leaving it;
+- ``search.py``: the refit rule for searches with failed candidates;
+- ``ensemble.py``, ``ensemble_forecast.py``: members, bands and their quantities;
+- ``persistence.py``: model files (:func:`save_model`, :func:`load_model`).
+
+A new guard is a function passed as ``CollapseForecaster(extra_guards=[...])``, or one
+beside the built-in ones in ``guards.py``.
+"""
+
+from skgranular.forecasting.ensemble import CollapseEnsemble
+from skgranular.forecasting.ensemble_forecast import EnsembleForecast
+from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
+
+__all__ = ["CollapseEnsemble", "CollapseForecaster", "EnsembleForecast", "rbf_pipeline"]

@@ -1,0 +1,340 @@
+"""CollapseEnsemble: forecasters fitted on independent centre draws, their spread a band.
+
+Each member is a clone of one :class:`~skgranular.CollapseForecaster` whose
+``random_state`` parameters (which draw the RBF centres from the training rows) get
+integers of their own, optionally fitted on a bootstrap resample of the training
+configurations.  A forecast of the ensemble is an :class:`EnsembleForecast`: the
+members' trajectories on one grid, the pointwise mean and quantiles of ``h(x, t)``,
+and the spread of the engineering quantities of :mod:`skgranular.core.quantities`.
+"""
+
+from __future__ import annotations
+
+import numbers
+import warnings
+
+import numpy as np
+from joblib import Parallel, delayed
+from sklearn.base import BaseEstimator, clone
+from sklearn.metrics import r2_score
+from sklearn.utils import check_random_state, resample
+from sklearn.utils.validation import check_is_fitted
+
+from skgranular._validation import check_choice
+from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import RolloutError, RolloutWarning
+from skgranular.forecasting.configurations import (
+    check_configurations,
+    configuration_label,
+    solve_configurations,
+)
+from skgranular.forecasting.ensemble_forecast import EnsembleForecast
+from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
+from skgranular.forecasting.rollout import framework_of
+from skgranular.metrics import rollout_rmse, score_forecasts
+
+__all__ = ["CollapseEnsemble"]
+
+_SEED_MAX = np.iinfo(np.int32).max
+
+
+def _member_forecasts(member, configs):
+    """``member.predict`` flagging failures, with the warnings it raised (which would
+    stay in a joblib worker process) for the caller to raise."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecasts = member.predict(configs, on_failure="flag")
+    return forecasts, [(w.category, str(w.message)) for w in caught]
+
+
+class CollapseEnsemble(BaseEstimator):
+    """Forecasters fitted on independent random centres; their spread is the
+    uncertainty of a forecast.
+
+    ``fit`` solves the training configurations once and fits ``n_members`` clones of
+    ``forecaster`` on the trajectories, each with integers of its own for every
+    nested parameter whose name ends in ``random_state`` (so each draws its own RBF
+    centres) and, with ``bootstrap=True``, on its own resample of the
+    configurations.  ``predict`` rolls every member out and returns an
+    :class:`EnsembleForecast` per configuration; ``score`` is minus the RMSE of eq. 18
+    of the members' mean, so :class:`~sklearn.model_selection.GridSearchCV` tunes the
+    members' parameters (``forecaster__pipeline__...``) as it is.
+
+    *Row mode*: as for the forecaster, ``fit(X, y)`` with targets fits the members on
+    site rows; ``predict`` is then the mean of their one-step predictions and
+    ``score`` its R^2 (so scikit-learn's conformance checks exercise the ensemble).
+
+    Parameters
+    ----------
+    forecaster : CollapseForecaster, default=None
+        The template of the members; ``None`` means ``CollapseForecaster()``.  A
+        template without ``random_state`` parameters gives identical members unless
+        ``bootstrap=True``.
+    n_members : int, default=10
+        Number of members.
+    bootstrap : bool, default=False
+        Fit each member on a resample, with replacement, of the training
+        configurations (of the rows in row mode).
+    random_state : int, RandomState instance or None, default=None
+        Draws the members' seeds and resamples.
+    n_jobs : int, default=None
+        Members fitted and rolled out in parallel through joblib.
+
+    Attributes
+    ----------
+    members_ : list of CollapseForecaster
+        The fitted members.  Their ``t_end`` is the ensemble's ``t_end_``, so their
+        forecasts share one time grid whatever a resample holds.
+    member_seeds_ : list of dict
+        ``{parameter name: integer}`` of each member's ``random_state`` parameters,
+        all distinct.
+    bootstrap_indices_ : list of ndarray or None
+        Indices of each member's training configurations (``bootstrap=True``
+        outside row mode).
+    fit_mode_ : {"configurations", "rows"}
+    t_end_ : float or None
+        End time of the rollouts (None in row mode).
+    training_trajectories_ : list of CollapseTrajectory
+        The solved training configurations, shared by the members.
+    n_features_in_ : int
+
+    Examples
+    --------
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from sklearn.preprocessing import StandardScaler
+    >>> from skgranular import (CollapseEnsemble, CollapseForecaster,
+    ...                         EulerianStencilTransformer, MultiquadricRBFRegressor)
+    >>> pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02), StandardScaler(),
+    ...     MultiquadricRBFRegressor(epsilon=10, n_centers=300, alpha=1e-3, random_state=0))
+    >>> member = CollapseForecaster(pipe, solver_dx=0.02, t_end=1.0)
+    >>> ensemble = CollapseEnsemble(member, n_members=3, random_state=0).fit([0.5, 1.5])
+    >>> [forecast] = ensemble.predict([1.0])
+    >>> forecast.n_members, forecast.mean.shape == forecast.members[0].h.shape
+    (3, True)
+    >>> lower, upper = forecast.band(0.9)
+    >>> bool((lower <= upper).all()), bool(ensemble.score([1.0]) > -0.1)
+    (True, True)
+    """
+
+    def __init__(
+        self,
+        forecaster: CollapseForecaster | None = None,
+        *,
+        n_members: int = 10,
+        bootstrap: bool = False,
+        random_state=None,
+        n_jobs: int | None = None,
+    ) -> None:
+        self.forecaster = forecaster
+        self.n_members = n_members
+        self.bootstrap = bootstrap
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def _template(self) -> CollapseForecaster:
+        n = self.n_members
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+            raise ValueError(f"n_members must be a positive integer, got {n!r}.")
+        check_choice("bootstrap", self.bootstrap, (True, False))
+        template = CollapseForecaster() if self.forecaster is None else self.forecaster
+        if not isinstance(template, CollapseForecaster):
+            raise TypeError(
+                f"forecaster must be a CollapseForecaster, got {type(template).__name__}."
+            )
+        return template
+
+    def _draw_seeds(self, template):
+        """Distinct seeds of every member's ``random_state`` parameters, and a seed of
+        each member's resample (None without bootstrap), all from ``random_state``."""
+        rng = check_random_state(self.random_state)
+        names = sorted(k for k in template.get_params(deep=True) if k.endswith("random_state"))
+        seeds = rng.randint(_SEED_MAX, size=(self.n_members, len(names)))
+        while np.unique(seeds).size < seeds.size:  # a collision: about 1 in 1e7 for 20
+            seeds = rng.randint(_SEED_MAX, size=seeds.shape)
+        resamples = [None] * self.n_members
+        if self.bootstrap:
+            resamples = [int(r) for r in rng.randint(_SEED_MAX, size=self.n_members)]
+        return [dict(zip(names, map(int, row), strict=True)) for row in seeds], resamples
+
+    def fit(self, X, y=None) -> CollapseEnsemble:
+        """Fit the members.
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+            Configurations to learn from (aspect ratios are solved once, with the
+            template's ``solver_dx`` and ``memory``); with ``y``, site rows.
+        y : array-like of shape (n_rows, 2), default=None
+            Targets of site rows (row mode).
+
+        Returns
+        -------
+        self : CollapseEnsemble
+        """
+        template = self._template()
+        if y is not None:
+            seeds, resamples = self._draw_seeds(template)
+            data = [(X, y) if r is None else resample(X, y, random_state=r) for r in resamples]
+            samples = None
+            self.fit_mode_, self.t_end_, self.training_trajectories_ = "rows", None, []
+            members = [clone(template).set_params(**s) for s in seeds]
+        else:
+            pipe = rbf_pipeline() if template.pipeline is None else template.pipeline
+            framework = framework_of(pipe)
+            trajs = solve_configurations(
+                check_configurations(X),
+                dx=min(float(template.solver_dx), float(framework.dx)),
+                output_interval=float(framework.dt),
+                memory=template.memory,
+                n_jobs=self.n_jobs,
+            )
+            seeds, resamples = self._draw_seeds(template)
+            n = len(trajs)  # the indices resample() would draw
+            samples = [
+                None if r is None else check_random_state(r).randint(n, size=n) for r in resamples
+            ]
+            t_end = template.t_end  # None: as the forecaster reckons it, from all of them
+            if t_end is None:
+                t_end = max(t.t_rest if t.t_rest is not None else t.t[-1] for t in trajs)
+            self.fit_mode_, self.t_end_, self.training_trajectories_ = (
+                "configurations",
+                float(t_end),
+                trajs,
+            )
+            data = [(trajs if s is None else [trajs[i] for i in s], None) for s in samples]
+            members = [clone(template).set_params(t_end=self.t_end_, **s) for s in seeds]
+        self.members_ = Parallel(n_jobs=self.n_jobs)(
+            delayed(m.fit)(Xm, ym) for m, (Xm, ym) in zip(members, data, strict=True)
+        )
+        if y is None:  # members fitted in worker processes come back with copies: share one
+            for member, (subset, _) in zip(self.members_, data, strict=True):
+                member.training_trajectories_ = subset
+        self.member_seeds_ = seeds
+        self.bootstrap_indices_ = samples if self.bootstrap else None
+        self.n_features_in_ = self.members_[0].n_features_in_
+        if hasattr(self.members_[0], "feature_names_in_"):
+            self.feature_names_in_ = self.members_[0].feature_names_in_
+        return self
+
+    def _forecasts(self, configs: list) -> list:
+        """Per configuration, an EnsembleForecast, or when every member failed the
+        first member's flagged forecast; each failed member warned about."""
+        done = Parallel(n_jobs=self.n_jobs)(
+            delayed(_member_forecasts)(m, configs) for m in self.members_
+        )
+        for _, caught in done:  # the members' failures are reported below, by member
+            for category, message in caught:
+                if not issubclass(category, RolloutWarning):
+                    warnings.warn(message, category, stacklevel=3)
+        out = []
+        for k, config in enumerate(configs):
+            runs = [forecasts[k] for forecasts, _ in done]
+            status = [f.rollout_status for f in runs]
+            ok = [(m, f) for m, f in enumerate(runs) if status[m].ok]
+            failed = {m: s.cause for m, s in enumerate(status) if not s.ok}
+            for m, cause in failed.items():
+                warnings.warn(
+                    f"ensemble member {m} failed on configuration {k} "
+                    f"({configuration_label(config)}) at step "
+                    f"{status[m].failed_step}: {cause}; it is left "
+                    f"out of that forecast ({len(ok)} of {len(runs)} members remain).",
+                    RolloutWarning,
+                    stacklevel=3,
+                )
+            if ok:
+                out.append(EnsembleForecast([f for _, f in ok], [m for m, _ in ok], failed))
+            else:
+                out.append(runs[0])
+        return out
+
+    def predict(self, X):
+        """Roll every member out for each configuration.
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+
+        Returns
+        -------
+        list of EnsembleForecast, or ndarray of shape (n_rows, 2) in row mode
+            A member whose rollout failed is left out, with a :class:`RolloutWarning`
+            naming the member and the cause, and listed in the forecast's ``failed``.
+
+        Raises
+        ------
+        RolloutError
+            When every member failed on a configuration.
+        """
+        check_is_fitted(self, "members_")
+        if self.fit_mode_ == "rows":
+            return np.mean([m.predict(X) for m in self.members_], axis=0)
+        configs = check_configurations(X)
+        forecasts = self._forecasts(configs)
+        for k, f in enumerate(forecasts):
+            if isinstance(f, CollapseTrajectory):
+                raise RolloutError(
+                    f"every member of the ensemble failed on configuration {k} "
+                    f"({configuration_label(configs[k])}), the first with: "
+                    f"{f.rollout_status.cause}."
+                )
+        return forecasts
+
+    def _references(self, configs: list) -> list[CollapseTrajectory]:
+        first = self.members_[0]
+        framework = framework_of(first.pipeline_)
+        return solve_configurations(
+            configs,
+            dx=min(float(first.solver_dx), float(framework.dx)),
+            output_interval=float(framework.dt),
+            memory=first.memory,
+            n_jobs=self.n_jobs,
+        )
+
+    def forecast_with_reference(self, X) -> tuple[list, list]:
+        """:meth:`predict`, and the given trajectories or the bundled solver's
+        solutions of the aspect ratios (at the members' ``solver_dx``, outputs every
+        ``dt``) to compare with: ``(forecasts, references)``.
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory or of aspect ratios
+
+        Returns
+        -------
+        forecasts : list of EnsembleForecast
+        references : list of CollapseTrajectory
+        """
+        check_is_fitted(self, "members_")
+        configs = check_configurations(X)
+        return self.predict(configs), self._references(configs)
+
+    def score(self, X, y=None) -> float:
+        """Minus the RMSE/h0 of eq. 18 of the members' mean, averaged over X.
+
+        :func:`skgranular.metrics.rollout_rmse` of
+        :meth:`EnsembleForecast.mean_trajectory` against the solver (or the
+        trajectory given), through :func:`skgranular.metrics.score_forecasts` as
+        :meth:`CollapseForecaster.score <skgranular.CollapseForecaster.score>` does:
+        a configuration on which every member failed is charged
+        ``FAILED_ROLLOUT_ERROR``, so scores stay finite.  In row mode, the R^2 of the
+        mean one-step prediction.
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        y : array-like, default=None
+            Targets of site rows (row mode).
+
+        Returns
+        -------
+        float
+        """
+        check_is_fitted(self, "members_")
+        if self.fit_mode_ == "rows":
+            return float(r2_score(y, self.predict(X)))
+        configs = check_configurations(X)
+        forecasts = [
+            f.mean_trajectory() if isinstance(f, EnsembleForecast) else f
+            for f in self._forecasts(configs)
+        ]
+        return score_forecasts(rollout_rmse, forecasts, self._references(configs))

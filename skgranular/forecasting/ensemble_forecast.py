@@ -1,0 +1,209 @@
+"""The forecast of an ensemble: members on one grid, their mean, bands and quantities.
+
+An :class:`EnsembleForecast` is what :meth:`skgranular.CollapseEnsemble.predict` returns
+for one configuration; it can also be made from any forecasts that share a grid.
+"""
+
+from __future__ import annotations
+
+import numbers
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from skgranular.core.base import RolloutStatus
+from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
+from skgranular.core.quantities import (
+    FRONT_THRESHOLD,
+    REST_TOLERANCE,
+    deposit_mass,
+    final_wall_height,
+    normalised_runout,
+    runout_distance,
+    stopping_time,
+)
+from skgranular.core.trajectory import CollapseTrajectory
+
+__all__ = ["QUANTITIES", "EnsembleForecast"]
+
+#: The quantities :meth:`EnsembleForecast.quantity` knows by name.
+QUANTITIES = {
+    f.__name__: f
+    for f in (runout_distance, normalised_runout, stopping_time, final_wall_height, deposit_mass)
+}
+
+
+def _check_level(level) -> float:
+    if isinstance(level, bool) or not isinstance(level, numbers.Real) or not 0 < level < 1:
+        raise ValueError(f"level must be a number strictly between 0 and 1, got {level!r}.")
+    return float(level)
+
+
+def _grid(traj: CollapseTrajectory) -> str:
+    return f"{traj.x.size} points of dx={traj.dx:.6g}, {traj.n_times} times to t={traj.t[-1]:.6g}"
+
+
+@dataclass(eq=False)
+class EnsembleForecast:
+    """The forecasts of an ensemble's members for one configuration.
+
+    Parameters
+    ----------
+    members : list of CollapseTrajectory
+        The members' forecasts that ran, all on one grid (the same ``x`` and ``t``;
+        a ``ValueError`` says which member differs).
+    member_ids : list of int, optional
+        Their positions in :attr:`CollapseEnsemble.members_` (``0, 1, ...`` by default).
+    failed : dict, optional
+        ``{member id: cause}`` of the members whose rollout failed, left out.
+
+    Attributes
+    ----------
+    t, x : ndarray
+        The members' output times and points.
+    heights : ndarray of shape (n_members, n_times, n_points)
+        The members' ``h``.
+    mean : ndarray of shape (n_times, n_points)
+        The pointwise mean of ``h``.
+
+    Notes
+    -----
+    :meth:`band` is pointwise: at each ``(x, t)`` it takes the quantiles
+    ``(1 - level) / 2`` and ``(1 + level) / 2`` of the members' heights (numpy's
+    linear interpolation between ranks).  The mean lies inside the 90% band of up to
+    20 members; in a larger ensemble one outlying member can pull it out.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import CollapseTrajectory, EnsembleForecast
+    >>> x = np.array([0.25, 0.75])
+    >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+    ...                               u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+    >>> forecast = EnsembleForecast(members)
+    >>> forecast.mean[1].tolist()
+    [0.5, 0.2]
+    >>> lower, upper = forecast.band(0.5)   # quantiles 0.25 and 0.75
+    >>> lower[1].round(3).tolist(), upper[1].round(3).tolist()
+    ([0.5, 0.15], [0.5, 0.25])
+    """
+
+    members: list
+    member_ids: list | None = None
+    failed: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.members = list(self.members)
+        if not self.members:
+            raise ValueError("members must hold at least one forecast, got none.")
+        for k, m in enumerate(self.members):
+            if not isinstance(m, CollapseTrajectory):
+                raise TypeError(f"members[{k}] must be a CollapseTrajectory, got {type(m)}.")
+        self.member_ids = list(
+            range(len(self.members)) if self.member_ids is None else self.member_ids
+        )
+        if len(self.member_ids) != len(self.members):
+            raise ValueError(
+                f"member_ids must have one entry per member ({len(self.members)}), "
+                f"got {len(self.member_ids)}."
+            )
+        first = self.members[0]
+        for k, m in zip(self.member_ids[1:], self.members[1:], strict=True):
+            same_t = m.t.shape == first.t.shape and np.allclose(m.t, first.t, rtol=0, atol=1e-9)
+            same_x = m.x.shape == first.x.shape and np.allclose(m.x, first.x, rtol=0, atol=1e-9)
+            if not (same_t and same_x):
+                raise ValueError(
+                    f"the members' forecasts must share one grid: member {self.member_ids[0]} "
+                    f"has {_grid(first)}, member {k} has {_grid(m)}; give every member the "
+                    "same framework dx and dt and the same t_end."
+                )
+        self.t, self.x = first.t, first.x
+        self.heights = np.stack([m.h for m in self.members])
+        self.mean = self.heights.mean(axis=0)
+
+    @property
+    def n_members(self) -> int:
+        """Number of members that ran."""
+        return len(self.members)
+
+    def quantile(self, q) -> np.ndarray:
+        """Pointwise quantile(s) ``q`` (in [0, 1]) of the members' ``h``: an array of
+        shape (n_times, n_points), or (len(q), n_times, n_points) for a sequence."""
+        try:
+            qs = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            qs = np.array(np.nan)
+        if qs.ndim > 1 or not np.all((qs >= 0) & (qs <= 1)):
+            raise ValueError(f"q must be a number or numbers in [0, 1], got {q!r}.")
+        return np.quantile(self.heights, qs, axis=0)
+
+    def band(self, level: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
+        """Pointwise band ``(lower, upper)`` of ``h(x, t)`` holding ``level`` of the
+        members: the quantiles ``(1 - level) / 2`` and ``(1 + level) / 2``."""
+        level = _check_level(level)
+        lower, upper = self.quantile([(1 - level) / 2, (1 + level) / 2])
+        return lower, upper
+
+    def quantity(self, name_or_callable: str | Callable) -> np.ndarray:
+        """One value per member: a name in ``QUANTITIES`` (``"runout_distance"``,
+        ``"stopping_time"``, ...) or ``f(trajectory) -> float``; None becomes NaN."""
+        func = name_or_callable
+        if not callable(func):
+            if not isinstance(func, str) or func not in QUANTITIES:
+                raise ValueError(
+                    f"name_or_callable must be a callable or one of {sorted(QUANTITIES)}, "
+                    f"got {name_or_callable!r}."
+                )
+            func = QUANTITIES[func]
+        values = [func(m) for m in self.members]
+        return np.array([np.nan if v is None else float(v) for v in values])
+
+    def quantity_band(
+        self, name_or_callable: str | Callable, level: float = 0.9
+    ) -> tuple[float, float]:
+        """Band ``(lower, upper)`` of a quantity (see :meth:`quantity`) holding
+        ``level`` of the members; members without a value (NaN) are left out."""
+        level = _check_level(level)
+        values = self.quantity(name_or_callable)
+        if np.isnan(values).all():
+            return float("nan"), float("nan")
+        lower, upper = np.nanquantile(values, [(1 - level) / 2, (1 + level) / 2])
+        return float(lower), float(upper)
+
+    def runout_distances(self, threshold: float = FRONT_THRESHOLD) -> np.ndarray:
+        """:func:`~skgranular.core.quantities.runout_distance` of every member."""
+        return self.quantity(lambda m: runout_distance(m, threshold))
+
+    def stopping_times(
+        self, tolerance: float = REST_TOLERANCE, threshold: float = FRONT_THRESHOLD
+    ) -> np.ndarray:
+        """:func:`~skgranular.core.quantities.stopping_time` of every member (NaN: not at rest)."""
+        return self.quantity(lambda m: stopping_time(m, tolerance, threshold))
+
+    def final_wall_heights(self) -> np.ndarray:
+        """:func:`~skgranular.core.quantities.final_wall_height` of every member."""
+        return self.quantity(final_wall_height)
+
+    def mean_trajectory(self) -> CollapseTrajectory:
+        """The pointwise mean of ``h`` and ``u`` as a :class:`CollapseTrajectory`, for
+        the plots, metrics and quantities that take one."""
+        first = self.members[0]
+        keep = ("framework", "dx", "dt", PHYSICAL_KEY)
+        settings = {k: first.settings[k] for k in keep if k in first.settings}
+        settings.update(source="CollapseEnsemble", n_members=self.n_members)
+        settings.update(RolloutStatus().settings())
+        # from the first held time of any member on, the mean is partly held, not predicted
+        held = [m.settings.get("held_from") for m in self.members]
+        held = [float(t) for t in held if isinstance(t, numbers.Real) and not isinstance(t, bool)]
+        settings["held_from"] = min(held) if held else None
+        u = np.mean([m.u for m in self.members], axis=0)
+        return CollapseTrajectory(
+            t=self.t,
+            x=self.x,
+            h=self.mean,
+            u=u,
+            column_width=first.column_width,
+            aspect_ratio=first.aspect_ratio,
+            settings=settings,
+        )

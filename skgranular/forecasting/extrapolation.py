@@ -1,0 +1,162 @@
+"""Know when a forecast is guessing: the range a forecaster was trained on.
+
+A learned one-step map is trustworthy near the states it was fitted on and nowhere
+else.  :class:`TrainingRange` records two things at fit time and checks forecasts
+against them:
+
+* the *configurations*: the scaled widths ``L`` of the training columns (a physical
+  column or an aspect ratio enters the model only through ``L``); a forecast of a
+  column outside ``[min L, max L]`` is an extrapolation in the configuration;
+* the *stencil states*: a random sample of the training site rows, in the
+  regressor's input space (after the pipeline's scalers).  A visited state is *novel*
+  when its distance to the nearest sampled training state exceeds the 99th percentile
+  of the same distance for held-out training states; a forecast in which more than
+  ``share`` of the visited states are novel has left the data.
+
+Either finding is an :class:`ExtrapolationWarning` naming the range, raised by
+:meth:`CollapseForecaster.predict <skgranular.CollapseForecaster.predict>`.
+
+By construction about 1 % of training-like states count as novel; rollouts drift a
+little off the training states even inside the range, so the default ``share`` of
+0.1 sits above what forecasts inside the training range show (measured by
+``python benchmarks/extrapolation.py``, quoted in the user guide).
+
+Examples
+--------
+>>> import numpy as np
+>>> from skgranular.forecasting.extrapolation import TrainingRange
+>>> rng = np.random.default_rng(0)
+>>> known = TrainingRange.from_rows(np.array([0.33, 1.0]), rng.normal(size=(2000, 3)))
+>>> known.configuration_problem(0.5) is None
+True
+>>> print(known.configuration_problem(0.2))
+its scaled width L = 0.2 is outside the training range L in [0.33, 1] (A in [0.501, 1.52])
+>>> bool(known.novel_share(rng.normal(size=(1000, 3))) < 0.05)   # like the training states
+True
+>>> known.novel_share(rng.normal(size=(1000, 3)) + 5)   # far from all of them
+1.0
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from skgranular.core.scaling import aspect_ratio_from_width
+from skgranular.exceptions import ExtrapolationWarning  # noqa: F401 (its skgranular 0.1 path)
+
+__all__ = ["TrainingRange"]
+
+#: Training states kept as the reference of novelty, and held out to set its threshold.
+REFERENCE_ROWS = 4000
+#: Visited states checked per forecast (a random sample when there are more).
+CHECKED_ROWS = 20_000
+#: Quantile of the held-out training states' distances that sets the novelty threshold.
+NOVELTY_QUANTILE = 0.99
+
+
+class TrainingRange:
+    """What a forecaster was trained on: column widths and a sample of stencil states.
+
+    Build it with :meth:`from_rows`.
+
+    Attributes
+    ----------
+    widths : ndarray
+        Scaled widths ``L`` of the training columns.
+    reference : ndarray of shape (n_reference, n_features)
+        Sampled training states, in the regressor's input space.
+    threshold : float
+        Distance beyond which a state counts as novel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.forecasting.extrapolation import TrainingRange
+    >>> known = TrainingRange.from_rows(np.array([0.5, 1.0]), np.zeros((100, 2)))
+    >>> known.configuration_problem(0.75) is None, known.novel_share(np.ones((10, 2)))
+    (True, 1.0)
+    """
+
+    def __init__(self, widths: np.ndarray, reference: np.ndarray, threshold: float) -> None:
+        self.widths = np.asarray(widths, dtype=float)
+        self.reference = np.asarray(reference, dtype=float)
+        self.threshold = float(threshold)
+        self._tree = None
+
+    @classmethod
+    def from_rows(
+        cls, widths: np.ndarray, states: np.ndarray, random_state: int = 0
+    ) -> TrainingRange:
+        """Record the widths and sample the states (rows in the regressor's input space).
+
+        Half of a random sample of at most ``2 * REFERENCE_ROWS`` states is kept as the
+        reference, the other half sets the threshold: the 99th percentile of its
+        distances to the reference.
+        """
+        states = np.asarray(states, dtype=float)
+        rng = np.random.default_rng(random_state)
+        order = rng.permutation(states.shape[0])[: 2 * REFERENCE_ROWS]
+        half = max(1, order.size // 2)
+        reference, held_out = states[order[:half]], states[order[half:]]
+        if held_out.shape[0] == 0:
+            return cls(widths, reference, 0.0)
+        distances = cKDTree(reference).query(held_out)[0]
+        return cls(widths, reference, float(np.quantile(distances, NOVELTY_QUANTILE)))
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_tree"] = None  # rebuilt on demand: a model file keeps only the sample
+        return state
+
+    def configuration_problem(self, column_width: float) -> str | None:
+        """Why a column of this scaled width is outside the training range, or None."""
+        lo, hi = float(self.widths.min()), float(self.widths.max())
+        if lo <= column_width <= hi:
+            return None
+        a_lo, a_hi = aspect_ratio_from_width(hi), aspect_ratio_from_width(lo)
+        return (
+            f"its scaled width L = {column_width:.3g} is outside the training range "
+            f"L in [{lo:.3g}, {hi:.3g}] (A in [{a_lo:.3g}, {a_hi:.3g}])"
+        )
+
+    def novel_share(self, states: np.ndarray, random_state: int = 0) -> float:
+        """Share of ``states`` (rows in the regressor's input space) farther from every
+        sampled training state than the threshold."""
+        states = np.asarray(states, dtype=float)
+        if states.shape[0] == 0:
+            return 0.0
+        if states.shape[0] > CHECKED_ROWS:
+            pick = np.random.default_rng(random_state).choice(states.shape[0], CHECKED_ROWS)
+            states = states[pick]
+        if self._tree is None:
+            self._tree = cKDTree(self.reference)
+        distances = self._tree.query(states)[0]
+        return float(np.mean(distances > self.threshold))
+
+
+def training_range(pipe, trajectories, rows: np.ndarray) -> TrainingRange:
+    """The range of a pipeline fitted on ``rows`` collected from ``trajectories``."""
+    states = pipe[:-1].transform(rows)
+    return TrainingRange.from_rows(np.array([t.column_width for t in trajectories]), states)
+
+
+def extrapolation_messages(
+    known: TrainingRange, pipe, framework, column_width: float, label: str, forecast, share: float
+) -> list[str]:
+    """Messages of the :class:`ExtrapolationWarning` a forecast deserves, if any."""
+    messages = []
+    problem = known.configuration_problem(column_width)
+    if problem is not None:
+        messages.append(f"forecast of {label} extrapolates: {problem}.")
+    visited = framework.visited_rows(forecast)
+    if visited.shape[0]:
+        novel = known.novel_share(pipe[:-1].transform(visited))
+        if novel > share:
+            messages.append(
+                f"forecast of {label} left the training data: {novel:.0%} of the stencil "
+                f"states it visited are farther from every training state than "
+                f"{NOVELTY_QUANTILE:.0%} of the training states are (extrapolation_share="
+                f"{share:g})."
+            )
+    return messages

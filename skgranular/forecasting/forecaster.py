@@ -1,0 +1,508 @@
+"""CollapseForecaster: a fitted one-step pipeline, rolled out with guards (paper Fig. 2).
+
+The estimator is thin: parameters, ``fit``, ``predict`` and ``score``.  The rollout
+loop is :func:`skgranular.forecasting.rollout.roll_out`, the guards are in
+:mod:`skgranular.forecasting.guards`, the errors in :mod:`skgranular.metrics`, and
+configurations are validated and solved by :mod:`skgranular.forecasting.configurations`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+
+from joblib import Parallel, delayed
+from sklearn.base import BaseEstimator, clone
+from sklearn.exceptions import NotFittedError
+from sklearn.metrics import r2_score
+from sklearn.pipeline import Pipeline, make_pipeline
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted
+
+from skgranular._validation import check_choice, check_params, check_real
+from skgranular.core.defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
+from skgranular.core.physical import PhysicalColumn
+from skgranular.core.scaling import column_width_from_aspect_ratio
+from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import ExtrapolationWarning, RolloutWarning
+from skgranular.forecasting.configurations import (
+    check_configurations,
+    configuration_label,
+    solve_configurations,
+)
+from skgranular.forecasting.extrapolation import extrapolation_messages, training_range
+from skgranular.forecasting.guards import DEFAULT_GUARDS, GuardLimits
+from skgranular.forecasting.rollout import framework_of, roll_out
+from skgranular.learning.frameworks import FRAMEWORKS
+from skgranular.learning.regressor import MultiquadricRBFRegressor
+from skgranular.metrics import rollout_rmse, score_forecasts
+from skgranular.solver._limits import check_resolved
+
+__all__ = ["CollapseForecaster", "rbf_pipeline"]
+
+_D = PIPELINE_DEFAULTS
+#: Parameters added since the first model format, with the defaults that model files
+#: written before them load with.
+_ADDED_PARAMETERS = {"extrapolation_share": 0.1}
+
+
+def rbf_pipeline(
+    framework: str = _D["framework"],
+    dx: float = _D["dx"],
+    dt: float = _D["dt"],
+    epsilon: float = _D["epsilon"],
+    n_centers: int = _D["n_centers"],
+    alpha: float = _D["alpha"],
+    framework_params: dict | None = None,
+) -> Pipeline:
+    """``framework -> StandardScaler -> MultiquadricRBFRegressor(random_state=0)``.
+
+    The defaults (:data:`skgranular.core.defaults.PIPELINE_DEFAULTS`) are the paper's
+    setup with epsilon and alpha from this project's grid search.
+
+    Parameters
+    ----------
+    framework : str, default="eulerian"
+        A name in :data:`skgranular.learning.frameworks.FRAMEWORKS`.
+    dx, dt : float, default=0.01, 0.005
+        The framework's spacing and time step.
+    epsilon, n_centers, alpha
+        The regressor's shape parameter, number of centres and ridge term.
+    framework_params : dict, optional
+        Further parameters of the framework, e.g. ``{"radius": 3}``.
+
+    Returns
+    -------
+    Pipeline
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.forecaster import rbf_pipeline
+    >>> [name for name, _ in rbf_pipeline("lagrangian").steps]
+    ['lagrangianstenciltransformer', 'standardscaler', 'multiquadricrbfregressor']
+    """
+    check_choice("framework", framework, tuple(FRAMEWORKS))
+    return make_pipeline(
+        FRAMEWORKS[framework](dx=dx, dt=dt, **(framework_params or {})),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n_centers, alpha=alpha, random_state=0),
+    )
+
+
+def _roll_out_reporting(pipe, config, *, known=None, share=None, **kwargs):
+    """:func:`roll_out`, returning the messages of its RolloutWarnings and of the
+    ExtrapolationWarnings it deserves (when the training range is ``known``)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RolloutWarning)
+        forecast = roll_out(pipe, config, **kwargs)
+    messages = [(str(w.message), RolloutWarning) for w in caught
+                if issubclass(w.category, RolloutWarning)]  # fmt: skip
+    for w in caught:  # anything else is raised again as it was
+        if not issubclass(w.category, RolloutWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    if known is not None and share is not None:
+        label = configuration_label(config)
+        found = extrapolation_messages(
+            known, pipe, framework_of(pipe), forecast.column_width, label, forecast, share
+        )
+        messages += [(message, ExtrapolationWarning) for message in found]
+    return forecast, messages
+
+
+def _refuse_configurations(X) -> None:
+    """Row mode takes site rows: a trajectory or a physical column is not one."""
+    items = X if isinstance(X, (list, tuple)) else [X]
+    if any(isinstance(item, (CollapseTrajectory, PhysicalColumn)) for item in items):
+        raise TypeError(
+            "this CollapseForecaster was fitted in row mode (fit(X, y) on site rows), so it "
+            "predicts and scores site rows, not configurations; fit it on configurations "
+            "(fit(X) without y) to forecast collapses."
+        )
+
+
+class CollapseForecaster(BaseEstimator):
+    """Forecast granular column collapses with a learned one-step map.
+
+    ``fit`` takes *configurations* (trajectories, or aspect ratios or
+    :class:`~skgranular.PhysicalColumn` columns in metres, which the bundled solver
+    simulates), collects their site rows at the framework's ``dx`` and ``dt``
+    and fits a clone of the pipeline; ``predict`` rolls the learned map out from
+    each new configuration's initial column; ``score`` is minus the RMSE of eq. 18,
+    so :class:`~sklearn.model_selection.GridSearchCV` tunes epsilon, the number of
+    centres, ``dx`` and ``dt`` as it is.
+
+    *Row mode*: given targets ``y``, ``fit(X, y)`` reads ``X`` as site rows (what
+    ``collect`` returns) and the forecaster is the pipeline itself: ``predict``
+    returns one-step predictions and ``score`` their R^2.  It exists so that
+    scikit-learn's conformance checks, which pass arrays with targets, exercise
+    the estimator, and it serves one-step evaluation.
+
+    Parameters
+    ----------
+    pipeline : Pipeline, default=None
+        First step a framework (:class:`EulerianStencilTransformer`,
+        :class:`LagrangianStencilTransformer` or any registered
+        :class:`~skgranular.learning.frameworks.StencilFramework`), last step a regressor
+        with two outputs.  ``None`` uses :func:`~skgranular.forecasting.forecaster.rbf_pipeline`:
+        Eulerian stencils at ``dx=0.01, dt=0.005``, a :class:`StandardScaler` and
+        ``MultiquadricRBFRegressor(epsilon=10, n_centers=10_000, alpha=1e-4,
+        random_state=0)``.  A pipeline that is already fitted can be used without
+        calling ``fit``.
+    t_end : float, default=None
+        End time of the rollouts.  ``None``: the time the training trajectories
+        came to rest (the last of them), or 2.0, the model's collapse time, for a
+        wrapped pipeline or in row mode.
+    solver_dx : float, default=0.005
+        Cell size of the bundled solver for configurations given as aspect
+        ratios (at most the framework's ``dx``).
+    memory : str, path or joblib.Memory, default=None
+        Cache the simulations there (``None``: no caching).  The cache holds
+        pickles, which run code when read: use a folder only you write to.
+    n_jobs : int, default=None
+        Simulations and rollouts of several configurations run in parallel
+        through joblib (``None`` means 1 unless in a ``parallel_config`` context).
+    on_failure : {"raise", "flag"}, default="raise"
+        What a failed rollout does: raise :class:`RolloutError`, or return the
+        trajectory up to the last good step, flagged in
+        ``rollout_status``, with a :class:`RolloutWarning`.
+    mass_tolerance : float, default=0.2
+        Largest relative mass drift a rollout may show.
+    negative_tolerance : float, default=0.05
+        Most negative predicted height accepted as regression noise (it is
+        set to zero); below it the rollout fails.
+    max_height : float, default=2.0
+        Largest height, relative to the initial maximum, before growth counts
+        as runaway.
+    max_speed : float, default=5.0
+        Largest speed before growth counts as runaway (the model's fastest
+        front moves at 2).
+    extra_guards : sequence of callables, default=None
+        Checks of your own, run after the built-in ones at every step: each takes
+        a :class:`skgranular.forecasting.guards.RolloutStep` and returns the cause of a
+        failure as a string, or None.
+    hold_after_rest : bool, default=True
+        A rollout asked to run past ``rest_time_`` (the latest time at which the
+        training trajectories came to rest) holds its deposit at rest from then on
+        instead of predicting states the model never saw; the trajectory's
+        ``settings["held_from"]`` says from when.
+    extrapolation_share : float or None, default=0.1
+        Warn (:class:`~skgranular.exceptions.ExtrapolationWarning`) when a forecast
+        leaves the training range: always when the column's scaled width is outside the
+        training columns', and when more than this share of the stencil states the
+        rollout visited are novel (see :mod:`skgranular.forecasting.extrapolation`).  ``None``
+        checks nothing.
+
+    Attributes
+    ----------
+    pipeline_ : Pipeline
+        The fitted pipeline.
+    fit_mode_ : {"configurations", "rows"}
+        What ``fit`` was given.
+    t_end_ : float
+        End time of rollouts.
+    rest_time_ : float or None
+        The latest time at which a training trajectory came to rest; None when one
+        of them did not, in row mode, or for a wrapped pipeline.
+    training_trajectories_ : list of CollapseTrajectory
+        The trajectories learned from (configurations mode).
+    n_training_rows_ : int
+        Number of site rows collected.
+    n_features_in_ : int
+        Width of the site rows.
+    training_range_ : TrainingRange or None
+        The training columns' widths and a sample of their stencil states
+        (configurations mode), against which forecasts are checked.
+
+    See Also
+    --------
+    skgranular.forecasting.rollout.roll_out : the rollout loop.
+    skgranular.metrics.rmse_scorer : the same score as ``score``, for ``scoring=``.
+
+    Examples
+    --------
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from sklearn.preprocessing import StandardScaler
+    >>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,
+    ...                         MultiquadricRBFRegressor)
+    >>> pipe = make_pipeline(
+    ...     EulerianStencilTransformer(dx=0.04, dt=0.01), StandardScaler(),
+    ...     MultiquadricRBFRegressor(epsilon=100, n_centers=1000, alpha=1e-4, random_state=0))
+    >>> forecaster = CollapseForecaster(pipe, solver_dx=0.01).fit([0.5, 1.5])
+    >>> [forecast] = forecaster.predict([1.0])
+    >>> bool(abs(forecast.t[-1] - forecaster.t_end_) < 0.01)
+    True
+    >>> bool(forecaster.score([1.0]) > -0.05)   # minus the RMSE of eq. 18
+    True
+    """
+
+    def __init__(
+        self,
+        pipeline: Pipeline | None = None,
+        *,
+        t_end: float | None = None,
+        solver_dx: float = 0.005,
+        memory=None,
+        n_jobs: int | None = None,
+        on_failure: str = "raise",
+        mass_tolerance: float = 0.2,
+        negative_tolerance: float = 0.05,
+        max_height: float = 2.0,
+        max_speed: float = 5.0,
+        extra_guards: Sequence[Callable] | None = None,
+        hold_after_rest: bool = True,
+        extrapolation_share: float | None = 0.1,
+    ) -> None:
+        self.pipeline = pipeline
+        self.t_end = t_end
+        self.solver_dx = solver_dx
+        self.memory = memory
+        self.n_jobs = n_jobs
+        self.on_failure = on_failure
+        self.mass_tolerance = mass_tolerance
+        self.negative_tolerance = negative_tolerance
+        self.max_height = max_height
+        self.max_speed = max_speed
+        self.extra_guards = extra_guards
+        self.hold_after_rest = hold_after_rest
+        self.extrapolation_share = extrapolation_share
+
+    def __setstate__(self, state: dict) -> None:
+        # a model file written before a parameter existed loads with its default, so
+        # get_params, clone and predict work on it (it predicts as it did)
+        for name, default in _ADDED_PARAMETERS.items():
+            state.setdefault(name, default)
+        super().__setstate__(state)
+
+    def _check_params(self) -> None:
+        check_choice("on_failure", self.on_failure, ("raise", "flag"))
+        check_params(
+            self, ("solver_dx", "mass_tolerance", "negative_tolerance", "max_height", "max_speed")
+        )
+        if self.t_end is not None:
+            check_real(self.t_end, "t_end")
+        check_choice("hold_after_rest", self.hold_after_rest, (True, False))
+        if self.extrapolation_share is not None:
+            check_real(self.extrapolation_share, "extrapolation_share", include_min=True)
+            if self.extrapolation_share > 1.0:
+                raise ValueError(
+                    "extrapolation_share must be in [0, 1] or None, got "
+                    f"{self.extrapolation_share!r}."
+                )
+        for k, guard in enumerate(self.extra_guards or ()):
+            if not callable(guard):
+                raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
+
+    def _template(self) -> Pipeline:
+        pipe = rbf_pipeline() if self.pipeline is None else self.pipeline
+        if not isinstance(pipe, Pipeline):
+            raise TypeError(f"pipeline must be a sklearn Pipeline, got {type(pipe).__name__}.")
+        framework_of(pipe)
+        return pipe
+
+    def _references(self, configs: list, pipe: Pipeline) -> list[CollapseTrajectory]:
+        framework = framework_of(pipe)
+        dx = min(float(self.solver_dx), float(framework.dx))
+        for config in configs:
+            if isinstance(config, CollapseTrajectory):
+                continue
+            # named as the user set it: the solver itself would name its own dx
+            width = (
+                config.column_width
+                if isinstance(config, PhysicalColumn)
+                else column_width_from_aspect_ratio(config)
+            )
+            check_resolved(
+                width,
+                dx,
+                name="solver_dx",
+                value=self.solver_dx,
+                what=f"{configuration_label(config)} (scaled width {width:g})",
+                where=f" in the reference solver, which runs at min(solver_dx, the "
+                f"framework's dx) = {dx:g}",
+            )
+        return solve_configurations(
+            configs,
+            dx=dx,
+            output_interval=float(framework.dt),
+            memory=self.memory,
+            n_jobs=self.n_jobs,
+        )
+
+    def fit(self, X, y=None) -> CollapseForecaster:
+        """Learn the one-step map.
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            Configurations to learn from; aspect ratios are simulated with the
+            bundled solver.  With ``y`` (row mode), site rows as made by ``collect``.
+        y : array-like of shape (n_rows, 2), default=None
+            Targets of site rows; ``None`` when X holds configurations.
+
+        Returns
+        -------
+        self : CollapseForecaster
+        """
+        self._check_params()
+        pipe = clone(self._template())
+        if y is not None:
+            pipe.fit(X, y)
+            self.fit_mode_ = "rows"
+            self.training_trajectories_ = []
+            self.n_training_rows_ = len(y)
+            self.t_end_ = float(self.t_end) if self.t_end is not None else COLLAPSE_TIME
+            self.rest_time_ = None
+            self.training_range_ = None
+        else:
+            trajs = self._references(check_configurations(X), pipe)
+            rows, targets, _ = framework_of(pipe).collect(trajs)
+            pipe.fit(rows, targets)
+            self.fit_mode_ = "configurations"
+            self.training_trajectories_ = trajs
+            self.n_training_rows_ = int(rows.shape[0])
+            self.training_range_ = training_range(pipe, trajs, rows)
+            rests = [t.t_rest for t in trajs]
+            self.rest_time_ = None if None in rests else float(max(rests))
+            if self.t_end is not None:
+                self.t_end_ = float(self.t_end)
+            else:
+                ends = [t.t_rest if t.t_rest is not None else t.t[-1] for t in trajs]
+                self.t_end_ = float(max(ends))
+        self.pipeline_ = pipe
+        self.n_features_in_ = pipe.n_features_in_
+        if hasattr(pipe, "feature_names_in_"):
+            self.feature_names_in_ = pipe.feature_names_in_
+        return self
+
+    def _fitted(self) -> tuple[Pipeline, float]:
+        if hasattr(self, "pipeline_"):
+            return self.pipeline_, self.t_end_
+        pipe = self._template()
+        try:
+            check_is_fitted(pipe)
+        except NotFittedError:
+            raise NotFittedError(
+                "This CollapseForecaster instance is not fitted yet, and its pipeline is not "
+                "fitted either. Call 'fit' with appropriate arguments before using it."
+            ) from None
+        return pipe, float(self.t_end) if self.t_end is not None else COLLAPSE_TIME
+
+    def _row_mode(self) -> bool:
+        return getattr(self, "fit_mode_", "configurations") == "rows"
+
+    def predict(self, X, *, on_failure: str | None = None):
+        """Roll the learned map out for each configuration (paper Fig. 2).
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            Each rollout starts from the configuration's initial column sampled
+            at the framework's ``dx`` (a trajectory's first profile).  In row mode,
+            site rows.
+        on_failure : {"raise", "flag"}, optional
+            Overrides the forecaster's ``on_failure`` for this call.
+
+        Returns
+        -------
+        list of CollapseTrajectory, or ndarray of shape (n_rows, 2) in row mode
+            One forecast per configuration, on the framework's grid at every
+            ``dt`` up to ``t_end_``; ``rollout_status.cause`` is ``"ok"`` or
+            the cause of a failure.
+        """
+        self._check_params()
+        pipe, t_end = self._fitted()
+        if self._row_mode():
+            _refuse_configurations(X)
+            return pipe.predict(X)
+        configs = check_configurations(X)
+        on_failure = self.on_failure if on_failure is None else on_failure
+        check_choice("on_failure", on_failure, ("raise", "flag"))
+        limits = GuardLimits(
+            self.mass_tolerance, self.negative_tolerance, self.max_height, self.max_speed
+        )
+        guards = (*DEFAULT_GUARDS, *(self.extra_guards or ()))
+        rest_time = getattr(self, "rest_time_", None) if self.hold_after_rest else None
+        done = Parallel(n_jobs=self.n_jobs)(
+            delayed(_roll_out_reporting)(
+                pipe,
+                c,
+                t_end=t_end,
+                limits=limits,
+                guards=guards,
+                on_failure=on_failure,
+                index=k,
+                rest_time=rest_time,
+                known=getattr(self, "training_range_", None),
+                share=self.extrapolation_share,
+            )
+            for k, c in enumerate(configs)
+        )
+        # warnings raised in joblib's worker processes never reach this one: they travel
+        # back with the results and are raised here, so filters apply as with n_jobs=1
+        for _, messages in done:
+            for message, category in messages:
+                warnings.warn(message, category, stacklevel=2)
+        return [forecast for forecast, _ in done]
+
+    def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
+        """Forecasts of configurations and the trajectories to compare them with.
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+        on_failure : {"raise", "flag"}, optional
+            Overrides the forecaster's ``on_failure`` for this call.
+
+        Returns
+        -------
+        forecasts : list of CollapseTrajectory
+            As :meth:`predict` returns them.
+        references : list of CollapseTrajectory
+            The given trajectories, or the bundled solver's solutions of the aspect
+            ratios (at ``solver_dx``, outputs every ``dt``).
+
+        Examples
+        --------
+        >>> from sklearn.pipeline import make_pipeline
+        >>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,
+        ...                         MultiquadricRBFRegressor)
+        >>> pipe = make_pipeline(EulerianStencilTransformer(dx=0.04, dt=0.02),
+        ...     MultiquadricRBFRegressor(epsilon=30, n_centers=300, alpha=1e-2, random_state=0))
+        >>> f = CollapseForecaster(pipe, solver_dx=0.02, on_failure="flag").fit([0.5, 1.5])
+        >>> [forecast], [reference] = f.forecast_with_reference([0.5])
+        >>> forecast.aspect_ratio == reference.aspect_ratio == 0.5
+        True
+        """
+        pipe, _ = self._fitted()
+        configs = check_configurations(X)
+        return self.predict(configs, on_failure=on_failure), self._references(configs, pipe)
+
+    def score(self, X, y=None) -> float:
+        """Minus the RMSE of heights over the whole process (eq. 18), over h0.
+
+        Averaged over the configurations X, each compared with its solution by the
+        bundled solver (or with the trajectory given) by
+        :func:`skgranular.metrics.rollout_rmse`: every step after the first, the
+        points wet at some time in either trajectory, heights in units of the
+        initial column height.  Scoring never raises for a failed rollout: it warns
+        (:class:`RolloutWarning`, naming the configuration, step and cause) and
+        charges the failed configuration
+        :data:`~skgranular.metrics.FAILED_ROLLOUT_ERROR` (1000), so that a search
+        ranks failed candidates last with finite scores.  In row mode, the R^2 of
+        the one-step predictions.
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+        y : array-like, default=None
+            Targets of site rows (row mode); unused for configurations.
+
+        Returns
+        -------
+        float
+        """
+        pipe, _ = self._fitted()
+        if self._row_mode():
+            _refuse_configurations(X)
+            return float(r2_score(y, pipe.predict(X)))
+        return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))

@@ -1,0 +1,352 @@
+"""Model files: a fitted forecaster or ensemble written to disk and read back.
+
+Two formats, told apart by their content, whatever the file is called:
+
+- ``"npz"`` (the default): one ``.npz`` archive of plain arrays and a JSON record of the
+  object tree, read with ``allow_pickle=False``.  Loading one runs no code from the file:
+  it builds only the classes of an allow-list (skgranular's and scikit-learn's
+  estimators, skgranular's value types, and frameworks registered with
+  :func:`~skgranular.learning.frameworks.register_framework`), fills their attributes and nothing
+  more.
+  It holds every model skgranular fits; a model with parts it cannot hold (a guard
+  function in ``extra_guards``, an estimator from another library) is refused with the
+  path of the part, and can be written as a pickle instead.
+- ``"pickle"`` (by explicit choice only): joblib's pickle, which holds anything, and runs
+  the code it holds when loaded; :func:`load_model` reads one only with
+  ``allow_pickle=True``.  Model files written by skgranular 0.1 (``skgranular fit``) are
+  pickles.
+
+Every file records its format version and the versions of skgranular, scikit-learn and
+numpy that wrote it; a newer format is refused, an older skgranular's model warned of.
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+import json
+import os
+import re
+import sys
+import warnings
+import zipfile
+from dataclasses import fields, is_dataclass
+from typing import Any
+
+import joblib
+import numpy as np
+import sklearn
+from sklearn.base import BaseEstimator
+
+from skgranular._atomic import atomic_path
+from skgranular._version import __version__
+from skgranular.core.physical import PhysicalColumn
+from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.forecasting.extrapolation import TrainingRange
+from skgranular.learning.frameworks import FRAMEWORKS
+
+__all__ = ["FORMATS", "MODEL_FORMAT", "load_model", "save_model"]
+
+#: The formats :func:`save_model` writes.
+FORMATS = ("npz", "pickle")
+#: The version of the model file format this skgranular writes and reads up to.
+MODEL_FORMAT = 2
+#: The attribute under which a pickled model records its format (format 1, the pickles
+#: of ``skgranular fit``, and format 2 pickles).
+MODEL_RECORD = "_skgranular_model_file"
+#: The name of the JSON record in an ``"npz"`` model file.
+RECORD_NAME = "skgranular_model"
+#: skgranular's value types an ``"npz"`` model file may hold besides estimators.
+VALUE_TYPES = (CollapseTrajectory, PhysicalColumn, TrainingRange)
+#: The packages whose estimators an ``"npz"`` model file may hold.
+ESTIMATOR_PACKAGES = ("skgranular", "sklearn")
+
+
+def _version_key(version: str) -> tuple[int, ...]:
+    return tuple(int(n) for n in re.findall(r"\d+", str(version))[:3])
+
+
+def _class_path(cls: type) -> str:
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+class _Encoder:
+    """The object tree of a model as JSON-ready values, its arrays set apart."""
+
+    def __init__(self) -> None:
+        self.arrays: dict[str, np.ndarray] = {}
+
+    def encode(self, obj: Any, where: str) -> Any:
+        if obj is None or isinstance(obj, (bool, str)):
+            return obj
+        if isinstance(obj, int):
+            return obj
+        if isinstance(obj, float):
+            return obj if np.isfinite(obj) else {"__float__": repr(obj)}
+        if isinstance(obj, np.generic) and obj.dtype.kind in "biuf":
+            return {"__scalar__": obj.dtype.str, "value": self.encode(obj.item(), where)}
+        if isinstance(obj, np.ndarray):
+            if obj.dtype.kind not in "biuf":
+                raise TypeError(
+                    f"{where} is an array of dtype {obj.dtype}: the npz model format holds "
+                    "numeric arrays only; save_model(..., format='pickle') holds it."
+                )
+            key = f"a{len(self.arrays)}"
+            self.arrays[key] = obj
+            return {"__array__": key}
+        if isinstance(obj, (list, tuple)):
+            items = [self.encode(v, f"{where}[{i}]") for i, v in enumerate(obj)]
+            return items if isinstance(obj, list) else {"__tuple__": items}
+        if isinstance(obj, dict):
+            return {
+                "__dict__": [
+                    [self.encode(k, f"{where} key"), self.encode(v, f"{where}[{k!r}]")]
+                    for k, v in obj.items()
+                ]
+            }
+        cls = type(obj)
+        if _allowed(cls):
+            if is_dataclass(obj):
+                state = {f.name: getattr(obj, f.name) for f in fields(obj)}
+            else:  # what pickling would keep (a class may drop caches), less sklearn's tag
+                state = dict(obj.__getstate__())
+                state.pop("_sklearn_version", None)
+            return {
+                "__object__": _class_path(cls),
+                "state": {k: self.encode(v, f"{where}.{k}") for k, v in state.items()},
+            }
+        raise TypeError(
+            f"{where} is a {cls.__module__}.{cls.__qualname__}, which the npz model format "
+            "cannot hold (it holds numbers, strings, arrays, lists, dicts, skgranular's and "
+            "scikit-learn's estimators); save_model(..., format='pickle') holds it."
+        )
+
+
+def _allowed(cls: type) -> bool:
+    if cls in VALUE_TYPES or cls in FRAMEWORKS.values():  # a registered framework is trusted
+        return True
+    package = cls.__module__.split(".", 1)[0]
+    return package in ESTIMATOR_PACKAGES and issubclass(cls, BaseEstimator)
+
+
+def _resolve(path: str, where: str) -> type:
+    module, _, qualname = path.partition(":")
+    ours = module.split(".", 1)[0] in ESTIMATOR_PACKAGES
+    # a class of another package only from a module already imported: reading the file
+    # imports nothing new, and _allowed() takes it only if it is a registered framework
+    if not qualname or not (ours or module in sys.modules):
+        raise ValueError(
+            f"{where}: class {path!r} is not one the npz model format builds (a framework "
+            "of your own must be imported and registered before its model is loaded)."
+        )
+    try:
+        cls = getattr(importlib.import_module(module) if ours else sys.modules[module], qualname)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"{where}: class {path!r} cannot be found ({exc}).") from None
+    if not (isinstance(cls, type) and _allowed(cls)):
+        raise ValueError(f"{where}: {path!r} is not a class the npz model format builds.")
+    return cls
+
+
+def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, list):
+        return [_decode(v, arrays, where) for v in value]
+    if not isinstance(value, dict) or len(value) not in (1, 2):
+        raise ValueError(f"{where}: an entry of the model record is malformed.")
+    if "__array__" in value:
+        key = value["__array__"]
+        if key not in arrays:
+            raise ValueError(f"{where}: the model record names an array {key!r} it lacks.")
+        return arrays[key]
+    if "__float__" in value:
+        return float(value["__float__"])
+    if "__scalar__" in value:
+        return np.dtype(value["__scalar__"]).type(value["value"])
+    if "__tuple__" in value:
+        return tuple(_decode(v, arrays, where) for v in value["__tuple__"])
+    if "__dict__" in value:
+        return {_decode(k, arrays, where): _decode(v, arrays, where) for k, v in value["__dict__"]}
+    if "__object__" in value:
+        cls = _resolve(str(value["__object__"]), where)
+        state = {k: _decode(v, arrays, where) for k, v in value["state"].items()}
+        if is_dataclass(cls):  # a value type: its constructor checks what the file holds
+            try:
+                return cls(**state)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"{where}: a {cls.__name__} in the model: {exc}") from None
+        obj = cls.__new__(cls)  # no __init__, no __setstate__: the attributes, as saved
+        obj.__dict__.update(state)
+        return obj
+    raise ValueError(f"{where}: an entry of the model record is malformed.")
+
+
+def _header(format_version: int) -> dict[str, Any]:
+    return {
+        "format": "skgranular model",
+        "format_version": format_version,
+        "skgranular_version": __version__,
+        "sklearn_version": sklearn.__version__,
+        "numpy_version": np.__version__,
+        "python_version": ".".join(map(str, sys.version_info[:3])),
+    }
+
+
+def save_model(
+    model: Any, path: str | os.PathLike, *, format: str = "npz", overwrite: bool = False
+) -> None:
+    """Write a fitted model (a forecaster, an ensemble, any estimator) to one file.
+
+    The write is atomic: an interrupted save leaves the old file or the complete new one.
+
+    Parameters
+    ----------
+    model : estimator
+        What to write, typically a fitted :class:`~skgranular.CollapseForecaster` or
+        :class:`~skgranular.CollapseEnsemble`.
+    path : str or path-like
+        The file to write, exactly as named.
+    format : {"npz", "pickle"}, default="npz"
+        ``"npz"``: arrays and a JSON record, loaded without running code from the file;
+        ``"pickle"``: joblib's pickle, for models the npz format cannot hold (custom
+        guard functions, estimators of other libraries); loading one runs its code.
+    overwrite : bool, default=False
+        Whether to replace an existing file.
+
+    Raises
+    ------
+    TypeError
+        When ``format="npz"`` cannot hold a part of the model; the message names it.
+    FileExistsError
+        When ``path`` exists and ``overwrite`` is False.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from skgranular import CollapseForecaster, load_model, save_model
+    >>> from skgranular.forecasting.forecaster import rbf_pipeline
+    >>> pipe = rbf_pipeline("eulerian", dx=0.05, dt=0.025, epsilon=10, n_centers=50, alpha=1e-4)
+    >>> model = CollapseForecaster(pipe, t_end=0.5).fit([0.5, 1.0])
+    >>> path = os.path.join(tempfile.mkdtemp(), "model.npz")
+    >>> save_model(model, path)
+    >>> back = load_model(path)
+    >>> bool((back.predict([0.75])[0].h == model.predict([0.75])[0].h).all())
+    True
+    """
+    if format not in FORMATS:
+        raise ValueError(f"format must be one of {FORMATS}, got {format!r}.")
+    path = os.fsdecode(path)
+    if format == "pickle":
+        setattr(model, MODEL_RECORD, _header(MODEL_FORMAT))
+        try:
+            # the temporary file keeps the suffix, so joblib picks the same compression
+            with atomic_path(path, overwrite) as tmp:
+                joblib.dump(model, tmp)
+        finally:
+            delattr(model, MODEL_RECORD)
+        return
+    encoder = _Encoder()
+    tree = encoder.encode(model, "model")
+    record = {**_header(MODEL_FORMAT), "model": tree}
+    arrays = dict(encoder.arrays)
+    arrays[RECORD_NAME] = np.array(json.dumps(record))
+    with atomic_path(path, overwrite) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+
+
+def _check_record(path: str, record: Any) -> None:
+    if not isinstance(record, dict):
+        return  # a model dumped with joblib by hand carries no record
+    fmt, written_by = record.get("format_version"), str(record.get("skgranular_version"))
+    if not isinstance(fmt, int) or fmt > MODEL_FORMAT:
+        raise ValueError(
+            f"{path!r} was written by skgranular {written_by} in model format {fmt!r}; this "
+            f"skgranular ({__version__}) reads formats up to {MODEL_FORMAT}: upgrade "
+            "skgranular, or refit the model with this one."
+        )
+    if _version_key(written_by) < _version_key(__version__):
+        warnings.warn(
+            f"{path!r} was written by skgranular {written_by}, this is skgranular "
+            f"{__version__}; if its forecasts look wrong, refit it.",
+            UserWarning,
+            stacklevel=3,
+        )
+
+
+def is_pickle(path: str | os.PathLike) -> bool:
+    """Whether ``path`` is a model file in the pickle format (not an npz archive)."""
+    path = os.fsdecode(path)
+    return os.path.isfile(path) and not zipfile.is_zipfile(path)
+
+
+def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
+    """Read a model written by :func:`save_model` (or by ``skgranular fit``).
+
+    Parameters
+    ----------
+    path : str or path-like
+        The model file.
+    allow_pickle : bool, default=False
+        Whether to read a model file in the pickle format, which runs the code it holds:
+        only for files you trust.  Files in the npz format never run code.
+
+    Returns
+    -------
+    object
+        The model, as it was saved.
+
+    Raises
+    ------
+    ValueError
+        With one line naming the file: not a file, empty, not a model file, a pickle
+        without ``allow_pickle=True``, a record that names a class outside the
+        allow-list, a format newer than this skgranular reads.
+    """
+    path = os.fsdecode(path)
+    if not os.path.isfile(path):
+        raise ValueError(
+            f"model file {path!r} "
+            + ("is not a file." if os.path.exists(path) else "does not exist.")
+        )
+    if os.path.getsize(path) == 0:
+        raise ValueError(f"model file {path!r} is empty (0 bytes).")
+    if is_pickle(path):
+        if not allow_pickle:
+            raise ValueError(
+                f"model file {path!r} is a pickle, and loading a pickle runs the code it "
+                "holds: pass allow_pickle=True only if you trust the file (and save it again "
+                "with save_model, in the npz format)."
+            )
+        try:
+            model = joblib.load(path)
+        except Exception as exc:  # UnpicklingError, EOFError, KeyError, ImportError, ...
+            problem = " ".join(f"{type(exc).__name__}: {exc}".split())
+            raise ValueError(
+                f"{path!r} is not a model file written by skgranular (loading it failed "
+                f"with {problem[:200]})."
+            ) from None
+        record = getattr(model, MODEL_RECORD, None)
+        _check_record(path, record)
+        if record is not None:
+            with_record = getattr(model, "__dict__", {})
+            with_record.pop(MODEL_RECORD, None)
+        return model
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            arrays = {name: archive[name] for name in archive.files}
+    except Exception as exc:  # BadZipFile, ValueError (a pickled array), OSError, ...
+        problem = " ".join(f"{type(exc).__name__}: {exc}".split())
+        raise ValueError(
+            f"{path!r} is not a model file written by skgranular ({problem[:200]})."
+        ) from None
+    if RECORD_NAME not in arrays:
+        raise ValueError(f"{path!r} is not a skgranular model file (no {RECORD_NAME!r} record).")
+    try:
+        record = json.load(io.StringIO(str(arrays.pop(RECORD_NAME))))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path!r}: its model record is not JSON ({exc}).") from None
+    if not isinstance(record, dict) or record.get("format") != "skgranular model":
+        raise ValueError(f"{path!r} is not a skgranular model file (its record says otherwise).")
+    _check_record(path, record)
+    return _decode(record.get("model"), arrays, repr(path))

@@ -1,0 +1,283 @@
+"""The rollout controller: a learned one-step map applied step by step (paper Fig. 2).
+
+:func:`roll_out` owns the loop and the output frames: it starts a framework's state
+from a configuration, advances it with the fitted pipeline, runs the guards
+(:mod:`skgranular.forecasting.guards`) after every step, records the state on the output grid
+and returns a :class:`~skgranular.CollapseTrajectory`.  The estimator around it is
+:class:`~skgranular.CollapseForecaster`.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from sklearn.pipeline import Pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular.core.base import RolloutStatus
+from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
+from skgranular.core.physical import PhysicalColumn
+from skgranular.core.scaling import column_width_from_aspect_ratio
+from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import RolloutError, RolloutWarning
+from skgranular.forecasting.configurations import configuration_label
+from skgranular.forecasting.guards import DEFAULT_GUARDS, GuardLimits, RolloutStep
+from skgranular.learning.frameworks.base import StencilFramework, points_on
+from skgranular.learning.frameworks.state import FrameworkState, PredictionCache
+from skgranular.learning.regressor import MultiquadricRBFRegressor
+
+__all__ = [
+    "RolloutError",
+    "RolloutWarning",
+    "UncheckedPipeline",
+    "framework_of",
+    "roll_out",
+    "unchecked_predictor",
+]
+
+
+class UncheckedPipeline:
+    """``pipeline.predict`` of a fitted pipeline of known steps without scikit-learn's
+    input checks at every step.  The rollout makes the rows itself and checks the
+    state once per step, and the checks would cost a third of its time.  Same
+    arithmetic as the steps' own methods, so the same numbers.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.preprocessing import StandardScaler
+    >>> from skgranular.forecasting.rollout import UncheckedPipeline
+    >>> scaler = StandardScaler().fit([[0.0], [2.0]])
+    >>> UncheckedPipeline([lambda X: X - scaler.mean_]).predict(np.array([[3.0]]))
+    array([[2.]])
+    """
+
+    def __init__(self, funcs: Sequence[Callable[[np.ndarray], np.ndarray]]) -> None:
+        self.funcs = funcs
+
+    def predict(self, rows: np.ndarray) -> np.ndarray:
+        """Apply the steps in order."""
+        out = rows
+        for func in self.funcs:
+            out = func(out)
+        return out
+
+
+def _standardise(scaler: StandardScaler, X: np.ndarray) -> np.ndarray:
+    X = X.copy()
+    if scaler.with_mean:
+        X -= scaler.mean_
+    if scaler.with_std:
+        X /= scaler.scale_
+    return X
+
+
+def unchecked_predictor(pipe: Pipeline):
+    """An :class:`UncheckedPipeline` twin of ``pipe.predict`` if every step is of a known
+    kind (a framework, a plain :class:`~sklearn.preprocessing.StandardScaler`, a
+    :class:`~skgranular.MultiquadricRBFRegressor` last), else ``pipe`` itself.
+
+    Examples
+    --------
+    >>> from sklearn.decomposition import PCA
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from skgranular import EulerianStencilTransformer, MultiquadricRBFRegressor
+    >>> from skgranular.forecasting.rollout import unchecked_predictor
+    >>> odd = make_pipeline(EulerianStencilTransformer(), PCA(), MultiquadricRBFRegressor())
+    >>> unchecked_predictor(odd) is odd
+    True
+    """
+    steps = [step for _, step in pipe.steps if step not in (None, "passthrough")]
+    funcs = []
+    for k, step in enumerate(steps):
+        last = k == len(steps) - 1
+        if isinstance(step, StencilFramework) and not last:
+            funcs.append(step.features)
+        elif type(step) is StandardScaler and not last and not hasattr(step, "feature_names_in_"):
+            funcs.append(lambda X, s=step: _standardise(s, X))
+        elif type(step) is MultiquadricRBFRegressor and last:
+            funcs.append(step._predict_checked)
+        else:
+            return pipe
+    return UncheckedPipeline(funcs)
+
+
+def framework_of(pipe: Pipeline) -> StencilFramework:
+    """The framework of a pipeline: its first step, checked."""
+    first = pipe.steps[0][1]
+    if not isinstance(first, StencilFramework):
+        raise TypeError(
+            "the pipeline's first step must be a framework (a StencilFramework such as "
+            "EulerianStencilTransformer or LagrangianStencilTransformer), got "
+            f"{type(first).__name__}."
+        )
+    return first
+
+
+def _start(framework: StencilFramework, config):
+    """Initial state, column width, aspect ratio and domain length of a configuration."""
+    if isinstance(config, CollapseTrajectory):
+        state = framework.initial_state(trajectory=config)
+        return state, config.column_width, config.aspect_ratio, config.x[-1] + 0.5 * config.dx
+    if isinstance(config, PhysicalColumn):
+        width, aspect = config.column_width, config.aspect_ratio
+    else:
+        width, aspect = column_width_from_aspect_ratio(config), config
+    domain = framework.default_domain_length(width)
+    return framework.initial_state(width, domain_length=domain), width, aspect, domain
+
+
+def _column_record(config) -> dict:
+    """The physical column a forecast of ``config`` records, if the configuration has one."""
+    if isinstance(config, PhysicalColumn):
+        return {PHYSICAL_KEY: config.to_dict()}
+    if isinstance(config, CollapseTrajectory) and PHYSICAL_KEY in config.settings:
+        return {PHYSICAL_KEY: dict(config.settings[PHYSICAL_KEY])}
+    return {}
+
+
+def roll_out(
+    pipe: Pipeline,
+    config,
+    *,
+    t_end: float,
+    limits: GuardLimits | None = None,
+    guards: Sequence[Callable[[RolloutStep], str | None]] = DEFAULT_GUARDS,
+    on_failure: str = "raise",
+    index: int = 0,
+    rest_time: float | None = None,
+) -> CollapseTrajectory:
+    """Roll a fitted pipeline out from a configuration's initial column to ``t_end``.
+
+    Parameters
+    ----------
+    pipe : Pipeline
+        Fitted; its first step is the framework.
+    config : CollapseTrajectory, PhysicalColumn or float
+        A trajectory (the rollout starts from its first profile, on its domain),
+        or a physical column or an aspect ratio (a column at rest, on the
+        framework's default domain).  A physical column is recorded in the
+        forecast's settings, so ``forecast.to_physical()`` works.
+    t_end : float
+        End time.
+    limits : GuardLimits, optional
+        Thresholds of the guards; their defaults if None.
+    guards : sequence of callables, optional
+        Run in order after every step; the first cause they return stops the rollout.
+    on_failure : {"raise", "flag"}, default="raise"
+        Raise :class:`RolloutError`, or warn with :class:`RolloutWarning` and return
+        the steps before the failure with the cause in ``rollout_status``.
+    index : int, default=0
+        Position of the configuration in the caller's list, for messages.
+    rest_time : float, optional
+        The time by which the training data had come to rest.  Steps from a state
+        beyond it are not predicted: the deposit is held as it is, at rest (the
+        learned map has seen no state after rest, and a thin layer left to it can
+        creep on).
+        ``settings["held_from"]`` records the first held time.
+
+    Returns
+    -------
+    CollapseTrajectory
+        On the framework's grid at every ``dt``; material paths too when the
+        framework tracks material points.
+
+    Examples
+    --------
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from skgranular import (EulerianStencilTransformer, MultiquadricRBFRegressor,
+    ...                         simulate_collapse)
+    >>> from skgranular.forecasting.rollout import roll_out
+    >>> stencil = EulerianStencilTransformer(dx=0.04, dt=0.02)
+    >>> X, y, _ = stencil.collect([simulate_collapse(a, dx=0.02) for a in (0.5, 1.5)])
+    >>> pipe = make_pipeline(stencil, MultiquadricRBFRegressor(
+    ...     epsilon=30, n_centers=300, alpha=1e-2, random_state=0)).fit(X, y)
+    >>> forecast = roll_out(pipe, 1.0, t_end=1.0, on_failure="flag")
+    >>> float(forecast.t[-1]), forecast.settings["framework"]
+    (1.0, 'EulerianStencilTransformer')
+    """
+    framework = framework_of(pipe)
+    limits = GuardLimits() if limits is None else limits
+    state, width, aspect, domain = _start(framework, config)
+    dx, dt = framework.dx, framework.dt
+    grid = (np.arange(points_on(domain, dx)) + 0.5) * dx
+    n_steps = max(int(round((t_end - state.t) / dt)), 1)
+    H = np.zeros((n_steps + 1, grid.size))
+    U = np.zeros_like(H)
+    paths = None
+    if framework.tracks_material_points:
+        paths = [np.zeros((n_steps + 1, state.x.size)) for _ in range(3)]
+
+    def record(n, s, profiles):
+        H[n], U[n] = profiles
+        if paths is not None:
+            paths[0][n], paths[1][n], paths[2][n] = s.x, s.h, s.u
+
+    record(0, state, framework.to_grid(state, grid))
+    mass0 = H[0].sum() * dx
+    h_max0 = float(H[0].max())
+    cache = PredictionCache()
+    predictor = unchecked_predictor(pipe)
+    status, failed_step = "ok", None
+    held_from = None
+    for n in range(1, n_steps + 1):
+        if rest_time is not None and state.t > rest_time + 1e-9 * max(1.0, rest_time):
+            # the current state already lies beyond the data's rest: hold it
+            if held_from is None:
+                held_from = state.t + dt
+            state = FrameworkState(state.t + dt, state.x, state.h, np.zeros_like(state.u))
+            record(n, state, framework.to_grid(state, grid))
+            continue
+        with np.errstate(all="ignore"):
+            result = framework.advance(state, predictor, cache)
+        step = RolloutStep(n, result, framework, grid, mass0, h_max0, limits)
+        cause = next((c for c in (guard(step) for guard in guards) if c is not None), None)
+        if cause is not None:
+            message = (
+                f"rollout of configuration {index} ({configuration_label(config)}) failed "
+                f"at step {n} (t={result.state.t:.4g}): {cause}"
+            )
+            if on_failure == "raise":
+                raise RolloutError(message)
+            warnings.warn(
+                message + "; returning the steps before it.", RolloutWarning, stacklevel=3
+            )
+            status, failed_step = cause, n
+            break
+        state = result.state
+        record(n, state, step.profiles)
+    n_done = n_steps if failed_step is None else failed_step - 1
+    t = state.t - dt * np.arange(n_done, -1, -1)
+    t[0] = max(t[0], 0.0)
+    settings = {
+        "source": "CollapseForecaster",
+        "framework": type(framework).__name__,
+        "dx": float(dx),
+        "dt": float(dt),
+        "t_end": float(t_end),
+        **RolloutStatus(status, failed_step).settings(),
+        "radius": framework.stencil_radius(),
+        "held_from": None if held_from is None else float(held_from),
+        **_column_record(config),
+    }
+    sl = slice(0, n_done + 1)
+    material = {}
+    if paths is not None:
+        material = {
+            "material_x0": paths[0][0],
+            "material_x": paths[0][sl],
+            "material_h": paths[1][sl],
+            "material_u": paths[2][sl],
+        }
+    return CollapseTrajectory(
+        t=np.round(t, 12),
+        x=grid,
+        h=H[sl],
+        u=U[sl],
+        column_width=width,
+        aspect_ratio=aspect,
+        settings=settings,
+        **material,
+    )

@@ -1,0 +1,139 @@
+"""Searches whose candidates fail: a refit rule that says so.
+
+In a :class:`~sklearn.model_selection.GridSearchCV` over forecasters, a candidate
+whose rollout fails in a fold is charged
+:data:`~skgranular.metrics.FAILED_ROLLOUT_ERROR` there, so it ranks below every
+candidate that works.  When *every* candidate fails somewhere, the ranking among
+them says little, and scikit-learn's ``best_params_`` would be whichever of them the
+charges happen to favour.  Pass :func:`refit_working` as ``refit=``: it picks the best
+candidate that never failed, and when there is none it warns
+(:class:`FailedSearchWarning`, naming how many folds each failed) and picks the one
+that failed in the fewest folds, the best mean score breaking ties.
+
+Examples
+--------
+>>> import numpy as np
+>>> from skgranular.forecasting.search import refit_working
+>>> results = {"mean_test_score": np.array([-0.02, -0.01, -500.0]),
+...            "split0_test_score": np.array([-0.02, -0.01, -0.02]),
+...            "split1_test_score": np.array([-0.02, -0.01, -999.98])}
+>>> int(refit_working(results))   # the best of the candidates that never failed
+1
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+
+import numpy as np
+
+from skgranular.exceptions import FailedSearchWarning
+from skgranular.metrics import FAILED_ROLLOUT_ERROR
+
+__all__ = ["FAILED_FOLD_SCORE", "failed_folds", "refit_working"]
+
+#: A fold's score at or below this counts as a failed rollout: real RMSE/h0 values
+#: stay below 2 (the height guard), and one failed configuration in a fold of up to 100
+#: is charged at least ``FAILED_ROLLOUT_ERROR / 100 = 10``.
+FAILED_FOLD_SCORE = -FAILED_ROLLOUT_ERROR / 100
+
+
+def _metric(cv_results: dict) -> str:
+    if "mean_test_score" in cv_results:
+        return "score"
+    for candidate in ("rmse", "rmse_scorer"):
+        if f"mean_test_{candidate}" in cv_results:
+            return candidate
+    names = sorted(k[len("mean_test_") :] for k in cv_results if k.startswith("mean_test_"))
+    if len(names) == 1:
+        return names[0]
+    raise ValueError(
+        "refit_working needs one score to rank by: cv_results_ holds mean_test_score, "
+        f"mean_test_rmse or a single metric, got the metrics {names}."
+    )
+
+
+def failed_folds(cv_results: dict) -> np.ndarray:
+    """Number of folds in which each candidate's rollout failed.
+
+    Read from the ``failed_rollouts`` columns of :func:`skgranular.metrics.search_scorer`
+    when present, else from fold scores at or below :data:`FAILED_FOLD_SCORE`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.forecasting.search import failed_folds
+    >>> failed_folds({"mean_test_score": np.array([-0.1, -500.0]),
+    ...               "split0_test_score": np.array([-0.1, -1000.0]),
+    ...               "split1_test_score": np.array([-0.1, -0.1])}).tolist()
+    [0, 1]
+    """
+    splits = sorted(
+        (k for k in cv_results if re.fullmatch(r"split\d+_test_failed_rollouts", k)),
+        key=lambda k: int(k[5 : k.index("_")]),
+    )
+    if splits:
+        # NaN (a fit that raised, scored with error_score=nan) counts as failed
+        return sum((~(np.asarray(cv_results[k], dtype=float) <= 0)).astype(int) for k in splits)
+    metric = _metric(cv_results)
+    splits = [k for k in cv_results if re.fullmatch(rf"split\d+_test_{re.escape(metric)}", k)]
+    if not splits:
+        raise ValueError(f"cv_results_ holds no per-fold scores split<k>_test_{metric}.")
+    scores = np.column_stack([np.asarray(cv_results[k], dtype=float) for k in splits])
+    return (~(scores > FAILED_FOLD_SCORE)).sum(axis=1)  # NaN counts as failed
+
+
+def refit_working(cv_results: dict) -> int:
+    """``refit=`` rule: the best candidate whose rollouts never failed.
+
+    Parameters
+    ----------
+    cv_results : dict
+        A search's ``cv_results_`` (scikit-learn passes it).
+
+    Returns
+    -------
+    int
+        The index of the chosen candidate (``best_index_``).
+
+    Warns
+    -----
+    FailedSearchWarning
+        When every candidate failed in some fold; the one with the fewest failed folds
+        (then the best mean score) is chosen, and the message says how many.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> from skgranular.forecasting.search import FailedSearchWarning, refit_working
+    >>> results = {"mean_test_score": np.array([-500.0, -334.0]),
+    ...            "split0_test_score": np.array([-1000.0, -1000.0]),
+    ...            "split1_test_score": np.array([-0.02, -1.0]),
+    ...            "split2_test_score": np.array([-1000.0, -1.0])}
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     best = refit_working(results)
+    >>> int(best), caught[0].category is FailedSearchWarning
+    (1, True)
+    """
+    failed = failed_folds(cv_results)
+    mean = np.asarray(cv_results[f"mean_test_{_metric(cv_results)}"], dtype=float)
+    mean = np.where(np.isfinite(mean), mean, -np.inf)
+    fewest = int(failed.min())
+    # lexicographic: fewest failed folds first, then the best mean score
+    candidates = np.flatnonzero(failed == fewest)
+    best = int(candidates[np.argmax(mean[candidates])])
+    if fewest > 0:
+        params = cv_results.get("params")
+        named = f" ({params[best]})" if params is not None else ""
+        warnings.warn(
+            f"every one of the {failed.size} candidates of the search had a rollout fail in "
+            f"at least {fewest} fold(s), so no candidate is known to work; chose candidate "
+            f"{best}{named}, which failed in the fewest folds ({fewest}). Widen the grid "
+            "(smaller dt, a larger radius, the conservative framework) before trusting it.",
+            FailedSearchWarning,
+            stacklevel=2,
+        )
+    return best

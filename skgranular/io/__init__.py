@@ -1,0 +1,22 @@
+"""Data in and out: profile files (CSV and ``.npz``), DEM particles, denoising.
+
+- ``profiles.py``: :func:`load_profiles`, :func:`save_profiles`, :func:`scale_to_model`
+  (over ``_profile_files.py``, the checked readers);
+- ``dem.py``: discs to depth-averaged profiles, the shipped DEM collapses;
+- ``denoise.py``: mass-exact smoothing of measured profiles.
+
+A new file format is a reader in ``_profile_files.py`` and a branch of :func:`load_profiles`.
+"""
+
+from skgranular.io.dem import load_dem_collapses, particles_to_profiles
+from skgranular.io.denoise import smooth_profiles
+from skgranular.io.profiles import load_profiles, save_profiles, scale_to_model
+
+__all__ = [
+    "load_dem_collapses",
+    "load_profiles",
+    "particles_to_profiles",
+    "save_profiles",
+    "scale_to_model",
+    "smooth_profiles",
+]

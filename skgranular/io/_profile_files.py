@@ -1,0 +1,328 @@
+"""Reading profile files (private): CSV parsing and the checks of what was read.
+
+Every function reports what is wrong with a file in one line that names it; the
+interface is :func:`skgranular.io.load_profiles`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections import Counter
+
+import numpy as np
+
+from skgranular.core._npz import MAX_GRID_VALUES, check_values, read_npz_arrays
+from skgranular.core.scaling import DEFAULT_BASAL_FRICTION_ANGLE, DEFAULT_INTERNAL_FRICTION_ANGLE
+from skgranular.core.trajectory import CollapseTrajectory
+
+#: Second line of every CSV written by :func:`save_profiles`.
+CSV_MARKER = "# written by skgranular"
+TRAILER = re.compile(r"# end: (\d+) rows")
+#: What the second line of a CSV in physical units says (``units="physical"``); the
+#: line then records the column as ``column {...}`` (JSON of ``PhysicalColumn.to_dict``).
+PHYSICAL_UNITS = "t in s, x in m, h in m, u in m/s"
+RECORDED_COLUMN = re.compile(r"; column (\{[^{}]*\})")
+
+
+def read_text(path: str) -> str:
+    with open(path, "rb") as fh:
+        raw = fh.read()
+    try:
+        return raw.decode("utf-8-sig")  # a byte order mark is no error
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise ValueError(
+            f"{path!r} is not UTF-8 text: byte {raw[exc.start]:#04x} on line {line} (offset "
+            f"{exc.start}); a CSV of profiles is UTF-8 (a binary file, or another encoding?)."
+        ) from None
+
+
+def parse_failure(path, rows, line_no, names, usecols, exc) -> ValueError:
+    """The first field of ``rows`` that is not a number, with its line and column."""
+    for row, number in zip(rows, line_no, strict=True):
+        fields = row.split(",")
+        for c in usecols:
+            try:
+                float(fields[c])
+            except ValueError:
+                return ValueError(
+                    f"{path!r}: line {number}, column {names[c]}: {fields[c].strip()!r} is not "
+                    "a number."
+                )
+    return ValueError(f"{path!r}: not a numeric CSV file: {exc}")
+
+
+def read_csv(path):
+    text = read_text(path)
+    if not text.strip():
+        raise ValueError(
+            f"{path!r} is empty; a CSV of profiles starts with a header line naming the "
+            "columns t, x and h (and optionally u)."
+        )
+    # CRLF and old Mac CR-only line ends are line ends too
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    header = lines[0].strip()
+    names = [n.strip().strip("\"'").lower() for n in header.split(",")]
+    for required in ("t", "x", "h"):
+        if required not in names:
+            raise ValueError(
+                f"{path!r}: the CSV header must name columns t, x and h "
+                f"(and optionally u), got {header!r}."
+            )
+    counts = Counter(names)  # names.count in a loop is quadratic in a huge header
+    twice = sorted(n for n, c in counts.items() if n and c > 1)
+    if twice:
+        raise ValueError(
+            f"{path!r}: the header names the column(s) {', '.join(twice)} more than once "
+            f"({header!r}); each column must appear once."
+        )
+    rows, line_no = [], []
+    for number, line in enumerate(lines[1:], start=2):
+        content = line.split("#", 1)[0].strip()
+        if content:
+            rows.append(content)
+            line_no.append(number)
+    if len(lines) > 1 and lines[1].startswith(CSV_MARKER):
+        last = next((ln.strip() for ln in reversed(lines) if ln.strip()), "")
+        match = TRAILER.fullmatch(last)
+        if match is None:
+            shown = last if len(last) <= 40 else last[:37] + "..."
+            raise ValueError(
+                f"{path!r} is incomplete (truncated?): a CSV written by skgranular "
+                f"ends with a line '# end: <n> rows', this one ends with {shown!r}."
+            )
+        expected = int(match.group(1))
+        if len(rows) != expected:
+            raise ValueError(
+                f"{path!r} is incomplete: its last line says {expected} rows, it holds {len(rows)}."
+            )
+    if not rows:
+        raise ValueError(f"{path!r} holds no rows of data after its header.")
+    for row, number in zip(rows, line_no, strict=True):
+        if row.count(",") + 1 != len(names):
+            raise ValueError(
+                f"{path!r}: line {number} has {row.count(',') + 1} values, the header names "
+                f"{len(names)} columns."
+            )
+    wanted = [n for n in ("t", "x", "h", "u") if n in names]
+    usecols = [names.index(n) for n in wanted]
+    try:
+        data = np.loadtxt(rows, delimiter=",", usecols=usecols, ndmin=2, comments=None)
+    except ValueError as exc:
+        raise parse_failure(path, rows, line_no, names, usecols, exc) from None
+    cols = {n: data[:, i] for i, n in enumerate(wanted)}
+    for name, values in cols.items():
+        check_values(path, name, values, lambda i, name=name: f"line {line_no[i]}, {name}")
+    t, x = cols["t"], cols["x"]
+    order = np.lexsort((x, t))
+    starts = np.flatnonzero(np.diff(t[order]) != 0) + 1
+    times, profiles = [], []
+    for idx in np.split(order, starts):
+        xs = x[idx]
+        same = np.flatnonzero(np.diff(xs) == 0)
+        if same.size:
+            i, j = sorted(idx[same[0] : same[0] + 2])
+            key = f"(t={float(t[i])!r}, x={float(x[i])!r})"
+            differ = [n for n in wanted[2:] if cols[n][i] != cols[n][j]]
+            if differ:
+                n = differ[0]
+                raise ValueError(
+                    f"{path!r}: lines {line_no[i]} and {line_no[j]} give two samples at {key} "
+                    f"with different values ({n}={float(cols[n][i])!r} and "
+                    f"{n}={float(cols[n][j])!r}); each (t, x) must appear once."
+                )
+            raise ValueError(
+                f"{path!r}: lines {line_no[i]} and {line_no[j]} repeat the sample at {key} "
+                "(exact duplicates); each (t, x) must appear once: remove the repeated rows."
+            )
+        times.append(t[idx[0]])
+        profiles.append((xs, cols["h"][idx], cols["u"][idx] if "u" in cols else None))
+    return np.array(times), profiles
+
+
+def sort_unique(path: str, name: str, values: np.ndarray, what: str) -> np.ndarray:
+    """The order that sorts ``values`` (reversed or shuffled data are sortable);
+    repeated values are an error naming them."""
+    order = np.argsort(values, kind="stable")
+    same = np.flatnonzero(np.diff(values[order]) == 0)
+    if same.size:
+        i, j = sorted(order[same[0] : same[0] + 2])
+        raise ValueError(
+            f"{path!r}: {name} holds the {what} {float(values[i])!r} twice ({name}[{i}] and "
+            f"{name}[{j}]); each {what} must appear once."
+        )
+    return order
+
+
+def read_npz_profiles(path):
+    arrays = read_npz_arrays(path)
+    if "meta" in arrays:
+        return arrays
+    for required in ("t", "x", "h"):
+        if required not in arrays:
+            raise ValueError(
+                f"{path!r}: an .npz file of profiles needs arrays t, x and h, "
+                f"it has {sorted(arrays)}."
+            )
+    got = {n: arrays[n] for n in ("t", "x", "h", "u") if n in arrays}
+    for name, values in got.items():
+        check_values(path, name, values)
+    t, x, h = (np.asarray(got[n], float) for n in ("t", "x", "h"))
+    u = np.asarray(got["u"], float) if "u" in got else None
+    for name, values in (("t", t), ("x", x)):
+        if values.ndim != 1:
+            raise ValueError(f"{path!r}: {name} must be 1-D, got shape {values.shape}.")
+    if h.shape != (t.size, x.size):
+        raise ValueError(
+            f"{path!r}: h must have shape (len(t), len(x)) = {(t.size, x.size)}, got {h.shape}."
+        )
+    if u is not None and u.shape != h.shape:
+        raise ValueError(f"{path!r}: u must have the shape of h {h.shape}, got {u.shape}.")
+    ox = sort_unique(path, "x", x, "position")
+    ot = sort_unique(path, "t", t, "time")
+    x, h = x[ox], h[np.ix_(ot, ox)]
+    u = None if u is None else u[np.ix_(ot, ox)]
+    return t[ot], [(x, h[n], None if u is None else u[n]) for n in range(t.size)]
+
+
+def trajectory_file(path, arrays, column_width, dx, h0, angles):
+    """A trajectory file is read as it is: arguments that would change it are refused
+    (they may repeat what the file holds)."""
+    if h0 is not None:
+        raise ValueError(
+            f"h0={h0!r} is for dimensional profiles, and {path!r} is a skgranular trajectory "
+            "file, already in the model's units: load it without h0 (--h0 on the command line)."
+        )
+    defaults = {
+        "internal_friction_angle": DEFAULT_INTERNAL_FRICTION_ANGLE,
+        "basal_friction_angle": DEFAULT_BASAL_FRICTION_ANGLE,
+        "g": 9.81,
+    }
+    for name, value in angles.items():
+        if value != defaults[name]:
+            raise ValueError(
+                f"{name}={value!r} is for scaling dimensional profiles, and {path!r} is a "
+                f"skgranular trajectory file, already scaled: load it without {name}."
+            )
+    traj = CollapseTrajectory._from_arrays(path, arrays)
+    for name, given, held in (
+        ("dx", dx, traj.dx),
+        ("column_width", column_width, traj.column_width),
+    ):
+        if given is not None and not math.isclose(given, held, rel_tol=1e-9):
+            raise ValueError(
+                f"{name}={given!r} differs from the {held:.12g} of the skgranular trajectory file "
+                f"{path!r}, which is read as it is: load it without {name}."
+            )
+    return traj
+
+
+def check_complete(path, times, profiles) -> None:
+    """A profile that lacks positions the fullest profile has is missing rows."""
+    n_most = max(range(len(profiles)), key=lambda n: profiles[n][0].size)
+    ref = profiles[n_most][0]
+    for n, (x, _, _) in enumerate(profiles):
+        if x.size < ref.size and np.all(np.isin(x, ref)):
+            lost = ref[~np.isin(ref, x)]
+            raise ValueError(
+                f"{path!r}: the profile at t={float(times[n])!r} lacks {lost.size} of the "
+                f"{ref.size} positions of the profile at t={float(times[n_most])!r} (first "
+                f"missing: x={float(lost[0])!r}): rows are missing (truncated?); give every time "
+                "the same positions, with h = 0 where the material has not reached."
+            )
+
+
+def check_coverage(path, times, profiles, centres, dx, units) -> None:
+    """Every profile spans the grid: none is padded with h = 0 or with its first value."""
+    last = centres[-1] - 1e-9 * max(1.0, centres[-1])
+    first = centres[0] + dx * (1 + 1e-9)
+    extent = max(float(x[-1]) for x, _, _ in profiles)
+    for time, (x, _, _) in zip(times, profiles, strict=True):
+        if x[-1] < last:
+            raise ValueError(
+                f"{path!r}: the profile at t={float(time)!r} ends at x={float(x[-1])!r}, short "
+                f"of the others, which reach x={extent!r}{units}: it is incomplete (truncated?) "
+                "and would be padded with h = 0; give every time samples over the whole extent, "
+                "with h = 0 where the material has not reached."
+            )
+        if x[0] > first:
+            raise ValueError(
+                f"{path!r}: the profile at t={float(time)!r} starts at x={float(x[0])!r}{units}, "
+                f"more than one cell (dx={dx!r}) from the wall; give every time samples from the "
+                "wall on."
+            )
+
+
+def grid_size(path, times, profiles, extent, dx, given) -> int:
+    """The number of cells, refused beyond :data:`MAX_GRID_VALUES` before allocating."""
+    ratio = extent / dx
+    n_values = ratio * times.size
+    if not (math.isfinite(n_values) and n_values <= MAX_GRID_VALUES):
+        if given:
+            why = f"the dx={dx!r} given"
+        else:
+            n, i = min(
+                (
+                    (n, int(np.argmin(np.diff(x))))
+                    for n, (x, _, _) in enumerate(profiles)
+                    if x.size > 1
+                ),
+                key=lambda ni: profiles[ni[0]][0][ni[1] + 1] - profiles[ni[0]][0][ni[1]],
+            )
+            x = profiles[n][0]
+            why = (
+                f"the finest spacing of the data, dx={dx!r} (between x={float(x[i])!r} and "
+                f"x={float(x[i + 1])!r} at t={float(times[n])!r})"
+            )
+        raise ValueError(
+            f"{path!r}: laying the profiles on a uniform grid of {why} up to x={extent!r} "
+            f"needs {times.size} x {ratio:.3g} = {n_values:.3g} values per array, beyond the "
+            f"limit of {MAX_GRID_VALUES:.3g} (skgranular.core.trajectory.MAX_GRID_VALUES); pass a "
+            "coarser dx."
+        )
+    return int(math.floor(ratio + 1e-6))
+
+
+def check_recorded_units(path: str, given: dict) -> dict | None:
+    """A CSV that says it is in seconds and metres (written with ``units="physical"``)
+    is read only with ``h0``, and with the height, angles and ``g`` it records: read as
+    scaled, or scaled with another column, it would be silently wrong.  Returns the
+    column the file records (``{}`` when its record is unreadable), or None for a CSV
+    that is not in physical units."""
+    with open(path, encoding="utf-8-sig", errors="replace") as fh:
+        fh.readline()
+        second = fh.readline()
+    if not (second.startswith(CSV_MARKER) and PHYSICAL_UNITS in second):
+        return None
+    record = None
+    match = RECORDED_COLUMN.search(second)
+    if match is not None:
+        try:
+            record = json.loads(match.group(1))
+        except ValueError:
+            record = None
+    record = record if isinstance(record, dict) else {}
+    held = {
+        k: v
+        for k, v in record.items()
+        if k in given and isinstance(v, (int, float)) and not isinstance(v, bool)
+    }
+    names = {"height": "h0"}
+    if given["height"] is None:
+        hint = ", ".join(f"{names.get(k, k)}={v!r}" for k, v in held.items())
+        raise ValueError(
+            f"{path!r} is in seconds and metres (its second line says {PHYSICAL_UNITS}), not in "
+            "the model's units: load it with h0, the column height in metres, and the "
+            "column's friction angles and g" + (f" ({hint})." if hint else ".")
+        )
+    for key, value in held.items():
+        if not math.isclose(given[key], value, rel_tol=1e-9):
+            name = names.get(key, key)
+            raise ValueError(
+                f"{name}={given[key]!r} differs from the {name}={value!r} of the column "
+                f"{path!r} records (its second line): scaled with it, the profiles would be "
+                f"wrong; load it with {name}={value!r}."
+            )
+    return record

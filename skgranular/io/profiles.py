@@ -1,0 +1,497 @@
+"""Bring your own data: profiles from CSV or .npz files into :class:`CollapseTrajectory`.
+
+Formats
+-------
+CSV (long format)
+    A header line naming the columns, then one row per sample: ``t``, ``x``, ``h`` and,
+    where known, ``u``.  Rows may come in any order; each distinct ``t`` is a profile.
+    Profiles may be sampled at different positions.  A CSV written by
+    :func:`save_profiles` has a second line ``# written by skgranular ...`` and ends with
+    a line ``# end: <n> rows``; the reader refuses such a file when that last line is
+    missing or the count is wrong (a truncated file), and reads CSVs from elsewhere,
+    which have neither line, as they are.
+.npz
+    Arrays ``t`` (n_times,), ``x`` (n_points,), ``h`` (n_times, n_points) and
+    optionally ``u``, on one grid for all times.  A file written by
+    :meth:`CollapseTrajectory.save` is read as it is.
+
+Positions need not be uniform: every profile is interpolated linearly onto the cell
+centres ``(i + 1/2) dx`` of a uniform grid from the wall (``x = 0``) to the last sample,
+``dx`` being the finest spacing of the data unless given.  Where ``u`` is unknown it is
+estimated from mass conservation, ``u = -(1/h) d/dt int_0^x h dx`` (the wall lets
+nothing through), and that is recorded in the trajectory's settings.
+
+Dimensional data (metres, seconds) are scaled with eq. 3 when ``h0`` is given:
+``x = x_hat tan(delta) / (h0 K)``, ``t = t_hat tan(delta) sqrt(g / (h0 K))``,
+``h = h_hat / h0``, ``u = u_hat / sqrt(g h0 K)``.
+
+Checks and limits
+-----------------
+:func:`load_profiles` refuses, with a one-line ``ValueError`` naming the file, what it
+cannot read faithfully: files that are empty, not UTF-8 (a byte order mark is
+allowed), not an .npz archive, truncated or damaged; a header naming a column twice;
+fields that are not numbers, not finite, or beyond ``MAX_ABS_VALUE`` (1e12) in
+magnitude; two rows for one ``(t, x)``, identical or not; a time that lacks positions
+the fullest profile has, or a profile that does not span the grid (it would be padded
+with ``h = 0``); repeated times or positions in an .npz (reversed or shuffled ones are
+sorted); and a grid of more than ``MAX_GRID_VALUES`` (5e6) values, ``n_times x
+n_cells``, computed from the spacings before anything is allocated (pass a coarser
+``dx``).  The limits live in :mod:`skgranular.core.trajectory` (there too: .npz arrays of more than
+``MAX_ARRAY_VALUES``, 2e7 values, are refused from their headers).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import numbers
+import os
+
+import numpy as np
+
+from skgranular._atomic import atomic_path
+from skgranular._validation import check_choice
+from skgranular._version import __version__
+from skgranular.core._npz import check_values
+from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
+from skgranular.core.scaling import (
+    DEFAULT_BASAL_FRICTION_ANGLE,
+    DEFAULT_INTERNAL_FRICTION_ANGLE,
+    Scales,
+    aspect_ratio_from_width,
+)
+from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.io._profile_files import (
+    CSV_MARKER,
+    PHYSICAL_UNITS,
+    check_complete,
+    check_coverage,
+    check_recorded_units,
+    grid_size,
+    read_csv,
+    read_npz_profiles,
+    trajectory_file,
+)
+
+__all__ = ["load_profiles", "save_profiles", "scale_to_model"]
+
+#: Heights of the first profile at most this fraction of its largest are round-off of
+#: the interpolation, not material, for the default ``column_width``.
+WET_FRACTION = 1e-9
+
+
+def scale_to_model(
+    t=None,
+    x=None,
+    h=None,
+    u=None,
+    *,
+    h0: float,
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+    g: float = 9.81,
+) -> dict:
+    """Scale dimensional times, positions, heights and velocities to the model's units
+    (paper eq. 3).
+
+    Parameters
+    ----------
+    t, x, h, u : array-like, optional
+        Dimensional values (seconds, metres, metres, metres per second).
+    h0 : float
+        Initial column height, in metres.
+    internal_friction_angle, basal_friction_angle : float
+        Friction angles in degrees.
+    g : float, default=9.81
+        Gravitational acceleration.
+
+    Returns
+    -------
+    dict
+        The scaled arrays under the keys given.
+
+    Examples
+    --------
+    >>> from skgranular.io import scale_to_model
+    >>> out = scale_to_model(h=[0.1, 0.05], h0=0.1)
+    >>> out["h"].tolist()
+    [1.0, 0.5]
+    """
+    for name, value in (
+        ("h0", h0),
+        ("internal_friction_angle", internal_friction_angle),
+        ("basal_friction_angle", basal_friction_angle),
+        ("g", g),
+    ):
+        check_number(name, value)
+    if not (math.isfinite(h0) and h0 > 0):
+        raise ValueError(f"h0 must be a positive finite height, got {h0!r}.")
+    if not (math.isfinite(g) and g > 0):
+        raise ValueError(f"g must be positive and finite, got {g!r}.")
+    scales = Scales.of(h0, internal_friction_angle, basal_friction_angle, g)
+    k, tan_d = scales.earth_pressure, scales.tan_delta
+    with np.errstate(all="ignore"):
+        values = (k, tan_d, math.sqrt(g / (h0 * k)) if k > 0 else math.nan, h0 * k, g * h0 * k)
+    if not all(math.isfinite(v) and v > 0 for v in values):
+        raise ValueError(
+            f"the scales of eq. 3 for h0={h0!r}, internal_friction_angle="
+            f"{internal_friction_angle!r}, basal_friction_angle={basal_friction_angle!r} and "
+            f"g={g!r} are not positive finite numbers (K = {k!r}, tan(delta) = {tan_d!r}): "
+            "the values are beyond what floating point resolves."
+        )
+    return scales.to_model(t=t, x=x, h=h, u=u)
+
+
+def check_number(name: str, value) -> None:
+    """A real number, not a bool or a string (which would be converted silently)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}.")
+
+
+def _uniform_spacing(profiles, finest: float) -> float:
+    """The spacing of positions on a uniform grid, or ``finest`` for others.
+
+    Positions written with round-off make the finest difference undershoot the spacing
+    by the round-off of the largest one, and the centres ``(i + 1/2) dx`` then drift from
+    the samples by ``i`` times that (1e-9 of a cell at 3e4 cells): the fullest profile's
+    mean spacing does not drift."""
+    x = max((x for x, _, _ in profiles), key=len)
+    mean = float(x[-1] - x[0]) / (x.size - 1)
+    tol = 1e-9 * mean
+    if abs(mean - finest) <= tol and np.all(np.abs(np.diff(x) - mean) <= tol):
+        return mean
+    return finest
+
+
+def load_profiles(
+    path: str | os.PathLike,
+    *,
+    column_width: float | None = None,
+    dx: float | None = None,
+    h0: float | None = None,
+    internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
+    basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
+    g: float = 9.81,
+) -> CollapseTrajectory:
+    """Load measured or computed profiles h(x, t), and u where known, as a trajectory.
+
+    What is read is checked, and every problem is a one-line ``ValueError`` naming the
+    file: a file that is empty, not UTF-8 (a byte order mark is fine), not an .npz
+    archive, truncated or damaged; a header naming a column twice; a value that is not
+    a number, not finite or beyond :data:`~skgranular.core.trajectory.MAX_ABS_VALUE`;
+    two rows for one ``(t, x)`` (identical or not); a time in a CSV that lacks rows the
+    others have, or a profile that does not span the grid (it would be padded with
+    ``h = 0``); repeated times or positions in an .npz (reversed or shuffled ones are
+    sorted); and a grid of more than :data:`~skgranular.core.trajectory.MAX_GRID_VALUES`
+    values (``n_times x n_cells``), refused before anything is allocated.
+
+    Data files are read as text or with ``allow_pickle=False``, so loading one runs no
+    code.  Model files (``skgranular fit``) are pickles, and loading one runs the code
+    it holds: load only model files you trust.
+
+    Parameters
+    ----------
+    path : str or path-like
+        A ``.csv`` or ``.npz`` file (see the module docstring for the layouts).
+    column_width : float, optional
+        Initial width of the column in the file's units; by default the extent of
+        the first profile's material (h above ``1e-9`` of its largest height: the
+        interpolation onto the grid leaves round-off beyond the last wet sample, which
+        is not material); for a CSV in metres written by :func:`save_profiles`, the
+        width of the column it records, which the trajectory then records too
+        (``settings["physical_column"]``), so ``to_physical()`` works on it.
+    dx : float, optional
+        Spacing of the uniform grid, in the model's units; by default the finest
+        spacing of the data.
+    h0 : float, optional
+        Initial column height in the file's units: the data are dimensional and are
+        scaled with eq. 3.  Without it they are taken as already scaled.
+    internal_friction_angle, basal_friction_angle, g : float
+        For the scaling.
+
+    A trajectory file written by :meth:`CollapseTrajectory.save` is read as it is,
+    with :meth:`CollapseTrajectory.load`: ``h0``, the angles and ``g`` are refused
+    for it (it is already scaled), and ``dx`` and ``column_width`` unless they equal
+    the file's.
+
+    Returns
+    -------
+    CollapseTrajectory
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from skgranular.io import load_profiles
+    >>> path = os.path.join(tempfile.mkdtemp(), "profiles.csv")
+    >>> with open(path, "w") as fh:
+    ...     _ = fh.write("t,x,h\\n" + "0,0.1,1\\n0,0.3,1\\n0,0.5,0\\n0,0.7,0\\n"
+    ...                  + "0.1,0.1,0.9\\n0.1,0.3,0.6\\n0.1,0.5,0.2\\n0.1,0.7,0\\n")
+    >>> traj = load_profiles(path)
+    >>> traj.t.tolist(), round(traj.dx, 12), traj.h.shape
+    ([0.0, 0.1], 0.2, (2, 3))
+    """
+    path = os.fsdecode(path)
+    for name, value in (
+        ("column_width", column_width),
+        ("dx", dx),
+        ("h0", h0),
+        ("internal_friction_angle", internal_friction_angle),
+        ("basal_friction_angle", basal_friction_angle),
+        ("g", g),
+    ):
+        if value is not None or name in ("internal_friction_angle", "basal_friction_angle", "g"):
+            check_number(name, value)
+    if not os.path.exists(path):
+        raise ValueError(f"path {path!r} does not exist.")
+    if not os.path.isfile(path):
+        raise ValueError(f"path {path!r} is not a file.")
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".npz":
+        read = read_npz_profiles(path)
+        if isinstance(read, dict):
+            angles = {
+                "internal_friction_angle": internal_friction_angle,
+                "basal_friction_angle": basal_friction_angle,
+                "g": g,
+            }
+            return trajectory_file(path, read, column_width, dx, h0, angles)
+    elif ext == ".csv":
+        read = read_csv(path)
+        recorded = check_recorded_units(
+            path,
+            {
+                "height": h0,
+                "internal_friction_angle": internal_friction_angle,
+                "basal_friction_angle": basal_friction_angle,
+                "g": g,
+            },
+        )
+    else:
+        raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
+    column = None
+    if ext == ".csv" and recorded is not None and "width" in recorded:
+        # a CSV in metres records its column: its width, not the wet extent of the
+        # first profile on the grid (up to a cell wider), is the column's
+        from skgranular.core.physical import PhysicalColumn
+
+        try:
+            column = PhysicalColumn(
+                h0, recorded["width"], internal_friction_angle, basal_friction_angle, g
+            )
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{path!r}: the column its second line records: {exc}") from None
+        if column_width is None:
+            column_width = column.width
+        elif not math.isclose(column_width, column.width, rel_tol=1e-9):
+            column = None  # a width of the caller's own: the recorded column is not this one
+    times, profiles = read
+    if times.size < 2:
+        raise ValueError(f"{path!r} holds {times.size} profile(s); a trajectory needs at least 2.")
+    for time, (x, h, _) in zip(times, profiles, strict=True):
+        if np.any(h < 0):
+            raise ValueError(
+                f"{path!r}: heights must be non-negative, found {float(h.min())!r} at "
+                f"t={float(time)!r}."
+            )
+        if np.any(x < 0):
+            raise ValueError(
+                f"{path!r}: positions must be at or beyond the wall x = 0, found "
+                f"{float(x.min())!r}."
+            )
+    check_complete(path, times, profiles)
+    given_width = column_width
+    units = ""
+    if h0 is not None:
+        scales = {
+            "h0": h0,
+            "internal_friction_angle": internal_friction_angle,
+            "basal_friction_angle": basal_friction_angle,
+            "g": g,
+        }
+
+        def scale(**kw):
+            return scale_to_model(**scales, **kw)
+
+        with np.errstate(over="ignore"):
+            times = scale(t=times)["t"]
+            profiles = [
+                (scale(x=x)["x"], scale(h=h)["h"], None if u is None else scale(u=u)["u"])
+                for x, h, u in profiles
+            ]
+            if column_width is not None:
+                column_width = float(scale(x=[column_width])["x"][0])
+        label = f"scaled with h0={h0!r}"
+        check_values(path, "t", times, lambda i: f"t={float(times[i])!r} ({label})")
+        for x, h, u in profiles:
+            for name, values in (("x", x), ("h", h), ("u", u)):
+                if values is not None:
+                    check_values(
+                        path, name, values, lambda i, n=name, v=values: f"{n}={v[i]!r} ({label})"
+                    )
+        units = " (in the model's units)"
+    extent = max(float(x[-1]) for x, _, _ in profiles)
+    given = dx is not None
+    if dx is None:
+        spacings = [np.diff(x) for x, _, _ in profiles if x.size > 1]
+        if not spacings:
+            raise ValueError(f"{path!r}: every profile has a single position.")
+        dx = _uniform_spacing(profiles, float(np.min(np.concatenate(spacings))))
+    elif isinstance(dx, bool) or not (
+        isinstance(dx, numbers.Real) and math.isfinite(dx) and dx > 0
+    ):
+        raise ValueError(f"dx must be positive and finite, got {dx!r}.")
+    n_cells = grid_size(path, times, profiles, extent, dx, given)
+    if n_cells < 3:
+        raise ValueError(f"dx={dx!r} leaves fewer than 3 cells on the data's extent {extent:g}.")
+    centres = (np.arange(n_cells) + 0.5) * dx
+    check_coverage(path, times, profiles, centres, dx, units)
+    H = np.stack([np.interp(centres, x, h, right=0.0) for x, h, _ in profiles])
+    known_u = all(u is not None for _, _, u in profiles)
+    if known_u:
+        U = np.stack([np.interp(centres, x, u, right=0.0) for x, _, u in profiles])
+    else:
+        # mass between the wall and x changes only by the flux through x
+        with np.errstate(all="ignore"):
+            cum = np.cumsum(H, axis=1) * dx
+            flux = -np.gradient(cum, times, axis=0)
+            U = np.divide(flux, H, out=np.zeros_like(H), where=H > 1e-6)
+        if not np.all(np.isfinite(U)):
+            n = int(np.argmin(np.diff(times)))
+            raise ValueError(
+                f"{path!r}: the velocity estimated from mass conservation overflows; the "
+                f"times t={float(times[n])!r} and t={float(times[n + 1])!r} are too close for it."
+            )
+    U = np.where(H > 0, U, 0.0)
+    if column_width is not None and not (0 < column_width <= n_cells * dx * (1 + 1e-9)):
+        scaled = "" if h0 is None else f", L = {column_width:.6g} in the model's units,"
+        why = (
+            "not positive"
+            if not column_width > 0
+            else f"beyond the data's extent x = {extent:.6g}{units}: a column lies where the "
+            "first profile is sampled"
+        )
+        raise ValueError(f"{path!r}: column_width={given_width!r}{scaled} is {why}.")
+    if column_width is None:
+        # centres a hair left of a dry sample get round-off from its wet neighbour
+        # (1e-12 for the solver's own profiles), which would widen the column by a cell
+        wet = np.flatnonzero(H[0] > WET_FRACTION * H[0].max())
+        if wet.size == 0:
+            raise ValueError(f"{path!r}: the first profile holds no material.")
+        column_width = float((wet[-1] + 1) * dx)
+    try:
+        return CollapseTrajectory(
+            t=times,
+            x=centres,
+            h=H,
+            u=U,
+            column_width=column_width,
+            aspect_ratio=aspect_ratio_from_width(
+                column_width, internal_friction_angle, basal_friction_angle
+            ),
+            settings={
+                "source": path,
+                "velocity": "measured" if known_u else "estimated from mass conservation",
+                "dimensional_h0": h0,
+                "dx": dx,
+                **({} if column is None else {PHYSICAL_KEY: column.to_dict()}),
+            },
+        )
+    except ValueError as exc:
+        raise ValueError(f"{path!r}: {exc}") from None
+
+
+def save_profiles(
+    trajectory: CollapseTrajectory,
+    path: str | os.PathLike,
+    *,
+    overwrite: bool = False,
+    units: str = "scaled",
+) -> None:
+    """Write a trajectory's profiles as a long-format CSV (``t,x,h,u``) or, for a
+    ``.npz`` path, losslessly with :meth:`CollapseTrajectory.save`.
+
+    :func:`load_profiles` reads either back.  The write is atomic (the file is written
+    under a temporary name beside ``path`` and renamed into place when complete), and
+    a CSV ends with a line ``# end: <n> rows`` by which the reader tells a complete
+    file from a truncated one.
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        The profiles to write.
+    path : str or path-like
+        The file to write, exactly: it must end in ``.csv`` or ``.npz`` (in any case).
+    overwrite : bool, default=False
+        Whether to replace an existing file at ``path``; without it an existing file
+        is an error.
+    units : {"scaled", "physical"}, default="scaled"
+        For a CSV: the scaled units of eq. 3, or seconds, metres and metres per second
+        through the trajectory's :class:`~skgranular.PhysicalColumn` (a trajectory
+        simulated or forecast from one records it); the second line then names the
+        column, and ``load_profiles(path, h0=..., internal_friction_angle=...,
+        basal_friction_angle=...)`` with its values reads the file back.  An ``.npz``
+        is always the scaled trajectory, which keeps its column.
+
+    Raises
+    ------
+    ValueError
+        When ``path`` ends in neither ``.csv`` nor ``.npz``, or ``units="physical"``
+        for a trajectory that records no physical column.
+    FileExistsError
+        When ``path`` exists and ``overwrite`` is False.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.io import load_profiles, save_profiles
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.5)
+    >>> path = os.path.join(tempfile.mkdtemp(), "c.csv")
+    >>> save_profiles(traj, path)
+    >>> back = load_profiles(path, dx=traj.dx)
+    >>> bool(abs(back.h - traj.h[:, : back.x.size]).max() < 1e-12)
+    True
+    >>> from pathlib import Path
+    >>> Path(path).read_text().splitlines()[-1]
+    '# end: 775 rows'
+    """
+    from skgranular.core.physical import PhysicalTrajectory
+
+    if isinstance(trajectory, PhysicalTrajectory):
+        raise TypeError(
+            "trajectory must be a CollapseTrajectory, got a PhysicalTrajectory: pass its "
+            ".to_scaled() with units='physical' to write it in s, m and m/s."
+        )
+    if not isinstance(trajectory, CollapseTrajectory):
+        raise TypeError(
+            f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
+        )
+    path = os.fsdecode(path)
+    check_choice("units", units, ("scaled", "physical"))
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in (".csv", ".npz"):
+        raise ValueError(f"path must end in .csv or .npz (in any case), got {path!r}.")
+    view, note = trajectory, ""
+    if units == "physical":
+        if trajectory.settings.get(PHYSICAL_KEY) is None:
+            raise ValueError(
+                "units='physical' needs a trajectory that records its physical column (one "
+                "simulated or forecast from a PhysicalColumn), and this one records none; "
+                "write it with units='scaled'."
+            )
+        view = trajectory.to_physical()
+        record = json.dumps(view.column.to_dict())
+        note = f"; {PHYSICAL_UNITS}; {view.column}; column {record}"
+    if ext == ".npz":
+        trajectory.save(path, overwrite=overwrite)
+        return
+
+    n_t, n_x = trajectory.h.shape
+    table = np.column_stack(
+        (np.repeat(view.t, n_x), np.tile(view.x, n_t), view.h.ravel(), view.u.ravel())
+    )
+    marker = f"{CSV_MARKER} {__version__}{note}; a complete file ends with an end line"
+    with atomic_path(path, overwrite) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(f"t,x,h,u\n{marker}\n")
+        np.savetxt(fh, table, delimiter=",", fmt="%.17g")
+        fh.write(f"# end: {table.shape[0]} rows\n")

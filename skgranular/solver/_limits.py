@@ -1,0 +1,95 @@
+"""Limits of the bundled solver (private): sizes, steps and memory, checked before a run.
+
+A mistyped ``dx``, ``cfl`` or number of material points must be refused with an
+estimate in the message, not exhaust the machine; :mod:`skgranular.solver` calls these
+checks before it starts.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from skgranular._validation import check_choice, check_positive
+from skgranular.core.defaults import COLLAPSE_TIME
+from skgranular.solver._finite_volume import ENGINES
+
+#: Fewest cells across the initial column that still resolve it.
+MIN_CELLS_PER_COLUMN = 8
+
+
+def check_resolved(column_width, dx, *, name="dx", value=None, what=None, where="") -> None:
+    """Refuse a ``dx`` with fewer than ``MIN_CELLS_PER_COLUMN`` cells across the column,
+    naming the parameter the caller set (``name=value``, ``dx`` itself by default)."""
+    if column_width / dx >= MIN_CELLS_PER_COLUMN:
+        return
+    value = dx if value is None else value
+    what = f"a column of width {column_width:g}" if what is None else what
+    raise ValueError(
+        f"{name}={value!r} is too coarse to resolve {what}{where}: it needs at least "
+        f"{MIN_CELLS_PER_COLUMN} cells across the column, so {name} <= "
+        f"{column_width / MIN_CELLS_PER_COLUMN:g}."
+    )
+
+
+#: Limits that keep a mistyped size from exhausting memory.
+MAX_CELLS = 20_000_000
+MAX_STORED_BYTES = 4 * 2**30
+#: Most time steps one run may take, and the steps the compiled loop takes between
+#: returns to Python.
+MAX_STEPS = 10_000_000
+STEP_CHUNK = 20_000
+
+
+#: Measured peak bytes per cell and per material point at every output (tracemalloc):
+#: the stored profiles, their stacking into arrays, the velocities, and the material
+#: points' search through the cumulative mass.
+BYTES_PER_CELL_OUTPUT = 38
+BYTES_PER_POINT_OUTPUT = 80
+
+
+def peak_memory(n_cells: float, t_end, output_interval: float, n_material_points: int) -> float:
+    """Estimated peak memory of a run in bytes (``tests/test_properties.py`` measures
+    it); a run to rest is taken to end by t = 2.5."""
+    horizon = t_end if t_end is not None else 1.25 * COLLAPSE_TIME
+    n_outputs = math.ceil(horizon / output_interval) + 1
+    per_output = BYTES_PER_CELL_OUTPUT * n_cells + BYTES_PER_POINT_OUTPUT * n_material_points
+    return float(per_output * n_outputs)
+
+
+def check_work(dx, cfl, horizon, h0, u0) -> None:
+    """Refuse a run whose time steps would exceed :data:`MAX_STEPS`, before it starts.
+
+    The fastest signal of a dam break moves at ``|u| + 2 sqrt(h)``; every step covers
+    ``cfl dx`` over that speed."""
+    speed = float(np.max(np.abs(u0))) + 2.0 * math.sqrt(float(np.max(h0)))
+    estimate = horizon * speed / (cfl * dx)
+    if estimate > MAX_STEPS:
+        raise ValueError(
+            f"cfl={cfl!r} and dx={dx!r} need about {estimate:.3g} time steps to t={horizon:g}, "
+            f"more than {MAX_STEPS:g}; raise cfl (at most 0.5) or dx."
+        )
+
+
+def check_common(dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine):
+    dx = check_positive("dx", dx)
+    check_choice("friction", friction, (True, False))
+    output_interval = check_positive("output_interval", output_interval)
+    max_time = check_positive("max_time", max_time)
+    if t_end is not None:
+        t_end = check_positive("t_end", t_end)
+    elif not friction:
+        raise ValueError("t_end=None (run to rest) needs friction=True; give t_end.")
+    cfl = check_positive("cfl", cfl)
+    if cfl > 0.5:
+        raise ValueError(f"cfl must be in (0, 0.5] for a positive scheme, got {cfl!r}.")
+    if (
+        isinstance(n_material_points, bool)
+        or not isinstance(n_material_points, (int, np.integer))
+        or n_material_points < 2
+    ):
+        raise ValueError(f"n_material_points must be an integer >= 2, got {n_material_points!r}.")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {sorted(ENGINES)}, got {engine!r}.")
+    return dx, output_interval, max_time, t_end, cfl, int(n_material_points)

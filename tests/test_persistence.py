@@ -1,0 +1,228 @@
+"""Model files: the npz format gives back the model it was given, runs no code of the
+file, refuses what it cannot hold; pickles only on request; old model files still load."""
+
+import gzip
+import json
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from sklearn.linear_model import Ridge
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import (
+    CollapseEnsemble,
+    CollapseForecaster,
+    PhysicalColumn,
+    __version__,
+    load_model,
+    save_model,
+)
+from skgranular.cli import main
+from skgranular.forecasting.forecaster import rbf_pipeline
+from skgranular.forecasting.persistence import MODEL_FORMAT, RECORD_NAME
+
+DATA = Path(__file__).parent / "data"
+#: Written by skgranular 0.1 (the flat layout) with
+#: ``skgranular fit --aspect-ratios 0.5 1.0 --dx 0.05 --dt 0.025 --n-centers 30
+#: --solver-dx 0.05 --output model_skgranular_0_1.joblib.gz``.
+OLD_MODEL = DATA / "model_skgranular_0_1.joblib.gz"
+OLD_FIT = ["fit", "--aspect-ratios", "0.5", "1.0", "--dx", "0.05", "--dt", "0.025"]
+OLD_FIT += ["--n-centers", "30", "--solver-dx", "0.05", "--quiet"]
+
+
+def small(framework="eulerian", **kwargs):
+    pipe = rbf_pipeline(framework, dx=0.05, dt=0.025, epsilon=10, n_centers=50, alpha=1e-4)
+    return CollapseForecaster(pipe, t_end=0.5, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def fitted():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return {fw: small(fw).fit([0.5, 1.0]) for fw in ("eulerian", "lagrangian", "conservative")}
+
+
+def forecast(model, configs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the small models extrapolate, and say so
+        return model.predict(configs)
+
+
+@pytest.mark.parametrize("framework", ["eulerian", "lagrangian", "conservative"])
+def test_npz_round_trip_forecasts_the_same_bits(fitted, framework, tmp_path):
+    model = fitted[framework]
+    save_model(model, tmp_path / "m.npz")
+    back = load_model(tmp_path / "m.npz")
+    assert (
+        type(back) is CollapseForecaster and back.get_params().keys() == model.get_params().keys()
+    )
+    column = PhysicalColumn(height=0.2, width=0.25)
+    for a, b in zip(forecast(model, [0.75, column]), forecast(back, [0.75, column]), strict=True):
+        np.testing.assert_array_equal(a.h, b.h)
+        np.testing.assert_array_equal(a.u, b.u)
+        assert a.settings == b.settings
+    regressor, again = model.pipeline_[-1], back.pipeline_[-1]
+    for name, value in vars(regressor).items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(value, getattr(again, name), err_msg=name)
+    assert back.n_training_rows_ == model.n_training_rows_
+
+
+def test_npz_holds_an_ensemble_and_a_plain_scikit_learn_pipeline(fitted, tmp_path):
+    ensemble = CollapseEnsemble(fitted["eulerian"], n_members=2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ensemble.fit([0.5, 1.0])
+    save_model(ensemble, tmp_path / "e.npz")
+    [a], [b] = forecast(ensemble, [0.75]), forecast(load_model(tmp_path / "e.npz"), [0.75])
+    np.testing.assert_array_equal(a.mean, b.mean)
+    X = np.random.default_rng(0).normal(size=(40, 3))
+    pipe = make_pipeline(StandardScaler(), Ridge(alpha=0.5)).fit(X, X @ [1.0, 2.0, 3.0])
+    save_model(pipe, tmp_path / "p.npz")
+    np.testing.assert_array_equal(load_model(tmp_path / "p.npz").predict(X), pipe.predict(X))
+
+
+def test_npz_records_format_and_versions(fitted, tmp_path):
+    save_model(fitted["eulerian"], tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz", allow_pickle=False) as archive:
+        record = json.loads(str(archive[RECORD_NAME]))
+    assert record["format_version"] == MODEL_FORMAT and record["skgranular_version"] == __version__
+    assert {"sklearn_version", "numpy_version", "python_version"} <= set(record)
+
+
+def no_guard(step):
+    """A guard of the user's own: a function, which only a pickle holds."""
+    return None
+
+
+def write_record(path, tree, **header):
+    record = {"format": "skgranular model", "format_version": MODEL_FORMAT}
+    record.update({"skgranular_version": __version__, "model": tree, **header})
+    np.savez(path, **{RECORD_NAME: np.array(json.dumps(record))})
+
+
+@pytest.mark.parametrize(
+    "cls",
+    [
+        "os:system",
+        "builtins:eval",
+        "subprocess:Popen",
+        "skgranular._legacy:install",
+        "sklearn.utils:check_array",
+        "antigravity:geohash",
+    ],
+)
+def test_npz_builds_no_class_outside_the_allow_list_and_imports_nothing(tmp_path, cls):
+    write_record(tmp_path / "evil.npz", {"__object__": cls, "state": {}})
+    with pytest.raises(ValueError, match=r"evil\.npz.*is not (one|a class) the npz model"):
+        load_model(tmp_path / "evil.npz")
+    assert "antigravity" not in sys.modules
+
+
+def test_npz_checks_the_trajectories_it_holds(fitted, tmp_path):
+    save_model(fitted["eulerian"], tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as archive:
+        arrays = dict(archive)
+    record = json.loads(str(arrays[RECORD_NAME]))
+    # find a trajectory's h in the record and make it negative
+    state = dict(record["model"]["state"])
+    trajectories = dict(state["training_trajectories_"][0]["state"])
+    arrays[trajectories["h"]["__array__"]] = -arrays[trajectories["h"]["__array__"]]
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(ValueError, match=r"bad\.npz.*CollapseTrajectory"):
+        load_model(tmp_path / "bad.npz")
+
+
+def test_npz_refuses_what_it_cannot_hold_and_writes_nothing(fitted, tmp_path):
+    model = small(extra_guards=[no_guard])
+    model.__dict__.update({k: v for k, v in vars(fitted["eulerian"]).items() if k.endswith("_")})
+    with pytest.raises(
+        TypeError,
+        match=r"model\.extra_guards\[0\] is a builtins\.function.*"
+        r"format='pickle'",
+    ):
+        save_model(model, tmp_path / "m.npz")
+    assert not (tmp_path / "m.npz").exists()
+    save_model(model, tmp_path / "m.pkl", format="pickle")
+    assert load_model(tmp_path / "m.pkl", allow_pickle=True).extra_guards[0](None) is None
+
+
+def test_pickles_load_only_on_request(fitted, tmp_path):
+    save_model(fitted["eulerian"], tmp_path / "m.joblib", format="pickle")
+    with pytest.raises(ValueError, match=r"m\.joblib' is a pickle.*allow_pickle=True"):
+        load_model(tmp_path / "m.joblib")
+    back = load_model(tmp_path / "m.joblib", allow_pickle=True)
+    assert not hasattr(back, "_skgranular_model_file") and not hasattr(
+        fitted["eulerian"], "_skgranular_model_file"
+    )
+    np.testing.assert_array_equal(
+        forecast(back, [0.75])[0].h, forecast(fitted["eulerian"], [0.75])[0].h
+    )
+
+
+def test_a_newer_format_is_refused_and_an_older_version_warned_of(tmp_path):
+    write_record(tmp_path / "new.npz", None, format_version=MODEL_FORMAT + 1)
+    with pytest.raises(ValueError, match=f"model format {MODEL_FORMAT + 1}.*upgrade skgranular"):
+        load_model(tmp_path / "new.npz")
+    write_record(tmp_path / "old.npz", {"__tuple__": [1, 2.5]}, skgranular_version="0.0.1")
+    with pytest.warns(UserWarning, match=f"skgranular 0.0.1, this is skgranular {__version__}"):
+        assert load_model(tmp_path / "old.npz") == (1, 2.5)
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [
+        (b"", "is empty"),
+        (b"PK\x03\x04 truncated", "not a model file written by skgranular"),
+        (b"\x80\x04 not a pickle", "not a model file written by skgranular"),
+    ],
+)
+def test_bad_files_are_one_line_errors_naming_them(tmp_path, content, match):
+    path = tmp_path / "bad model.npz"
+    path.write_bytes(content)
+    with pytest.raises(ValueError, match=match) as info:
+        load_model(path, allow_pickle=True)
+    assert "bad model.npz" in str(info.value) and "\n" not in str(info.value)
+    with pytest.raises(ValueError, match="does not exist"):
+        load_model(tmp_path / "missing.npz")
+
+
+def test_writes_are_refused_over_a_file_and_bad_formats_named(fitted, tmp_path):
+    path = tmp_path / "m.npz"
+    path.write_bytes(b"old")
+    with pytest.raises(FileExistsError):
+        save_model(fitted["eulerian"], path)
+    assert path.read_bytes() == b"old"
+    save_model(fitted["eulerian"], path, overwrite=True)
+    assert isinstance(load_model(path), CollapseForecaster)
+    with pytest.raises(ValueError, match=r"format must be one of \('npz', 'pickle'\), got 'zip'"):
+        save_model(fitted["eulerian"], tmp_path / "z.npz", format="zip")
+
+
+def test_a_model_file_of_skgranular_0_1_still_loads_and_forecasts_the_same(tmp_path, capsys):
+    raw = gzip.open(OLD_MODEL).read()  # its pickle names the modules of the flat layout
+    assert b"skgranular.forecaster" in raw and b"skgranular.frameworks.eulerian" in raw
+    old = load_model(OLD_MODEL, allow_pickle=True)
+    assert type(old) is CollapseForecaster
+    # the same command now writes the npz format; the two forecast the same bits
+    assert main([*OLD_FIT, "--output", str(tmp_path / "now.npz")]) == 0
+    now = load_model(tmp_path / "now.npz")
+    np.testing.assert_array_equal(forecast(old, [0.75])[0].h, forecast(now, [0.75])[0].h)
+    # and the command line forecasts from the old file as it did
+    out = tmp_path / "f.npz"
+    argv = ["forecast", "--model", str(OLD_MODEL), "--aspect-ratio", "0.75", "--output", str(out)]
+    assert main([*argv, "--quiet"]) == 0 and os.path.exists(out)
+
+
+def test_fit_writes_a_pickle_only_when_asked(tmp_path):
+    assert main([*OLD_FIT, "--output", str(tmp_path / "m.joblib"), "--format", "pickle"]) == 0
+    with pytest.raises(ValueError, match="is a pickle"):
+        load_model(tmp_path / "m.joblib")
+    assert main([*OLD_FIT, "--output", str(tmp_path / "m.npz")]) == 0
+    with np.load(tmp_path / "m.npz", allow_pickle=False) as archive:
+        assert RECORD_NAME in archive.files
