@@ -1,8 +1,12 @@
 """Sphinx configuration of the skgranular documentation."""
 
 import os
+import sys
 
 import skgranular
+
+# docs/_ext: results_tables, the tables printed from the committed results files
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "_ext"))
 
 project = "skgranular"
 author = "skgranular developers"
@@ -19,6 +23,7 @@ extensions = [
     "sphinx.ext.intersphinx",
     "numpydoc",
     "sphinx_gallery.gen_gallery",
+    "results_tables",
 ]
 
 autosummary_generate = True
