@@ -18,10 +18,10 @@ whether that correction is learnable, in two ways:
   solver's own (:class:`TrackedVelocities`); with ``--pure``, also the purely learned
   steppers of ``PURE`` with the neighbours as their regressor.
 
-    python benchmarks/correction_signal.py --memory CACHE \\
+    python benchmarks/archive/correction_signal.py --memory CACHE \\
         --pure --output docs/figures/levers/correction_signal.json
 
-The points (``--points``, labels as in ``benchmarks/sensitivity.py``) default to the
+The points (``--points``, labels as in ``benchmarks/studies/sensitivity.py``) default to the
 sweeps' shared point dx/l0 = 1/50, dt/t_end = 1/400, the long steps dt/t_end = 1/100
 and dt/t_end = 1/250, where every candidate of the tuned Eulerian sweep failed.
 """

@@ -1,13 +1,13 @@
 """Where the error of a sensitivity forecast sits: error against time, fronts, the film.
 
-Reads the A = 2 forecasts that ``python benchmarks/sensitivity.py --tune
+Reads the A = 2 forecasts that ``python benchmarks/studies/sensitivity.py --tune
 --save-forecasts DIR`` writes (one folder per sweep point, holding ``reference.npz``
 and one ``<candidate>.npz`` per candidate) and prints, for each, the eq. 18 error, the
 share of the squared error where the solver's height is below 0.02 (the film), and at
 a few times the error of that time alone, the fronts (last point above 1e-2 and 1e-3)
 of forecast and solver, and both masses::
 
-    python benchmarks/diagnose_sensitivity.py "DIR/dt_1-400" [eps10_alpha0.0001 ...]
+    python benchmarks/archive/diagnose_sensitivity.py "DIR/dt_1-400" [eps10_alpha0.0001 ...]
 """
 
 import glob

@@ -18,10 +18,10 @@ Setup: the generalisation experiment (learn A = 0.5 and 1.5 at dx = 0.01, dt = 0
 1e4 centres, StandardScaler) scored on the *validation* columns A = 0.625 and 1.125
 by the RMSE of eq. 18 and the runout error (final fronts at h = 1e-2, % of the
 solver's runout, signed per column).  The screen chose what went into
-``benchmarks/ablation.py``; it never reads the test columns unless told
+``benchmarks/studies/ablation.py``; it never reads the test columns unless told
 (``--split test``).
 
-    python benchmarks/flux_screen.py cell-rusanov-abs wide-none-abs --radius 2 \\
+    python benchmarks/archive/flux_screen.py cell-rusanov-abs wide-none-abs --radius 2 \\
         --epsilons 10,30 --alpha 1e-2 --memory CACHE --output screen.jsonl
 
 Names are ``stencil-baseline-velocity``; ``--list`` prints them.  One JSON line per

@@ -10,7 +10,7 @@ error (% of the solver's runout, front at h = 1e-2), largest mass drift, rollout
 time per column, and the fraction of the 12 candidates whose validation rollouts
 all ran.  Means over the three unseen columns.
 
-    python benchmarks/ablation.py --output ablation.json [--n-centers 10000] [--rows "a;b"]
+    python benchmarks/studies/ablation.py --output ablation.json [--n-centers 10000] [--rows "a;b"]
 
 A row ``name`` is one entry of ``ROWS`` below; ``--rows`` runs a subset.  The
 results are printed as a Markdown table and written as JSON; rows already in the

@@ -19,7 +19,7 @@ solver).  A configuration meets the stretch target when its RMSE/h0 is at most 0
 and its rollout is faster than the solver, both in the solver's own timing and in the
 turns.
 
-    python benchmarks/accuracy_speed.py --memory cache --numba-threads 1 \\
+    python benchmarks/studies/accuracy_speed.py --memory cache --numba-threads 1 \\
         [--output docs/figures/levers/accuracy_speed.json] [--configs "a;b"] [--repeats 3]
 
 A configuration ``name`` is one entry of ``CONFIGS`` below; ``--configs`` runs a subset,

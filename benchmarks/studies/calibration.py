@@ -16,8 +16,8 @@ ensembles of 5, 10 and 20 (one fit, reused).  Against the solver's heights
 * the factor by which the band would have to be widened (about its centre) for
   90% coverage.
 
-    python benchmarks/calibration.py            # the paper's sizes, ~10 min here
-    python benchmarks/calibration.py --quick    # dx = 0.02, dt = 0.01, 1500 centres
+    python benchmarks/studies/calibration.py            # the paper's sizes, ~10 min here
+    python benchmarks/studies/calibration.py --quick    # dx = 0.02, dt = 0.01, 1500 centres
 
 Writes ``calibration.json`` and figures into ``--output-dir`` (default
 ``docs/figures/calibration``, or ``build/calibration-quick`` with ``--quick``) and prints
@@ -215,7 +215,7 @@ def main() -> None:
     predict_seconds = time.perf_counter() - start
     results = [evaluate(forecasts, references, k) for k in COUNTS]
     out = {
-        "command": "python benchmarks/calibration.py" + (" --quick" if args.quick else ""),
+        "command": "python benchmarks/studies/calibration.py" + (" --quick" if args.quick else ""),
         "mode": mode,
         "sizes": s,
         "train": TRAIN,

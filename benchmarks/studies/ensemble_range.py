@@ -4,7 +4,7 @@ Eight members (Eulerian, dx = 0.02, dt = 0.01, 2000 centres, epsilon 10, alpha 1
 trained on A = 0.5 and 1.5 forecast columns inside and outside that range; for each the
 script prints how many members ran, and the mean and median width of the pointwise
 90 % band over the footprint (h > 1e-2 in the members' mean, every step after the
-first).  Run by hand (a few minutes): ``python benchmarks/ensemble_range.py [--output
+first).  Run by hand (a few minutes): ``python benchmarks/studies/ensemble_range.py [--output
 FILE.json]``.
 """
 

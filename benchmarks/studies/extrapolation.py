@@ -6,7 +6,7 @@ Trains the default forecaster (the paper's setup: Eulerian, dx = 0.01, dt = 0.00
 prints, for each, the share of visited stencil states that are novel (see
 :mod:`skgranular.extrapolation`), whether the forecaster warns, the rollout status
 and the RMSE/h0 of eq. 18.  Run by hand (about a minute): ``python
-benchmarks/extrapolation.py``; ``--quick`` uses a coarse grid.
+benchmarks/studies/extrapolation.py``; ``--quick`` uses a coarse grid.
 """
 
 import argparse

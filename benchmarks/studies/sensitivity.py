@@ -5,7 +5,7 @@ at dt/t_end = 1/400, and against dt/t_end from 1/100 to 1/600 at dx/l0 = 1/50, w
 1e4 centres.  The issue's target: below 0.01 everywhere at dx/l0 <= 1/50 and
 dt/t_end <= 1/250, no failed rollout, the error falling as dx and dt shrink.
 
-    python benchmarks/sensitivity.py --framework conservative --radius auto \\
+    python benchmarks/studies/sensitivity.py --framework conservative --radius auto \\
         --epsilon 10 --alpha 1e-4 --output sensitivity.json [--figures DIR]
 
 By default one epsilon and alpha serve every point of the sweeps
@@ -21,7 +21,7 @@ the best epsilon.  Every candidate's test error is recorded too (``"test_rmse"``
 JSON), so the gap between the chosen pair and the best pair in hindsight is visible;
 it plays no part in the choice.
 
-    python benchmarks/sensitivity.py --framework eulerian --radius auto --tune \\
+    python benchmarks/studies/sensitivity.py --framework eulerian --radius auto --tune \\
         --memory cache --output sensitivity_tuned.json
 
 The tuned run writes the JSON after every point and, given the same ``--output``,
@@ -29,7 +29,7 @@ skips the points already in it.  ``--epsilons``, ``--alphas`` (comma-separated) 
 the grid and ``--dry-depth`` sets the framework's, so one lever at one point with a
 fixed pair is, e.g.::
 
-    python benchmarks/sensitivity.py --radius 4 --tune --search grid --epsilons 3 \
+    python benchmarks/studies/sensitivity.py --radius 4 --tune --search grid --epsilons 3 \
         --alphas 1e-4 --points "dt 1/250" --output lever.json
 """
 
