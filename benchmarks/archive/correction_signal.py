@@ -48,14 +48,14 @@ from skgranular import (
     simulate_collapse,
 )
 from skgranular._resample import remap_profiles, resample_times
-from skgranular.experiments import ExperimentSettings
+from skgranular.experiments import SENSITIVITY_TRAIN, ExperimentSettings
 from skgranular.frameworks import FRAMEWORKS, solver_step
 from skgranular.frameworks.conservative import VELOCITY_DEPTH, face_fluxes
 from skgranular.frameworks.eulerian import eulerian_rows
 from skgranular.metrics import rollout_rmse, runout_error
 from skgranular.scaling import column_width_from_aspect_ratio
 
-TRAIN = (1.5, 2.5)
+TRAIN = SENSITIVITY_TRAIN
 TEST = 2.0
 EPSILONS = (3.0, 100.0, 1000.0)
 ALPHAS = (1e-4, 1e-2, 1.0)

@@ -10,9 +10,9 @@ of forecast and solver, and both masses::
     python benchmarks/archive/diagnose_sensitivity.py "DIR/dt_1-400" [eps10_alpha0.0001 ...]
 """
 
+import argparse
 import glob
 import os
-import sys
 
 import numpy as np
 
@@ -51,11 +51,14 @@ def diagnose(folder: str, name: str) -> None:
 
 
 def main() -> None:
-    if len(sys.argv) < 2:
-        sys.exit(__doc__)
-    names = sys.argv[2:] or ["eps10_alpha0.0001"]
-    for folder in sorted(glob.glob(sys.argv[1])):
-        for name in names:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", help="a sweep point's folder of saved forecasts (a glob)")
+    parser.add_argument(
+        "names", nargs="*", default=["eps10_alpha0.0001"], help="candidates (file stems)"
+    )
+    args = parser.parse_args()
+    for folder in sorted(glob.glob(args.folder)):
+        for name in args.names:
             if os.path.exists(os.path.join(folder, name + ".npz")):
                 diagnose(folder, name)
 

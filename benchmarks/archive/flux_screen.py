@@ -42,6 +42,7 @@ from sklearn.preprocessing import FunctionTransformer, StandardScaler
 
 from skgranular import CollapseForecaster, ConservativeStencilTransformer, MultiquadricRBFRegressor
 from skgranular._resample import remap_profiles, resample_times
+from skgranular.experiments import TEST, TRAIN, VALIDATE
 from skgranular.frameworks.conservative import (
     VELOCITY_DEPTH,
     face_fluxes,
@@ -52,8 +53,6 @@ from skgranular.frameworks.conservative import (
 from skgranular.frameworks.eulerian import padded_stencil
 from skgranular.frameworks.state import FrameworkState, StepResult
 from skgranular.metrics import failed_rollouts, final_profile_error, mass_drift, rollout_rmse
-
-TRAIN, VALIDATE, TEST = [0.5, 1.5], [0.625, 1.125], [0.75, 1.0, 1.25]
 
 
 def offsets_of(stencil: str, r: int) -> list[int]:

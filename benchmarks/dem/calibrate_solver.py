@@ -41,7 +41,11 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
-from skgranular import CollapseTrajectory, simulate_collapse  # noqa: E402
+from skgranular import (  # noqa: E402
+    CollapseTrajectory,
+    experiments,
+    simulate_collapse,
+)
 from skgranular.dem import load_dem_collapses  # noqa: E402
 from skgranular.metrics import rollout_rmse  # noqa: E402
 from skgranular.quantities import runout_distance  # noqa: E402
@@ -50,8 +54,9 @@ from skgranular.scaling import (  # noqa: E402
     DEFAULT_INTERNAL_FRICTION_ANGLE,
 )
 
-TRAIN = (0.5, 1.5)
-TEST = (0.75, 1.0, 1.25, 2.0)
+#: the DEM columns split as the solver's in skgranular.experiments, with A = 2 held out too
+TRAIN = tuple(experiments.TRAIN)
+TEST = (*experiments.TEST, 2.0)
 #: a second front threshold (over h0), above a single layer of discs (~0.03 h0), so that
 #: lone discs rolled ahead of the deposit do not set the runout
 THICK = 0.05

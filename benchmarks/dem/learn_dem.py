@@ -59,6 +59,7 @@ from skgranular import (  # noqa: E402
     EulerianStencilTransformer,
     LagrangianStencilTransformer,
     MultiquadricRBFRegressor,
+    experiments,
 )
 from skgranular.dem import load_dem_collapses  # noqa: E402
 from skgranular.denoise import smooth_profiles  # noqa: E402
@@ -68,8 +69,9 @@ from skgranular.frameworks.state import FrameworkState, StepResult  # noqa: E402
 from skgranular.metrics import rollout_rmse  # noqa: E402
 from skgranular.quantities import runout_distance, stopping_time  # noqa: E402
 
-TRAIN = (0.5, 1.5)
-TEST = (0.75, 1.0, 1.25, 2.0)
+#: the DEM columns split as the solver's in skgranular.experiments, with A = 2 held out too
+TRAIN = tuple(experiments.TRAIN)
+TEST = (*experiments.TEST, 2.0)
 THICK = 0.05
 HERE = Path(__file__).resolve().parent
 BASELINE = HERE / "results" / "baseline.json"

@@ -26,6 +26,7 @@ import time
 import warnings
 
 import numpy as np
+from _common import ALPHAS, EPSILONS, list_table, markdown_table
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
@@ -37,10 +38,8 @@ from skgranular import (
     MultiquadricRBFRegressor,
 )
 from skgranular.configurations import solve_configurations
+from skgranular.experiments import TEST, TRAIN, VALIDATE
 from skgranular.metrics import failed_rollouts, final_profile_error, mass_drift, rollout_rmse
-
-TRAIN, VALIDATE, TEST = [0.5, 1.5], [0.625, 1.125], [0.75, 1.0, 1.25]
-EPSILONS, ALPHAS = (3.0, 10.0, 30.0, 100.0), (1e-6, 1e-4, 1e-2)
 
 #: The conservative framework learning the whole flux (its first rows, before baselines).
 WHOLE = {"flux_baseline": "none"}
@@ -176,37 +175,40 @@ def run_row(row: str, n_centers: int, memory) -> dict:
     return out
 
 
+def _cells(r: dict, percent: str = "") -> tuple:
+    """One row's cells; ``percent`` follows a runout error (the docs' table: " %")."""
+
+    def f(v, spec, unit=""):
+        return "failed" if v is None else format(v, spec) + unit
+
+    return (
+        r["row"],
+        f"{r['epsilon']:g}, {r['alpha']:g}",
+        f(r["rmse"], ".4f"),
+        f(r["final_rms"], ".4f"),
+        f(r["runout_error_percent"], ".1f", percent),
+        f"{r['mass_drift']:.1e}",
+        f"{r['rollout_seconds']:.2f}",
+        f"{round(12 * r['candidates_rolling_out'])} of 12",
+    )
+
+
 def table(results: list[dict]) -> str:
     head = (
-        "| configuration | epsilon, alpha | RMSE/h0 | final RMS | runout error [%] | mass drift "
-        "| rollout [s] | candidates rolling out |\n" + "| --- " * 8 + "|"
+        "configuration",
+        "epsilon, alpha",
+        "RMSE/h0",
+        "final RMS",
+        "runout error [%]",
+        "mass drift",
+        "rollout [s]",
+        "candidates rolling out",
     )
-    lines = [head]
-    for r in results:
-
-        def f(v, spec):
-            return "failed" if v is None else format(v, spec)
-
-        lines.append(
-            f"| {r['row']} | {r['epsilon']:g}, {r['alpha']:g} | {f(r['rmse'], '.4f')} | "
-            f"{f(r['final_rms'], '.4f')} | {f(r['runout_error_percent'], '.1f')} | "
-            f"{r['mass_drift']:.1e} | {r['rollout_seconds']:.2f} | "
-            f"{round(12 * r['candidates_rolling_out'])} of 12 |"
-        )
-    return "\n".join(lines)
+    return markdown_table(head, [_cells(r) for r in results])
 
 
 def rst_table(results: list[dict]) -> str:
     """The table as the reStructuredText list-table of docs/reproduction.rst (``--rst``)."""
-
-    def f(v, spec):
-        return "failed" if v is None else format(v, spec)
-
-    lines = [
-        ".. list-table:: Ablation, generalisation setup (means over A = 0.75, 1.0, 1.25)",
-        "   :header-rows: 1",
-        "",
-    ]
     head = (
         "configuration",
         "epsilon, alpha",
@@ -217,25 +219,8 @@ def rst_table(results: list[dict]) -> str:
         "rollout [s]",
         "candidates rolling out",
     )
-    rows = [head]
-    for r in results:
-        runout = f(r["runout_error_percent"], ".1f")
-        rows.append(
-            (
-                r["row"],
-                f"{r['epsilon']:g}, {r['alpha']:g}",
-                f(r["rmse"], ".4f"),
-                f(r["final_rms"], ".4f"),
-                runout if runout == "failed" else f"{runout} %",
-                f"{r['mass_drift']:.1e}",
-                f"{r['rollout_seconds']:.2f}",
-                f"{round(12 * r['candidates_rolling_out'])} of 12",
-            )
-        )
-    for row in rows:
-        lines.append(f"   * - {row[0]}")
-        lines.extend(f"     - {cell}" for cell in row[1:])
-    return "\n".join(lines)
+    title = "Ablation, generalisation setup (means over A = 0.75, 1.0, 1.25)"
+    return list_table(title, [head, *(_cells(r, " %") for r in results)])
 
 
 def main() -> None:

@@ -41,15 +41,15 @@ import time
 import warnings
 
 import numpy as np
+from _common import ALPHAS, EPSILONS, list_table
 from matplotlib.figure import Figure
 
 from skgranular import CollapseForecaster, simulate_collapse
 from skgranular.configurations import solve_configurations
+from skgranular.experiments import TEST, TRAIN, VALIDATE
 from skgranular.forecaster import rbf_pipeline
 from skgranular.metrics import mass_drift, rollout_rmse, runout_error
 
-TRAIN, VALIDATE, TEST = [0.5, 1.5], [0.625, 1.125], [0.75, 1.0, 1.25]
-EPSILONS, ALPHAS = (3.0, 10.0, 30.0, 100.0), (1e-6, 1e-4, 1e-2)
 SOLVER_DX = 0.005
 TARGET = 0.01
 #: the whole grid is searched up to this many centres, a coordinate search above
@@ -348,33 +348,35 @@ def figure(results: dict, path: str) -> None:
 def rst_table(results: dict) -> str:
     """The docs' list-table of every configuration (``--rst``)."""
     coarse = {(c["dx"], c["dt"]): c for c in results.get("coarse_solver", [])}
-    lines = [
-        ".. list-table:: Accuracy against rollout time, means over A = 0.75, 1.0, 1.25",
-        "   :header-rows: 1",
-        "",
-        "   * - configuration (framework dx/dt, radius, centres)",
-        "     - epsilon, alpha",
-        "     - radius (C)",
-        "     - RMSE/h0",
-        "     - runout error",
-        "     - rollout [s]",
-        "     - solver dx 0.005, in turns [s]",
-        "     - solver at this dx: RMSE/h0, [s]",
+    rows = [
+        (
+            "configuration (framework dx/dt, radius, centres)",
+            "epsilon, alpha",
+            "radius (C)",
+            "RMSE/h0",
+            "runout error",
+            "rollout [s]",
+            "solver dx 0.005, in turns [s]",
+            "solver at this dx: RMSE/h0, [s]",
+        )
     ]
     for r in results["configurations"]:
         c = coarse.get((r["dx"], r["dt"]))
         failed = r["rmse"] is None
-        lines += [
-            f"   * - {r['name']}",
-            f"     - {r['epsilon']:g}, {r['alpha']:g}",
-            f"     - {r['radius']} ({r['courant_number']:.2f})",
-            "     - failed" if failed else f"     - {r['rmse']:.4f}",
-            "     - failed" if failed else f"     - {r['mean_runout_error']:.2f}",
-            f"     - {r['mean_rollout_seconds']:.3f}",
-            f"     - {r['mean_solver_seconds']:.3f}",
-            "     - " + ("" if c is None else f"{c['mean_rmse']:.4f}, {c['mean_seconds']:.3f}"),
-        ]
-    return "\n".join(lines)
+        rows.append(
+            (
+                r["name"],
+                f"{r['epsilon']:g}, {r['alpha']:g}",
+                f"{r['radius']} ({r['courant_number']:.2f})",
+                "failed" if failed else f"{r['rmse']:.4f}",
+                "failed" if failed else f"{r['mean_runout_error']:.2f}",
+                f"{r['mean_rollout_seconds']:.3f}",
+                f"{r['mean_solver_seconds']:.3f}",
+                "" if c is None else f"{c['mean_rmse']:.4f}, {c['mean_seconds']:.3f}",
+            )
+        )
+    title = "Accuracy against rollout time, means over A = 0.75, 1.0, 1.25"
+    return list_table(title, rows)
 
 
 def main() -> None:

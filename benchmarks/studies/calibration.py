@@ -37,15 +37,16 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from _common import markdown_table  # noqa: E402
 from scipy.stats import pearsonr, spearmanr  # noqa: E402
 
 from skgranular import CollapseEnsemble, CollapseForecaster, EnsembleForecast  # noqa: E402
+from skgranular.experiments import TEST, TRAIN  # noqa: E402
 from skgranular.forecaster import rbf_pipeline  # noqa: E402
 from skgranular.metrics import rollout_rmse  # noqa: E402
 from skgranular.plotting import plot_band  # noqa: E402
 from skgranular.quantities import runout_distance  # noqa: E402
 
-TRAIN, TEST = [0.5, 1.5], [0.75, 1.0, 1.25]
 COUNTS, LEVEL, WET = (5, 10, 20), 0.9, 1e-2
 TIMES = (0.25, 0.5, 1.0, 1.5)
 SIZES = {
@@ -146,22 +147,33 @@ def evaluate(forecasts, references, k: int) -> dict:
 
 def table(results: list[dict]) -> str:
     head = (
-        "| members | coverage | at t=0.25, 0.5, 1, 1.5, final | Spearman (Pearson) | runout "
-        "inside | RMSE/h0 mean vs median member | widening for 90% |\n" + "| --- " * 7 + "|"
+        "members",
+        "coverage",
+        "at t=0.25, 0.5, 1, 1.5, final",
+        "Spearman (Pearson)",
+        "runout inside",
+        "RMSE/h0 mean vs median member",
+        "widening for 90%",
     )
-    lines = [head]
+    rows = []
     for r in results:
         at = ", ".join(f"{v:.2f}" for v in r["coverage_at"].values())
         runout = sum(c["runout_inside"] for c in r["columns"])
         rmse = np.mean([c["rmse_mean"] for c in r["columns"]])
         med = np.mean([c["rmse_members_median"] for c in r["columns"]])
-        lines.append(
-            f"| {r['n_members']} | {r['coverage']:.3f} | {at} | "
-            f"{r['spearman_width_error']:.2f} ({r['pearson_width_error']:.2f}) | "
-            f"{runout} of {len(r['columns'])} | {rmse:.4f} vs {med:.4f} | "
-            f"{'inf' if r['widening_for_90'] is None else format(r['widening_for_90'], '.1f')} |"
+        widening = r["widening_for_90"]
+        rows.append(
+            (
+                str(r["n_members"]),
+                f"{r['coverage']:.3f}",
+                at,
+                f"{r['spearman_width_error']:.2f} ({r['pearson_width_error']:.2f})",
+                f"{runout} of {len(r['columns'])}",
+                f"{rmse:.4f} vs {med:.4f}",
+                "inf" if widening is None else format(widening, ".1f"),
+            )
         )
-    return "\n".join(lines)
+    return markdown_table(head, rows)
 
 
 def figures(forecasts, references, results, output_dir: str, mode: str) -> None:

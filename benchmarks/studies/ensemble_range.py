@@ -15,6 +15,7 @@ import warnings
 import numpy as np
 
 from skgranular import CollapseEnsemble, CollapseForecaster, RolloutError
+from skgranular.experiments import TRAIN
 from skgranular.forecaster import rbf_pipeline
 
 
@@ -26,7 +27,7 @@ def main() -> None:
     member = CollapseForecaster(
         rbf_pipeline("eulerian", 0.02, 0.01, 10, 2000, 1e-4), solver_dx=0.01
     )
-    ensemble = CollapseEnsemble(member, n_members=args.members, random_state=0).fit([0.5, 1.5])
+    ensemble = CollapseEnsemble(member, n_members=args.members, random_state=0).fit(TRAIN)
     rows = []
     print(f"{'A':>5} {'ran':>4} {'mean width':>10} {'median width':>12}")
     for aspect in (0.75, 1.0, 1.25, 2.0, 3.0, 5.0):

@@ -14,6 +14,7 @@ import json
 import warnings
 
 from skgranular import CollapseForecaster
+from skgranular.experiments import TRAIN
 from skgranular.extrapolation import ExtrapolationWarning
 from skgranular.forecaster import rbf_pipeline
 from skgranular.rollout import framework_of
@@ -29,7 +30,7 @@ def main() -> None:
         forecaster = CollapseForecaster(pipe, solver_dx=0.01, on_failure="flag")
     else:
         forecaster = CollapseForecaster(on_failure="flag")
-    forecaster.fit([0.5, 1.5])
+    forecaster.fit(TRAIN)
     pipe = forecaster.pipeline_
     framework = framework_of(pipe)
     known = forecaster.training_range_

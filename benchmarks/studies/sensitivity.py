@@ -43,17 +43,17 @@ import warnings
 from fractions import Fraction
 
 import numpy as np
+from _common import ALPHAS, EPSILONS
 
 from skgranular import CollapseForecaster, simulate_collapse
-from skgranular.experiments import ExperimentSettings, sensitivity
+from skgranular.experiments import SENSITIVITY_TRAIN, ExperimentSettings, sensitivity
 from skgranular.forecaster import rbf_pipeline
 from skgranular.metrics import final_profile_error, mass_drift, rollout_rmse, runout_error
 from skgranular.scaling import column_width_from_aspect_ratio
 
+#: the column forecast (as in :func:`skgranular.experiments.sensitivity`)
 TEST = 2.0
-TRAIN = (1.5, 2.5)
-EPSILONS = (3.0, 10.0, 30.0, 100.0)
-ALPHAS = (1e-6, 1e-4, 1e-2)
+TRAIN = SENSITIVITY_TRAIN
 #: alpha of the first pass of the coordinate search (the paper-setup choice)
 FIRST_ALPHA = 1e-4
 

@@ -1,0 +1,37 @@
+"""What the studies share: the paper's grid of epsilon and alpha, and the tables they print.
+
+The columns of the split (train A = 0.5, 1.5; validate 0.625, 1.125; test 0.75, 1.0,
+1.25; the sensitivity study's training columns 1.5, 2.5) come from
+:mod:`skgranular.experiments` itself (``TRAIN``, ``VALIDATE``, ``TEST``,
+``SENSITIVITY_TRAIN``), and so does the grid: the defaults of
+:class:`~skgranular.experiments.ExperimentSettings`, which
+:func:`~skgranular.experiments.choose_hyperparameters` searches at the paper's sizes.
+A script in this folder imports this module as ``_common`` (run as
+``python benchmarks/studies/NAME.py``, its folder is first on ``sys.path``).
+"""
+
+from __future__ import annotations
+
+from skgranular.experiments import ExperimentSettings
+
+#: The paper's grid: epsilon in {3, 10, 30, 100} x alpha in {1e-6, 1e-4, 1e-2}.
+EPSILONS = ExperimentSettings.paper().epsilons
+ALPHAS = ExperimentSettings.paper().alphas
+
+
+def markdown_table(head, rows) -> str:
+    """A Markdown table: the header ``head``, a rule, then one line per row of cells."""
+
+    def line(cells):
+        return "| " + " | ".join(cells) + " |"
+
+    return "\n".join([line(head), "| --- " * len(head) + "|", *(line(r) for r in rows)])
+
+
+def list_table(title: str, rows) -> str:
+    """A reStructuredText ``list-table`` titled ``title``; the first row is the header."""
+    lines = [f".. list-table:: {title}", "   :header-rows: 1", ""]
+    for row in rows:
+        lines.append(f"   * - {row[0]}")
+        lines.extend(f"     - {cell}" for cell in row[1:])
+    return "\n".join(lines)
