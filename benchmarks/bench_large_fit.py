@@ -1,5 +1,10 @@
 """Check: the RBF fit survives square systems beyond 2 GiB (run by hand, not in the suite).
 
+Target (not in the README's "Speed and memory"; ``skgranular/_rbf.py`` names this
+script): the fit of 20,000 centres completes instead of crashing.  Baseline: the size of
+the square system against the 2 GiB above which the multithreaded Cholesky crashed (a
+smaller ``--n-centers`` runs, but does not reach that path).
+
 The OpenBLAS bundled with numpy's and scipy's wheels crashed the whole process in a
 multithreaded Cholesky of any matrix over 2 GiB (``MultiquadricRBFRegressor(n_centers=
 20_000)`` was a segmentation fault).  The fit now factorises such matrices on one BLAS
@@ -15,6 +20,8 @@ import argparse
 import subprocess
 import sys
 import textwrap
+
+from _common import report_target
 
 CHILD = textwrap.dedent(
     """
@@ -37,7 +44,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n-centers", type=int, default=20_000)
     args = parser.parse_args()
+    gib = 8 * args.n_centers**2 / 2**30
+    path = (
+        "at least 2 GiB: factorised on one BLAS thread"
+        if gib >= 2
+        else "under 2 GiB: the one-thread path is not reached"
+    )
+    print(f"square system of {args.n_centers} centres: {gib:.2f} GiB, {path}")
     done = subprocess.run([sys.executable, "-c", CHILD, str(args.n_centers)], check=False)
+    report_target(f"the fit of {args.n_centers} centres completes", done.returncode == 0)
     if done.returncode != 0:
         sys.exit(f"the fit crashed or failed: exit status {done.returncode}")
 

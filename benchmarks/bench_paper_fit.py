@@ -1,5 +1,10 @@
 """Benchmark: the paper's setup fits within 2 GB.
 
+Target (the README's "Speed and memory" line of the paper's setup comes from this
+script): the fit of 1e4 centres on the rows of A = 0.5 and 1.5, Eulerian and Lagrangian,
+each peaks under 2 GB (2048 MiB) of process memory.  Baseline, in the same process: its
+peak before the fit, with the rows collected; the difference is the fit's.
+
 Collects the Eulerian and Lagrangian rows of A = 0.5 and 1.5 (dx = 0.01, dt = 0.005)
 and fits a pipeline with 1e4 centres, each in a fresh process, reporting the rows,
 the fit time and the process's peak resident memory (``ru_maxrss``).
@@ -9,54 +14,39 @@ the fit time and the process's peak resident memory (``ru_maxrss``).
 
 from __future__ import annotations
 
-import multiprocessing as mp
-import resource
-import time
+import argparse
+
+from _common import in_fresh_process, peak_rss_mib, report_target, timed_fit
+
+LIMIT_MIB = 2048
 
 
 def _job(framework: str, queue) -> None:
-    import warnings
+    from skgranular import simulate_collapse
+    from skgranular.experiments import TRAIN
+    from skgranular.forecaster import rbf_pipeline
+    from skgranular.frameworks import FRAMEWORKS
 
-    from sklearn.pipeline import make_pipeline
-    from sklearn.preprocessing import StandardScaler
-
-    from skgranular import (
-        EulerianStencilTransformer,
-        LagrangianStencilTransformer,
-        MultiquadricRBFRegressor,
-        simulate_collapse,
-    )
-
-    cls = {"eulerian": EulerianStencilTransformer, "lagrangian": LagrangianStencilTransformer}
-    trajs = [simulate_collapse(a, dx=0.005) for a in (0.5, 1.5)]
-    stencil = cls[framework](dx=0.01, dt=0.005)
-    X, y, _ = stencil.collect(trajs)
-    pipe = make_pipeline(
-        cls[framework](dx=0.01, dt=0.005),
-        StandardScaler(),
-        MultiquadricRBFRegressor(epsilon=10.0, n_centers=10_000, alpha=1e-4, random_state=0),
-    )
-    start = time.perf_counter()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        pipe.fit(X, y)
-    elapsed = time.perf_counter() - start
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    queue.put((X.shape[0], elapsed, peak))
+    trajs = [simulate_collapse(a, dx=0.005) for a in TRAIN]
+    X, y, _ = FRAMEWORKS[framework](dx=0.01, dt=0.005).collect(trajs)
+    pipe = rbf_pipeline(framework, 0.01, 0.005, 10.0, 10_000, 1e-4)
+    before = peak_rss_mib()
+    elapsed = timed_fit(pipe, X, y)
+    queue.put((X.shape[0], elapsed, before, peak_rss_mib()))
 
 
 def main() -> None:
-    ctx = mp.get_context("spawn")
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.parse_args()
+    peaks = []
     for framework in ["eulerian", "lagrangian"]:
-        queue = ctx.Queue()
-        proc = ctx.Process(target=_job, args=(framework, queue))
-        proc.start()
-        rows, elapsed, peak = queue.get()
-        proc.join()
+        rows, elapsed, before, peak = in_fresh_process(_job, framework)
+        peaks.append(peak)
         print(
             f"{framework:10s} {rows:7d} rows, 1e4 centres: fit {elapsed:5.1f} s, "
-            f"process peak {peak:6.0f} MiB ({'within' if peak < 2048 else 'OVER'} 2 GB)"
+            f"process peak {peak:6.0f} MiB ({before:.0f} MiB before the fit)"
         )
+    report_target(f"each process peak under 2 GB ({LIMIT_MIB} MiB)", max(peaks) < LIMIT_MIB)
 
 
 if __name__ == "__main__":

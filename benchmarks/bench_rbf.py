@@ -1,9 +1,16 @@
 """Benchmark: MultiquadricRBFRegressor against scipy's RBFInterpolator, side by side.
 
+Targets (the README's "Speed and memory" claims, whose table comes from this script):
+the fit is faster than scipy's ``RBFInterpolator`` of the same interpolant, with the
+same peak memory (within 1 MiB), and predicting 500 rows is faster.  Baseline, in the
+same run: scipy's fit and prediction, and the bare LAPACK Cholesky and LU factorisations
+of a matrix of that size (the machine's limit for the square system).  The targets are
+claims at the default 1e4 centres; a smaller ``--n`` is a smoke test, where fixed costs
+dominate and the fit and memory targets need not hold.
+
 1e4 centres, 6 features, 2 outputs (issue 3's setting).  Each fit runs in a fresh
 process so that its peak resident memory can be read (``ru_maxrss``) above that
-process's baseline after the data are made.  Also times the bare LAPACK Cholesky and
-LU factorisations of a matrix of that size: the machine's limit.
+process's baseline after the data are made.
 
     python benchmarks/bench_rbf.py [--n 10000] [--repeats 3]
 """
@@ -11,12 +18,11 @@ LU factorisations of a matrix of that size: the machine's limit.
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
-import resource
 import statistics
 import time
 
 import numpy as np
+from _common import in_fresh_process, peak_rss_mib, report_target
 
 
 def _data(n: int):
@@ -25,10 +31,6 @@ def _data(n: int):
     y = np.column_stack([np.sin(X.sum(axis=1)), X[:, 0] * X[:, 1]])
     X_new = rng.uniform(size=(500, 6))
     return X, y, X_new
-
-
-def _rss_mib() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
 def _job(kind: str, n: int, epsilon: float, queue) -> None:
@@ -40,25 +42,25 @@ def _job(kind: str, n: int, epsilon: float, queue) -> None:
 
         # compile (or load the cache of) the kernels on a tiny problem first
         MultiquadricRBFRegressor(epsilon=epsilon, n_centers=50).fit(X[:50], y[:50]).predict(X_new)
-        base = _rss_mib()
+        base = peak_rss_mib()
         start = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             model = MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n).fit(X, y)
         fit_time = time.perf_counter() - start
-        peak = _rss_mib() - base
+        peak = peak_rss_mib() - base
         predict = model.predict
     elif kind == "scipy":
         from scipy.interpolate import RBFInterpolator
 
         RBFInterpolator(X[:50], y[:50], kernel="multiquadric", epsilon=np.sqrt(epsilon), degree=-1)
-        base = _rss_mib()
+        base = peak_rss_mib()
         start = time.perf_counter()
         model = RBFInterpolator(
             X, y, kernel="multiquadric", epsilon=float(np.sqrt(epsilon)), degree=-1
         )
         fit_time = time.perf_counter() - start
-        peak = _rss_mib() - base
+        peak = peak_rss_mib() - base
         predict = model
     else:
         from scipy import linalg
@@ -67,14 +69,14 @@ def _job(kind: str, n: int, epsilon: float, queue) -> None:
             np.sqrt(1.0 + epsilon * ((X[:, None, :1] - X[None, :, :1]) ** 2).sum(-1))
         )
         mat = mat + n * np.eye(n)  # well-conditioned SPD stand-in of the same size
-        base = _rss_mib()
+        base = peak_rss_mib()
         start = time.perf_counter()
         if kind == "lapack-cholesky":
             linalg.lapack.dpotrf(mat, lower=1, overwrite_a=1, clean=0)
         else:
             linalg.lapack.dgetrf(mat, overwrite_a=1)
         fit_time = time.perf_counter() - start
-        peak = _rss_mib() - base
+        peak = peak_rss_mib() - base
         queue.put((fit_time, peak, float("nan")))
         return
     predict(X_new)
@@ -86,16 +88,6 @@ def _job(kind: str, n: int, epsilon: float, queue) -> None:
     queue.put((fit_time, peak, statistics.median(times)))
 
 
-def _run(kind: str, n: int, epsilon: float):
-    ctx = mp.get_context("spawn")
-    queue = ctx.Queue()
-    proc = ctx.Process(target=_job, args=(kind, n, epsilon, queue))
-    proc.start()
-    result = queue.get()
-    proc.join()
-    return result
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--n", type=int, default=10_000)
@@ -104,7 +96,7 @@ def main() -> None:
     args = parser.parse_args()
     rows = {}
     for kind in ["skgranular", "scipy", "lapack-cholesky", "lapack-lu"]:
-        results = [_run(kind, args.n, args.epsilon) for _ in range(args.repeats)]
+        results = [in_fresh_process(_job, kind, args.n, args.epsilon) for _ in range(args.repeats)]
         rows[kind] = tuple(statistics.median(r[i] for r in results) for i in range(3))
     print(
         f"n = {args.n} centres, 6 features, 2 outputs, epsilon = {args.epsilon}; "
@@ -116,8 +108,13 @@ def main() -> None:
     sk, sp = rows["skgranular"], rows["scipy"]
     print(
         f"fit speed-up {sp[0] / sk[0]:.2f}x, memory ratio {sk[1] / sp[1]:.2f}, "
-        f"predict speed-up {sp[2] / sk[2]:.1f}x"
+        f"predict speed-up {sp[2] / sk[2]:.1f}x; the fit beyond the Cholesky "
+        f"{sk[0] - rows['lapack-cholesky'][0]:.2f} s"
     )
+    report_target(f"fit of {args.n} centres faster than scipy's", sk[0] < sp[0])
+    same_memory = round(sk[1]) <= round(sp[1]) + 1  # in whole MiB, as printed
+    report_target("peak memory of the fit within 1 MiB of scipy's, or less", same_memory)
+    report_target("predict 500 rows faster than scipy's", sk[2] < sp[2])
 
 
 if __name__ == "__main__":

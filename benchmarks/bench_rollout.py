@@ -1,4 +1,8 @@
-"""Benchmark: one full Eulerian rollout next to the bundled solver (issue 4's target: < 2 s).
+"""Benchmark: one full Eulerian rollout next to the bundled solver.
+
+Target (issue 4; the README's "Speed and memory" line of the rollout comes from this
+script): one Eulerian rollout of A = 1 at the paper's setup takes under 2 s.  Baseline,
+in the same run: the bundled solver on the same column.
 
 The case: A = 1, dx = 0.01, dt = 0.005, 1e4 centres, trained on A = 0.5 and 1.5.  The
 rollout runs from t = 0 to the training data's time to rest; the solver solves the
@@ -17,26 +21,11 @@ import statistics
 import time
 import warnings
 
-from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import StandardScaler
+from _common import median_time, report_target
 
-from skgranular import (
-    CollapseForecaster,
-    ConservativeStencilTransformer,
-    EulerianStencilTransformer,
-    IllConditionedWarning,
-    MultiquadricRBFRegressor,
-    simulate_collapse,
-)
-
-
-def median_time(func, repeats):
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        result = func()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), result
+from skgranular import CollapseForecaster, IllConditionedWarning, simulate_collapse
+from skgranular.experiments import TRAIN
+from skgranular.forecaster import rbf_pipeline
 
 
 def main() -> None:
@@ -45,18 +34,12 @@ def main() -> None:
     parser.add_argument("--n-centers", type=int, default=10_000)
     parser.add_argument("--beside", action="store_true", help="also the conservative r3 rollout")
     args = parser.parse_args()
-    pipe = make_pipeline(
-        EulerianStencilTransformer(dx=0.01, dt=0.005),
-        StandardScaler(),
-        MultiquadricRBFRegressor(
-            epsilon=10.0, n_centers=args.n_centers, alpha=1e-4, random_state=0
-        ),
-    )
+    pipe = rbf_pipeline("eulerian", 0.01, 0.005, 10.0, args.n_centers, 1e-4)
     forecaster = CollapseForecaster(pipe)
     start = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IllConditionedWarning)
-        forecaster.fit([0.5, 1.5])
+        forecaster.fit(TRAIN)
     fit_time = time.perf_counter() - start
     forecaster.predict([1.0])  # warm the compiled kernels
     simulate_collapse(1.0, dx=0.05)
@@ -76,27 +59,20 @@ def main() -> None:
     print(f"{'data-driven rollout':28s} {t_roll:10.3f}")
     print(f"{'solver, dx = 0.005':28s} {t_solve:10.3f}   ({traj.settings['n_steps']} steps)")
     print(f"{'solver, dx = 0.01':28s} {t_solve_c:10.3f}   ({traj_c.settings['n_steps']} steps)")
-    print(
-        f"rollout / solver(0.005) = {t_roll / t_solve:.2f}; target rollout < 2 s: "
-        f"{'met' if t_roll < 2 else 'MISSED'}"
-    )
+    print(f"rollout / solver(0.005) = {t_roll / t_solve:.2f}")
+    report_target("one rollout under 2 s", t_roll < 2)
     if args.beside:
         beside(forecaster, args)
 
 
 def beside(paper, args) -> None:
     """The conservative r3 rollout and the paper's, timed in turns."""
-    pipe = make_pipeline(
-        ConservativeStencilTransformer(dx=0.01, dt=0.005, radius=3),
-        StandardScaler(),
-        MultiquadricRBFRegressor(
-            epsilon=10.0, n_centers=args.n_centers, alpha=1e-2, random_state=0
-        ),
-    )
+    params = {"radius": 3}  # and the framework's default baseline, the Rusanov flux
+    pipe = rbf_pipeline("conservative", 0.01, 0.005, 10.0, args.n_centers, 1e-2, params)
     best = CollapseForecaster(pipe)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", IllConditionedWarning)
-        best.fit([0.5, 1.5])
+        best.fit(TRAIN)
     best.predict([1.0])  # warm the compiled kernels of 14 features
     times = {"paper": [], "best": []}
     for _ in range(args.repeats):

@@ -1,7 +1,9 @@
-"""Benchmark: one collapse to rest on 3000 cells (issue 2's target: under 1 s).
+"""Benchmark: one collapse to rest on 3000 cells, compiled against numpy.
 
-Runs the compiled kernel and its plain-numpy twin side by side on the same case and
-reports wall times (median of repeats) and cell updates per second.
+Target (issue 2; the README's "Speed and memory" table of the two engines comes from
+this script): the compiled solver takes a column of A = 1 on 3000 cells to rest in
+under 1 s.  Baseline, in the same run: the solver's plain-numpy twin on the same case.
+Reports wall times (median of repeats), cell updates per second and the speed-up.
 
     python benchmarks/bench_solver.py [--repeats 5] [--aspect-ratio 1.0] [--cells 3000]
 """
@@ -9,8 +11,8 @@ reports wall times (median of repeats) and cell updates per second.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
+
+from _common import median_time, report_target
 
 from skgranular import simulate_collapse
 from skgranular.defaults import DOMAIN_PAD_CELLS, default_domain_length
@@ -32,12 +34,9 @@ def main() -> None:
     simulate_collapse(column_width=width, dx=0.05)  # compile (or load the cache) once
 
     def run(engine: str, repeats: int):
-        times, traj = [], None
-        for _ in range(repeats):
-            start = time.perf_counter()
-            traj = simulate_collapse(column_width=width, dx=dx, engine=engine)
-            times.append(time.perf_counter() - start)
-        return statistics.median(times), traj
+        return median_time(
+            lambda: simulate_collapse(column_width=width, dx=dx, engine=engine), repeats
+        )
 
     t_fast, traj = run("compiled", args.repeats)
     t_ref, _ = run("numpy", args.numpy_repeats)
@@ -54,7 +53,8 @@ def main() -> None:
         f"numpy reference: median {t_ref:.3f} s of {args.numpy_repeats}, "
         f"{updates / t_ref:.3g} cell-updates/s"
     )
-    print(f"speed-up: {t_ref / t_fast:.1f}x; target under 1 s: {'met' if t_fast < 1 else 'MISSED'}")
+    print(f"speed-up: {t_ref / t_fast:.1f}x")
+    report_target(f"compiled, {n_cells} cells, to rest in under 1 s", t_fast < 1)
 
 
 if __name__ == "__main__":
