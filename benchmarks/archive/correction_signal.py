@@ -18,10 +18,10 @@ whether that correction is learnable, in two ways:
   solver's own (:class:`TrackedVelocities`); with ``--pure``, also the purely learned
   steppers of ``PURE`` with the neighbours as their regressor.
 
-    python benchmarks/correction_signal.py --memory CACHE \\
+    python benchmarks/archive/correction_signal.py --memory CACHE \\
         --pure --output docs/figures/levers/correction_signal.json
 
-The points (``--points``, labels as in ``benchmarks/sensitivity.py``) default to the
+The points (``--points``, labels as in ``benchmarks/studies/sensitivity.py``) default to the
 sweeps' shared point dx/l0 = 1/50, dt/t_end = 1/400, the long steps dt/t_end = 1/100
 and dt/t_end = 1/250, where every candidate of the tuned Eulerian sweep failed.
 """
@@ -48,14 +48,14 @@ from skgranular import (
     simulate_collapse,
 )
 from skgranular._resample import remap_profiles, resample_times
-from skgranular.experiments import ExperimentSettings
+from skgranular.experiments import SENSITIVITY_TRAIN, ExperimentSettings
 from skgranular.frameworks import FRAMEWORKS, solver_step
 from skgranular.frameworks.conservative import VELOCITY_DEPTH, face_fluxes
 from skgranular.frameworks.eulerian import eulerian_rows
 from skgranular.metrics import rollout_rmse, runout_error
 from skgranular.scaling import column_width_from_aspect_ratio
 
-TRAIN = (1.5, 2.5)
+TRAIN = SENSITIVITY_TRAIN
 TEST = 2.0
 EPSILONS = (3.0, 100.0, 1000.0)
 ALPHAS = (1e-4, 1e-2, 1.0)

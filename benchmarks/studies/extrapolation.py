@@ -6,7 +6,7 @@ Trains the default forecaster (the paper's setup: Eulerian, dx = 0.01, dt = 0.00
 prints, for each, the share of visited stencil states that are novel (see
 :mod:`skgranular.extrapolation`), whether the forecaster warns, the rollout status
 and the RMSE/h0 of eq. 18.  Run by hand (about a minute): ``python
-benchmarks/extrapolation.py``; ``--quick`` uses a coarse grid.
+benchmarks/studies/extrapolation.py``; ``--quick`` uses a coarse grid.
 """
 
 import argparse
@@ -14,6 +14,7 @@ import json
 import warnings
 
 from skgranular import CollapseForecaster
+from skgranular.experiments import TRAIN
 from skgranular.extrapolation import ExtrapolationWarning
 from skgranular.forecaster import rbf_pipeline
 from skgranular.rollout import framework_of
@@ -29,7 +30,7 @@ def main() -> None:
         forecaster = CollapseForecaster(pipe, solver_dx=0.01, on_failure="flag")
     else:
         forecaster = CollapseForecaster(on_failure="flag")
-    forecaster.fit([0.5, 1.5])
+    forecaster.fit(TRAIN)
     pipe = forecaster.pipeline_
     framework = framework_of(pipe)
     known = forecaster.training_range_

@@ -18,10 +18,10 @@ Setup: the generalisation experiment (learn A = 0.5 and 1.5 at dx = 0.01, dt = 0
 1e4 centres, StandardScaler) scored on the *validation* columns A = 0.625 and 1.125
 by the RMSE of eq. 18 and the runout error (final fronts at h = 1e-2, % of the
 solver's runout, signed per column).  The screen chose what went into
-``benchmarks/ablation.py``; it never reads the test columns unless told
+``benchmarks/studies/ablation.py``; it never reads the test columns unless told
 (``--split test``).
 
-    python benchmarks/flux_screen.py cell-rusanov-abs wide-none-abs --radius 2 \\
+    python benchmarks/archive/flux_screen.py cell-rusanov-abs wide-none-abs --radius 2 \\
         --epsilons 10,30 --alpha 1e-2 --memory CACHE --output screen.jsonl
 
 Names are ``stencil-baseline-velocity``; ``--list`` prints them.  One JSON line per
@@ -42,6 +42,7 @@ from sklearn.preprocessing import FunctionTransformer, StandardScaler
 
 from skgranular import CollapseForecaster, ConservativeStencilTransformer, MultiquadricRBFRegressor
 from skgranular._resample import remap_profiles, resample_times
+from skgranular.experiments import TEST, TRAIN, VALIDATE
 from skgranular.frameworks.conservative import (
     VELOCITY_DEPTH,
     face_fluxes,
@@ -52,8 +53,6 @@ from skgranular.frameworks.conservative import (
 from skgranular.frameworks.eulerian import padded_stencil
 from skgranular.frameworks.state import FrameworkState, StepResult
 from skgranular.metrics import failed_rollouts, final_profile_error, mass_drift, rollout_rmse
-
-TRAIN, VALIDATE, TEST = [0.5, 1.5], [0.625, 1.125], [0.75, 1.0, 1.25]
 
 
 def offsets_of(stencil: str, r: int) -> list[int]:
