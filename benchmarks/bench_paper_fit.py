@@ -24,8 +24,8 @@ LIMIT_MIB = 2048
 def _job(framework: str, queue) -> None:
     from skgranular import simulate_collapse
     from skgranular.experiments import TRAIN
-    from skgranular.forecaster import rbf_pipeline
-    from skgranular.frameworks import FRAMEWORKS
+    from skgranular.forecasting.forecaster import rbf_pipeline
+    from skgranular.learning.frameworks import FRAMEWORKS
 
     trajs = [simulate_collapse(a, dx=0.005) for a in TRAIN]
     X, y, _ = FRAMEWORKS[framework](dx=0.01, dt=0.005).collect(trajs)

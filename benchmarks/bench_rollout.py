@@ -25,7 +25,7 @@ from _common import median_time, report_target
 
 from skgranular import CollapseForecaster, IllConditionedWarning, simulate_collapse
 from skgranular.experiments import TRAIN
-from skgranular.forecaster import rbf_pipeline
+from skgranular.forecasting.forecaster import rbf_pipeline
 
 
 def main() -> None:

@@ -33,7 +33,7 @@ def _job(queue) -> None:
     import numpy as np
 
     from skgranular import EulerianStencilTransformer, simulate_collapse
-    from skgranular.forecaster import rbf_pipeline
+    from skgranular.forecasting.forecaster import rbf_pipeline
 
     start = time.perf_counter()
     trajs = [simulate_collapse(a, dx=0.005) for a in np.linspace(0.2, 1.1, 10)]

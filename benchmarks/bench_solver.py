@@ -15,8 +15,8 @@ import argparse
 from _common import median_time, report_target
 
 from skgranular import simulate_collapse
-from skgranular.defaults import DOMAIN_PAD_CELLS, default_domain_length
-from skgranular.scaling import column_width_from_aspect_ratio
+from skgranular.core.defaults import DOMAIN_PAD_CELLS, default_domain_length
+from skgranular.core.scaling import column_width_from_aspect_ratio
 
 
 def main() -> None:

@@ -47,13 +47,13 @@ from skgranular import (
     MultiquadricRBFRegressor,
     simulate_collapse,
 )
-from skgranular._resample import remap_profiles, resample_times
+from skgranular.core._resample import remap_profiles, resample_times
+from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.experiments import SENSITIVITY_TRAIN, ExperimentSettings
-from skgranular.frameworks import FRAMEWORKS, solver_step
-from skgranular.frameworks.conservative import VELOCITY_DEPTH, face_fluxes
-from skgranular.frameworks.eulerian import eulerian_rows
+from skgranular.learning.frameworks import FRAMEWORKS, solver_step
+from skgranular.learning.frameworks.conservative import VELOCITY_DEPTH, face_fluxes
+from skgranular.learning.frameworks.eulerian import eulerian_rows
 from skgranular.metrics import rollout_rmse, runout_error
-from skgranular.scaling import column_width_from_aspect_ratio
 
 TRAIN = SENSITIVITY_TRAIN
 TEST = 2.0

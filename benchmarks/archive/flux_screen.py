@@ -8,8 +8,8 @@ limited fluxes, mass to round-off) with one of
   ``i - r .. i + r + 1``, centred on the face ``i + 1/2``;
 * baseline: the flux the model corrects: ``none``, ``upwind`` (donor cell by the
   face velocity), ``central`` (mean of ``h u``), ``rusanov`` and ``hll`` (the
-  library's :func:`~skgranular.frameworks.rusanov_flux` and
-  :func:`~skgranular.frameworks.hll_flux`), ``muscl`` (Rusanov on
+  library's :func:`~skgranular.solver.fluxes.rusanov_flux` and
+  :func:`~skgranular.solver.fluxes.hll_flux`), ``muscl`` (Rusanov on
   minmod-reconstructed face states; radius >= 2);
 * velocity: ``abs`` (``U^{n+1}`` at the cell) or ``inc`` (``U^{n+1} - U^n``);
 * features: ``plain`` or ``sqrt`` (square roots of the heights before scaling).
@@ -41,17 +41,17 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import FunctionTransformer, StandardScaler
 
 from skgranular import CollapseForecaster, ConservativeStencilTransformer, MultiquadricRBFRegressor
-from skgranular._resample import remap_profiles, resample_times
+from skgranular.core._resample import remap_profiles, resample_times
 from skgranular.experiments import TEST, TRAIN, VALIDATE
-from skgranular.frameworks.conservative import (
+from skgranular.learning.frameworks.conservative import (
     VELOCITY_DEPTH,
     face_fluxes,
     hll_flux,
     limit_fluxes,
     rusanov_flux,
 )
-from skgranular.frameworks.eulerian import padded_stencil
-from skgranular.frameworks.state import FrameworkState, StepResult
+from skgranular.learning.frameworks.eulerian import padded_stencil
+from skgranular.learning.frameworks.state import FrameworkState, StepResult
 from skgranular.metrics import failed_rollouts, final_profile_error, mass_drift, rollout_rmse
 
 

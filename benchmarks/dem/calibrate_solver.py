@@ -4,7 +4,7 @@ The scaled solver has no material parameter besides the column's scaled width, s
 two friction angles (internal ``phi`` and basal ``delta``) enter through
 ``L = tan(delta) / (K A)`` and through the scales of eq. 3 that take the solution to
 metres and seconds.  For every trial ``(phi, delta)`` each DEM column is loaded with
-:func:`skgranular.dem.load_dem_collapses` (``load_profiles(path, h0=..., column_width=l0,
+:func:`skgranular.io.dem.load_dem_collapses` (``load_profiles(path, h0=..., column_width=l0,
 ...)``, scaled with those angles) and the solver is run on the same scaled column
 (``simulate_collapse(column_width=L, internal_friction_angle=phi,
 basal_friction_angle=delta)``, ``L = l0 tan(delta) / (h0 K)``), so data and solver share
@@ -19,7 +19,7 @@ over the training columns A = 0.5 and 1.5, minimised over ``(phi, delta)`` with
 (scipy.optimize.minimize).  Report on the held-out columns (A = 0.75, 1.0, 1.25, 2.0):
 the calibrated solver, the uncalibrated one (27.4, 22 degrees) and the still column
 (the initial DEM profile held for all times): RMSE/h0 and the final runout
-(:func:`skgranular.quantities.runout_distance`, default threshold 1e-2 h0) in metres
+(:func:`skgranular.core.quantities.runout_distance`, default threshold 1e-2 h0) in metres
 against the DEM's.
 
 Usage: ``python benchmarks/dem/calibrate_solver.py`` (writes
@@ -46,13 +46,13 @@ from skgranular import (  # noqa: E402
     experiments,
     simulate_collapse,
 )
-from skgranular.dem import load_dem_collapses  # noqa: E402
-from skgranular.metrics import rollout_rmse  # noqa: E402
-from skgranular.quantities import runout_distance  # noqa: E402
-from skgranular.scaling import (  # noqa: E402
+from skgranular.core.quantities import runout_distance  # noqa: E402
+from skgranular.core.scaling import (  # noqa: E402
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
 )
+from skgranular.io.dem import load_dem_collapses  # noqa: E402
+from skgranular.metrics import rollout_rmse  # noqa: E402
 
 #: the DEM columns split as the solver's in skgranular.experiments, with A = 2 held out too
 TRAIN = tuple(experiments.TRAIN)
@@ -169,7 +169,7 @@ def main(argv=None) -> None:
             ),
         }
     out = {
-        "description": "bundled solver vs 2D DEM columns (skgranular.dem); RMSE of heights over "
+        "description": "bundled solver vs 2D DEM columns (skgranular.io.dem); RMSE of heights over "
         "h0 (eq. 18) on the DEM grid and times; runout at threshold 1e-2 h0, metres",
         "train_aspect_ratios": list(TRAIN),
         "test_aspect_ratios": list(TEST),

@@ -9,7 +9,7 @@ longest DEM run, the deposit held from the time the training runs came to rest.
 Scores, as in ``calibrate_solver.py`` (``results/baseline.json``), on the DEM's 5 mm bins
 and 5 ms outputs: RMSE/h0 of eq. 18 (``skgranular.metrics.rollout_rmse(forecast, dem)``:
 the forecast remapped onto the DEM's grid and times, the raw DEM profiles, never the
-smoothed ones, as the reference); the final runout (``skgranular.quantities.runout_distance``
+smoothed ones, as the reference); the final runout (``skgranular.core.quantities.runout_distance``
 at 1e-2 h0 and at 0.05 h0, above a single disc in a bin, 0.016 h0) as a percentage of the
 DEM's; failed rollouts (guards); fit time (collect + fit) and rollout time (the four
 held-out columns).  The training columns' own rollouts are scored too ("train RMSE"): the
@@ -61,13 +61,13 @@ from skgranular import (  # noqa: E402
     MultiquadricRBFRegressor,
     experiments,
 )
-from skgranular.dem import load_dem_collapses  # noqa: E402
-from skgranular.denoise import smooth_profiles  # noqa: E402
-from skgranular.frameworks.conservative import VELOCITY_DEPTH, limit_fluxes  # noqa: E402
-from skgranular.frameworks.eulerian import eulerian_rows  # noqa: E402
-from skgranular.frameworks.state import FrameworkState, StepResult  # noqa: E402
+from skgranular.core.quantities import runout_distance, stopping_time  # noqa: E402
+from skgranular.io.dem import load_dem_collapses  # noqa: E402
+from skgranular.io.denoise import smooth_profiles  # noqa: E402
+from skgranular.learning.frameworks.conservative import VELOCITY_DEPTH, limit_fluxes  # noqa: E402
+from skgranular.learning.frameworks.eulerian import eulerian_rows  # noqa: E402
+from skgranular.learning.frameworks.state import FrameworkState, StepResult  # noqa: E402
 from skgranular.metrics import rollout_rmse  # noqa: E402
-from skgranular.quantities import runout_distance, stopping_time  # noqa: E402
 
 #: the DEM columns split as the solver's in skgranular.experiments, with A = 2 held out too
 TRAIN = tuple(experiments.TRAIN)
@@ -92,7 +92,7 @@ class Variant:
     dt: int = 2  # multiples of the data's output interval
     radius: int | str = 2
     dry_depth: float = 0.02  # the frameworks' default is 1e-3; one disc in a bin is 0.016
-    space: int = 2  # smoothing passes along x (skgranular.denoise.smooth_profiles)
+    space: int = 2  # smoothing passes along x (skgranular.io.denoise.smooth_profiles)
     time: int = 2  # smoothing passes along t
     epsilon: float = 10.0
     alpha: float = 1e-3
@@ -101,7 +101,7 @@ class Variant:
     angles: str = "default"
     # the training runs' rest time: None, their last output (the DEM run stopped at rest);
     # a speed, the first time from which the denoised profiles move slower than it wherever
-    # h > 0.05 (skgranular.quantities.stopping_time): the forecasts are held from there
+    # h > 0.05 (skgranular.core.quantities.stopping_time): the forecasts are held from there
     rest_tolerance: float | None = 0.02
     guards: dict = field(default_factory=dict)
     start: str = "as trained"  # the held-out initial profile: smoothed as the training data

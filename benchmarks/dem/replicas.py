@@ -33,7 +33,7 @@ sys.path.insert(0, str(HERE.parents[1]))
 
 from run_dem import PARAMETERS, load_lammps, run_column, run_profiles  # noqa: E402
 
-from skgranular.dem import load_dem_collapses  # noqa: E402
+from skgranular.io.dem import load_dem_collapses  # noqa: E402
 
 RESULTS = HERE / "results" / "replicas.json"
 THRESHOLDS = {"runout_m": 1e-2, "runout_thick_m": 0.05}

@@ -3,7 +3,7 @@
 Runs, for each aspect ratio, one column collapse of polydisperse discs in LAMMPS (the
 ``lammps`` wheel from PyPI with the ``mpich`` wheel's MPI library: ``pip install
 ".[dem]"``), on one process and one thread, and writes the profiles to the dataset
-that :func:`skgranular.dem.load_dem_collapses` reads.
+that :func:`skgranular.io.dem.load_dem_collapses` reads.
 
 Model (SI units; also in ``benchmarks/dem/README.md``)
 ------------------------------------------------------
@@ -41,7 +41,7 @@ Model (SI units; also in ``benchmarks/dem/README.md``)
   0.1 s) or 2 s.  Positions, velocities and radii are kept every 5 ms.
 * Columns: nominal aspect ratios 0.5, 0.75, 1.0, 1.25, 1.5 (target h0 = 0.08 m) and
   2.0 (target 0.095 m, so that the column holds about 700 discs); l0 = h0 / A.
-* Reduction (:func:`skgranular.dem.particles_to_profiles`): bins of 5 mm (two mean
+* Reduction (:func:`skgranular.io.dem.particles_to_profiles`): bins of 5 mm (two mean
   diameters) from the wall to one bin beyond the far wall (always empty), disc areas
   split exactly across bins, ``h = area / (b phi)``, area-weighted ``u``; every 5 ms.
 
@@ -70,7 +70,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
-from skgranular.dem import _METADATA, DEM_ASPECT_RATIOS, particles_to_profiles  # noqa: E402
+from skgranular.io.dem import _METADATA, DEM_ASPECT_RATIOS, particles_to_profiles  # noqa: E402
 
 PARAMETERS = {
     "diameter_range_m": [2.0e-3, 3.0e-3],

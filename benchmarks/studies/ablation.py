@@ -37,8 +37,8 @@ from skgranular import (
     LagrangianStencilTransformer,
     MultiquadricRBFRegressor,
 )
-from skgranular.configurations import solve_configurations
 from skgranular.experiments import TEST, TRAIN, VALIDATE
+from skgranular.forecasting.configurations import solve_configurations
 from skgranular.metrics import failed_rollouts, final_profile_error, mass_drift, rollout_rmse
 
 #: The conservative framework learning the whole flux (its first rows, before baselines).

@@ -45,9 +45,9 @@ from _common import ALPHAS, EPSILONS, list_table
 from matplotlib.figure import Figure
 
 from skgranular import CollapseForecaster, simulate_collapse
-from skgranular.configurations import solve_configurations
 from skgranular.experiments import TEST, TRAIN, VALIDATE
-from skgranular.forecaster import rbf_pipeline
+from skgranular.forecasting.configurations import solve_configurations
+from skgranular.forecasting.forecaster import rbf_pipeline
 from skgranular.metrics import mass_drift, rollout_rmse, runout_error
 
 SOLVER_DX = 0.005

@@ -41,11 +41,11 @@ from _common import markdown_table  # noqa: E402
 from scipy.stats import pearsonr, spearmanr  # noqa: E402
 
 from skgranular import CollapseEnsemble, CollapseForecaster, EnsembleForecast  # noqa: E402
+from skgranular.core.quantities import runout_distance  # noqa: E402
 from skgranular.experiments import TEST, TRAIN  # noqa: E402
-from skgranular.forecaster import rbf_pipeline  # noqa: E402
+from skgranular.forecasting.forecaster import rbf_pipeline  # noqa: E402
 from skgranular.metrics import rollout_rmse  # noqa: E402
 from skgranular.plotting import plot_band  # noqa: E402
-from skgranular.quantities import runout_distance  # noqa: E402
 
 COUNTS, LEVEL, WET = (5, 10, 20), 0.9, 1e-2
 TIMES = (0.25, 0.5, 1.0, 1.5)

@@ -16,7 +16,7 @@ import numpy as np
 
 from skgranular import CollapseEnsemble, CollapseForecaster, RolloutError
 from skgranular.experiments import TRAIN
-from skgranular.forecaster import rbf_pipeline
+from skgranular.forecasting.forecaster import rbf_pipeline
 
 
 def main() -> None:

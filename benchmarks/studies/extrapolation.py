@@ -4,7 +4,7 @@
 Trains the default forecaster (the paper's setup: Eulerian, dx = 0.01, dt = 0.005,
 1e4 centres) on A = 0.5 and 1.5 and forecasts columns inside and outside that range;
 prints, for each, the share of visited stencil states that are novel (see
-:mod:`skgranular.extrapolation`), whether the forecaster warns, the rollout status
+:mod:`skgranular.forecasting.extrapolation`), whether the forecaster warns, the rollout status
 and the RMSE/h0 of eq. 18.  Run by hand (about a minute): ``python
 benchmarks/studies/extrapolation.py``; ``--quick`` uses a coarse grid.
 """
@@ -15,9 +15,9 @@ import warnings
 
 from skgranular import CollapseForecaster
 from skgranular.experiments import TRAIN
-from skgranular.extrapolation import ExtrapolationWarning
-from skgranular.forecaster import rbf_pipeline
-from skgranular.rollout import framework_of
+from skgranular.forecasting.extrapolation import ExtrapolationWarning
+from skgranular.forecasting.forecaster import rbf_pipeline
+from skgranular.forecasting.rollout import framework_of
 
 
 def main() -> None:

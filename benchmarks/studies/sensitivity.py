@@ -46,10 +46,10 @@ import numpy as np
 from _common import ALPHAS, EPSILONS
 
 from skgranular import CollapseForecaster, simulate_collapse
+from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.experiments import SENSITIVITY_TRAIN, ExperimentSettings, sensitivity
-from skgranular.forecaster import rbf_pipeline
+from skgranular.forecasting.forecaster import rbf_pipeline
 from skgranular.metrics import final_profile_error, mass_drift, rollout_rmse, runout_error
-from skgranular.scaling import column_width_from_aspect_ratio
 
 #: the column forecast (as in :func:`skgranular.experiments.sensitivity`)
 TEST = 2.0

@@ -19,7 +19,7 @@ Either finding is an :class:`ExtrapolationWarning` naming the range, raised by
 By construction about 1 % of training-like states count as novel; rollouts drift a
 little off the training states even inside the range, so the default ``share`` of
 0.1 sits above what forecasts inside the training range show (measured by
-``python benchmarks/extrapolation.py``, quoted in the user guide).
+``python benchmarks/studies/extrapolation.py``, quoted in the user guide).
 
 Examples
 --------

@@ -207,7 +207,7 @@ WIDE_FEATURES = 16
 
 #: Bytes of one tile of centres in :func:`kernel_apply_wide`, small enough to stay in a
 #: core's L2 cache while a block of rows passes over it (tiles of 56 to 224 KiB ran
-#: alike on the machine of ``benchmarks/bench_wide_predict.py``).
+#: alike in the benchmark that chose them, since retired: benchmarks/archive/README.md).
 WIDE_TILE_BYTES = 2**17
 
 #: Rows per block in :func:`kernel_apply_wide`, the unit of work of a thread.

@@ -107,10 +107,10 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         coarse solver itself.  ``"solver_flux"`` corrects the solver's face fluxes
         only: the velocities are the solver's (the velocity target is zero), which
         kept rollouts stable where correcting both made a thin layer run on
-        (docs/reproduction.rst, "Sensitivity").  ``"none"``: the model learns the
-        whole flux.  On the paper's generalisation setup the Rusanov baseline cut the
-        error (eq. 18) by a factor of 3.1 at radius 1, 4.8 at radius 2 and 18 at radius 3
-        (docs/reproduction.rst, "Rollout levers").
+        (docs/what_we_tried.rst, "Sensitivity sweeps beyond the paper").  ``"none"``:
+        the model learns the whole flux.  On the paper's generalisation setup the
+        Rusanov baseline cut the error (eq. 18) by a factor of 3.1 at radius 1, 4.8 at
+        radius 2 and 18 at radius 3 (docs/what_we_tried.rst, "Rollout levers").
 
     {shared_attributes}
 
