@@ -6,7 +6,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from skgranular.core.physical import PhysicalTrajectory
+from skgranular.core.quantities import runout_distance
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 
 __all__ = [
     "animate_collapse",
@@ -57,8 +60,6 @@ def plot_profiles(
     2
     """
     import matplotlib.pyplot as plt
-
-    from skgranular.core.physical import PhysicalTrajectory
 
     if isinstance(trajectories, (CollapseTrajectory, PhysicalTrajectory)):
         trajectories = [trajectories]
@@ -302,8 +303,6 @@ def plot_band(forecast, time: float, *, ax=None, reference=None, level: float = 
     """
     import matplotlib.pyplot as plt
 
-    from skgranular.forecasting.ensemble_forecast import EnsembleForecast
-
     if not isinstance(forecast, EnsembleForecast):
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
     if ax is None:
@@ -353,9 +352,6 @@ def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float 
     'runout distance (scaled)'
     """
     import matplotlib.pyplot as plt
-
-    from skgranular.core.quantities import runout_distance
-    from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 
     if not isinstance(forecast, EnsembleForecast):
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")

@@ -32,6 +32,7 @@ DOCUMENTED_MODULES = [
     "io.dem",
     "io.denoise",
     "io.profiles",
+    "io.writing",
     "learning.frameworks",
     "metrics",
     "plotting",

@@ -10,7 +10,8 @@ A new file format is a reader in ``_profile_files.py`` and a branch of :func:`lo
 
 from skgranular.io.dem import load_dem_collapses, particles_to_profiles
 from skgranular.io.denoise import smooth_profiles
-from skgranular.io.profiles import load_profiles, save_profiles, scale_to_model
+from skgranular.io.profiles import load_profiles, scale_to_model
+from skgranular.io.writing import save_profiles
 
 __all__ = [
     "load_dem_collapses",

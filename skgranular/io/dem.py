@@ -44,8 +44,14 @@ import os
 import numpy as np
 
 from skgranular.core._npz import MAX_ARRAY_VALUES
-from skgranular.core.scaling import DEFAULT_BASAL_FRICTION_ANGLE, DEFAULT_INTERNAL_FRICTION_ANGLE
+from skgranular.core.physical import SETTINGS_KEY, PhysicalColumn
+from skgranular.core.scaling import (
+    DEFAULT_BASAL_FRICTION_ANGLE,
+    DEFAULT_INTERNAL_FRICTION_ANGLE,
+    earth_pressure_coefficient,
+)
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.io.profiles import load_profiles
 
 __all__ = [
     "DEM_ASPECT_RATIOS",
@@ -310,10 +316,6 @@ def load_dem_collapses(
     >>> round(float(traj.to_physical().dx), 9)
     0.005
     """
-    from skgranular.core.physical import SETTINGS_KEY, PhysicalColumn
-    from skgranular.core.scaling import earth_pressure_coefficient
-    from skgranular.io.profiles import load_profiles
-
     meta = load_dem_metadata()
     columns = {float(c["aspect_ratio_nominal"]): c for c in meta["columns"]}
     if aspect_ratios is None:

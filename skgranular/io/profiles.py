@@ -42,18 +42,15 @@ n_cells``, computed from the spacings before anything is allocated (pass a coars
 
 from __future__ import annotations
 
-import json
 import math
 import numbers
 import os
 
 import numpy as np
 
-from skgranular._atomic import atomic_path
-from skgranular._validation import check_choice
-from skgranular._version import __version__
 from skgranular.core._npz import check_values
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
+from skgranular.core.physical import PhysicalColumn
 from skgranular.core.scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -62,8 +59,6 @@ from skgranular.core.scaling import (
 )
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.io._profile_files import (
-    CSV_MARKER,
-    PHYSICAL_UNITS,
     check_complete,
     check_coverage,
     check_recorded_units,
@@ -73,7 +68,7 @@ from skgranular.io._profile_files import (
     trajectory_file,
 )
 
-__all__ = ["load_profiles", "save_profiles", "scale_to_model"]
+__all__ = ["load_profiles", "scale_to_model"]
 
 #: Heights of the first profile at most this fraction of its largest are round-off of
 #: the interpolation, not material, for the default ``column_width``.
@@ -272,8 +267,6 @@ def load_profiles(
     if ext == ".csv" and recorded is not None and "width" in recorded:
         # a CSV in metres records its column: its width, not the wet extent of the
         # first profile on the grid (up to a cell wider), is the column's
-        from skgranular.core.physical import PhysicalColumn
-
         try:
             column = PhysicalColumn(
                 h0, recorded["width"], internal_friction_angle, basal_friction_angle, g
@@ -398,100 +391,3 @@ def load_profiles(
         )
     except ValueError as exc:
         raise ValueError(f"{path!r}: {exc}") from None
-
-
-def save_profiles(
-    trajectory: CollapseTrajectory,
-    path: str | os.PathLike,
-    *,
-    overwrite: bool = False,
-    units: str = "scaled",
-) -> None:
-    """Write a trajectory's profiles as a long-format CSV (``t,x,h,u``) or, for a
-    ``.npz`` path, losslessly with :meth:`CollapseTrajectory.save`.
-
-    :func:`load_profiles` reads either back.  The write is atomic (the file is written
-    under a temporary name beside ``path`` and renamed into place when complete), and
-    a CSV ends with a line ``# end: <n> rows`` by which the reader tells a complete
-    file from a truncated one.
-
-    Parameters
-    ----------
-    trajectory : CollapseTrajectory
-        The profiles to write.
-    path : str or path-like
-        The file to write, exactly: it must end in ``.csv`` or ``.npz`` (in any case).
-    overwrite : bool, default=False
-        Whether to replace an existing file at ``path``; without it an existing file
-        is an error.
-    units : {"scaled", "physical"}, default="scaled"
-        For a CSV: the scaled units of eq. 3, or seconds, metres and metres per second
-        through the trajectory's :class:`~skgranular.PhysicalColumn` (a trajectory
-        simulated or forecast from one records it); the second line then names the
-        column, and ``load_profiles(path, h0=..., internal_friction_angle=...,
-        basal_friction_angle=...)`` with its values reads the file back.  An ``.npz``
-        is always the scaled trajectory, which keeps its column.
-
-    Raises
-    ------
-    ValueError
-        When ``path`` ends in neither ``.csv`` nor ``.npz``, or ``units="physical"``
-        for a trajectory that records no physical column.
-    FileExistsError
-        When ``path`` exists and ``overwrite`` is False.
-
-    Examples
-    --------
-    >>> import os, tempfile
-    >>> from skgranular import simulate_collapse
-    >>> from skgranular.io import load_profiles, save_profiles
-    >>> traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.5)
-    >>> path = os.path.join(tempfile.mkdtemp(), "c.csv")
-    >>> save_profiles(traj, path)
-    >>> back = load_profiles(path, dx=traj.dx)
-    >>> bool(abs(back.h - traj.h[:, : back.x.size]).max() < 1e-12)
-    True
-    >>> from pathlib import Path
-    >>> Path(path).read_text().splitlines()[-1]
-    '# end: 775 rows'
-    """
-    from skgranular.core.physical import PhysicalTrajectory
-
-    if isinstance(trajectory, PhysicalTrajectory):
-        raise TypeError(
-            "trajectory must be a CollapseTrajectory, got a PhysicalTrajectory: pass its "
-            ".to_scaled() with units='physical' to write it in s, m and m/s."
-        )
-    if not isinstance(trajectory, CollapseTrajectory):
-        raise TypeError(
-            f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
-        )
-    path = os.fsdecode(path)
-    check_choice("units", units, ("scaled", "physical"))
-    ext = os.path.splitext(path)[1].lower()
-    if ext not in (".csv", ".npz"):
-        raise ValueError(f"path must end in .csv or .npz (in any case), got {path!r}.")
-    view, note = trajectory, ""
-    if units == "physical":
-        if trajectory.settings.get(PHYSICAL_KEY) is None:
-            raise ValueError(
-                "units='physical' needs a trajectory that records its physical column (one "
-                "simulated or forecast from a PhysicalColumn), and this one records none; "
-                "write it with units='scaled'."
-            )
-        view = trajectory.to_physical()
-        record = json.dumps(view.column.to_dict())
-        note = f"; {PHYSICAL_UNITS}; {view.column}; column {record}"
-    if ext == ".npz":
-        trajectory.save(path, overwrite=overwrite)
-        return
-
-    n_t, n_x = trajectory.h.shape
-    table = np.column_stack(
-        (np.repeat(view.t, n_x), np.tile(view.x, n_t), view.h.ravel(), view.u.ravel())
-    )
-    marker = f"{CSV_MARKER} {__version__}{note}; a complete file ends with an end line"
-    with atomic_path(path, overwrite) as tmp, open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(f"t,x,h,u\n{marker}\n")
-        np.savetxt(fh, table, delimiter=",", fmt="%.17g")
-        fh.write(f"# end: {table.shape[0]} rows\n")

@@ -42,16 +42,9 @@ from skgranular.solver.fluxes import (
     substepped_rusanov_flux,
 )
 
-__all__ = [
-    "FLUX_BASELINES",
-    "ConservativeStencilTransformer",
-    "face_fluxes",
-    "hll_flux",
-    "limit_fluxes",
-    "rusanov_flux",
-    "solver_step",
-    "substepped_rusanov_flux",
-]
+# the flux numerics live in skgranular.solver.fluxes; imported here, they keep their
+# skgranular 0.1 paths (skgranular.frameworks.conservative.limit_fluxes, ...)
+__all__ = ["FLUX_BASELINES", "ConservativeStencilTransformer"]
 
 #: ``flux_baseline`` name -> the flux the model corrects (None: it learns the flux itself;
 #: "rusanov_substepped" is :func:`substepped_rusanov_flux`, called by the framework).

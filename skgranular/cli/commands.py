@@ -1,0 +1,265 @@
+"""What each subcommand of ``skgranular`` does, given its parsed arguments; each returns
+the exit code."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from skgranular.cli._columns import (
+    column_from_args,
+    ensemble_forecast,
+    ensemble_summary,
+    physical_summary,
+)
+from skgranular.core.quantities import FRONT_THRESHOLD, runout_distance
+from skgranular.forecasting.persistence import MODEL_RECORD
+
+FORCE_HINT = "use --force"
+#: The attribute a pickled model file records its format under (format 1 and later).
+_MODEL_RECORD = MODEL_RECORD
+
+
+def _load_model(path: str):
+    """The fitted forecaster in the model file ``path``, checked: a file that is not a
+    model is a one-line ValueError naming it; an older skgranular's model a warning.
+
+    Both formats load: npz files, which run no code, and pickles (the model files of
+    skgranular 0.1, and ``fit --format pickle``), which run the code they hold, as
+    ``forecast --model`` always has: the command line's user names the file to trust.
+    """
+    from skgranular.forecasting import CollapseForecaster
+    from skgranular.forecasting.persistence import is_pickle, load_model
+
+    pickled = is_pickle(path)
+    try:
+        model = load_model(path, allow_pickle=pickled)
+    except ValueError as exc:
+        raise ValueError(f"--model: {exc}") from None
+    if not isinstance(model, CollapseForecaster):
+        raise ValueError(
+            f"--model {path!r} holds a {type(model).__module__}.{type(model).__qualname__}, "
+            "not a CollapseForecaster written by 'skgranular fit'."
+        )
+    if getattr(model, "fit_mode_", "configurations") == "rows":
+        raise ValueError(
+            f"--model {path!r} holds a CollapseForecaster fitted on site rows (row mode): it "
+            "predicts one step of given rows, not a collapse; fit one on configurations with "
+            "'skgranular fit'."
+        )
+    return model
+
+
+def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "profiles") -> None:
+    """Refuse bad or existing output paths before any work: suffixes the writers do not
+    write, two outputs at one path, an existing file without ``--force``."""
+    import os
+
+    from skgranular._atomic import check_destination
+
+    outputs = [("--output", args.output)]
+    if figure:
+        outputs.append(("--figure", args.figure))
+    outputs = [(flag, path) for flag, path in outputs if path]
+    inputs = [("--model", getattr(args, "model", None))]
+    inputs += [("--trajectories", p) for p in getattr(args, "trajectories", None) or []]
+    for flag, path in outputs:
+        for in_flag, source in inputs:
+            if source and os.path.realpath(path) == os.path.realpath(source):
+                raise ValueError(f"{flag} {path!r} is the {in_flag} file: it would be replaced.")
+    if len(outputs) == 2 and os.path.abspath(outputs[0][1]) == os.path.abspath(outputs[1][1]):
+        raise ValueError(f"--output and --figure name the same file {outputs[0][1]!r}.")
+    for flag, path in outputs:
+        ext = os.path.splitext(path)[1].lower()
+        if flag == "--output" and kind == "profiles" and ext not in (".npz", ".csv"):
+            raise ValueError(f"--output must end in .npz or .csv (in any case), got {path!r}.")
+        if flag == "--figure":
+            from matplotlib.backend_bases import FigureCanvasBase
+
+            formats = sorted(FigureCanvasBase.get_supported_filetypes())
+            if ext[1:] not in formats:
+                raise ValueError(
+                    f"--figure must end in one of {', '.join('.' + f for f in formats)}, "
+                    f"got {path!r}."
+                )
+        check_destination(path, args.force, hint=FORCE_HINT)
+
+
+def _wrote(args: argparse.Namespace, path: str, existed: bool) -> None:
+    if not args.quiet:
+        print(f"wrote {path}" + (" (replaced the old file)" if existed else ""))
+
+
+def _write(traj, args: argparse.Namespace, title: str) -> None:
+    """Write a trajectory to ``--output`` (.npz or .csv) and a figure to ``--figure``,
+    each atomically, at exactly the paths given."""
+    import os
+
+    from skgranular._atomic import atomic_path
+
+    if args.output:
+        from skgranular.io import save_profiles
+
+        existed = os.path.lexists(args.output)
+        units = "physical" if "physical_column" in traj.settings else "scaled"
+        save_profiles(traj, args.output, overwrite=args.force, units=units)
+        _wrote(args, args.output, existed)
+    if args.figure:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from skgranular.plotting import plot_profiles
+
+        ax = plot_profiles(traj.to_physical() if "physical_column" in traj.settings else traj)
+        ax.set_title(title)
+        ax.figure.tight_layout()
+        existed = os.path.lexists(args.figure)
+        with atomic_path(args.figure, args.force, hint=FORCE_HINT) as tmp:
+            ax.figure.savefig(tmp, dpi=120)
+        _wrote(args, args.figure, existed)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from skgranular.solver import simulate_collapse
+
+    column = column_from_args(args)
+    _check_outputs(args)
+
+    kwargs = {"dx": args.dx, "t_end": args.t_end, "output_interval": args.output_interval}
+    if column is not None:
+        traj = simulate_collapse(column=column, **kwargs)
+    elif args.aspect_ratio is not None:
+        traj = simulate_collapse(args.aspect_ratio, **kwargs)
+    else:
+        traj = simulate_collapse(column_width=args.column_width, **kwargs)
+    if not args.quiet and column is not None:
+        print(f"simulated {column}: {traj.n_times} profiles; {physical_summary(traj)}")
+    elif not args.quiet:
+        rest = "not at rest" if traj.t_rest is None else f"at rest at t = {traj.t_rest:.4g}"
+        print(
+            f"simulated A = {traj.aspect_ratio:.4g} (L = {traj.column_width:.4g}): "
+            f"{traj.n_times} profiles, {rest}, runout {runout_distance(traj):.4g} "
+            f"(front at h = {FRONT_THRESHOLD:g}), "
+            f"{traj.settings['n_steps']} steps in {traj.settings['wall_time']:.3g} s"
+        )
+    _write(traj, args, f"Collapse of a column, A = {traj.aspect_ratio:.3g}")
+    return 0
+
+
+def _log(args):
+    if args.quiet:
+        return None
+    return lambda message: print(message, flush=True)
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from skgranular.experiments import reproduce
+
+    results = reproduce(
+        full=args.full,
+        output_dir=args.output_dir,
+        memory=args.memory,
+        log=_log(args),
+        overwrite=args.force,
+    )
+    if not args.quiet:
+        from skgranular.experiments import results_table
+
+        print(results_table(results))
+        print(f"figures and tables in {args.output_dir}")
+    return 0
+
+
+def _material(args: argparse.Namespace) -> dict:
+    """``fit --friction PHI DELTA --gravity G``: the scaling of dimensional profiles."""
+    given = {}
+    if args.friction is not None:
+        given.update(
+            internal_friction_angle=args.friction[0], basal_friction_angle=args.friction[1]
+        )
+    if args.gravity is not None:
+        given["g"] = args.gravity
+    if given and args.h0 is None:
+        raise ValueError("--friction and --gravity scale dimensional profiles: give --h0 too.")
+    return given
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    import warnings
+
+    from skgranular.forecasting import CollapseForecaster, rbf_pipeline
+    from skgranular.forecasting.persistence import save_model
+    from skgranular.io import load_profiles
+
+    _check_outputs(args, figure=False, kind="model")
+    pipe = rbf_pipeline(args.framework, args.dx, args.dt, args.epsilon, args.n_centers, args.alpha)
+    pipe[0].set_params(radius=args.radius)
+    configs = []
+    for path in args.trajectories or []:
+        try:
+            configs.append(load_profiles(path, h0=args.h0, **_material(args)))
+        except ValueError as exc:
+            raise ValueError(f"--trajectories: {exc}") from None
+    configs += list(args.aspect_ratios or [])
+    if not configs:
+        raise ValueError("give --aspect-ratios or --trajectories to learn from")
+    forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
+    log = _log(args)
+    if log:
+        log(f"fitting on {len(configs)} configuration(s) ...")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecaster.fit(configs)
+    for w in caught:
+        if log:
+            log(f"warning: {w.message}")
+
+    try:
+        save_model(forecaster, args.output, format=args.format, overwrite=args.force)
+    except FileExistsError as exc:  # appeared since the check: the same hint
+        raise FileExistsError(f"{exc} ({FORCE_HINT})") from None
+    if log:
+        log(f"{forecaster.n_training_rows_} rows collected; wrote {args.output}")
+    return 0
+
+
+def _cmd_forecast(args: argparse.Namespace) -> int:
+    import warnings
+
+    column = column_from_args(args)
+    _check_outputs(args)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecaster = _load_model(args.model)
+    for w in caught:
+        print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
+    if args.on_failure:
+        forecaster.set_params(on_failure=args.on_failure)
+    config = column if column is not None else args.aspect_ratio
+    name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        if args.ensemble is not None:
+            members = ensemble_forecast(forecaster, config, args)
+            pred = members.mean_trajectory()
+        else:
+            [pred] = forecaster.predict([config])
+    for w in caught:
+        print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
+    if args.ensemble is not None and not args.quiet:
+        print(ensemble_summary(members, column))
+    status = pred.rollout_status
+    if not args.quiet:
+        if column is not None:
+            summary = physical_summary(pred)
+        elif status.ok:
+            summary = f"runout {runout_distance(pred):.4g} (front at h = {FRONT_THRESHOLD:g})"
+        else:  # the front where the rollout stopped is no runout
+            front = float(pred.front_position(FRONT_THRESHOLD)[-1])
+            summary = f"failed: front {front:.4g} at its last good step (h = {FRONT_THRESHOLD:g})"
+        print(
+            f"forecast {name}: {pred.n_times - 1} steps to t = {pred.t[-1]:.4g} (scaled), "
+            f"{summary}, status: {status.cause}"
+        )
+    _write(pred, args, f"Forecast of {name}")
+    return 0 if status.ok else 3

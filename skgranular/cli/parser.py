@@ -1,0 +1,160 @@
+"""The argument parser of ``skgranular``: its subcommands, their flags and help."""
+
+from __future__ import annotations
+
+import argparse
+
+from skgranular.cli._columns import (
+    HEIGHT_HELP,
+    add_physical_arguments,
+)
+from skgranular.cli.commands import (
+    _cmd_fit,
+    _cmd_forecast,
+    _cmd_reproduce,
+    _cmd_simulate,
+)
+from skgranular.forecasting.persistence import FORMATS
+
+
+def _radius(text: str):
+    """``--radius``: a positive integer or ``auto``."""
+    if text == "auto":
+        return text
+    value = int(text) if text.isdigit() else 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer or 'auto', got {text!r}")
+    return value
+
+
+def _parser() -> argparse.ArgumentParser:
+    from skgranular.core.defaults import PIPELINE_DEFAULTS as D
+    from skgranular.learning.frameworks import FRAMEWORKS
+
+    memory_help = "folder to cache simulations in (it holds pickles: use one only you write to)"
+    force_help = "replace output files that already exist (without it they are an error)"
+    parser = argparse.ArgumentParser(
+        prog="skgranular", description="Data-driven modelling of granular column collapse."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    sim = sub.add_parser("simulate", help="simulate one collapse with the bundled solver")
+    which = sim.add_mutually_exclusive_group(required=True)
+    which.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
+    which.add_argument("--column-width", type=float, help="initial width L in scaled units")
+    which.add_argument("--height", type=float, help=HEIGHT_HELP)
+    add_physical_arguments(sim)
+    scaled = "in the scaled units of eq. 3, also for a physical column"
+    sim.add_argument("--dx", type=float, default=0.005, help=f"cell size {scaled} (default 0.005)")
+    sim.add_argument(
+        "--t-end", type=float, default=None, help=f"final time {scaled} (default: at rest)"
+    )
+    sim.add_argument(
+        "--output-interval",
+        type=float,
+        default=0.005,
+        help=f"time between stored profiles {scaled} (default 0.005)",
+    )
+    sim.add_argument("--output", help="write the trajectory to this .npz or .csv file")
+    sim.add_argument("--figure", help="write a figure of the profiles to this file (.png, .pdf)")
+    sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    sim.add_argument("--force", action="store_true", help=force_help)
+    sim.set_defaults(func=_cmd_simulate)
+
+    rep = sub.add_parser("reproduce", help="reproduce the paper's experiments (Figs. 3-6)")
+    rep.add_argument(
+        "--full", action="store_true", help="the paper's sizes (minutes) instead of quick mode"
+    )
+    rep.add_argument("--output-dir", default="paper-results", help="folder for figures, tables")
+    rep.add_argument("--memory", default=None, help=memory_help)
+    rep.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    rep.add_argument("--force", action="store_true", help=force_help)
+    rep.set_defaults(func=_cmd_reproduce)
+
+    fit = sub.add_parser("fit", help="fit a forecaster and save it with joblib")
+    fit.add_argument("--aspect-ratios", type=float, nargs="+", help="columns to simulate")
+    fit.add_argument(
+        "--trajectories",
+        nargs="+",
+        help="profiles to learn from: .npz trajectories or .csv/.npz profiles",
+    )
+    fit.add_argument(
+        "--h0",
+        type=float,
+        default=None,
+        help="initial column height of dimensional profiles (scaled by eq. 3)",
+    )
+    fit.add_argument(
+        "--friction",
+        type=float,
+        nargs=2,
+        metavar=("PHI", "DELTA"),
+        help="with --h0: the internal and basal friction angles (degrees) of the scaling "
+        "(default 27.4 22)",
+    )
+    fit.add_argument("--gravity", type=float, help="with --h0: g in m/s^2 (default 9.81)")
+    fit.add_argument("--framework", choices=sorted(FRAMEWORKS), default=D["framework"])
+    in_scaled = "in the scaled units of eq. 3, also with --h0"
+    fit.add_argument(
+        "--dx",
+        type=float,
+        default=D["dx"],
+        help=f"stencil spacing {in_scaled} (default %(default)s)",
+    )
+    fit.add_argument(
+        "--dt", type=float, default=D["dt"], help=f"time step {in_scaled} (default %(default)s)"
+    )
+    fit.add_argument(
+        "--radius",
+        type=_radius,
+        default=1,
+        help="stencil half-width: an integer, or 'auto' (from the data's Courant number)",
+    )
+    fit.add_argument("--epsilon", type=float, default=D["epsilon"])
+    fit.add_argument("--alpha", type=float, default=D["alpha"])
+    fit.add_argument("--n-centers", type=int, default=D["n_centers"])
+    fit.add_argument(
+        "--solver-dx",
+        type=float,
+        default=0.005,
+        help=f"the solver's cell size {in_scaled} (default %(default)s)",
+    )
+    fit.add_argument("--memory", default=None, help=memory_help)
+    fit.add_argument("--output", required=True, help="where to write the fitted model")
+    fit.add_argument(
+        "--format",
+        choices=FORMATS,
+        default="npz",
+        help="model file format: npz (arrays and JSON; loading it runs no code, the default) "
+        "or pickle (loading it runs the code it holds)",
+    )
+    fit.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fit.add_argument("--force", action="store_true", help=force_help)
+    fit.set_defaults(func=_cmd_fit)
+
+    fc = sub.add_parser("forecast", help="forecast a new column with a fitted model")
+    fc.add_argument(
+        "--model",
+        required=True,
+        help="a model written by 'skgranular fit'; it is a pickle, and loading it runs the "
+        "code it holds: load only files you trust (a file that does not hold a model, or "
+        "holds one of a newer format, is refused once loaded)",
+    )
+    column = fc.add_mutually_exclusive_group(required=True)
+    column.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
+    column.add_argument("--height", type=float, help=HEIGHT_HELP)
+    add_physical_arguments(fc)
+    fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
+    fc.add_argument(
+        "--ensemble",
+        type=int,
+        metavar="N",
+        help="also refit N members like the model, each with centres of its own, on its "
+        "training data, and print the 90 %% band of the runout and stop time; --output "
+        "and --figure get the members' mean",
+    )
+    fc.add_argument("--output", help="write the forecast to this .npz or .csv file")
+    fc.add_argument("--figure", help="write a figure of the forecast profiles")
+    fc.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fc.add_argument("--force", action="store_true", help=force_help)
+    fc.set_defaults(func=_cmd_forecast)
+    return parser

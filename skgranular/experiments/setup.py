@@ -1,0 +1,137 @@
+"""What the experiments share: the configurations run, the split of the columns, the
+pipelines, and the choice of epsilon and alpha on the validation columns."""
+
+from __future__ import annotations
+
+import warnings
+from contextlib import contextmanager
+
+import numpy as np
+from sklearn.model_selection import GridSearchCV, PredefinedSplit
+from sklearn.pipeline import Pipeline
+
+from skgranular.exceptions import IllConditionedWarning, RolloutWarning
+from skgranular.experiments.settings import ExperimentSettings
+from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
+from skgranular.metrics import (
+    search_scorer,
+)
+
+#: The frameworks of the paper, run first by :func:`reproduce`.
+PAPER_FRAMEWORKS = ("eulerian", "lagrangian")
+
+#: Configurations beyond the paper, by name: ``(registered framework, its parameters)``.
+#: ``"conservative r3"`` is the best of the ablation in docs/reproduction.rst: the
+#: conservative framework correcting a Rusanov flux with a stencil of radius 3.
+BEYOND_PAPER = {"conservative r3": ("conservative", {"radius": 3, "flux_baseline": "rusanov"})}
+
+#: What :func:`reproduce` runs unless told otherwise: the paper's frameworks, then the
+#: best configuration beside them.
+REPRODUCED = (*PAPER_FRAMEWORKS, *BEYOND_PAPER)
+
+
+def experiment_pipeline(
+    name: str,
+    dx: float,
+    dt: float,
+    epsilon: float | None = None,
+    n_centers: int | None = None,
+    alpha: float | None = None,
+) -> Pipeline:
+    """The pipeline of a registered framework or of a :data:`BEYOND_PAPER` configuration:
+    :func:`~skgranular.forecasting.forecaster.rbf_pipeline` with the configuration's framework
+    parameters, and its defaults where epsilon, n_centers or alpha are None.
+
+    Examples
+    --------
+    >>> from skgranular.experiments import experiment_pipeline
+    >>> experiment_pipeline("conservative r3", 0.02, 0.01)[0].radius
+    3
+    """
+    framework, params = BEYOND_PAPER.get(name, (name, {}))
+    given = {"epsilon": epsilon, "n_centers": n_centers, "alpha": alpha}
+    given = {k: v for k, v in given.items() if v is not None}
+    return rbf_pipeline(framework, dx, dt, framework_params=params, **given)
+
+
+#: The split of the columns by aspect ratio, shared by the experiments and the benchmarks:
+#: learn from TRAIN, choose epsilon and alpha on VALIDATE, forecast TEST; the sensitivity
+#: study (A = 2) learns from SENSITIVITY_TRAIN.
+TRAIN = [0.5, 1.5]
+VALIDATE = [0.625, 1.125]
+TEST = [0.75, 1.0, 1.25]
+SENSITIVITY_TRAIN = [1.5, 2.5]
+
+
+def _forecaster(pipe, settings: ExperimentSettings, memory, **kwargs) -> CollapseForecaster:
+    # the experiments measure every forecast's error against the solver and report it,
+    # so the warning that a forecast left its training data would only repeat that
+    return CollapseForecaster(
+        pipe,
+        solver_dx=settings.solver_dx,
+        memory=memory,
+        on_failure="flag",
+        extrapolation_share=None,
+        **kwargs,
+    )
+
+
+@contextmanager
+def _quiet():
+    """The grid deliberately visits ill-conditioned and unstable settings; their
+    warnings are expected there, and their outcome is in the results."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IllConditionedWarning)
+        warnings.simplefilter("ignore", RolloutWarning)
+        yield
+
+
+def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=None) -> dict:
+    """Grid search of epsilon and alpha for one framework (see the module docstring).
+
+    Parameters
+    ----------
+    framework : str
+        A name in :data:`skgranular.learning.frameworks.FRAMEWORKS` or :data:`BEYOND_PAPER`.
+    settings : ExperimentSettings
+        Sizes and the grid.
+    memory : str or joblib.Memory, optional
+        Cache of the simulations.
+
+    Returns
+    -------
+    dict
+        The best parameters, the best score and the whole table of mean scores.
+
+    Examples
+    --------
+    >>> from skgranular.experiments import ExperimentSettings, choose_hyperparameters
+    >>> best = choose_hyperparameters("eulerian", ExperimentSettings.tiny())
+    >>> best["epsilon"], best["alpha"]
+    (30.0, 0.01)
+    """
+    pipe = experiment_pipeline(framework, settings.dx, settings.dt, n_centers=settings.n_centers)
+    base = _forecaster(pipe, settings, memory)
+    step = "pipeline__multiquadricrbfregressor__"
+    grid = {step + "epsilon": list(settings.epsilons), step + "alpha": list(settings.alphas)}
+    X = TRAIN + VALIDATE
+    split = PredefinedSplit([-1] * len(TRAIN) + [0] * len(VALIDATE))
+    search = GridSearchCV(
+        base, grid, cv=split, scoring=search_scorer, refit=False, error_score="raise"
+    )
+    with _quiet():
+        search.fit(X)
+    res = search.cv_results_
+    table = []
+    for p, s, failed in zip(
+        res["params"], res["mean_test_rmse"], res["mean_test_failed_rollouts"], strict=True
+    ):
+        row = {"epsilon": p[step + "epsilon"], "alpha": p[step + "alpha"]}
+        table.append({**row, "rmse": None if failed else -float(s), "failed_rollouts": failed})
+    best = int(np.argmax(res["mean_test_rmse"]))
+    return {
+        "epsilon": table[best]["epsilon"],
+        "alpha": table[best]["alpha"],
+        "validation_rmse": table[best]["rmse"],
+        "grid": table,
+    }
