@@ -25,8 +25,8 @@ solver's runout, signed per column).  The screen chose what went into
         --epsilons 10,30 --alpha 1e-2 --memory CACHE --output screen.jsonl
 
 Names are ``stencil-baseline-velocity``; ``--list`` prints them.  One JSON line per
-(variant, epsilon) is appended to ``--output``; ``--table FILE`` prints the validation
-records of such a file as the reStructuredText table of docs/reproduction.rst.
+(variant, epsilon) is appended to ``--output``; the docs render the validation records
+of the committed file (docs/what_we_tried.rst).
 """
 
 from __future__ import annotations
@@ -196,34 +196,6 @@ def score(f, columns) -> dict:
     return out
 
 
-def rst_table(path: str) -> str:
-    """The validation records (1e4 centres) of a screen's JSON lines as a list-table."""
-    with open(path) as fh:
-        records = [json.loads(line) for line in fh if line.strip()]
-    head = ["variant", "radius", "features", "epsilon, alpha", "RMSE/h0", "runout error", "failed"]
-    lines = [
-        ".. list-table:: Screen of the conservative framework (validation columns A = 0.625,"
-        " 1.125)",
-        "   :header-rows: 1",
-        "",
-        *(("   * - " if k == 0 else "     - ") + h for k, h in enumerate(head)),
-    ]
-    for r in records:
-        if r["split"] != "validate" or r["n_centers"] != 10_000:
-            continue
-        cells = [
-            r["name"],
-            str(r["radius"]),
-            r["features"],
-            f"{r['epsilon']:g}, {r['alpha']:g}",
-            f"{r['rmse']:.4f}",
-            f"{r['runout_abs_pct']:.1f} %",
-            str(r["failed"]),
-        ]
-        lines += [("   * - " if k == 0 else "     - ") + c for k, c in enumerate(cells)]
-    return "\n".join(lines)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*")
@@ -236,11 +208,7 @@ def main() -> None:
     parser.add_argument("--split", choices=("validate", "test"), default="validate")
     parser.add_argument("--memory", default=None, help="cache of the solver's runs")
     parser.add_argument("--output", default="flux_screen.jsonl")
-    parser.add_argument("--table", default=None, help="print this file's table and exit")
     args = parser.parse_args()
-    if args.table:
-        print(rst_table(args.table))
-        return
     if args.list:
         print("\n".join(VARIANTS))
         return

@@ -1,4 +1,4 @@
-"""What the studies share: the paper's grid of epsilon and alpha, and the tables they print.
+"""What the studies share: the paper's grid of epsilon and alpha, and their Markdown tables.
 
 The columns of the split (train A = 0.5, 1.5; validate 0.625, 1.125; test 0.75, 1.0,
 1.25; the sensitivity study's training columns 1.5, 2.5) come from
@@ -26,12 +26,3 @@ def markdown_table(head, rows) -> str:
         return "| " + " | ".join(cells) + " |"
 
     return "\n".join([line(head), "| --- " * len(head) + "|", *(line(r) for r in rows)])
-
-
-def list_table(title: str, rows) -> str:
-    """A reStructuredText ``list-table`` titled ``title``; the first row is the header."""
-    lines = [f".. list-table:: {title}", "   :header-rows: 1", ""]
-    for row in rows:
-        lines.append(f"   * - {row[0]}")
-        lines.extend(f"     - {cell}" for cell in row[1:])
-    return "\n".join(lines)

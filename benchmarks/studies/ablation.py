@@ -14,7 +14,8 @@ all ran.  Means over the three unseen columns.
 
 A row ``name`` is one entry of ``ROWS`` below; ``--rows`` runs a subset.  The
 results are printed as a Markdown table and written as JSON; rows already in the
-output file are kept, not rerun.  ``--rst`` prints the docs' table from the output file.
+output file are kept, not rerun.  The docs render their table from the committed file
+(``docs/_ext/results_tables.py``).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ import time
 import warnings
 
 import numpy as np
-from _common import ALPHAS, EPSILONS, list_table, markdown_table
+from _common import ALPHAS, EPSILONS, markdown_table
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
@@ -207,37 +208,13 @@ def table(results: list[dict]) -> str:
     return markdown_table(head, [_cells(r) for r in results])
 
 
-def rst_table(results: list[dict]) -> str:
-    """The table as the reStructuredText list-table of docs/reproduction.rst (``--rst``)."""
-    head = (
-        "configuration",
-        "epsilon, alpha",
-        "RMSE/h0 (eq. 18)",
-        "final-profile RMS",
-        "runout error",
-        "mass drift",
-        "rollout [s]",
-        "candidates rolling out",
-    )
-    title = "Ablation, generalisation setup (means over A = 0.75, 1.0, 1.25)"
-    return list_table(title, [head, *(_cells(r, " %") for r in results)])
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", default="ablation.json")
     parser.add_argument("--n-centers", type=int, default=10_000)
     parser.add_argument("--rows", default=";".join(ROWS), help="row names separated by ';'")
     parser.add_argument("--memory", default=None, help="cache of the solver's runs")
-    parser.add_argument(
-        "--rst", action="store_true", help="print the docs' table from --output and exit"
-    )
     args = parser.parse_args()
-    if args.rst:
-        with open(args.output) as fh:
-            measured = {r["row"]: r for r in json.load(fh)}
-        print(rst_table([measured[row] for row in ROWS if row in measured]))
-        return
     results = []
     if os.path.exists(args.output):  # resume: keep the rows already measured
         with open(args.output) as fh:

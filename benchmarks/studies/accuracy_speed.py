@@ -41,7 +41,7 @@ import time
 import warnings
 
 import numpy as np
-from _common import ALPHAS, EPSILONS, list_table
+from _common import ALPHAS, EPSILONS
 from matplotlib.figure import Figure
 
 from skgranular import CollapseForecaster, simulate_collapse
@@ -345,40 +345,6 @@ def figure(results: dict, path: str) -> None:
     fig.savefig(path, dpi=130)
 
 
-def rst_table(results: dict) -> str:
-    """The docs' list-table of every configuration (``--rst``)."""
-    coarse = {(c["dx"], c["dt"]): c for c in results.get("coarse_solver", [])}
-    rows = [
-        (
-            "configuration (framework dx/dt, radius, centres)",
-            "epsilon, alpha",
-            "radius (C)",
-            "RMSE/h0",
-            "runout error",
-            "rollout [s]",
-            "solver dx 0.005, in turns [s]",
-            "solver at this dx: RMSE/h0, [s]",
-        )
-    ]
-    for r in results["configurations"]:
-        c = coarse.get((r["dx"], r["dt"]))
-        failed = r["rmse"] is None
-        rows.append(
-            (
-                r["name"],
-                f"{r['epsilon']:g}, {r['alpha']:g}",
-                f"{r['radius']} ({r['courant_number']:.2f})",
-                "failed" if failed else f"{r['rmse']:.4f}",
-                "failed" if failed else f"{r['mean_runout_error']:.2f}",
-                f"{r['mean_rollout_seconds']:.3f}",
-                f"{r['mean_solver_seconds']:.3f}",
-                "" if c is None else f"{c['mean_rmse']:.4f}, {c['mean_seconds']:.3f}",
-            )
-        )
-    title = "Accuracy against rollout time, means over A = 0.75, 1.0, 1.25"
-    return list_table(title, rows)
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output", default="docs/figures/levers/accuracy_speed.json")
@@ -389,14 +355,7 @@ def main() -> None:
     parser.add_argument(
         "--numba-threads", type=int, default=None, help="threads of the compiled kernels"
     )
-    parser.add_argument(
-        "--rst", action="store_true", help="print the docs' table from --output and exit"
-    )
     args = parser.parse_args()
-    if args.rst:
-        with open(args.output) as fh:
-            print(rst_table(json.load(fh)))
-        return
     if args.numba_threads is not None:
         import numba
 

@@ -135,9 +135,10 @@ def _parser() -> argparse.ArgumentParser:
     fc.add_argument(
         "--model",
         required=True,
-        help="a model written by 'skgranular fit'; it is a pickle, and loading it runs the "
-        "code it holds: load only files you trust (a file that does not hold a model, or "
-        "holds one of a newer format, is refused once loaded)",
+        help="a model written by 'skgranular fit': the npz format, which runs no code when "
+        "loaded, or a pickle (--format pickle, and skgranular 0.1's model files), which runs "
+        "the code it holds: load only pickles you trust (a file that does not hold a model, "
+        "or holds one of a newer format, is refused)",
     )
     column = fc.add_mutually_exclusive_group(required=True)
     column.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")

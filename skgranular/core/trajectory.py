@@ -394,10 +394,8 @@ class CollapseTrajectory:
         """Read a trajectory written by :meth:`save`, checking what it reads.
 
         The file is read with ``allow_pickle=False``: a trajectory file holds arrays
-        and a JSON string only, and loading one runs no code.  (Model files, written
-        by ``skgranular fit`` and read by ``joblib.load`` or ``skgranular forecast
-        --model``, are pickles: loading one runs the code it holds, so load only model
-        files you trust.)
+        and a JSON string only, and loading one runs no code, as does a model file in
+        the npz format (:func:`~skgranular.save_model`, ``skgranular fit``).
 
         Parameters
         ----------

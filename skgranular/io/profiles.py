@@ -181,8 +181,7 @@ def load_profiles(
     values (``n_times x n_cells``), refused before anything is allocated.
 
     Data files are read as text or with ``allow_pickle=False``, so loading one runs no
-    code.  Model files (``skgranular fit``) are pickles, and loading one runs the code
-    it holds: load only model files you trust.
+    code; so does a model file in the npz format (:func:`~skgranular.load_model`).
 
     Parameters
     ----------
