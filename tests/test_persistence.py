@@ -226,3 +226,29 @@ def test_fit_writes_a_pickle_only_when_asked(tmp_path):
     assert main([*OLD_FIT, "--output", str(tmp_path / "m.npz")]) == 0
     with np.load(tmp_path / "m.npz", allow_pickle=False) as archive:
         assert RECORD_NAME in archive.files
+
+
+@pytest.mark.parametrize(
+    "tree",
+    [
+        {"__dict__": [[[1, 2], 3]]},  # a list as a dict key
+        {"__array__": "a9"},  # an array the file lacks
+        {"__object__": "skgranular.forecasting.forecaster:CollapseForecaster"},  # no state
+        {"__what__": 1},
+        [[[[0]]]] * 3 + [{"__tuple__": [{"__scalar__": "<f8"}]}],  # a scalar with no value
+    ],
+)
+def test_a_tampered_record_is_a_one_line_error(tmp_path, tree):
+    write_record(tmp_path / "t.npz", tree)
+    with pytest.raises(ValueError, match=r"t\.npz") as info:
+        load_model(tmp_path / "t.npz")
+    assert "\n" not in str(info.value)
+
+
+def test_a_record_nested_beyond_the_stack_is_an_error_not_a_crash(tmp_path):
+    depth = 100_000
+    text = '{"format": "skgranular model", "format_version": 2, "model": ' + "[" * depth
+    text += "]" * depth + "}"
+    np.savez(tmp_path / "deep.npz", **{RECORD_NAME: np.array(text)})
+    with pytest.raises(ValueError, match=r"deep\.npz"):
+        load_model(tmp_path / "deep.npz")

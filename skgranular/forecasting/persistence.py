@@ -40,6 +40,7 @@ from sklearn.base import BaseEstimator
 
 from skgranular._atomic import atomic_path
 from skgranular._version import __version__
+from skgranular.core._npz import read_npz_arrays
 from skgranular.core.physical import PhysicalColumn
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.extrapolation import TrainingRange
@@ -332,21 +333,18 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
             with_record = getattr(model, "__dict__", {})
             with_record.pop(MODEL_RECORD, None)
         return model
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {name: archive[name] for name in archive.files}
-    except Exception as exc:  # BadZipFile, ValueError (a pickled array), OSError, ...
-        problem = " ".join(f"{type(exc).__name__}: {exc}".split())
-        raise ValueError(
-            f"{path!r} is not a model file written by skgranular ({problem[:200]})."
-        ) from None
-    if RECORD_NAME not in arrays:
+    # the checked reader of trajectory files: headers first, no pickles, capped sizes
+    arrays = read_npz_arrays(path)
+    if RECORD_NAME not in arrays or arrays[RECORD_NAME].dtype.kind not in "US":
         raise ValueError(f"{path!r} is not a skgranular model file (no {RECORD_NAME!r} record).")
     try:
         record = json.load(io.StringIO(str(arrays.pop(RECORD_NAME))))
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, RecursionError) as exc:
         raise ValueError(f"{path!r}: its model record is not JSON ({exc}).") from None
     if not isinstance(record, dict) or record.get("format") != "skgranular model":
         raise ValueError(f"{path!r} is not a skgranular model file (its record says otherwise).")
     _check_record(path, record)
-    return _decode(record.get("model"), arrays, repr(path))
+    try:
+        return _decode(record.get("model"), arrays, repr(path))
+    except (TypeError, KeyError, AttributeError, RecursionError) as exc:  # a tampered record
+        raise ValueError(f"{path!r}: its model record is malformed ({exc}).") from None
