@@ -19,7 +19,7 @@ Examples
 (True, False)
 >>> traj.rollout_status
 RolloutStatus(cause='ok', failed_step=None)
->>> RolloutStatus("negative height", failed_step=12).settings()
+>>> RolloutStatus("negative height", failed_step=12).to_settings()
 {'rollout_status': 'negative height', 'rollout_failed_step': 12}
 """
 
@@ -84,7 +84,7 @@ class RolloutStatus:
         step = settings.get(FAILED_STEP_KEY)
         return cls(str(settings.get(STATUS_KEY, OK)), None if step is None else int(step))
 
-    def settings(self) -> dict[str, Any]:
+    def to_settings(self) -> dict[str, Any]:
         """The entries that record this status in a trajectory's ``settings``."""
         return {STATUS_KEY: self.cause, FAILED_STEP_KEY: self.failed_step}
 

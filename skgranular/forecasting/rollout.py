@@ -257,7 +257,7 @@ def roll_out(
         "dx": float(dx),
         "dt": float(dt),
         "t_end": float(t_end),
-        **RolloutStatus(status, failed_step).settings(),
+        **RolloutStatus(status, failed_step).to_settings(),
         "radius": framework.stencil_radius(),
         "held_from": None if held_from is None else float(held_from),
         **_column_record(config),
