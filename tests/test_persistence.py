@@ -4,6 +4,7 @@ file, refuses what it cannot hold; pickles only on request; old model files stil
 import gzip
 import json
 import os
+import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -122,6 +123,37 @@ def test_npz_builds_no_class_outside_the_allow_list_and_imports_nothing(tmp_path
     with pytest.raises(ValueError, match=r"evil\.npz.*is not (one|a class) the npz model"):
         load_model(tmp_path / "evil.npz")
     assert "antigravity" not in sys.modules
+
+
+@pytest.mark.parametrize(
+    "cls",
+    [
+        "skgranular.__main__:main",  # importing it runs the command line
+        "sklearn.experimental.enable_iterative_imputer:IterativeImputer",  # patches sklearn
+        "sklearn.utils._testing:MinimalRegressor",
+        "skgranular.experiments:ExperimentSettings",
+    ],
+)
+def test_npz_imports_no_module_the_file_names(tmp_path, cls):
+    module = cls.partition(":")[0]
+    imported = module in sys.modules
+    write_record(tmp_path / "evil.npz", {"__object__": cls, "state": {}})
+    with pytest.raises(ValueError, match=r"evil\.npz.*is not (one|a class) the npz model"):
+        load_model(tmp_path / "evil.npz")
+    assert imported or module not in sys.modules
+
+
+def test_npz_builds_a_scikit_learn_estimator_whose_module_is_not_yet_imported(tmp_path):
+    X = np.random.default_rng(0).normal(size=(40, 3))
+    pipe = make_pipeline(StandardScaler(), Ridge(alpha=0.5)).fit(X, X @ [1.0, 2.0, 3.0])
+    save_model(pipe, tmp_path / "p.npz")
+    code = (
+        "import sys; from skgranular import load_model\n"
+        "assert 'sklearn.linear_model' not in sys.modules\n"
+        f"print(type(load_model({str(tmp_path / 'p.npz')!r})[-1]).__name__)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.strip() == "Ridge", done.stderr
 
 
 def test_npz_checks_the_trajectories_it_holds(fitted, tmp_path):

@@ -130,20 +130,47 @@ def _allowed(cls: type) -> bool:
     return package in ESTIMATOR_PACKAGES and issubclass(cls, BaseEstimator)
 
 
+#: scikit-learn subpackages a model file never makes load_model import: they change
+#: scikit-learn when imported (``experimental``) or are not a library's estimators.
+_SKLEARN_NOT_IMPORTED = {"experimental", "tests", "conftest", "externals", "utils"}
+
+
+def _module_of(module: str) -> Any:
+    """The module a model file names, imported only if it is one of scikit-learn's public
+    subpackages (importing them runs only scikit-learn's own set-up): skgranular's modules
+    that hold allowed classes are all imported with ``skgranular``, and importing any
+    other module, ``skgranular.__main__`` (the command line) say, could run code the file
+    chose.  None when the module is not to be had."""
+    if module in sys.modules:
+        return sys.modules[module]
+    parts = module.split(".")
+    if parts[0] != "sklearn" or len(parts) < 2 or not all(p.isidentifier() for p in parts):
+        return None
+    sub = parts[1]
+    if sub.startswith("_") or sub in _SKLEARN_NOT_IMPORTED or "tests" in parts:
+        return None
+    try:
+        importlib.import_module(f"sklearn.{sub}")  # imports the private modules it uses
+    except ImportError:
+        return None
+    return sys.modules.get(module)
+
+
 def _resolve(path: str, where: str) -> type:
     module, _, qualname = path.partition(":")
-    ours = module.split(".", 1)[0] in ESTIMATOR_PACKAGES
-    # a class of another package only from a module already imported: reading the file
-    # imports nothing new, and _allowed() takes it only if it is a registered framework
-    if not qualname or not (ours or module in sys.modules):
+    # a class only from a module already imported, or from a public scikit-learn
+    # subpackage: reading the file imports nothing that could run code of its choosing,
+    # and _allowed() takes only estimators, value types and registered frameworks
+    found = _module_of(module) if qualname else None
+    if found is None:
         raise ValueError(
             f"{where}: class {path!r} is not one the npz model format builds (a framework "
-            "of your own must be imported and registered before its model is loaded)."
+            "of your own, or an estimator from a module skgranular does not import, must "
+            "be imported, and a framework registered, before its model is loaded)."
         )
-    try:
-        cls = getattr(importlib.import_module(module) if ours else sys.modules[module], qualname)
-    except (ImportError, AttributeError) as exc:
-        raise ValueError(f"{where}: class {path!r} cannot be found ({exc}).") from None
+    cls = getattr(found, qualname, None)
+    if cls is None:
+        raise ValueError(f"{where}: class {path!r} cannot be found in {module!r}.")
     if not (isinstance(cls, type) and _allowed(cls)):
         raise ValueError(f"{where}: {path!r} is not a class the npz model format builds.")
     return cls
