@@ -268,6 +268,14 @@ def test_fit_writes_a_pickle_only_when_asked(tmp_path):
         {"__object__": "skgranular.forecasting.forecaster:CollapseForecaster"},  # no state
         {"__what__": 1},
         [[[[0]]]] * 3 + [{"__tuple__": [{"__scalar__": "<f8"}]}],  # a scalar with no value
+        {"__float__": "abc"},  # not a float
+        {"__scalar__": "<f8", "value": "abc"},
+        {"__scalar__": "|i1", "value": 1000},  # out of range
+        {"__scalar__": "V1000000000", "value": 0},  # not a number type (1 GB of bytes)
+        {"__scalar__": {"names": ["a"], "formats": ["f8"]}, "value": 1},  # a structured type
+        {"__scalar__": "O", "value": 5},
+        {"__dict__": [[1]]},  # a pair of one
+        {"__object__": "skgranular.forecasting.forecaster:CollapseForecaster", "state": {}},
     ],
 )
 def test_a_tampered_record_is_a_one_line_error(tmp_path, tree):
@@ -275,6 +283,22 @@ def test_a_tampered_record_is_a_one_line_error(tmp_path, tree):
     with pytest.raises(ValueError, match=r"t\.npz") as info:
         load_model(tmp_path / "t.npz")
     assert "\n" not in str(info.value)
+
+
+def test_a_forecaster_with_parameters_added_since_its_file_loads_as_it_was_fitted(fitted, tmp_path):
+    save_model(fitted["conservative"], tmp_path / "m.npz")
+    with np.load(tmp_path / "m.npz") as archive:
+        arrays = dict(archive)
+    record = json.loads(str(arrays[RECORD_NAME]))
+    # as a file written before extrapolation_share and flux_baseline existed
+    del record["model"]["state"]["extrapolation_share"]
+    for step in record["model"]["state"]["pipeline_"]["state"]["steps"]:
+        step["__tuple__"][1]["state"].pop("flux_baseline", None)
+    arrays[RECORD_NAME] = np.array(json.dumps(record))
+    np.savez(tmp_path / "old.npz", **arrays)
+    back = load_model(tmp_path / "old.npz")
+    assert back.get_params()["extrapolation_share"] == 0.1
+    assert back.pipeline_[0].flux_baseline == "none"
 
 
 def test_a_record_nested_beyond_the_stack_is_an_error_not_a_crash(tmp_path):

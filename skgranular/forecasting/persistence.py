@@ -163,17 +163,50 @@ def _resolve(path: str, where: str) -> type:
     # and _allowed() takes only estimators, value types and registered frameworks
     found = _module_of(module) if qualname else None
     if found is None:
-        raise ValueError(
+        raise _RecordError(
             f"{where}: class {path!r} is not one the npz model format builds (a framework "
             "of your own, or an estimator from a module skgranular does not import, must "
             "be imported, and a framework registered, before its model is loaded)."
         )
     cls = getattr(found, qualname, None)
     if cls is None:
-        raise ValueError(f"{where}: class {path!r} cannot be found in {module!r}.")
+        raise _RecordError(f"{where}: class {path!r} cannot be found in {module!r}.")
     if not (isinstance(cls, type) and _allowed(cls)):
-        raise ValueError(f"{where}: {path!r} is not a class the npz model format builds.")
+        raise _RecordError(f"{where}: {path!r} is not a class the npz model format builds.")
     return cls
+
+
+class _RecordError(ValueError):
+    """What is wrong with a model record, the file named (raised as it is)."""
+
+
+#: The kinds of numpy scalar the npz model format holds (as of numeric arrays).
+SCALAR_KINDS = "biuf"
+
+
+def _scalar(value: dict, arrays: dict[str, np.ndarray], where: str) -> np.generic:
+    code, number = value["__scalar__"], _decode(value.get("value"), arrays, where)
+    try:
+        dtype = np.dtype(code) if isinstance(code, str) else None
+    except TypeError:
+        dtype = None
+    if dtype is None or dtype.kind not in SCALAR_KINDS:
+        raise _RecordError(f"{where}: the model record holds a scalar of type {code!r}.")
+    if not isinstance(number, (int, float)):
+        raise _RecordError(f"{where}: the model record holds a {code} scalar of {number!r}.")
+    try:
+        return dtype.type(number)
+    except (OverflowError, ValueError) as exc:
+        raise _RecordError(
+            f"{where}: the model record holds a {code} scalar of {number!r} ({exc})."
+        ) from None
+
+
+def _float(text: Any, where: str) -> float:
+    number = float(text) if isinstance(text, str) and text in ("nan", "inf", "-inf") else None
+    if number is None:
+        raise _RecordError(f"{where}: the model record holds a float of {text!r}.")
+    return number
 
 
 def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
@@ -182,20 +215,25 @@ def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
     if isinstance(value, list):
         return [_decode(v, arrays, where) for v in value]
     if not isinstance(value, dict) or len(value) not in (1, 2):
-        raise ValueError(f"{where}: an entry of the model record is malformed.")
+        raise _RecordError(f"{where}: an entry of the model record is malformed.")
     if "__array__" in value:
         key = value["__array__"]
-        if key not in arrays:
-            raise ValueError(f"{where}: the model record names an array {key!r} it lacks.")
+        if not isinstance(key, str) or key not in arrays:
+            raise _RecordError(f"{where}: the model record names an array {key!r} it lacks.")
         return arrays[key]
     if "__float__" in value:
-        return float(value["__float__"])
+        return _float(value["__float__"], where)
     if "__scalar__" in value:
-        return np.dtype(value["__scalar__"]).type(value["value"])
+        return _scalar(value, arrays, where)
     if "__tuple__" in value:
         return tuple(_decode(v, arrays, where) for v in value["__tuple__"])
     if "__dict__" in value:
-        return {_decode(k, arrays, where): _decode(v, arrays, where) for k, v in value["__dict__"]}
+        pairs = value["__dict__"]
+        if not isinstance(pairs, list) or not all(
+            isinstance(p, list) and len(p) == 2 for p in pairs
+        ):
+            raise _RecordError(f"{where}: a dict of the model record is malformed.")
+        return {_decode(k, arrays, where): _decode(v, arrays, where) for k, v in pairs}
     if "__object__" in value:
         cls = _resolve(str(value["__object__"]), where)
         state = {k: _decode(v, arrays, where) for k, v in value["state"].items()}
@@ -203,11 +241,21 @@ def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
             try:
                 return cls(**state)
             except (TypeError, ValueError) as exc:
-                raise ValueError(f"{where}: a {cls.__name__} in the model: {exc}") from None
-        obj = cls.__new__(cls)  # no __init__, no __setstate__: the attributes, as saved
-        obj.__dict__.update(state)
+                raise _RecordError(f"{where}: a {cls.__name__} in the model: {exc}") from None
+        obj = cls.__new__(cls)  # no __init__: the attributes, as saved
+        if cls.__module__.split(".", 1)[0] == "skgranular" and issubclass(cls, BaseEstimator):
+            # skgranular's own __setstate__ (library code, not the file's) gives the
+            # parameters added since the file was written the values it was fitted with
+            obj.__setstate__(state)
+            missing = [n for n in cls._get_param_names() if n not in obj.__dict__]
+            if missing:
+                raise _RecordError(
+                    f"{where}: the {cls.__name__} in the model lacks its parameters {missing}."
+                )
+        else:
+            obj.__dict__.update(state)
         return obj
-    raise ValueError(f"{where}: an entry of the model record is malformed.")
+    raise _RecordError(f"{where}: an entry of the model record is malformed.")
 
 
 def _header(format_version: int) -> dict[str, Any]:
@@ -373,5 +421,9 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
     _check_record(path, record)
     try:
         return _decode(record.get("model"), arrays, repr(path))
-    except (TypeError, KeyError, AttributeError, RecursionError) as exc:  # a tampered record
-        raise ValueError(f"{path!r}: its model record is malformed ({exc}).") from None
+    except _RecordError:
+        raise
+    except (TypeError, ValueError, KeyError, AttributeError, OverflowError, RecursionError) as exc:
+        # a tampered record: one line naming the file, whatever the entry broke
+        problem = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        raise ValueError(f"{path!r}: its model record is malformed ({problem}).") from None
