@@ -88,6 +88,28 @@ def test_npz_holds_an_ensemble_and_a_plain_scikit_learn_pipeline(fitted, tmp_pat
     np.testing.assert_array_equal(load_model(tmp_path / "p.npz").predict(X), pipe.predict(X))
 
 
+def test_npz_gives_back_numpy_scalars_and_containers_as_they_were(tmp_path):
+    X = np.random.default_rng(0).normal(size=(40, 3))
+    model = Ridge().fit(X, X.sum(axis=1))
+    model.extra_ = {
+        "f32 nan": np.float32("nan"),
+        "f16 inf": np.float16("-inf"),
+        "f64": np.float64(1.5),
+        "i64": np.int64(-3),
+        "u8": np.uint8(200),
+        "bool": np.bool_(True),
+        "str": np.str_("s"),
+        "nan": float("nan"),
+        (1, 2.5): [1, (2, [3.0])],
+        7: None,
+    }
+    save_model(model, tmp_path / "m.npz")
+    back = load_model(tmp_path / "m.npz").extra_
+    assert list(back) == list(model.extra_)
+    for key, value in model.extra_.items():
+        assert type(back[key]) is type(value) and repr(back[key]) == repr(value), key
+
+
 def test_npz_records_format_and_versions(fitted, tmp_path):
     save_model(fitted["eulerian"], tmp_path / "m.npz")
     with np.load(tmp_path / "m.npz", allow_pickle=False) as archive:

@@ -59,6 +59,8 @@ MODEL_RECORD = "_skgranular_model_file"
 RECORD_NAME = "skgranular_model"
 #: skgranular's value types an ``"npz"`` model file may hold besides estimators.
 VALUE_TYPES = (CollapseTrajectory, PhysicalColumn, TrainingRange)
+#: The kinds of numpy scalar an ``"npz"`` model file holds: numbers and strings.
+SCALAR_KINDS = "biufU"
 #: The packages whose estimators an ``"npz"`` model file may hold.
 ESTIMATOR_PACKAGES = ("skgranular", "sklearn")
 
@@ -78,14 +80,22 @@ class _Encoder:
         self.arrays: dict[str, np.ndarray] = {}
 
     def encode(self, obj: Any, where: str) -> Any:
+        # numpy's scalars first: np.float64 and np.str_ are also a float and a str, and
+        # come back as they went (a fitted attribute of type np.float64 stays one)
+        if isinstance(obj, np.generic) and obj.dtype.kind in SCALAR_KINDS:
+            value = obj.item()
+            if not isinstance(value, (bool, int, float, str)):  # np.longdouble, say
+                raise TypeError(
+                    f"{where} is a numpy {obj.dtype} scalar, which the npz model format "
+                    "cannot hold; save_model(..., format='pickle') holds it."
+                )
+            return {"__scalar__": obj.dtype.str, "value": self.encode(value, where)}
         if obj is None or isinstance(obj, (bool, str)):
             return obj
         if isinstance(obj, int):
             return obj
         if isinstance(obj, float):
             return obj if np.isfinite(obj) else {"__float__": repr(obj)}
-        if isinstance(obj, np.generic) and obj.dtype.kind in "biuf":
-            return {"__scalar__": obj.dtype.str, "value": self.encode(obj.item(), where)}
         if isinstance(obj, np.ndarray):
             if obj.dtype.kind not in "biuf":
                 raise TypeError(
@@ -180,10 +190,6 @@ class _RecordError(ValueError):
     """What is wrong with a model record, the file named (raised as it is)."""
 
 
-#: The kinds of numpy scalar the npz model format holds (as of numeric arrays).
-SCALAR_KINDS = "biuf"
-
-
 def _scalar(value: dict, arrays: dict[str, np.ndarray], where: str) -> np.generic:
     code, number = value["__scalar__"], _decode(value.get("value"), arrays, where)
     try:
@@ -192,7 +198,7 @@ def _scalar(value: dict, arrays: dict[str, np.ndarray], where: str) -> np.generi
         dtype = None
     if dtype is None or dtype.kind not in SCALAR_KINDS:
         raise _RecordError(f"{where}: the model record holds a scalar of type {code!r}.")
-    if not isinstance(number, (int, float)):
+    if not isinstance(number, str if dtype.kind == "U" else (int, float)):
         raise _RecordError(f"{where}: the model record holds a {code} scalar of {number!r}.")
     try:
         return dtype.type(number)
