@@ -82,3 +82,12 @@ def test_docs_math_renders_offline():
     assert '"sphinx-mathjax-offline"' in conf
     assert "mathjax_path" not in conf or "http" not in conf.split("mathjax_path", 1)[1][:200]
     assert "sphinx-mathjax-offline" in (ROOT / "pyproject.toml").read_text()
+
+
+@pytest.mark.parametrize("layer", ["core", "io", "solver", "forecasting", "experiments"])
+def test_the_user_guides_layout_names_every_module_of_a_layer(layer):
+    guide = (ROOT / "docs" / "user_guide.rst").read_text()
+    table = guide.split("Layout of the package", 1)[1].split("Where a new part goes", 1)[0]
+    row = table.split(f"``{layer}/``", 1)[1].split("\n``", 1)[0]
+    modules = sorted(p.name for p in (ROOT / "skgranular" / layer).glob("*.py"))
+    assert [m for m in modules if m != "__init__.py" and f"``{m}``" not in row] == []

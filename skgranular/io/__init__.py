@@ -1,7 +1,8 @@
 """Data in and out: profile files (CSV and ``.npz``), DEM particles, denoising.
 
-- ``profiles.py``: :func:`load_profiles`, :func:`save_profiles`, :func:`scale_to_model`
-  (over ``_profile_files.py``, the checked readers);
+- ``profiles.py``: :func:`load_profiles` and :func:`scale_to_model` (over
+  ``_profile_files.py``, the checked readers);
+- ``writing.py``: :func:`save_profiles`;
 - ``dem.py``: discs to depth-averaged profiles, the shipped DEM collapses;
 - ``denoise.py``: mass-exact smoothing of measured profiles.
 
