@@ -18,6 +18,7 @@ from sklearn.preprocessing import StandardScaler
 from skgranular import (
     CollapseEnsemble,
     CollapseForecaster,
+    MultiquadricRBFRegressor,
     PhysicalColumn,
     __version__,
     load_model,
@@ -108,6 +109,20 @@ def test_npz_gives_back_numpy_scalars_and_containers_as_they_were(tmp_path):
     assert list(back) == list(model.extra_)
     for key, value in model.extra_.items():
         assert type(back[key]) is type(value) and repr(back[key]) == repr(value), key
+
+
+def test_npz_holds_a_random_state_given_as_a_numpy_random_state(tmp_path):
+    X = np.random.default_rng(0).normal(size=(60, 3))
+    model = MultiquadricRBFRegressor(n_centers=20, random_state=np.random.RandomState(3))
+    model.fit(X, X.sum(axis=1))
+    save_model(model, tmp_path / "m.npz")
+    back = load_model(tmp_path / "m.npz")
+    assert type(back.random_state) is np.random.RandomState
+    np.testing.assert_array_equal(back.predict(X), model.predict(X))
+    # the generator goes on where the saved one stood: a refit draws the same centres
+    np.testing.assert_array_equal(
+        back.fit(X, X.sum(axis=1)).predict(X), model.fit(X, X.sum(axis=1)).predict(X)
+    )
 
 
 def test_npz_records_format_and_versions(fitted, tmp_path):

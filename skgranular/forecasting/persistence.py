@@ -115,6 +115,8 @@ class _Encoder:
                     for k, v in obj.items()
                 ]
             }
+        if type(obj) is np.random.RandomState:  # a random_state parameter: its state
+            return {"__random_state__": self.encode(obj.get_state(), where)}
         cls = type(obj)
         if _allowed(cls):
             if is_dataclass(obj):
@@ -128,8 +130,9 @@ class _Encoder:
             }
         raise TypeError(
             f"{where} is a {cls.__module__}.{cls.__qualname__}, which the npz model format "
-            "cannot hold (it holds numbers, strings, arrays, lists, dicts, skgranular's and "
-            "scikit-learn's estimators); save_model(..., format='pickle') holds it."
+            "cannot hold (it holds numbers, strings, arrays, lists, dicts, RandomState "
+            "instances, skgranular's and scikit-learn's estimators); "
+            "save_model(..., format='pickle') holds it."
         )
 
 
@@ -233,6 +236,13 @@ def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
         return _scalar(value, arrays, where)
     if "__tuple__" in value:
         return tuple(_decode(v, arrays, where) for v in value["__tuple__"])
+    if "__random_state__" in value:
+        rng = np.random.RandomState()
+        try:
+            rng.set_state(_decode(value["__random_state__"], arrays, where))
+        except (TypeError, ValueError) as exc:
+            raise _RecordError(f"{where}: a RandomState in the model: {exc}") from None
+        return rng
     if "__dict__" in value:
         pairs = value["__dict__"]
         if not isinstance(pairs, list) or not all(
