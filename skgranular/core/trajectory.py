@@ -395,7 +395,10 @@ class CollapseTrajectory:
 
         The file is read with ``allow_pickle=False``: a trajectory file holds arrays
         and a JSON string only, and loading one runs no code, as does a model file in
-        the npz format (:func:`~skgranular.save_model`, ``skgranular fit``).
+        the npz format (:func:`~skgranular.save_model`, ``skgranular fit``).  Model
+        files that are pickles (``format="pickle"``, and those of skgranular 0.1) are
+        another matter: loading one runs the code it holds, so
+        :func:`~skgranular.load_model` reads one only with ``allow_pickle=True``.
 
         Parameters
         ----------

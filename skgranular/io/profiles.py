@@ -182,6 +182,9 @@ def load_profiles(
 
     Data files are read as text or with ``allow_pickle=False``, so loading one runs no
     code; so does a model file in the npz format (:func:`~skgranular.load_model`).
+    Model files that are pickles (``format="pickle"``, and those of skgranular 0.1) are
+    another matter: loading one runs the code it holds, so :func:`~skgranular.load_model`
+    reads one only with ``allow_pickle=True``.
 
     Parameters
     ----------
