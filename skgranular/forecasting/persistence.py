@@ -5,12 +5,12 @@ Two formats, told apart by their content, whatever the file is called:
 - ``"npz"`` (the default): one ``.npz`` archive of plain arrays and a JSON record of the
   object tree, read with ``allow_pickle=False``.  Loading one runs no code from the file:
   it builds only the classes of an allow-list (skgranular's and scikit-learn's
-  estimators, skgranular's value types, and frameworks registered with
-  :func:`~skgranular.learning.frameworks.register_framework`), fills their attributes and nothing
-  more.
-  It holds every model skgranular fits; a model with parts it cannot hold (a guard
-  function in ``extra_guards``, an estimator from another library) is refused with the
-  path of the part, and can be written as a pickle instead.
+  estimators, skgranular's value types, numpy's ``RandomState``, and frameworks
+  registered with :func:`~skgranular.learning.frameworks.register_framework`), fills
+  their attributes and nothing more, and imports no module the file names.  It holds
+  every model skgranular fits; a model with parts it cannot hold (a guard function in
+  ``extra_guards``, an estimator from another library) is refused with the path of the
+  part, and can be written as a pickle instead.
 - ``"pickle"`` (by explicit choice only): joblib's pickle, which holds anything, and runs
   the code it holds when loaded; :func:`load_model` reads one only with
   ``allow_pickle=True``.  Model files written by skgranular 0.1 (``skgranular fit``) are
