@@ -125,6 +125,17 @@ def test_npz_holds_a_random_state_given_as_a_numpy_random_state(tmp_path):
     )
 
 
+def test_npz_holds_a_memory_folder_given_as_a_path(tmp_path):
+    model = small(memory=tmp_path / "cache")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        model.fit([0.5, 1.0])
+    save_model(model, tmp_path / "m.npz")
+    back = load_model(tmp_path / "m.npz")
+    assert back.memory == tmp_path / "cache" and isinstance(back.memory, Path)
+    np.testing.assert_array_equal(forecast(back, [0.75])[0].h, forecast(model, [0.75])[0].h)
+
+
 def test_npz_records_format_and_versions(fitted, tmp_path):
     save_model(fitted["eulerian"], tmp_path / "m.npz")
     with np.load(tmp_path / "m.npz", allow_pickle=False) as archive:

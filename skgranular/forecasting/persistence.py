@@ -26,6 +26,7 @@ import importlib
 import io
 import json
 import os
+import pathlib
 import re
 import sys
 import warnings
@@ -117,6 +118,8 @@ class _Encoder:
             }
         if type(obj) is np.random.RandomState:  # a random_state parameter: its state
             return {"__random_state__": self.encode(obj.get_state(), where)}
+        if isinstance(obj, pathlib.PurePath):  # a memory folder given as a path
+            return {"__path__": str(obj)}
         cls = type(obj)
         if _allowed(cls):
             if is_dataclass(obj):
@@ -130,7 +133,7 @@ class _Encoder:
             }
         raise TypeError(
             f"{where} is a {cls.__module__}.{cls.__qualname__}, which the npz model format "
-            "cannot hold (it holds numbers, strings, arrays, lists, dicts, RandomState "
+            "cannot hold (it holds numbers, strings, arrays, lists, dicts, paths, RandomState "
             "instances, skgranular's and scikit-learn's estimators); "
             "save_model(..., format='pickle') holds it."
         )
@@ -236,6 +239,10 @@ def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
         return _scalar(value, arrays, where)
     if "__tuple__" in value:
         return tuple(_decode(v, arrays, where) for v in value["__tuple__"])
+    if "__path__" in value:
+        if not isinstance(value["__path__"], str):
+            raise _RecordError(f"{where}: a path of the model record is not a string.")
+        return pathlib.Path(value["__path__"])
     if "__random_state__" in value:
         rng = np.random.RandomState()
         try:
