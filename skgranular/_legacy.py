@@ -51,7 +51,6 @@ MOVED = {
     "skgranular.guards": "skgranular.forecasting.guards",
     "skgranular.rollout": "skgranular.forecasting.rollout",
     "skgranular.search": "skgranular.forecasting.search",
-    "skgranular._cli_columns": "skgranular.cli._columns",
 }
 
 

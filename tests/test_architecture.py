@@ -91,7 +91,7 @@ def test_no_module_imports_by_an_old_path():
     [
         "from skgranular.forecaster import CollapseForecaster",  # core imports forecasting
         "import skgranular.frameworks.eulerian",
-        "from skgranular import _cli_columns",
+        "from skgranular import physical",
     ],
 )
 def test_an_import_that_climbs_by_an_old_path_is_caught(tmp_path, planted):

@@ -47,14 +47,6 @@ FLAT_LAYOUT = {
         "commit",
         "staged_folder",
     ],
-    "skgranular._cli_columns": [
-        "HEIGHT_HELP",
-        "add_physical_arguments",
-        "column_from_args",
-        "ensemble_forecast",
-        "ensemble_summary",
-        "physical_summary",
-    ],
     "skgranular._finite_volume": ["DRY_DEPTH", "ENGINES", "advance_compiled", "advance_numpy"],
     "skgranular._npz": [
         "ARRAY_NAMES",

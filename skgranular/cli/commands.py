@@ -4,6 +4,7 @@ the exit code."""
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from skgranular.cli._columns import (
@@ -31,6 +32,12 @@ def _load_model(path: str):
     from skgranular.forecasting import CollapseForecaster
     from skgranular.forecasting.persistence import is_pickle, load_model
 
+    if not os.path.isfile(path):
+        raise ValueError(
+            f"--model {path!r} " + ("is not a file." if os.path.exists(path) else "does not exist.")
+        )
+    if os.path.getsize(path) == 0:
+        raise ValueError(f"--model {path!r} is empty (0 bytes); write one with 'skgranular fit'.")
     pickled = is_pickle(path)
     try:
         model = load_model(path, allow_pickle=pickled)

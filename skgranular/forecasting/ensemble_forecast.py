@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from skgranular.core.base import RolloutStatus
+from skgranular.core.base import STATUS_KEY, RolloutStatus
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.quantities import (
     FRONT_THRESHOLD,
@@ -192,7 +192,7 @@ class EnsembleForecast:
         keep = ("framework", "dx", "dt", PHYSICAL_KEY)
         settings = {k: first.settings[k] for k in keep if k in first.settings}
         settings.update(source="CollapseEnsemble", n_members=self.n_members)
-        settings.update(RolloutStatus().to_settings())
+        settings[STATUS_KEY] = RolloutStatus().cause  # the mean itself ran to its end
         # from the first held time of any member on, the mean is partly held, not predicted
         held = [m.settings.get("held_from") for m in self.members]
         held = [float(t) for t in held if isinstance(t, numbers.Real) and not isinstance(t, bool)]
