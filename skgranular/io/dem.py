@@ -48,7 +48,7 @@ from skgranular.core.physical import SETTINGS_KEY, PhysicalColumn
 from skgranular.core.scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
-    earth_pressure_coefficient,
+    Scales,
 )
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.io.profiles import load_profiles
@@ -322,8 +322,6 @@ def load_dem_collapses(
         aspect_ratios = sorted(columns)
     elif np.ndim(aspect_ratios) == 0:
         raise ValueError(f"aspect_ratios must be a sequence of numbers, got {aspect_ratios!r}.")
-    k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
-    tan_d = math.tan(math.radians(basal_friction_angle))
     out = []
     for a in aspect_ratios:
         record = columns.get(float(a)) if isinstance(a, numbers.Real) else None
@@ -342,13 +340,14 @@ def load_dem_collapses(
             g=g,
         )
         traj.settings["dem"] = dict(record)
+        scales = Scales.of(h0, internal_friction_angle, basal_friction_angle, g)
         traj.settings["scaling"] = {
             "internal_friction_angle": internal_friction_angle,
             "basal_friction_angle": basal_friction_angle,
             "g": g,
-            "length_m": h0 * k / tan_d,
-            "time_s": math.sqrt(h0 * k / g) / tan_d,
-            "velocity_m_s": math.sqrt(g * h0 * k),
+            "length_m": scales.length,
+            "time_s": scales.time,
+            "velocity_m_s": scales.velocity,
         }
         if basal_friction_angle < internal_friction_angle:
             column = PhysicalColumn(
