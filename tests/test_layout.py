@@ -30,6 +30,7 @@ DOCUMENTED_MODULES = [
     "forecasting.rollout",
     "forecasting.search",
     "io.dem",
+    "io.dem_benchmark",
     "io.denoise",
     "io.profiles",
     "io.writing",
