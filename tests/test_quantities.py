@@ -166,3 +166,38 @@ def test_a_held_forecast_stops_by_its_predicted_profiles_only():
     u[2:4, 1] = 0.0
     rested = CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0, settings={"held_from": 2.0})
     assert stopping_time(rested) == 1.0
+
+
+def test_mass_fronts_against_the_exact_front_of_a_triangle():
+    """h = 1 - x on 0 < x < 1: the mass behind x is x - x^2 / 2, so the front with a
+    share f of the mass behind it is 1 - sqrt(1 - 2 f m_total) = 1 - sqrt(1 - f)."""
+    from skgranular.core.quantities import mass_fronts
+
+    for dx in (1e-2, 1e-3):
+        x = (np.arange(int(round(2 / dx))) + 0.5) * dx
+        h = np.clip(1 - x, 0, None)[None]
+        traj = CollapseTrajectory(t=[0.0], x=x, h=h, u=0 * h, column_width=1.0)
+        for f in (0.5, 0.9, 0.99):
+            exact = 1 - np.sqrt(1 - f)
+            assert abs(mass_fronts(traj, f)[0] - exact) < 2 * dx**2 / (1 - exact + dx)
+
+
+def test_mass_fronts_ignore_a_lone_grain_that_moves_the_height_front():
+    from skgranular.core.quantities import mass_fronts
+
+    x = (np.arange(200) + 0.5) * 0.01
+    h = np.where(x < 1, 1.0, 0.0)
+    h_grain = h.copy()
+    h_grain[150] = 0.02  # a grain at x = 1.5, above the 1e-2 threshold
+    traj = CollapseTrajectory(
+        t=[0.0, 1.0], x=x, h=np.stack([h, h_grain]), u=0 * np.stack([h, h]), column_width=1.0
+    )
+    height_front = front_positions(traj)
+    assert height_front[1] - height_front[0] > 0.5  # the grain moves it half a column
+    moved = mass_fronts(traj, 0.99)
+    assert abs(moved[1] - moved[0]) < 0.01  # the mass front hardly notices
+    for bad in (0, 1.5):
+        with pytest.raises(ValueError, match="fraction"):
+            mass_fronts(traj, bad)
+    with pytest.raises(TypeError, match="trajectory must be a CollapseTrajectory"):
+        mass_fronts(h, 0.5)

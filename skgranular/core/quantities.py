@@ -52,6 +52,7 @@ __all__ = [
     "deposit_mass",
     "final_wall_height",
     "front_positions",
+    "mass_fronts",
     "normalised_runout",
     "runout_distance",
     "stopping_time",
@@ -120,6 +121,55 @@ def runout_distance(trajectory: ScaledTrajectory, threshold: float = FRONT_THRES
     front = front_positions(trajectory, threshold)
     _warn_if_failed(trajectory, "runout_distance")
     return float(front[-1])
+
+
+def mass_fronts(trajectory: ScaledTrajectory, fraction: float = 0.99) -> np.ndarray:
+    """Where ``fraction`` of the mass lies behind, at every output time, from the wall.
+
+    A front by mass, not by height: unlike :func:`front_positions` it is not set by a
+    lone grain or a thin film ahead of the deposit (a DEM column's front at 1e-2 h0 moves
+    with single discs, and 0.1 h0 lies above the whole deposit of a tall column).  The
+    cumulative mass of each cell-averaged profile is interpolated across the cells.
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+    fraction : float, default=0.99
+        The share of the mass behind the front, in (0, 1].
+
+    Returns
+    -------
+    ndarray of shape (n_times,)
+        Positions in the trajectory's units; 0 for a profile without mass.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import CollapseTrajectory
+    >>> x = (np.arange(20) + 0.5) * 0.1                   # cells of 0.1 up to x = 2
+    >>> h = np.where(x < 1, 1.0, 0.0)[None].repeat(2, 0)  # a block on 0 < x < 1
+    >>> traj = CollapseTrajectory(t=[0, 1], x=x, h=h, u=0 * h, column_width=1.0)
+    >>> mass_fronts(traj, 0.5).round(12).tolist(), mass_fronts(traj).round(12).tolist()
+    ([0.5, 0.5], [0.99, 0.99])
+    """
+    _check(trajectory, FRONT_THRESHOLD)
+    check_real(fraction, "fraction")
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must be in (0, 1], got {fraction!r}.")
+    h = np.asarray(trajectory.h, dtype=float)
+    dx = float(trajectory.dx)
+    faces = np.concatenate(([trajectory.x[0] - 0.5 * dx], trajectory.x + 0.5 * dx))
+    cum = np.concatenate((np.zeros((h.shape[0], 1)), np.cumsum(h * dx, axis=1)), axis=1)
+    target = fraction * cum[:, -1]
+    # the first face with at least the mass wanted behind it, then linear within the cell
+    # before it (which holds mass, so the division is by a positive number)
+    k = np.minimum((cum < target[:, None]).sum(axis=1), cum.shape[1] - 1)
+    rows = np.arange(h.shape[0])
+    before = np.maximum(k - 1, 0)
+    held = cum[rows, k] - cum[rows, before]
+    share = np.divide(target - cum[rows, before], held, out=np.zeros_like(target), where=held > 0)
+    out = np.where(k > 0, faces[before] + share * dx, faces[0])
+    return np.where(cum[:, -1] > 0, out, 0.0)
 
 
 def normalised_runout(trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
