@@ -70,3 +70,23 @@ def test_unknown_materials_and_columns_are_named():
         load_dem_benchmark("glass", [5.0])
     with pytest.raises(ValueError, match="aspect_ratios must be a sequence"):
         load_dem_benchmark("glass", 3.0)
+
+
+@pytest.mark.parametrize("material", MATERIALS)
+def test_the_noise_floor_is_each_replicas_error_against_the_mean(material):
+    for column in load_dem_benchmark(material):
+        if column.n_replicas == 1:
+            assert column.replica_rmse == (0.0,)
+            continue
+        runs = [_read(material, r) for r in column.records]
+        n = min(run["t"].size for run in runs)
+        h0 = np.mean([r["h0"] for r in column.records])
+        assert all(e > 0 for e in column.replica_rmse)
+        # at least as large as the error over the frames every replica has
+        mean = column.mean.h * h0
+        for run, error in zip(runs, column.replica_rmse, strict=True):
+            wet = (run["h"][:n] > 0).any(axis=0) | (mean > 0).any(axis=0)
+            partial = np.sqrt(np.mean(((run["h"][1:n] - mean[1:n])[:, wet] / h0) ** 2))
+            total_frames = column.mean.t.size - 1
+            assert error**2 * total_frames >= partial**2 * (n - 1) * (1 - 1e-9)
+        break

@@ -3,8 +3,8 @@
 For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem_benchmark`):
 
 * **Noise floor**: each held-out column's replicas against their mean, RMSE/h0 of eq. 18
-  (:func:`skgranular.metrics.rollout_rmse`, on the mean's bins and frames), the mean
-  over replicas. A forecast cannot be judged more finely than the replicas agree.
+  on their common bins and frames (``DEMColumn.replica_rmse``), the mean over replicas.
+  A forecast cannot be judged more finely than the replicas agree.
 * **Bundled solver, default angles** (27.4, 22 deg), and **calibrated**: both friction
   angles fitted on the training columns alone (A = 0.5, 1, 2, 4, 8: a coarse grid, then
   Nelder-Mead on the mean training RMSE/h0), the columns scaled with the trial angles so
@@ -124,7 +124,7 @@ def score_material(material: str, dx: float) -> dict:
             material, [a], DEFAULT_INTERNAL_FRICTION_ANGLE, DEFAULT_BASAL_FRICTION_ANGLE
         )
         mean, l0 = column.mean, column.mean.column_width
-        floor = [rollout_rmse(r, mean) for r in column.replicas]
+        floor = column.replica_rmse
         runouts = [runout_ratio(r, r.column_width) for r in column.replicas]
         row = {
             "A": a,

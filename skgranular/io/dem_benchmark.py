@@ -86,6 +86,10 @@ class DEMColumn:
         the same h0; ``ddof=1``), zero where there is one replica.
     records : tuple of dict
         Each replica's record in the material's metadata (seed, h0, l0, discs, times).
+    replica_rmse : tuple of float
+        Each replica's RMSE of heights against ``mean`` over h0 (eq. 18: every frame after
+        the first, the bins wet at some time in either), on the replicas' common bins:
+        the data's own noise floor.
     """
 
     material: str
@@ -94,6 +98,7 @@ class DEMColumn:
     mean: CollapseTrajectory
     spread: np.ndarray
     records: tuple[dict, ...]
+    replica_rmse: tuple[float, ...]
 
     @property
     def n_replicas(self) -> int:
@@ -110,8 +115,9 @@ def load_dem_benchmark_metadata(material: str) -> dict:
         return json.load(fh)
 
 
-def _mean_and_spread(records: list[dict], folder: str) -> tuple[dict, np.ndarray]:
-    """The mean profiles of a column's runs in SI units and the spread of their heights."""
+def _mean_and_spread(records: list[dict], folder: str) -> tuple[dict, np.ndarray, list]:
+    """The mean profiles of a column's runs in SI units, the spread of their heights and
+    each run's eq. 18 error against the mean (over the mean h0)."""
     runs = [read_npz_arrays(os.path.join(folder, r["file"])) for r in records]
     x = runs[0]["x"]
     if any(run["x"].shape != x.shape or not np.array_equal(run["x"], x) for run in runs):
@@ -130,7 +136,13 @@ def _mean_and_spread(records: list[dict], folder: str) -> tuple[dict, np.ndarray
     q_mean = q.mean(axis=0)
     u_mean = np.divide(q_mean, h_mean, out=np.zeros_like(h_mean), where=h_mean > 0)
     spread = h.std(axis=0, ddof=1) if len(runs) > 1 else np.zeros_like(h_mean)
-    return {"t": longest, "x": x, "h": h_mean, "u": u_mean}, spread
+    h0 = float(np.mean([r["h0"] for r in records]))
+    errors = []
+    for hk in h:
+        footprint = (hk > 0).any(axis=0) | (h_mean > 0).any(axis=0)
+        diff = (hk[1:] - h_mean[1:])[:, footprint] / h0
+        errors.append(float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0)
+    return {"t": longest, "x": x, "h": h_mean, "u": u_mean}, spread, errors
 
 
 def load_dem_benchmark(
@@ -204,7 +216,7 @@ def load_dem_benchmark(
             traj.t_rest = float(traj.t[-1]) if r.get("at_rest", True) else None
             _record_column(traj, r["h0"], r["l0"], angles)
             replicas.append(traj)
-        means, spread = _mean_and_spread(records, folder)
+        means, spread, errors = _mean_and_spread(records, folder)
         h0 = float(np.mean([r["h0"] for r in records]))
         l0 = float(records[0]["l0"])
         scales = Scales.of(h0, internal_friction_angle, basal_friction_angle, g)
@@ -226,7 +238,15 @@ def load_dem_benchmark(
         )
         _record_column(mean, h0, l0, angles)
         out.append(
-            DEMColumn(material, float(a), tuple(replicas), mean, spread / h0, tuple(records))
+            DEMColumn(
+                material,
+                float(a),
+                tuple(replicas),
+                mean,
+                spread / h0,
+                tuple(records),
+                tuple(errors),
+            )
         )
     return out
 
