@@ -269,6 +269,31 @@ def load_dem_metadata() -> dict:
         return json.load(fh)
 
 
+def record_scaling(
+    traj: CollapseTrajectory,
+    h0: float,
+    l0: float,
+    internal_friction_angle: float,
+    basal_friction_angle: float,
+    g: float,
+) -> None:
+    """Record in ``traj.settings`` how a DEM run was scaled: the angles and the scales of
+    eq. 3 (``"scaling"``) and, where eq. 3 describes the column (delta < phi), the physical
+    column (``"physical_column"``)."""
+    scales = Scales.of(h0, internal_friction_angle, basal_friction_angle, g)
+    traj.settings["scaling"] = {
+        "internal_friction_angle": internal_friction_angle,
+        "basal_friction_angle": basal_friction_angle,
+        "g": g,
+        "length_m": scales.length,
+        "time_s": scales.time,
+        "velocity_m_s": scales.velocity,
+    }
+    if basal_friction_angle < internal_friction_angle:
+        column = PhysicalColumn(h0, l0, internal_friction_angle, basal_friction_angle, g)
+        traj.settings[SETTINGS_KEY] = column.to_dict()
+
+
 def load_dem_collapses(
     aspect_ratios=None,
     *,
@@ -340,20 +365,7 @@ def load_dem_collapses(
             g=g,
         )
         traj.settings["dem"] = dict(record)
-        scales = Scales.of(h0, internal_friction_angle, basal_friction_angle, g)
-        traj.settings["scaling"] = {
-            "internal_friction_angle": internal_friction_angle,
-            "basal_friction_angle": basal_friction_angle,
-            "g": g,
-            "length_m": scales.length,
-            "time_s": scales.time,
-            "velocity_m_s": scales.velocity,
-        }
-        if basal_friction_angle < internal_friction_angle:
-            column = PhysicalColumn(
-                h0, record["l0"], internal_friction_angle, basal_friction_angle, g
-            )
-            traj.settings[SETTINGS_KEY] = column.to_dict()
+        record_scaling(traj, h0, record["l0"], internal_friction_angle, basal_friction_angle, g)
         traj.t_rest = float(traj.t[-1])  # every run ended once its discs were at rest
         out.append(traj)
     return out

@@ -25,14 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from skgranular.core._npz import read_npz_arrays
-from skgranular.core.physical import SETTINGS_KEY, PhysicalColumn
 from skgranular.core.scaling import (
     DEFAULT_BASAL_FRICTION_ANGLE,
     DEFAULT_INTERNAL_FRICTION_ANGLE,
     Scales,
 )
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.io.dem import dem_data_dir
+from skgranular.io.dem import dem_data_dir, record_scaling
 from skgranular.io.profiles import load_profiles
 
 __all__ = [
@@ -214,7 +213,7 @@ def load_dem_benchmark(
             )
             traj.settings["dem"] = dict(r)
             traj.t_rest = float(traj.t[-1]) if r.get("at_rest", True) else None
-            _record_column(traj, r["h0"], r["l0"], angles)
+            record_scaling(traj, r["h0"], r["l0"], *angles.values())
             replicas.append(traj)
         means, spread, errors = _mean_and_spread(records, folder)
         h0 = float(np.mean([r["h0"] for r in records]))
@@ -236,7 +235,7 @@ def load_dem_benchmark(
             },
             t_rest=float(scaled["t"][-1]) if all(r.get("at_rest", True) for r in records) else None,
         )
-        _record_column(mean, h0, l0, angles)
+        record_scaling(mean, h0, l0, *angles.values())
         out.append(
             DEMColumn(
                 material,
@@ -249,12 +248,3 @@ def load_dem_benchmark(
             )
         )
     return out
-
-
-def _record_column(traj: CollapseTrajectory, h0: float, l0: float, angles: dict) -> None:
-    """Record the physical column, where eq. 3 can describe it (delta < phi)."""
-    if angles["basal_friction_angle"] < angles["internal_friction_angle"]:
-        column = PhysicalColumn(
-            h0, l0, angles["internal_friction_angle"], angles["basal_friction_angle"], angles["g"]
-        )
-        traj.settings[SETTINGS_KEY] = column.to_dict()
