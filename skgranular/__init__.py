@@ -40,6 +40,7 @@ from skgranular.exceptions import (
 )
 from skgranular.forecasting import CollapseEnsemble, CollapseForecaster, EnsembleForecast
 from skgranular.forecasting.persistence import load_model, save_model
+from skgranular.forecasting.recipe import fit_recipe
 from skgranular.io import load_dem_collapses, load_profiles, particles_to_profiles, smooth_profiles
 from skgranular.learning import (
     ConservativeStencilTransformer,
@@ -72,6 +73,7 @@ __all__ = [
     "aspect_ratio_from_width",
     "column_width_from_aspect_ratio",
     "earth_pressure_coefficient",
+    "fit_recipe",
     "front_position_exact",
     "load_dem_collapses",
     "load_model",

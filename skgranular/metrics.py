@@ -27,6 +27,7 @@ __all__ = [
     "final_profile_scorer",
     "mass_drift",
     "mass_drift_scorer",
+    "on_reference_grid",
     "reference_on",
     "rmse_scorer",
     "rollout_rmse",
@@ -66,6 +67,57 @@ def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndar
     h, u = profiles_at(truth.t, truth.h, truth.u, t)
     H, _ = remap_profiles(truth.x, h, u, pred.dx, pred.x.size)
     return H
+
+
+def on_reference_grid(forecast: CollapseTrajectory, reference: CollapseTrajectory):
+    """The forecast's cell averages integrated exactly over the reference's cells.
+
+    :func:`rollout_rmse` compares on the forecast's grid; a forecast on cells coarser
+    than the data's bins (a model fitted on a coarse grid, scored against measured
+    profiles) is scored on the data's bins with ``rollout_rmse(on_reference_grid(
+    forecast, data), data)``.  Mass and momentum are kept (zero beyond the forecast's
+    domain); the times stay the forecast's, its last profile standing after it ends.
+
+    Parameters
+    ----------
+    forecast : CollapseTrajectory
+    reference : CollapseTrajectory
+        Only its grid is used.
+
+    Returns
+    -------
+    CollapseTrajectory
+        On ``reference.x``, at ``forecast.t``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import on_reference_grid
+    >>> coarse = simulate_collapse(column_width=0.5, dx=0.04, output_interval=0.1)
+    >>> fine = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.1)
+    >>> on_fine = on_reference_grid(coarse, fine)
+    >>> on_fine.h.shape[1] == fine.x.size, bool(np.allclose(on_fine.mass(), coarse.mass()))
+    (True, True)
+    """
+    faces = forecast.x[0] - 0.5 * forecast.dx + forecast.dx * np.arange(forecast.x.size + 1)
+    targets = reference.x[0] - 0.5 * reference.dx + reference.dx * np.arange(reference.x.size + 1)
+    pad = np.zeros((forecast.n_times, 1))
+    cum_h = np.hstack((pad, np.cumsum(forecast.h, axis=1) * forecast.dx))
+    cum_q = np.hstack((pad, np.cumsum(forecast.h * forecast.u, axis=1) * forecast.dx))
+    mass = np.diff(np.array([np.interp(targets, faces, c) for c in cum_h]), axis=1)
+    mom = np.diff(np.array([np.interp(targets, faces, c) for c in cum_q]), axis=1)
+    h = np.maximum(mass / reference.dx, 0.0)
+    u = np.divide(mom, mass, out=np.zeros_like(mom), where=mass > 1e-14)
+    return CollapseTrajectory(
+        t=forecast.t,
+        x=reference.x,
+        h=h,
+        u=u,
+        column_width=forecast.column_width,
+        settings=dict(forecast.settings),
+        t_rest=float(forecast.t[-1]),
+    )
 
 
 def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:

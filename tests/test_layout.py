@@ -25,6 +25,8 @@ DOCUMENTED_MODULES = [
     "forecasting.ensemble_forecast",
     "forecasting.extrapolation",
     "forecasting.forecaster",
+    "forecasting.recipe",
+    "forecasting.similarity",
     "forecasting.guards",
     "forecasting.persistence",
     "forecasting.rollout",

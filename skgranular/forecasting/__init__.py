@@ -6,7 +6,9 @@
 - ``extrapolation.py``: the training range and the warning for leaving it;
 - ``search.py``: the refit rule for searches with failed candidates;
 - ``ensemble.py``, ``ensemble_forecast.py``: members, bands and their quantities;
-- ``persistence.py``: model files (:func:`save_model`, :func:`load_model`).
+- ``persistence.py``: model files (:func:`save_model`, :func:`load_model`);
+- ``recipe.py``: :func:`fit_recipe`, every choice made by leave-one-column-out;
+- ``similarity.py``: columns of any width, on a grid that follows the column.
 
 A new guard is a function passed as ``CollapseForecaster(extra_guards=[...])``, or one
 beside the built-in ones in ``guards.py``.

@@ -11,6 +11,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable, Sequence
 
+import numpy as np
 from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
@@ -21,6 +22,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from skgranular._validation import check_choice, check_params, check_real
 from skgranular.core.defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
+from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
@@ -32,7 +34,9 @@ from skgranular.forecasting.configurations import (
 )
 from skgranular.forecasting.extrapolation import extrapolation_messages, training_range
 from skgranular.forecasting.guards import DEFAULT_GUARDS, GuardLimits
-from skgranular.forecasting.rollout import framework_of, roll_out
+from skgranular.forecasting.rollout import column_record, framework_of, roll_out
+from skgranular.forecasting.similarity import FACTOR_KEY, similarity_factor, to_similar_units
+from skgranular.io.denoise import check_passes, smooth_profiles
 from skgranular.learning.frameworks import FRAMEWORKS
 from skgranular.learning.regressor import MultiquadricRBFRegressor
 from skgranular.metrics import rollout_rmse, score_forecasts
@@ -43,7 +47,7 @@ __all__ = ["CollapseForecaster", "rbf_pipeline"]
 _D = PIPELINE_DEFAULTS
 #: Parameters added since the first model format, with the defaults that model files
 #: written before them load with.
-_ADDED_PARAMETERS = {"extrapolation_share": 0.1}
+_ADDED_PARAMETERS = {"extrapolation_share": 0.1, "start_smoothing": 0, "min_column_cells": None}
 
 
 def rbf_pipeline(
@@ -107,6 +111,17 @@ def _roll_out_reporting(pipe, config, *, known=None, share=None, **kwargs):
         )
         messages += [(message, ExtrapolationWarning) for message in found]
     return forecast, messages
+
+
+def _in_own_units(forecast: CollapseTrajectory, factor: float, config) -> CollapseTrajectory:
+    """A forecast run in units changed by ``factor``, back in the configuration's own,
+    recording the factor and the configuration's physical column again."""
+    if factor == 1.0:
+        return forecast
+    own = to_similar_units(forecast, 1.0 / factor)
+    own.settings[FACTOR_KEY] = factor
+    own.settings.update(column_record(config))
+    return own
 
 
 def _refuse_configurations(X) -> None:
@@ -191,6 +206,18 @@ class CollapseForecaster(BaseEstimator):
         training columns', and when more than this share of the stencil states the
         rollout visited are novel (see :mod:`skgranular.forecasting.extrapolation`).  ``None``
         checks nothing.
+    start_smoothing : int, default=0
+        Passes of the binomial filter in space (:func:`~skgranular.smooth_profiles`)
+        over the first profile of a trajectory given to :meth:`predict`, where the
+        rollout starts: a model fitted on denoised data starts from a denoised column.
+        Mass is kept exactly.
+    min_column_cells : float or None, default=None
+        Learn and forecast every column narrower than this many of the framework's
+        cells in the units where it is that wide, by the similarity of the scaled
+        equations (:mod:`skgranular.forecasting.similarity`), and return each forecast
+        in the column's own units (``settings["similarity_factor"]`` says by how much
+        its units were changed).  A tall column is then resolved on a grid that
+        follows its width.  ``None``: every column on the framework's grid as it is.
 
     Attributes
     ----------
@@ -204,7 +231,8 @@ class CollapseForecaster(BaseEstimator):
         The latest time at which a training trajectory came to rest; None when one
         of them did not, in row mode, or for a wrapped pipeline.
     training_trajectories_ : list of CollapseTrajectory
-        The trajectories learned from (configurations mode).
+        The trajectories learned from (configurations mode), in the units they were
+        learned in (see ``min_column_cells``).
     n_training_rows_ : int
         Number of site rows collected.
     n_features_in_ : int
@@ -251,6 +279,8 @@ class CollapseForecaster(BaseEstimator):
         extra_guards: Sequence[Callable] | None = None,
         hold_after_rest: bool = True,
         extrapolation_share: float | None = 0.1,
+        start_smoothing: int = 0,
+        min_column_cells: float | None = None,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -265,6 +295,8 @@ class CollapseForecaster(BaseEstimator):
         self.extra_guards = extra_guards
         self.hold_after_rest = hold_after_rest
         self.extrapolation_share = extrapolation_share
+        self.start_smoothing = start_smoothing
+        self.min_column_cells = min_column_cells
 
     def __setstate__(self, state: dict) -> None:
         # a model file written before a parameter existed loads with its default, so
@@ -288,6 +320,9 @@ class CollapseForecaster(BaseEstimator):
                     "extrapolation_share must be in [0, 1] or None, got "
                     f"{self.extrapolation_share!r}."
                 )
+        check_passes("start_smoothing", self.start_smoothing)
+        if self.min_column_cells is not None:
+            check_real(self.min_column_cells, "min_column_cells")
         for k, guard in enumerate(self.extra_guards or ()):
             if not callable(guard):
                 raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
@@ -355,6 +390,7 @@ class CollapseForecaster(BaseEstimator):
             self.training_range_ = None
         else:
             trajs = self._references(check_configurations(X), pipe)
+            trajs = [self._in_similar_units(t, pipe)[0] for t in trajs]
             rows, targets, _ = framework_of(pipe).collect(trajs)
             pipe.fit(rows, targets)
             self.fit_mode_ = "configurations"
@@ -415,6 +451,14 @@ class CollapseForecaster(BaseEstimator):
             _refuse_configurations(X)
             return pipe.predict(X)
         configs = check_configurations(X)
+        if self.start_smoothing:
+            configs = [
+                smooth_profiles(c, space=self.start_smoothing)
+                if isinstance(c, CollapseTrajectory)
+                else c
+                for c in configs
+            ]
+        starts = [self._in_similar_units(c, pipe) for c in configs]
         on_failure = self.on_failure if on_failure is None else on_failure
         check_choice("on_failure", on_failure, ("raise", "flag"))
         limits = GuardLimits(
@@ -425,7 +469,7 @@ class CollapseForecaster(BaseEstimator):
         done = Parallel(n_jobs=self.n_jobs)(
             delayed(_roll_out_reporting)(
                 pipe,
-                c,
+                start,
                 t_end=t_end,
                 limits=limits,
                 guards=guards,
@@ -435,14 +479,61 @@ class CollapseForecaster(BaseEstimator):
                 known=getattr(self, "training_range_", None),
                 share=self.extrapolation_share,
             )
-            for k, c in enumerate(configs)
+            for k, (start, _) in enumerate(starts)
         )
         # warnings raised in joblib's worker processes never reach this one: they travel
         # back with the results and are raised here, so filters apply as with n_jobs=1
         for _, messages in done:
             for message, category in messages:
                 warnings.warn(message, category, stacklevel=2)
-        return [forecast for forecast, _ in done]
+        return [
+            _in_own_units(forecast, factor, config)
+            for (forecast, _), (_, factor), config in zip(done, starts, configs, strict=True)
+        ]
+
+    def _min_width(self, pipe: Pipeline) -> float | None:
+        if self.min_column_cells is None:
+            return None
+        return float(self.min_column_cells) * float(framework_of(pipe).dx)
+
+    def _in_similar_units(self, config, pipe: Pipeline):
+        """The configuration in the units its rollout runs in, and the factor ``f`` they
+        differ from its own by (1: its own units)."""
+        min_width = self._min_width(pipe)
+        if min_width is None:
+            return config, 1.0
+        if isinstance(config, CollapseTrajectory):
+            factor = similarity_factor(config.column_width, min_width)
+            return to_similar_units(config, factor), factor
+        width = (
+            config.column_width
+            if isinstance(config, PhysicalColumn)
+            else column_width_from_aspect_ratio(config)
+        )
+        factor = similarity_factor(width, min_width)
+        if factor == 1.0:
+            return config, 1.0
+        # the column as a trajectory of one profile, on cells of a tenth of the grid's
+        framework = framework_of(pipe)
+        dx = 0.1 * float(framework.dx) * factor
+        domain = framework.default_domain_length(width)  # as the column's own rollout
+        n = max(int(round(domain / dx)), 2)
+        x = (np.arange(n) + 0.5) * dx
+        h = np.clip((width - (x - 0.5 * dx)) / dx, 0.0, 1.0)[None, :]
+        column = CollapseTrajectory(
+            t=np.zeros(1),
+            x=x,
+            h=h,
+            u=np.zeros_like(h),
+            column_width=width,
+            aspect_ratio=(
+                config.aspect_ratio if isinstance(config, PhysicalColumn) else float(config)
+            ),
+            settings={}
+            if not isinstance(config, PhysicalColumn)
+            else {PHYSICAL_KEY: config.to_dict()},
+        )
+        return to_similar_units(column, factor), factor
 
     def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
         """Forecasts of configurations and the trajectories to compare them with.

@@ -129,7 +129,7 @@ def _start(framework: StencilFramework, config):
     return framework.initial_state(width, domain_length=domain), width, aspect, domain
 
 
-def _column_record(config) -> dict:
+def column_record(config) -> dict:
     """The physical column a forecast of ``config`` records, if the configuration has one."""
     if isinstance(config, PhysicalColumn):
         return {PHYSICAL_KEY: config.to_dict()}
@@ -260,7 +260,7 @@ def roll_out(
         **RolloutStatus(status, failed_step).to_settings(),
         "radius": framework.stencil_radius(),
         "held_from": None if held_from is None else float(held_from),
-        **_column_record(config),
+        **column_record(config),
     }
     sl = slice(0, n_done + 1)
     material = {}

@@ -39,6 +39,7 @@ __all__ = [
     "dem_benchmark_materials",
     "load_dem_benchmark",
     "load_dem_benchmark_metadata",
+    "load_dem_benchmark_split",
 ]
 
 _METADATA = "metadata.json"
@@ -248,3 +249,41 @@ def load_dem_benchmark(
             )
         )
     return out
+
+
+def load_dem_benchmark_split(
+    material: str = "glass", **scaling
+) -> tuple[list[DEMColumn], list[DEMColumn]]:
+    """The training and the held-out columns of one material, as the benchmark splits them.
+
+    The held-out columns are those the metadata names (``"held_out"``, the ones with
+    replicas); every other column trains.  A protocol that learns from the first list
+    alone never reads a held-out file before it forecasts.
+
+    Parameters
+    ----------
+    material : str, default="glass"
+        One of :func:`dem_benchmark_materials`.
+    **scaling
+        ``internal_friction_angle``, ``basal_friction_angle`` and ``g``, as
+        :func:`load_dem_benchmark` takes them.
+
+    Returns
+    -------
+    train, held_out : list of DEMColumn
+        Each of increasing aspect ratio.
+
+    Examples
+    --------
+    >>> from skgranular.io.dem_benchmark import load_dem_benchmark_split
+    >>> train, held_out = load_dem_benchmark_split("glass")
+    >>> [c.aspect_ratio for c in train], [c.aspect_ratio for c in held_out]
+    ([0.5, 1.0, 2.0, 4.0, 8.0], [0.75, 1.5, 3.0, 6.0])
+    """
+    meta = load_dem_benchmark_metadata(material)
+    held = sorted(float(a) for a in meta["held_out"])
+    train = sorted(float(a) for a in meta["aspect_ratios"] if float(a) not in held)
+    return (
+        load_dem_benchmark(material, train, **scaling),
+        load_dem_benchmark(material, held, **scaling),
+    )

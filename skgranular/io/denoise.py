@@ -37,7 +37,9 @@ __all__ = ["smooth_profiles"]
 _DRY = 1e-12
 
 
-def _passes(name: str, value) -> int:
+def check_passes(name: str, value) -> int:
+    """``value`` as a number of filter passes: a non-negative integer, or a ValueError
+    naming ``name``."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         raise ValueError(
             f"{name} must be a non-negative integer (a number of passes), got {value!r}."
@@ -121,8 +123,8 @@ def smooth_profiles(trajectory: CollapseTrajectory, *, space: int = 1, time: int
         raise TypeError(
             f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
         )
-    space = _passes("space", space)
-    time = _passes("time", time)
+    space = check_passes("space", space)
+    time = check_passes("time", time)
     h = trajectory.h
     q = trajectory.h * trajectory.u
     if space:

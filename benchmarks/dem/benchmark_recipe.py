@@ -1,0 +1,330 @@
+"""The DEM benchmark's learned model: the one-call recipe against the physics baselines.
+
+For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem_benchmark_split`):
+
+1. **The recipe** (:func:`skgranular.fit_recipe`) on the training columns alone (A = 0.5,
+   1, 2, 4, 8, one run each), every choice by leave-one-column-out; its wall time.
+2. **Forecasts of the held-out columns** (A = 0.75, 1.5, 3, 6), each from the first
+   profile of the replicas' mean, scored on the DEM's 5 mm bins and 5 ms frames:
+
+   * RMSE/h0 of eq. 18 against the replica mean and against each replica; the replicas'
+     own RMSE against their mean is the noise floor;
+   * the runout ``(L - l0) / l0`` of the fronts with 95 % and 99 % of the mass behind
+     them (:func:`skgranular.core.quantities.mass_fronts`), robust to lone discs; the
+     1e-2 h0 front, beside the replicas' range of it;
+   * the final height at the wall, and the stop time (the first frame from which the
+     deposit moves slower than 0.02 wherever h > 0.05, as the recipe's rest hold
+     judges it; a forecast held at rest by decree has none);
+   * the forecast's wall time, beside the DEM's for the same column.
+
+3. **Accuracy against cost**: the solver with the calibrated angles of
+   ``results/benchmark_baselines.json`` swept over dx (scaled 0.04 to 0.0025), each
+   run's RMSE/h0 against the replica mean and its wall time, beside the learned model's.
+4. **Tall columns**: the log-log slope of the runout between A = 3 and 6 (the held-out
+   tall columns), learned and DEM.
+
+The physics baselines themselves (fitted on the same training columns) come from
+``benchmark_baselines.py``; run it first.
+
+Usage: ``python benchmarks/dem/benchmark_recipe.py [--materials glass sand beads]``
+(writes ``benchmarks/dem/results/benchmark_recipe.json`` and the figures
+``docs/figures/dem_runout.png`` and ``docs/figures/dem_accuracy_cost.png``; a few
+minutes a material on 2 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from skgranular import fit_recipe, simulate_collapse  # noqa: E402
+from skgranular.core.quantities import (  # noqa: E402
+    final_wall_height,
+    mass_fronts,
+    runout_distance,
+    stopping_time,
+)
+from skgranular.io.dem_benchmark import (  # noqa: E402
+    dem_benchmark_materials,
+    load_dem_benchmark,
+    load_dem_benchmark_split,
+)
+from skgranular.metrics import on_reference_grid, rollout_rmse  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results" / "benchmark_recipe.json"
+BASELINES = HERE / "results" / "benchmark_baselines.json"
+FIGURES = ROOT / "docs" / "figures"
+SOLVER_DX = (0.04, 0.02, 0.01, 0.005, 0.0025)
+#: The stop time's speed and height (as the recipe's rest hold: 0.02 where h > 0.05).
+REST = (0.02, 0.05)
+
+
+def runout(traj, share: float) -> float:
+    """``(L - l0) / l0`` of the final front with ``share`` of the mass behind it."""
+    return float((mass_fronts(traj, share)[-1] - traj.column_width) / traj.column_width)
+
+
+def front_runout(traj) -> float:
+    """``(L - l0) / l0`` of the final 1e-2 h0 front."""
+    return float((runout_distance(traj, 0.01) - traj.column_width) / traj.column_width)
+
+
+def quantities(traj) -> dict:
+    stop = stopping_time(traj, *REST)
+    return {
+        "runout_95": runout(traj, 0.95),
+        "runout_99": runout(traj, 0.99),
+        "runout_front": front_runout(traj),
+        "wall_height": final_wall_height(traj),
+        "stop_time": None if stop is None else float(stop),
+    }
+
+
+def slope(a: list[float], values: list[float]) -> float:
+    """The log-log slope through the first and last points."""
+    return float(math.log(values[-1] / values[0]) / math.log(a[-1] / a[0]))
+
+
+def solver_sweep(column, angles: dict) -> list[dict]:
+    """The calibrated solver at every dx of ``SOLVER_DX``: RMSE/h0 and wall time."""
+    phi, delta = angles["internal"], angles["basal"]
+    [col] = load_dem_benchmark(
+        column.material,
+        [column.aspect_ratio],
+        internal_friction_angle=phi,
+        basal_friction_angle=delta,
+    )
+    out = []
+    for dx in SOLVER_DX:
+        if col.mean.column_width < 8 * dx:  # the solver needs 8 cells across the column
+            continue
+        t0 = time.perf_counter()
+        sol = simulate_collapse(
+            column_width=col.mean.column_width,
+            dx=dx,
+            output_interval=0.01,
+            internal_friction_angle=phi,
+            basal_friction_angle=delta,
+        )
+        seconds = time.perf_counter() - t0
+        out.append({"dx": dx, "rmse_vs_mean": rollout_rmse(sol, col.mean), "seconds": seconds})
+    return out
+
+
+def score_material(material: str, baselines: dict, n_jobs: int) -> dict:
+    train, held = load_dem_benchmark_split(material)
+    t0 = time.perf_counter()
+    forecaster = fit_recipe([c.mean for c in train], n_jobs=n_jobs)
+    recipe_seconds = time.perf_counter() - t0
+    angles = baselines["calibrated_angles_deg"]
+    rows = []
+    for column in held:
+        mean = column.mean
+        simulate_collapse(column_width=0.5, dx=0.05)  # compiled kernels warm
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            t1 = time.perf_counter()
+            [forecast] = forecaster.predict([mean], on_failure="flag")
+            seconds = time.perf_counter() - t1
+        on_bins = on_reference_grid(forecast, mean)
+        replicas = [quantities(r) for r in column.replicas]
+        mass = forecast.mass()
+        rows.append(
+            {
+                "A": column.aspect_ratio,
+                "n_replicas": column.n_replicas,
+                "noise_floor_rmse": float(np.mean(column.replica_rmse)),
+                "dem": quantities(mean),
+                "dem_replicas": replicas,
+                "dem_seconds": float(np.mean([r["wall_seconds"] for r in column.records])),
+                "learned": {
+                    "rmse_vs_mean": rollout_rmse(on_bins, mean),
+                    "rmse_vs_replicas": [
+                        rollout_rmse(on_reference_grid(forecast, r), r) for r in column.replicas
+                    ],
+                    **quantities(forecast),
+                    "seconds": seconds,
+                    "status": forecast.rollout_status.cause,
+                    "mass_drift": float(np.max(np.abs(mass - mass[0])) / mass[0]),
+                    "warnings": sorted({str(w.message) for w in caught}),
+                },
+                "solver_sweep": solver_sweep(column, angles),
+            }
+        )
+    tall = [r for r in rows if r["A"] >= 3]
+    a = [r["A"] for r in tall]
+    return {
+        "train_aspect_ratios": [c.aspect_ratio for c in train],
+        "held_out_aspect_ratios": [c.aspect_ratio for c in held],
+        "recipe": {k: v for k, v in forecaster.recipe_.items() if k != "candidates"},
+        "candidates": forecaster.recipe_["candidates"],
+        "recipe_seconds": recipe_seconds,
+        "tall_slope": {
+            "aspect_ratios": a,
+            "learned_99": slope(a, [r["learned"]["runout_99"] for r in tall]),
+            "dem_99": slope(a, [r["dem"]["runout_99"] for r in tall]),
+            "learned_95": slope(a, [r["learned"]["runout_95"] for r in tall]),
+            "dem_95": slope(a, [r["dem"]["runout_95"] for r in tall]),
+        },
+        "rows": rows,
+    }
+
+
+def print_table(material: str, result: dict, baselines: dict) -> None:
+    rec = result["recipe"]
+    print(
+        f"\n{material}: recipe {result['recipe_seconds']:.0f} s, validation RMSE/h0 "
+        f"{rec['validation_rmse']:.4f}, choice {rec['choice']}"
+    )
+    print(
+        "| A | floor | learned vs mean | best physics | ratio | runout 99 % learned / DEM "
+        "[range] | wall height learned / DEM | forecast s | DEM s |"
+    )
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    base = {r["A"]: r for r in baselines["rows"]}
+    for r in result["rows"]:
+        physics = min(m["rmse_vs_mean"] for m in base[r["A"]]["models"].values())
+        learned = r["learned"]
+        spread = [q["runout_99"] for q in r["dem_replicas"]]
+        print(
+            f"| {r['A']:g} | {r['noise_floor_rmse']:.4f} | {learned['rmse_vs_mean']:.4f} | "
+            f"{physics:.4f} | {learned['rmse_vs_mean'] / physics:.2f} | "
+            f"{learned['runout_99']:.2f} / {r['dem']['runout_99']:.2f} [{min(spread):.2f}, "
+            f"{max(spread):.2f}] | {learned['wall_height']:.3f} / {r['dem']['wall_height']:.3f} "
+            f"| {learned['seconds']:.2f} | {r['dem_seconds']:.0f} |"
+        )
+    s = result["tall_slope"]
+    print(
+        f"tall-column slope (A = 3 to 6, 99 % mass): learned {s['learned_99']:.2f}, "
+        f"DEM {s['dem_99']:.2f}"
+    )
+
+
+def plot_runout(out: dict, baselines: dict) -> None:
+    """Runout against A on log-log axes: the experimental laws, the DEM replicas, the
+    calibrated solver and the learned model, one panel a material."""
+    materials = list(out["materials"])
+    fig, axes = plt.subplots(1, len(materials), figsize=(4.2 * len(materials), 3.8), sharey=True)
+    axes = np.atleast_1d(axes)
+    a = np.geomspace(0.4, 10, 100)
+    for ax, material in zip(axes, materials, strict=True):
+        rows = out["materials"][material]["rows"]
+        base = {r["A"]: r for r in baselines["materials"][material]["rows"]}
+        law = np.where(a < 2.3, 1.2 * a, 1.9 * a ** (2 / 3))
+        ax.plot(a, law, color="0.6", lw=1, label="experiments: 1.2 a, 1.9 a$^{2/3}$")
+        for r in rows:
+            spread = [q["runout_99"] for q in r["dem_replicas"]]
+            ax.plot([r["A"]] * len(spread), spread, "k.", ms=4)
+        ax.plot(
+            [r["A"] for r in rows],
+            [r["dem"]["runout_99"] for r in rows],
+            "ko",
+            mfc="none",
+            label="DEM replicas and mean",
+        )
+        ax.plot(
+            [r["A"] for r in rows],
+            [base[r["A"]]["models"]["solver, calibrated angles"]["runout"] for r in rows],
+            "s--",
+            color="C3",
+            label="calibrated solver",
+        )
+        ax.plot(
+            [r["A"] for r in rows],
+            [r["learned"]["runout_99"] for r in rows],
+            "^-",
+            color="C0",
+            label="learned (recipe)",
+        )
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(material)
+        ax.set_xlabel("aspect ratio a")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("(L - l0) / l0, 99 % of the mass")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(FIGURES / "dem_runout.png", dpi=120)
+    plt.close(fig)
+
+
+def plot_cost(out: dict) -> None:
+    """Each held-out column's error against wall time: the solver over dx and the
+    learned model, one panel a material."""
+    materials = list(out["materials"])
+    fig, axes = plt.subplots(1, len(materials), figsize=(4.2 * len(materials), 3.6), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, material in zip(axes, materials, strict=True):
+        for k, r in enumerate(out["materials"][material]["rows"]):
+            sweep = r["solver_sweep"]
+            ax.plot(
+                [s["seconds"] for s in sweep],
+                [s["rmse_vs_mean"] for s in sweep],
+                "s--",
+                color=f"C{k}",
+                ms=4,
+                label=f"solver over dx, A = {r['A']:g}",
+            )
+            ax.plot(
+                r["learned"]["seconds"],
+                r["learned"]["rmse_vs_mean"],
+                "*",
+                color=f"C{k}",
+                ms=12,
+                label=f"learned, A = {r['A']:g}",
+            )
+            ax.axhline(r["noise_floor_rmse"], color=f"C{k}", lw=0.6, ls=":")
+        ax.set_xscale("log")
+        ax.set_title(material)
+        ax.set_xlabel("wall time per column [s]")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("RMSE/h0 (eq. 18) vs replica mean")
+    axes[0].legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(FIGURES / "dem_accuracy_cost.png", dpi=120)
+    plt.close(fig)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--materials", nargs="+", default=None, help="default: every one")
+    parser.add_argument("--n-jobs", type=int, default=2)
+    parser.add_argument("--output", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    baselines = json.loads(BASELINES.read_text())
+    materials = args.materials or dem_benchmark_materials()
+    out = json.loads(args.output.read_text()) if args.output.exists() else {}
+    out["description"] = (
+        "the recipe (fit_recipe, chosen by leave-one-column-out on the training columns) "
+        "on the DEM benchmark (benchmark_recipe.py): held-out columns scored on the DEM's "
+        "bins against the replica mean and each replica"
+    )
+    out.setdefault("materials", {})
+    for material in materials:
+        result = score_material(material, baselines["materials"][material], args.n_jobs)
+        out["materials"][material] = result
+        print_table(material, result, baselines["materials"][material])
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text(json.dumps(out, indent=1) + "\n")
+    plot_runout(out, baselines)
+    plot_cost(out)
+    print(f"\nwrote {args.output} and the figures in {FIGURES.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    main()

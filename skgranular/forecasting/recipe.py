@@ -1,0 +1,381 @@
+"""One call from measured trajectories to a fitted forecaster, chosen on them alone.
+
+:func:`fit_recipe` takes the trajectories a user has (the bundled DEM data, CSVs in
+metres read by :func:`~skgranular.load_profiles`, a solver's runs) and returns a fitted
+:class:`~skgranular.CollapseForecaster`.  Every choice a noisy data set asks for, the
+framework, the stencil radius, the grid, the denoising, the dry depth, the rest hold,
+the flux the model corrects, epsilon and alpha, is made by *leave-one-column-out*
+validation on the given trajectories: each candidate is fitted on all columns but one
+and rolled out for the one left out, from its first profile, and scored by eq. 18
+against that column's data on its own bins and frames.  Nothing else informs a choice:
+no held-out column, no default tuned elsewhere beyond the starting point of the search.
+
+The search is a coordinate descent over :data:`SEARCH_SPACE`: starting from
+:data:`START`, each parameter in turn takes the value whose validation error is lowest
+with the others held, for as many rounds as change something (at most ``n_rounds``).
+A candidate with a failed rollout in any fold loses to every candidate without one.
+Each candidate's mean error, its folds' errors and its time are in the fitted
+forecaster's ``recipe_["candidates"]``: the ablation comes with the model.
+
+The fitted forecaster starts a forecast of a trajectory from its first profile smoothed
+as the training data were (``start_smoothing``), runs to the time the training columns
+came to rest (at the chosen speed; the end of the longest without a rest hold), forecasts
+narrow columns on a grid that follows their width where that validated better
+(``min_column_cells``), and keeps mass to round-off (the conservative framework).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, fields, replace
+
+import numpy as np
+from joblib import Parallel, delayed
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular._validation import check_choice
+from skgranular.core._resample import as_trajectory_list
+from skgranular.core.quantities import stopping_time
+from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.forecasting.forecaster import CollapseForecaster
+from skgranular.io.denoise import smooth_profiles
+from skgranular.learning.frameworks import FRAMEWORKS
+from skgranular.learning.regressor import MultiquadricRBFRegressor
+from skgranular.metrics import on_reference_grid, rollout_rmse
+
+__all__ = ["SEARCH_SPACE", "START", "RecipeChoice", "fit_recipe", "recipe_pipeline"]
+
+#: Heights above which the rest hold judges motion (scaled: 0.05 h0, above a lone disc).
+REST_THRESHOLD = 0.05
+
+
+@dataclass(frozen=True)
+class RecipeChoice:
+    """One configuration the recipe can choose.
+
+    Attributes
+    ----------
+    framework : str
+        A registered framework's name (:func:`~skgranular.learning.frameworks.register_framework`).
+    dx_bins, dt_bins : float
+        The framework's cell and step, in multiples of the coarsest grid spacing and
+        output interval among the training trajectories.
+    radius : int
+        The stencil's radius.
+    dry_depth : float
+        Heights below this are dry to the framework (scaled, h0 = 1).
+    smoothing : int
+        Passes of the binomial filter in space and in time over the training data
+        (:func:`~skgranular.smooth_profiles`); a forecast's first profile gets the same
+        passes in space.
+    rest_tolerance : float or None
+        The training columns' rest: the first time from which they move slower than this
+        wherever h > 0.05 (:func:`~skgranular.core.quantities.stopping_time`), from
+        which forecasts are held; None: no hold.
+    flux_baseline : str
+        The conservative framework's ``flux_baseline`` (ignored by the others).
+    epsilon, alpha : float
+        The multiquadric's shape parameter and ridge.
+    min_column_cells : float or None
+        Columns narrower than this many cells are learned and forecast in the units
+        where they are that wide (``CollapseForecaster(min_column_cells=...)``, the
+        similarity of :mod:`skgranular.forecasting.similarity`); None: none is.
+    """
+
+    framework: str = "conservative"
+    dx_bins: float = 2.0
+    dt_bins: float = 2.0
+    radius: int = 2
+    dry_depth: float = 0.02
+    smoothing: int = 2
+    rest_tolerance: float | None = 0.02
+    flux_baseline: str = "none"
+    epsilon: float = 10.0
+    alpha: float = 1e-3
+    min_column_cells: float | None = None
+
+
+#: Where the search starts: the configuration of the DEM example before the recipe.
+START = RecipeChoice()
+
+#: The values each parameter may take, searched in this order.
+SEARCH_SPACE: dict[str, tuple] = {
+    "min_column_cells": (None, 3.0, 4.0, 6.0),
+    "smoothing": (0, 1, 2, 4),
+    "dx_bins": (1.25, 2.0, 3.0),
+    "dt_bins": (1.0, 2.0, 3.0),
+    "radius": (1, 2, 3),
+    "flux_baseline": ("none", "rusanov", "hll"),
+    "dry_depth": (0.005, 0.02, 0.05),
+    "rest_tolerance": (None, 0.01, 0.02, 0.05),
+    "epsilon": (3.0, 10.0, 30.0, 100.0),
+    "alpha": (1e-4, 1e-3, 1e-2),
+}
+
+
+def recipe_pipeline(
+    choice: RecipeChoice, dx: float, dt: float, n_centers: int = 2000, random_state=0
+):
+    """The pipeline of a choice, with the framework at ``dx`` and ``dt`` (scaled units).
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.recipe import START, recipe_pipeline
+    >>> pipe = recipe_pipeline(START, dx=0.06, dt=0.04)
+    >>> type(pipe[0]).__name__, pipe[0].radius, pipe[-1].epsilon
+    ('ConservativeStencilTransformer', 2, 10.0)
+    """
+    check_choice("framework", choice.framework, tuple(FRAMEWORKS))
+    cls = FRAMEWORKS[choice.framework]
+    kwargs = {"radius": int(choice.radius), "dry_depth": float(choice.dry_depth)}
+    if choice.framework == "conservative":
+        kwargs["flux_baseline"] = choice.flux_baseline
+    return make_pipeline(
+        cls(dx=dx, dt=dt, **kwargs),
+        StandardScaler(),
+        MultiquadricRBFRegressor(
+            epsilon=float(choice.epsilon),
+            n_centers=int(n_centers),
+            alpha=float(choice.alpha),
+            random_state=random_state,
+        ),
+    )
+
+
+def _prepared(trajs: list[CollapseTrajectory], choice: RecipeChoice) -> list[CollapseTrajectory]:
+    """The training data of a choice: denoised, with the rest time it says."""
+    out = []
+    for traj in trajs:
+        ready = smooth_profiles(traj, space=choice.smoothing, time=choice.smoothing)
+        if choice.rest_tolerance is None:
+            ready.t_rest = None
+        else:
+            ready.t_rest = stopping_time(ready, choice.rest_tolerance, REST_THRESHOLD)
+        out.append(ready)
+    return out
+
+
+def _spacing(trajs: list[CollapseTrajectory]) -> tuple[float, float]:
+    """The coarsest grid spacing and output interval among the trajectories."""
+    dx = max(float(t.dx) for t in trajs)
+    dt = max(float(np.max(np.diff(t.t))) for t in trajs)
+    return dx, dt
+
+
+def _forecaster(
+    choice: RecipeChoice,
+    trajs: list[CollapseTrajectory],
+    spacing: tuple[float, float],
+    n_centers: int,
+    random_state,
+    **params,
+) -> CollapseForecaster:
+    """A forecaster of ``choice`` fitted on ``trajs`` (raw; prepared here)."""
+    dx, dt = spacing
+    ready = _prepared(trajs, choice)
+    pipe = recipe_pipeline(
+        choice, choice.dx_bins * dx, choice.dt_bins * dt, n_centers, random_state
+    )
+    forecaster = CollapseForecaster(
+        pipe,
+        start_smoothing=choice.smoothing,
+        min_column_cells=choice.min_column_cells,
+        **params,
+    )
+    return forecaster.fit(ready)
+
+
+def _fold(choice, trajs, k, spacing, n_centers, random_state) -> float:
+    """Eq. 18 error of the column ``k`` forecast by a model fitted on the others
+    (``inf`` for a failed rollout or a configuration that cannot be fitted)."""
+    train = [t for j, t in enumerate(trajs) if j != k]
+    left_out = trajs[k]
+    with warnings.catch_warnings():
+        # the left-out column is outside the others' range at both ends, by design
+        warnings.simplefilter("ignore")
+        try:
+            forecaster = _forecaster(
+                choice,
+                train,
+                spacing,
+                n_centers,
+                random_state,
+                on_failure="flag",
+                extrapolation_share=None,
+            )
+            [forecast] = forecaster.predict([left_out])
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            return math.inf
+    if not forecast.rollout_status.ok:
+        return math.inf
+    return rollout_rmse(on_reference_grid(forecast, left_out), left_out)
+
+
+def _key(choice: RecipeChoice) -> tuple:
+    return tuple(asdict(choice).values())
+
+
+def _check_space(space: Mapping[str, Sequence]) -> dict[str, tuple]:
+    names = {f.name for f in fields(RecipeChoice)}
+    out = {}
+    for name, values in space.items():
+        check_choice("search_space key", name, tuple(sorted(names)))
+        values = tuple(values)
+        if not values:
+            raise ValueError(f"search_space[{name!r}] must hold at least one value, got none.")
+        out[name] = values
+    return out
+
+
+def fit_recipe(
+    trajectories,
+    *,
+    start: RecipeChoice = START,
+    search_space: Mapping[str, Sequence] | None = None,
+    n_rounds: int = 2,
+    folds: str = "all",
+    n_centers: int = 2000,
+    random_state=0,
+    n_jobs: int | None = None,
+    verbose: bool = False,
+) -> CollapseForecaster:
+    """Fit a forecaster to trajectories, every choice made by leave-one-column-out.
+
+    Parameters
+    ----------
+    trajectories : sequence of CollapseTrajectory
+        At least three columns, in the scaled units of eq. 3 (each through its own h0,
+        as :func:`~skgranular.load_profiles` and the DEM loaders scale them).  They are
+        the only data any choice sees.
+    start : RecipeChoice, default=START
+        Where the coordinate descent starts.
+    search_space : mapping of str to sequence, optional
+        The values each :class:`RecipeChoice` field may take, searched in the mapping's
+        order; :data:`SEARCH_SPACE` by default.  A field not named keeps ``start``'s value.
+    n_rounds : int, default=2
+        Most passes over the parameters; the search stops after a pass that changes
+        nothing.
+    folds : {"all", "interior"}, default="all"
+        Which columns are left out in turn: every one, or only those whose width lies
+        strictly inside the others' range (the forecaster warns outside its training
+        range, so the outermost folds score extrapolations).
+    n_centers : int, default=2000
+        Centres of the multiquadric (all rows when there are fewer).
+    random_state : int, RandomState or None, default=0
+        Seeds the choice of centres.
+    n_jobs : int, default=None
+        Folds run in parallel through joblib.
+    verbose : bool, default=False
+        Print each candidate's validation error.
+
+    Returns
+    -------
+    CollapseForecaster
+        Fitted on every trajectory with the chosen configuration.  Its ``recipe_`` dict
+        holds the ``"choice"`` (a dict of :class:`RecipeChoice` fields), the chosen
+        candidate's ``"validation_rmse"`` (mean over the folds) and ``"fold_rmse"`` (one
+        per column of ``"left_out"``, indices into ``trajectories``),
+        every ``"candidates"`` entry (choice, mean error, folds, seconds), the training
+        columns' widths and ``"seconds"``, the search's wall time.
+
+    Raises
+    ------
+    ValueError
+        For fewer than three trajectories, an unknown field in ``search_space``, or
+        when every candidate fails a fold.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.forecasting.recipe import fit_recipe
+    >>> runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.02)
+    ...         for w in (0.3, 0.5, 0.8)]
+    >>> forecaster = fit_recipe(runs, search_space={"epsilon": (3.0, 30.0)},
+    ...                         n_centers=300, n_rounds=1)
+    >>> forecaster.recipe_["choice"]["epsilon"] in (3.0, 30.0)
+    True
+    >>> len(forecaster.recipe_["candidates"])   # the start, epsilon=10, and the two
+    3
+    """
+    trajs = as_trajectory_list(trajectories)
+    if len(trajs) < 3:
+        raise ValueError(
+            f"trajectories must hold at least three columns for leave-one-column-out "
+            f"validation, got {len(trajs)}."
+        )
+    if not isinstance(start, RecipeChoice):
+        raise TypeError(f"start must be a RecipeChoice, got {type(start).__name__}.")
+    space = _check_space(SEARCH_SPACE if search_space is None else search_space)
+    if isinstance(n_rounds, bool) or not isinstance(n_rounds, int) or n_rounds < 1:
+        raise ValueError(f"n_rounds must be a positive integer, got {n_rounds!r}.")
+    check_choice("folds", folds, ("all", "interior"))
+    widths = [float(t.column_width) for t in trajs]
+    left_out = [
+        k
+        for k, w in enumerate(widths)
+        if folds == "all"
+        or min(v for j, v in enumerate(widths) if j != k)
+        < w
+        < max(v for j, v in enumerate(widths) if j != k)
+    ]
+    if not left_out:
+        raise ValueError(
+            "folds='interior' needs a column whose width lies strictly inside the others' "
+            f"range; the widths are {sorted(widths)}."
+        )
+    t0 = time.perf_counter()
+    spacing = _spacing(trajs)
+    results: dict[tuple, dict] = {}
+
+    def evaluate(choice: RecipeChoice) -> float:
+        key = _key(choice)
+        if key not in results:
+            t1 = time.perf_counter()
+            folds = Parallel(n_jobs=n_jobs)(
+                delayed(_fold)(choice, trajs, k, spacing, n_centers, random_state) for k in left_out
+            )
+            mean = float(np.mean(folds)) if all(map(math.isfinite, folds)) else math.inf
+            results[key] = {
+                "choice": asdict(choice),
+                "validation_rmse": mean,
+                "fold_rmse": [float(f) for f in folds],
+                "seconds": time.perf_counter() - t1,
+            }
+            if verbose:
+                print(f"{mean:.4f}  {asdict(choice)}")
+        return results[key]["validation_rmse"]
+
+    best = start
+    best_score = evaluate(best)
+    for _ in range(n_rounds):
+        changed = False
+        for name, values in space.items():
+            for value in values:
+                candidate = replace(best, **{name: value})
+                score = evaluate(candidate)
+                if score < best_score:
+                    best, best_score, changed = candidate, score, True
+        if not changed:
+            break
+    if not math.isfinite(best_score):
+        raise ValueError(
+            "every candidate of the recipe failed a leave-one-column-out rollout; see "
+            "search_space, or the trajectories' units."
+        )
+    forecaster = _forecaster(best, trajs, spacing, n_centers, random_state)
+    forecaster.recipe_ = {
+        "choice": asdict(best),
+        "validation_rmse": best_score,
+        "fold_rmse": results[_key(best)]["fold_rmse"],
+        "candidates": list(results.values()),
+        "column_widths": widths,
+        "left_out": left_out,
+        "grid_spacing": spacing[0],
+        "output_interval": spacing[1],
+        "seconds": time.perf_counter() - t0,
+    }
+    return forecaster

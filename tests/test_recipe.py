@@ -1,0 +1,230 @@
+"""The one-call recipe: chosen on the training columns alone, and worth running.
+
+Small searches on a few DEM benchmark columns (every fold fits in well under a second).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+import skgranular.io.dem_benchmark as dem_benchmark
+from skgranular import CollapseForecaster, fit_recipe, load_model, save_model, simulate_collapse
+from skgranular.core.quantities import stopping_time
+from skgranular.exceptions import ExtrapolationWarning
+from skgranular.forecasting.recipe import SEARCH_SPACE, START, RecipeChoice, recipe_pipeline
+from skgranular.io.dem_benchmark import load_dem_benchmark, load_dem_benchmark_split
+from skgranular.io.denoise import smooth_profiles
+from skgranular.metrics import on_reference_grid, rollout_rmse
+
+SMALL = {"radius": (2, 3), "epsilon": (10.0, 30.0)}
+TRAIN = [0.5, 1.0, 2.0]
+
+
+@pytest.fixture(scope="module")
+def glass_recipe():
+    train = [c.mean for c in load_dem_benchmark("glass", TRAIN)]
+    return train, fit_recipe(train, search_space=SMALL, n_rounds=1)
+
+
+def calibrated_solver_rmse(material: str, train, held: float) -> float:
+    """The bundled solver with both friction angles fitted to ``train`` (Nelder-Mead on
+    the mean training error, the columns scaled with the trial angles), scored on the
+    held-out column's replica mean."""
+
+    def solve(column):
+        return simulate_collapse(
+            column_width=column.mean.column_width,
+            dx=min(0.005, 0.5 * column.mean.dx),
+            output_interval=0.01,
+        )
+
+    def objective(angles):
+        phi, delta = angles
+        if not (0.5 < delta < phi - 0.1 and phi < 80.0):
+            return 10.0
+        columns = load_dem_benchmark(
+            material, train, internal_friction_angle=phi, basal_friction_angle=delta
+        )
+        return float(np.mean([rollout_rmse(solve(c), c.mean) for c in columns]))
+
+    res = minimize(objective, x0=[45.0, 5.0], method="Nelder-Mead", options={"maxiter": 60})
+    phi, delta = res.x
+    [column] = load_dem_benchmark(
+        material, [held], internal_friction_angle=phi, basal_friction_angle=delta
+    )
+    return rollout_rmse(solve(column), column.mean)
+
+
+def test_the_recipe_beats_the_calibrated_solver_on_a_held_out_column(glass_recipe):
+    # measured: 0.0225 against 0.0497 (0.45x); the margin asked is 0.6x
+    _, forecaster = glass_recipe
+    [column] = load_dem_benchmark("glass", [1.5])
+    [forecast] = forecaster.predict([column.mean])
+    learned = rollout_rmse(on_reference_grid(forecast, column.mean), column.mean)
+    solver = calibrated_solver_rmse("glass", TRAIN, 1.5)
+    assert learned <= 0.6 * solver, (learned, solver)
+    # and against every replica, not the mean alone
+    for replica in column.replicas:
+        assert rollout_rmse(on_reference_grid(forecast, replica), replica) < solver
+
+
+def test_every_learned_rollout_keeps_mass_to_round_off(glass_recipe):
+    _, forecaster = glass_recipe
+    columns = load_dem_benchmark("glass", [0.75, 1.5])  # inside the training range
+    for forecast in forecaster.predict([c.mean for c in columns]):
+        mass = forecast.mass()
+        assert np.max(np.abs(mass - mass[0])) <= 1e-12 * mass[0]
+        assert forecast.h.min() >= 0.0
+
+
+def test_the_recipe_records_its_search_and_chooses_the_best_candidate(glass_recipe):
+    train, forecaster = glass_recipe
+    recipe = forecaster.recipe_
+    scores = [c["validation_rmse"] for c in recipe["candidates"]]
+    assert recipe["validation_rmse"] == min(scores)
+    assert len(recipe["fold_rmse"]) == len(train)
+    assert recipe["validation_rmse"] == pytest.approx(np.mean(recipe["fold_rmse"]))
+    chosen = RecipeChoice(**recipe["choice"])
+    assert chosen.radius in SMALL["radius"] and chosen.epsilon in SMALL["epsilon"]
+    # the fitted forecaster is the chosen configuration, fitted on every column
+    framework = forecaster.pipeline_[0]
+    assert framework.radius == chosen.radius
+    assert forecaster.pipeline_[-1].epsilon == chosen.epsilon
+    assert forecaster.start_smoothing == chosen.smoothing
+    assert len(forecaster.training_trajectories_) == len(train)
+
+
+def test_a_fold_is_the_left_out_column_forecast_by_the_others(glass_recipe):
+    # the first fold of the chosen candidate, rebuilt by hand from the public parts
+    train, forecaster = glass_recipe
+    choice = RecipeChoice(**forecaster.recipe_["choice"])
+    others = [smooth_profiles(t, space=choice.smoothing, time=choice.smoothing) for t in train[1:]]
+    for t in others:
+        t.t_rest = stopping_time(t, choice.rest_tolerance, 0.05)
+    dx = max(t.dx for t in train)
+    dt = max(float(np.max(np.diff(t.t))) for t in train)
+    pipe = recipe_pipeline(choice, choice.dx_bins * dx, choice.dt_bins * dt)
+    by_hand = CollapseForecaster(
+        pipe,
+        start_smoothing=choice.smoothing,
+        extrapolation_share=None,
+    ).fit(others)
+    [forecast] = by_hand.predict([train[0]])
+    expected = rollout_rmse(on_reference_grid(forecast, train[0]), train[0])
+    assert forecaster.recipe_["fold_rmse"][0] == pytest.approx(expected, rel=1e-9)
+
+
+def test_the_choices_do_not_see_the_held_out_columns(tmp_path, monkeypatch):
+    """No peeking: the benchmark's protocol run on a copy of the data whose held-out
+    files are replaced by noise chooses exactly as on the real data; a perturbed
+    training column changes the scores (so the test could fail)."""
+
+    def protocol():
+        train, _ = load_dem_benchmark_split("sand")
+        forecaster = fit_recipe(
+            [c.mean for c in train[:3]],
+            start=RecipeChoice(radius=3),
+            search_space={"epsilon": (30.0,)},
+            n_rounds=1,
+        )
+        return forecaster.recipe_
+
+    real = protocol()
+    copy = tmp_path / "dem_benchmark"
+    shutil.copytree(os.path.join(dem_benchmark._benchmark_dir(), "sand"), copy / "sand")
+    meta = dem_benchmark.load_dem_benchmark_metadata("sand")
+    rng = np.random.default_rng(0)
+    held = [r["file"] for r in meta["runs"] if r["aspect_ratio_nominal"] in meta["held_out"]]
+    assert held
+    for name in held:
+        path = copy / "sand" / name
+        with np.load(path) as data:
+            arrays = dict(data)
+        arrays["h"] = arrays["h"] * rng.uniform(0.0, 3.0, size=arrays["h"].shape)
+        np.savez(path, **arrays)
+    monkeypatch.setattr(dem_benchmark, "_benchmark_dir", lambda: str(copy))
+    perturbed = protocol()
+    assert perturbed["choice"] == real["choice"]
+    assert [c["fold_rmse"] for c in perturbed["candidates"]] == [
+        c["fold_rmse"] for c in real["candidates"]
+    ]
+    # a training file with 1 % noise on its heights does change what the recipe sees
+    train_file = next(r["file"] for r in meta["runs"] if r["aspect_ratio_nominal"] == 1.0)
+    path = copy / "sand" / train_file
+    with np.load(path) as data:
+        arrays = dict(data)
+    arrays["h"] = arrays["h"] * (1.0 + 0.01 * rng.standard_normal(arrays["h"].shape))
+    np.savez(path, **arrays)
+    touched = protocol()
+    assert touched["validation_rmse"] != real["validation_rmse"]
+
+
+def test_a_column_outside_the_training_range_warns(glass_recipe):
+    _, forecaster = glass_recipe
+    [tall] = load_dem_benchmark("glass", [6.0])
+    with pytest.warns(ExtrapolationWarning, match="extrapolates") as caught:
+        forecaster.predict([tall.mean])
+    assert any("L = 0.0845 is outside the training range" in str(w.message) for w in caught)
+
+
+def test_a_recipe_model_file_round_trips(glass_recipe, tmp_path):
+    _, forecaster = glass_recipe
+    save_model(forecaster, tmp_path / "recipe.npz")
+    loaded = load_model(tmp_path / "recipe.npz")
+    assert loaded.recipe_ == forecaster.recipe_
+    assert loaded.start_smoothing == forecaster.start_smoothing
+    [column] = load_dem_benchmark("glass", [1.5])
+    [a], [b] = forecaster.predict([column.mean]), loaded.predict([column.mean])
+    np.testing.assert_array_equal(a.h, b.h)
+
+
+def test_start_smoothing_smooths_the_first_profile_only():
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.02) for w in (0.3, 0.5)]
+    forecaster = fit_recipe(
+        [*runs, simulate_collapse(column_width=0.8, dx=0.02, output_interval=0.02)],
+        search_space={"smoothing": (0,)},
+        start=RecipeChoice(smoothing=0, radius=2, epsilon=30.0),
+        n_rounds=1,
+        n_centers=300,
+    )
+    assert forecaster.start_smoothing == 0
+    smoothing = CollapseForecaster(forecaster.pipeline_, start_smoothing=2, t_end=0.2)
+    [plain] = CollapseForecaster(forecaster.pipeline_, t_end=0.2).predict([runs[1]])
+    [smooth] = smoothing.predict([runs[1]])
+    assert not np.array_equal(plain.h[0], smooth.h[0])  # the column's corner rounded
+    assert smooth.mass()[0] == pytest.approx(plain.mass()[0], rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"search_space": {"epsilonn": (1.0,)}}, "search_space key"),
+        ({"search_space": {"epsilon": ()}}, r"search_space\['epsilon'\]"),
+        ({"n_rounds": 0}, "n_rounds"),
+        ({"n_rounds": True}, "n_rounds"),
+    ],
+)
+def test_bad_arguments_are_named(kwargs, match):
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
+    with pytest.raises(ValueError, match=match):
+        fit_recipe(runs, **kwargs)
+
+
+def test_too_few_columns_and_a_wrong_start_are_refused():
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5)]
+    with pytest.raises(ValueError, match="at least three columns.*got 2"):
+        fit_recipe(runs)
+    with pytest.raises(TypeError, match="start must be a RecipeChoice"):
+        fit_recipe([*runs, runs[0]], start={"epsilon": 1.0})
+    with pytest.raises(ValueError, match="start_smoothing"):
+        CollapseForecaster(start_smoothing=-1).fit([0.5, 1.0])
+
+
+def test_the_search_space_starts_from_a_value_it_holds():
+    for name, values in SEARCH_SPACE.items():
+        assert getattr(START, name) in values, name
