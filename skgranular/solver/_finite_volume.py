@@ -2,17 +2,27 @@
 
 HLL fluxes with Einfeldt's wave-speed bounds and dry-state speeds, MUSCL-minmod
 reconstruction of ``h`` and ``u``, the two-stage SSP Runge-Kutta method, the
-friction split step and locked static interfaces, as a compiled (numba) kernel and
-a plain-numpy twin kept as a reference.  :mod:`skgranular.solver` is the interface:
-it validates, lays out the grid and owns the output times.
+friction split step (Coulomb, with an optional rate-dependent drag) and locked static
+interfaces, as a compiled (numba) kernel and a plain-numpy twin kept as a reference.
+:mod:`skgranular.solver` is the interface: it validates, lays out the grid and owns the
+output times.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
-__all__ = ["DRY_DEPTH", "ENGINES", "advance_compiled", "advance_numpy"]
+__all__ = [
+    "DRY_DEPTH",
+    "ENGINES",
+    "advance_compiled",
+    "advance_numpy",
+    "friction_speed",
+    "friction_speeds",
+]
 
 #: Heights below this are dry: their velocity is taken as zero.
 DRY_DEPTH = 1e-12
@@ -20,6 +30,60 @@ DRY_DEPTH = 1e-12
 
 def minmod(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.where(a * b > 0.0, np.where(np.abs(a) < np.abs(b), a, b), 0.0)
+
+
+@njit(cache=True)
+def friction_speed(speed: float, dt: float, drag: float) -> float:
+    """The speed after ``dt`` of basal friction alone, ``d|u|/dt = -(1 + drag |u|)``.
+
+    The friction split step of the scheme, integrated exactly for the cell's height
+    held (it does not change in this step): with ``drag = 0`` it is Coulomb's
+    ``max(|u| - dt, 0)``, computed as before the drag existed; with ``drag > 0``,
+    ``|u(dt)| = (|u| + 1/drag) exp(-drag dt) - 1/drag`` until it reaches zero, which
+    is unconditionally stable however large ``drag`` (a thin layer) is.
+
+    Parameters
+    ----------
+    speed : float
+        ``|u|`` before the step, non-negative.
+    dt : float
+        The step.
+    drag : float
+        ``rate_friction / h**1.5`` of the cell, non-negative.
+
+    Returns
+    -------
+    float
+        ``|u|`` after the step, non-negative.
+    """
+    if drag > 0.0:
+        x = drag * dt
+        # (speed + 1/drag) e^-x - 1/drag, with expm1 for the thick layers' small x
+        return max(speed * math.exp(-x) + math.expm1(-x) / drag, 0.0)
+    return max(speed - dt, 0.0)
+
+
+def friction_speeds(speed: np.ndarray, dt: float, drag: np.ndarray | None) -> np.ndarray:
+    """:func:`friction_speed` of arrays, the numpy twin's (``drag=None``: Coulomb alone).
+
+    Parameters
+    ----------
+    speed : ndarray
+        ``|u|`` of every cell before the step.
+    dt : float
+        The step.
+    drag : ndarray or None
+        ``rate_friction / h**1.5`` of every cell (positive), or ``None`` for none.
+
+    Returns
+    -------
+    ndarray
+        ``|u|`` of every cell after the step.
+    """
+    if drag is None:
+        return np.maximum(speed - dt, 0.0)
+    x = drag * dt
+    return np.maximum(speed * np.exp(-x) + np.expm1(-x) / drag, 0.0)
 
 
 @njit(cache=True, inline="always")
@@ -102,9 +166,12 @@ def rhs_compiled(h, q, m, dx, locked, use_lock, dh, dq, u, sh, su):
 
 
 @njit(cache=True)
-def advance_compiled(h, q, dx, cfl, friction, t, t_target, max_steps):
+def advance_compiled(h, q, dx, cfl, friction, rate_friction, t, t_target, max_steps):
     """Step the scheme from t to t_target (or until the deposit rests), at most
     ``max_steps`` steps, so that the caller gets control back (Ctrl-C, step limits).
+
+    With ``friction``, the basal friction of a cell of height ``h`` moving at ``u`` is
+    ``1 + rate_friction |u| / h**1.5`` (scaled units; Coulomb's alone for 0).
 
     Returns ``(t, n_steps, at_rest, reached_end)``."""
     n = h.size
@@ -158,7 +225,8 @@ def advance_compiled(h, q, dx, cfl, friction, t, t_target, max_steps):
             if h2 > DRY_DEPTH:
                 if friction:
                     ui = q2 / h2
-                    speed_i = max(abs(ui) - dt, 0.0)
+                    drag = rate_friction / (h2 * np.sqrt(h2)) if rate_friction > 0.0 else 0.0
+                    speed_i = friction_speed(abs(ui), dt, drag)
                     ui = speed_i if ui > 0.0 else -speed_i
                     q2 = h2 * ui
             else:
@@ -183,11 +251,14 @@ class FiniteVolumeCollapse:
     is vectorised over the active part of the grid (the wet cells plus a margin).
     """
 
-    def __init__(self, h: np.ndarray, q: np.ndarray, dx: float, friction: bool) -> None:
+    def __init__(
+        self, h: np.ndarray, q: np.ndarray, dx: float, friction: bool, rate_friction: float = 0.0
+    ) -> None:
         # works on the caller's arrays in place, like the compiled twin
         self.n = h.size
         self.dx = dx
         self.friction = friction
+        self.rate_friction = rate_friction
         self.h = h
         self.q = q
 
@@ -282,16 +353,20 @@ class FiniteVolumeCollapse:
         wet = h2 > DRY_DEPTH
         if self.friction:
             u = np.divide(q2, h2, out=np.zeros_like(q2), where=wet)
-            u = np.sign(u) * np.maximum(np.abs(u) - dt, 0.0)
+            drag = None
+            if self.rate_friction > 0.0:
+                thick = np.where(wet, h2, 1.0)
+                drag = self.rate_friction / (thick * np.sqrt(thick))
+            u = np.sign(u) * friction_speeds(np.abs(u), dt, drag)
             q2 = h2 * u
         q2[~wet] = 0.0
         self.h[:m] = h2
         self.q[:m] = q2
 
 
-def advance_numpy(h, q, dx, cfl, friction, t, t_target, max_steps):
+def advance_numpy(h, q, dx, cfl, friction, rate_friction, t, t_target, max_steps):
     """Reference twin of :func:`advance_compiled` in plain numpy (slower)."""
-    scheme = FiniteVolumeCollapse(h, q, dx, friction)
+    scheme = FiniteVolumeCollapse(h, q, dx, friction, rate_friction)
     n_steps = 0
     while t < t_target and n_steps < max_steps:
         m = scheme.active_cells()

@@ -8,10 +8,11 @@ checks before it starts.
 from __future__ import annotations
 
 import math
+import numbers
 
 import numpy as np
 
-from skgranular._validation import check_choice, check_positive
+from skgranular._validation import check_choice, check_not_bool, check_positive
 from skgranular.core.defaults import COLLAPSE_TIME
 from skgranular.solver._finite_volume import ENGINES
 
@@ -93,3 +94,24 @@ def check_common(dx, output_interval, max_time, t_end, friction, cfl, n_material
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {sorted(ENGINES)}, got {engine!r}.")
     return dx, output_interval, max_time, t_end, cfl, int(n_material_points)
+
+
+def check_inertial_friction(inertial_friction, friction) -> float:
+    """The rate-dependent friction coefficient: a finite real >= 0, as a float, and
+    positive only with the Coulomb friction it adds to."""
+    name = "inertial_friction"
+    check_not_bool(name, inertial_friction)
+    if not isinstance(inertial_friction, numbers.Real):
+        raise TypeError(
+            f"{name} must be a real number, got {type(inertial_friction).__name__} "
+            f"{inertial_friction!r}."
+        )
+    value = float(inertial_friction)
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ValueError(f"{name} must be a finite number >= 0, got {inertial_friction!r}.")
+    if value > 0.0 and not friction:
+        raise ValueError(
+            f"{name}={inertial_friction!r} adds to the basal friction, which friction=False "
+            "turns off: give friction=True or inertial_friction=0."
+        )
+    return value

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from skgranular.solver._finite_volume import ENGINES
+from skgranular.solver._limits import check_inertial_friction
 
 __all__ = [
     "face_fluxes",
@@ -118,7 +119,13 @@ SOLVER_SUBSTEPS = 100_000
 
 
 def solver_step(
-    H: np.ndarray, U: np.ndarray, dx: float, dt: float, *, cfl: float = 0.45
+    H: np.ndarray,
+    U: np.ndarray,
+    dx: float,
+    dt: float,
+    *,
+    cfl: float = 0.45,
+    inertial_friction: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One ``dt`` of the bundled solver from every profile: face fluxes and velocities.
 
@@ -131,6 +138,8 @@ def solver_step(
     last point is dry, and the scheme's far wall is kept out of reach.  A profile
     that would take more than ``SOLVER_SUBSTEPS`` substeps (a runaway speed) comes
     back as NaN, so that a rollout's guards report it instead of a partial step.
+    ``inertial_friction`` is the solver's rate-dependent friction coefficient (see
+    :func:`~skgranular.simulate_collapse`; 0, Coulomb's alone, by default).
 
     Examples
     --------
@@ -141,6 +150,7 @@ def solver_step(
     >>> bool(F[0, 1] > 0), bool(abs(F[0, -1]) < 1e-15), bool(U_next[0, 2] > 0)
     (True, True, True)
     """
+    inertial_friction = check_inertial_friction(inertial_friction, True)
     H = np.atleast_2d(np.asarray(H, dtype=float))
     U = np.atleast_2d(np.asarray(U, dtype=float))
     advance = ENGINES["compiled"]
@@ -157,7 +167,15 @@ def solver_step(
         t, taken = 0.0, 0
         while t < dt and taken < SOLVER_SUBSTEPS:
             t, steps, at_rest, reached_end = advance(
-                h, q, float(dx), cfl, True, t, float(dt), SOLVER_SUBSTEPS - taken
+                h,
+                q,
+                float(dx),
+                cfl,
+                True,
+                inertial_friction,
+                t,
+                float(dt),
+                SOLVER_SUBSTEPS - taken,
             )
             taken += steps
             if at_rest or reached_end:

@@ -5,9 +5,14 @@ Kerswell 2005) in conservative form are the shallow-water equations with a
 Coulomb basal friction source::
 
     h_t + (h u)_x = 0
-    (h u)_t + (h u^2 + h^2 / 2)_x = -h sgn(u)      while moving,
+    (h u)_t + (h u^2 + h^2 / 2)_x = -h sgn(u) (1 + c |u| / h^(3/2))   while moving,
 
-with material at rest staying at rest where ``|h_x| <= 1``.
+with material at rest staying at rest where ``|h_x| <= 1``.  The basal friction is
+Coulomb's (1 in these units) plus, with ``inertial_friction=c > 0``, the linearised
+rate dependence of the mu(I) rheology: ``mu = mu_s + b I`` with the depth-averaged
+inertial number of a Bagnold profile ``I = 5 d |u| / (2 sqrt(phi_v g) h^(3/2))``
+(``d`` the grain diameter, ``phi_v`` the solid fraction; Forterre & Pouliquen 2008),
+which in the units of eq. 3 is ``c = 5 b d sqrt(K) / (2 sqrt(phi_v) h0 tan(delta))``.
 
 Method
 ------
@@ -20,7 +25,10 @@ Method
   positivity-preserving forward-Euler step for a CFL number at most 1/2, so
   ``h >= 0`` holds to round-off.
 * Friction as a Lie split step after the flux step, ``|u| <- max(|u| - dt, 0)``
-  with the sign kept, which brings material truly to rest.
+  with the sign kept, which brings material truly to rest.  With the inertial drag
+  the step integrates ``d|u|/dt = -(1 + a |u|)``, ``a = c / h^(3/2)``, exactly for the
+  cell's height: ``|u| <- max((|u| + 1/a) exp(-a dt) - 1/a, 0)``, unconditionally
+  stable however thin the layer (``c = 0`` is the Coulomb step, bit for bit).
 * Static interfaces: HLL diffuses mass across an interface even when both
   neighbours are at rest, which would make a stable heap creep forever.  An
   interface between two resting cells whose height difference is at most
@@ -63,6 +71,7 @@ from skgranular.solver._limits import (
     MAX_STORED_BYTES,
     STEP_CHUNK,
     check_common,
+    check_inertial_friction,
     check_resolved,
     check_work,
     peak_memory,
@@ -100,7 +109,7 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     return column_width + 2.0 * t - 0.5 * t**2
 
 
-def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine):
+def _run(h0, q0, dx, *, t_end, output_interval, friction, inertial_friction, cfl, max_time, engine):
     """Time loop: store the state at every output time; stop at t_end or at rest."""
     advance = ENGINES[engine]
     h = h0.astype(float).copy()
@@ -124,7 +133,7 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine)
         while t_rest is None and t < t_target:
             # chunks of steps: Python regains control between them (Ctrl-C, the step limit)
             t, steps, at_rest, reached_end = advance(
-                h, q, dx, cfl, friction, t, t_target, STEP_CHUNK
+                h, q, dx, cfl, friction, inertial_friction, t, t_target, STEP_CHUNK
             )
             n_steps += steps
             if reached_end:
@@ -155,7 +164,18 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, cfl, max_time, engine)
 
 
 def _settings(
-    dx, cfl, friction, output_interval, t_end, n_cells, n_material_points, run, engine, **extra
+    dx,
+    cfl,
+    friction,
+    output_interval,
+    t_end,
+    n_cells,
+    n_material_points,
+    run,
+    engine,
+    *,
+    inertial_friction,
+    **extra,
 ) -> dict:
     """Every setting a run used, stored with its trajectory; ``run`` is
     ``(max_time, n_steps, wall_time)``."""
@@ -165,6 +185,7 @@ def _settings(
         "dx": dx,
         "cfl": cfl,
         "friction": bool(friction),
+        "inertial_friction": inertial_friction,
         "output_interval": output_interval,
         "t_end": t_end,
         "domain_length": n_cells * dx,
@@ -199,6 +220,7 @@ def simulate_flow(
     t_end: float | None = None,
     output_interval: float = 0.005,
     friction: bool = True,
+    inertial_friction: float = 0.0,
     cfl: float = 0.45,
     n_material_points: int = 101,
     max_time: float = 20.0,
@@ -218,7 +240,7 @@ def simulate_flow(
         Cell size.
     initial_velocity : array-like of shape (n_cells,), optional
         Initial depth-averaged velocity; zero by default.
-    t_end, output_interval, friction, cfl, n_material_points, max_time, engine
+    t_end, output_interval, friction, inertial_friction, cfl, n_material_points, max_time, engine
         As in :func:`simulate_collapse`.  Material points are seeded across the
         wet extent of the initial profile.
 
@@ -242,6 +264,7 @@ def simulate_flow(
     dx, output_interval, max_time, t_end, cfl, n_material_points = check_common(
         dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine
     )
+    inertial_friction = check_inertial_friction(inertial_friction, friction)
     h0 = np.asarray(initial_height, dtype=float)
     if h0.ndim != 1 or h0.size < 8:
         raise ValueError(f"initial_height must be 1-D with at least 8 cells, got shape {h0.shape}.")
@@ -270,13 +293,22 @@ def simulate_flow(
             "material points."
         )
     options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
-    options.update(cfl=cfl, max_time=max_time, engine=engine)
+    options.update(inertial_friction=inertial_friction, cfl=cfl, max_time=max_time, engine=engine)
     t, h, u, t_rest, n_steps, wall_time = _run(h0, q0, dx, **options)
     x = (np.arange(h0.size) + 0.5) * dx
     wet_extent = float((np.flatnonzero(h0 > 0)[-1] + 1) * dx)
     run = (max_time, n_steps, wall_time)
     settings = _settings(
-        dx, cfl, friction, output_interval, t_end, h0.size, n_material_points, run, engine
+        dx,
+        cfl,
+        friction,
+        output_interval,
+        t_end,
+        h0.size,
+        n_material_points,
+        run,
+        engine,
+        inertial_friction=inertial_friction,
     )
     return _trajectory(x, t, h, u, wet_extent, None, settings, t_rest, n_material_points)
 
@@ -290,6 +322,7 @@ def simulate_collapse(
     t_end: float | None = None,
     output_interval: float = 0.005,
     friction: bool = True,
+    inertial_friction: float = 0.0,
     cfl: float = 0.45,
     domain_length: float | None = None,
     n_material_points: int = 101,
@@ -324,6 +357,15 @@ def simulate_collapse(
         Interval between stored profiles; the solver lands on every output time.
     friction : bool, default=True
         Coulomb basal friction.  ``False`` gives the frictionless dam break.
+    inertial_friction : float, default=0.0
+        The rate-dependent part ``c`` of the basal friction, which becomes
+        ``1 + c |u| / h**1.5`` in scaled units: the linearised mu(I) rheology,
+        ``mu = mu_s + b I``, with the depth-averaged inertial number (module notes;
+        ``c = 5 b d sqrt(K) / (2 sqrt(phi_v) h0 tan(delta))`` for grains of diameter
+        ``d`` at solid fraction ``phi_v``, so ``c`` falls as ``1 / h0`` for taller
+        columns of one material).  It brakes thin fast layers most, the front
+        first.  A finite number >= 0; 0 is the Coulomb friction alone (the same
+        profiles bit for bit), and a positive one needs ``friction=True``.
     cfl : float, default=0.45
         Courant number, in (0, 0.5] for positivity.
     domain_length : float, optional
@@ -398,6 +440,7 @@ def simulate_collapse(
     dx, output_interval, max_time, t_end, cfl, n_material_points = check_common(
         dx, output_interval, max_time, t_end, friction, cfl, n_material_points, engine
     )
+    inertial_friction = check_inertial_friction(inertial_friction, friction)
     check_resolved(column_width, dx)
     horizon = COLLAPSE_TIME if t_end is None else t_end
     if domain_length is None:
@@ -428,7 +471,7 @@ def simulate_collapse(
     h0 = column_profile(column_width, dx, n_cells)
     check_work(dx, cfl, horizon, h0, np.zeros(1))
     options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
-    options.update(cfl=cfl, max_time=max_time, engine=engine)
+    options.update(inertial_friction=inertial_friction, cfl=cfl, max_time=max_time, engine=engine)
     t, h, u, t_rest, n_steps, wall_time = _run(h0, np.zeros_like(h0), dx, **options)
     angles = {
         "internal_friction_angle": internal_friction_angle,
@@ -436,7 +479,17 @@ def simulate_collapse(
     }
     run = (max_time, n_steps, wall_time)
     settings = _settings(
-        dx, cfl, friction, output_interval, t_end, n_cells, n_material_points, run, engine, **angles
+        dx,
+        cfl,
+        friction,
+        output_interval,
+        t_end,
+        n_cells,
+        n_material_points,
+        run,
+        engine,
+        inertial_friction=inertial_friction,
+        **angles,
     )
     if column is not None:
         settings[PHYSICAL_KEY] = column.to_dict()
