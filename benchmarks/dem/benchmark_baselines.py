@@ -24,6 +24,9 @@ For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem
   they run to rest, as the others do.  With it, the inertial friction's profile at the
   two-angle calibration's angles: for ``lam`` from 0 to 3 d the training objective, and
   the held-out RMSE/h0 and runouts (what the friction buys in runout, and costs in eq. 18).
+  On every material of the benchmark the fit returns ``lam = 0``: eq. 18 at the DEM's
+  times, over the bins wet in either, rises with the friction on the training columns
+  (``benchmarks/dem/README.md``).
 * **Runout by mass**: the front with 99 % (and 95 %) of the mass behind it
   (:func:`skgranular.core.quantities.mass_fronts`), as ``(L - l0) / l0``, for the
   replicas (mean and range), their mean, and the solvers; the 1e-2 h0 front moves with
