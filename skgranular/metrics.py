@@ -22,11 +22,13 @@ from skgranular.exceptions import ShortReferenceWarning
 
 __all__ = [
     "FAILED_ROLLOUT_ERROR",
+    "WET_HEIGHT",
     "failed_rollouts",
     "final_profile_error",
     "final_profile_scorer",
     "mass_drift",
     "mass_drift_scorer",
+    "data_rmse",
     "on_reference_grid",
     "reference_on",
     "rmse_scorer",
@@ -36,6 +38,12 @@ __all__ = [
     "score_forecasts",
     "search_scorer",
 ]
+
+
+#: Heights (scaled, h0 = 1) at or below which a point is dry to the errors' footprint:
+#: remapping a profile onto cells that do not line up with its own leaves round-off of
+#: about 1e-15 in cells beyond the material, which is not material.
+WET_HEIGHT = 1e-12
 
 
 def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndarray:
@@ -100,6 +108,20 @@ def on_reference_grid(forecast: CollapseTrajectory, reference: CollapseTrajector
     >>> on_fine.h.shape[1] == fine.x.size, bool(np.allclose(on_fine.mass(), coarse.mass()))
     (True, True)
     """
+    same = abs(forecast.dx - reference.dx) <= 1e-9 * reference.dx
+    if same and abs(forecast.x[0] - reference.x[0]) <= 1e-9 * reference.dx:
+        # the same cells: copied (padded with dry cells or cut), free of round-off
+        n = reference.x.size
+        pad = ((0, 0), (0, max(0, n - forecast.x.size)))
+        return CollapseTrajectory(
+            t=forecast.t,
+            x=reference.x,
+            h=np.pad(forecast.h, pad)[:, :n],
+            u=np.pad(forecast.u, pad)[:, :n],
+            column_width=forecast.column_width,
+            settings=dict(forecast.settings),
+            t_rest=float(forecast.t[-1]),
+        )
     faces = forecast.x[0] - 0.5 * forecast.dx + forecast.dx * np.arange(forecast.x.size + 1)
     targets = reference.x[0] - 0.5 * reference.dx + reference.dx * np.arange(reference.x.size + 1)
     pad = np.zeros((forecast.n_times, 1))
@@ -120,12 +142,59 @@ def on_reference_grid(forecast: CollapseTrajectory, reference: CollapseTrajector
     )
 
 
+def data_rmse(forecast: CollapseTrajectory, data: CollapseTrajectory) -> float:
+    """Eq. 18 of a forecast (or a solver's run) against measured data, on the data's bins
+    and frames, the data's deposit held until the forecast ends.
+
+    The forecast is integrated over the data's bins (:func:`on_reference_grid`) and
+    compared at the data's frames; when the forecast runs past the data's end, the data
+    stand at their last profile for as many more frames (at the data's last interval),
+    so motion after the data came to rest is scored too: a model that keeps flowing
+    after the material stopped is charged for it.  Data not known to be at rest
+    (``t_rest`` None) are compared over their own frames only.
+
+    Parameters
+    ----------
+    forecast : CollapseTrajectory
+        On any grid.
+    data : CollapseTrajectory
+        The reference, e.g. DEM profiles or a measurement.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import data_rmse
+    >>> run = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.02)
+    >>> data_rmse(run, run)
+    0.0
+    """
+    reference = data
+    end = float(forecast.t[-1])
+    if data.t_rest is not None and end > float(data.t[-1]) and data.n_times > 1:
+        step = float(data.t[-1] - data.t[-2])
+        extra = data.t[-1] + step * np.arange(1, int(np.ceil((end - data.t[-1]) / step)) + 1)
+        n = extra.size
+        reference = CollapseTrajectory(
+            t=np.concatenate((data.t, extra)),
+            x=data.x,
+            h=np.vstack((data.h, np.repeat(data.h[-1:], n, axis=0))),
+            u=np.vstack((data.u, np.zeros((n, data.x.size)))),
+            column_width=data.column_width,
+            t_rest=data.t_rest,
+        )
+    return rollout_rmse(on_reference_grid(forecast, reference), reference)
+
+
 def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
     """Root-mean-square error of heights over the whole process (paper eq. 18), over h0.
 
     The sum runs over every step after the initial one and over the points of the
-    footprint: the points wet at some time in either trajectory, so the dry
-    margin of the domain does not dilute the error.
+    footprint: the points wet (above ``WET_HEIGHT``, 1e-12) at some time in either
+    trajectory, so the dry margin of the domain does not dilute the error.
 
     Parameters
     ----------
@@ -147,7 +216,7 @@ def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
     0.0
     """
     ref = reference_on(pred, truth)
-    footprint = (ref > 0).any(axis=0) | (pred.h > 0).any(axis=0)
+    footprint = (ref > WET_HEIGHT).any(axis=0) | (pred.h > WET_HEIGHT).any(axis=0)
     diff = (pred.h[1:] - ref[1:])[:, footprint]
     return float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
 
@@ -164,7 +233,7 @@ def final_profile_error(truth: CollapseTrajectory, pred: CollapseTrajectory) -> 
     True
     """
     ref = reference_on(pred, truth)[-1]
-    footprint = (ref > 0) | (pred.h[-1] > 0)
+    footprint = (ref > WET_HEIGHT) | (pred.h[-1] > WET_HEIGHT)
     diff = (pred.h[-1] - ref)[footprint]
     return float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
 

@@ -79,7 +79,8 @@ def test_score_is_minus_eq18_rmse_by_hand(fitted):
     n_pts = pred.x.size
     ref = np.pad(ref, ((0, 0), (0, max(0, 4 * n_pts - ref.shape[1]))))[:, : 4 * n_pts]
     ref = ref.reshape(n_steps, n_pts, 4).mean(axis=2)
-    foot = (ref > 0).any(axis=0) | (pred.h > 0).any(axis=0)
+    # wet: above the round-off of 1e-12 (metrics.WET_HEIGHT) that rollouts leave behind
+    foot = (ref > 1e-12).any(axis=0) | (pred.h > 1e-12).any(axis=0)
     by_hand = np.sqrt(np.mean((pred.h[1:] - ref[1:])[:, foot] ** 2))
     assert rollout_rmse(truth, pred) == pytest.approx(by_hand, rel=1e-10)
     assert fitted.score([truth]) == pytest.approx(-by_hand, rel=1e-10)

@@ -7,19 +7,27 @@ from __future__ import annotations
 
 import os
 import shutil
+import warnings
 
 import numpy as np
 import pytest
 from scipy.optimize import minimize
 
 import skgranular.io.dem_benchmark as dem_benchmark
-from skgranular import CollapseForecaster, fit_recipe, load_model, save_model, simulate_collapse
-from skgranular.core.quantities import stopping_time
+from skgranular import (
+    CollapseForecaster,
+    CollapseTrajectory,
+    fit_recipe,
+    load_model,
+    save_model,
+    simulate_collapse,
+)
+from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.exceptions import ExtrapolationWarning
 from skgranular.forecasting.recipe import SEARCH_SPACE, START, RecipeChoice, recipe_pipeline
 from skgranular.io.dem_benchmark import load_dem_benchmark, load_dem_benchmark_split
 from skgranular.io.denoise import smooth_profiles
-from skgranular.metrics import on_reference_grid, rollout_rmse
+from skgranular.metrics import data_rmse, on_reference_grid, rollout_rmse
 
 SMALL = {"radius": (2, 3), "epsilon": (10.0, 30.0)}
 TRAIN = [0.5, 1.0, 2.0]
@@ -34,7 +42,8 @@ def glass_recipe():
 def calibrated_solver_rmse(material: str, train, held: float) -> float:
     """The bundled solver with both friction angles fitted to ``train`` (Nelder-Mead on
     the mean training error, the columns scaled with the trial angles), scored on the
-    held-out column's replica mean."""
+    held-out column's replica mean; every error is ``data_rmse`` (runs to rest, the DEM's
+    deposit held until they end)."""
 
     def solve(column):
         return simulate_collapse(
@@ -50,14 +59,14 @@ def calibrated_solver_rmse(material: str, train, held: float) -> float:
         columns = load_dem_benchmark(
             material, train, internal_friction_angle=phi, basal_friction_angle=delta
         )
-        return float(np.mean([rollout_rmse(solve(c), c.mean) for c in columns]))
+        return float(np.mean([data_rmse(solve(c), c.mean) for c in columns]))
 
     res = minimize(objective, x0=[45.0, 5.0], method="Nelder-Mead", options={"maxiter": 60})
     phi, delta = res.x
     [column] = load_dem_benchmark(
         material, [held], internal_friction_angle=phi, basal_friction_angle=delta
     )
-    return rollout_rmse(solve(column), column.mean)
+    return data_rmse(solve(column), column.mean)
 
 
 def test_the_recipe_beats_the_calibrated_solver_on_a_held_out_column(glass_recipe):
@@ -65,12 +74,12 @@ def test_the_recipe_beats_the_calibrated_solver_on_a_held_out_column(glass_recip
     _, forecaster = glass_recipe
     [column] = load_dem_benchmark("glass", [1.5])
     [forecast] = forecaster.predict([column.mean])
-    learned = rollout_rmse(on_reference_grid(forecast, column.mean), column.mean)
+    learned = data_rmse(forecast, column.mean)
     solver = calibrated_solver_rmse("glass", TRAIN, 1.5)
     assert learned <= 0.6 * solver, (learned, solver)
     # and against every replica, not the mean alone
     for replica in column.replicas:
-        assert rollout_rmse(on_reference_grid(forecast, replica), replica) < solver
+        assert data_rmse(forecast, replica) < solver
 
 
 def test_every_learned_rollout_keeps_mass_to_round_off(glass_recipe):
@@ -85,10 +94,12 @@ def test_every_learned_rollout_keeps_mass_to_round_off(glass_recipe):
 def test_the_recipe_records_its_search_and_chooses_the_best_candidate(glass_recipe):
     train, forecaster = glass_recipe
     recipe = forecaster.recipe_
-    scores = [c["validation_rmse"] for c in recipe["candidates"]]
-    assert recipe["validation_rmse"] == min(scores)
-    assert len(recipe["fold_rmse"]) == len(train)
-    assert recipe["validation_rmse"] == pytest.approx(np.mean(recipe["fold_rmse"]))
+    scores = [c["score"] for c in recipe["candidates"]]
+    assert recipe["score"] == min(scores)
+    # the interior folds: the middle column alone of three
+    assert recipe["left_out"] == [1] and len(recipe["fold_rmse"]) == 1
+    expected = np.mean(np.multiply(recipe["fold_rmse"], np.add(1, recipe["fold_runout_error"])))
+    assert recipe["score"] == pytest.approx(expected)
     chosen = RecipeChoice(**recipe["choice"])
     assert chosen.radius in SMALL["radius"] and chosen.epsilon in SMALL["epsilon"]
     # the fitted forecaster is the chosen configuration, fitted on every column
@@ -100,10 +111,15 @@ def test_the_recipe_records_its_search_and_chooses_the_best_candidate(glass_reci
 
 
 def test_a_fold_is_the_left_out_column_forecast_by_the_others(glass_recipe):
-    # the first fold of the chosen candidate, rebuilt by hand from the public parts
+    # the fold of the chosen candidate, rebuilt by hand from the public parts
     train, forecaster = glass_recipe
     choice = RecipeChoice(**forecaster.recipe_["choice"])
-    others = [smooth_profiles(t, space=choice.smoothing, time=choice.smoothing) for t in train[1:]]
+    # the one interior fold: A = 1 forecast by A = 0.5 and 2
+    left_out = train[1]
+    others = [
+        smooth_profiles(t, space=choice.smoothing, time=choice.smoothing)
+        for t in (train[0], train[2])
+    ]
     for t in others:
         t.t_rest = stopping_time(t, choice.rest_tolerance, 0.05)
     dx = max(t.dx for t in train)
@@ -114,9 +130,24 @@ def test_a_fold_is_the_left_out_column_forecast_by_the_others(glass_recipe):
         start_smoothing=choice.smoothing,
         extrapolation_share=None,
     ).fit(others)
-    [forecast] = by_hand.predict([train[0]])
-    expected = rollout_rmse(on_reference_grid(forecast, train[0]), train[0])
+    [forecast] = by_hand.predict([left_out])
+    # on the data's bins, the data's deposit held until the forecast ends
+    step = left_out.t[-1] - left_out.t[-2]
+    n = max(0, int(np.ceil((forecast.t[-1] - left_out.t[-1]) / step)))
+    held = CollapseTrajectory(
+        t=np.concatenate((left_out.t, left_out.t[-1] + step * np.arange(1, n + 1))),
+        x=left_out.x,
+        h=np.vstack((left_out.h, np.repeat(left_out.h[-1:], n, axis=0))),
+        u=np.vstack((left_out.u, np.zeros((n, left_out.x.size)))),
+        column_width=left_out.column_width,
+        t_rest=left_out.t_rest,
+    )
+    expected = rollout_rmse(on_reference_grid(forecast, held), held)
     assert forecaster.recipe_["fold_rmse"][0] == pytest.approx(expected, rel=1e-9)
+    l0 = left_out.column_width
+    truth = mass_fronts(left_out, 0.99)[-1] - l0
+    runout = abs(mass_fronts(forecast, 0.99)[-1] - l0 - truth) / truth
+    assert forecaster.recipe_["fold_runout_error"][0] == pytest.approx(runout, rel=1e-9)
 
 
 def test_the_choices_do_not_see_the_held_out_columns(tmp_path, monkeypatch):
@@ -228,3 +259,28 @@ def test_too_few_columns_and_a_wrong_start_are_refused():
 def test_the_search_space_starts_from_a_value_it_holds():
     for name, values in SEARCH_SPACE.items():
         assert getattr(START, name) in values, name
+
+
+def test_data_of_another_material_warn_and_the_training_material_does_not(glass_recipe):
+    """The glass model's one-step error on the data's own steps: the held-out glass
+    column within the tolerance set from the left-out training column, the beads
+    (smooth, round, low rolling resistance) beyond it."""
+    _, forecaster = glass_recipe
+    tolerance = forecaster.material_tolerance
+    fold = forecaster.recipe_["fold_one_step_error"]
+    assert tolerance == pytest.approx(2.0 * max(fold))
+    [glass] = load_dem_benchmark("glass", [1.5])
+    [beads] = load_dem_benchmark("beads", [1.5])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ExtrapolationWarning)
+        forecaster.predict([glass.mean])  # no warning
+    with pytest.warns(ExtrapolationWarning, match="move unlike the material"):
+        forecaster.predict([beads.mean])
+    # a lone first profile holds no steps: nothing to judge the material by
+    first = CollapseTrajectory(
+        t=beads.mean.t[:1], x=beads.mean.x, h=beads.mean.h[:1], u=beads.mean.u[:1],
+        column_width=beads.mean.column_width,
+    )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ExtrapolationWarning)
+        forecaster.predict([first])

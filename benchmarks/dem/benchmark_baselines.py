@@ -19,14 +19,15 @@ For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem
   (2 sqrt(phi_v))``), so that ``c`` falls as ``1 / h0`` from the short columns (h0 = 0.08
   m) to the tall ones (0.32 m) as the rheology has it.  Fit: a coarse grid in ``(phi,
   delta, log10 lam)`` about the two-angle calibration, ``lam = 0`` (the nested model)
-  included, then Nelder-Mead.  In the fit its runs stop at the DEM column's last time
-  (the error sees no later time) on the domain of a run to rest; for the held-out scores
-  they run to rest, as the others do.  With it, the inertial friction's profile at the
+  included, then Nelder-Mead.  With it, the inertial friction's profile at the
   two-angle calibration's angles: for ``lam`` from 0 to 3 d the training objective, and
-  the held-out RMSE/h0 and runouts (what the friction buys in runout, and costs in eq. 18).
-  On every material of the benchmark the fit returns ``lam = 0``: eq. 18 at the DEM's
-  times, over the bins wet in either, rises with the friction on the training columns
-  (``benchmarks/dem/README.md``).
+  the held-out RMSE/h0 and runouts.
+* **The error** of every fit and score is :func:`skgranular.metrics.data_rmse`: eq. 18 on
+  the DEM's bins and frames, the DEM's deposit held at rest until the solver's run ends,
+  so that flow after the material stopped is charged (scored at the DEM's frames alone, a
+  solver still flowing was never compared with the deposit, and the fit preferred angles
+  that match the DEM's rest to the solver's mid-flow, with twice the runout).  The fits'
+  runs last :data:`FIT_WINDOW` times the DEM's duration; the held-out runs go to rest.
 * **Runout by mass**: the front with 99 % (and 95 %) of the mass behind it
   (:func:`skgranular.core.quantities.mass_fronts`), as ``(L - l0) / l0``, for the
   replicas (mean and range), their mean, and the solvers; the 1e-2 h0 front moves with
@@ -67,7 +68,7 @@ from skgranular.io.dem_benchmark import (  # noqa: E402
     load_dem_benchmark,
     load_dem_benchmark_metadata,
 )
-from skgranular.metrics import rollout_rmse  # noqa: E402
+from skgranular.metrics import data_rmse  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "benchmark_baselines.json"
 #: The share of the mass behind the runout front, and a second one.
@@ -78,6 +79,8 @@ OUTPUT_INTERVAL = 0.01
 #: How long (scaled time) a run with inertial friction may take to rest: the drag makes
 #: the last creep towards the yield slope slow.
 INERTIAL_MAX_TIME = 400.0
+#: The fits' runs last this many times the DEM column's duration.
+FIT_WINDOW = 3.0
 #: ``log10 lam`` at or below which the fit's inertial length is zero (the nested model).
 LOG_LAM_ZERO = -4.0
 #: The inertial lengths (grain diameters) of :func:`lam_profile`.
@@ -140,9 +143,12 @@ def inertial_friction_of(column, phi: float, delta: float, lam: float, d: float)
     return float(lam * d * math.sqrt(k) / (h0 * math.tan(math.radians(delta))))
 
 
-def last_time(column) -> float:
-    """The first output time of the solver at or after the DEM column's last profile."""
-    t = float(column.mean.t[-1])
+def fit_window(column) -> float:
+    """How long the fits' runs last: :data:`FIT_WINDOW` times the DEM column's duration
+    (an output time of the solver).  The error holds the DEM's deposit until the run
+    ends (:func:`skgranular.metrics.data_rmse`), so flow after the DEM came to rest is
+    charged; the window bounds the cost of runs that creep towards rest."""
+    t = FIT_WINDOW * float(column.mean.t[-1])
     return OUTPUT_INTERVAL * (math.ceil(t / OUTPUT_INTERVAL - 1e-9) + 1)
 
 
@@ -159,7 +165,7 @@ def objective(angles, material: str, train, dx: float) -> float:
     return float(
         np.mean(
             [
-                rollout_rmse(solver_on(c, phi, delta, dx), c.mean)
+                data_rmse(solver_on(c, phi, delta, dx, t_end=fit_window(c)), c.mean)
                 for c in columns(material, train, phi, delta)
             ]
         )
@@ -174,8 +180,7 @@ def lam_of(log_lam: float) -> float:
 
 def objective_inertial(params, material: str, train, dx: float, d: float) -> float:
     """The mean training RMSE/h0 of the solver with inertial friction; ``params`` is
-    ``(phi, delta, log10 lam)``.  The runs stop at the DEM's last time: the error of eq.
-    18 is taken at the DEM's times, so a longer run changes nothing but the cost."""
+    ``(phi, delta, log10 lam)``.  The runs last :func:`fit_window`."""
     phi, delta, log_lam = (float(p) for p in params)
     if not (0.5 < delta < phi - 0.1 and phi < 80.0 and LOG_LAM_ZERO - 2.0 < log_lam < 3.0):
         return 10.0
@@ -183,8 +188,8 @@ def objective_inertial(params, material: str, train, dx: float, d: float) -> flo
     errors = []
     for c in columns(material, train, phi, delta):
         coefficient = inertial_friction_of(c, phi, delta, lam, d)
-        sol = solver_on(c, phi, delta, dx, coefficient, t_end=last_time(c))
-        errors.append(rollout_rmse(sol, c.mean))
+        sol = solver_on(c, phi, delta, dx, coefficient, t_end=fit_window(c))
+        errors.append(data_rmse(sol, c.mean))
     return float(np.mean(errors))
 
 
@@ -265,9 +270,9 @@ def lam_profile(material: str, train, held, dx: float, angles: dict) -> list[dic
     out = []
     for lam in PROFILE_LAMS:
         fit = [
-            rollout_rmse(
+            data_rmse(
                 solver_on(
-                    c, phi, delta, dx, inertial_friction_of(c, phi, delta, lam, d), last_time(c)
+                    c, phi, delta, dx, inertial_friction_of(c, phi, delta, lam, d), fit_window(c)
                 ),
                 c.mean,
             )
@@ -277,7 +282,7 @@ def lam_profile(material: str, train, held, dx: float, angles: dict) -> list[dic
         for c in columns(material, held, phi, delta):
             coefficient = inertial_friction_of(c, phi, delta, lam, d)
             sol = solver_on(c, phi, delta, dx, coefficient, max_time=INERTIAL_MAX_TIME)
-            rmse.append(rollout_rmse(sol, c.mean))
+            rmse.append(data_rmse(sol, c.mean))
             runout.append(runout_ratio(sol, sol.column_width))
         out.append(
             {
@@ -357,8 +362,8 @@ def score_material(material: str, dx: float) -> dict:
             seconds = time.perf_counter() - t1
             scores = rest_scores(sol, sol.column_width, col.mean.settings["scaling"]["time_s"])
             row["models"][name] = {
-                "rmse_vs_mean": rollout_rmse(sol, col.mean),
-                "rmse_vs_replicas": [rollout_rmse(sol, r) for r in col.replicas],
+                "rmse_vs_mean": data_rmse(sol, col.mean),
+                "rmse_vs_replicas": [data_rmse(sol, r) for r in col.replicas],
                 "runout": scores.pop("runout"),
                 "wall_height": scores.pop("wall_height"),
                 "seconds": seconds,

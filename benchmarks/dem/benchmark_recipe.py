@@ -7,8 +7,9 @@ For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem
 2. **Forecasts of the held-out columns** (A = 0.75, 1.5, 3, 6), each from the first
    profile of the replicas' mean, scored on the DEM's 5 mm bins and 5 ms frames:
 
-   * RMSE/h0 of eq. 18 against the replica mean and against each replica; the replicas'
-     own RMSE against their mean is the noise floor;
+   * RMSE/h0 of eq. 18 against the replica mean and against each replica, the DEM's
+     deposit held until the forecast ends (:func:`skgranular.metrics.data_rmse`, as the
+     baselines are scored); the replicas' own RMSE against their mean is the noise floor;
    * the runout ``(L - l0) / l0`` of the fronts with 95 % and 99 % of the mass behind
      them (:func:`skgranular.core.quantities.mass_fronts`), robust to lone discs; the
      1e-2 h0 front, beside the replicas' range of it;
@@ -26,7 +27,12 @@ For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem
 The physics baselines themselves (fitted on the same training columns) come from
 ``benchmark_baselines.py``; run it first.
 
-Usage: ``python benchmarks/dem/benchmark_recipe.py [--materials glass sand beads]``
+Usage: ``python benchmarks/dem/benchmark_recipe.py [--materials glass sand beads]``;
+``--folds all``, ``--criterion rmse``, ``--scaling calibrated`` (the data scaled with the
+angles fitted to the training columns, for the hybrid: ``--flux-baselines
+none,rusanov,solver,solver_flux`` lets the recipe choose a learned correction of the
+calibrated solver's step) or ``--min-column-cells 4`` (the grid that follows narrow
+columns, imposed) runs a variant of the recipe, kept apart in the results' ``"variants"``.
 (writes ``benchmarks/dem/results/benchmark_recipe.json`` and the figures
 ``docs/figures/dem_runout.png`` and ``docs/figures/dem_accuracy_cost.png``; a few
 minutes a material on 2 cores).
@@ -40,6 +46,7 @@ import math
 import sys
 import time
 import warnings
+from dataclasses import asdict, replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -58,12 +65,13 @@ from skgranular.core.quantities import (  # noqa: E402
     runout_distance,
     stopping_time,
 )
+from skgranular.forecasting.recipe import SEARCH_SPACE, START  # noqa: E402
 from skgranular.io.dem_benchmark import (  # noqa: E402
     dem_benchmark_materials,
     load_dem_benchmark,
     load_dem_benchmark_split,
 )
-from skgranular.metrics import on_reference_grid, rollout_rmse  # noqa: E402
+from skgranular.metrics import data_rmse  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "benchmark_recipe.json"
@@ -86,12 +94,13 @@ def front_runout(traj) -> float:
 
 def quantities(traj) -> dict:
     stop = stopping_time(traj, *REST)
+    seconds = float(traj.to_physical().t[-1] / traj.t[-1])  # per scaled time unit
     return {
         "runout_95": runout(traj, 0.95),
         "runout_99": runout(traj, 0.99),
         "runout_front": front_runout(traj),
         "wall_height": final_wall_height(traj),
-        "stop_time": None if stop is None else float(stop),
+        "stop_time_s": None if stop is None else float(stop) * seconds,
     }
 
 
@@ -122,16 +131,26 @@ def solver_sweep(column, angles: dict) -> list[dict]:
             basal_friction_angle=delta,
         )
         seconds = time.perf_counter() - t0
-        out.append({"dx": dx, "rmse_vs_mean": rollout_rmse(sol, col.mean), "seconds": seconds})
+        rmse = data_rmse(sol, col.mean)
+        out.append({"dx": dx, "rmse_vs_mean": rmse, "seconds": seconds})
     return out
 
 
-def score_material(material: str, baselines: dict, n_jobs: int) -> dict:
-    train, held = load_dem_benchmark_split(material)
-    t0 = time.perf_counter()
-    forecaster = fit_recipe([c.mean for c in train], n_jobs=n_jobs)
-    recipe_seconds = time.perf_counter() - t0
+def score_material(
+    material: str, baselines: dict, n_jobs: int, scaling: str = "default", **options
+) -> dict:
     angles = baselines["calibrated_angles_deg"]
+    if scaling == "calibrated":  # the data scaled with the angles fitted to the training
+        train, held = load_dem_benchmark_split(
+            material,
+            internal_friction_angle=angles["internal"],
+            basal_friction_angle=angles["basal"],
+        )
+    else:
+        train, held = load_dem_benchmark_split(material)
+    t0 = time.perf_counter()
+    forecaster = fit_recipe([c.mean for c in train], n_jobs=n_jobs, **options)
+    recipe_seconds = time.perf_counter() - t0
     rows = []
     for column in held:
         mean = column.mean
@@ -141,7 +160,6 @@ def score_material(material: str, baselines: dict, n_jobs: int) -> dict:
             t1 = time.perf_counter()
             [forecast] = forecaster.predict([mean], on_failure="flag")
             seconds = time.perf_counter() - t1
-        on_bins = on_reference_grid(forecast, mean)
         replicas = [quantities(r) for r in column.replicas]
         mass = forecast.mass()
         rows.append(
@@ -153,10 +171,8 @@ def score_material(material: str, baselines: dict, n_jobs: int) -> dict:
                 "dem_replicas": replicas,
                 "dem_seconds": float(np.mean([r["wall_seconds"] for r in column.records])),
                 "learned": {
-                    "rmse_vs_mean": rollout_rmse(on_bins, mean),
-                    "rmse_vs_replicas": [
-                        rollout_rmse(on_reference_grid(forecast, r), r) for r in column.replicas
-                    ],
+                    "rmse_vs_mean": data_rmse(forecast, mean),
+                    "rmse_vs_replicas": [data_rmse(forecast, r) for r in column.replicas],
                     **quantities(forecast),
                     "seconds": seconds,
                     "status": forecast.rollout_status.cause,
@@ -305,7 +321,34 @@ def main(argv=None) -> None:
     parser.add_argument("--materials", nargs="+", default=None, help="default: every one")
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--output", type=Path, default=RESULTS)
+    parser.add_argument(
+        "--folds", default=None, help="fit_recipe's folds (a variant, kept apart from the default)"
+    )
+    parser.add_argument("--criterion", default=None, help="fit_recipe's criterion (a variant)")
+    parser.add_argument(
+        "--scaling",
+        choices=("default", "calibrated"),
+        default="default",
+        help="scale the data with the package's angles or those fitted to the training columns",
+    )
+    parser.add_argument(
+        "--flux-baselines", default=None, help="the flux_baseline values searched (comma separated)"
+    )
+    parser.add_argument(
+        "--min-column-cells", type=float, default=None, help="fix min_column_cells (a variant)"
+    )
     args = parser.parse_args(argv)
+    options = {k: v for k, v in (("folds", args.folds), ("criterion", args.criterion)) if v}
+    space = dict(SEARCH_SPACE)
+    if args.flux_baselines:
+        space["flux_baseline"] = tuple(args.flux_baselines.split(","))
+        options["search_space"] = space
+    if args.min_column_cells is not None:
+        space.pop("min_column_cells")
+        options["search_space"] = space
+        options["start"] = replace(START, min_column_cells=args.min_column_cells)
+    if args.scaling != "default":
+        options["scaling"] = args.scaling
     baselines = json.loads(BASELINES.read_text())
     materials = args.materials or dem_benchmark_materials()
     out = json.loads(args.output.read_text()) if args.output.exists() else {}
@@ -314,15 +357,31 @@ def main(argv=None) -> None:
         "on the DEM benchmark (benchmark_recipe.py): held-out columns scored on the DEM's "
         "bins against the replica mean and each replica"
     )
+    out["start"] = asdict(START)
     out.setdefault("materials", {})
+    name = ", ".join(
+        f"{k}={v}"
+        for k, v in (
+            ("folds", args.folds),
+            ("criterion", args.criterion),
+            ("scaling", args.scaling if args.scaling != "default" else None),
+            ("flux_baseline", args.flux_baselines),
+            ("min_column_cells", args.min_column_cells),
+        )
+        if v is not None
+    )
     for material in materials:
-        result = score_material(material, baselines["materials"][material], args.n_jobs)
-        out["materials"][material] = result
+        result = score_material(material, baselines["materials"][material], args.n_jobs, **options)
+        if options:  # a variant of the recipe: kept beside the default's results
+            out.setdefault("variants", {}).setdefault(name, {})[material] = result
+        else:
+            out["materials"][material] = result
         print_table(material, result, baselines["materials"][material])
         args.output.parent.mkdir(parents=True, exist_ok=True)
         args.output.write_text(json.dumps(out, indent=1) + "\n")
-    plot_runout(out, baselines)
-    plot_cost(out)
+    if not options and out["materials"]:
+        plot_runout(out, baselines)
+        plot_cost(out)
     print(f"\nwrote {args.output} and the figures in {FIGURES.relative_to(ROOT)}")
 
 

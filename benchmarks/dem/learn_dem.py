@@ -67,7 +67,7 @@ from skgranular.io.denoise import smooth_profiles  # noqa: E402
 from skgranular.learning.frameworks.conservative import VELOCITY_DEPTH, limit_fluxes  # noqa: E402
 from skgranular.learning.frameworks.eulerian import eulerian_rows  # noqa: E402
 from skgranular.learning.frameworks.state import FrameworkState, StepResult  # noqa: E402
-from skgranular.metrics import rollout_rmse  # noqa: E402
+from skgranular.metrics import on_reference_grid, rollout_rmse  # noqa: E402
 
 #: the DEM columns split as the solver's in skgranular.experiments, with A = 2 held out too
 TRAIN = tuple(experiments.TRAIN)
@@ -335,30 +335,11 @@ def build(v: Variant, columns: list[CollapseTrajectory]) -> CollapseForecaster:
 
 
 def on_grid_of(forecast: CollapseTrajectory, dem: CollapseTrajectory) -> CollapseTrajectory:
-    """The forecast's cell averages integrated exactly over the DEM's (finer) bins.
-
-    ``rollout_rmse`` remaps its reference onto the forecast's grid, and refuses a finer
-    one; the score is wanted on the DEM's bins, as the solver's baseline is, so the
-    forecast's piecewise-constant profiles are integrated over them here (mass and
-    momentum kept; zero beyond the forecast's domain).
-    """
-    faces = forecast.x[0] - 0.5 * forecast.dx + forecast.dx * np.arange(forecast.x.size + 1)
-    targets = dem.x[0] - 0.5 * dem.dx + dem.dx * np.arange(dem.x.size + 1)
-    pad = np.zeros((forecast.n_times, 1))
-    cum_h = np.hstack((pad, np.cumsum(forecast.h, axis=1) * forecast.dx))
-    cum_q = np.hstack((pad, np.cumsum(forecast.h * forecast.u, axis=1) * forecast.dx))
-    mass = np.diff(np.array([np.interp(targets, faces, c) for c in cum_h]), axis=1)
-    mom = np.diff(np.array([np.interp(targets, faces, c) for c in cum_q]), axis=1)
-    h = np.maximum(mass / dem.dx, 0.0)
-    u = np.divide(mom, mass, out=np.zeros_like(mom), where=mass > 1e-14)
-    return CollapseTrajectory(
-        t=forecast.t,
-        x=dem.x,
-        h=h,
-        u=u,
-        column_width=forecast.column_width,
-        t_rest=forecast.t[-1],
-    )
+    """The forecast's cell averages integrated exactly over the DEM's (finer) bins
+    (:func:`skgranular.metrics.on_reference_grid`): ``rollout_rmse`` remaps its reference
+    onto the forecast's grid, and the score is wanted on the DEM's bins, as the solver's
+    baseline is."""
+    return on_reference_grid(forecast, dem)
 
 
 def score(forecast: CollapseTrajectory, dem: CollapseTrajectory) -> dict:

@@ -22,6 +22,14 @@ Kinds and their options (every kind takes ``:caption:``):
     ``:file:`` ``figures/levers/accuracy_speed.json``.
 ``correction-signal``
     ``:file:`` ``figures/levers/correction_signal.json``.
+``dem-benchmark``
+    ``:file:`` ``benchmark_recipe.json`` and ``:baselines:`` ``benchmark_baselines.json``
+    of ``benchmarks/dem``: materials x held-out columns x methods.
+``dem-recipe``
+    ``:file:`` ``benchmark_recipe.json``: the recipe's choice per material, and its
+    variants.
+``dem-candidates``
+    ``:file:`` ``benchmark_recipe.json`` and ``:material:``: every candidate of the search.
 ``sweep``
     The ten points of the sensitivity sweeps (A = 2) as rows, one column per line of
     ``:columns:``: ``LABEL = PATH`` or ``LABEL = PATH | FLAGS``, where FLAGS (comma
@@ -411,7 +419,140 @@ def sweep(files: list[tuple[str, dict, set[str]]], opts: dict):
     return header, rows
 
 
+# -- benchmarks/dem/results/benchmark_recipe.json --------------------------------------
+
+
+def _physics(baseline_row: dict) -> dict[str, float]:
+    """Each physics baseline's RMSE/h0 against the replica mean, by name."""
+    return {name: m["rmse_vs_mean"] for name, m in baseline_row["models"].items()}
+
+
+def _range(values: list[float], spec: str) -> str:
+    return f"[{format(min(values), spec)}, {format(max(values), spec)}]"
+
+
+def dem_benchmark(results: dict, opts: dict):
+    """Materials x held-out columns: the noise floor, every physics baseline, the
+    recipe's forecast and its ratio to the best baseline, runout and wall height beside
+    the replicas' range, and the forecast's and the DEM's wall times."""
+    baselines = opts["baselines"]["materials"]
+    names = None
+    rows = []
+    for material, result in results["materials"].items():
+        base = {r["A"]: r for r in baselines[material]["rows"]}
+        for r in result["rows"]:
+            physics = _physics(base[r["A"]])
+            if names is None:
+                names = list(physics)
+            learned = r["learned"]
+            best = min(physics.values())
+            runouts = [q["runout_99"] for q in r["dem_replicas"]]
+            walls = [q["wall_height"] for q in r["dem_replicas"]]
+            status = "" if learned["status"] == "ok" else f" ({failure(learned['status'])})"
+            rows.append(
+                [
+                    material,
+                    f"{r['A']:g}",
+                    f"{r['noise_floor_rmse']:.4f}",
+                    *(f"{physics[n]:.4f}" for n in names),
+                    f"{learned['rmse_vs_mean']:.4f}{status}",
+                    f"{learned['rmse_vs_mean'] / best:.2f}",
+                    f"{learned['runout_99']:.2f} / {r['dem']['runout_99']:.2f} "
+                    f"{_range(runouts, '.2f')}",
+                    f"{learned['wall_height']:.3f} / {r['dem']['wall_height']:.3f} "
+                    f"{_range(walls, '.3f')}",
+                    f"{learned['seconds']:.2f} / {r['dem_seconds']:.0f}",
+                ]
+            )
+    header = [
+        "material",
+        "A",
+        "noise floor",
+        *(names or []),
+        "learned (recipe)",
+        "learned / best physics",
+        "runout (L-l0)/l0, 99 % mass: learned / DEM mean [replicas]",
+        "wall height: learned / DEM mean [replicas]",
+        "wall time [s]: forecast / DEM",
+    ]
+    return header, rows
+
+
+def dem_recipe(results: dict, opts: dict):
+    """Per material: the recipe's choice, its validation score, time, the tall-column
+    slopes, and the default's variants (``"variants"``) in the same terms."""
+    header = [
+        "recipe",
+        "material",
+        "choice (differences from the search's start)",
+        "validation: score, RMSE/h0",
+        "held-out RMSE/h0: mean, worst",
+        "runout slope A = 3-6: learned / DEM",
+        "selection [s]",
+    ]
+    start = results.get("start", {})
+    runs = [("default", results["materials"])]
+    runs += list(results.get("variants", {}).items())
+    rows = []
+    for name, materials in runs:
+        for material, result in materials.items():
+            rec = result["recipe"]
+            changed = [
+                f"{k}={v}" for k, v in rec["choice"].items() if k not in start or start[k] != v
+            ]
+            rmse = [r["learned"]["rmse_vs_mean"] for r in result["rows"]]
+            slope = result["tall_slope"]
+            rows.append(
+                [
+                    name,
+                    material,
+                    ", ".join(changed) or "the start",
+                    f"{rec['score']:.4f}, {rec['validation_rmse']:.4f}",
+                    f"{sum(rmse) / len(rmse):.4f}, {max(rmse):.4f}",
+                    f"{slope['learned_99']:.2f} / {slope['dem_99']:.2f}",
+                    f"{result['recipe_seconds']:.0f}",
+                ]
+            )
+    return header, rows
+
+
+def dem_candidates(results: dict, opts: dict):
+    """Every candidate the recipe's search scored for one material (``:material:``), in
+    the order tried: the ablation that comes with the model."""
+    material = opts["material"]
+    result = results["materials"][material]
+    start = results.get("start", {})
+    header = [
+        "candidate (differences from the start)",
+        "score",
+        "RMSE/h0 by fold",
+        "runout error by fold",
+    ]
+    rows = []
+    for c in result["candidates"]:
+        changed = [f"{k}={v}" for k, v in c["choice"].items() if start.get(k) != v]
+        score = c["score"]
+        rows.append(
+            [
+                ", ".join(changed) or "the start",
+                "failed a fold" if score == float("inf") or score is None else f"{score:.4f}",
+                ", ".join(
+                    "failed" if f is None or f == float("inf") else f"{f:.4f}"
+                    for f in c["fold_rmse"]
+                ),
+                ", ".join(
+                    "failed" if f is None or f == float("inf") else f"{f:.3f}"
+                    for f in c["fold_runout_error"]
+                ),
+            ]
+        )
+    return header, rows
+
+
 RENDERERS = {
+    "dem-benchmark": dem_benchmark,
+    "dem-recipe": dem_recipe,
+    "dem-candidates": dem_candidates,
     "hyperparameters": hyperparameters,
     "columns": columns,
     "sensitivity": sensitivity,
@@ -422,7 +563,7 @@ RENDERERS = {
 }
 
 #: Options naming a results file, read before the renderer runs.
-FILE_OPTIONS = ("file", "coarse-solver")
+FILE_OPTIONS = ("file", "coarse-solver", "baselines")
 
 
 def render(kind: str, options: dict, srcdir: str) -> tuple[list[str], list[list[str]], list[str]]:
@@ -500,6 +641,8 @@ def setup(app):
             "experiment": directives.unchanged,
             "metrics": directives.unchanged,
             "sweep": directives.unchanged,
+            "baselines": directives.unchanged,
+            "material": directives.unchanged,
         }
 
         def run(self):

@@ -45,7 +45,7 @@ from scipy.spatial import cKDTree
 from skgranular.core.scaling import aspect_ratio_from_width
 from skgranular.exceptions import ExtrapolationWarning  # noqa: F401 (its skgranular 0.1 path)
 
-__all__ = ["TrainingRange"]
+__all__ = ["TrainingRange", "one_step_error"]
 
 #: Training states kept as the reference of novelty, and held out to set its threshold.
 REFERENCE_ROWS = 4000
@@ -139,6 +139,40 @@ def training_range(pipe, trajectories, rows: np.ndarray) -> TrainingRange:
     """The range of a pipeline fitted on ``rows`` collected from ``trajectories``."""
     states = pipe[:-1].transform(rows)
     return TrainingRange.from_rows(np.array([t.column_width for t in trajectories]), states)
+
+
+def one_step_error(pipe, trajectory) -> float | None:
+    """The fitted pipeline's relative one-step error on a trajectory's own steps.
+
+    Every step of the trajectory (resampled to the framework's ``dt``, on its grid) is a
+    site row and its target, as :meth:`~skgranular.learning.frameworks.StencilFramework.collect`
+    makes them; the error is the RMS of the first target's residual (a height, or the
+    conservative framework's face flux) over the wet sites, over the RMS of that target.
+    A material the map did not learn moves otherwise from the same states, which the
+    states' novelty does not see and this does.  None for a trajectory of one profile.
+
+    Examples
+    --------
+    >>> from skgranular import CollapseForecaster, simulate_collapse
+    >>> from skgranular.forecasting.extrapolation import one_step_error
+    >>> from skgranular.forecasting.forecaster import rbf_pipeline
+    >>> pipe = rbf_pipeline("conservative", dx=0.04, dt=0.02, epsilon=30, n_centers=500)
+    >>> forecaster = CollapseForecaster(pipe).fit([0.5, 1.5])
+    >>> run = simulate_collapse(1.0, dx=0.01, output_interval=0.02)
+    >>> bool(0.0 < one_step_error(forecaster.pipeline_, run) < 1.0)
+    True
+    """
+    framework = pipe[0]
+    if trajectory.n_times < 2:
+        return None
+    rows, targets, _ = framework.collect([trajectory])
+    wet = framework._wet_sites(rows)
+    if not wet.any():
+        return None
+    truth = targets[wet, 0]
+    residual = pipe.predict(rows[wet])[:, 0] - truth
+    scale = float(np.sqrt(np.mean(truth**2)))
+    return float(np.sqrt(np.mean(residual**2)) / scale) if scale > 0 else None
 
 
 def extrapolation_messages(

@@ -32,7 +32,11 @@ from skgranular.forecasting.configurations import (
     configuration_label,
     solve_configurations,
 )
-from skgranular.forecasting.extrapolation import extrapolation_messages, training_range
+from skgranular.forecasting.extrapolation import (
+    extrapolation_messages,
+    one_step_error,
+    training_range,
+)
 from skgranular.forecasting.guards import DEFAULT_GUARDS, GuardLimits
 from skgranular.forecasting.rollout import column_record, framework_of, roll_out
 from skgranular.forecasting.similarity import FACTOR_KEY, similarity_factor, to_similar_units
@@ -47,7 +51,12 @@ __all__ = ["CollapseForecaster", "rbf_pipeline"]
 _D = PIPELINE_DEFAULTS
 #: Parameters added since the first model format, with the defaults that model files
 #: written before them load with.
-_ADDED_PARAMETERS = {"extrapolation_share": 0.1, "start_smoothing": 0, "min_column_cells": None}
+_ADDED_PARAMETERS = {
+    "extrapolation_share": 0.1,
+    "start_smoothing": 0,
+    "min_column_cells": None,
+    "material_tolerance": None,
+}
 
 
 def rbf_pipeline(
@@ -218,6 +227,14 @@ class CollapseForecaster(BaseEstimator):
         in the column's own units (``settings["similarity_factor"]`` says by how much
         its units were changed).  A tall column is then resolved on a grid that
         follows its width.  ``None``: every column on the framework's grid as it is.
+    material_tolerance : float or None, default=None
+        Warn (:class:`~skgranular.exceptions.ExtrapolationWarning`) when a trajectory
+        given to :meth:`predict` holds more than its first profile and the fitted map's
+        relative one-step error on its steps
+        (:func:`~skgranular.forecasting.extrapolation.one_step_error`, on the data
+        smoothed with ``start_smoothing`` passes in space and in time) exceeds this:
+        the data move unlike the material learned from.  :func:`~skgranular.fit_recipe`
+        sets it from the error on the columns it left out.  ``None`` checks nothing.
 
     Attributes
     ----------
@@ -281,6 +298,7 @@ class CollapseForecaster(BaseEstimator):
         extrapolation_share: float | None = 0.1,
         start_smoothing: int = 0,
         min_column_cells: float | None = None,
+        material_tolerance: float | None = None,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -297,6 +315,7 @@ class CollapseForecaster(BaseEstimator):
         self.extrapolation_share = extrapolation_share
         self.start_smoothing = start_smoothing
         self.min_column_cells = min_column_cells
+        self.material_tolerance = material_tolerance
 
     def __setstate__(self, state: dict) -> None:
         # a model file written before a parameter existed loads with its default, so
@@ -323,6 +342,8 @@ class CollapseForecaster(BaseEstimator):
         check_passes("start_smoothing", self.start_smoothing)
         if self.min_column_cells is not None:
             check_real(self.min_column_cells, "min_column_cells")
+        if self.material_tolerance is not None:
+            check_real(self.material_tolerance, "material_tolerance")
         for k, guard in enumerate(self.extra_guards or ()):
             if not callable(guard):
                 raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
@@ -459,6 +480,19 @@ class CollapseForecaster(BaseEstimator):
                 for c in configs
             ]
         starts = [self._in_similar_units(c, pipe) for c in configs]
+        if self.material_tolerance is not None:
+            for k, (start, _) in enumerate(starts):
+                error = self._material_error(start, pipe, smoothed=True)
+                if error is not None and error > self.material_tolerance:
+                    warnings.warn(
+                        f"the data of {configuration_label(configs[k])} move unlike the "
+                        f"material learned from: the map's relative one-step error on their "
+                        f"steps is {error:.3g}, above material_tolerance="
+                        f"{self.material_tolerance:g}; the forecast is the training "
+                        "material's collapse of this column.",
+                        ExtrapolationWarning,
+                        stacklevel=2,
+                    )
         on_failure = self.on_failure if on_failure is None else on_failure
         check_choice("on_failure", on_failure, ("raise", "flag"))
         limits = GuardLimits(
@@ -490,6 +524,22 @@ class CollapseForecaster(BaseEstimator):
             _in_own_units(forecast, factor, config)
             for (forecast, _), (_, factor), config in zip(done, starts, configs, strict=True)
         ]
+
+    def _material_error(self, trajectory, pipe: Pipeline, *, smoothed: bool = False):
+        """The fitted map's relative one-step error on a trajectory's steps, the data
+        smoothed in space (already, when ``smoothed``) and in time with
+        ``start_smoothing`` passes, in the units of the rollouts; None for a single
+        profile or a configuration that is not a trajectory."""
+        if not isinstance(trajectory, CollapseTrajectory) or trajectory.n_times < 2:
+            return None
+        if not smoothed:
+            trajectory, _ = self._in_similar_units(trajectory, pipe)
+            trajectory = smooth_profiles(trajectory, space=self.start_smoothing)
+        trajectory = smooth_profiles(trajectory, time=self.start_smoothing, space=0)
+        try:
+            return one_step_error(pipe, trajectory)
+        except ValueError:  # a grid or an interval the framework cannot collect on
+            return None
 
     def _min_width(self, pipe: Pipeline) -> float | None:
         if self.min_column_cells is None:

@@ -4,14 +4,19 @@
 metres read by :func:`~skgranular.load_profiles`, a solver's runs) and returns a fitted
 :class:`~skgranular.CollapseForecaster`.  Every choice a noisy data set asks for, the
 framework, the stencil radius, the grid, the denoising, the dry depth, the rest hold,
-the flux the model corrects, epsilon and alpha, is made by *leave-one-column-out*
-validation on the given trajectories: each candidate is fitted on all columns but one
-and rolled out for the one left out, from its first profile, and scored by eq. 18
-against that column's data on its own bins and frames.  Nothing else informs a choice:
-no held-out column, no default tuned elsewhere beyond the starting point of the search.
+the flux the model corrects, the grid's following of narrow columns, epsilon and
+alpha, is made by *leave-one-column-out* validation on the given trajectories: each
+candidate is fitted on all columns but one and rolled out for the one left out, from its
+first profile, and scored against that column's data on its own bins and frames, the
+data's deposit held until the forecast ends (:func:`~skgranular.metrics.data_rmse`): eq. 18
+times one plus the relative error of the runout (the front with 99 % of the mass behind
+it; eq. 18 alone does not see a thin layer running on).  By default the columns left out
+are those inside the others' range of widths, where the forecaster is meant to be used.
+Nothing else informs a choice: no held-out column, no default tuned elsewhere beyond the
+starting point of the search.
 
 The search is a coordinate descent over :data:`SEARCH_SPACE`: starting from
-:data:`START`, each parameter in turn takes the value whose validation error is lowest
+:data:`START`, each parameter in turn takes the value whose validation score is lowest
 with the others held, for as many rounds as change something (at most ``n_rounds``).
 A candidate with a failed rollout in any fold loses to every candidate without one.
 Each candidate's mean error, its folds' errors and its time are in the fitted
@@ -21,7 +26,9 @@ The fitted forecaster starts a forecast of a trajectory from its first profile s
 as the training data were (``start_smoothing``), runs to the time the training columns
 came to rest (at the chosen speed; the end of the longest without a rest hold), forecasts
 narrow columns on a grid that follows their width where that validated better
-(``min_column_cells``), and keeps mass to round-off (the conservative framework).
+(``min_column_cells``), warns when the data given to it move unlike the training
+material (``material_tolerance``: :data:`MATERIAL_FACTOR` times the largest one-step
+error on a left-out column), and keeps mass to round-off (the conservative framework).
 """
 
 from __future__ import annotations
@@ -39,18 +46,33 @@ from sklearn.preprocessing import StandardScaler
 
 from skgranular._validation import check_choice
 from skgranular.core._resample import as_trajectory_list
-from skgranular.core.quantities import stopping_time
+from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.forecaster import CollapseForecaster
 from skgranular.io.denoise import smooth_profiles
 from skgranular.learning.frameworks import FRAMEWORKS
 from skgranular.learning.regressor import MultiquadricRBFRegressor
-from skgranular.metrics import on_reference_grid, rollout_rmse
+from skgranular.metrics import data_rmse
 
-__all__ = ["SEARCH_SPACE", "START", "RecipeChoice", "fit_recipe", "recipe_pipeline"]
+__all__ = [
+    "MATERIAL_FACTOR",
+    "RUNOUT_SHARE",
+    "SEARCH_SPACE",
+    "START",
+    "RecipeChoice",
+    "fit_recipe",
+    "recipe_pipeline",
+    "runout_error",
+]
 
 #: Heights above which the rest hold judges motion (scaled: 0.05 h0, above a lone disc).
 REST_THRESHOLD = 0.05
+#: The share of the mass behind the runout front the criterion compares.
+RUNOUT_SHARE = 0.99
+#: The fitted forecaster's ``material_tolerance``: this many times the largest relative
+#: one-step error of the chosen candidate on the columns it left out (unseen columns of
+#: the training material).
+MATERIAL_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -189,13 +211,24 @@ def _forecaster(
     return forecaster.fit(ready)
 
 
-def _fold(choice, trajs, k, spacing, n_centers, random_state) -> float:
-    """Eq. 18 error of the column ``k`` forecast by a model fitted on the others
-    (``inf`` for a failed rollout or a configuration that cannot be fitted)."""
+def runout_error(forecast: CollapseTrajectory, data: CollapseTrajectory) -> float:
+    """Relative error of the final runout ``L - l0`` of the front with
+    :data:`RUNOUT_SHARE` of the mass behind it (robust to lone grains), forecast
+    against data."""
+    l0 = data.column_width
+    truth = float(mass_fronts(data, RUNOUT_SHARE)[-1]) - l0
+    guess = float(mass_fronts(forecast, RUNOUT_SHARE)[-1]) - l0
+    return abs(guess - truth) / max(truth, data.dx)
+
+
+def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, float, float]:
+    """Eq. 18 error, runout error and one-step error (relative, on its own steps) of the
+    column ``k`` forecast by a model fitted on the others (``inf`` for a failed rollout
+    or a configuration that cannot be fitted)."""
     train = [t for j, t in enumerate(trajs) if j != k]
     left_out = trajs[k]
     with warnings.catch_warnings():
-        # the left-out column is outside the others' range at both ends, by design
+        # a left-out column may lie outside the others' range, by design
         warnings.simplefilter("ignore")
         try:
             forecaster = _forecaster(
@@ -209,10 +242,19 @@ def _fold(choice, trajs, k, spacing, n_centers, random_state) -> float:
             )
             [forecast] = forecaster.predict([left_out])
         except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-            return math.inf
-    if not forecast.rollout_status.ok:
-        return math.inf
-    return rollout_rmse(on_reference_grid(forecast, left_out), left_out)
+            return math.inf, math.inf, math.inf
+        if not forecast.rollout_status.ok:
+            return math.inf, math.inf, math.inf
+        one_step = forecaster._material_error(left_out, forecaster.pipeline_)
+    rmse = data_rmse(forecast, left_out)
+    return rmse, runout_error(forecast, left_out), math.inf if one_step is None else one_step
+
+
+def _score(folds: list[tuple[float, float]], criterion: str) -> float:
+    """The candidate's validation score: the mean over folds of eq. 18, times one plus
+    the relative runout error for ``criterion="rmse_runout"``."""
+    values = [r if criterion == "rmse" else r * (1.0 + e) for r, e, _ in folds]
+    return float(np.mean(values)) if all(map(math.isfinite, values)) else math.inf
 
 
 def _key(choice: RecipeChoice) -> tuple:
@@ -237,7 +279,8 @@ def fit_recipe(
     start: RecipeChoice = START,
     search_space: Mapping[str, Sequence] | None = None,
     n_rounds: int = 2,
-    folds: str = "all",
+    folds: str = "interior",
+    criterion: str = "rmse_runout",
     n_centers: int = 2000,
     random_state=0,
     n_jobs: int | None = None,
@@ -259,10 +302,14 @@ def fit_recipe(
     n_rounds : int, default=2
         Most passes over the parameters; the search stops after a pass that changes
         nothing.
-    folds : {"all", "interior"}, default="all"
-        Which columns are left out in turn: every one, or only those whose width lies
-        strictly inside the others' range (the forecaster warns outside its training
-        range, so the outermost folds score extrapolations).
+    folds : {"interior", "all"}, default="interior"
+        Which columns are left out in turn: those whose width lies strictly inside the
+        others' range, or every one.  The forecaster warns outside its training range;
+        leaving out the narrowest or the widest column scores an extrapolation.
+    criterion : {"rmse_runout", "rmse"}, default="rmse_runout"
+        A candidate's score: the mean over the folds of eq. 18 times one plus the
+        relative error of the runout (:func:`runout_error`), or of eq. 18 alone.  Eq. 18
+        is blind to a thin layer running on past the deposit, which the runout sees.
     n_centers : int, default=2000
         Centres of the multiquadric (all rows when there are fewer).
     random_state : int, RandomState or None, default=0
@@ -270,17 +317,18 @@ def fit_recipe(
     n_jobs : int, default=None
         Folds run in parallel through joblib.
     verbose : bool, default=False
-        Print each candidate's validation error.
+        Print each candidate's validation score.
 
     Returns
     -------
     CollapseForecaster
         Fitted on every trajectory with the chosen configuration.  Its ``recipe_`` dict
         holds the ``"choice"`` (a dict of :class:`RecipeChoice` fields), the chosen
-        candidate's ``"validation_rmse"`` (mean over the folds) and ``"fold_rmse"`` (one
-        per column of ``"left_out"``, indices into ``trajectories``),
-        every ``"candidates"`` entry (choice, mean error, folds, seconds), the training
-        columns' widths and ``"seconds"``, the search's wall time.
+        candidate's ``"score"``, its ``"validation_rmse"`` (the mean of eq. 18 over the
+        folds), ``"fold_rmse"`` and ``"fold_runout_error"`` (one per column of
+        ``"left_out"``, indices into ``trajectories``), every ``"candidates"`` entry
+        (choice, score, mean error, folds, seconds), the ``"criterion"`` and ``"folds"``
+        used, the training columns' widths and ``"seconds"``, the search's wall time.
 
     Raises
     ------
@@ -312,7 +360,8 @@ def fit_recipe(
     space = _check_space(SEARCH_SPACE if search_space is None else search_space)
     if isinstance(n_rounds, bool) or not isinstance(n_rounds, int) or n_rounds < 1:
         raise ValueError(f"n_rounds must be a positive integer, got {n_rounds!r}.")
-    check_choice("folds", folds, ("all", "interior"))
+    check_choice("folds", folds, ("interior", "all"))
+    check_choice("criterion", criterion, ("rmse_runout", "rmse"))
     widths = [float(t.column_width) for t in trajs]
     left_out = [
         k
@@ -338,16 +387,19 @@ def fit_recipe(
             folds = Parallel(n_jobs=n_jobs)(
                 delayed(_fold)(choice, trajs, k, spacing, n_centers, random_state) for k in left_out
             )
-            mean = float(np.mean(folds)) if all(map(math.isfinite, folds)) else math.inf
+            rmse = [float(r) for r, _, _ in folds]
             results[key] = {
                 "choice": asdict(choice),
-                "validation_rmse": mean,
-                "fold_rmse": [float(f) for f in folds],
+                "score": _score(folds, criterion),
+                "validation_rmse": float(np.mean(rmse)),
+                "fold_rmse": rmse,
+                "fold_runout_error": [float(e) for _, e, _ in folds],
+                "fold_one_step_error": [float(m) for _, _, m in folds],
                 "seconds": time.perf_counter() - t1,
             }
             if verbose:
-                print(f"{mean:.4f}  {asdict(choice)}")
-        return results[key]["validation_rmse"]
+                print(f"{results[key]['score']:.4f}  {asdict(choice)}")
+        return results[key]["score"]
 
     best = start
     best_score = evaluate(best)
@@ -366,11 +418,25 @@ def fit_recipe(
             "every candidate of the recipe failed a leave-one-column-out rollout; see "
             "search_space, or the trajectories' units."
         )
-    forecaster = _forecaster(best, trajs, spacing, n_centers, random_state)
+    chosen = results[_key(best)]
+    tolerance = MATERIAL_FACTOR * max(chosen["fold_one_step_error"])
+    forecaster = _forecaster(
+        best,
+        trajs,
+        spacing,
+        n_centers,
+        random_state,
+        material_tolerance=tolerance if math.isfinite(tolerance) else None,
+    )
     forecaster.recipe_ = {
         "choice": asdict(best),
-        "validation_rmse": best_score,
+        "criterion": criterion,
+        "folds": folds,
+        "score": best_score,
+        "validation_rmse": results[_key(best)]["validation_rmse"],
         "fold_rmse": results[_key(best)]["fold_rmse"],
+        "fold_runout_error": results[_key(best)]["fold_runout_error"],
+        "fold_one_step_error": chosen["fold_one_step_error"],
         "candidates": list(results.values()),
         "column_widths": widths,
         "left_out": left_out,

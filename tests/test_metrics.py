@@ -1,0 +1,58 @@
+"""The errors' footprint: what counts as wet."""
+
+import numpy as np
+import pytest
+
+from skgranular import CollapseTrajectory, simulate_collapse
+from skgranular.metrics import WET_HEIGHT, final_profile_error, on_reference_grid, rollout_rmse
+
+
+def test_round_off_of_a_remap_does_not_widen_the_footprint():
+    """A reference on cells that do not line up with the forecast's leaves heights of
+    about 1e-15 beyond the material when remapped; counted as wet, they diluted eq. 18
+    (a DEM column's calibrated-solver error read 0.054 instead of 0.058)."""
+    fine = simulate_collapse(column_width=0.3, dx=0.0071, output_interval=0.05, t_end=0.5)
+    x = (np.arange(40) + 0.5) * 0.05
+    coarse = CollapseTrajectory(
+        t=fine.t, x=x, h=np.zeros((fine.t.size, x.size)), u=np.zeros((fine.t.size, x.size)),
+        column_width=0.3,
+    )  # fmt: skip
+    coarse.h[:, :6] = 1.0  # a still column of six cells, scored against the collapse
+    exact = rollout_rmse(fine, coarse)
+    noisy = simulate_collapse(column_width=0.3, dx=0.0071, output_interval=0.05, t_end=0.5)
+    wet = noisy.h > 0
+    noisy.h[~wet] = 0.1 * WET_HEIGHT  # round-off everywhere the material is not
+    assert rollout_rmse(noisy, coarse) == pytest.approx(exact, rel=1e-9)
+    assert final_profile_error(noisy, coarse) == pytest.approx(
+        final_profile_error(fine, coarse), rel=1e-9
+    )
+    noisy.h[~wet] = 10 * WET_HEIGHT  # above it: wet, and the footprint grows
+    assert rollout_rmse(noisy, coarse) < exact
+
+
+def test_flow_after_the_data_came_to_rest_is_charged():
+    """``data_rmse`` holds the data's deposit until the forecast ends: a forecast equal
+    to the data until their rest and flowing on afterwards scores the later frames'
+    error, by hand; data not known to be at rest are compared on their frames only."""
+    from skgranular.metrics import data_rmse
+
+    data = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.05)
+    assert data.t_rest is not None
+    n_late = 10
+    late_t = data.t[-1] + 0.05 * np.arange(1, n_late + 1)
+    late_h = np.repeat(data.h[-1:], n_late, axis=0)
+    late_h[:, 0] *= 0.5  # mass moves from the wall cell to the next one
+    late_h[:, 1] += 0.5 * data.h[-1, 0]
+    forecast = CollapseTrajectory(
+        t=np.concatenate((data.t, late_t)), x=data.x,
+        h=np.vstack((data.h, late_h)), u=np.zeros((data.t.size + n_late, data.x.size)),
+        column_width=0.5,
+    )  # fmt: skip
+    foot = (data.h > WET_HEIGHT).any(axis=0)
+    diff = np.zeros((data.t.size - 1 + n_late, data.x.size))
+    diff[-n_late:] = late_h - data.h[-1]
+    by_hand = np.sqrt(np.mean(diff[:, foot] ** 2))
+    assert data_rmse(forecast, data) == pytest.approx(by_hand, rel=1e-12)
+    assert rollout_rmse(on_reference_grid(forecast, data), data) == 0.0
+    data.t_rest = None  # not known to be at rest: its own frames only
+    assert data_rmse(forecast, data) == 0.0
