@@ -431,6 +431,11 @@ def _range(values: list[float], spec: str) -> str:
     return f"[{format(min(values), spec)}, {format(max(values), spec)}]"
 
 
+def _stop(seconds) -> str:
+    """A stop time, or "-" for a trajectory not at rest (or held at rest by decree)."""
+    return "-" if seconds is None else f"{seconds:.2f}"
+
+
 def dem_benchmark(results: dict, opts: dict):
     """Materials x held-out columns: the noise floor, every physics baseline, the
     recipe's forecast and its ratio to the best baseline, runout and wall height beside
@@ -448,6 +453,7 @@ def dem_benchmark(results: dict, opts: dict):
             best = min(physics.values())
             runouts = [q["runout_99"] for q in r["dem_replicas"]]
             walls = [q["wall_height"] for q in r["dem_replicas"]]
+            stops = [q["stop_time_s"] for q in r["dem_replicas"] if q["stop_time_s"] is not None]
             status = "" if learned["status"] == "ok" else f" ({failure(learned['status'])})"
             rows.append(
                 [
@@ -461,6 +467,8 @@ def dem_benchmark(results: dict, opts: dict):
                     f"{_range(runouts, '.2f')}",
                     f"{learned['wall_height']:.3f} / {r['dem']['wall_height']:.3f} "
                     f"{_range(walls, '.3f')}",
+                    f"{_stop(learned['stop_time_s'])} / {_stop(r['dem']['stop_time_s'])} "
+                    f"{_range(stops, '.2f') if stops else '[-]'}",
                     f"{learned['seconds']:.2f} / {r['dem_seconds']:.0f}",
                 ]
             )
@@ -473,6 +481,7 @@ def dem_benchmark(results: dict, opts: dict):
         "learned / best physics",
         "runout (L-l0)/l0, 99 % mass: learned / DEM mean [replicas]",
         "wall height: learned / DEM mean [replicas]",
+        "stop time [s]: learned / DEM mean [replicas]",
         "wall time [s]: forecast / DEM",
     ]
     return header, rows
