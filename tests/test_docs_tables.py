@@ -117,3 +117,32 @@ def test_failures_are_named_in_the_cells():
     results = rt.load(os.path.join(DOCS, "figures/results.json"))["sensitivity"]["dt"]
     for cell, point in zip(rows[0][1:], results, strict=True):
         assert cell.startswith("failed") == (point["rmse"] is None)
+
+
+DEM_RESULTS = os.path.join(DOCS, "..", "benchmarks", "dem", "results", "benchmark_recipe.json")
+DEM_BASELINES = os.path.join(DOCS, "..", "benchmarks", "dem", "results", "benchmark_baselines.json")
+
+
+def test_the_dem_page_shows_every_material_column_variant_and_candidate():
+    """The DEM page's tables hold every held-out column of every material, every variant
+    of the recipe, and every candidate of each material's search (the losers too)."""
+    results = rt.load(DEM_RESULTS)
+    page = [(k, o) for p, k, o in DIRECTIVES if p == "dem.rst"]
+    kinds = [k for k, _ in page]
+    assert "dem-benchmark" in kinds and "dem-recipe" in kinds
+    header, rows = rt.dem_benchmark(results, {"baselines": rt.load(DEM_BASELINES)})
+    expected = {(m, f"{r['A']:g}") for m, res in results["materials"].items() for r in res["rows"]}
+    assert {(row[0], row[1]) for row in rows} == expected
+    _, recipe_rows = rt.dem_recipe(results, {})
+    variants = {"default", *results.get("variants", {})}
+    assert {row[0] for row in recipe_rows} == variants
+    shown = {o["material"] for k, o in page if k == "dem-candidates"}
+    assert shown == set(results["materials"])
+    for material, result in results["materials"].items():
+        _, cand = rt.dem_candidates(results, {"material": material})
+        assert len(cand) == len(result["candidates"])
+    # a failed candidate is named, not printed as a number
+    failed = {"choice": dict(results["start"]), "score": float("inf"), "fold_rmse": [float("inf")],
+              "fold_runout_error": [float("inf")]}  # fmt: skip
+    fake = {"start": results["start"], "materials": {"x": {"candidates": [failed]}}}
+    assert rt.dem_candidates(fake, {"material": "x"})[1][0][1] == "failed a fold"

@@ -100,6 +100,10 @@ class RecipeChoice:
         which forecasts are held; None: no hold.
     flux_baseline : str
         The conservative framework's ``flux_baseline`` (ignored by the others).
+        ``"solver"`` and ``"solver_flux"`` make the model a correction of the bundled
+        solver's step, at the friction angles the trajectories are scaled with: scaled
+        with angles fitted to the same columns, that is a hybrid of the calibrated
+        solver and a learned correction (:doc:`/dem`).
     epsilon, alpha : float
         The multiquadric's shape parameter and ridge.
     min_column_cells : float or None
@@ -131,7 +135,7 @@ SEARCH_SPACE: dict[str, tuple] = {
     "dx_bins": (1.25, 2.0, 3.0),
     "dt_bins": (1.0, 2.0, 3.0),
     "radius": (1, 2, 3),
-    "flux_baseline": ("none", "rusanov", "hll"),
+    "flux_baseline": ("none", "rusanov", "hll", "solver", "solver_flux"),
     "dry_depth": (0.005, 0.02, 0.05),
     "rest_tolerance": (None, 0.01, 0.02, 0.05),
     "epsilon": (3.0, 10.0, 30.0, 100.0),
