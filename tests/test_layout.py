@@ -25,6 +25,7 @@ DOCUMENTED_MODULES = [
     "forecasting.ensemble_forecast",
     "forecasting.extrapolation",
     "forecasting.forecaster",
+    "forecasting.calibration",
     "forecasting.recipe",
     "forecasting.similarity",
     "forecasting.guards",

@@ -63,6 +63,7 @@ from skgranular.core.scaling import (  # noqa: E402
     DEFAULT_INTERNAL_FRICTION_ANGLE,
     earth_pressure_coefficient,
 )
+from skgranular.forecasting.calibration import minimise_over_angles  # noqa: E402
 from skgranular.io.dem_benchmark import (  # noqa: E402
     dem_benchmark_materials,
     load_dem_benchmark,
@@ -194,20 +195,10 @@ def objective_inertial(params, material: str, train, dx: float, d: float) -> flo
 
 
 def calibrate(material: str, train, dx: float) -> dict:
-    """Coarse grid, then Nelder-Mead from its best point, on the training columns."""
-    best = (math.inf, None)
-    for phi in np.arange(20.0, 62.5, 5.0):
-        for delta in np.arange(5.0, phi, 5.0):
-            f = objective((phi, delta), material, train, dx)
-            best = min(best, (f, (float(phi), float(delta))), key=lambda b: b[0])
-    res = minimize(
-        objective,
-        x0=np.array(best[1]),
-        args=(material, train, dx),
-        method="Nelder-Mead",
-        options={"xatol": 0.05, "fatol": 1e-5, "maxiter": 200},
-    )
-    return {"internal": float(res.x[0]), "basal": float(res.x[1]), "train_rmse": float(res.fun)}
+    """Coarse grid, then Nelder-Mead from its best point, on the training columns
+    (:func:`skgranular.forecasting.calibration.minimise_over_angles`)."""
+    phi, delta, value, _ = minimise_over_angles(lambda a: objective(a, material, train, dx))
+    return {"internal": phi, "basal": delta, "train_rmse": value}
 
 
 def calibrate_inertial(material: str, train, dx: float, start: dict) -> dict:

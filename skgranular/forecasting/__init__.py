@@ -8,7 +8,8 @@
 - ``ensemble.py``, ``ensemble_forecast.py``: members, bands and their quantities;
 - ``persistence.py``: model files (:func:`save_model`, :func:`load_model`);
 - ``recipe.py``: :func:`fit_recipe`, every choice made by leave-one-column-out;
-- ``similarity.py``: columns of any width, on a grid that follows the column.
+- ``similarity.py``: columns of any width, on a grid that follows the column;
+- ``calibration.py``: the solver's friction angles fitted to columns in metres.
 
 A new guard is a function passed as ``CollapseForecaster(extra_guards=[...])``, or one
 beside the built-in ones in ``guards.py``.
