@@ -238,6 +238,8 @@ def test_start_smoothing_smooths_the_first_profile_only():
         ({"search_space": {"epsilon": ()}}, r"search_space\['epsilon'\]"),
         ({"n_rounds": 0}, "n_rounds"),
         ({"n_rounds": True}, "n_rounds"),
+        ({"folds": "outer"}, "folds"),
+        ({"criterion": "mae"}, "criterion"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, match):
@@ -284,3 +286,9 @@ def test_data_of_another_material_warn_and_the_training_material_does_not(glass_
     with warnings.catch_warnings():
         warnings.simplefilter("error", ExtrapolationWarning)
         forecaster.predict([first])
+
+
+def test_interior_folds_need_a_column_inside_the_others():
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5)]
+    with pytest.raises(ValueError, match="strictly inside the others' range"):
+        fit_recipe([*runs, runs[1]])  # two columns of the same width and one other

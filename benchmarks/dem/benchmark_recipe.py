@@ -57,6 +57,7 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import NullFormatter  # noqa: E402
 
 from skgranular import fit_recipe, simulate_collapse  # noqa: E402
 from skgranular.core.quantities import (  # noqa: E402
@@ -306,6 +307,7 @@ def plot_cost(out: dict) -> None:
             )
             ax.axhline(r["noise_floor_rmse"], color=f"C{k}", lw=0.6, ls=":")
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())  # the decades alone are labelled
         ax.set_title(material)
         ax.set_xlabel("wall time per column [s]")
         ax.grid(True, which="both", alpha=0.3)
@@ -325,6 +327,9 @@ def main(argv=None) -> None:
         "--folds", default=None, help="fit_recipe's folds (a variant, kept apart from the default)"
     )
     parser.add_argument("--criterion", default=None, help="fit_recipe's criterion (a variant)")
+    parser.add_argument(
+        "--plot-only", action="store_true", help="draw the figures from the results file alone"
+    )
     parser.add_argument(
         "--scaling",
         choices=("default", "calibrated"),
@@ -350,6 +355,12 @@ def main(argv=None) -> None:
     if args.scaling != "default":
         options["scaling"] = args.scaling
     baselines = json.loads(BASELINES.read_text())
+    if args.plot_only:
+        out = json.loads(args.output.read_text())
+        plot_runout(out, baselines)
+        plot_cost(out)
+        print(f"drew the figures in {FIGURES.relative_to(ROOT)}")
+        return
     materials = args.materials or dem_benchmark_materials()
     out = json.loads(args.output.read_text()) if args.output.exists() else {}
     out["description"] = (
