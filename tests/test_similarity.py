@@ -10,6 +10,7 @@ import pytest
 
 from skgranular import CollapseForecaster, PhysicalColumn, simulate_collapse
 from skgranular.core.physical import SETTINGS_KEY
+from skgranular.exceptions import ExtrapolationWarning
 from skgranular.forecasting.forecaster import rbf_pipeline
 from skgranular.forecasting.similarity import FACTOR_KEY, similarity_factor, to_similar_units
 from skgranular.metrics import rollout_rmse
@@ -116,3 +117,29 @@ def test_wide_columns_are_left_as_they_are(training):
 def test_a_bad_min_column_cells_is_named(value):
     with pytest.raises((ValueError, TypeError), match="min_column_cells"):
         CollapseForecaster(min_column_cells=value).fit([0.5, 1.0])
+
+
+def test_a_column_on_bins_coarser_than_the_models_cells_is_forecast_from_its_first_profile():
+    """Data of a column shorter than every training column have coarser scaled bins than
+    the model's cells: the forecast starts from the first profile split onto finer bins
+    (mass exact), the same start as from fine data of the same column."""
+    from skgranular import fit_recipe
+    from skgranular.forecasting.recipe import RecipeChoice
+
+    runs = [
+        simulate_collapse(column_width=w, dx=0.01, output_interval=0.02) for w in (0.3, 0.5, 0.8)
+    ]
+    start = RecipeChoice(smoothing=0, dx_bins=2.0, dt_bins=2.0)
+    forecaster = fit_recipe(
+        runs, search_space={"epsilon": (30.0,)}, start=start, n_rounds=1, n_centers=300
+    )
+    assert forecaster.pipeline_[0].dx == pytest.approx(0.02)
+    coarse = simulate_collapse(column_width=0.5, dx=0.05, output_interval=0.02)  # 2.5 cells a bin
+    fine = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.02)
+    assert forecaster.material_tolerance is not None
+    with pytest.warns(ExtrapolationWarning, match="cannot be checked against the material"):
+        [a] = forecaster.predict([coarse])  # its steps are coarser than the model's cells
+    [b] = forecaster.predict([fine])
+    n = min(a.x.size, b.x.size)
+    np.testing.assert_allclose(a.h[:, :n], b.h[:, :n], atol=1e-12)
+    assert a.mass()[0] == pytest.approx(coarse.mass()[0], rel=1e-12)

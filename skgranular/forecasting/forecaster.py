@@ -122,6 +122,29 @@ def _roll_out_reporting(pipe, config, *, known=None, share=None, **kwargs):
     return forecast, messages
 
 
+def _on_cells_of(start, pipe: Pipeline):
+    """A trajectory whose bins are coarser than the framework's cells, as its first
+    profile on finer bins (each of its bins split evenly, mass exact): a rollout starts
+    from the first profile alone, and a framework collects only from data at least as
+    fine as its grid.  Anything else is returned as it is."""
+    if not isinstance(start, CollapseTrajectory):
+        return start
+    cell = float(framework_of(pipe).dx)
+    if start.dx <= cell * (1 + 1e-9):
+        return start
+    split = int(np.ceil(start.dx / cell - 1e-9))
+    fine = start.dx / split
+    return CollapseTrajectory(
+        t=start.t[:1],
+        x=(np.arange(start.x.size * split) + 0.5) * fine + (start.x[0] - 0.5 * start.dx),
+        h=np.repeat(start.h[:1], split, axis=1),
+        u=np.repeat(start.u[:1], split, axis=1),
+        column_width=start.column_width,
+        aspect_ratio=start.aspect_ratio,
+        settings=dict(start.settings),
+    )
+
+
 def _in_own_units(forecast: CollapseTrajectory, factor: float, config) -> CollapseTrajectory:
     """A forecast run in units changed by ``factor``, back in the configuration's own,
     recording the factor and the configuration's physical column again."""
@@ -234,7 +257,9 @@ class CollapseForecaster(BaseEstimator):
         (:func:`~skgranular.forecasting.extrapolation.one_step_error`, on the data
         smoothed with ``start_smoothing`` passes in space and in time) exceeds this:
         the data move unlike the material learned from.  :func:`~skgranular.fit_recipe`
-        sets it from the error on the columns it left out.  ``None`` checks nothing.
+        sets it from the error on the columns it left out.  Data on bins or frames coarser
+        than the model's cells and steps cannot be checked, and say so with the same
+        warning.  ``None`` checks nothing.
 
     Attributes
     ----------
@@ -454,8 +479,9 @@ class CollapseForecaster(BaseEstimator):
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
             Each rollout starts from the configuration's initial column sampled
-            at the framework's ``dx`` (a trajectory's first profile).  In row mode,
-            site rows.
+            at the framework's ``dx`` (a trajectory's first profile; on bins coarser
+            than the framework's cells, split evenly onto finer ones, mass exact).  In
+            row mode, site rows.
         on_failure : {"raise", "flag"}, optional
             Overrides the forecaster's ``on_failure`` for this call.
 
@@ -482,17 +508,8 @@ class CollapseForecaster(BaseEstimator):
         starts = [self._in_similar_units(c, pipe) for c in configs]
         if self.material_tolerance is not None:
             for k, (start, _) in enumerate(starts):
-                error = self._material_error(start, pipe, smoothed=True)
-                if error is not None and error > self.material_tolerance:
-                    warnings.warn(
-                        f"the data of {configuration_label(configs[k])} move unlike the "
-                        f"material learned from: the map's relative one-step error on their "
-                        f"steps is {error:.3g}, above material_tolerance="
-                        f"{self.material_tolerance:g}; the forecast is the training "
-                        "material's collapse of this column.",
-                        ExtrapolationWarning,
-                        stacklevel=2,
-                    )
+                self._check_material(start, pipe, configuration_label(configs[k]))
+        starts = [(_on_cells_of(start, pipe), factor) for start, factor in starts]
         on_failure = self.on_failure if on_failure is None else on_failure
         check_choice("on_failure", on_failure, ("raise", "flag"))
         limits = GuardLimits(
@@ -524,6 +541,30 @@ class CollapseForecaster(BaseEstimator):
             _in_own_units(forecast, factor, config)
             for (forecast, _), (_, factor), config in zip(done, starts, configs, strict=True)
         ]
+
+    def _check_material(self, start, pipe: Pipeline, label: str) -> None:
+        """Warn when the data of a start move unlike the training material, or cannot be
+        checked (bins or frames coarser than the model's cells and steps)."""
+        if not isinstance(start, CollapseTrajectory) or start.n_times < 2:
+            return
+        error = self._material_error(start, pipe, smoothed=True)
+        if error is None:
+            warnings.warn(
+                f"the data of {label} cannot be checked against the material learned from "
+                f"(material_tolerance={self.material_tolerance:g}): their bins or frames are "
+                "coarser than the model's cells and steps, or they hold no wet site.",
+                ExtrapolationWarning,
+                stacklevel=3,
+            )
+        elif error > self.material_tolerance:
+            warnings.warn(
+                f"the data of {label} move unlike the material learned from: the map's "
+                f"relative one-step error on their steps is {error:.3g}, above "
+                f"material_tolerance={self.material_tolerance:g}; the forecast is the "
+                "training material's collapse of this column.",
+                ExtrapolationWarning,
+                stacklevel=3,
+            )
 
     def _material_error(self, trajectory, pipe: Pipeline, *, smoothed: bool = False):
         """The fitted map's relative one-step error on a trajectory's steps, the data
