@@ -70,7 +70,7 @@ def calibrated_solver_rmse(material: str, train, held: float) -> float:
 
 
 def test_the_recipe_beats_the_calibrated_solver_on_a_held_out_column(glass_recipe):
-    # measured: 0.0225 against 0.0497 (0.45x); the margin asked is 0.6x
+    # measured: 0.0233 against 0.0494 (0.47x, data_rmse); the margin asked is 0.6x
     _, forecaster = glass_recipe
     [column] = load_dem_benchmark("glass", [1.5])
     [forecast] = forecaster.predict([column.mean])
