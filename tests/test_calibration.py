@@ -61,3 +61,89 @@ def test_the_hybrid_is_a_recipe_choice_on_calibrated_data(truth):
     tried = {c["choice"]["flux_baseline"] for c in forecaster.recipe_["candidates"]}
     assert tried == {"none", "solver"}
     assert forecaster.recipe_["choice"]["flux_baseline"] == "solver"  # the data are the solver's
+
+
+def _pipe():
+    from skgranular.forecasting.forecaster import rbf_pipeline
+
+    return rbf_pipeline(
+        "conservative", dx=0.04, dt=0.04, epsilon=30, n_centers=300, alpha=1e-3,
+        framework_params={"radius": 2, "flux_baseline": "solver"},
+    )  # fmt: skip
+
+
+def test_a_forecaster_in_other_angles_forecasts_in_the_units_it_was_asked_in(truth):
+    """friction_angles: learned and forecast in the units of the given angles, returned in
+    the configuration's own; the same as rescaling by hand around a plain forecaster."""
+    from skgranular import CollapseForecaster
+
+    own = [with_friction_angles(t, 27.4, 22.0) for t in truth]  # as a user loads them
+    inside = CollapseForecaster(_pipe(), friction_angles=(30.0, 12.0)).fit(own)
+    by_hand = CollapseForecaster(_pipe()).fit([with_friction_angles(t, 30.0, 12.0) for t in own])
+    query = own[1]
+    [a] = inside.predict([query])
+    [b] = by_hand.predict([with_friction_angles(query, 30.0, 12.0)])
+    assert a.settings["physical_column"] == query.settings["physical_column"]  # own units
+    np.testing.assert_allclose(a.to_physical().h, b.to_physical().h, atol=1e-12)
+    np.testing.assert_allclose(a.to_physical().x, b.to_physical().x, rtol=1e-12)
+    np.testing.assert_allclose(a.t, with_friction_angles(b, 27.4, 22.0).t, rtol=1e-12)
+    # a column in metres is taken at the model's angles and answered at its own
+    column = PhysicalColumn(0.1, 0.1, 27.4, 22.0)
+    [c] = inside.predict([column])
+    assert c.settings["physical_column"]["basal_friction_angle"] == 22.0
+    np.testing.assert_allclose(c.to_physical().h[-1].sum(), a.to_physical().h[-1].sum(), rtol=0.05)
+
+
+@pytest.mark.parametrize("angles", [(30.0,), (12.0, 30.0), "30, 12", (95.0, 10.0)])
+def test_bad_friction_angles_are_named(angles):
+    from skgranular import CollapseForecaster
+
+    with pytest.raises((ValueError, TypeError), match="friction_angles|angle"):
+        CollapseForecaster(_pipe(), friction_angles=angles).fit([0.5, 1.0])
+
+
+def test_numbers_without_metres_are_refused_with_friction_angles(truth):
+    from skgranular import CollapseForecaster
+
+    with pytest.raises(ValueError, match="record their physical column; A=0.5 records none"):
+        CollapseForecaster(_pipe(), friction_angles=(30.0, 12.0)).fit([0.5, 1.0])
+    fitted = CollapseForecaster(_pipe(), friction_angles=(30.0, 12.0)).fit(truth)
+    with pytest.raises(ValueError, match="needs configurations in metres.*got 1.5"):
+        fitted.predict([1.5])
+
+
+def test_the_recipe_calibrates_and_chooses_the_hybrid_by_its_folds(truth):
+    """fit_recipe(calibrate=True) on data scaled with the wrong angles: it fits the angles
+    the data were made with, and its folds choose to correct the solver's step in their
+    units (the data are the solver's there); forecasts come back in the data's units."""
+    own = [with_friction_angles(t, 27.4, 22.0) for t in truth]
+    forecaster = fit_recipe(
+        own,
+        calibrate=True,
+        search_space={"flux_baseline": ("none", "solver")},
+        n_centers=300,
+    )
+    recipe = forecaster.recipe_
+    fitted = recipe["calibration"]
+    assert fitted["internal_friction_angle"] == pytest.approx(30.0, abs=0.5)
+    assert fitted["basal_friction_angle"] == pytest.approx(12.0, abs=0.3)
+    chosen = recipe["choice"]
+    assert chosen["friction_angles"] == (
+        fitted["internal_friction_angle"],
+        fitted["basal_friction_angle"],
+    )
+    assert chosen["flux_baseline"] == "solver"
+    [forecast] = forecaster.predict([own[1]])
+    assert forecast.settings["physical_column"] == own[1].settings["physical_column"]
+    assert data_rmse(forecast, own[1]) < 0.02
+
+
+def test_a_model_file_keeps_the_friction_angles(truth, tmp_path):
+    from skgranular import CollapseForecaster, load_model, save_model
+
+    forecaster = CollapseForecaster(_pipe(), friction_angles=(30.0, 12.0)).fit(truth)
+    save_model(forecaster, tmp_path / "model.npz")
+    loaded = load_model(tmp_path / "model.npz")
+    assert tuple(loaded.friction_angles) == (30.0, 12.0)
+    [a], [b] = forecaster.predict([truth[1]]), loaded.predict([truth[1]])
+    np.testing.assert_array_equal(a.h, b.h)

@@ -31,8 +31,9 @@ Usage: ``python benchmarks/dem/benchmark_recipe.py [--materials glass sand beads
 ``--folds all``, ``--criterion rmse``, ``--scaling calibrated`` (the data scaled with the
 angles fitted to the training columns, for the hybrid: ``--flux-baselines
 none,rusanov,solver,solver_flux`` lets the recipe choose a learned correction of the
-calibrated solver's step) or ``--min-column-cells 4`` (the grid that follows narrow
-columns, imposed) runs a variant of the recipe, kept apart in the results' ``"variants"``.
+calibrated solver's step), ``--calibrate`` (the recipe fits the angles itself and may learn
+in their units) or ``--min-column-cells 4`` (the grid that follows narrow columns,
+imposed) runs a variant of the recipe, kept apart in the results' ``"variants"``.
 (writes ``benchmarks/dem/results/benchmark_recipe.json`` and the figures
 ``docs/figures/dem_runout.png`` and ``docs/figures/dem_accuracy_cost.png``; a few
 minutes a material on 2 cores).
@@ -331,6 +332,9 @@ def main(argv=None) -> None:
         "--plot-only", action="store_true", help="draw the figures from the results file alone"
     )
     parser.add_argument(
+        "--calibrate", action="store_true", help="fit_recipe(calibrate=True) (a variant)"
+    )
+    parser.add_argument(
         "--scaling",
         choices=("default", "calibrated"),
         default="default",
@@ -354,6 +358,8 @@ def main(argv=None) -> None:
         options["start"] = replace(START, min_column_cells=args.min_column_cells)
     if args.scaling != "default":
         options["scaling"] = args.scaling
+    if args.calibrate:
+        options["calibrate"] = True
     baselines = json.loads(BASELINES.read_text())
     if args.plot_only:
         out = json.loads(args.output.read_text())
@@ -378,6 +384,7 @@ def main(argv=None) -> None:
             ("scaling", args.scaling if args.scaling != "default" else None),
             ("flux_baseline", args.flux_baselines),
             ("min_column_cells", args.min_column_cells),
+            ("calibrate", True if args.calibrate else None),
         )
         if v is not None
     )

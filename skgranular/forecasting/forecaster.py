@@ -23,10 +23,11 @@ from sklearn.utils.validation import check_is_fitted
 from skgranular._validation import check_choice, check_params, check_real
 from skgranular.core.defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
-from skgranular.core.physical import PhysicalColumn
+from skgranular.core.physical import PhysicalColumn, physical_column_of
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import ExtrapolationWarning, RolloutWarning
+from skgranular.forecasting.calibration import with_friction_angles
 from skgranular.forecasting.configurations import (
     check_configurations,
     configuration_label,
@@ -56,6 +57,7 @@ _ADDED_PARAMETERS = {
     "start_smoothing": 0,
     "min_column_cells": None,
     "material_tolerance": None,
+    "friction_angles": None,
 }
 
 
@@ -154,6 +156,21 @@ def _in_own_units(forecast: CollapseTrajectory, factor: float, config) -> Collap
     own.settings[FACTOR_KEY] = factor
     own.settings.update(column_record(config))
     return own
+
+
+def _in_own_angles(forecast: CollapseTrajectory, config) -> CollapseTrajectory:
+    """A forecast made in the units of other friction angles, in those of ``config``
+    (itself when it records no physical column or the angles are the same)."""
+    model = physical_column_of(forecast)
+    own = config if isinstance(config, PhysicalColumn) else None
+    if isinstance(config, CollapseTrajectory):
+        own = physical_column_of(config)
+    if model is None or own is None:
+        return forecast
+    angles = (own.internal_friction_angle, own.basal_friction_angle)
+    if angles == (model.internal_friction_angle, model.basal_friction_angle):
+        return forecast
+    return with_friction_angles(forecast, *angles)
 
 
 def _refuse_configurations(X) -> None:
@@ -260,6 +277,16 @@ class CollapseForecaster(BaseEstimator):
         sets it from the error on the columns it left out.  Data on bins or frames coarser
         than the model's cells and steps cannot be checked, and say so with the same
         warning.  ``None`` checks nothing.
+    friction_angles : (float, float) or None, default=None
+        Learn and forecast in the scaled units of these friction angles (internal, basal,
+        in degrees): every trajectory is rescaled with
+        :func:`~skgranular.forecasting.calibration.with_friction_angles` (it must record
+        its physical column) and a :class:`PhysicalColumn` takes them, and forecasts are
+        returned in the units of the configuration they were asked for.  With angles
+        fitted to the training columns
+        (:func:`~skgranular.forecasting.calibration.calibrate_friction_angles`), a
+        pipeline correcting the solver's step (``flux_baseline="solver"``) corrects the
+        calibrated solver.  ``None``: the units the data come in.
 
     Attributes
     ----------
@@ -324,6 +351,7 @@ class CollapseForecaster(BaseEstimator):
         start_smoothing: int = 0,
         min_column_cells: float | None = None,
         material_tolerance: float | None = None,
+        friction_angles: tuple[float, float] | None = None,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -341,6 +369,7 @@ class CollapseForecaster(BaseEstimator):
         self.start_smoothing = start_smoothing
         self.min_column_cells = min_column_cells
         self.material_tolerance = material_tolerance
+        self.friction_angles = friction_angles
 
     def __setstate__(self, state: dict) -> None:
         # a model file written before a parameter existed loads with its default, so
@@ -365,6 +394,14 @@ class CollapseForecaster(BaseEstimator):
                     f"{self.extrapolation_share!r}."
                 )
         check_passes("start_smoothing", self.start_smoothing)
+        if self.friction_angles is not None:
+            angles = self.friction_angles
+            if not isinstance(angles, (tuple, list)) or len(angles) != 2:
+                raise ValueError(
+                    "friction_angles must be None or a pair (internal, basal) of angles in "
+                    f"degrees, got {angles!r}."
+                )
+            PhysicalColumn(1.0, 1.0, *angles)  # the angles eq. 3 accepts, or its error
         if self.min_column_cells is not None:
             check_real(self.min_column_cells, "min_column_cells")
         if self.material_tolerance is not None:
@@ -436,7 +473,7 @@ class CollapseForecaster(BaseEstimator):
             self.training_range_ = None
         else:
             trajs = self._references(check_configurations(X), pipe)
-            trajs = [self._in_similar_units(t, pipe)[0] for t in trajs]
+            trajs = [self._in_similar_units(self._in_model_angles(t), pipe)[0] for t in trajs]
             rows, targets, _ = framework_of(pipe).collect(trajs)
             pipe.fit(rows, targets)
             self.fit_mode_ = "configurations"
@@ -505,7 +542,8 @@ class CollapseForecaster(BaseEstimator):
                 else c
                 for c in configs
             ]
-        starts = [self._in_similar_units(c, pipe) for c in configs]
+        model_configs = [self._in_model_angles(c) for c in configs]
+        starts = [self._in_similar_units(c, pipe) for c in model_configs]
         if self.material_tolerance is not None:
             for k, (start, _) in enumerate(starts):
                 self._check_material(start, pipe, configuration_label(configs[k]))
@@ -538,9 +576,30 @@ class CollapseForecaster(BaseEstimator):
             for message, category in messages:
                 warnings.warn(message, category, stacklevel=2)
         return [
-            _in_own_units(forecast, factor, config)
-            for (forecast, _), (_, factor), config in zip(done, starts, configs, strict=True)
+            _in_own_angles(_in_own_units(forecast, factor, model), config)
+            for (forecast, _), (_, factor), model, config in zip(
+                done, starts, model_configs, configs, strict=True
+            )
         ]
+
+    def _in_model_angles(self, config):
+        """The configuration in the units of ``friction_angles`` (itself without them)."""
+        if self.friction_angles is None:
+            return config
+        phi, delta = (float(a) for a in self.friction_angles)
+        if isinstance(config, CollapseTrajectory):
+            if physical_column_of(config) is None:
+                raise ValueError(
+                    f"friction_angles={self.friction_angles!r} needs trajectories that record "
+                    f"their physical column; {configuration_label(config)} records none."
+                )
+            return with_friction_angles(config, phi, delta)
+        if isinstance(config, PhysicalColumn):
+            return PhysicalColumn(config.height, config.width, phi, delta, config.g)
+        raise ValueError(
+            f"friction_angles={self.friction_angles!r} needs configurations in metres (a "
+            f"PhysicalColumn or a trajectory that records its physical column), got {config!r}."
+        )
 
     def _check_material(self, start, pipe: Pipeline, label: str) -> None:
         """Warn when the data of a start move unlike the training material, or cannot be
@@ -574,7 +633,7 @@ class CollapseForecaster(BaseEstimator):
         if not isinstance(trajectory, CollapseTrajectory) or trajectory.n_times < 2:
             return None
         if not smoothed:
-            trajectory, _ = self._in_similar_units(trajectory, pipe)
+            trajectory, _ = self._in_similar_units(self._in_model_angles(trajectory), pipe)
             trajectory = smooth_profiles(trajectory, space=self.start_smoothing)
         trajectory = smooth_profiles(trajectory, time=self.start_smoothing, space=0)
         try:

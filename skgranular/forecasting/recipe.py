@@ -48,6 +48,7 @@ from skgranular._validation import check_choice
 from skgranular.core._resample import as_trajectory_list
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
 from skgranular.forecasting.forecaster import CollapseForecaster
 from skgranular.io.denoise import smooth_profiles
 from skgranular.learning.frameworks import FRAMEWORKS
@@ -110,6 +111,10 @@ class RecipeChoice:
         Columns narrower than this many cells are learned and forecast in the units
         where they are that wide (``CollapseForecaster(min_column_cells=...)``, the
         similarity of :mod:`skgranular.forecasting.similarity`); None: none is.
+    friction_angles : (float, float) or None
+        Learn and forecast in the units of these friction angles
+        (``CollapseForecaster(friction_angles=...)``); with ``fit_recipe(calibrate=True)``
+        the search tries the angles fitted to the columns.  None: the data's own units.
     """
 
     framework: str = "conservative"
@@ -123,6 +128,7 @@ class RecipeChoice:
     epsilon: float = 10.0
     alpha: float = 1e-3
     min_column_cells: float | None = None
+    friction_angles: tuple[float, float] | None = None
 
 
 #: Where the search starts: the configuration of the DEM example before the recipe.
@@ -185,8 +191,11 @@ def _prepared(trajs: list[CollapseTrajectory], choice: RecipeChoice) -> list[Col
     return out
 
 
-def _spacing(trajs: list[CollapseTrajectory]) -> tuple[float, float]:
-    """The coarsest grid spacing and output interval among the trajectories."""
+def _spacing(trajs: list[CollapseTrajectory], angles=None) -> tuple[float, float]:
+    """The coarsest grid spacing and output interval among the trajectories, in the
+    units of the friction angles ``angles`` (their own for None)."""
+    if angles is not None:
+        trajs = [with_friction_angles(t, *angles) for t in trajs]
     dx = max(float(t.dx) for t in trajs)
     dt = max(float(np.max(np.diff(t.t))) for t in trajs)
     return dx, dt
@@ -210,6 +219,7 @@ def _forecaster(
         pipe,
         start_smoothing=choice.smoothing,
         min_column_cells=choice.min_column_cells,
+        friction_angles=choice.friction_angles,
         **params,
     )
     return forecaster.fit(ready)
@@ -285,6 +295,7 @@ def fit_recipe(
     n_rounds: int = 2,
     folds: str = "interior",
     criterion: str = "rmse_runout",
+    calibrate: bool = False,
     n_centers: int = 2000,
     random_state=0,
     n_jobs: int | None = None,
@@ -314,6 +325,13 @@ def fit_recipe(
         A candidate's score: the mean over the folds of eq. 18 times one plus the
         relative error of the runout (:func:`runout_error`), or of eq. 18 alone.  Eq. 18
         is blind to a thin layer running on past the deposit, which the runout sees.
+    calibrate : bool, default=False
+        Fit the solver's friction angles to the trajectories first
+        (:func:`~skgranular.forecasting.calibration.calibrate_friction_angles`; they must
+        record their physical column) and let the search try learning in their units
+        (``friction_angles``, tried right after the flux baseline), where correcting the
+        solver's step corrects the calibrated solver: a hybrid.  The calibration sees
+        every column, the left-out ones of the folds included.
     n_centers : int, default=2000
         Centres of the multiquadric (all rows when there are fewer).
     random_state : int, RandomState or None, default=0
@@ -381,7 +399,27 @@ def fit_recipe(
             f"range; the widths are {sorted(widths)}."
         )
     t0 = time.perf_counter()
-    spacing = _spacing(trajs)
+    calibration = None
+    check_choice("calibrate", calibrate, (True, False))
+    if calibrate:
+        calibration = calibrate_friction_angles(trajs)
+        angles = (calibration.internal_friction_angle, calibration.basal_friction_angle)
+        # tried right after the flux baseline, with whose solver step it interacts
+        tried = {"friction_angles": (start.friction_angles, angles)}
+        names = list(space)
+        at = names.index("flux_baseline") + 1 if "flux_baseline" in names else 0
+        space = {
+            **{k: space[k] for k in names[:at]},
+            **tried,
+            **{k: space[k] for k in names[at:]},
+        }
+    spacings: dict = {}
+
+    def spacing_of(choice: RecipeChoice) -> tuple[float, float]:
+        if choice.friction_angles not in spacings:
+            spacings[choice.friction_angles] = _spacing(trajs, choice.friction_angles)
+        return spacings[choice.friction_angles]
+
     results: dict[tuple, dict] = {}
 
     def evaluate(choice: RecipeChoice) -> float:
@@ -389,7 +427,8 @@ def fit_recipe(
         if key not in results:
             t1 = time.perf_counter()
             folds = Parallel(n_jobs=n_jobs)(
-                delayed(_fold)(choice, trajs, k, spacing, n_centers, random_state) for k in left_out
+                delayed(_fold)(choice, trajs, k, spacing_of(choice), n_centers, random_state)
+                for k in left_out
             )
             rmse = [float(r) for r, _, _ in folds]
             results[key] = {
@@ -427,7 +466,7 @@ def fit_recipe(
     forecaster = _forecaster(
         best,
         trajs,
-        spacing,
+        spacing_of(best),
         n_centers,
         random_state,
         material_tolerance=tolerance if math.isfinite(tolerance) else None,
@@ -442,10 +481,11 @@ def fit_recipe(
         "fold_runout_error": results[_key(best)]["fold_runout_error"],
         "fold_one_step_error": chosen["fold_one_step_error"],
         "candidates": list(results.values()),
+        "calibration": None if calibration is None else asdict(calibration),
         "column_widths": widths,
         "left_out": left_out,
-        "grid_spacing": spacing[0],
-        "output_interval": spacing[1],
+        "grid_spacing": spacing_of(best)[0],
+        "output_interval": spacing_of(best)[1],
         "seconds": time.perf_counter() - t0,
     }
     return forecaster
