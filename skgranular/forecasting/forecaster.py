@@ -21,6 +21,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from skgranular._validation import check_choice, check_params, check_real
+from skgranular.core._resample import column_profile
 from skgranular.core.defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn, physical_column_of
@@ -668,11 +669,10 @@ class CollapseForecaster(BaseEstimator):
         dx = 0.1 * float(framework.dx) * factor
         domain = framework.default_domain_length(width)  # as the column's own rollout
         n = max(int(round(domain / dx)), 2)
-        x = (np.arange(n) + 0.5) * dx
-        h = np.clip((width - (x - 0.5 * dx)) / dx, 0.0, 1.0)[None, :]
+        h = column_profile(width, dx, n)[None, :]
         column = CollapseTrajectory(
             t=np.zeros(1),
-            x=x,
+            x=(np.arange(n) + 0.5) * dx,
             h=h,
             u=np.zeros_like(h),
             column_width=width,
