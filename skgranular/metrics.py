@@ -113,24 +113,19 @@ def on_reference_grid(forecast: CollapseTrajectory, reference: CollapseTrajector
         # the same cells: copied (padded with dry cells or cut), free of round-off
         n = reference.x.size
         pad = ((0, 0), (0, max(0, n - forecast.x.size)))
-        return CollapseTrajectory(
-            t=forecast.t,
-            x=reference.x,
-            h=np.pad(forecast.h, pad)[:, :n],
-            u=np.pad(forecast.u, pad)[:, :n],
-            column_width=forecast.column_width,
-            settings=dict(forecast.settings),
-            t_rest=float(forecast.t[-1]),
+        h, u = np.pad(forecast.h, pad)[:, :n], np.pad(forecast.u, pad)[:, :n]
+    else:
+        faces = forecast.x[0] - 0.5 * forecast.dx + forecast.dx * np.arange(forecast.x.size + 1)
+        targets = (
+            reference.x[0] - 0.5 * reference.dx + reference.dx * np.arange(reference.x.size + 1)
         )
-    faces = forecast.x[0] - 0.5 * forecast.dx + forecast.dx * np.arange(forecast.x.size + 1)
-    targets = reference.x[0] - 0.5 * reference.dx + reference.dx * np.arange(reference.x.size + 1)
-    pad = np.zeros((forecast.n_times, 1))
-    cum_h = np.hstack((pad, np.cumsum(forecast.h, axis=1) * forecast.dx))
-    cum_q = np.hstack((pad, np.cumsum(forecast.h * forecast.u, axis=1) * forecast.dx))
-    mass = np.diff(np.array([np.interp(targets, faces, c) for c in cum_h]), axis=1)
-    mom = np.diff(np.array([np.interp(targets, faces, c) for c in cum_q]), axis=1)
-    h = np.maximum(mass / reference.dx, 0.0)
-    u = np.divide(mom, mass, out=np.zeros_like(mom), where=mass > 1e-14)
+        pad = np.zeros((forecast.n_times, 1))
+        cum_h = np.hstack((pad, np.cumsum(forecast.h, axis=1) * forecast.dx))
+        cum_q = np.hstack((pad, np.cumsum(forecast.h * forecast.u, axis=1) * forecast.dx))
+        mass = np.diff(np.array([np.interp(targets, faces, c) for c in cum_h]), axis=1)
+        mom = np.diff(np.array([np.interp(targets, faces, c) for c in cum_q]), axis=1)
+        h = np.maximum(mass / reference.dx, 0.0)
+        u = np.divide(mom, mass, out=np.zeros_like(mom), where=mass > 1e-14)
     return CollapseTrajectory(
         t=forecast.t,
         x=reference.x,
