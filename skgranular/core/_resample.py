@@ -19,6 +19,7 @@ from skgranular.core.trajectory import CollapseTrajectory
 __all__ = [
     "SPACING_TOLERANCE",
     "as_trajectory_list",
+    "change_units",
     "check_not_finer",
     "clip_dry",
     "column_profile",
@@ -31,6 +32,33 @@ __all__ = [
 #: Relative slack of "no finer than the data": rounding of measured grids and
 #: times is not invention.
 SPACING_TOLERANCE = 1e-2
+
+
+def change_units(
+    traj: CollapseTrajectory, *, length: float, height: float, time: float, settings: dict
+) -> CollapseTrajectory:
+    """The same trajectory in other units: lengths (positions, the column width, the
+    material points' positions) times ``length``, heights times ``height``, times times
+    ``time`` and velocities times ``length / time``, with ``settings`` as its settings."""
+    speed = length / time
+
+    def times(values, factor):
+        return None if values is None else np.asarray(values) * factor
+
+    return CollapseTrajectory(
+        t=traj.t * time,
+        x=traj.x * length,
+        h=traj.h * height,
+        u=traj.u * speed,
+        column_width=traj.column_width * length,
+        aspect_ratio=traj.aspect_ratio,
+        settings=settings,
+        material_x0=times(traj.material_x0, length),
+        material_x=times(traj.material_x, length),
+        material_h=times(traj.material_h, height),
+        material_u=times(traj.material_u, speed),
+        t_rest=None if traj.t_rest is None else traj.t_rest * time,
+    )
 
 
 def check_not_finer(value: float, spacing: float, name: str, what: str, advice: str = "") -> None:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from skgranular.core._resample import as_trajectory_list
+from skgranular.core._resample import as_trajectory_list, change_units
 from skgranular.core.physical import PhysicalColumn, physical_column_of
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.io.dem import record_scaling
@@ -85,19 +85,12 @@ def with_friction_angles(
     new = PhysicalColumn(
         old.height, old.width, internal_friction_angle, basal_friction_angle, old.g
     )
-    fx = old.length_scale / new.length_scale
-    ft = old.time_scale / new.time_scale
-    fu = old.velocity_scale / new.velocity_scale
-    settings = dict(trajectory.settings)
-    out = CollapseTrajectory(
-        t=trajectory.t * ft,
-        x=trajectory.x * fx,
-        h=trajectory.h,
-        u=trajectory.u * fu,
-        column_width=new.column_width,
-        aspect_ratio=trajectory.aspect_ratio,
-        settings=settings,
-        t_rest=None if trajectory.t_rest is None else trajectory.t_rest * ft,
+    out = change_units(
+        trajectory,
+        length=old.length_scale / new.length_scale,
+        height=1.0,
+        time=old.time_scale / new.time_scale,
+        settings=dict(trajectory.settings),
     )
     record_scaling(out, old.height, old.width, internal_friction_angle, basal_friction_angle, old.g)
     return out

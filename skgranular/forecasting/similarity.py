@@ -34,9 +34,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from skgranular._validation import check_positive
+from skgranular.core._resample import change_units
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.trajectory import CollapseTrajectory
 
@@ -84,28 +83,13 @@ def to_similar_units(traj: CollapseTrajectory, factor: float) -> CollapseTraject
     factor = check_positive("factor", factor)
     if factor == 1.0:
         return traj
-    root = math.sqrt(factor)
-
-    def scaled(values, by):
-        return None if values is None else np.asarray(values) / by
-
     settings = {k: v for k, v in traj.settings.items() if k != PHYSICAL_KEY}
     total = float(settings.get(FACTOR_KEY, 1.0)) * factor
     if abs(total - 1.0) <= 1e-12:
         settings.pop(FACTOR_KEY, None)
     else:
         settings[FACTOR_KEY] = total
-    return CollapseTrajectory(
-        t=traj.t / root,
-        x=traj.x / factor,
-        h=traj.h / factor,
-        u=traj.u / root,
-        column_width=traj.column_width / factor,
-        aspect_ratio=traj.aspect_ratio,
-        settings=settings,
-        material_x0=scaled(traj.material_x0, factor),
-        material_x=scaled(traj.material_x, factor),
-        material_h=scaled(traj.material_h, factor),
-        material_u=scaled(traj.material_u, root),
-        t_rest=None if traj.t_rest is None else traj.t_rest / root,
+    shrink = 1.0 / factor
+    return change_units(
+        traj, length=shrink, height=shrink, time=1.0 / math.sqrt(factor), settings=settings
     )
