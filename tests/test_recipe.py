@@ -36,7 +36,8 @@ TRAIN = [0.5, 1.0, 2.0]
 @pytest.fixture(scope="module")
 def glass_recipe():
     train = [c.mean for c in load_dem_benchmark("glass", TRAIN)]
-    return train, fit_recipe(train, search_space=SMALL, n_rounds=1)
+    # calibrate=False: the calibration (about 20 s) is tested in test_calibration.py
+    return train, fit_recipe(train, search_space=SMALL, n_rounds=1, calibrate=False)
 
 
 def calibrated_solver_rmse(material: str, train, held: float) -> float:
@@ -162,6 +163,7 @@ def test_the_choices_do_not_see_the_held_out_columns(tmp_path, monkeypatch):
             start=RecipeChoice(radius=3),
             search_space={"epsilon": (30.0,)},
             n_rounds=1,
+            calibrate=False,  # fitted to the same training columns; 20 s a protocol
         )
         return forecaster.recipe_
 
@@ -240,6 +242,8 @@ def test_start_smoothing_smooths_the_first_profile_only():
         ({"n_rounds": True}, "n_rounds"),
         ({"folds": "outer"}, "folds"),
         ({"criterion": "mae"}, "criterion"),
+        ({"calibrate": 1}, "calibrate must be True, False or 'auto', got 1"),
+        ({"calibrate": "yes"}, "calibrate"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, match):
@@ -292,3 +296,77 @@ def test_interior_folds_need_a_column_inside_the_others():
     runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5)]
     with pytest.raises(ValueError, match="strictly inside the others' range"):
         fit_recipe([*runs, runs[1]])  # two columns of the same width and one other
+
+
+def test_calibrate_auto_calibrates_exactly_the_columns_that_record_their_metres(monkeypatch):
+    """calibrate="auto" (the default) fits the angles when every column records its
+    physical column, and the folds then try them; without metres it cannot and does not."""
+    import skgranular.forecasting.recipe as recipe
+    from skgranular import PhysicalColumn
+    from skgranular.forecasting.calibration import Calibration
+
+    seen = []
+
+    def fake_calibration(trajs):
+        seen.append(len(trajs))
+        return Calibration(40.0, 12.0, rmse=0.0, n_evaluations=0, seconds=0.0)
+
+    monkeypatch.setattr(recipe, "calibrate_friction_angles", fake_calibration)
+    small = {"epsilon": (30.0,)}
+    scaled = [
+        simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)
+    ]
+    plain = fit_recipe(scaled, search_space=small, n_rounds=1, n_centers=100)
+    assert seen == [] and plain.recipe_["calibration"] is None
+    metres = [
+        simulate_collapse(column=PhysicalColumn(0.1, w), dx=0.02, output_interval=0.05)
+        for w in (0.05, 0.1, 0.2)
+    ]
+    fitted = fit_recipe(metres, search_space=small, n_rounds=1, n_centers=100)
+    assert seen == [3]
+    assert fitted.recipe_["calibration"]["basal_friction_angle"] == 12.0
+    tried = {c["choice"]["friction_angles"] for c in fitted.recipe_["candidates"]}
+    assert tried == {None, (40.0, 12.0)}
+    fit_recipe(metres, search_space=small, n_rounds=1, n_centers=100, calibrate=False)
+    assert seen == [3]  # False is honoured
+
+
+def test_round_off_ties_keep_the_earlier_choice_and_angles_go_with_the_flux(monkeypatch):
+    """The descent takes a candidate only when it is better by more than TIE; with the
+    calibration, every flux baseline is tried at both the data's angles and the fitted
+    ones (a flux blind to the units ties on the angles)."""
+    import skgranular.forecasting.recipe as recipe
+    from skgranular import PhysicalColumn
+    from skgranular.forecasting.calibration import Calibration
+
+    scores = {10.0: 1.0, 30.0: 1.0 - 1e-9, 100.0: 1.0 - 1e-3, 3.0: 1.0 - 5e-7}
+
+    def fake_fold(choice, trajs, k, spacing, n_centers, random_state):
+        hybrid = (choice.flux_baseline, choice.friction_angles) == ("hll", (40.0, 12.0))
+        return scores[choice.epsilon] - (0.5 if hybrid else 0.0), 0.0, 0.1
+
+    monkeypatch.setattr(recipe, "_fold", fake_fold)
+    monkeypatch.setattr(
+        recipe, "calibrate_friction_angles", lambda trajs: Calibration(40.0, 12.0, 0.0, 0, 0.0)
+    )
+    runs = [
+        simulate_collapse(column=PhysicalColumn(0.1, w), dx=0.02, output_interval=0.05)
+        for w in (0.05, 0.1, 0.2)
+    ]
+    space = {"epsilon": (30.0, 3.0, 100.0), "flux_baseline": ("none", "hll")}
+    fitted = recipe.fit_recipe(runs, search_space=space, n_rounds=1, n_centers=50)
+    chosen = fitted.recipe_["choice"]
+    assert chosen["epsilon"] == 100.0  # 30 and 3 tie with the start; 100 is better
+    assert (chosen["flux_baseline"], chosen["friction_angles"]) == ("hll", (40.0, 12.0))
+    tried = {
+        (c["choice"]["flux_baseline"], c["choice"]["friction_angles"])
+        for c in fitted.recipe_["candidates"]
+        if c["choice"]["epsilon"] == 100.0
+    }
+    assert tried == {(f, a) for f in ("none", "hll") for a in (None, (40.0, 12.0))}
+    # without the margin the 1e-9 improvement would have been taken first
+    monkeypatch.setattr(recipe, "TIE", 0.0)
+    eager = recipe.fit_recipe(
+        runs, search_space={"epsilon": (30.0,)}, n_rounds=1, n_centers=50, calibrate=False
+    )
+    assert eager.recipe_["choice"]["epsilon"] == 30.0

@@ -31,9 +31,11 @@ Usage: ``python benchmarks/dem/benchmark_recipe.py [--materials glass sand beads
 ``--folds all``, ``--criterion rmse``, ``--scaling calibrated`` (the data scaled with the
 angles fitted to the training columns, for the hybrid: ``--flux-baselines
 none,rusanov,solver,solver_flux`` lets the recipe choose a learned correction of the
-calibrated solver's step), ``--calibrate`` (the recipe fits the angles itself and may learn
-in their units) or ``--min-column-cells 4`` (the grid that follows narrow columns,
-imposed) runs a variant of the recipe, kept apart in the results' ``"variants"``.
+calibrated solver's step), ``--no-calibrate`` (the recipe does not fit the angles itself
+and so cannot learn in their units; by default it fits them, the data being in metres)
+or ``--min-column-cells 4`` (the grid that follows narrow columns, imposed) runs a
+variant of the recipe, kept apart in the results' ``"variants"``; ``--plot-only`` draws
+the figures and prints which columns meet each target, from the results file alone.
 (writes ``benchmarks/dem/results/benchmark_recipe.json`` and the figures
 ``docs/figures/dem_runout.png`` and ``docs/figures/dem_accuracy_cost.png``; a few
 minutes a material on 2 cores).
@@ -203,6 +205,51 @@ def score_material(
     }
 
 
+#: The targets of the benchmark: RMSE/h0 against the replica mean at most this, and at most
+#: this share of the best physics baseline's; runout and wall height within the
+#: replicas' range, or within this share of their mean where the range is narrower.
+RMSE_TARGET, RATIO_TARGET, CLOSE = 0.03, 0.8, 0.05
+
+
+def _within(value: float, replicas: list[float], mean: float) -> bool:
+    return min(replicas) <= value <= max(replicas) or abs(value - mean) <= CLOSE * abs(mean)
+
+
+def targets(result: dict, baselines: dict) -> dict:
+    """Which held-out columns meet each target, by A."""
+    base = {r["A"]: r for r in baselines["rows"]}
+    met: dict[str, list[float]] = {"rmse": [], "runout": [], "wall_height": [], "rolled_out": []}
+    for r in result["rows"]:
+        learned = r["learned"]
+        best = min(m["rmse_vs_mean"] for m in base[r["A"]]["models"].values())
+        rmse = learned["rmse_vs_mean"]
+        if rmse <= RMSE_TARGET and rmse <= RATIO_TARGET * best:
+            met["rmse"].append(r["A"])
+        for key, name in (("runout_99", "runout"), ("wall_height", "wall_height")):
+            replicas = [q[key] for q in r["dem_replicas"]]
+            if _within(learned[key], replicas, r["dem"][key]):
+                met[name].append(r["A"])
+        if learned["status"] == "ok":
+            met["rolled_out"].append(r["A"])
+    s = result["tall_slope"]
+    return {
+        **met,
+        "n_columns": len(result["rows"]),
+        "slope_within_0.1": abs(s["learned_99"] - s["dem_99"]) <= 0.1,
+    }
+
+
+def print_targets(name: str, results: dict, baselines: dict) -> None:
+    """One line per material: the held-out columns that meet each target."""
+    for material, result in results.items():
+        t = targets(result, baselines[material])
+        print(
+            f"{name} {material}: RMSE {t['rmse']}, runout {t['runout']}, wall height "
+            f"{t['wall_height']}, rolled out {len(t['rolled_out'])}/{t['n_columns']}, tall "
+            f"slope within 0.1: {t['slope_within_0.1']}"
+        )
+
+
 def print_table(material: str, result: dict, baselines: dict) -> None:
     rec = result["recipe"]
     print(
@@ -332,7 +379,9 @@ def main(argv=None) -> None:
         "--plot-only", action="store_true", help="draw the figures from the results file alone"
     )
     parser.add_argument(
-        "--calibrate", action="store_true", help="fit_recipe(calibrate=True) (a variant)"
+        "--no-calibrate",
+        action="store_true",
+        help="fit_recipe(calibrate=False): the angles not tried (a variant)",
     )
     parser.add_argument(
         "--scaling",
@@ -358,14 +407,18 @@ def main(argv=None) -> None:
         options["start"] = replace(START, min_column_cells=args.min_column_cells)
     if args.scaling != "default":
         options["scaling"] = args.scaling
-    if args.calibrate:
-        options["calibrate"] = True
+    if args.no_calibrate:
+        options["calibrate"] = False
     baselines = json.loads(BASELINES.read_text())
     if args.plot_only:
         out = json.loads(args.output.read_text())
         plot_runout(out, baselines)
         plot_cost(out)
         print(f"drew the figures in {FIGURES.relative_to(ROOT)}")
+        base = baselines["materials"]
+        print_targets("default", out["materials"], base)
+        for name, results in out.get("variants", {}).items():
+            print_targets(name, results, base)
         return
     materials = args.materials or dem_benchmark_materials()
     out = json.loads(args.output.read_text()) if args.output.exists() else {}
@@ -384,7 +437,7 @@ def main(argv=None) -> None:
             ("scaling", args.scaling if args.scaling != "default" else None),
             ("flux_baseline", args.flux_baselines),
             ("min_column_cells", args.min_column_cells),
-            ("calibrate", True if args.calibrate else None),
+            ("calibrate", False if args.no_calibrate else None),
         )
         if v is not None
     )

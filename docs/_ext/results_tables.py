@@ -487,6 +487,13 @@ def dem_benchmark(results: dict, opts: dict):
     return header, rows
 
 
+def _choice_value(value) -> str:
+    """A choice's value; fitted angles to a tenth of a degree."""
+    if isinstance(value, (list, tuple)):
+        return "(" + ", ".join(f"{v:.1f}" for v in value) + ")"
+    return str(value)
+
+
 def dem_recipe(results: dict, opts: dict):
     """Per material: the recipe's choice, its validation score, time, the tall-column
     slopes, and the default's variants (``"variants"``) in the same terms."""
@@ -507,7 +514,9 @@ def dem_recipe(results: dict, opts: dict):
         for material, result in materials.items():
             rec = result["recipe"]
             changed = [
-                f"{k}={v}" for k, v in rec["choice"].items() if k not in start or start[k] != v
+                f"{k}={_choice_value(v)}"
+                for k, v in rec["choice"].items()
+                if k not in start or start[k] != v
             ]
             rmse = [r["learned"]["rmse_vs_mean"] for r in result["rows"]]
             slope = result["tall_slope"]
@@ -539,7 +548,9 @@ def dem_candidates(results: dict, opts: dict):
     ]
     rows = []
     for c in result["candidates"]:
-        changed = [f"{k}={v}" for k, v in c["choice"].items() if start.get(k) != v]
+        changed = [
+            f"{k}={_choice_value(v)}" for k, v in c["choice"].items() if start.get(k) != v
+        ]
         score = c["score"]
         rows.append(
             [

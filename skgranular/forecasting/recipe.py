@@ -46,6 +46,7 @@ from sklearn.preprocessing import StandardScaler
 
 from skgranular._validation import check_choice
 from skgranular.core._resample import as_trajectory_list
+from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
@@ -60,6 +61,7 @@ __all__ = [
     "RUNOUT_SHARE",
     "SEARCH_SPACE",
     "START",
+    "TIE",
     "RecipeChoice",
     "fit_recipe",
     "recipe_pipeline",
@@ -70,6 +72,10 @@ __all__ = [
 REST_THRESHOLD = 0.05
 #: The share of the mass behind the runout front the criterion compares.
 RUNOUT_SHARE = 0.99
+#: A candidate replaces the search's best only when it scores lower by more than this
+#: share: two candidates that differ in round-off alone (a flux that ignores the units,
+#: say) keep the one found first.
+TIE = 1e-6
 #: The fitted forecaster's ``material_tolerance``: this many times the largest relative
 #: one-step error of the chosen candidate on the columns it left out (unseen columns of
 #: the training material).
@@ -295,7 +301,7 @@ def fit_recipe(
     n_rounds: int = 2,
     folds: str = "interior",
     criterion: str = "rmse_runout",
-    calibrate: bool = False,
+    calibrate: bool | str = "auto",
     n_centers: int = 2000,
     random_state=0,
     n_jobs: int | None = None,
@@ -316,7 +322,8 @@ def fit_recipe(
         order; :data:`SEARCH_SPACE` by default.  A field not named keeps ``start``'s value.
     n_rounds : int, default=2
         Most passes over the parameters; the search stops after a pass that changes
-        nothing.
+        nothing.  A candidate replaces the best only when it scores lower by more than
+        :data:`TIE` (a millionth): round-off ties keep the earlier choice.
     folds : {"interior", "all"}, default="interior"
         Which columns are left out in turn: those whose width lies strictly inside the
         others' range, or every one.  The forecaster warns outside its training range;
@@ -325,13 +332,17 @@ def fit_recipe(
         A candidate's score: the mean over the folds of eq. 18 times one plus the
         relative error of the runout (:func:`runout_error`), or of eq. 18 alone.  Eq. 18
         is blind to a thin layer running on past the deposit, which the runout sees.
-    calibrate : bool, default=False
+    calibrate : bool or "auto", default="auto"
         Fit the solver's friction angles to the trajectories first
         (:func:`~skgranular.forecasting.calibration.calibrate_friction_angles`; they must
         record their physical column) and let the search try learning in their units
-        (``friction_angles``, tried right after the flux baseline), where correcting the
+        (``friction_angles``, searched jointly with the flux baseline), where correcting the
         solver's step corrects the calibrated solver: a hybrid.  The calibration sees
-        every column, the left-out ones of the folds included.
+        every column, the left-out ones of the folds included.  ``"auto"``: when every
+        trajectory records its physical column (DEM data, CSVs in metres); the folds
+        still choose whether the angles are used.  On the three DEM benchmark materials
+        the widened search scored at or below the narrower one on the training folds
+        (:doc:`/dem`).
     n_centers : int, default=2000
         Centres of the multiquadric (all rows when there are fewer).
     random_state : int, RandomState or None, default=0
@@ -400,19 +411,29 @@ def fit_recipe(
         )
     t0 = time.perf_counter()
     calibration = None
-    check_choice("calibrate", calibrate, (True, False))
+    if not (calibrate is True or calibrate is False or calibrate == "auto"):
+        raise ValueError(f"calibrate must be True, False or 'auto', got {calibrate!r}.")
+    if calibrate == "auto":
+        calibrate = all(physical_column_of(t) is not None for t in trajs)
     if calibrate:
         calibration = calibrate_friction_angles(trajs)
         angles = (calibration.internal_friction_angle, calibration.basal_friction_angle)
-        # tried right after the flux baseline, with whose solver step it interacts
-        tried = {"friction_angles": (start.friction_angles, angles)}
-        names = list(space)
-        at = names.index("flux_baseline") + 1 if "flux_baseline" in names else 0
-        space = {
-            **{k: space[k] for k in names[:at]},
-            **tried,
-            **{k: space[k] for k in names[at:]},
-        }
+        space.pop("friction_angles", None)
+    # the search's coordinates: one field each, but the angles go with the flux baseline,
+    # with whose solver step they interact (with a flux blind to the units the two
+    # angles tie, and tried one after the other a tie would decide)
+    coordinates = [((name,), tuple((v,) for v in values)) for name, values in space.items()]
+    if calibrate:
+        angles_tried = (start.friction_angles, angles)
+        names = [names for names, _ in coordinates]
+        if ("flux_baseline",) in names:
+            at = names.index(("flux_baseline",))
+            coordinates[at] = (
+                ("flux_baseline", "friction_angles"),
+                tuple((f, a) for f in space["flux_baseline"] for a in angles_tried),
+            )
+        else:
+            coordinates.insert(0, (("friction_angles",), tuple((a,) for a in angles_tried)))
     spacings: dict = {}
 
     def spacing_of(choice: RecipeChoice) -> tuple[float, float]:
@@ -448,11 +469,11 @@ def fit_recipe(
     best_score = evaluate(best)
     for _ in range(n_rounds):
         changed = False
-        for name, values in space.items():
+        for names, values in coordinates:
             for value in values:
-                candidate = replace(best, **{name: value})
+                candidate = replace(best, **dict(zip(names, value, strict=True)))
                 score = evaluate(candidate)
-                if score < best_score:
+                if score < best_score * (1.0 - TIE):
                     best, best_score, changed = candidate, score, True
         if not changed:
             break
