@@ -9,8 +9,11 @@ to 8, with three runs (replicas) of each held-out column
 choice made by leave-one-column-out on them alone, and forecasts the held-out column
 A = 1.5, which it never saw, against the replicas and against the bundled solver with
 both friction angles fitted to the same training columns
-(``benchmarks/dem/benchmark_baselines.py``).  The full search (the default
-``search_space``) takes a few minutes; this example searches three of its parameters.
+(``benchmarks/dem/benchmark_baselines.py``).  The DEM profiles record their metres, so
+the recipe also fits the solver's two friction angles to the training columns and lets
+its folds choose, with the flux the model corrects, whether to learn a correction of the
+calibrated solver's step.  The full search (the default ``search_space``) takes a few
+minutes; this example searches three of its parameters.
 """
 
 # %%
@@ -30,12 +33,20 @@ print("held out:", [(c.aspect_ratio, c.n_replicas) for c in held_out])
 
 forecaster = fit_recipe(
     [column.mean for column in train],
-    search_space={"radius": (2, 3), "dt_bins": (2.0, 3.0), "epsilon": (10.0, 30.0)},
+    search_space={
+        "flux_baseline": ("none", "solver"),
+        "dt_bins": (2.0, 3.0),
+        "epsilon": (10.0, 100.0),
+    },
     n_rounds=1,
 )
 recipe = forecaster.recipe_
 print(f"chose {recipe['choice']} in {recipe['seconds']:.0f} s")
 print(f"validation: score {recipe['score']:.4f}, RMSE/h0 {recipe['validation_rmse']:.4f}")
+print(
+    f"fitted angles: {recipe['calibration']['internal_friction_angle']:.1f} and "
+    f"{recipe['calibration']['basal_friction_angle']:.1f} deg"
+)
 
 # %%
 # The forecast of A = 1.5 from its first profile, scored on the DEM's bins against the
