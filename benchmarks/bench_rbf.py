@@ -12,7 +12,11 @@ dominate and the fit and memory targets need not hold.
 process so that its peak resident memory can be read (``ru_maxrss``) above that
 process's baseline after the data are made.
 
-    python benchmarks/bench_rbf.py [--n 10000] [--repeats 3]
+    python benchmarks/bench_rbf.py [--n 10000] [--repeats 3] [--phases]
+
+Issue 22 adds two targets: the fit within 1.2x of the bare Cholesky of the same size,
+and its peak memory within 1.2x of scipy's; ``--phases`` times each phase of the fit
+(in fresh processes, one phase at a time) to show where the rest goes.
 """
 
 from __future__ import annotations
@@ -68,7 +72,11 @@ def _job(kind: str, n: int, epsilon: float, queue) -> None:
         mat = np.asfortranarray(
             np.sqrt(1.0 + epsilon * ((X[:, None, :1] - X[None, :, :1]) ** 2).sum(-1))
         )
-        mat = mat + n * np.eye(n)  # well-conditioned SPD stand-in of the same size
+        # a well-conditioned SPD stand-in of the same size, kept in Fortran order: `mat +
+        # n * np.eye(n)` would be C-ordered again, and dpotrf(..., overwrite_a=1) would
+        # then time a copy into Fortran order as well as the factorisation
+        mat[np.diag_indices(n)] += n
+        assert mat.flags.f_contiguous
         base = peak_rss_mib()
         start = time.perf_counter()
         if kind == "lapack-cholesky":
@@ -93,6 +101,7 @@ def main() -> None:
     parser.add_argument("--n", type=int, default=10_000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--epsilon", type=float, default=1.0)
+    parser.add_argument("--phases", action="store_true", help="also time the fit's phases")
     args = parser.parse_args()
     rows = {}
     for kind in ["skgranular", "scipy", "lapack-cholesky", "lapack-lu"]:
@@ -115,6 +124,59 @@ def main() -> None:
     same_memory = round(sk[1]) <= round(sp[1]) + 1  # in whole MiB, as printed
     report_target("peak memory of the fit within 1 MiB of scipy's, or less", same_memory)
     report_target("predict 500 rows faster than scipy's", sk[2] < sp[2])
+    chol = rows["lapack-cholesky"][0]
+    report_target("fit within 1.2x of the bare LAPACK Cholesky", sk[0] <= 1.2 * chol)
+    report_target("peak memory of the fit within 1.2x of scipy's", sk[1] <= 1.2 * sp[1])
+    if args.phases:
+        phases = [in_fresh_process(_phases, args.n, args.epsilon) for _ in range(args.repeats)]
+        print("the fit's phases (medians, s):")
+        for name in phases[0]:
+            print(f"  {name:28s} {statistics.median(p[name] for p in phases):7.3f}")
+
+
+def _phases(n: int, epsilon: float, queue) -> None:
+    """Wall time of each phase of a square fit of ``n`` centres, timed one by one."""
+    import math
+    import warnings
+
+    import numba
+    from scipy import linalg
+    from sklearn.utils.validation import validate_data
+
+    from skgranular import MultiquadricRBFRegressor
+    from skgranular.learning import _rbf
+
+    X, y, _ = _data(n)
+    MultiquadricRBFRegressor(epsilon=epsilon, n_centers=50).fit(X[:50], y[:50])
+    out = {}
+
+    def timed(name, func, *a):
+        start = time.perf_counter()
+        result = func(*a)
+        out[name] = time.perf_counter() - start
+        return result
+
+    model = MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n)
+    timed("validate_data", lambda: validate_data(model, X, y, multi_output=True))
+    timed("distinct_rows", _rbf.distinct_rows, X)
+    span = np.ptp(X, axis=0)
+    shift = 2.0 * math.sqrt(1.0 + epsilon * float(np.dot(span, span)))
+    mat = np.empty((n, n), order="F")
+    sums = timed(
+        "fill_shifted_lower",
+        _rbf.fill_shifted_lower,
+        X, epsilon, shift, 1e-8, mat, 4 * numba.get_num_threads(),
+    )  # fmt: skip
+    chol, _ = timed("dpotrf", _rbf.cholesky_in_place, mat)
+    rhs = np.column_stack((y, np.ones(n)))
+    timed("dpotrs (3 right-hand sides)", lambda: linalg.lapack.dpotrs(chol, rhs, lower=1))
+    timed("dpocon", lambda: linalg.lapack.dpocon(chol, float(sums.max()), uplo="L"))
+    w = np.zeros((n, 2))
+    timed("residual on 1000 rows", _rbf.evaluate, X[:1000], X, w, epsilon)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        timed("whole fit", model.fit, X, y)
+    queue.put(out)
 
 
 if __name__ == "__main__":
