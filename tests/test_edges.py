@@ -1,0 +1,272 @@
+"""Boundary cases of the numerics that the simulated data never reach (issue 23).
+
+Every simulated collapse has a dry last cell, resting velocities between output times
+and heights that never sit exactly on a threshold; each test here builds the edge case
+by hand and checks it against an exact or independent reference.
+"""
+
+import math
+import os
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import cdist
+
+from skgranular import (
+    CollapseTrajectory,
+    LagrangianStencilTransformer,
+    MultiquadricRBFRegressor,
+    earth_pressure_coefficient,
+    smooth_profiles,
+)
+from skgranular import _atomic as atomic
+from skgranular.core._resample import profiles_at, remap_profiles, resample_times
+from skgranular.core.quantities import front_positions
+from skgranular.learning.frameworks.eulerian import eulerian_rows
+from skgranular.learning.frameworks.state import FrameworkState
+
+# -- 1. Eulerian ghosts past the far end -------------------------------------------------
+
+
+@pytest.mark.parametrize("radius", [1, 2])
+def test_eulerian_ghosts_past_a_wet_last_cell_are_dry(radius):
+    """Beyond the last fixed point the bed is dry: ghosts of height and velocity zero,
+    even when the last cell is wet (a mirror at the wall on the left)."""
+    H = np.array([[1.0, 0.8, 0.6, 0.4]])
+    U = np.array([[0.1, 0.3, 0.5, 0.7]])
+    rows = eulerian_rows(H, U, radius)
+    r = radius
+    Hp = np.concatenate((H[0, :r][::-1], H[0], np.zeros(r)))
+    Up = np.concatenate((-U[0, :r][::-1], U[0], np.zeros(r)))
+    expected = np.array(
+        [np.concatenate((Hp[i : i + 2 * r + 1], Up[i : i + 2 * r + 1])) for i in range(4)]
+    )
+    np.testing.assert_array_equal(rows, expected)
+    # the last site's right neighbours are dry
+    np.testing.assert_array_equal(rows[-1, 2 * r + 1 - r : 2 * r + 1], 0.0)
+    np.testing.assert_array_equal(rows[-1, -r:], 0.0)
+
+
+# -- 2. time interpolation of velocities ---------------------------------------------------
+
+
+def test_velocities_between_output_times_are_the_linear_interpolation():
+    t = np.array([0.0, 1.0, 3.0])
+    rng = np.random.default_rng(2)
+    h = rng.uniform(0.5, 1.0, size=(3, 5))
+    u = rng.normal(size=(3, 5))  # nonzero and different at every time
+    times = np.array([0.25, 1.5, 2.9])
+    H, U = profiles_at(t, h, u, times)
+    for values, got in ((h, H), (u, U)):
+        exact = np.column_stack([np.interp(times, t, values[:, j]) for j in range(5)])
+        np.testing.assert_allclose(got, exact, rtol=1e-14, atol=1e-15)
+    # by hand at t = 0.25 (a quarter of the first interval) and t = 1.5 (a quarter of the second)
+    np.testing.assert_allclose(U[0], 0.75 * u[0] + 0.25 * u[1], rtol=1e-14)
+    np.testing.assert_allclose(U[1], 0.75 * u[1] + 0.25 * u[2], rtol=1e-14)
+
+
+def test_resampled_trajectory_interpolates_a_time_varying_velocity():
+    x = (np.arange(4) + 0.5) * 0.1
+    t = np.array([0.0, 0.1, 0.2])
+    h = np.ones((3, 4))
+    u = np.array([[0.0, 1.0, 2.0, 3.0], [4.0, 5.0, 6.0, 7.0], [2.0, 2.0, 2.0, 2.0]])
+    traj = CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=0.4)
+    times, _, U = resample_times(traj, 0.125)
+    np.testing.assert_allclose(times, [0.0, 0.125])
+    np.testing.assert_allclose(U[1], 0.75 * u[1] + 0.25 * u[2], rtol=1e-12)
+
+
+# -- 3. the conservative remap up to the last cell -----------------------------------------
+
+
+@pytest.mark.parametrize("ratio", [1.0, 2.0, 1.5, 2.5, 3.7])
+def test_a_remap_keeps_the_mass_of_a_profile_wet_to_its_last_cell(ratio, rng):
+    n = 37
+    x = (np.arange(n) + 0.5) * 0.01
+    h = rng.uniform(0.5, 2.0, size=(3, n))
+    h[:, -1] = 5.0  # the last cell holds the most
+    u = rng.normal(size=(3, n))
+    dx = ratio * 0.01
+    n_points = math.ceil(n / ratio - 1e-9)  # just enough new cells to cover the old
+    H, U = remap_profiles(x, h, u, dx, n_points)
+    np.testing.assert_allclose(H.sum(axis=1) * dx, h.sum(axis=1) * 0.01, rtol=1e-13)
+    np.testing.assert_allclose((H * U).sum(axis=1) * dx, (h * u).sum(axis=1) * 0.01, rtol=1e-10)
+    # the last new cell holds what the old cells under it held
+    first_old = int(np.floor((n_points - 1) * ratio + 1e-9))
+    covered = h[:, first_old:].sum(axis=1) * 0.01
+    partial = ((n_points - 1) * ratio - first_old) * h[:, first_old] * 0.01
+    np.testing.assert_allclose(H[:, -1] * dx, covered - partial, rtol=1e-10)
+
+
+# -- 4. the ridge of the RBF solves ---------------------------------------------------------
+
+
+def rbf_data():
+    rng = np.random.default_rng(4)
+    X = rng.uniform(size=(60, 3))
+    y = np.column_stack((np.sin(3 * X[:, 0]) + X[:, 1], X[:, 2] ** 2))
+    return X, y
+
+
+def test_least_squares_rbf_weights_solve_the_documented_ridge_problem():
+    """(A^T A + alpha I) w = A^T y, with A the kernel of the fitting rows and centres."""
+    X, y = rbf_data()
+    alpha = 1e-2
+    model = MultiquadricRBFRegressor(
+        epsilon=1.0, n_centers=15, n_fit_rows=60, alpha=alpha, fit_tolerance=1.0, random_state=0
+    ).fit(X, y)
+    assert model.solver_ == "normal-equations"
+    A = np.sqrt(1.0 + 1.0 * cdist(X, model.centers_, "sqeuclidean"))
+    w = np.linalg.solve(A.T @ A + alpha * np.eye(15), A.T @ y)
+    np.testing.assert_allclose(model.dual_coef_, w, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(model.predict(X), A @ w, rtol=1e-8, atol=1e-10)
+
+
+def test_square_rbf_weights_solve_the_documented_ridge_problem():
+    """(A - alpha I) w = y on the centres."""
+    X, y = rbf_data()
+    alpha = 1e-2
+    model = MultiquadricRBFRegressor(epsilon=2.0, n_centers=60, alpha=alpha, random_state=0)
+    model.fit(X, y)
+    A = np.sqrt(1.0 + 2.0 * cdist(model.centers_, model.centers_, "sqeuclidean"))
+    w = np.linalg.solve(A - alpha * np.eye(60), y)
+    np.testing.assert_allclose(model.dual_coef_, w, rtol=1e-7, atol=1e-9)
+
+
+# -- 5. the front: heights that exceed the threshold ----------------------------------------
+
+
+def test_a_cell_exactly_at_the_threshold_is_not_part_of_the_front():
+    x = (np.arange(5) + 0.5) * 0.1
+    h = np.array([[1.0, 0.5, 0.25, 0.0, 0.0], [1.0, 0.5, 0.5, 0.01, 0.0]])
+    traj = CollapseTrajectory(t=[0.0, 1.0], x=x, h=h, u=0 * h, column_width=0.3)
+    np.testing.assert_allclose(front_positions(traj, threshold=0.25), [0.2, 0.3])
+    # the default threshold 1e-2: the cell at exactly 0.01 does not count
+    np.testing.assert_allclose(traj.front_position(), [0.3, 0.3])
+
+
+# -- 6. smoothing's momentum mirror at the wall ---------------------------------------------
+
+
+def test_smoothing_mirrors_the_momentum_oddly_at_the_wall_and_the_far_end():
+    x = (np.arange(4) + 0.5) * 0.1
+    h = np.array([[1.0, 1.0, 2.0, 2.0]])
+    u = np.array([[1.0, 2.0, 1.5, 2.0]])  # momentum q = [1, 2, 3, 4]
+    traj = CollapseTrajectory(t=[0.0], x=x, h=h, u=u, column_width=0.4)
+    smooth = smooth_profiles(traj, space=1)
+    # ghosts: h[-1] = h[0] (even), q[-1] = -q[0] (odd); likewise past the far end
+    h_exp = np.array(
+        [0.25 * 1 + 0.5 * 1 + 0.25 * 1, 0.25 + 0.5 + 0.5, 0.25 + 1 + 0.5, 0.5 + 1 + 0.5]
+    )
+    q_exp = np.array(
+        [
+            0.25 * -1 + 0.5 * 1 + 0.25 * 2,
+            0.25 * 1 + 0.5 * 2 + 0.25 * 3,
+            0.25 * 2 + 0.5 * 3 + 0.25 * 4,
+            0.25 * 3 + 0.5 * 4 + 0.25 * -4,
+        ]
+    )
+    np.testing.assert_allclose(smooth.h[0], h_exp, rtol=1e-15)
+    np.testing.assert_allclose(smooth.u[0] * smooth.h[0], q_exp, rtol=1e-15)
+    np.testing.assert_allclose(smooth.u[0, 0], 0.75, rtol=1e-15)
+
+
+# -- 7. the fsync before the rename -------------------------------------------------------
+
+
+@pytest.mark.parametrize("overwrite", [False, True])
+def test_the_temporary_file_is_synced_before_it_is_moved_into_place(
+    tmp_path, monkeypatch, overwrite
+):
+    calls = []
+    real_fsync, real_replace, real_link = os.fsync, os.replace, os.link
+
+    def fsync(fd):
+        calls.append(("fsync", os.fstat(fd).st_ino))
+        return real_fsync(fd)
+
+    def replace(src, dst, *args, **kwargs):
+        calls.append(("move", os.stat(src).st_ino))
+        return real_replace(src, dst, *args, **kwargs)
+
+    def link(src, dst, *args, **kwargs):
+        calls.append(("move", os.stat(src).st_ino))
+        return real_link(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+    monkeypatch.setattr(os, "replace", replace)
+    monkeypatch.setattr(os, "link", link)
+    dest = tmp_path / "out.txt"
+    if overwrite:
+        dest.write_text("old")
+    with atomic.atomic_path(dest, overwrite=overwrite) as tmp:
+        with open(tmp, "w") as fh:
+            fh.write("new")
+        inode = os.stat(tmp).st_ino
+    assert dest.read_text() == "new"
+    assert calls == [("fsync", inode), ("move", inode)]
+
+
+def test_a_staged_folder_syncs_every_file_before_moving_it(tmp_path, monkeypatch):
+    calls = []
+    real_fsync, real_link = os.fsync, os.link
+    monkeypatch.setattr(
+        os, "fsync", lambda fd: (calls.append(("fsync", os.fstat(fd).st_ino)), real_fsync(fd))[1]
+    )
+    monkeypatch.setattr(
+        os, "link", lambda s, d: (calls.append(("move", os.stat(s).st_ino)), real_link(s, d))[1]
+    )
+    with atomic.staged_folder(tmp_path / "out", ["a.txt", "b.txt"]) as staging:
+        inodes = []
+        for name in ("a.txt", "b.txt"):
+            path = os.path.join(staging, name)
+            with open(path, "w") as fh:
+                fh.write(name)
+            inodes.append(os.stat(path).st_ino)
+    assert calls == [(kind, ino) for ino in inodes for kind in ("fsync", "move")]
+
+
+# -- 8. Lagrangian positions reflected at the wall -----------------------------------------
+
+
+class CentreValues:
+    """A stub model: every material point keeps its height and velocity."""
+
+    def predict(self, rows):
+        return rows[:, [4, 7]]
+
+
+def test_a_material_point_stepped_past_the_wall_is_reflected():
+    stencil = LagrangianStencilTransformer(dx=0.1, dt=0.01)
+    state = FrameworkState(
+        0.0, np.array([0.05, 0.15, 0.25]), np.ones(3), np.array([-10.0, 0.0, 0.0])
+    )
+    new = stencil.advance(state, CentreValues()).state
+    # 0.05 - 10 * 0.01 = -0.05, reflected to 0.05
+    np.testing.assert_allclose(new.x, [0.05, 0.15, 0.25], rtol=1e-12)
+    assert new.t == pytest.approx(0.01)
+
+
+# -- 9. the earth-pressure coefficient, both branches ----------------------------------------
+
+
+def savage_hutter(phi_deg, delta_deg, sign):
+    phi, delta = math.radians(phi_deg), math.radians(delta_deg)
+    root = math.sqrt(1.0 - math.cos(phi) ** 2 * (1.0 + math.tan(delta) ** 2))
+    return 2.0 * (1.0 + sign * root) / math.cos(phi) ** 2 - 1.0
+
+
+@pytest.mark.parametrize("phi, delta", [(30, 20), (30, 25), (27.4, 22.0), (40, 10), (35, 1e-9)])
+def test_both_branches_of_the_earth_pressure_coefficient_are_savage_hutters(phi, delta):
+    passive = earth_pressure_coefficient(phi, delta, branch="passive")
+    active = earth_pressure_coefficient(phi, delta, branch="active")
+    assert passive == pytest.approx(savage_hutter(phi, delta, +1.0), rel=1e-12)
+    assert active == pytest.approx(savage_hutter(phi, delta, -1.0), rel=1e-12)
+    assert passive > active
+
+
+def test_the_passive_coefficient_without_basal_friction_is_rankines():
+    s = math.sin(math.radians(30))
+    assert earth_pressure_coefficient(30, 1e-9, branch="passive") == pytest.approx(
+        (1 + s) / (1 - s), rel=1e-12
+    )
