@@ -17,6 +17,8 @@ from collections.abc import Callable
 import numpy as np
 
 from skgranular._version import __version__
+from skgranular.core.physical import physical_column_of
+from skgranular.core.scaling import aspect_ratio_from_width
 
 __all__ = [
     "ARRAY_NAMES",
@@ -26,6 +28,7 @@ __all__ = [
     "MAX_GRID_VALUES",
     "TRAJECTORY_FORMAT",
     "check_material_shapes",
+    "check_parts",
     "check_values",
     "read_meta",
     "read_npz_arrays",
@@ -235,4 +238,89 @@ def check_material_shapes(path: str, arrays: dict[str, np.ndarray]) -> None:
             raise ValueError(
                 f"{path!r}: {name} must have shape (len(t), len(material_x0)) = {expected}, "
                 f"got {arrays[name].shape}."
+            )
+
+
+#: Relative slack of the checks that a trajectory file's parts agree: files hold every
+#: number to full precision, so what they disagree by beyond round-off is a contradiction.
+PARTS_TOLERANCE = 1e-9
+
+
+def recorded_angles(settings: dict) -> tuple[float, float] | None:
+    """The friction angles a trajectory's settings say it was scaled with: those of its
+    DEM scaling record (``settings["scaling"]``), else the solver's own settings; None
+    when it records neither pair."""
+    for record in (settings.get("scaling"), settings):
+        if isinstance(record, dict):
+            pair = (record.get("internal_friction_angle"), record.get("basal_friction_angle"))
+            if all(is_number(a) for a in pair):
+                return float(pair[0]), float(pair[1])
+    return None
+
+
+def expected_aspect_ratio(traj) -> tuple[float, str] | None:
+    """The aspect ratio a trajectory's other parts imply, and where it comes from: its
+    physical column's ``height / width``, else its width at the friction angles it
+    records (not for a trajectory in the units of a similarity factor, whose width is
+    the column's in other units); None when nothing says."""
+    column = physical_column_of(traj)
+    if column is not None:
+        return column.aspect_ratio, f"of the physical column it records ({column})"
+    if "similarity_factor" in traj.settings:
+        return None
+    angles = recorded_angles(traj.settings)
+    if angles is None:
+        return None
+    try:
+        expected = aspect_ratio_from_width(traj.column_width, *angles)
+    except (TypeError, ValueError):
+        return None  # angles the scaling refuses: nothing to compare with
+    return expected, (
+        f"of column_width={traj.column_width!r} at the friction angles it records "
+        f"(internal {angles[0]!r}, basal {angles[1]!r} degrees)"
+    )
+
+
+def check_parts(path: str, traj) -> None:
+    """Refuse a trajectory read from ``path`` whose parts contradict each other: a grid
+    that does not start half a cell from the wall, a column wider than the domain,
+    material points outside the domain, or an aspect ratio its width (at the angles it
+    records) or its physical column contradicts.  One line naming the file, the field
+    and the values."""
+    dx = float(traj.x[1] - traj.x[0])
+    x0 = float(traj.x[0])
+    if not abs(x0 - 0.5 * dx) <= 1e-6 * dx:
+        raise ValueError(
+            f"{path!r}: its grid does not start at the wall: x[0]={x0!r}, not dx/2="
+            f"{0.5 * dx!r} (cells of width dx={dx!r} from the wall x = 0)."
+        )
+    domain = float(traj.x[-1]) + 0.5 * dx
+    if traj.column_width > domain * (1.0 + PARTS_TOLERANCE):
+        raise ValueError(
+            f"{path!r}: column_width={traj.column_width!r} is wider than its domain, which "
+            f"ends at x={domain!r} (x[-1] + dx/2)."
+        )
+    slack = PARTS_TOLERANCE * domain
+    for name in ("material_x0", "material_x"):
+        values = getattr(traj, name)
+        if values is None:
+            continue
+        outside = (values < -slack) | (values > domain + slack)
+        if outside.any():
+            flat = int(np.flatnonzero(outside.ravel())[0])
+            index = ", ".join(str(int(i)) for i in np.unravel_index(flat, values.shape))
+            count = int(outside.sum())
+            more = f" (and {count - 1} more)" if count > 1 else ""
+            raise ValueError(
+                f"{path!r}: {name}[{index}]={float(values.ravel()[flat])!r}{more} lies outside "
+                f"its domain [0, {domain!r}]: material points lie between the wall and the "
+                "domain's end."
+            )
+    expected = expected_aspect_ratio(traj) if traj.aspect_ratio is not None else None
+    if expected is not None:
+        value, source = expected
+        if not math.isclose(traj.aspect_ratio, value, rel_tol=PARTS_TOLERANCE):
+            raise ValueError(
+                f"{path!r}: aspect_ratio={traj.aspect_ratio!r} contradicts the aspect ratio "
+                f"{value!r} {source}."
             )

@@ -25,6 +25,7 @@ from skgranular.core._npz import (  # noqa: F401 (the limits are documented here
     MAX_GRID_VALUES,
     TRAJECTORY_FORMAT,
     check_material_shapes,
+    check_parts,
     check_values,
     read_meta,
     read_npz_arrays,
@@ -418,8 +419,14 @@ class CollapseTrajectory:
             than this skgranular reads (:data:`TRAJECTORY_FORMAT`); missing or
             unexpected arrays, arrays of the wrong shape or type, pickled arrays;
             values that are not finite or exceed :data:`MAX_ABS_VALUE`; arrays over
-            :data:`MAX_ARRAY_VALUES` values; and whatever the constructor refuses
-            (``t`` not increasing, ``x`` not uniform and increasing, ``h < 0``).
+            :data:`MAX_ARRAY_VALUES` values; whatever the constructor refuses
+            (``t`` not increasing, ``x`` not uniform and increasing, ``h < 0``); and
+            parts that contradict each other: a grid that does not start half a cell
+            from the wall, a ``column_width`` wider than the domain (``x[-1] + dx/2``),
+            material points outside the domain, or an ``aspect_ratio`` other than the
+            physical column's it records (``height / width``) or, without one, than its
+            width's at the friction angles it records (none is checked for a file in the
+            units of a similarity factor, or that records no angles).
         """
         path = os.fsdecode(path)
         return cls._from_arrays(path, read_npz_arrays(path))
@@ -461,6 +468,7 @@ class CollapseTrajectory:
                 PhysicalTrajectory(traj, physical_column_of(traj))
             except (TypeError, ValueError) as exc:
                 raise ValueError(f"{path!r}: its settings' {SETTINGS_KEY!r}: {exc}") from None
+        check_parts(path, traj)
         return traj
 
     def __repr__(self) -> str:

@@ -14,6 +14,7 @@ from collections import Counter
 import numpy as np
 
 from skgranular.core._npz import MAX_GRID_VALUES, check_values, read_npz_arrays
+from skgranular.core.physical import PhysicalColumn
 from skgranular.core.scaling import DEFAULT_BASAL_FRICTION_ANGLE, DEFAULT_INTERNAL_FRICTION_ANGLE
 from skgranular.core.trajectory import CollapseTrajectory
 
@@ -285,25 +286,43 @@ def grid_size(path, times, profiles, extent, dx, given) -> int:
     return int(math.floor(ratio + 1e-6))
 
 
+def recorded_column(path: str, second: str) -> dict:
+    """The column a CSV in physical units records on its second line, checked: a record
+    that is missing or unreadable is an error, not a width guessed from the profiles."""
+    match = RECORDED_COLUMN.search(second)
+    if match is None:
+        raise ValueError(
+            f"{path!r} says it is in {PHYSICAL_UNITS} but its second line records no column "
+            "('; column {...}'), which the scaling needs: damaged or hand-edited?"
+        )
+    text = match.group(1)
+    try:
+        record = json.loads(text)
+    except ValueError as exc:
+        raise ValueError(
+            f"{path!r}: the column its second line records, {text!r}, is not valid JSON ({exc})."
+        ) from None
+    try:
+        PhysicalColumn.from_dict(record)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"{path!r}: the column its second line records, {text!r}, is not a column: {exc}"
+        ) from None
+    return record
+
+
 def check_recorded_units(path: str, given: dict) -> dict | None:
     """A CSV that says it is in seconds and metres (written with ``units="physical"``)
     is read only with ``h0``, and with the height, angles and ``g`` it records: read as
     scaled, or scaled with another column, it would be silently wrong.  Returns the
-    column the file records (``{}`` when its record is unreadable), or None for a CSV
-    that is not in physical units."""
+    column the file records (a record that is missing or unreadable is an error, see
+    :func:`recorded_column`), or None for a CSV that is not in physical units."""
     with open(path, encoding="utf-8-sig", errors="replace") as fh:
         fh.readline()
         second = fh.readline()
     if not (second.startswith(CSV_MARKER) and PHYSICAL_UNITS in second):
         return None
-    record = None
-    match = RECORDED_COLUMN.search(second)
-    if match is not None:
-        try:
-            record = json.loads(match.group(1))
-        except ValueError:
-            record = None
-    record = record if isinstance(record, dict) else {}
+    record = recorded_column(path, second)
     held = {
         k: v
         for k, v in record.items()

@@ -34,9 +34,12 @@ fields that are not numbers, not finite, or beyond ``MAX_ABS_VALUE`` (1e12) in
 magnitude; two rows for one ``(t, x)``, identical or not; a time that lacks positions
 the fullest profile has, or a profile that does not span the grid (it would be padded
 with ``h = 0``); repeated times or positions in an .npz (reversed or shuffled ones are
-sorted); and a grid of more than ``MAX_GRID_VALUES`` (5e6) values, ``n_times x
+sorted); a grid of more than ``MAX_GRID_VALUES`` (5e6) values, ``n_times x
 n_cells``, computed from the spacings before anything is allocated (pass a coarser
-``dx``).  The limits live in :mod:`skgranular.core.trajectory` (there too: .npz arrays of more than
+``dx``); a trajectory file whose parts disagree (its width, aspect ratio, grid and
+material points, see :meth:`CollapseTrajectory.load`); and a CSV in metres whose
+record of its column is missing or unreadable.  The limits live in
+:mod:`skgranular.core.trajectory` (there too: .npz arrays of more than
 ``MAX_ARRAY_VALUES``, 2e7 values, are refused from their headers).
 """
 
@@ -178,7 +181,9 @@ def load_profiles(
     others have, or a profile that does not span the grid (it would be padded with
     ``h = 0``); repeated times or positions in an .npz (reversed or shuffled ones are
     sorted); and a grid of more than :data:`~skgranular.core.trajectory.MAX_GRID_VALUES`
-    values (``n_times x n_cells``), refused before anything is allocated.
+    values (``n_times x n_cells``), refused before anything is allocated; a trajectory
+    file whose parts disagree (see :meth:`CollapseTrajectory.load`); and a CSV in metres
+    whose second line's record of the column is missing or unreadable.
 
     Data files are read as text or with ``allow_pickle=False``, so loading one runs no
     code; so does a model file in the npz format (:func:`~skgranular.load_model`).
