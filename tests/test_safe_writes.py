@@ -557,7 +557,8 @@ def test_destination_checks_name_the_problem(tmp_path):
 @pytest.fixture(scope="module")
 def complete_csv(tmp_path_factory):
     path = tmp_path_factory.mktemp("csv") / "complete.csv"
-    save_profiles(make_trajectory(n_times=6, n_cells=20), path)
+    # a column within its domain of 20 cells (0.4): a wider one is refused on reading
+    save_profiles(make_trajectory(n_times=6, n_cells=20, width=0.3), path)
     return path.read_bytes()
 
 

@@ -13,7 +13,7 @@ from collections import Counter
 
 import numpy as np
 
-from skgranular.core._npz import MAX_GRID_VALUES, check_values, read_npz_arrays
+from skgranular.core._npz import MAX_ABS_VALUE, MAX_GRID_VALUES, check_values, read_npz_arrays
 from skgranular.core.physical import PhysicalColumn
 from skgranular.core.scaling import DEFAULT_BASAL_FRICTION_ANGLE, DEFAULT_INTERNAL_FRICTION_ANGLE
 from skgranular.core.trajectory import CollapseTrajectory
@@ -25,6 +25,14 @@ TRAILER = re.compile(r"# end: (\d+) rows")
 #: line then records the column as ``column {...}`` (JSON of ``PhysicalColumn.to_dict``).
 PHYSICAL_UNITS = "t in s, x in m, h in m, u in m/s"
 RECORDED_COLUMN = re.compile(r"; column (\{[^{}]*\})")
+#: What the second line of a CSV in the model's units says (``units="scaled"``, from
+#: skgranular 0.1.0 on); the line then records the trajectory's column as
+#: ``scaled column {"column_width": ..., "aspect_ratio": ...}``.
+SCALED_UNITS = "t, x, h, u in the model's scaled units"
+SCALED_COLUMN = re.compile(r"; scaled column (\{[^{}]*\})")
+#: Both kinds of CSV record the trajectory's grid, ``grid {"dx": ..., "n_cells": ...}``
+#: (``dx`` in the model's units): the samples are the centres of its cells.
+RECORDED_GRID = re.compile(r"; grid (\{[^{}]*\})")
 
 
 def read_text(path: str) -> str:
@@ -220,6 +228,30 @@ def trajectory_file(path, arrays, column_width, dx, h0, angles):
     return traj
 
 
+def recorded_cells(path, times, profiles, grid: dict, *, positions: bool):
+    """The profiles of a CSV written by skgranular on the cells it records, as they are:
+    ``(x, H, U)`` (``U`` None where a profile has no velocities).  Every profile must
+    hold one sample at the centre of every cell; ``positions`` takes the file's own
+    positions as the grid (exact for a CSV in the model's units), else the recorded
+    cells' centres (a CSV in metres, whose positions were scaled back)."""
+    n, dx = grid["n_cells"], grid["dx"]
+    centres = (np.arange(n) + 0.5) * dx
+    for time, (x, _, _) in zip(times, profiles, strict=True):
+        if x.size != n or not np.all(np.abs(x - centres) <= 1e-6 * dx):
+            first = f"{float(x[0])!r} to {float(x[-1])!r}" if x.size else "none"
+            raise ValueError(
+                f"{path!r}: the profile at t={float(time)!r} has {x.size} samples at x = "
+                f"{first}, not one at each centre of the {n} cells of dx={dx!r} (x = "
+                f"{centres[0]!r} to {centres[-1]!r}) its second line records: damaged or "
+                "hand-edited?"
+            )
+    x = profiles[0][0].copy() if positions else centres
+    H = np.stack([h for _, h, _ in profiles])
+    known = all(u is not None for _, _, u in profiles)
+    U = np.stack([u for _, _, u in profiles]) if known else None
+    return x, H, U
+
+
 def check_complete(path, times, profiles) -> None:
     """A profile that lacks positions the fullest profile has is missing rows."""
     n_most = max(range(len(profiles)), key=lambda n: profiles[n][0].size)
@@ -286,25 +318,105 @@ def grid_size(path, times, profiles, extent, dx, given) -> int:
     return int(math.floor(ratio + 1e-6))
 
 
-def recorded_column(path: str, second: str) -> dict:
-    """The column a CSV in physical units records on its second line, checked: a record
-    that is missing or unreadable is an error, not a width guessed from the profiles."""
-    match = RECORDED_COLUMN.search(second)
+def second_line(path: str) -> str:
+    """The second line of a text file (empty when it has none)."""
+    with open(path, encoding="utf-8-sig", errors="replace") as fh:
+        fh.readline()
+        return fh.readline()
+
+
+def _json_record(path: str, second: str, pattern: re.Pattern, what: str) -> dict | None:
+    """The JSON object ``pattern`` finds on the second line, or None when it is absent."""
+    match = pattern.search(second)
     if match is None:
-        raise ValueError(
-            f"{path!r} says it is in {PHYSICAL_UNITS} but its second line records no column "
-            "('; column {...}'), which the scaling needs: damaged or hand-edited?"
-        )
+        return None
     text = match.group(1)
     try:
         record = json.loads(text)
     except ValueError as exc:
         raise ValueError(
-            f"{path!r}: the column its second line records, {text!r}, is not valid JSON ({exc})."
+            f"{path!r}: the {what} its second line records, {text!r}, is not valid JSON ({exc})."
         ) from None
+    return record
+
+
+def _record_number(path, what, record, key, *, integral=False, optional=False):
+    value = record[key]
+    if value is None and optional:
+        return None
+    kind = int if integral else (int, float)
+    if not (
+        isinstance(value, kind)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and 0 < value <= MAX_ABS_VALUE
+    ):
+        expected = "a positive integer" if integral else "a positive finite number"
+        raise ValueError(
+            f"{path!r}: the {what} its second line records gives {key}={value!r}, not {expected}."
+        )
+    return value
+
+
+def _record_keys(path, what, record, keys) -> None:
+    if not isinstance(record, dict) or set(record) != set(keys):
+        got = sorted(record) if isinstance(record, dict) else record
+        raise ValueError(
+            f"{path!r}: the {what} its second line records must have the keys "
+            f"{sorted(keys)}, got {got!r}."
+        )
+
+
+def recorded_grid(path: str, second: str) -> dict | None:
+    """The grid a CSV written by skgranular records (``dx`` in the model's units and the
+    number of cells), checked; None for a CSV that records none (older ones)."""
+    record = _json_record(path, second, RECORDED_GRID, "grid")
+    if record is None:
+        return None
+    _record_keys(path, "grid", record, ("dx", "n_cells"))
+    return {
+        "dx": float(_record_number(path, "grid", record, "dx")),
+        "n_cells": _record_number(path, "grid", record, "n_cells", integral=True),
+    }
+
+
+def recorded_scaled_column(path: str, second: str) -> dict | None:
+    """The column and grid a CSV in the model's units records (``units="scaled"``),
+    checked: ``{"column_width", "aspect_ratio", "grid"}``; None for a CSV that does not
+    say it is in the model's units (older ones, and CSVs from elsewhere).  A CSV that
+    says so but whose records are missing or unreadable is an error."""
+    if not (second.startswith(CSV_MARKER) and SCALED_UNITS in second):
+        return None
+    what = "column"
+    record = _json_record(path, second, SCALED_COLUMN, what)
+    grid = recorded_grid(path, second)
+    if record is None or grid is None:
+        missing = "column ('; scaled column {...}')" if record is None else "grid ('; grid {...}')"
+        raise ValueError(
+            f"{path!r} says it is in the model's units ({SCALED_UNITS}) but its second line "
+            f"records no {missing}: damaged or hand-edited?"
+        )
+    _record_keys(path, what, record, ("column_width", "aspect_ratio"))
+    return {
+        "column_width": float(_record_number(path, what, record, "column_width")),
+        "aspect_ratio": _record_number(path, what, record, "aspect_ratio", optional=True),
+        "grid": grid,
+    }
+
+
+def recorded_column(path: str, second: str) -> dict:
+    """The column a CSV in physical units records on its second line, checked: a record
+    that is missing or unreadable is an error, not a width guessed from the profiles."""
+    record = _json_record(path, second, RECORDED_COLUMN, "column")
+    if record is None:
+        raise ValueError(
+            f"{path!r} says it is in {PHYSICAL_UNITS} but its second line records no column "
+            "('; column {...}'), which the scaling needs: damaged or hand-edited?"
+        )
     try:
         PhysicalColumn.from_dict(record)
     except (TypeError, ValueError) as exc:
+        text = RECORDED_COLUMN.search(second).group(1)
         raise ValueError(
             f"{path!r}: the column its second line records, {text!r}, is not a column: {exc}"
         ) from None
@@ -317,9 +429,7 @@ def check_recorded_units(path: str, given: dict) -> dict | None:
     scaled, or scaled with another column, it would be silently wrong.  Returns the
     column the file records (a record that is missing or unreadable is an error, see
     :func:`recorded_column`), or None for a CSV that is not in physical units."""
-    with open(path, encoding="utf-8-sig", errors="replace") as fh:
-        fh.readline()
-        second = fh.readline()
+    second = second_line(path)
     if not (second.startswith(CSV_MARKER) and PHYSICAL_UNITS in second):
         return None
     record = recorded_column(path, second)

@@ -9,7 +9,14 @@ CSV (long format)
     :func:`save_profiles` has a second line ``# written by skgranular ...`` and ends with
     a line ``# end: <n> rows``; the reader refuses such a file when that last line is
     missing or the count is wrong (a truncated file), and reads CSVs from elsewhere,
-    which have neither line, as they are.
+    which have neither line, as they are.  The second line also records the
+    trajectory's column (``scaled column {"column_width": ..., "aspect_ratio": ...}``,
+    or in metres the physical ``column {...}``) and its grid (``grid {"dx": ...,
+    "n_cells": ...}``, ``dx`` in the model's units): such a file is read back exactly,
+    its samples taken as the cells they are (every one, up to the last) and its width
+    and aspect ratio as recorded; a record that is missing or unreadable, or positions
+    that are not the recorded cells' centres, are errors.  Older CSVs, without the
+    records, are read as before.
 .npz
     Arrays ``t`` (n_times,), ``x`` (n_points,), ``h`` (n_times, n_points) and
     optionally ``u``, on one grid for all times.  A file written by
@@ -17,7 +24,8 @@ CSV (long format)
 
 Positions need not be uniform: every profile is interpolated linearly onto the cell
 centres ``(i + 1/2) dx`` of a uniform grid from the wall (``x = 0``) to the last sample,
-``dx`` being the finest spacing of the data unless given.  Where ``u`` is unknown it is
+``dx`` being the finest spacing of the data unless given (a CSV that records its grid is
+taken as it is, unless another ``dx`` is given).  Where ``u`` is unknown it is
 estimated from mass conservation, ``u = -(1/h) d/dt int_0^x h dx`` (the wall lets
 nothing through), and that is recorded in the trajectory's settings.
 
@@ -62,12 +70,17 @@ from skgranular.core.scaling import (
 )
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.io._profile_files import (
+    SCALED_UNITS,
     check_complete,
     check_coverage,
     check_recorded_units,
     grid_size,
     read_csv,
     read_npz_profiles,
+    recorded_cells,
+    recorded_grid,
+    recorded_scaled_column,
+    second_line,
     trajectory_file,
 )
 
@@ -180,10 +193,11 @@ def load_profiles(
     two rows for one ``(t, x)`` (identical or not); a time in a CSV that lacks rows the
     others have, or a profile that does not span the grid (it would be padded with
     ``h = 0``); repeated times or positions in an .npz (reversed or shuffled ones are
-    sorted); and a grid of more than :data:`~skgranular.core.trajectory.MAX_GRID_VALUES`
+    sorted); a grid of more than :data:`~skgranular.core.trajectory.MAX_GRID_VALUES`
     values (``n_times x n_cells``), refused before anything is allocated; a trajectory
-    file whose parts disagree (see :meth:`CollapseTrajectory.load`); and a CSV in metres
-    whose second line's record of the column is missing or unreadable.
+    file whose parts disagree (see :meth:`CollapseTrajectory.load`); and a CSV written
+    by :func:`save_profiles` whose second line's records of the column and grid are
+    missing or unreadable, or disagree with its rows.
 
     Data files are read as text or with ``allow_pickle=False``, so loading one runs no
     code; so does a model file in the npz format (:func:`~skgranular.load_model`).
@@ -199,12 +213,14 @@ def load_profiles(
         Initial width of the column in the file's units; by default the extent of
         the first profile's material (h above ``1e-9`` of its largest height: the
         interpolation onto the grid leaves round-off beyond the last wet sample, which
-        is not material); for a CSV in metres written by :func:`save_profiles`, the
+        is not material); for a CSV written by :func:`save_profiles`, the width it
+        records (and then its aspect ratio too); for one in metres, the
         width of the column it records, which the trajectory then records too
         (``settings["physical_column"]``), so ``to_physical()`` works on it.
     dx : float, optional
         Spacing of the uniform grid, in the model's units; by default the finest
-        spacing of the data.
+        spacing of the data, or the grid a CSV written by :func:`save_profiles`
+        records (whose samples are then taken as they are).
     h0 : float, optional
         Initial column height in the file's units: the data are dimensional and are
         scaled with eq. 3.  Without it they are taken as already scaled.
@@ -259,6 +275,14 @@ def load_profiles(
             return trajectory_file(path, read, column_width, dx, h0, angles)
     elif ext == ".csv":
         read = read_csv(path)
+        second = second_line(path)
+        own = recorded_scaled_column(path, second)
+        if own is not None and h0 is not None:
+            raise ValueError(
+                f"h0={h0!r} is for dimensional profiles, and {path!r} is in the model's units "
+                f"(its second line says {SCALED_UNITS}): load it without h0 (--h0 on the "
+                "command line)."
+            )
         recorded = check_recorded_units(
             path,
             {
@@ -270,6 +294,23 @@ def load_profiles(
         )
     else:
         raise ValueError(f"path must end in .csv or .npz, got {path!r}.")
+    # a CSV written by skgranular records its column and grid; others, and older
+    # ones, record neither
+    own = own if ext == ".csv" else None
+    grid = None
+    if own is not None:
+        grid = own["grid"]
+    elif ext == ".csv" and recorded is not None:
+        grid = recorded_grid(path, second)
+    aspect_ratio, aspect_known = None, False
+    width_source = "column_width"
+    if own is not None and (
+        column_width is None or math.isclose(column_width, own["column_width"], rel_tol=1e-9)
+    ):
+        if column_width is None:
+            width_source = "the column_width its second line records,"
+        column_width = own["column_width"]
+        aspect_ratio, aspect_known = own["aspect_ratio"], True
     column = None
     if ext == ".csv" and recorded is not None and "width" in recorded:
         # a CSV in metres records its column: its width, not the wet extent of the
@@ -318,7 +359,10 @@ def load_profiles(
                 (scale(x=x)["x"], scale(h=h)["h"], None if u is None else scale(u=u)["u"])
                 for x, h, u in profiles
             ]
-            if column_width is not None:
+            if column is not None:
+                column_width = column.column_width  # exactly the recorded column's
+                aspect_ratio, aspect_known = column.aspect_ratio, True
+            elif column_width is not None:
                 column_width = float(scale(x=[column_width])["x"][0])
         label = f"scaled with h0={h0!r}"
         check_values(path, "t", times, lambda i: f"t={float(times[i])!r} ({label})")
@@ -331,25 +375,36 @@ def load_profiles(
         units = " (in the model's units)"
     extent = max(float(x[-1]) for x, _, _ in profiles)
     given = dx is not None
-    if dx is None:
-        spacings = [np.diff(x) for x, _, _ in profiles if x.size > 1]
-        if not spacings:
-            raise ValueError(f"{path!r}: every profile has a single position.")
-        dx = _uniform_spacing(profiles, float(np.min(np.concatenate(spacings))))
-    elif isinstance(dx, bool) or not (
-        isinstance(dx, numbers.Real) and math.isfinite(dx) and dx > 0
+    if given and (
+        isinstance(dx, bool) or not (isinstance(dx, numbers.Real) and math.isfinite(dx) and dx > 0)
     ):
         raise ValueError(f"dx must be positive and finite, got {dx!r}.")
-    n_cells = grid_size(path, times, profiles, extent, dx, given)
-    if n_cells < 3:
-        raise ValueError(f"dx={dx!r} leaves fewer than 3 cells on the data's extent {extent:g}.")
-    centres = (np.arange(n_cells) + 0.5) * dx
-    check_coverage(path, times, profiles, centres, dx, units)
-    H = np.stack([np.interp(centres, x, h, right=0.0) for x, h, _ in profiles])
     known_u = all(u is not None for _, _, u in profiles)
-    if known_u:
-        U = np.stack([np.interp(centres, x, u, right=0.0) for x, _, u in profiles])
+    if grid is not None and (not given or math.isclose(dx, grid["dx"], rel_tol=1e-9)):
+        # the file's samples are the centres of the cells it records: taken as they are
+        centres, H, U = recorded_cells(path, times, profiles, grid, positions=h0 is None)
+        dx, n_cells = grid["dx"], grid["n_cells"]
+        if not known_u:
+            U = None
     else:
+        if not given:
+            spacings = [np.diff(x) for x, _, _ in profiles if x.size > 1]
+            if not spacings:
+                raise ValueError(f"{path!r}: every profile has a single position.")
+            dx = _uniform_spacing(profiles, float(np.min(np.concatenate(spacings))))
+        n_cells = grid_size(path, times, profiles, extent, dx, given)
+        if n_cells < 3:
+            raise ValueError(
+                f"{path!r}: dx={dx!r} leaves fewer than 3 cells on the data's extent {extent:g}."
+            )
+        centres = (np.arange(n_cells) + 0.5) * dx
+        check_coverage(path, times, profiles, centres, dx, units)
+        H = np.stack([np.interp(centres, x, h, right=0.0) for x, h, _ in profiles])
+        U = None
+        if known_u:
+            U = np.stack([np.interp(centres, x, u, right=0.0) for x, _, u in profiles])
+            U = np.where(H > 0, U, 0.0)
+    if U is None:
         # mass between the wall and x changes only by the flux through x
         with np.errstate(all="ignore"):
             cum = np.cumsum(H, axis=1) * dx
@@ -361,7 +416,7 @@ def load_profiles(
                 f"{path!r}: the velocity estimated from mass conservation overflows; the "
                 f"times t={float(times[n])!r} and t={float(times[n + 1])!r} are too close for it."
             )
-    U = np.where(H > 0, U, 0.0)
+        U = np.where(H > 0, U, 0.0)
     if column_width is not None and not (0 < column_width <= n_cells * dx * (1 + 1e-9)):
         scaled = "" if h0 is None else f", L = {column_width:.6g} in the model's units,"
         why = (
@@ -370,7 +425,10 @@ def load_profiles(
             else f"beyond the data's extent x = {extent:.6g}{units}: a column lies where the "
             "first profile is sampled"
         )
-        raise ValueError(f"{path!r}: column_width={given_width!r}{scaled} is {why}.")
+        shown = f"column_width={given_width!r}"
+        if width_source != "column_width":
+            shown = f"{width_source} {given_width!r},"
+        raise ValueError(f"{path!r}: {shown}{scaled} is {why}.")
     if column_width is None:
         # centres a hair left of a dry sample get round-off from its wet neighbour
         # (1e-12 for the solver's own profiles), which would widen the column by a cell
@@ -385,7 +443,9 @@ def load_profiles(
             h=H,
             u=U,
             column_width=column_width,
-            aspect_ratio=aspect_ratio_from_width(
+            aspect_ratio=aspect_ratio
+            if aspect_known
+            else aspect_ratio_from_width(
                 column_width, internal_friction_angle, basal_friction_angle
             ),
             settings={

@@ -14,12 +14,27 @@ from skgranular._version import __version__
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalTrajectory
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.io._profile_files import (
-    CSV_MARKER,
-    PHYSICAL_UNITS,
-)
+from skgranular.io._profile_files import CSV_MARKER, PHYSICAL_UNITS, SCALED_UNITS
 
 __all__ = ["save_profiles"]
+
+
+def cell_width(trajectory: CollapseTrajectory) -> float:
+    """The cell width ``dx`` whose centres ``(i + 1/2) dx`` are the trajectory's positions
+    exactly, when one of the candidates is (the solver's ``dx`` is, while ``x[1] - x[0]``
+    differs from it by round-off); else ``x[1] - x[0]``."""
+    x = trajectory.x
+    n = np.arange(x.size) + 0.5
+    candidates = (
+        trajectory.settings.get("dx"),
+        trajectory.dx,
+        float(x[-1] - x[0]) / (x.size - 1),
+        2.0 * float(x[0]),
+    )
+    for dx in candidates:
+        if isinstance(dx, float) and dx > 0 and np.array_equal(n * dx, x):
+            return dx
+    return trajectory.dx
 
 
 def save_profiles(
@@ -32,7 +47,11 @@ def save_profiles(
     """Write a trajectory's profiles as a long-format CSV (``t,x,h,u``) or, for a
     ``.npz`` path, losslessly with :meth:`CollapseTrajectory.save`.
 
-    :func:`load_profiles` reads either back.  The write is atomic (the file is written
+    :func:`load_profiles` reads either back exactly: the CSV's second line records
+    the trajectory's column (its ``column_width`` and ``aspect_ratio``, or for
+    ``units="physical"`` its :class:`~skgranular.PhysicalColumn`) and its grid (``dx``
+    and the number of cells, whose centres the samples are), so the reader takes the
+    width, the aspect ratio and every cell as they were.  The write is atomic (the file is written
     under a temporary name beside ``path`` and renamed into place when complete), and
     a CSV ends with a line ``# end: <n> rows`` by which the reader tells a complete
     file from a truncated one.
@@ -91,7 +110,9 @@ def save_profiles(
     ext = os.path.splitext(path)[1].lower()
     if ext not in (".csv", ".npz"):
         raise ValueError(f"path must end in .csv or .npz (in any case), got {path!r}.")
-    view, note = trajectory, ""
+    view = trajectory
+    column = {"column_width": trajectory.column_width, "aspect_ratio": trajectory.aspect_ratio}
+    note = f"; {SCALED_UNITS}; scaled column {json.dumps(column)}"
     if units == "physical":
         if trajectory.settings.get(PHYSICAL_KEY) is None:
             raise ValueError(
@@ -107,6 +128,9 @@ def save_profiles(
         return
 
     n_t, n_x = trajectory.h.shape
+    # the samples are the centres of these cells (dx in the model's units): the reader
+    # takes them as they are, up to the last cell
+    note += f"; grid {json.dumps({'dx': cell_width(trajectory), 'n_cells': n_x})}"
     table = np.column_stack(
         (np.repeat(view.t, n_x), np.tile(view.x, n_t), view.h.ravel(), view.u.ravel())
     )
