@@ -49,15 +49,43 @@ def test_mass_is_the_disc_area_to_round_off(seed):
     np.testing.assert_allclose(h.sum(axis=1) * b * phi, total, rtol=1e-14, atol=0)
 
 
-def test_discs_beyond_the_grid_go_to_the_end_bins_whole():
+def test_discs_beyond_the_last_bin_are_refused_naming_count_and_range():
+    """They went whole into the last bin: data moved without a word."""
     b = 0.1
-    x = np.array([0.02, 0.55, 0.95])  # the first pokes past the wall, the last past the end
+    x = np.array([0.02, 0.55, 0.95])  # the first pokes past the wall, the others past the end
     r = np.array([0.04, 0.03, 0.08])
-    _, h, _ = particles_to_profiles(x, r, np.zeros(3), bin_width=b, packing_fraction=1, n_bins=5)
+    match = (
+        r"^2 disc position\(s\) reach beyond the binned domain \[0, 0.5\] \(n_bins=5 of "
+        r"bin_width=0.1\): their right edges x \+ radius lie from 0.58 to 1.03 \(first: disc 1 "
+        r"in frame 0, x=0.55\); give n_bins >= 11, or leave n_bins out to bin every disc.$"
+    )
+    with pytest.raises(ValueError, match=match):
+        particles_to_profiles(x, r, np.zeros(3), bin_width=b, packing_fraction=1, n_bins=5)
+    # the issue's example: a disc at x = 50 and 30 bins of 1, in the second of two frames
+    frames = np.array([[0.5, 1.5], [0.5, 50.0]])
+    match = r"^1 disc .* \[0, 30\] .* from 50.1 to 50.1 \(first: disc 1 in frame 1, x=50.0\); "
+    with pytest.raises(ValueError, match=match + "give n_bins >= 51"):
+        particles_to_profiles(frames, [0.1, 0.1], 0 * frames, bin_width=1.0,
+                              packing_fraction=1.0, n_bins=30)  # fmt: skip
+
+
+def test_discs_within_the_bins_keep_their_area_in_place():
+    """The neighbours of the refused case: a disc touching the last edge exactly is
+    inside, and the part of a disc against the wall that lies beyond it is in bin 0."""
+    b = 0.1
+    x = np.array([0.02, 0.45])
+    r = np.array([0.04, 0.05])  # 0.45 + 0.05 = 0.5, the last edge
+    assert x[1] + r[1] == 5 * b
+    _, h, _ = particles_to_profiles(x, r, np.zeros(2), bin_width=b, packing_fraction=1, n_bins=5)
     np.testing.assert_allclose(h.sum() * b, np.pi * np.sum(r**2), rtol=1e-14)
-    # the grid ends at 0.5: the discs at 0.55 and 0.95 lie beyond it, whole in the last bin
-    assert h[4] * b == pytest.approx(np.pi * (0.03**2 + 0.08**2), rel=1e-14)
-    assert h[0] * b == pytest.approx(np.pi * 0.04**2)
+    assert h[0] * b == pytest.approx(np.pi * 0.04**2, rel=1e-14)
+    assert h[4] * b == pytest.approx(np.pi * 0.05**2, rel=1e-14)
+    np.testing.assert_array_equal(h[1:4], 0.0)
+    # without n_bins every disc is binned, the last edge beyond the rightmost disc
+    centres, h, _ = particles_to_profiles([0.02, 50.0], [0.04, 0.1], [0, 0], bin_width=1.0,
+                                          packing_fraction=1.0)  # fmt: skip
+    assert centres.size == 51  # the disc on the edge at 50 is halved between two bins
+    np.testing.assert_allclose(h[49:], np.pi * 0.01 / 2, rtol=1e-12)
 
 
 def test_split_areas_match_quadrature():
@@ -243,13 +271,13 @@ def test_the_data_files_are_package_data():
         assert any(fnmatch.fnmatch(f"dem/{name}", pat) for pat in patterns), name
 
 
-def test_a_disc_beyond_the_last_bin_goes_to_it_whatever_its_distance():
+def test_a_disc_beyond_the_last_bin_is_refused_whatever_its_distance():
     """Its first bin was cast to an integer before clipping: a disc at x = 1e300 wrapped
-    to bin 0, with a numpy RuntimeWarning."""
+    to bin 0, with a numpy RuntimeWarning; then it went to the last bin; now it is named."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        _, h, _ = particles_to_profiles(
-            [0.125, 1e300], [0.01, 0.01], [0.0, 0.0], bin_width=0.05, packing_fraction=1.0, n_bins=4
-        )
-    area = np.pi * 0.01**2 / 0.05
-    np.testing.assert_allclose(h, [0.0, 0.0, area, area], rtol=1e-12)
+        with pytest.raises(ValueError, match=r"^1 disc position\(s\) reach beyond .* 1e\+300"):
+            particles_to_profiles(
+                [0.125, 1e300], [0.01, 0.01], [0.0, 0.0], bin_width=0.05, packing_fraction=1.0,
+                n_bins=4,
+            )  # fmt: skip

@@ -6,8 +6,10 @@ wall (bin ``k`` covers ``k b <= x < (k + 1) b``):
 
 * the area of every disc is split *exactly* across the bins it overlaps (the area of a
   disc between two vertical lines is that of two circular segments), so no disc is
-  counted whole in one bin when it straddles an edge; the part of a disc beyond the
-  first or the last edge goes to that end bin, so every disc gives all its area;
+  counted whole in one bin when it straddles an edge; the part of a disc against the
+  wall that lies beyond it goes to the first bin, so every disc gives all its area, and
+  a disc reaching beyond the last bin is refused (choose ``n_bins`` to hold every disc,
+  or leave it out);
 * the height of a bin is its disc area over ``b`` and over the column's packing
   fraction ``phi`` (the settled column's disc area over ``h0 l0``), so a column packed
   as the settled one has its height, and ``sum(h) b phi`` is the total disc area
@@ -108,6 +110,27 @@ def _as_frames(name: str, value, n_discs: int | None) -> np.ndarray:
     return arr
 
 
+def check_within_bins(X: np.ndarray, r: np.ndarray, n_bins: int, bin_width: float) -> None:
+    """Refuse discs (frames x discs ``X``, radii ``r``) that reach beyond the last of
+    ``n_bins`` bins: their area would be moved into it without a word."""
+    end = n_bins * bin_width
+    right = X + r
+    beyond = right > end
+    if not beyond.any():
+        return
+    frame, disc = (int(i[0]) for i in np.nonzero(beyond))
+    count = int(beyond.sum())
+    reach = right[beyond]
+    needed = math.floor(float(reach.max()) / bin_width) + 1
+    raise ValueError(
+        f"{count} disc position(s) reach beyond the binned domain [0, {end:g}] (n_bins="
+        f"{n_bins} of bin_width={bin_width!r}): their right edges x + radius lie from "
+        f"{float(reach.min()):g} to {float(reach.max()):g} (first: disc {disc} in frame "
+        f"{frame}, x={float(X[frame, disc])!r}); give n_bins >= {needed:g}, or leave n_bins "
+        "out to bin every disc."
+    )
+
+
 def particles_to_profiles(
     x,
     radius,
@@ -120,7 +143,8 @@ def particles_to_profiles(
     """Depth-averaged profiles ``h(x)``, ``u(x)`` of discs, frame by frame.
 
     Each disc's area is split exactly across the bins ``[k b, (k + 1) b)`` it
-    overlaps (the part beyond the first or last edge goes to that end bin);
+    overlaps (the part of a disc against the wall that lies beyond it goes to the first
+    bin; a disc reaching beyond the last bin's edge is an error, not moved into it);
     ``h = (disc area in the bin) / (b phi)`` and ``u = sum(a vx) / sum(a)`` over the
     parts ``a`` of discs in the bin (0 where the bin is empty).  So
     ``sum(h) b phi`` is the total disc area, exactly to round-off, at every frame.
@@ -139,7 +163,8 @@ def particles_to_profiles(
         Area fraction ``phi`` of discs in the settled column (disc area over
         ``h0 l0``), in (0, 1].
     n_bins : int, optional
-        Number of bins; by default enough to hold the rightmost disc of any frame.
+        Number of bins, the binned domain ``[0, n_bins b]``; by default enough to hold
+        the rightmost disc of any frame.  Every disc must lie within it.
 
     Returns
     -------
@@ -156,7 +181,7 @@ def particles_to_profiles(
         Naming the argument: shapes that disagree, non-finite values, radii that are
         not positive, a disc centre left of the wall, a non-positive ``bin_width``, a
         ``packing_fraction`` outside (0, 1], an ``n_bins`` that is not a positive
-        integer.
+        integer, or discs that reach beyond the last bin (naming how many, and how far).
 
     Examples
     --------
@@ -199,6 +224,7 @@ def particles_to_profiles(
             "use wider bins or fewer n_bins."
         )
     n_bins = int(n_bins)
+    check_within_bins(X, r, n_bins, bin_width)
     # the bins a disc overlaps, k0 .. k0 + span, clipped to the grid
     span = int(math.ceil(2.0 * float(r.max()) / bin_width)) + 1
     visits = (span + 1) * n_frames * (n_discs + n_bins)
@@ -209,7 +235,7 @@ def particles_to_profiles(
             f"over {n_bins} bins in {n_frames} frame(s) would take {visits:.3g} steps, more "
             f"than {MAX_BIN_VISITS:g}; use wider bins."
         )
-    # in float, then to integers: a disc far beyond the last bin goes to it
+    # in float, then to integers (every disc lies within the bins, checked above)
     k0 = np.clip(np.floor((X - r) / bin_width), 0, n_bins - 1).astype(np.int64)
     area = np.zeros((n_frames, n_bins))
     mom = np.zeros((n_frames, n_bins))
