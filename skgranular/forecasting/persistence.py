@@ -204,7 +204,10 @@ def _scalar(value: dict, arrays: dict[str, np.ndarray], where: str) -> np.generi
         dtype = None
     if dtype is None or dtype.kind not in SCALAR_KINDS:
         raise _RecordError(f"{where}: the model record holds a scalar of type {code!r}.")
-    if not isinstance(number, str if dtype.kind == "U" else (int, float)):
+    # a bool is an int to isinstance: True would be read as an integer scalar 1, and an
+    # integer as a bool scalar
+    expected = {"U": str, "b": bool, "i": int, "u": int}.get(dtype.kind, (int, float))
+    if not isinstance(number, expected) or (dtype.kind != "b" and isinstance(number, bool)):
         raise _RecordError(f"{where}: the model record holds a {code} scalar of {number!r}.")
     try:
         return dtype.type(number)
@@ -358,7 +361,12 @@ def _check_record(path: str, record: Any) -> None:
     if not isinstance(record, dict):
         return  # a model dumped with joblib by hand carries no record
     fmt, written_by = record.get("format_version"), str(record.get("skgranular_version"))
-    if not isinstance(fmt, int) or fmt > MODEL_FORMAT:
+    if isinstance(fmt, bool) or not isinstance(fmt, int) or fmt < 1:
+        raise ValueError(
+            f"{path!r}: its model record's format_version is {fmt!r}, not a format number "
+            "(a positive integer): damaged or hand-made?"
+        )
+    if fmt > MODEL_FORMAT:
         raise ValueError(
             f"{path!r} was written by skgranular {written_by} in model format {fmt!r}; this "
             f"skgranular ({__version__}) reads formats up to {MODEL_FORMAT}: upgrade "

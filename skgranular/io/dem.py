@@ -295,6 +295,14 @@ def load_dem_metadata() -> dict:
         return json.load(fh)
 
 
+def check_ratio(k: int, value) -> None:
+    """Refuse a bool among the aspect ratios asked for: ``True`` would be read as 1."""
+    if isinstance(value, (bool, np.bool_)):
+        raise ValueError(
+            f"aspect_ratios[{k}] must be a number, got bool {value!r} (which would be read as 1)."
+        )
+
+
 def record_scaling(
     traj: CollapseTrajectory,
     h0: float,
@@ -374,7 +382,8 @@ def load_dem_collapses(
     elif np.ndim(aspect_ratios) == 0:
         raise ValueError(f"aspect_ratios must be a sequence of numbers, got {aspect_ratios!r}.")
     out = []
-    for a in aspect_ratios:
+    for k, a in enumerate(aspect_ratios):
+        check_ratio(k, a)
         record = columns.get(float(a)) if isinstance(a, numbers.Real) else None
         if record is None:
             raise ValueError(

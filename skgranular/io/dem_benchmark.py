@@ -31,7 +31,7 @@ from skgranular.core.scaling import (
     Scales,
 )
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.io.dem import dem_data_dir, record_scaling
+from skgranular.io.dem import check_ratio, dem_data_dir, record_scaling
 from skgranular.io.profiles import load_profiles
 
 __all__ = [
@@ -199,7 +199,8 @@ def load_dem_benchmark(
         "g": g,
     }
     out = []
-    for a in aspect_ratios:
+    for k, a in enumerate(aspect_ratios):
+        check_ratio(k, a)
         records = by_ratio.get(float(a)) if isinstance(a, numbers.Real) else None
         if not records:
             raise ValueError(

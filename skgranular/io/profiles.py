@@ -59,7 +59,7 @@ import os
 
 import numpy as np
 
-from skgranular.core._npz import check_values
+from skgranular.core._npz import MAX_ABS_VALUE, check_values
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn
 from skgranular.core.scaling import (
@@ -259,6 +259,8 @@ def load_profiles(
     ):
         if value is not None or name in ("internal_friction_angle", "basal_friction_angle", "g"):
             check_number(name, value)
+    if not (math.isfinite(g) and g > 0):
+        raise ValueError(f"g must be positive and finite, got {g!r}.")
     if not os.path.exists(path):
         raise ValueError(f"path {path!r} does not exist.")
     if not os.path.isfile(path):
@@ -328,6 +330,12 @@ def load_profiles(
     times, profiles = read
     if times.size < 2:
         raise ValueError(f"{path!r} holds {times.size} profile(s); a trajectory needs at least 2.")
+    if times[0] < 0:
+        raise ValueError(
+            f"{path!r}: its first time is t={float(times[0])!r}, before the release at t = 0 "
+            "(the collapse, the solver and the forecasts start there): shift the times so "
+            "that the column is released at t = 0."
+        )
     for time, (x, h, _) in zip(times, profiles, strict=True):
         if np.any(h < 0):
             raise ValueError(
@@ -410,11 +418,15 @@ def load_profiles(
             cum = np.cumsum(H, axis=1) * dx
             flux = -np.gradient(cum, times, axis=0)
             U = np.divide(flux, H, out=np.zeros_like(H), where=H > 1e-6)
-        if not np.all(np.isfinite(U)):
+        with np.errstate(invalid="ignore"):
+            fastest = float(np.max(np.abs(U)))
+        if not fastest <= MAX_ABS_VALUE:
             n = int(np.argmin(np.diff(times)))
+            size = "overflows" if not math.isfinite(fastest) else f"reaches {fastest:.3g}"
             raise ValueError(
-                f"{path!r}: the velocity estimated from mass conservation overflows; the "
-                f"times t={float(times[n])!r} and t={float(times[n + 1])!r} are too close for it."
+                f"{path!r}: the velocity estimated from mass conservation {size}, beyond the "
+                f"limit {MAX_ABS_VALUE:g} of values skgranular reads; the times "
+                f"t={float(times[n])!r} and t={float(times[n + 1])!r} are too close for it."
             )
         U = np.where(H > 0, U, 0.0)
     if column_width is not None and not (0 < column_width <= n_cells * dx * (1 + 1e-9)):

@@ -54,7 +54,8 @@ def peak_memory(n_cells: float, t_end, output_interval: float, n_material_points
     """Estimated peak memory of a run in bytes (``tests/test_properties.py`` measures
     it); a run to rest is taken to end by t = 2.5."""
     horizon = t_end if t_end is not None else 1.25 * COLLAPSE_TIME
-    n_outputs = math.ceil(horizon / output_interval) + 1
+    ratio = horizon / output_interval  # inf for an interval that underflows it
+    n_outputs = math.ceil(ratio) + 1 if math.isfinite(ratio) else math.inf
     per_output = BYTES_PER_CELL_OUTPUT * n_cells + BYTES_PER_POINT_OUTPUT * n_material_points
     return float(per_output * n_outputs)
 
@@ -65,10 +66,16 @@ def check_work(dx, cfl, horizon, h0, u0) -> None:
     The fastest signal of a dam break moves at ``|u| + 2 sqrt(h)``; every step covers
     ``cfl dx`` over that speed."""
     speed = float(np.max(np.abs(u0))) + 2.0 * math.sqrt(float(np.max(h0)))
-    estimate = horizon * speed / (cfl * dx)
-    if estimate > MAX_STEPS:
+    step = cfl * dx  # 0 when a subnormal cfl or dx underflows it
+    estimate = horizon * speed / step if step > 0 else math.inf
+    if not estimate <= MAX_STEPS:
+        count = (
+            f"about {estimate:.3g}"
+            if math.isfinite(estimate)
+            else "infinitely many (cfl * dx underflows to 0)"
+        )
         raise ValueError(
-            f"cfl={cfl!r} and dx={dx!r} need about {estimate:.3g} time steps to t={horizon:g}, "
+            f"cfl={cfl!r} and dx={dx!r} need {count} time steps to t={horizon:g}, "
             f"more than {MAX_STEPS:g}; raise cfl (at most 0.5) or dx."
         )
 
@@ -85,6 +92,18 @@ def check_common(dx, output_interval, max_time, t_end, friction, cfl, n_material
     cfl = check_positive("cfl", cfl)
     if cfl > 0.5:
         raise ValueError(f"cfl must be in (0, 0.5] for a positive scheme, got {cfl!r}.")
+    # every output ends a time step: more outputs than steps allowed is refused here, and
+    # an interval so small that the count overflows is named, not an OverflowError
+    horizon = t_end if t_end is not None else 1.25 * COLLAPSE_TIME
+    n_outputs = horizon / output_interval
+    if not n_outputs <= MAX_STEPS:
+        count = (
+            f"{n_outputs:.3g} outputs" if math.isfinite(n_outputs) else "infinitely many outputs"
+        )
+        raise ValueError(
+            f"output_interval={output_interval!r} asks for {count} to t={horizon:g}, "
+            f"more than the {MAX_STEPS:g} time steps a run may take; raise output_interval."
+        )
     if (
         isinstance(n_material_points, bool)
         or not isinstance(n_material_points, (int, np.integer))

@@ -249,7 +249,11 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         self._choose_radius(trajs)
         Xs, ys, gs = [], [], []
         for k, traj in enumerate(trajs):
-            rows, targets = self._collect_one(traj)
+            try:
+                rows, targets = self._collect_one(traj)
+            except ValueError as exc:
+                # a trajectory read from a file is named by its file
+                raise ValueError(f"{trajectory_label(traj, k)}: {exc}") from None
             if self.targets == "increment":
                 targets = targets - rows[:, self.centre_columns()]
             wet = self._wet_sites(rows)
@@ -259,10 +263,12 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         X = np.concatenate(Xs)
         if X.shape[0] == 0:
             deepest = max(float(np.max(traj.h)) for traj in trajs)
+            files = [source_of(t) for t in trajs if source_of(t) is not None]
+            read = f" (from {', '.join(map(repr, files))})" if files else ""
             raise ValueError(
                 f"every site is dry at dry_depth={self.dry_depth!r}: the deepest height of "
-                f"the trajectories is {deepest:g}, so there is no row to learn from; lower "
-                "dry_depth."
+                f"the trajectories{read} is {deepest:g}, so there is no row to learn from; "
+                "lower dry_depth."
             )
         return X, np.concatenate(ys), np.concatenate(gs)
 
@@ -435,6 +441,19 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         tags = super().__sklearn_tags__()
         tags.transformer_tags.preserves_dtype = ["float64"]
         return tags
+
+
+def source_of(traj: CollapseTrajectory) -> str | None:
+    """Where a trajectory came from, when it says (``settings["source"]``: the file
+    :func:`~skgranular.io.load_profiles` read it from, say), or None."""
+    source = traj.settings.get("source")
+    return source if isinstance(source, str) else None
+
+
+def trajectory_label(traj: CollapseTrajectory, k: int) -> str:
+    """``trajectories[k]``, with where it came from when it says."""
+    source = source_of(traj)
+    return f"trajectories[{k}]" + ("" if source is None else f" (from {source!r})")
 
 
 def points_on(length: float, dx: float) -> int:
