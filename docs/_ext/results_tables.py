@@ -548,9 +548,7 @@ def dem_candidates(results: dict, opts: dict):
     ]
     rows = []
     for c in result["candidates"]:
-        changed = [
-            f"{k}={_choice_value(v)}" for k, v in c["choice"].items() if start.get(k) != v
-        ]
+        changed = [f"{k}={_choice_value(v)}" for k, v in c["choice"].items() if start.get(k) != v]
         score = c["score"]
         rows.append(
             [
