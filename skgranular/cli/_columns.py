@@ -60,10 +60,13 @@ def ensemble_forecast(forecaster, config, args: argparse.Namespace):
     centres of their own, rolled out from ``config``."""
     from sklearn.base import clone
 
-    from skgranular.forecasting.ensemble import CollapseEnsemble
+    from skgranular.forecasting.ensemble import MAX_MEMBERS, CollapseEnsemble
 
-    if args.ensemble < 1:
-        raise ValueError(f"--ensemble must be a positive number of members, got {args.ensemble}.")
+    if not 1 <= args.ensemble <= MAX_MEMBERS:
+        raise ValueError(
+            f"--ensemble must be a number of members from 1 to {MAX_MEMBERS} (each refits the "
+            f"model), got {args.ensemble}."
+        )
     trajectories = getattr(forecaster, "training_trajectories_", None)
     if not trajectories:
         raise ValueError(

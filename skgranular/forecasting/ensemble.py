@@ -36,6 +36,9 @@ from skgranular.metrics import rollout_rmse, score_forecasts
 __all__ = ["CollapseEnsemble"]
 
 _SEED_MAX = np.iinfo(np.int32).max
+#: Most members an ensemble fits: each is a whole forecaster's fit (an RBF system of its
+#: ``n_centers``) and a rollout of every configuration it forecasts.
+MAX_MEMBERS = 1000
 
 
 def _member_forecasts(member, configs):
@@ -135,6 +138,12 @@ class CollapseEnsemble(BaseEstimator):
         n = self.n_members
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
             raise ValueError(f"n_members must be a positive integer, got {n!r}.")
+        if n > MAX_MEMBERS:
+            raise ValueError(
+                f"n_members={n!r} would fit {n} forecasters, each a fit of its RBF system "
+                f"and a rollout of every configuration forecast: more than {MAX_MEMBERS}; "
+                "bands from 20 to 100 members are the documented use."
+            )
         check_choice("bootstrap", self.bootstrap, (True, False))
         template = CollapseForecaster() if self.forecaster is None else self.forecaster
         if not isinstance(template, CollapseForecaster):

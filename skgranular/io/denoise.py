@@ -51,6 +51,29 @@ def check_passes(name: str, value) -> int:
     return int(value)
 
 
+#: Most sample updates (passes x samples) one call of :func:`smooth_profiles` may take.
+MAX_SMOOTHING_WORK = 2_000_000_000
+
+
+def check_smoothing_work(name: str, passes: int, n_along: int, size: int) -> None:
+    """Refuse ``passes`` whose kernel (standard deviation ``sqrt(passes / 2)`` samples)
+    is wider than the ``n_along`` samples it runs along, where mirrored ends are all it
+    would see, or whose work would exceed :data:`MAX_SMOOTHING_WORK`."""
+    std = math.sqrt(passes / 2.0)
+    if n_along > 1 and std > n_along:
+        raise ValueError(
+            f"{name}={passes!r} passes make a kernel of standard deviation {std:.3g} "
+            f"samples, wider than the {n_along} samples it smooths along; at most "
+            f"{2 * n_along * n_along} passes."
+        )
+    work = float(passes) * size
+    if work > MAX_SMOOTHING_WORK:
+        raise ValueError(
+            f"{name}={passes!r} passes over {size} samples are {work:.3g} sample updates, "
+            f"more than {MAX_SMOOTHING_WORK:g}; use fewer passes."
+        )
+
+
 def _binomial_passes(a: np.ndarray, passes: int, axis: int, odd: bool) -> np.ndarray:
     """``passes`` applications of ``[1, 2, 1] / 4`` along ``axis``, each end a mirror:
     the ghost beyond an end is the end sample itself (negated when ``odd``)."""
@@ -97,7 +120,9 @@ def smooth_profiles(trajectory: CollapseTrajectory, *, space: int = 1, time: int
     TypeError
         If ``trajectory`` is not a :class:`~skgranular.CollapseTrajectory`.
     ValueError
-        If ``space`` or ``time`` is not a non-negative integer (naming it).
+        If ``space`` or ``time`` is not a non-negative integer, makes a kernel wider
+        than the axis it smooths (more than ``2 n^2`` passes along ``n`` samples), or
+        more than :data:`MAX_SMOOTHING_WORK` sample updates (naming it).
 
     See Also
     --------
@@ -125,6 +150,9 @@ def smooth_profiles(trajectory: CollapseTrajectory, *, space: int = 1, time: int
         )
     space = check_passes("space", space)
     time = check_passes("time", time)
+    n_times, n_cells = trajectory.h.shape
+    check_smoothing_work("space", space, n_cells, trajectory.h.size)
+    check_smoothing_work("time", time if n_times > 1 else 0, n_times, trajectory.h.size)
     h = trajectory.h
     q = trajectory.h * trajectory.u
     if space:

@@ -41,6 +41,13 @@ MAX_STORED_BYTES = 4 * 2**30
 #: returns to Python.
 MAX_STEPS = 10_000_000
 STEP_CHUNK = 20_000
+#: Most cell updates (cells x time steps) one run may take: about ten minutes at the
+#: rate of :data:`CELL_STEPS_PER_SECOND`.
+MAX_CELL_STEPS = 10_000_000_000
+#: Cell updates a second of the compiled solver, measured on a 2-core machine
+#: (``simulate_collapse(1.0, dx=0.002)``: 1461 cells x 2660 steps in 0.2-0.4 s); the
+#: order of magnitude behind the estimate in :func:`check_work`'s message.
+CELL_STEPS_PER_SECOND = 1.5e7
 
 
 #: Measured peak bytes per cell and per material point at every output (tracemalloc):
@@ -61,7 +68,8 @@ def peak_memory(n_cells: float, t_end, output_interval: float, n_material_points
 
 
 def check_work(dx, cfl, horizon, h0, u0) -> None:
-    """Refuse a run whose time steps would exceed :data:`MAX_STEPS`, before it starts.
+    """Refuse a run whose time steps would exceed :data:`MAX_STEPS`, or whose cell
+    updates would exceed :data:`MAX_CELL_STEPS`, before it starts.
 
     The fastest signal of a dam break moves at ``|u| + 2 sqrt(h)``; every step covers
     ``cfl dx`` over that speed."""
@@ -77,6 +85,15 @@ def check_work(dx, cfl, horizon, h0, u0) -> None:
         raise ValueError(
             f"cfl={cfl!r} and dx={dx!r} need {count} time steps to t={horizon:g}, "
             f"more than {MAX_STEPS:g}; raise cfl (at most 0.5) or dx."
+        )
+    work = estimate * np.size(h0)
+    if not work <= MAX_CELL_STEPS:
+        minutes = work / CELL_STEPS_PER_SECOND / 60.0
+        raise ValueError(
+            f"dx={dx!r} and cfl={cfl!r} need about {work:.3g} cell updates "
+            f"({np.size(h0)} cells x {estimate:.3g} time steps to t={horizon:g}; about "
+            f"{minutes:.3g} minutes here), more than {MAX_CELL_STEPS:g}; raise dx or cfl, "
+            "or shorten the run."
         )
 
 
