@@ -19,39 +19,10 @@ contract in ``pyproject.toml`` is checked by the test suite):
 ==========================  ==============================================================
 """
 
-from skgranular import _legacy
-from skgranular._version import __version__  # noqa: F401 (skgranular.__version__)
-from skgranular.core import (
-    CollapseTrajectory,
-    PhysicalColumn,
-    PhysicalTrajectory,
-    aspect_ratio_from_width,
-    column_width_from_aspect_ratio,
-    earth_pressure_coefficient,
-    material_point_positions,
-    sample_profiles,
-)
-from skgranular.exceptions import (
-    DomainTooShortError,
-    IllConditionedWarning,
-    PoorFitWarning,
-    RolloutError,
-    RolloutWarning,
-)
-from skgranular.forecasting import CollapseEnsemble, CollapseForecaster, EnsembleForecast
-from skgranular.forecasting.persistence import load_model, save_model
-from skgranular.forecasting.recipe import fit_recipe
-from skgranular.io import load_dem_collapses, load_profiles, particles_to_profiles, smooth_profiles
-from skgranular.learning import (
-    ConservativeStencilTransformer,
-    EulerianStencilTransformer,
-    LagrangianStencilTransformer,
-    MultiquadricRBFRegressor,
-)
-from skgranular.learning.frameworks import FrameworkState
-from skgranular.solver import front_position_exact, simulate_collapse, simulate_flow
+import importlib
 
-_legacy.install()  # the old module paths, once everything is imported
+from skgranular import _lazy, _legacy
+from skgranular._version import __version__  # noqa: F401 (skgranular.__version__)
 
 __all__ = [
     "CollapseEnsemble",
@@ -86,3 +57,65 @@ __all__ = [
     "simulate_flow",
     "smooth_profiles",
 ]
+
+# Every public name is imported from its module when first read (PEP 562), so that
+# ``import skgranular`` and the command line's ``--help`` import no scikit-learn, scipy or
+# matplotlib; the old module paths are registered when one of them is first imported.
+_NAMES = {
+    "skgranular.core": [
+        "CollapseTrajectory",
+        "PhysicalColumn",
+        "PhysicalTrajectory",
+        "aspect_ratio_from_width",
+        "column_width_from_aspect_ratio",
+        "earth_pressure_coefficient",
+        "material_point_positions",
+        "sample_profiles",
+    ],
+    "skgranular.exceptions": [
+        "DomainTooShortError",
+        "IllConditionedWarning",
+        "PoorFitWarning",
+        "RolloutError",
+        "RolloutWarning",
+    ],
+    "skgranular.forecasting": ["CollapseEnsemble", "CollapseForecaster", "EnsembleForecast"],
+    "skgranular.forecasting.persistence": ["load_model", "save_model"],
+    "skgranular.forecasting.recipe": ["fit_recipe"],
+    "skgranular.io": [
+        "load_dem_collapses",
+        "load_profiles",
+        "particles_to_profiles",
+        "smooth_profiles",
+    ],
+    "skgranular.learning": [
+        "ConservativeStencilTransformer",
+        "EulerianStencilTransformer",
+        "LagrangianStencilTransformer",
+        "MultiquadricRBFRegressor",
+    ],
+    "skgranular.learning.frameworks": ["FrameworkState"],
+    "skgranular.solver": ["front_position_exact", "simulate_collapse", "simulate_flow"],
+}
+#: The package's modules, read as attributes (``skgranular.forecasting``).
+_SUBMODULES = [
+    "cli",
+    "core",
+    "datasets",
+    "exceptions",
+    "experiments",
+    "forecasting",
+    "io",
+    "learning",
+    "metrics",
+    "plotting",
+    "solver",
+]
+_getattr, __dir__ = _lazy.attach(__name__, _NAMES, _SUBMODULES)
+_legacy.register()  # the old module paths (skgranular.forecaster, ...) import on demand
+
+
+def __getattr__(name: str):
+    if f"{__name__}.{name}" in _legacy.MOVED:  # skgranular.forecaster: an old path
+        return importlib.import_module(f"{__name__}.{name}")
+    return _getattr(name)

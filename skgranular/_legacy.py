@@ -8,6 +8,11 @@ no second class: ``skgranular.forecaster.CollapseForecaster is
 skgranular.forecasting.forecaster.CollapseForecaster``).  New code should import from
 the package root or the new paths.
 
+The package root is lazy (``skgranular/_lazy.py``), so nothing is registered until an old
+path is first imported (``import skgranular.forecaster``, a pickle naming one, or
+``skgranular.forecaster`` read as an attribute): :func:`register` puts a finder on
+``sys.meta_path`` that then runs :func:`install`, which registers them all.
+
 Examples
 --------
 >>> import skgranular.forecaster, skgranular.forecasting.forecaster
@@ -61,3 +66,28 @@ def install() -> None:
         sys.modules.setdefault(old, module)
         parent, _, name = old.rpartition(".")
         setattr(sys.modules[parent], name, module)
+
+
+class _OldPathFinder:
+    """Finds an old path (a key of :data:`MOVED`): its module is the new one, and
+    importing it registers every old path (:func:`install`)."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        if fullname not in MOVED:
+            return None
+        from importlib.machinery import ModuleSpec
+
+        return ModuleSpec(fullname, self)
+
+    def create_module(self, spec):
+        # the new module itself, not a copy: its attributes are kept as they are
+        return importlib.import_module(MOVED[spec.name])
+
+    def exec_module(self, module) -> None:
+        install()
+
+
+def register() -> None:
+    """Let the old paths import: put the finder on ``sys.meta_path`` (once)."""
+    if not any(isinstance(finder, _OldPathFinder) for finder in sys.meta_path):
+        sys.meta_path.append(_OldPathFinder())

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from skgranular.core.quantities import FRONT_THRESHOLD
+from skgranular.core.defaults import FRONT_THRESHOLD
 
 __all__ = [
     "HEIGHT_HELP",

@@ -13,12 +13,13 @@ from skgranular.cli._columns import (
     ensemble_summary,
     physical_summary,
 )
-from skgranular.core.quantities import FRONT_THRESHOLD, runout_distance
-from skgranular.forecasting.persistence import MODEL_RECORD
+from skgranular.cli._interrupt import checkpoint
+from skgranular.core.defaults import FRONT_THRESHOLD
+
+# Nothing numerical is imported here at module level: each command imports what it needs,
+# so that parsing (``--help``, a bad flag) imports no scikit-learn, scipy or matplotlib.
 
 FORCE_HINT = "use --force"
-#: The attribute a pickled model file records its format under (format 1 and later).
-_MODEL_RECORD = MODEL_RECORD
 
 
 def _load_model(path: str):
@@ -104,6 +105,7 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
 
     from skgranular._atomic import atomic_path
 
+    checkpoint()
     if args.output:
         from skgranular.io import save_profiles
 
@@ -117,6 +119,7 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         matplotlib.use("Agg")
         from skgranular.plotting import plot_profiles
 
+        checkpoint()
         ax = plot_profiles(traj.to_physical() if "physical_column" in traj.settings else traj)
         ax.set_title(title)
         ax.figure.tight_layout()
@@ -127,10 +130,12 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from skgranular.core.quantities import runout_distance
     from skgranular.solver import simulate_collapse
 
     column = column_from_args(args)
     _check_outputs(args)
+    checkpoint()
 
     kwargs = {"dx": args.dx, "t_end": args.t_end, "output_interval": args.output_interval}
     if column is not None:
@@ -162,6 +167,7 @@ def _log(args):
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from skgranular.experiments import reproduce
 
+    checkpoint()
     results = reproduce(
         full=args.full,
         output_dir=args.output_dir,
@@ -199,6 +205,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     from skgranular.io import load_profiles
 
     _check_outputs(args, figure=False, kind="model")
+    checkpoint()
     pipe = rbf_pipeline(args.framework, args.dx, args.dt, args.epsilon, args.n_centers, args.alpha)
     pipe[0].set_params(radius=args.radius)
     configs = []
@@ -221,6 +228,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         if log:
             log(f"warning: {w.message}")
 
+    checkpoint()
     try:
         save_model(forecaster, args.output, format=args.format, overwrite=args.force)
     except FileExistsError as exc:  # appeared since the check: the same hint
@@ -233,6 +241,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_forecast(args: argparse.Namespace) -> int:
     import warnings
 
+    from skgranular.core.quantities import runout_distance
+
     column = column_from_args(args)
     _check_outputs(args)
     with warnings.catch_warnings(record=True) as caught:
@@ -240,6 +250,7 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
         forecaster = _load_model(args.model)
     for w in caught:
         print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
+    checkpoint()
     if args.on_failure:
         forecaster.set_params(on_failure=args.on_failure)
     config = column if column is not None else args.aspect_ratio

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import re
+import sys
 
+from skgranular._version import __version__
 from skgranular.cli._columns import (
     HEIGHT_HELP,
     add_physical_arguments,
@@ -14,7 +17,90 @@ from skgranular.cli.commands import (
     _cmd_reproduce,
     _cmd_simulate,
 )
-from skgranular.forecasting.persistence import FORMATS
+from skgranular.core.defaults import PIPELINE_DEFAULTS as D
+
+# Parsing imports nothing numerical (``skgranular --help`` answers at once): the two lists
+# below are those of skgranular.forecasting.persistence and skgranular.learning.frameworks,
+# written out (tests/test_cli_startup.py checks they agree).
+
+#: The model file formats, ``skgranular.forecasting.persistence.FORMATS``.
+FORMATS = ("npz", "pickle")
+#: The frameworks registered by skgranular itself, ``sorted(FRAMEWORKS)`` in a fresh process.
+BUILTIN_FRAMEWORKS = ("conservative", "eulerian", "lagrangian")
+
+
+def framework_choices() -> list[str]:
+    """``fit --framework``'s choices: the registry, once imported (a framework registered
+    by the caller, in this process, is a choice); until then skgranular's own frameworks,
+    which are all a fresh process has."""
+    registry = sys.modules.get("skgranular.learning.frameworks")
+    if registry is None or not hasattr(registry, "FRAMEWORKS"):  # not imported, or still being
+        return list(BUILTIN_FRAMEWORKS)
+    return sorted(registry.FRAMEWORKS)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose every error is one line on stderr, ``skgranular fit: error:
+    ...`` (exit status 2), and names a flag it does not know before anything else: a
+    mistyped flag is the mistake, not the required flag it was meant to be."""
+
+    #: The subcommands' parsers, by name (on the top-level parser).
+    commands: dict[str, argparse.ArgumentParser] = {}
+    _arg_strings: list[str] = []
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._arg_strings = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
+    def parse_args(self, args=None, namespace=None):
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:  # after the subcommand, its parser says so, as "skgranular fit"
+            command = self.commands.get(getattr(parsed, "command", None), self)
+            (self if self.unknown_flags() else command).error(
+                f"unrecognized arguments: {' '.join(extras)}"
+            )
+        return parsed
+
+    def error(self, message: str):
+        unknown = self.unknown_flags()
+        if unknown:
+            message = f"unrecognized arguments: {' '.join(unknown)}"
+            close = self.close_flag(unknown[0])
+            if close:
+                message += f" (did you mean {close}?)"
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+    def known_flags(self) -> list[str]:
+        return [flag for action in self._actions for flag in action.option_strings]
+
+    def unknown_flags(self) -> list[str]:
+        """The flags among the arguments last parsed that this parser does not know (up to
+        the subcommand's name, for the top-level parser)."""
+        known = self.known_flags()
+        unknown = []
+        for token in self._arg_strings:
+            if token == "--" or token in self.commands:
+                break
+            flag = token.split("=", 1)[0]
+            if not flag.startswith("-") or flag == "-" or _NUMBER.fullmatch(flag):
+                continue  # a value
+            if flag in known or (
+                self.allow_abbrev
+                and flag.startswith("--")
+                and any(k.startswith(flag) for k in known)
+            ):
+                continue
+            unknown.append(flag)
+        return unknown
+
+    def close_flag(self, flag: str) -> str | None:
+        import difflib
+
+        close = difflib.get_close_matches(flag, self.known_flags(), n=1, cutoff=0.75)
+        return close[0] if close else None
+
+
+_NUMBER = re.compile(r"-\d+(\.\d*)?([eE][-+]?\d+)?|-\.\d+([eE][-+]?\d+)?")
 
 
 def _radius(text: str):
@@ -28,14 +114,12 @@ def _radius(text: str):
 
 
 def _parser() -> argparse.ArgumentParser:
-    from skgranular.core.defaults import PIPELINE_DEFAULTS as D
-    from skgranular.learning.frameworks import FRAMEWORKS
-
     memory_help = "folder to cache simulations in (it holds pickles: use one only you write to)"
     force_help = "replace output files that already exist (without it they are an error)"
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="skgranular", description="Data-driven modelling of granular column collapse."
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     sim = sub.add_parser("simulate", help="simulate one collapse with the bundled solver")
     which = sim.add_mutually_exclusive_group(required=True)
@@ -92,7 +176,7 @@ def _parser() -> argparse.ArgumentParser:
         "(default 27.4 22)",
     )
     fit.add_argument("--gravity", type=float, help="with --h0: g in m/s^2 (default 9.81)")
-    fit.add_argument("--framework", choices=sorted(FRAMEWORKS), default=D["framework"])
+    fit.add_argument("--framework", choices=framework_choices(), default=D["framework"])
     in_scaled = "in the scaled units of eq. 3, also with --h0"
     fit.add_argument(
         "--dx",
@@ -158,4 +242,5 @@ def _parser() -> argparse.ArgumentParser:
     fc.add_argument("--quiet", action="store_true", help="print nothing but errors")
     fc.add_argument("--force", action="store_true", help=force_help)
     fc.set_defaults(func=_cmd_forecast)
+    parser.commands = {"simulate": sim, "reproduce": rep, "fit": fit, "forecast": fc}
     return parser

@@ -12,15 +12,7 @@ a framework or a forecaster.  The modules read in the order they import each oth
 - ``_resample.py``: resampling numerics on trajectories, shared by the layers above.
 """
 
-from skgranular.core.base import RolloutStatus, ScaledTrajectory
-from skgranular.core.physical import PhysicalColumn, PhysicalTrajectory
-from skgranular.core.scaling import (
-    Scales,
-    aspect_ratio_from_width,
-    column_width_from_aspect_ratio,
-    earth_pressure_coefficient,
-)
-from skgranular.core.trajectory import CollapseTrajectory, material_point_positions, sample_profiles
+from skgranular import _lazy
 
 __all__ = [
     "CollapseTrajectory",
@@ -35,3 +27,25 @@ __all__ = [
     "material_point_positions",
     "sample_profiles",
 ]
+
+# imported from their modules when first read (PEP 562): importing a light module such
+# as ``skgranular.core.defaults`` runs this file, and should import no numerics
+__getattr__, __dir__ = _lazy.attach(
+    __name__,
+    {
+        "skgranular.core.base": ["RolloutStatus", "ScaledTrajectory"],
+        "skgranular.core.physical": ["PhysicalColumn", "PhysicalTrajectory"],
+        "skgranular.core.scaling": [
+            "Scales",
+            "aspect_ratio_from_width",
+            "column_width_from_aspect_ratio",
+            "earth_pressure_coefficient",
+        ],
+        "skgranular.core.trajectory": [
+            "CollapseTrajectory",
+            "material_point_positions",
+            "sample_profiles",
+        ],
+    },
+    ["base", "defaults", "physical", "quantities", "scaling", "trajectory"],
+)
