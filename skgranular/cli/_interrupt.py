@@ -62,9 +62,9 @@ def handling_interrupts() -> Iterator[None]:
         if not isinstance(unraisable.exc_value, KeyboardInterrupt):
             unraisablehook(unraisable)
 
-    signal.signal(signal.SIGINT, _on_sigint)
-    sys.unraisablehook = quiet
     try:
+        signal.signal(signal.SIGINT, _on_sigint)
+        sys.unraisablehook = quiet
         yield
     finally:
         signal.signal(signal.SIGINT, signal.default_int_handler)

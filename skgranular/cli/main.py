@@ -19,20 +19,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     it works, is one line and exit status 130 (``_interrupt.py``).
     """
     command = None
-    with handling_interrupts():
-        try:
+    try:
+        with handling_interrupts():
             args = _parser().parse_args(argv)
             command = args.command
             code = _run(args)
             checkpoint()  # a Ctrl-C lost on the way ends the command as one
             return code
-        except KeyboardInterrupt:
-            # every output is written under a temporary name and renamed only when
-            # complete, so an interruption leaves no partial file behind
-            prog = "skgranular" if command is None else f"skgranular {command}"
-            print(f"{prog}: interrupted; no partial output written", file=sys.stderr)
-            forget()
-            return 130
+    except KeyboardInterrupt:
+        # every output is written under a temporary name and renamed only when complete,
+        # so an interruption leaves no partial file behind
+        prog = "skgranular" if command is None else f"skgranular {command}"
+        print(f"{prog}: interrupted; no partial output written", file=sys.stderr)
+        forget()
+        return 130
 
 
 def _run(args) -> int:
