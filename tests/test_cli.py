@@ -147,3 +147,134 @@ def test_a_bad_radius_is_refused_by_the_parser(capsys):
         main(["fit", "--radius", "0", "--aspect-ratios", "1", "--output", "x"])
     assert exit_info.value.code == 2
     assert "must be a positive integer or 'auto', got '0'" in capsys.readouterr().err
+
+
+# -- every option given is used or refused, in one line (issue 23) ------------------------
+
+
+def one_line_error(capsys, command: str) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(f"skgranular {command}: error: ") and "Traceback" not in err[0]
+    assert "[Errno" not in err[0], err[0]
+    return err[0]
+
+
+def path_options():
+    """Every option of every subcommand that takes a path, as (command, flag, kind)."""
+    from skgranular.cli.parser import _file, _folder, _parser
+
+    parser = _parser()
+    found = []
+    for command, sub in parser.commands.items():
+        for action in sub._actions:
+            if action.option_strings and action.type in (_file, _folder):
+                found.append((command, action.option_strings[0], action.type.__name__[1:]))
+    return found
+
+
+def test_every_option_that_takes_text_is_a_path_checked_as_one():
+    from skgranular.cli.parser import _parser
+
+    parser = _parser()
+    for command, sub in parser.commands.items():
+        for action in sub._actions:
+            takes_text = action.option_strings and action.nargs != 0 and action.type is None
+            assert not (takes_text and action.choices is None), (command, action.option_strings)
+    assert len(path_options()) == 10
+
+
+@pytest.mark.parametrize(("command", "flag", "kind"), path_options())
+def test_an_empty_path_is_refused_naming_the_option(
+    tmp_path, monkeypatch, capsys, command, flag, kind
+):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        main([command, flag, ""])
+    assert exit_info.value.code == 2
+    line = one_line_error(capsys, command)
+    assert f"argument {flag}: an empty path names no {kind}" in line and "''" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_with_an_empty_output_writes_nothing_and_says_so(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        run("simulate --aspect-ratio 1 --dx 0.02 --output=")
+    assert exit_info.value.code == 2
+    assert "argument --output:" in one_line_error(capsys, "simulate")
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("options", "named"),
+    [
+        # issue 23: simulate and forecast refuse --friction and --gravity without --height;
+        # fit took them, and --h0, without --trajectories, and trained with the defaults
+        ("--friction 40 10 --gravity 3 --h0 0.5", "--h0 0.5, --friction 40 10, --gravity 3"),
+        ("--h0 0.5", "--h0 0.5 scales"),
+        ("--friction 40 10", "--friction 40 10 scales"),
+        ("--gravity 3", "--gravity 3 scales"),
+    ],
+)
+def test_fit_refuses_the_scaling_options_without_trajectories(tmp_path, capsys, options, named):
+    model = tmp_path / "m.npz"
+    assert run(f"fit --aspect-ratios 1 {options} --output {{model}}", model=model) == 2
+    line = one_line_error(capsys, "fit")
+    assert named in line and "--trajectories" in line and "--aspect-ratios" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_simulate_and_forecast_refuse_the_same_combination(capsys):
+    # the rule fit now follows: an angle or g with no dimensional column is an error
+    assert run("simulate --aspect-ratio 1 --friction 40 10 --gravity 3") == 2
+    assert "give --height too" in one_line_error(capsys, "simulate")
+    assert run("forecast --model m.npz --aspect-ratio 1 --friction 40 10") == 2
+    assert "give --height too" in one_line_error(capsys, "forecast")
+
+
+def test_fit_refuses_angles_without_h0_before_reading_anything(tmp_path, capsys):
+    # the file does not exist: the options are refused first, naming them, not the file
+    cmd = "fit --trajectories {csv} --friction 40 10 --gravity 3 --output {model}"
+    assert run(cmd, csv=tmp_path / "no.csv", model=tmp_path / "m.npz") == 2
+    assert "--friction 40 10 and --gravity 3 scale dimensional profiles: give --h0 too" in (
+        one_line_error(capsys, "fit")
+    )
+
+
+@pytest.mark.parametrize(
+    ("command", "flag"),
+    [
+        ("reproduce", "--output-dir"),
+        ("reproduce", "--memory"),
+        ("fit --aspect-ratios 1 --output {out}", "--memory"),
+    ],
+)
+def test_a_folder_option_naming_a_file_is_one_line(tmp_path, monkeypatch, capsys, command, flag):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "FILE").write_text("not a folder")
+    cmd = f"{command} {flag} FILE"
+    assert run(cmd, out=tmp_path / "m.npz") == 2
+    line = one_line_error(capsys, command.split()[0])
+    assert f"{flag} 'FILE' exists and is not a folder" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]  # nothing made, no output dir
+
+
+@pytest.mark.parametrize("flag", ["--output-dir", "--memory"])
+def test_a_folder_option_inside_a_file_is_one_line(tmp_path, monkeypatch, capsys, flag):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "FILE").write_text("not a folder")
+    assert run(f"reproduce {flag} FILE/sub") == 2
+    line = one_line_error(capsys, "reproduce")
+    assert f"{flag} 'FILE/sub' is inside" in line and "which is not a folder" in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
+
+
+def test_a_bad_output_path_names_its_option(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a.npz").write_text("old")
+    assert run("simulate --aspect-ratio 1 --dx 0.02 --output a.npz") == 2
+    line = one_line_error(capsys, "simulate")
+    assert "--output: 'a.npz' already exists; use --force to replace it" in line
+    assert run("simulate --aspect-ratio 1 --dx 0.02 --figure nowhere/f.png") == 2
+    assert "--figure: the folder" in one_line_error(capsys, "simulate")

@@ -90,7 +90,32 @@ def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "p
                     f"--figure must end in one of {', '.join('.' + f for f in formats)}, "
                     f"got {path!r}."
                 )
-        check_destination(path, args.force, hint=FORCE_HINT)
+        try:
+            check_destination(path, args.force, hint=FORCE_HINT)
+        except (ValueError, OSError) as exc:
+            raise type(exc)(f"{flag}: {exc}") from None
+
+
+def _check_folder(flag: str, path: str | None) -> None:
+    """Refuse a folder option that cannot be a folder, before any work: a path that exists
+    and is not a folder, or one inside a file (the folder is created if missing)."""
+    import os
+
+    if path is None:
+        return
+    full = os.path.abspath(path)
+    if os.path.lexists(full) and not os.path.isdir(full):
+        raise ValueError(
+            f"{flag} {path!r} exists and is not a folder: give a folder (created if missing)."
+        )
+    parent = os.path.dirname(full)
+    while not os.path.lexists(parent) and os.path.dirname(parent) != parent:
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise ValueError(
+            f"{flag} {path!r} is inside {parent!r}, which is not a folder: give a folder "
+            "(created if missing)."
+        )
 
 
 def _wrote(args: argparse.Namespace, path: str, existed: bool) -> None:
@@ -165,6 +190,8 @@ def _log(args):
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    _check_folder("--output-dir", args.output_dir)
+    _check_folder("--memory", args.memory)
     from skgranular.experiments import reproduce
 
     checkpoint()
@@ -184,21 +211,40 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _material(args: argparse.Namespace) -> dict:
-    """``fit --friction PHI DELTA --gravity G``: the scaling of dimensional profiles."""
-    given = {}
+    """``fit --h0 H0 [--friction PHI DELTA] [--gravity G]``: the scaling of the dimensional
+    profiles of ``--trajectories``.  Refused without them, as ``simulate`` and ``forecast``
+    refuse ``--friction`` and ``--gravity`` without ``--height``: ``--aspect-ratios`` are
+    simulated in the scaled units of eq. 3, where the angles and g play no part."""
+    given, flags = {}, []
+    if args.h0 is not None:
+        flags.append(f"--h0 {args.h0:g}")
     if args.friction is not None:
         given.update(
             internal_friction_angle=args.friction[0], basal_friction_angle=args.friction[1]
         )
+        flags.append(f"--friction {args.friction[0]:g} {args.friction[1]:g}")
     if args.gravity is not None:
         given["g"] = args.gravity
+        flags.append(f"--gravity {args.gravity:g}")
+    if flags and not args.trajectories:
+        verb = "scales" if len(flags) == 1 else "scale"
+        raise ValueError(
+            f"{', '.join(flags)} {verb} the dimensional profiles of --trajectories, and none "
+            "are given: --aspect-ratios are simulated in the scaled units of eq. 3."
+        )
     if given and args.h0 is None:
-        raise ValueError("--friction and --gravity scale dimensional profiles: give --h0 too.")
+        verb = "scales" if len(flags) == 1 else "scale"
+        raise ValueError(f"{' and '.join(flags)} {verb} dimensional profiles: give --h0 too.")
     return given
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     import warnings
+
+    if not (args.trajectories or args.aspect_ratios):
+        raise ValueError("give --aspect-ratios or --trajectories to learn from")
+    material = _material(args)
+    _check_folder("--memory", args.memory)
 
     from skgranular.forecasting import CollapseForecaster, rbf_pipeline
     from skgranular.forecasting.persistence import save_model
@@ -211,12 +257,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     configs = []
     for path in args.trajectories or []:
         try:
-            configs.append(load_profiles(path, h0=args.h0, **_material(args)))
+            configs.append(load_profiles(path, h0=args.h0, **material))
         except ValueError as exc:
             raise ValueError(f"--trajectories: {exc}") from None
     configs += list(args.aspect_ratios or [])
-    if not configs:
-        raise ValueError("give --aspect-ratios or --trajectories to learn from")
     forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
     log = _log(args)
     if log:

@@ -103,6 +103,20 @@ class _Parser(argparse.ArgumentParser):
 _NUMBER = re.compile(r"-\d+(\.\d*)?([eE][-+]?\d+)?|-\.\d+([eE][-+]?\d+)?")
 
 
+def _file(text: str) -> str:
+    """A file option's path: not empty (an empty path names nothing, and would be skipped)."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path names no file; give a file, got ''")
+    return text
+
+
+def _folder(text: str) -> str:
+    """A folder option's path: not empty."""
+    if not text:
+        raise argparse.ArgumentTypeError("an empty path names no folder; give a folder, got ''")
+    return text
+
+
 def _radius(text: str):
     """``--radius``: a positive integer or ``auto``."""
     if text == "auto":
@@ -138,8 +152,10 @@ def _parser() -> argparse.ArgumentParser:
         default=0.005,
         help=f"time between stored profiles {scaled} (default 0.005)",
     )
-    sim.add_argument("--output", help="write the trajectory to this .npz or .csv file")
-    sim.add_argument("--figure", help="write a figure of the profiles to this file (.png, .pdf)")
+    sim.add_argument("--output", type=_file, help="write the trajectory to this .npz or .csv file")
+    sim.add_argument(
+        "--figure", type=_file, help="write a figure of the profiles to this file (.png, .pdf)"
+    )
     sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
     sim.add_argument("--force", action="store_true", help=force_help)
     sim.set_defaults(func=_cmd_simulate)
@@ -148,8 +164,10 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--full", action="store_true", help="the paper's sizes (minutes) instead of quick mode"
     )
-    rep.add_argument("--output-dir", default="paper-results", help="folder for figures, tables")
-    rep.add_argument("--memory", default=None, help=memory_help)
+    rep.add_argument(
+        "--output-dir", type=_folder, default="paper-results", help="folder for figures, tables"
+    )
+    rep.add_argument("--memory", type=_folder, default=None, help=memory_help)
     rep.add_argument("--quiet", action="store_true", help="print nothing but errors")
     rep.add_argument("--force", action="store_true", help=force_help)
     rep.set_defaults(func=_cmd_reproduce)
@@ -158,6 +176,7 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--aspect-ratios", type=float, nargs="+", help="columns to simulate")
     fit.add_argument(
         "--trajectories",
+        type=_file,
         nargs="+",
         help="profiles to learn from: .npz trajectories or .csv/.npz profiles",
     )
@@ -165,7 +184,8 @@ def _parser() -> argparse.ArgumentParser:
         "--h0",
         type=float,
         default=None,
-        help="initial column height of dimensional profiles (scaled by eq. 3)",
+        help="initial column height of the dimensional profiles of --trajectories "
+        "(scaled by eq. 3)",
     )
     fit.add_argument(
         "--friction",
@@ -202,8 +222,8 @@ def _parser() -> argparse.ArgumentParser:
         default=0.005,
         help=f"the solver's cell size {in_scaled} (default %(default)s)",
     )
-    fit.add_argument("--memory", default=None, help=memory_help)
-    fit.add_argument("--output", required=True, help="where to write the fitted model")
+    fit.add_argument("--memory", type=_folder, default=None, help=memory_help)
+    fit.add_argument("--output", type=_file, required=True, help="where to write the fitted model")
     fit.add_argument(
         "--format",
         choices=FORMATS,
@@ -218,6 +238,7 @@ def _parser() -> argparse.ArgumentParser:
     fc = sub.add_parser("forecast", help="forecast a new column with a fitted model")
     fc.add_argument(
         "--model",
+        type=_file,
         required=True,
         help="a model written by 'skgranular fit': the npz format, which runs no code when "
         "loaded, or a pickle (--format pickle, and skgranular 0.1's model files), which runs "
@@ -237,8 +258,8 @@ def _parser() -> argparse.ArgumentParser:
         "training data, and print the 90 %% band of the runout and stop time; --output "
         "and --figure get the members' mean",
     )
-    fc.add_argument("--output", help="write the forecast to this .npz or .csv file")
-    fc.add_argument("--figure", help="write a figure of the forecast profiles")
+    fc.add_argument("--output", type=_file, help="write the forecast to this .npz or .csv file")
+    fc.add_argument("--figure", type=_file, help="write a figure of the forecast profiles")
     fc.add_argument("--quiet", action="store_true", help="print nothing but errors")
     fc.add_argument("--force", action="store_true", help=force_help)
     fc.set_defaults(func=_cmd_forecast)
