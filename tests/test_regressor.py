@@ -15,6 +15,7 @@ from skgranular import (
     IllConditionedWarning,
     LagrangianStencilTransformer,
     MultiquadricRBFRegressor,
+    PoorFitWarning,
 )
 
 
@@ -165,6 +166,7 @@ def test_near_duplicate_rows_warn_and_round_off_copies_merge(rng):
         ({"n_centers": 0}, "n_centers == 0, must be >= 1"),
         ({"n_centers": 2.5}, "n_centers must be an instance of int"),
         ({"alpha": -1.0}, "alpha == -1.0, must be >= 0"),
+        ({"center_selection": "greedy"}, "center_selection must be 'random' or 'kmeans'"),
     ],
 )
 def test_bad_parameters_are_named(data, params, match):
@@ -300,3 +302,80 @@ def test_predict_refuses_rows_whose_prediction_overflows():
     with pytest.raises(ValueError, match=r"X has 1 row\(s\) .*row 1, largest \|value\| 1e\+200"):
         model.predict(far)
     assert np.isfinite(model.predict(far[:1])).all()
+
+
+def _clustered(rng, n=600):
+    """Rows crowded near the origin with a sparse tail: random centres go to the crowd."""
+    X = np.vstack([rng.normal(0, 0.05, size=(n - n // 10, 3)), rng.uniform(-2, 2, (n // 10, 3))])
+    return X, np.column_stack([np.sin(2 * X[:, 0]) * X[:, 1], np.exp(-(X[:, 2] ** 2))])
+
+
+@pytest.mark.parametrize("selection", ["kmeans", "farthest"])
+@pytest.mark.parametrize("n_fit_rows", [None, 600])
+def test_chosen_centres_fit_the_training_rows_at_least_as_well_as_random(
+    rng, selection, n_fit_rows
+):
+    """Issue 22: at equal count, chosen centres reproduce the training rows (all of them,
+    not only the fitting rows) at least as well as random ones."""
+    X, y = _clustered(rng)
+
+    def error(sel):
+        model = MultiquadricRBFRegressor(
+            epsilon=4.0, n_centers=30, n_fit_rows=n_fit_rows, alpha=1e-8,
+            center_selection=sel, random_state=0,
+        ).fit(X, y)  # fmt: skip
+        return np.linalg.norm(model.predict(X) - y) / np.linalg.norm(y), model
+
+    random_error, _ = error("random")
+    chosen_error, model = error(selection)
+    assert chosen_error <= random_error
+    assert model.n_centers_ <= 30
+    if n_fit_rows is None or selection == "farthest":  # the centres are training rows
+        rows = {tuple(r) for r in X}
+        assert all(tuple(c) in rows for c in model.centers_)
+        assert model.solver_ == ("cholesky" if n_fit_rows is None else "normal-equations")
+
+
+@pytest.mark.parametrize("selection", ["kmeans", "farthest"])
+def test_chosen_centres_follow_random_state(rng, selection):
+    X, y = _clustered(rng, 400)
+
+    def fit(seed):
+        return MultiquadricRBFRegressor(
+            epsilon=4.0, n_centers=30, n_fit_rows=300, center_selection=selection,
+            random_state=seed,
+        ).fit(X, y)  # fmt: skip
+
+    a, b, c = fit(0), fit(0), fit(1)
+    np.testing.assert_array_equal(a.centers_, b.centers_)
+    np.testing.assert_array_equal(a.dual_coef_, b.dual_coef_)
+    assert not np.array_equal(a.centers_, c.centers_)
+
+
+def test_farthest_points_cover_the_rows_greedily(rng):
+    from skgranular.learning._rbf import farthest_points
+
+    X = rng.uniform(size=(200, 2))
+    chosen = farthest_points(X, 10, 5)
+    assert chosen[0] == 5 and np.unique(chosen).size == 10
+    for k in range(1, 10):  # each the farthest from those before it
+        d = np.min(((X[:, None] - X[chosen[:k]][None]) ** 2).sum(-1), axis=1)
+        assert d[chosen[k]] == pytest.approx(d.max())
+
+
+@pytest.mark.parametrize(
+    "params",
+    [
+        {"center_selection": "kmeans"},
+        {"center_selection": "kmeans", "n_fit_rows": 80},
+        {"center_selection": "farthest", "n_fit_rows": 80},
+    ],
+)
+def test_chosen_centres_pass_the_sklearn_checks(params):
+    """tests/test_common.py checks the default; these select among the rows (n_centers
+    below the checks' row counts)."""
+    from sklearn.utils.estimator_checks import check_estimator
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PoorFitWarning)
+        check_estimator(MultiquadricRBFRegressor(n_centers=40, **params))

@@ -32,6 +32,7 @@ __all__ = [
     "chunk_rows",
     "distinct_rows",
     "evaluate",
+    "farthest_points",
     "solve_least_squares",
     "solve_square",
 ]
@@ -189,6 +190,33 @@ def fill_full(rows, centres, epsilon, mat):
             mat[i, k] = math.sqrt(1.0 + epsilon * r2)
 
 
+@njit(parallel=True, fastmath=True, cache=True)
+def _farthest_points(points, first, m):
+    """Greedy max-min selection: ``first``, then each time the point farthest from those
+    chosen; ties go to the lowest index."""
+    n, d = points.shape
+    chosen = np.empty(m, dtype=np.int64)
+    nearest = np.full(n, np.inf)
+    chosen[0] = first
+    for c in range(1, m + 1):
+        last = chosen[c - 1]
+        for i in prange(n):
+            r2 = 0.0
+            for j in range(d):
+                diff = points[i, j] - points[last, j]
+                r2 += diff * diff
+            if r2 < nearest[i]:
+                nearest[i] = r2
+        if c == m:
+            break
+        best = 0
+        for i in range(1, n):
+            if nearest[i] > nearest[best]:
+                best = i
+        chosen[c] = best
+    return chosen
+
+
 # ---------------------------------------------------------------------------
 # pure numerical functions
 # ---------------------------------------------------------------------------
@@ -292,6 +320,14 @@ def evaluate(points, centres, weights, epsilon, working_memory=None):
     for sl in gen_batches(n, max(chunk, 1)):
         kernel_apply(np.ascontiguousarray(points[sl]), centres_t, weights_t, epsilon, out[sl])
     return out
+
+
+def farthest_points(points: np.ndarray, m: int, first: int) -> np.ndarray:
+    """Indices of ``m`` points chosen greedily by farthest-point (max-min distance)
+    sampling from ``points[first]``: each next one the farthest from those already
+    chosen, so that they cover the rows evenly, outliers included.  ``m`` at most the
+    number of distinct points."""
+    return _farthest_points(np.ascontiguousarray(points, dtype=np.float64), int(first), int(m))
 
 
 def distinct_rows(X: np.ndarray, resolution: float = 1e-9) -> np.ndarray:

@@ -1,7 +1,8 @@
 """Multiquadric radial-basis-function regression (paper eqs. 12-17).
 
 The one-step map is approximated by ``f(a) = sum_k w_k sqrt(1 + epsilon ||a - a_k||^2)``
-over centres ``a_k``, a random subset of the training rows.  The maths lives in the
+over centres ``a_k``, a random subset of the training rows or points chosen to cover
+them (k-means, farthest-point sampling).  The maths lives in the
 private module ``skgranular.learning._rbf`` (compiled kernels, the factorisations);
 :class:`MultiquadricRBFRegressor` is a thin interface over it.
 """
@@ -13,15 +14,26 @@ import warnings
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.cluster import MiniBatchKMeans
+from sklearn.metrics import pairwise_distances_argmin
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted, validate_data
 from threadpoolctl import threadpool_limits
 
-from skgranular._validation import check_real
+from skgranular._validation import check_choice, check_real
 from skgranular.exceptions import IllConditionedWarning, PoorFitWarning
-from skgranular.learning._rbf import distinct_rows, evaluate, solve_least_squares, solve_square
+from skgranular.learning._rbf import (
+    distinct_rows,
+    evaluate,
+    farthest_points,
+    solve_least_squares,
+    solve_square,
+)
 
 __all__ = ["IllConditionedWarning", "MultiquadricRBFRegressor", "PoorFitWarning"]
+
+#: The values of ``MultiquadricRBFRegressor(center_selection=...)``.
+CENTER_SELECTIONS = ("random", "kmeans", "farthest")
 
 
 def _relative_norm(a: np.ndarray, b: np.ndarray) -> float:
@@ -42,10 +54,10 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
     ``f(a) = sum_k w_k sqrt(1 + epsilon ||a - a_k||^2)``: a positive kernel, with
     ``epsilon`` multiplying the *squared* distance as in the paper.  The centres
     ``a_k`` are ``n_centers`` distinct training rows drawn at random (rows equal up
-    to 1e-9 of each feature's range count as one); the weights
-    solve the square system on the centres (the paper's choice) or, with
-    ``n_fit_rows``, a least-squares fit on more rows than centres.  All outputs
-    share one factorisation.
+    to 1e-9 of each feature's range count as one), or chosen to cover the rows
+    (``center_selection``); the weights solve the square system on the centres (the
+    paper's choice) or, with ``n_fit_rows``, a least-squares fit on more rows than
+    centres.  All outputs share one factorisation.
 
     Parameters
     ----------
@@ -54,12 +66,30 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         interpolant as scipy's ``RBFInterpolator(kernel="multiquadric",
         epsilon=sqrt(epsilon), degree=-1)``, whose kernel is ``-sqrt(1 + (e r)^2)``.
     n_centers : int, default=1000
-        Number of centres drawn from the distinct training rows; all of them
+        Number of centres chosen from the distinct training rows; all of them
         when there are fewer.
     n_fit_rows : int or None, default=None
         ``None`` solves the square system on the centres.  An integer fits the
         weights by least squares on that many distinct rows (the centres and
         others drawn at random; all rows if fewer).
+    center_selection : {"random", "kmeans", "farthest"}, default="random"
+        How the centres are chosen among the distinct training rows.
+
+        - ``"random"``: drawn at random (the paper's).
+        - ``"kmeans"``: the cluster centres of :class:`~sklearn.cluster.MiniBatchKMeans`
+          with ``n_centers`` clusters.  A least-squares fit (``n_fit_rows`` set) uses
+          the cluster centres themselves, which are not training rows, and fits on
+          ``n_fit_rows`` distinct rows drawn at random; the square system interpolates
+          at its centres, so there each cluster centre is replaced by its nearest
+          distinct row (two that share one count once: ``n_centers_`` may be smaller).
+        - ``"farthest"``: greedy farthest-point (max-min distance) sampling from a
+          random row: each next centre is the row farthest from those chosen.  The
+          centres are rows, so both systems use them as they are; a least-squares fit
+          adds rows drawn at random up to ``n_fit_rows``.
+
+        With ``n_centers`` at least the number of distinct rows, every row is a centre
+        whatever the selection.  The features should be on comparable scales (a
+        :class:`~sklearn.preprocessing.StandardScaler` first), as the distances decide.
     alpha : float, default=1e-8
         Ridge term.  Square system: ``(A - alpha I) w = y``, the same as scipy's
         ``smoothing`` (it adds ``alpha`` to the diagonal of scipy's kernel matrix
@@ -85,7 +115,8 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         bits under any ``n_jobs`` or joblib backend; an integer trades that for less
         oversubscription when many fits run side by side.
     random_state : int, RandomState instance or None, default=None
-        Draws the centres (and the extra fitting rows).
+        Draws the centres (the k-means initialisation and batches, the first
+        farthest point) and the extra fitting rows.
 
     Attributes
     ----------
@@ -143,6 +174,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         n_centers: int = 1000,
         *,
         n_fit_rows: int | None = None,
+        center_selection: str = "random",
         alpha: float = 1e-8,
         fit_tolerance: float = 0.1,
         cond_warning: float = 1e15,
@@ -153,6 +185,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         self.epsilon = epsilon
         self.n_centers = n_centers
         self.n_fit_rows = n_fit_rows
+        self.center_selection = center_selection
         self.alpha = alpha
         self.fit_tolerance = fit_tolerance
         self.cond_warning = cond_warning
@@ -170,6 +203,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         check_real(self.n_centers, "n_centers", min_val=1, include_min=True, integral=True)
         if self.n_fit_rows is not None:
             check_real(self.n_fit_rows, "n_fit_rows", min_val=1, include_min=True, integral=True)
+        check_choice("center_selection", self.center_selection, CENTER_SELECTIONS)
         check_real(self.alpha, "alpha", include_min=True)
         check_real(self.fit_tolerance, "fit_tolerance")
         check_real(self.cond_warning, "cond_warning", min_val=1, include_min=True)
@@ -177,6 +211,27 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
             check_real(self.n_threads, "n_threads", min_val=1, include_min=True, integral=True)
         if self.working_memory is not None:
             check_real(self.working_memory, "working_memory")
+
+    def _select(self, rows, n_c, order, square, rng):
+        """Centres among the distinct ``rows``: ``(positions, None)`` for centres that are
+        rows, ``(None, points)`` for k-means centres of a least-squares fit."""
+        if self.center_selection == "random" or n_c == rows.shape[0]:
+            return order[:n_c], None
+        if self.center_selection == "farthest":
+            return farthest_points(rows, n_c, order[0]), None
+        batch = min(rows.shape[0], 4096)
+        kmeans = MiniBatchKMeans(
+            n_clusters=n_c,
+            n_init=1,
+            batch_size=batch,
+            init_size=min(rows.shape[0], max(3 * n_c, 3 * batch)),
+            random_state=rng.randint(np.iinfo(np.int32).max),
+        ).fit(rows)
+        if not square:
+            return None, kmeans.cluster_centers_
+        # the square system interpolates rows: each centre snaps to its nearest row
+        nearest = pairwise_distances_argmin(kmeans.cluster_centers_, rows)
+        return np.unique(nearest), None
 
     def fit(self, X, y) -> MultiquadricRBFRegressor:
         """Draw the centres and solve for the weights.
@@ -201,8 +256,13 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         first = distinct_rows(X)
         n_c = min(self.n_centers, first.size)
         order = rng.permutation(first.size)
-        centre_idx = first[np.sort(order[:n_c])]
-        centres = X[centre_idx]
+        square = self.n_fit_rows is None
+        # positions in ``first`` of the centres, None for k-means centres of least squares
+        picked, centres = self._select(X[first], n_c, order, square, rng)
+        if picked is not None:
+            centre_idx = first[np.sort(picked)]
+            centres = X[centre_idx]
+            n_c = centre_idx.size
         self.centers_ = centres
         self.n_centers_ = int(n_c)
         eps = float(self.epsilon)
@@ -211,13 +271,16 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         # limited this process to
         blas_threads = self.n_threads if self.n_threads is not None else (os.cpu_count() or 1)
         with np.errstate(all="ignore"), threadpool_limits(limits=blas_threads, user_api="blas"):
-            if self.n_fit_rows is None:
+            if square:
                 weights, method, cond = solve_square(centres, Y[centre_idx], eps, float(self.alpha))
                 fit_X, fit_Y = centres, Y[centre_idx]
             else:
-                n_rows = min(max(self.n_fit_rows, n_c), first.size)
-                extra = first[np.sort(order[n_c:n_rows])]
-                fit_idx = np.concatenate((centre_idx, extra))
+                if picked is None:  # k-means centres: the fitting rows are drawn at random
+                    fit_idx = first[np.sort(order[: min(self.n_fit_rows, first.size)])]
+                else:  # the centres, then other rows drawn at random
+                    rest = order[~np.isin(order, picked)]
+                    n_rows = min(max(self.n_fit_rows, n_c), first.size)
+                    fit_idx = np.concatenate((centre_idx, first[np.sort(rest[: n_rows - n_c])]))
                 fit_X, fit_Y = X[fit_idx], Y[fit_idx]
                 weights, method, cond = solve_least_squares(
                     fit_X, fit_Y, centres, eps, float(self.alpha)
