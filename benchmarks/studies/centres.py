@@ -17,18 +17,21 @@ centres m.  This study asks how few centres keep RMSE/h0 <= 0.004, for
 All learn from the solver's A = 0.5 and 1.5.  Epsilon and alpha are chosen per
 configuration by the mean RMSE/h0 (eq. 18) on the validation columns A = 0.625 and
 1.125 only, by a coordinate search: every epsilon of ``SEARCH_EPSILONS`` at the first
-alpha of the system's list, then the other alphas at the best epsilon (5 fits), and
-while the largest alpha is the best, 100 times that (at most twice more; alpha
+alpha of the system's list, then the other alphas at the best epsilon (6 fits), while
+the largest alpha is the best 100 times that (at most twice more), and when the smallest
+epsilon is the best, a third of it (spread centres favour wide kernels; alpha
 means ``(A - alpha I) w = y`` in the square system and ``(A^T A + alpha I) w = A^T y``
 in least squares, so each has its own list).  Then the unseen A = 0.75, 1.0, 1.25 are
 forecast and scored against the solver at dx = 0.005: RMSE/h0 per column and their
 mean, the runout error, the rollout status, the fit seconds, the rollout seconds per
 column (median of ``--repeats`` after a warm-up; provisional on a shared machine) and
 the kernel work of each rollout, measured: the rows the model evaluated over all steps
-times the number of centres.
+times the number of centres.  The fit seconds are those of the final fit (the training
+columns' rows collected, standardised, the centres chosen, the weights solved; the
+solver's runs from the cache); the search reuses the chosen centres across its fits.
 
     python benchmarks/studies/centres.py --memory CACHE [--configs "a;b"] [--repeats 3]
-        [--output docs/figures/levers/centres.json] [--force]
+        [--output docs/figures/levers/centres.json] [--force] [--retime-fits] [--table]
 
 Configurations already in the output file are kept, not rerun (``--force`` reruns those
 named in ``--configs``), so partial runs accumulate.
@@ -44,7 +47,7 @@ import time
 import warnings
 
 import numpy as np
-from _common import markdown_table
+from _common import EPSILONS, markdown_table
 
 from skgranular import CollapseForecaster
 from skgranular.experiments import TEST, TRAIN, VALIDATE
@@ -58,8 +61,8 @@ FRAMEWORK = ("conservative", 0.01, 0.005)
 FRAMEWORK_PARAMS = {"flux_baseline": "rusanov", "radius": 3}
 #: distinct rows of the least-squares fits (of about 98,000)
 N_FIT_ROWS = 30_000
-#: the paper's 3 gave flat kernels on 14 standardised features; left out to save fits
-SEARCH_EPSILONS = (30.0, 10.0, 100.0)
+#: the paper's grid; a third of the smallest too when the smallest is the best
+SEARCH_EPSILONS = tuple(float(e) for e in EPSILONS)
 #: the first is the alpha of the epsilon search
 SQUARE_ALPHAS = (1e-2, 1e-4, 1e-6)
 LSQ_ALPHAS = (1.0, 1e-2, 1e2)
@@ -74,8 +77,10 @@ CONFIGS = {
     **{f"random lsq {m}": _config(m, n_fit_rows=N_FIT_ROWS) for m in (1000, 2000, 3000)},
     **{f"kmeans lsq {m}": _config(m, "kmeans", N_FIT_ROWS) for m in (1000, 2000, 3000)},
     **{f"farthest lsq {m}": _config(m, "farthest", N_FIT_ROWS) for m in (1000, 2000, 3000)},
+    "farthest lsq 1500": _config(1500, "farthest", N_FIT_ROWS),
+    "farthest lsq 1000 all rows": _config(1000, "farthest", 100_000),
     **{f"kmeans square {m}": _config(m, "kmeans") for m in (1000, 3000)},
-    **{f"farthest square {m}": _config(m, "farthest") for m in (1000, 3000)},
+    **{f"farthest square {m}": _config(m, "farthest") for m in (500, 1000, 1500, 2000, 3000)},
 }
 
 
@@ -107,6 +112,15 @@ def _forecaster(config, epsilon, alpha, memory) -> CollapseForecaster:
     return CollapseForecaster(
         pipe, solver_dx=SOLVER_DX, memory=memory, on_failure="flag", extrapolation_share=None
     )
+
+
+def _timed_fit(config, epsilon, alpha, memory):
+    """The forecaster fitted on the training columns and the seconds of the fit, the
+    selection of the centres included (not taken from the search's cache)."""
+    _SELECTED.clear()
+    start = time.perf_counter()
+    forecaster = _forecaster(config, epsilon, alpha, memory).fit(TRAIN)
+    return forecaster, time.perf_counter() - start
 
 
 def _scores(forecaster, columns):
@@ -189,9 +203,10 @@ def run_config(name: str, memory, repeats: int) -> dict:
         if rank(step) >= rank(best):
             break
         best = step
-    start = time.perf_counter()
-    forecaster = _forecaster(config, best["epsilon"], best["alpha"], memory).fit(TRAIN)
-    fit_seconds = time.perf_counter() - start
+    if best["epsilon"] == min(SEARCH_EPSILONS):  # wider kernels still, at the best alpha
+        step = validate(best["epsilon"] / 3, best["alpha"])
+        best = step if rank(step) < rank(best) else best
+    forecaster, fit_seconds = _timed_fit(config, best["epsilon"], best["alpha"], memory)
     reg = forecaster.pipeline_[-1]
     rmse, runout, status = _scores(forecaster, TEST)
     seconds, rows = [], []
@@ -212,6 +227,7 @@ def run_config(name: str, memory, repeats: int) -> dict:
         "epsilon": best["epsilon"],
         "alpha": best["alpha"],
         "validation_rmse": best["rmse"],
+        "search_epsilons": list(SEARCH_EPSILONS),
         "search": list(tried.values()),
         "test_rmse": rmse,
         "rmse": _mean(rmse),
@@ -236,8 +252,10 @@ def table(results: dict) -> str:
     order = {name: k for k, name in enumerate(CONFIGS)}
     rows = []
     for r in sorted(results["configurations"], key=lambda r: order.get(r["name"], 1e9)):
+        searched = r.get("search_epsilons", [10.0, 30.0, 100.0])  # the first runs' set
+        label = r["name"] + ("" if 3.0 in searched else " (eps 10-100 only)")
         rows.append([
-            r["name"], str(r["n_centers_used"]), str(r["n_fit_rows"] or "square"),
+            label, str(r["n_centers_used"]), str(r["n_fit_rows"] or "square"),
             f"{r['epsilon']:g}", f"{r['alpha']:g}", f(r["validation_rmse"], ".4f"),
             " / ".join(f(v, ".4f") for v in r["test_rmse"]), f(r["rmse"], ".4f"),
             " / ".join(f(v, "+.3f") for v in r["runout_error"]),
@@ -258,6 +276,10 @@ def main() -> None:
     parser.add_argument("--memory", default=None, help="cache of the solver's runs")
     parser.add_argument("--force", action="store_true", help="rerun configurations named")
     parser.add_argument("--table", action="store_true", help="print the table only")
+    parser.add_argument(
+        "--retime-fits", action="store_true",
+        help="time again the final fit of the configurations named that are in the file",
+    )  # fmt: skip
     args = parser.parse_args()
     results = {"configurations": []}
     if os.path.exists(args.output):  # resume: keep the configurations already measured
@@ -267,6 +289,15 @@ def main() -> None:
     unknown = [n for n in names if n not in CONFIGS]
     if unknown:
         parser.error(f"unknown configurations {unknown}; known: {list(CONFIGS)}")
+    if args.retime_fits:
+        for r in results["configurations"]:
+            if r["name"] in names:
+                _, r["fit_seconds"] = _timed_fit(CONFIGS[r["name"]], r["epsilon"], r["alpha"],
+                                                 args.memory)  # fmt: skip
+                print(f"{r['name']}: fit {r['fit_seconds']:.1f} s", flush=True)
+        with open(args.output, "w") as fh:
+            json.dump(results, fh, indent=2)
+        names = []
     for name in [] if args.table else names:
         if name in {r["name"] for r in results["configurations"]} and not args.force:
             continue
