@@ -80,7 +80,10 @@ CONFIGS = {
     "farthest lsq 1500": _config(1500, "farthest", N_FIT_ROWS),
     "farthest lsq 1000 all rows": _config(1000, "farthest", 100_000),
     **{f"kmeans square {m}": _config(m, "kmeans") for m in (1000, 3000)},
-    **{f"farthest square {m}": _config(m, "farthest") for m in (500, 1000, 1500, 2000, 3000)},
+    **{
+        f"farthest square {m}": _config(m, "farthest")
+        for m in (500, 600, 750, 1000, 1500, 2000, 3000)
+    },
 }
 
 
@@ -141,15 +144,20 @@ def _counted_rows(forecaster, column) -> int:
     reg = forecaster.pipeline_[-1]
     count = [0]
 
-    def counting(X, inner=reg._predict_checked):
-        count[0] += X.shape[0]
-        return inner(X)
+    def counting_prepared(prepare=reg._prepared):
+        predict = prepare()
 
-    reg._predict_checked = counting  # the rollout calls the instance's attribute
+        def counted(X):
+            count[0] += X.shape[0]
+            return predict(X)
+
+        return counted
+
+    reg._prepared = counting_prepared  # the rollout prepares the instance's attribute
     try:
         forecaster.predict([column])
     finally:
-        del reg._predict_checked
+        del reg._prepared
     return count[0]
 
 

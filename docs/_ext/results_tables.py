@@ -22,6 +22,9 @@ Kinds and their options (every kind takes ``:caption:``):
     ``:file:`` ``figures/levers/accuracy_speed.json``.
 ``correction-signal``
     ``:file:`` ``figures/levers/correction_signal.json``.
+``centres``
+    ``:file:`` ``figures/levers/centres.json`` of ``benchmarks/studies/centres.py``: accuracy
+    against the number and choice of centres.
 ``dem-benchmark``
     ``:file:`` ``benchmark_recipe.json`` and ``:baselines:`` ``benchmark_baselines.json``
     of ``benchmarks/dem``: materials x held-out columns x methods.
@@ -285,6 +288,39 @@ def accuracy_speed(results: dict, opts: dict):
                 f"{r['mean_rollout_seconds']:.3f}",
                 f"{r['mean_solver_seconds']:.3f}",
                 "" if c is None else f"{c['mean_rmse']:.4f}, {c['mean_seconds']:.3f}",
+            ]
+        )
+    return header, rows
+
+
+def centres(results: dict, opts: dict):
+    """The table of ``benchmarks/studies/centres.py``, fewest centres first."""
+    header = [
+        "centres (choice, system)",
+        "epsilon, alpha",
+        "validation RMSE/h0",
+        "RMSE/h0 A = 0.75 / 1 / 1.25",
+        "mean",
+        "runout error (mean)",
+        "kernel terms per rollout",
+    ]
+    ordered = sorted(
+        results["configurations"],
+        key=lambda r: (r["n_centers_used"], r["center_selection"], r["n_fit_rows"] or 0),
+    )
+    rows = []
+    for r in ordered:
+        system = "square" if r["n_fit_rows"] is None else f"least squares, {r['n_fit_rows']} rows"
+        failed = any(s != "ok" for s in r["rollout_status"])
+        rows.append(
+            [
+                f"{r['n_centers_used']} {r['center_selection']} ({system})",
+                f"{r['epsilon']:g}, {r['alpha']:g}",
+                _num(r["validation_rmse"], ".4f"),
+                " / ".join(_num(v, ".4f") for v in r["test_rmse"]),
+                _num(r["rmse"], ".4f", None if not failed else "failed"),
+                _num(r["mean_runout_error"], ".3f"),
+                f"{r['mean_kernel_work']:.2g}" if r.get("mean_kernel_work") else "",
             ]
         )
     return header, rows
@@ -578,6 +614,7 @@ RENDERERS = {
     "flux-screen": flux_screen,
     "accuracy-speed": accuracy_speed,
     "correction-signal": correction_signal,
+    "centres": centres,
 }
 
 #: Options naming a results file, read before the renderer runs.

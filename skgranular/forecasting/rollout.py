@@ -98,7 +98,7 @@ def unchecked_predictor(pipe: Pipeline):
         elif type(step) is StandardScaler and not last and not hasattr(step, "feature_names_in_"):
             funcs.append(lambda X, s=step: _standardise(s, X))
         elif type(step) is MultiquadricRBFRegressor and last:
-            funcs.append(step._predict_checked)
+            funcs.append(step._prepared())
         else:
             return pipe
     return UncheckedPipeline(funcs)

@@ -25,13 +25,13 @@ import numpy as np
 from numba import njit, prange
 from scipy import linalg
 from sklearn import get_config
-from sklearn.utils import gen_batches
 from threadpoolctl import threadpool_limits
 
 __all__ = [
     "chunk_rows",
     "distinct_rows",
     "evaluate",
+    "PreparedKernel",
     "farthest_points",
     "solve_least_squares",
     "solve_square",
@@ -267,59 +267,89 @@ def tile_centres(centres, weights, tile_bytes=WIDE_TILE_BYTES):
     return centres3, weights3
 
 
-def evaluate(points, centres, weights, epsilon, working_memory=None):
-    """Evaluate the RBF expansion at ``points`` in chunks under ``working_memory`` MiB.
+def _batches(n: int, size: int):
+    """Slices of ``size`` consecutive rows covering ``range(n)`` (scikit-learn's
+    ``gen_batches`` without its per-call parameter validation, which cost the rollout
+    a sixth of its time)."""
+    size = max(int(size), 1)
+    return [slice(lo, min(lo + size, n)) for lo in range(0, n, size)]
 
-    At most 2 outputs take the kernels made for them, :func:`kernel_apply_narrow` for
-    up to 8 features and :func:`kernel_apply_wide` for up to :data:`WIDE_FEATURES`; the
-    rest :func:`kernel_apply`.  All sum the same terms, in orders that differ by
-    rounding only."""
-    n, d = points.shape
-    n_out = weights.shape[1]
-    out = np.empty((n, n_out))
-    # the fused kernels hold no (rows x centres) matrix; the chunk bounds the
-    # temporaries of the caller (the points' copy) and keeps the pool busy
-    row_bytes = 8 * (centres.shape[0] + max(d, 8) + n_out)
-    chunk = chunk_rows(row_bytes, n, working_memory)
-    if d <= 8 and n_out <= 2:
-        centres8 = np.zeros((8, centres.shape[0]))
-        centres8[:d] = centres.T
-        w = np.zeros((centres.shape[0], 2))
-        w[:, :n_out] = weights
-        w0, w1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
+
+class PreparedKernel:
+    """The RBF expansion of fixed centres and weights, laid out once for its kernel.
+
+    :func:`evaluate` lays the centres out on every call; a rollout evaluates the same
+    expansion at every step, so it prepares it once (:meth:`MultiquadricRBFRegressor.
+    _prepared <skgranular.MultiquadricRBFRegressor>`).  At most 2 outputs take the
+    kernels made for them, :func:`kernel_apply_narrow` for up to 8 features and
+    :func:`kernel_apply_wide` for up to :data:`WIDE_FEATURES`; the rest
+    :func:`kernel_apply`.  All sum the same terms, in orders that differ by rounding
+    only; a prepared kernel gives exactly what :func:`evaluate` gives.
+    """
+
+    def __init__(self, centres: np.ndarray, weights: np.ndarray, epsilon: float) -> None:
+        m, d = centres.shape
+        self.n_features, self.n_outputs = d, weights.shape[1]
+        self.n_centres, self.epsilon = m, float(epsilon)
+        if d <= 8 and self.n_outputs <= 2:
+            self.kind = "narrow"
+            self.centres8 = np.zeros((8, m))
+            self.centres8[:d] = centres.T
+            w = np.zeros((m, 2))
+            w[:, : self.n_outputs] = weights
+            self.w0, self.w1 = np.ascontiguousarray(w[:, 0]), np.ascontiguousarray(w[:, 1])
+        elif d <= WIDE_FEATURES and self.n_outputs <= 2:
+            self.kind = "wide"
+            self.centres3, self.weights3 = tile_centres(centres, weights)
+            # two passes of about half the features each: one pass of all of them spills
+            # registers (15-30 % slower on 10 to 16 features), three were faster at 16
+            # features only (by 7 %); numba compiles and caches a kernel for each split
+            h1 = (d + 1) // 2
+            self.first, self.second = (0,) * h1, (0,) * (d - h1)
+        else:
+            self.kind = "general"
+            self.centres_t = np.ascontiguousarray(centres.T)
+            self.weights_t = np.ascontiguousarray(weights.T)
+
+    def __call__(self, points: np.ndarray, working_memory: float | None = None) -> np.ndarray:
+        """The expansion at ``points`` (n, n_features), in chunks under
+        ``working_memory`` MiB."""
+        n, d = points.shape
+        n_out, eps = self.n_outputs, self.epsilon
+        # the fused kernels hold no (rows x centres) matrix; the chunk bounds the
+        # temporaries of the caller (the points' copy) and keeps the pool busy
+        row_bytes = 8 * (self.n_centres + max(d, 8) + n_out)
+        batches = _batches(n, chunk_rows(row_bytes, n, working_memory))
+        if self.kind == "general":
+            out = np.empty((n, n_out))
+            for sl in batches:
+                points_sl = np.ascontiguousarray(points[sl])
+                kernel_apply(points_sl, self.centres_t, self.weights_t, eps, out[sl])
+            return out
         out2 = np.empty((n, 2))
-        for sl in gen_batches(n, max(chunk, 1)):
-            points8 = np.zeros((sl.stop - sl.start, 8))
-            points8[:, :d] = points[sl]
-            kernel_apply_narrow(points8, centres8, w0, w1, epsilon, out2[sl])
-        out[:] = out2[:, :n_out]
-        return out
-    if d <= WIDE_FEATURES and n_out <= 2:
-        centres3, weights3 = tile_centres(centres, weights)
-        # two passes of about half the features each: one pass of all of them spills
-        # registers (15-30 % slower on 10 to 16 features), three were faster at 16
-        # features only (by 7 %); numba compiles and caches a kernel for each split
-        h1 = (d + 1) // 2
-        first, second = (0,) * h1, (0,) * (d - h1)
-        out2 = np.empty((n, 2))
-        for sl in gen_batches(n, max(chunk, 1)):
-            kernel_apply_wide(
-                np.ascontiguousarray(points[sl]),
-                centres3,
-                weights3,
-                epsilon,
-                out2[sl],
-                first,
-                second,
-                WIDE_BLOCK_ROWS,
-            )
-        out[:] = out2[:, :n_out]
-        return out
-    centres_t = np.ascontiguousarray(centres.T)
-    weights_t = np.ascontiguousarray(weights.T)
-    for sl in gen_batches(n, max(chunk, 1)):
-        kernel_apply(np.ascontiguousarray(points[sl]), centres_t, weights_t, epsilon, out[sl])
-    return out
+        for sl in batches:
+            if self.kind == "narrow":
+                points8 = np.zeros((sl.stop - sl.start, 8))
+                points8[:, :d] = points[sl]
+                kernel_apply_narrow(points8, self.centres8, self.w0, self.w1, eps, out2[sl])
+            else:
+                kernel_apply_wide(
+                    np.ascontiguousarray(points[sl]),
+                    self.centres3,
+                    self.weights3,
+                    eps,
+                    out2[sl],
+                    self.first,
+                    self.second,
+                    WIDE_BLOCK_ROWS,
+                )
+        return out2 if n_out == 2 else out2[:, :n_out].copy()
+
+
+def evaluate(points, centres, weights, epsilon, working_memory=None):
+    """Evaluate the RBF expansion at ``points`` in chunks under ``working_memory`` MiB:
+    a :class:`PreparedKernel` of ``centres`` and ``weights`` made and called once."""
+    return PreparedKernel(centres, weights, epsilon)(points, working_memory)
 
 
 def farthest_points(points: np.ndarray, m: int, first: int) -> np.ndarray:
@@ -431,7 +461,7 @@ def solve_least_squares(rows, targets, centres, epsilon, ridge):
     gram = np.zeros((m, m), order="F")
     rhs = np.zeros((m, targets.shape[1]))
     chunk = chunk_rows(8 * m, rows.shape[0])
-    for sl in gen_batches(rows.shape[0], max(chunk, 1)):
+    for sl in _batches(rows.shape[0], chunk):
         block = np.empty((sl.stop - sl.start, m))
         fill_full(np.ascontiguousarray(rows[sl]), centres, epsilon, block)
         gram += block.T @ block

@@ -14,7 +14,6 @@ import warnings
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.cluster import MiniBatchKMeans
 from sklearn.metrics import pairwise_distances_argmin
 from sklearn.utils import check_random_state
 from sklearn.utils.validation import check_is_fitted, validate_data
@@ -23,6 +22,7 @@ from threadpoolctl import threadpool_limits
 from skgranular._validation import check_choice, check_real
 from skgranular.exceptions import IllConditionedWarning, PoorFitWarning
 from skgranular.learning._rbf import (
+    PreparedKernel,
     distinct_rows,
     evaluate,
     farthest_points,
@@ -219,6 +219,8 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
             return order[:n_c], None
         if self.center_selection == "farthest":
             return farthest_points(rows, n_c, order[0]), None
+        from sklearn.cluster import MiniBatchKMeans  # on first use: it imports much of sklearn
+
         batch = min(rows.shape[0], 4096)
         kmeans = MiniBatchKMeans(
             n_clusters=n_c,
@@ -357,7 +359,19 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         return out
 
     def _predict_checked(self, X: np.ndarray) -> np.ndarray:
-        """``predict`` without the input checks, for callers that made ``X`` themselves
-        (the rollout, once per step)."""
+        """``predict`` without the input checks, for callers that made ``X`` themselves."""
         out = evaluate(X, self.centers_, self.dual_coef_, float(self.epsilon), self.working_memory)
         return out.ravel() if self._y_1d else out
+
+    def _prepared(self):
+        """:meth:`_predict_checked` with the centres laid out once, for a caller that
+        predicts many times from the same fitted model (the rollout, once per step);
+        the same numbers."""
+        kernel = PreparedKernel(self.centers_, self.dual_coef_, float(self.epsilon))
+        working_memory, flat = self.working_memory, self._y_1d
+
+        def predict(X: np.ndarray) -> np.ndarray:
+            out = kernel(X, working_memory)
+            return out.ravel() if flat else out
+
+        return predict

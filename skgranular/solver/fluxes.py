@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from skgranular.solver._finite_volume import ENGINES
+from skgranular.solver._limiter import limit_fluxes_compiled
 from skgranular.solver._limits import check_inertial_friction
 
 __all__ = [
@@ -239,24 +240,8 @@ def limit_fluxes(H: np.ndarray, F: np.ndarray) -> np.ndarray:
     >>> limit_fluxes(np.array([0.3, 0.0, 0.0]), np.array([0.3, 0.3, 0.0]))  # passes through
     array([0.3, 0.3, 0. ])
     """
-    F = np.array(F, dtype=float)
-    F[-1] = 0.0
-    cells = np.arange(F.size)
-    donor = np.where(F > 0.0, cells, np.minimum(cells + 1, F.size - 1))
-    slack = ROUND_OFF * max(1.0, float(np.max(H, initial=0.0)))  # the scaling's own rounding
-    for _ in range(LIMIT_PASSES):
-        left = np.concatenate(([0.0], F[:-1]))
-        out = np.maximum(F, 0.0) + np.maximum(-left, 0.0)
-        held = H + np.maximum(left, 0.0) + np.maximum(-F, 0.0)
-        over = out > held + slack
-        if not over.any():
-            return F
-        scale = np.ones_like(H)
-        scale[over] = held[over] / out[over]
-        F = F * scale[donor]
-    left = np.concatenate(([0.0], F[:-1]))
-    out = np.maximum(F, 0.0) + np.maximum(-left, 0.0)
-    scale = np.ones_like(H)
-    over = out > H
-    scale[over] = H[over] / out[over]
-    return F * scale[donor]
+    H = np.ascontiguousarray(H, dtype=float)
+    F = np.ascontiguousarray(F, dtype=float)
+    if H.shape != F.shape or H.ndim != 1:
+        raise ValueError(f"H and F must be 1-D of one shape, got {H.shape} and {F.shape}.")
+    return limit_fluxes_compiled(H, F, LIMIT_PASSES, ROUND_OFF)

@@ -23,11 +23,23 @@ def padded_stencil(H: np.ndarray, U: np.ndarray, radius: int):
     """Profiles (n_profiles, n_points) padded by ``radius`` ghost points either side: the
     wall at ``x = 0`` is a mirror (point ``-1-k`` is point ``k``, heights even and
     velocities odd), and beyond the last point the bed is dry."""
-    pad = ((0, 0), (radius, 0))
-    Hp = np.pad(np.pad(H, pad, mode="symmetric"), ((0, 0), (0, radius)))
-    Up = np.pad(U, pad, mode="symmetric")
-    Up[:, :radius] *= -1.0
-    return Hp, np.pad(Up, ((0, 0), (0, radius)))
+    n, m = H.shape
+    if m < radius:  # the mirror reflects more than once: numpy's general padding
+        pad = ((0, 0), (radius, 0))
+        Hp = np.pad(np.pad(H, pad, mode="symmetric"), ((0, 0), (0, radius)))
+        Up = np.pad(U, pad, mode="symmetric")
+        Up[:, :radius] *= -1.0
+        return Hp, np.pad(Up, ((0, 0), (0, radius)))
+    # one reflection: the same ghosts assembled directly (np.pad cost the rollout a
+    # quarter of its time)
+    Hp = np.zeros((n, m + 2 * radius))
+    Up = np.zeros((n, m + 2 * radius))
+    Hp[:, radius : radius + m] = H
+    Up[:, radius : radius + m] = U
+    if radius:
+        Hp[:, :radius] = H[:, radius - 1 :: -1]
+        Up[:, :radius] = -U[:, radius - 1 :: -1]
+    return Hp, Up
 
 
 def eulerian_rows(H: np.ndarray, U: np.ndarray, radius: int = 1) -> np.ndarray:

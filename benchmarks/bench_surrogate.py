@@ -1,0 +1,204 @@
+"""Benchmark: the accurate configuration's rollout, made cheaper, beside the solver (issue 22).
+
+Target: the accurate configuration (``ConservativeStencilTransformer(radius=3,
+flux_baseline="rusanov")``, dx = 0.01, dt = 0.005) rolls out A = 1 ten times faster than
+with its 1e4 random centres, at RMSE/h0 <= 0.004 on the generalisation setup (train
+A = 0.5, 1.5; forecast 0.75, 1.0, 1.25 against the solver at dx = 0.005), within 7 times
+of the bundled solver at dx = 0.005; a 20-member ensemble forecasts one column in at most
+1 s.  Everything is timed in this one run, in turns (every model and the solver once per
+round, ``--repeats`` rounds), and medians are quoted.
+
+The rows (epsilon and alpha of each chosen on the validation columns A = 0.625 and 1.125
+alone, by ``python benchmarks/studies/centres.py``; none saw the test columns):
+
+- ``random 10000``: the issue's baseline, 1e4 random centres, epsilon 30, alpha 1e-2;
+- ``farthest 1000``: 1000 centres chosen by farthest-point sampling, epsilon 1, alpha 1e-6;
+- ``paper eulerian``: the paper's framework as ``CollapseForecaster()`` had it, for scale.
+
+For each: the fit, the rollout of A = 1, the kernel's share of it and its flop rate
+(rows evaluated x centres x (3 d + 7) flops per kernel term, over the time spent in the
+kernel), RMSE/h0 and the runout error (absolute, h0 units) on the test columns.  The
+machine's peak is taken as cores x clock x 16 double-precision flops a cycle (two 256-bit
+FMA units); the clock is read from ``/proc/cpuinfo``.
+
+    python benchmarks/bench_surrogate.py [--repeats 7] [--ensemble] [--threads N]
+        [--output FILE.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+import warnings
+
+from _common import report_target
+
+from skgranular import CollapseEnsemble, CollapseForecaster, simulate_collapse
+from skgranular.experiments import TEST, TRAIN
+from skgranular.forecasting.forecaster import rbf_pipeline
+from skgranular.metrics import rollout_rmse, runout_error
+
+ACCURATE = ("conservative", 0.01, 0.005)
+ACCURATE_PARAMS = {"radius": 3, "flux_baseline": "rusanov"}
+CONFIGS = {
+    "random 10000": (ACCURATE, ACCURATE_PARAMS, 10_000, "random", 30.0, 1e-2),
+    "farthest 1000": (ACCURATE, ACCURATE_PARAMS, 1000, "farthest", 1.0, 1e-6),
+    "paper eulerian": (("eulerian", 0.01, 0.005), {}, 10_000, "random", 10.0, 1e-4),
+}
+BASELINE = "random 10000"
+FAST = "farthest 1000"
+SOLVER_DX = (0.005, 0.01, 0.02)
+
+
+def forecaster(name: str) -> CollapseForecaster:
+    (framework, dx, dt), params, n_centers, selection, epsilon, alpha = CONFIGS[name]
+    pipe = rbf_pipeline(framework, dx, dt, epsilon, n_centers, alpha, framework_params=params)
+    pipe[-1].set_params(center_selection=selection)
+    return CollapseForecaster(pipe, solver_dx=0.005, extrapolation_share=None)
+
+
+class KernelClock:
+    """Rows and seconds spent in the regressor's prepared kernel during rollouts."""
+
+    def __init__(self, regressor) -> None:
+        self.rows, self.seconds = 0, 0.0
+        prepare = regressor._prepared
+
+        def prepared():
+            predict = prepare()
+
+            def timed(X):
+                start = time.perf_counter()
+                out = predict(X)
+                self.seconds += time.perf_counter() - start
+                self.rows += X.shape[0]
+                return out
+
+            return timed
+
+        regressor._prepared = prepared
+
+
+def peak_flops() -> tuple[float, str]:
+    """Cores x clock x 16 flops a cycle, and how it was read."""
+    cores = os.cpu_count() or 1
+    mhz = []
+    try:
+        with open("/proc/cpuinfo") as fh:
+            mhz = [float(line.split(":")[1]) for line in fh if line.startswith("cpu MHz")]
+    except OSError:
+        pass
+    clock = (max(mhz) if mhz else 2500.0) * 1e6
+    return cores * clock * 16, f"{cores} cores x {clock / 1e9:.2f} GHz x 16 flops/cycle"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--ensemble", action="store_true", help="also a 20-member ensemble")
+    parser.add_argument("--output", default=None, help="write the results as JSON here")
+    parser.add_argument(
+        "--threads", type=int, default=None, help="numba threads of the kernels (default: all)"
+    )
+    args = parser.parse_args()
+    if args.threads is not None:
+        import numba
+
+        numba.set_num_threads(args.threads)
+    warnings.simplefilter("ignore")  # 1e4 random centres are ill-conditioned on purpose
+
+    models, results = {}, {}
+    for name in CONFIGS:
+        start = time.perf_counter()
+        models[name] = forecaster(name).fit(TRAIN)
+        fit_seconds = time.perf_counter() - start
+        preds, refs = models[name].forecast_with_reference(TEST)
+        results[name] = {
+            "fit_seconds": fit_seconds,
+            "rmse": [rollout_rmse(r, p) for r, p in zip(refs, preds, strict=True)],
+            "runout_error": [runout_error(r, p) for r, p in zip(refs, preds, strict=True)],
+            "status": [p.settings["rollout_status"] for p in preds],
+        }
+    for model in models.values():
+        model.predict([1.0])  # warm the compiled kernels
+    for dx in SOLVER_DX:
+        simulate_collapse(1.0, dx=dx)
+
+    times = {name: [] for name in [*CONFIGS, *(f"solver {dx:g}" for dx in SOLVER_DX)]}
+    for _ in range(args.repeats):
+        for name, model in models.items():
+            start = time.perf_counter()
+            model.predict([1.0])
+            times[name].append(time.perf_counter() - start)
+        for dx in SOLVER_DX:
+            start = time.perf_counter()
+            simulate_collapse(1.0, dx=dx)
+            times[f"solver {dx:g}"].append(time.perf_counter() - start)
+    medians = {name: statistics.median(t) for name, t in times.items()}
+
+    peak, peak_how = peak_flops()
+    for name, model in models.items():
+        reg = model.pipeline_[-1]
+        clock = KernelClock(reg)
+        model.predict([1.0])
+        del reg._prepared
+        d = reg.centers_.shape[1]
+        flops = clock.rows * reg.centers_.shape[0] * (3 * d + 7)
+        results[name].update(
+            rollout_seconds=medians[name],
+            kernel_rows=clock.rows,
+            kernel_seconds=clock.seconds,
+            kernel_gflops=flops / clock.seconds / 1e9,
+            n_centers=int(reg.centers_.shape[0]),
+        )
+    for dx in SOLVER_DX:
+        results[f"solver {dx:g}"] = {"rollout_seconds": medians[f"solver {dx:g}"]}
+    solver = medians["solver 0.005"]
+
+    print(f"rollouts of A = 1, medians of {args.repeats} rounds in turns; peak {peak_how}")
+    print(
+        f"{'':16s} {'fit s':>6s} {'rollout s':>9s} {'x solver':>8s} {'kernel':>7s} "
+        f"{'GFLOP/s':>8s} {'RMSE/h0 0.75 / 1 / 1.25':>26s} {'runout error':>20s}"
+    )
+    for name in CONFIGS:
+        r = results[name]
+        print(
+            f"{name:16s} {r['fit_seconds']:6.1f} {r['rollout_seconds']:9.3f} "
+            f"{r['rollout_seconds'] / solver:8.1f} "
+            f"{r['kernel_seconds'] / r['rollout_seconds']:7.0%} {r['kernel_gflops']:8.1f} "
+            f"{' / '.join(f'{v:.4f}' for v in r['rmse']):>26s} "
+            f"{' / '.join(f'{v:.3f}' for v in r['runout_error']):>20s}"
+        )
+    for dx in SOLVER_DX:
+        print(f"{'solver ' + format(dx, 'g'):16s} {'':6s} {medians[f'solver {dx:g}']:9.3f}")
+    fast, base = results[FAST], results[BASELINE]
+    speedup = base["rollout_seconds"] / fast["rollout_seconds"]
+    print(
+        f"{FAST} against {BASELINE}: {speedup:.1f}x faster; kernel at "
+        f"{fast['kernel_gflops'] / (peak / 1e9):.0%} of the peak"
+    )
+    report_target("rollout 10x faster than 1e4 random centres", speedup >= 10)
+    within = fast["rollout_seconds"] <= 7 * solver
+    report_target("rollout within 7x of the solver at dx = 0.005", within)
+    report_target("RMSE/h0 <= 0.004 on every test column", max(fast["rmse"]) <= 0.004)
+    if args.ensemble:
+        ensemble = CollapseEnsemble(forecaster(FAST), n_members=20, random_state=0).fit(TRAIN)
+        ensemble.predict([1.0])
+        seconds = []
+        for _ in range(max(3, args.repeats // 2)):
+            start = time.perf_counter()
+            ensemble.predict([1.0])
+            seconds.append(time.perf_counter() - start)
+        results["ensemble 20"] = {"predict_seconds": statistics.median(seconds)}
+        print(f"20-member ensemble of {FAST}: {statistics.median(seconds):.2f} s to forecast A = 1")
+        report_target("20-member ensemble forecast <= 1 s", statistics.median(seconds) <= 1.0)
+    if args.output:
+        with open(args.output, "w") as fh:
+            json.dump({"peak": peak_how, "repeats": args.repeats, "results": results}, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""The rollout's shortcuts change nothing (issue 22).
+
+Each shortcut that makes a step cheaper is checked against the plain computation it
+replaces: the compiled positivity limiter against the vectorised rule, the directly
+assembled stencil ghosts against numpy's padding, the prepared kernel against the
+regressor's own ``predict``, and a rollout that skips dry sites and reuses the
+predictions of unchanged stencils against one that evaluates the model at every site
+of every step."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import (
+    CollapseForecaster,
+    ConservativeStencilTransformer,
+    EulerianStencilTransformer,
+    MultiquadricRBFRegressor,
+)
+from skgranular.learning.frameworks import state as state_module
+from skgranular.learning.frameworks.eulerian import padded_stencil
+from skgranular.solver.fluxes import LIMIT_PASSES, ROUND_OFF, limit_fluxes
+
+
+def reference_limit(H, F):
+    """The limiter's rule as whole-array numpy operations (its form before it was
+    compiled): proportional passes, then the strict cap."""
+    F = np.array(F, dtype=float)
+    F[-1] = 0.0
+    cells = np.arange(F.size)
+    donor = np.where(F > 0.0, cells, np.minimum(cells + 1, F.size - 1))
+    slack = ROUND_OFF * max(1.0, float(np.max(H, initial=0.0)))
+    for _ in range(LIMIT_PASSES):
+        left = np.concatenate(([0.0], F[:-1]))
+        out = np.maximum(F, 0.0) + np.maximum(-left, 0.0)
+        held = H + np.maximum(left, 0.0) + np.maximum(-F, 0.0)
+        over = out > held + slack
+        if not over.any():
+            return F
+        scale = np.ones_like(H)
+        scale[over] = held[over] / out[over]
+        F = F * scale[donor]
+    left = np.concatenate(([0.0], F[:-1]))
+    out = np.maximum(F, 0.0) + np.maximum(-left, 0.0)
+    scale = np.ones_like(H)
+    over = out > H
+    scale[over] = H[over] / out[over]
+    return F * scale[donor]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    h=st.lists(st.one_of(st.just(0.0), st.floats(0, 2)), min_size=1, max_size=40),
+    seed=st.integers(0, 2**31 - 1),
+    size=st.sampled_from([1e-3, 0.3, 3.0, 50.0]),
+)
+def test_compiled_limiter_is_the_vectorised_rule_bit_for_bit(h, seed, size):
+    H = np.array(h)
+    F = np.random.default_rng(seed).normal(scale=size, size=H.size)
+    np.testing.assert_array_equal(limit_fluxes(H, F), reference_limit(H, F))
+
+
+def test_limiter_that_needs_its_strict_cap_matches_too():
+    # a long chain of cells drained one after the other: more passes than LIMIT_PASSES
+    n = LIMIT_PASSES + 20
+    H = np.full(n, 1e-3)
+    F = np.full(n, 1.0)
+    np.testing.assert_array_equal(limit_fluxes(H, F), reference_limit(H, F))
+    new = H - np.diff(limit_fluxes(H, F), prepend=0.0)
+    assert new.min() >= 0.0 and abs(new.sum() - H.sum()) < 1e-15
+
+
+def test_limiter_refuses_arrays_of_two_shapes():
+    with pytest.raises(ValueError, match=r"H and F must be 1-D of one shape, got \(3,\) and"):
+        limit_fluxes(np.zeros(3), np.zeros(4))
+
+
+@pytest.mark.parametrize("n_points", [1, 2, 3, 5, 8])
+@pytest.mark.parametrize("radius", [0, 1, 2, 3, 6])
+def test_stencil_ghosts_are_numpys_symmetric_padding(n_points, radius):
+    rng = np.random.default_rng(n_points * 10 + radius)
+    H, U = rng.uniform(size=(3, n_points)), rng.normal(size=(3, n_points))
+    pad = ((0, 0), (radius, 0))
+    Hp = np.pad(np.pad(H, pad, mode="symmetric"), ((0, 0), (0, radius)))
+    Up = np.pad(U, pad, mode="symmetric")
+    Up[:, :radius] *= -1.0
+    Up = np.pad(Up, ((0, 0), (0, radius)))
+    got_h, got_u = padded_stencil(H, U, radius)
+    np.testing.assert_array_equal(got_h, Hp)
+    np.testing.assert_array_equal(got_u, Up)
+
+
+@pytest.mark.parametrize(("n_features", "n_outputs"), [(3, 1), (6, 2), (14, 2), (14, 1), (20, 2)])
+def test_prepared_kernel_is_predict(n_features, n_outputs):
+    rng = np.random.default_rng(n_features)
+    X = rng.normal(size=(300, n_features))
+    y = rng.normal(size=(300, n_outputs)) if n_outputs > 1 else rng.normal(size=300)
+    model = MultiquadricRBFRegressor(epsilon=2.0, n_centers=80, random_state=0).fit(X, y)
+    rows = rng.normal(size=(57, n_features))
+    np.testing.assert_array_equal(model._prepared()(rows), model.predict(rows))
+
+
+def _small_conservative(frame=ConservativeStencilTransformer, **params):
+    pipe = make_pipeline(
+        frame(dx=0.04, dt=0.02, **params),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=10.0, n_centers=300, alpha=1e-3, random_state=0),
+    )
+    forecaster = CollapseForecaster(pipe, solver_dx=0.02, t_end=1.0, extrapolation_share=None)
+    return forecaster.fit([0.5, 1.5])
+
+
+@pytest.mark.parametrize(
+    ("frame", "params"),
+    [
+        (ConservativeStencilTransformer, {"radius": 2, "flux_baseline": "rusanov"}),
+        (EulerianStencilTransformer, {}),
+    ],
+)
+def test_skipping_dry_and_unchanged_sites_gives_the_same_forecast(monkeypatch, frame, params):
+    forecaster = _small_conservative(frame, **params)
+    evaluated = [0]
+    original = state_module.PredictionCache.predict
+
+    def counting(self, predictor, rows, wet):
+        evaluated[0] += int(wet.sum())
+        return original(self, predictor, rows, wet)
+
+    monkeypatch.setattr(state_module.PredictionCache, "predict", counting)
+    [fast] = forecaster.predict([1.0])
+    skipped_total = evaluated[0]
+
+    def every_site(self, predictor, rows, wet):
+        # the model at every site of every step, dry ones too; then the dry sites'
+        # predictions set to zero, as the framework treats them
+        pred = state_module.predict_targets(predictor, rows)
+        evaluated[0] += rows.shape[0]
+        return np.where(wet[:, None], pred, 0.0)
+
+    evaluated[0] = 0
+    monkeypatch.setattr(state_module.PredictionCache, "predict", every_site)
+    [full] = forecaster.predict([1.0])
+    assert fast.settings["rollout_status"] == full.settings["rollout_status"] == "ok"
+    assert evaluated[0] > skipped_total  # the shortcut did skip work
+    np.testing.assert_allclose(fast.h, full.h, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fast.u, full.u, rtol=0, atol=1e-12)
