@@ -341,9 +341,16 @@ def test_the_mean_of_a_physical_forecast_keeps_its_column_and_the_cli_prints_its
             f"{column.width!r}", "--friction", "32", "24", "--ensemble", "3"]  # fmt: skip
     assert cli.main(argv) == 0
     out = capsys.readouterr().out
-    # the command refits the same members (random_state=0) and reports their band in metres
-    lo, hi = np.quantile(metres, [0.05, 0.95])
-    assert f"90 % band {lo:.3g}-{hi:.3g} m" in out and "ensemble of 3 members" in out
+    # the command refits calibrated members (random_state=0) on the model's two columns:
+    # they calibrate at most 2/3, so the 90 % interval is unbounded, and says so
+    assert "ensemble of 3 members (" in out and "calibrated on 2 training columns" in out
+    assert "90 % interval unbounded: 2 training columns calibrate at most 67%" in out
+    assert "(not calibrated)" in out
+    calibrated = CollapseEnsemble(model, n_members=3, random_state=0, interval="conformal")
+    [forecast] = calibrated.fit([0.5, 1.5]).predict([column])
+    runout = forecast.quantity_estimate("runout_distance") * column.length_scale
+    assert f"runout {runout:.3g} m" in out
+    assert np.isfinite(metres).all()
 
 
 def test_the_mean_of_held_members_is_held_from_the_first_of_them():

@@ -21,6 +21,7 @@ DOCUMENTED_MODULES = [
     "exceptions",
     "experiments",
     "forecasting.configurations",
+    "forecasting.conformal",
     "forecasting.ensemble",
     "forecasting.ensemble_forecast",
     "forecasting.extrapolation",

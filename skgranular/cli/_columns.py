@@ -57,7 +57,8 @@ def physical_summary(traj) -> str:
 
 def ensemble_forecast(forecaster, config, args: argparse.Namespace):
     """``--ensemble N``: N members like the model, refitted on its training data with
-    centres of their own, rolled out from ``config``."""
+    centres of their own and calibrated (``interval="conformal"``), rolled out from
+    ``config``."""
     from sklearn.base import clone
 
     from skgranular.forecasting.ensemble import MAX_MEMBERS, CollapseEnsemble
@@ -73,37 +74,60 @@ def ensemble_forecast(forecaster, config, args: argparse.Namespace):
             f"--ensemble refits the model's members on its training data, and {args.model!r} "
             "holds none (a model fitted on site rows or wrapping a fitted pipeline)."
         )
-    ensemble = CollapseEnsemble(clone(forecaster), n_members=args.ensemble, random_state=0)
+    if len(trajectories) < 2 or args.ensemble < 2:
+        raise ValueError(
+            f"--ensemble calibrates its bands on the model's training columns, each left out "
+            f"of some members: it needs two columns or more and --ensemble 2 or more; the "
+            f"model has {len(trajectories)} and --ensemble is {args.ensemble}."
+        )
+    ensemble = CollapseEnsemble(
+        clone(forecaster), n_members=args.ensemble, random_state=0, interval="conformal"
+    )
     [forecast] = ensemble.fit(trajectories).predict([config])
     return forecast
 
 
+def _interval(forecast, name: str, scale: float, unit: str) -> str:
+    import numpy as np
+
+    cal = forecast.calibration
+    if forecast.refusal is not None:
+        return f"90 % interval refused ({forecast.refusal})"
+    lo, hi = forecast.quantity_band(name, 0.9)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return (
+            f"90 % interval unbounded: {cal.n_columns} training columns calibrate at most "
+            f"{cal.max_level:.0%}"
+        )
+    return f"90 % interval {lo * scale:.3g}-{hi * scale:.3g}{unit}"
+
+
 def ensemble_summary(forecast, column) -> str:
-    """Median and 90 % band of the members' runout and stop time, in metres and seconds
-    for a physical column."""
+    """The calibrated runout and stop time with their 90 % intervals (in metres and
+    seconds for a physical column), and the members' uncalibrated spread."""
     import numpy as np
 
     length = 1.0 if column is None else column.length_scale
     time = 1.0 if column is None else column.time_scale
     unit, second = ("", "") if column is None else (" m", " s")
-    # a positive scale commutes with quantiles: the bands in scaled units, then scaled
-    lo, hi = np.array(forecast.quantity_band("runout_distance", 0.9)) * length
+    cal = forecast.calibration
     text = (
-        f"ensemble of {forecast.n_members} members ({len(forecast.failed)} failed, left out): "
-        f"runout {np.median(forecast.runout_distances()) * length:.3g}{unit}, "
-        f"90 % band {lo:.3g}-{hi:.3g}{unit}"
+        f"ensemble of {forecast.n_members + forecast.n_failed} members ({forecast.n_failed} "
+        f"failed, left out), calibrated on {cal.n_columns} training columns: runout "
+        f"{forecast.quantity_estimate('runout_distance') * length:.3g}{unit}, "
+        f"{_interval(forecast, 'runout_distance', length, unit)}"
     )
-    stops = forecast.stopping_times()
-    at_rest = stops[np.isfinite(stops)] * time
-    if at_rest.size:
-        lo, hi = np.array(forecast.quantity_band("stopping_time", 0.9)) * time
+    stop = forecast.quantity_estimate("stopping_time")
+    if np.isfinite(stop):
         text += (
-            f"; stops at {np.median(at_rest):.3g}{second} (90 % band {lo:.3g}-{hi:.3g}{second}, "
-            f"{at_rest.size} of {stops.size} members at rest)"
+            f"; stops at {stop * time:.3g}{second} "
+            f"({_interval(forecast, 'stopping_time', time, second)})"
         )
     else:
         text += "; no member comes to rest"
-    return text
+    # a positive scale commutes with quantiles: the spread in scaled units, then scaled
+    lo, hi = np.nanquantile(forecast.runout_distances(), [0.05, 0.95]) * length
+    return text + f"; the members' own runouts span {lo:.3g}-{hi:.3g}{unit} (not calibrated)"
 
 
 HEIGHT_HELP = (

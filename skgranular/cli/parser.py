@@ -254,9 +254,10 @@ def _parser() -> argparse.ArgumentParser:
         "--ensemble",
         type=int,
         metavar="N",
-        help="also refit N members like the model, each with centres of its own, on its "
-        "training data, and print the 90 %% band of the runout and stop time; --output "
-        "and --figure get the members' mean",
+        help="also refit N members like the model, each with centres of its own and some "
+        "training columns left out, on its training data, and print calibrated 90 %% "
+        "intervals of the runout and stop time (conformal, from the left-out columns: "
+        "unbounded with fewer than 9 columns); --output and --figure get the members' mean",
     )
     fc.add_argument("--output", type=_file, help="write the forecast to this .npz or .csv file")
     fc.add_argument("--figure", type=_file, help="write a figure of the forecast profiles")

@@ -6,6 +6,7 @@
 - ``extrapolation.py``: the training range and the warning for leaving it;
 - ``search.py``: the refit rule for searches with failed candidates;
 - ``ensemble.py``, ``ensemble_forecast.py``: members, bands and their quantities;
+- ``conformal.py``: calibrated intervals from columns the members did not learn;
 - ``persistence.py``: model files (:func:`save_model`, :func:`load_model`);
 - ``recipe.py``: :func:`fit_recipe`, every choice made by leave-one-column-out;
 - ``similarity.py``: columns of any width, on a grid that follows the column;

@@ -11,6 +11,7 @@ and the spread of the engineering quantities of :mod:`skgranular.core.quantities
 from __future__ import annotations
 
 import numbers
+import time
 import warnings
 
 import numpy as np
@@ -22,16 +23,27 @@ from sklearn.utils.validation import check_is_fitted
 
 from skgranular._validation import check_choice
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import RolloutError, RolloutWarning
+from skgranular.exceptions import (
+    ExtrapolationWarning,
+    RolloutError,
+    RolloutWarning,
+    ShortReferenceWarning,
+)
 from skgranular.forecasting.configurations import (
     check_configurations,
     configuration_label,
     solve_configurations,
 )
+from skgranular.forecasting.conformal import (
+    CALIBRATED_QUANTITIES,
+    WET_HEIGHT,
+    ConformalCalibration,
+)
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
-from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
+from skgranular.forecasting.extrapolation import TrainingRange
+from skgranular.forecasting.forecaster import CollapseForecaster, model_width, rbf_pipeline
 from skgranular.forecasting.rollout import framework_of
-from skgranular.metrics import rollout_rmse, score_forecasts
+from skgranular.metrics import reference_on, rollout_rmse, score_forecasts
 
 __all__ = ["CollapseEnsemble"]
 
@@ -82,6 +94,21 @@ class CollapseEnsemble(BaseEstimator):
         Draws the members' seeds and resamples.
     n_jobs : int, default=None
         Members fitted and rolled out in parallel through joblib.
+    interval : {"spread", "conformal"}, default="spread"
+        What a forecast's bands are.  ``"spread"``: the members' quantiles, the
+        variance of the fit (over-confident, docs "Uncertainty").  ``"conformal"``:
+        calibrated intervals, from forecasts of the training columns by members that
+        did not learn from them (:mod:`skgranular.forecasting.conformal`): with ``F``
+        folds, member ``k`` skips the columns ``j`` with ``j mod F = k mod F``, and
+        after the fit forecasts them.  Needs at least two training columns and a
+        member per fold, and no ``bootstrap``; ``n`` columns calibrate levels up to
+        ``n / (n + 1)`` (nine for 90 %), beyond which the intervals are unbounded.
+    calibration_folds : int, default=3
+        ``F`` above, at least 2 (at most the number of training columns: as many as
+        columns leaves one column out of each member).  Fewer folds put more members
+        on each skipped column, whose forecast then errs more like the whole
+        ensemble's, and each member learns from fewer columns; 3 gave sharper and
+        better calibrated intervals than one column per fold in the coverage study.
 
     Attributes
     ----------
@@ -97,6 +124,12 @@ class CollapseEnsemble(BaseEstimator):
     fit_mode_ : {"configurations", "rows"}
     t_end_ : float or None
         End time of the rollouts (None in row mode).
+    held_out_ : list of list of int, or None
+        The training columns each member skipped (``interval="conformal"``).
+    calibration_ : ConformalCalibration or None
+        The scores of the skipped columns (``interval="conformal"``).
+    calibration_seconds_ : float or None
+        Wall time of the calibration's rollouts and scores.
     training_trajectories_ : list of CollapseTrajectory
         The solved training configurations, shared by the members.
     n_features_in_ : int
@@ -127,12 +160,16 @@ class CollapseEnsemble(BaseEstimator):
         bootstrap: bool = False,
         random_state=None,
         n_jobs: int | None = None,
+        interval: str = "spread",
+        calibration_folds: int = 3,
     ) -> None:
         self.forecaster = forecaster
         self.n_members = n_members
         self.bootstrap = bootstrap
         self.random_state = random_state
         self.n_jobs = n_jobs
+        self.interval = interval
+        self.calibration_folds = calibration_folds
 
     def _template(self) -> CollapseForecaster:
         n = self.n_members
@@ -145,6 +182,12 @@ class CollapseEnsemble(BaseEstimator):
                 "bands from 20 to 100 members are the documented use."
             )
         check_choice("bootstrap", self.bootstrap, (True, False))
+        check_choice("interval", self.interval, ("spread", "conformal"))
+        if self.interval == "conformal" and self.bootstrap:
+            raise ValueError(
+                "interval='conformal' leaves one training column out of each member; "
+                "bootstrap=True resamples them otherwise: give one of the two."
+            )
         template = CollapseForecaster() if self.forecaster is None else self.forecaster
         if not isinstance(template, CollapseForecaster):
             raise TypeError(
@@ -181,7 +224,13 @@ class CollapseEnsemble(BaseEstimator):
         self : CollapseEnsemble
         """
         template = self._template()
+        self.held_out_, self.calibration_, self.calibration_seconds_ = None, None, None
         if y is not None:
+            if self.interval == "conformal":
+                raise ValueError(
+                    "interval='conformal' calibrates on whole columns: fit on "
+                    "configurations (aspect ratios or trajectories), not site rows."
+                )
             seeds, resamples = self._draw_seeds(template)
             data = [(X, y) if r is None else resample(X, y, random_state=r) for r in resamples]
             samples = None
@@ -202,6 +251,22 @@ class CollapseEnsemble(BaseEstimator):
             samples = [
                 None if r is None else check_random_state(r).randint(n, size=n) for r in resamples
             ]
+            if self.interval == "conformal":
+                folds = self.calibration_folds
+                if isinstance(folds, numbers.Integral) and not isinstance(folds, bool):
+                    folds = min(int(folds), n)
+                if n < 2 or not isinstance(folds, int) or folds < 2 or self.n_members < folds:
+                    raise ValueError(
+                        f"interval='conformal' leaves a fold of the training columns out of "
+                        f"each member and needs at least two columns, from 2 to that many "
+                        f"folds and a member per fold: got {n} column(s), "
+                        f"calibration_folds={self.calibration_folds!r} and "
+                        f"n_members={self.n_members}."
+                    )
+                self.held_out_ = [
+                    [j for j in range(n) if j % folds == k % folds] for k in range(self.n_members)
+                ]
+                samples = [[i for i in range(n) if i not in out] for out in self.held_out_]
             t_end = template.t_end  # None: as the forecaster reckons it, from all of them
             if t_end is None:
                 t_end = max(t.t_rest if t.t_rest is not None else t.t[-1] for t in trajs)
@@ -220,10 +285,67 @@ class CollapseEnsemble(BaseEstimator):
                 member.training_trajectories_ = subset
         self.member_seeds_ = seeds
         self.bootstrap_indices_ = samples if self.bootstrap else None
+        if self.held_out_ is not None:
+            start = time.perf_counter()
+            self.calibration_ = self._calibrate()
+            self.calibration_seconds_ = time.perf_counter() - start
         self.n_features_in_ = self.members_[0].n_features_in_
         if hasattr(self.members_[0], "feature_names_in_"):
             self.feature_names_in_ = self.members_[0].feature_names_in_
         return self
+
+    def _calibrate(self) -> ConformalCalibration:
+        """Each member forecasts the column it skipped; the scores of every column
+        against itself.  The skipped columns at the ends of the range are
+        extrapolations of their members, whose warnings are expected and not raised."""
+        trajs = self.training_trajectories_
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            warnings.simplefilter("ignore", RolloutWarning)
+            done = Parallel(n_jobs=self.n_jobs)(
+                delayed(_member_forecasts)(m, [trajs[j] for j in out])
+                for m, out in zip(self.members_, self.held_out_, strict=True)
+            )
+        errors, failed = [], []
+        residuals = {name: [] for name in CALIBRATED_QUANTITIES}
+        for j, truth in enumerate(trajs):
+            runs = [
+                f[out.index(j)]
+                for (f, _), out in zip(done, self.held_out_, strict=True)
+                if j in out
+            ]
+            ok = [f for f in runs if f.rollout_status.ok]
+            failed.append(len(runs) - len(ok))
+            if not ok:
+                errors.append(np.array([np.inf]))
+                for name in residuals:
+                    residuals[name].append(np.nan)
+                continue
+            forecast = EnsembleForecast(ok)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ShortReferenceWarning)
+                h = reference_on(ok[0], truth)
+            wet = (h > WET_HEIGHT) | (forecast.mean > WET_HEIGHT)
+            wet[0] = False
+            errors.append(np.abs(h - forecast.mean)[wet])
+            for name, func in CALIBRATED_QUANTITIES.items():
+                value = func(truth)
+                residuals[name].append(
+                    np.nan if value is None else float(value) - forecast._median(name)
+                )
+        return ConformalCalibration(
+            errors,
+            {name: np.array(r) for name, r in residuals.items()},
+            np.array([t.column_width for t in trajs]),
+            failed,
+        )
+
+    def _refusal(self, config, member: CollapseForecaster) -> str | None:
+        """Why the training columns cannot vouch for a band of ``config``, or None."""
+        widths = np.array([t.column_width for t in self.training_trajectories_])
+        known = TrainingRange(widths, np.zeros((1, 1)), 0.0)
+        problem = known.configuration_problem(model_width(member, config))
+        return None if problem is None else f"{configuration_label(config)}: {problem}"
 
     def _forecasts(self, configs: list) -> list:
         """Per configuration, an EnsembleForecast, or when every member failed the
@@ -231,10 +353,18 @@ class CollapseEnsemble(BaseEstimator):
         done = Parallel(n_jobs=self.n_jobs)(
             delayed(_member_forecasts)(m, configs) for m in self.members_
         )
-        for _, caught in done:  # the members' failures are reported below, by member
+        by_message = {}  # the members' failures are reported below, by member
+        for m, (_, caught) in enumerate(done):
             for category, message in caught:
                 if not issubclass(category, RolloutWarning):
-                    warnings.warn(message, category, stacklevel=3)
+                    by_message.setdefault((category, message), []).append(m)
+        for (category, message), ids in by_message.items():
+            who = "member" if len(ids) == 1 else "members"
+            warnings.warn(
+                f"ensemble {who} {', '.join(map(str, ids))} ({len(ids)} of {len(done)}): {message}",
+                category,
+                stacklevel=3,
+            )
         out = []
         for k, config in enumerate(configs):
             runs = [forecasts[k] for forecasts, _ in done]
@@ -251,7 +381,22 @@ class CollapseEnsemble(BaseEstimator):
                     stacklevel=3,
                 )
             if ok:
-                out.append(EnsembleForecast([f for _, f in ok], [m for m, _ in ok], failed))
+                label = configuration_label(config)
+                warned = {}
+                for (_, message), ids in by_message.items():
+                    if f"of {label} " in message:
+                        for m in ids:
+                            warned.setdefault(m, []).append(message)
+                out.append(
+                    EnsembleForecast(
+                        [f for _, f in ok],
+                        [m for m, _ in ok],
+                        failed,
+                        calibration=self.calibration_,
+                        refusal=self._refusal(config, self.members_[ok[0][0]]),
+                        warned=warned,
+                    )
+                )
             else:
                 out.append(runs[0])
         return out

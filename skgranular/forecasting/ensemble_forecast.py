@@ -24,6 +24,7 @@ from skgranular.core.quantities import (
     stopping_time,
 )
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.forecasting.conformal import CALIBRATED_QUANTITIES, ConformalCalibration
 
 __all__ = ["QUANTITIES", "EnsembleForecast"]
 
@@ -57,6 +58,17 @@ class EnsembleForecast:
         Their positions in :attr:`CollapseEnsemble.members_` (``0, 1, ...`` by default).
     failed : dict, optional
         ``{member id: cause}`` of the members whose rollout failed, left out.
+    calibration : ConformalCalibration, optional
+        Scores of the ensemble's training columns: :meth:`band` and
+        :meth:`quantity_band` are then calibrated intervals (``interval="conformal"``)
+        instead of the members' spread.
+    refusal : str, optional
+        Why no band can be trusted (the column lies outside the training range): every
+        band is then unbounded, ``[0, inf)`` for heights and ``(-inf, inf)`` for
+        quantities, whatever the members' spread.
+    warned : dict, optional
+        ``{member id: messages}`` of the warnings (an
+        :class:`~skgranular.exceptions.ExtrapolationWarning`, say) the members raised.
 
     Attributes
     ----------
@@ -66,13 +78,19 @@ class EnsembleForecast:
         The members' ``h``.
     mean : ndarray of shape (n_times, n_points)
         The pointwise mean of ``h``.
+    n_failed : int
+        Members that failed and were left out.
 
     Notes
     -----
-    :meth:`band` is pointwise: at each ``(x, t)`` it takes the quantiles
-    ``(1 - level) / 2`` and ``(1 + level) / 2`` of the members' heights (numpy's
-    linear interpolation between ranks).  The mean lies inside the 90% band of up to
-    20 members; in a larger ensemble one outlying member can pull it out.
+    Without ``calibration``, :meth:`band` is pointwise: at each ``(x, t)`` it takes the
+    quantiles ``(1 - level) / 2`` and ``(1 + level) / 2`` of the members' heights
+    (numpy's linear interpolation between ranks).  The mean lies inside the 90% band of
+    up to 20 members; in a larger ensemble one outlying member can pull it out.  That
+    band is the spread of the fit, not its error (docs, "Uncertainty").  With it, the
+    band is the mean plus or minus the calibrated half-width (never below 0), and a
+    quantity's interval is centred on the members' median corrected by the calibration
+    columns' mean residual (:mod:`skgranular.forecasting.conformal`).
 
     Examples
     --------
@@ -92,6 +110,9 @@ class EnsembleForecast:
     members: list
     member_ids: list | None = None
     failed: dict = field(default_factory=dict)
+    calibration: ConformalCalibration | None = None
+    refusal: str | None = None
+    warned: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.members = list(self.members)
@@ -127,6 +148,16 @@ class EnsembleForecast:
         """Number of members that ran."""
         return len(self.members)
 
+    @property
+    def n_failed(self) -> int:
+        """Number of members that failed and were left out."""
+        return len(self.failed)
+
+    @property
+    def interval(self) -> str:
+        """``"conformal"`` (calibrated) or ``"spread"`` (the members' quantiles)."""
+        return "spread" if self.calibration is None else "conformal"
+
     def quantile(self, q) -> np.ndarray:
         """Pointwise quantile(s) ``q`` (in [0, 1]) of the members' ``h``: an array of
         shape (n_times, n_points), or (len(q), n_times, n_points) for a sequence."""
@@ -142,6 +173,11 @@ class EnsembleForecast:
         """Pointwise band ``(lower, upper)`` of ``h(x, t)`` holding ``level`` of the
         members: the quantiles ``(1 - level) / 2`` and ``(1 + level) / 2``."""
         level = _check_level(level)
+        if self.refusal is not None:
+            return np.zeros_like(self.mean), np.full_like(self.mean, np.inf)
+        if self.calibration is not None:
+            q = self.calibration.height_halfwidth(level)
+            return np.maximum(self.mean - q, 0.0), self.mean + q
         lower, upper = self.quantile([(1 - level) / 2, (1 + level) / 2])
         return lower, upper
 
@@ -163,13 +199,46 @@ class EnsembleForecast:
         self, name_or_callable: str | Callable, level: float = 0.9
     ) -> tuple[float, float]:
         """Band ``(lower, upper)`` of a quantity (see :meth:`quantity`) holding
-        ``level`` of the members; members without a value (NaN) are left out."""
+        ``level`` of the members; members without a value (NaN) are left out.
+
+        Calibrated (``calibration`` given), the interval of a name in
+        :data:`~skgranular.forecasting.conformal.CALIBRATED_QUANTITIES` (the stop time
+        at its ``REST_TOLERANCE``) meant to hold the truth with probability ``level``,
+        ``(-inf, inf)`` where the columns cannot calibrate ``level``; other quantities
+        are refused.  Unbounded when the forecast is refused (``refusal``)."""
         level = _check_level(level)
+        if self.refusal is not None:
+            return -np.inf, np.inf
+        if self.calibration is not None:
+            name = self._calibrated_name(name_or_callable)
+            estimate = self._median(name)
+            return self.calibration.quantity_interval(name, estimate, level)
         values = self.quantity(name_or_callable)
         if np.isnan(values).all():
             return float("nan"), float("nan")
         lower, upper = np.nanquantile(values, [(1 - level) / 2, (1 + level) / 2])
         return float(lower), float(upper)
+
+    def _calibrated_name(self, name_or_callable) -> str:
+        if name_or_callable not in CALIBRATED_QUANTITIES:
+            raise ValueError(
+                f"calibrated intervals exist for {sorted(CALIBRATED_QUANTITIES)}, got "
+                f"{name_or_callable!r}; the members' spread of any quantity is quantity()."
+            )
+        return name_or_callable
+
+    def _median(self, name: str) -> float:
+        values = self.quantity(CALIBRATED_QUANTITIES[name])
+        return float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
+
+    def quantity_estimate(self, name_or_callable: str | Callable) -> float:
+        """The point forecast of a quantity: the members' median, corrected by the
+        calibration columns' mean residual when calibrated (NaN: no member has one)."""
+        if self.calibration is None:
+            values = self.quantity(name_or_callable)
+            return float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
+        name = self._calibrated_name(name_or_callable)
+        return self.calibration.quantity_estimate(name, self._median(name))
 
     def runout_distances(self, threshold: float = FRONT_THRESHOLD) -> np.ndarray:
         """:func:`~skgranular.core.quantities.runout_distance` of every member."""

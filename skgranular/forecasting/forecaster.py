@@ -174,6 +174,15 @@ def _in_own_angles(forecast: CollapseTrajectory, config) -> CollapseTrajectory:
     return with_friction_angles(forecast, *angles)
 
 
+def model_width(forecaster, config) -> float:
+    """The scaled width ``L`` of a configuration in the units of a forecaster's
+    ``friction_angles`` (its own without them): what its training range is checked on."""
+    config = forecaster._in_model_angles(config)
+    if isinstance(config, (CollapseTrajectory, PhysicalColumn)):
+        return float(config.column_width)
+    return float(column_width_from_aspect_ratio(config))
+
+
 def _refuse_configurations(X) -> None:
     """Row mode takes site rows: a trajectory or a physical column is not one."""
     items = X if isinstance(X, (list, tuple)) else [X]

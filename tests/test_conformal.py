@@ -1,0 +1,161 @@
+"""Conformal intervals: the finite-sample quantiles on known distributions, and
+CollapseEnsemble(interval="conformal"): its folds, calibrated bands, and refusals."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from skgranular import (
+    CollapseEnsemble,
+    CollapseForecaster,
+    EulerianStencilTransformer,
+    MultiquadricRBFRegressor,
+)
+from skgranular.exceptions import ExtrapolationWarning
+from skgranular.forecasting.conformal import (
+    CALIBRATED_QUANTITIES,
+    ConformalCalibration,
+    finite_sample_quantile,
+    max_level,
+    pooled_quantile,
+)
+
+TRAIN = [0.5, 0.75, 1.0, 1.25, 1.5]
+
+
+def small_forecaster():
+    pipe = make_pipeline(
+        EulerianStencilTransformer(dx=0.04, dt=0.02),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=10.0, n_centers=300, alpha=1e-3, random_state=0),
+    )
+    return CollapseForecaster(pipe, solver_dx=0.02, t_end=1.0)
+
+
+@pytest.fixture(scope="module")
+def conformal():
+    return CollapseEnsemble(
+        small_forecaster(), n_members=6, random_state=0, interval="conformal"
+    ).fit(TRAIN)
+
+
+def test_finite_sample_quantile_covers_a_new_score_at_its_rank():
+    rng = np.random.default_rng(0)
+    n, trials = 19, 20_000
+    scores = np.abs(rng.standard_t(3, size=(trials, n + 1)))  # heavy tails: no shape assumed
+    for level in (0.5, 0.8, 0.9):
+        q = np.array([finite_sample_quantile(s[:n], level) for s in scores])
+        covered = float(np.mean(scores[:, n] <= q))
+        exact = math.ceil((n + 1) * level) / (n + 1)  # 0.5, 0.8, 0.9 for n = 19
+        assert abs(covered - exact) < 4 * math.sqrt(exact * (1 - exact) / trials)
+
+
+def test_few_columns_give_an_unbounded_interval_never_a_narrower_one():
+    assert max_level(9) == pytest.approx(0.9)
+    assert finite_sample_quantile(np.arange(9.0), 0.9) == 8.0  # the largest of nine
+    assert finite_sample_quantile(np.arange(8.0), 0.9) == math.inf
+    assert finite_sample_quantile([1.0, np.nan, 2.0], 0.5) == 2.0  # NaN ranks last
+    assert pooled_quantile([np.ones(50)] * 4, 0.8) == 1.0
+    assert pooled_quantile([np.ones(50)] * 4, 0.81) == math.inf
+    assert pooled_quantile([], 0.5) == math.inf
+    with pytest.raises(ValueError, match="level must be .* got 1.0"):
+        finite_sample_quantile([1.0], 1.0)
+
+
+def test_pooled_quantile_covers_points_of_new_columns_at_its_level():
+    # each column errs on its own scale (its bias of difficulty), its points around it
+    rng = np.random.default_rng(1)
+    trials, n = 400, 12
+    for level in (0.5, 0.9):
+        shares = []
+        for _ in range(trials):
+            scales = rng.lognormal(0.0, 0.3, size=n + 1)
+            sizes = rng.integers(50, 200, size=n + 1)
+            cols = [np.abs(rng.normal(0.0, s, size=k)) for s, k in zip(scales, sizes, strict=True)]
+            q = pooled_quantile(cols[:n], level)
+            shares.append(np.mean(cols[n] <= q))
+        # the mean share over new columns is the level, to the sampling error of the trials
+        assert abs(np.mean(shares) - level) < 4 * np.std(shares) / math.sqrt(trials) + 0.01
+
+
+def test_jackknife_interval_removes_a_shared_bias_and_covers():
+    rng = np.random.default_rng(2)
+    trials, n, bias = 4000, 19, 0.5
+    covered, widths = 0, []
+    for _ in range(trials):
+        r = bias + rng.normal(0.0, 0.1, size=n + 1)  # truth - estimate, per column
+        cal = ConformalCalibration([np.zeros(1)] * n, {"runout_distance": r[:n]}, np.ones(n))
+        lo, hi = cal.quantity_interval("runout_distance", 1.0, 0.9)
+        covered += lo <= 1.0 + r[n] <= hi
+        widths.append(hi - lo)
+    assert abs(covered / trials - 0.9) < 4 * math.sqrt(0.09 / trials) + 0.01
+    assert np.mean(widths) < 2 * bias  # centred on the bias, not stretched to reach it
+
+
+def test_members_skip_folds_and_the_calibration_scores_them(conformal):
+    assert conformal.held_out_ == [[0, 3], [1, 4], [2], [0, 3], [1, 4], [2]]
+    for member, out in zip(conformal.members_, conformal.held_out_, strict=True):
+        widths = [t.column_width for t in member.training_trajectories_]
+        expected = [t.column_width for j, t in enumerate(conformal.training_trajectories_)
+                    if j not in out]  # fmt: skip
+        assert widths == expected
+    cal = conformal.calibration_
+    assert cal.n_columns == 5 and cal.failed == [0] * 5
+    assert set(cal.residuals) == set(CALIBRATED_QUANTITIES)
+    assert all(e.size > 10 and np.all(e >= 0) for e in cal.height_errors)
+    assert conformal.calibration_seconds_ > 0
+
+
+def test_calibrated_bands_are_the_mean_plus_minus_the_halfwidth(conformal):
+    [forecast] = conformal.predict([0.9])
+    assert forecast.interval == "conformal" and forecast.refusal is None
+    q = conformal.calibration_.height_halfwidth(0.8)
+    lower, upper = forecast.band(0.8)
+    np.testing.assert_allclose(upper, forecast.mean + q)
+    np.testing.assert_allclose(lower, np.maximum(forecast.mean - q, 0.0))
+    lo, hi = forecast.quantity_band("runout_distance", 0.8)
+    assert lo < forecast.quantity_estimate("runout_distance") < hi
+    # five columns calibrate at most 5/6: a 90 % interval is unbounded
+    assert forecast.quantity_band("runout_distance", 0.9) == (-math.inf, math.inf)
+    assert np.isinf(forecast.band(0.9)[1]).all()
+    with pytest.raises(ValueError, match="calibrated intervals exist for .* got 'deposit_mass'"):
+        forecast.quantity_band("deposit_mass", 0.8)
+
+
+def test_bands_outside_the_training_range_are_never_narrower_than_inside(conformal):
+    [inside] = conformal.predict([1.0])
+    with pytest.warns(ExtrapolationWarning, match=r"ensemble members? [\d, ]+ \(\d+ of 6\): "):
+        [outside] = conformal.predict([3.0])
+    assert "A=3" in outside.refusal and "outside the training range" in outside.refusal
+    assert outside.warned and set(outside.warned) <= set(range(6))
+    for level in (0.5, 0.8):
+        lo_in, up_in = inside.band(level)
+        lo_out, up_out = outside.band(level)
+        assert (up_out - lo_out).min() >= (up_in - lo_in).max()
+        for name in CALIBRATED_QUANTITIES:
+            a, b = inside.quantity_band(name, level)
+            c, d = outside.quantity_band(name, level)
+            assert (c, d) == (-math.inf, math.inf)  # inside, NaN without a value (no rest)
+            assert not d - c < b - a
+    spread = CollapseEnsemble(small_forecaster(), n_members=3, random_state=0).fit(TRAIN)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        [far] = spread.predict([3.0])
+    assert far.refusal is not None and np.isinf(far.band(0.9)[1]).all()
+
+
+def test_conformal_refuses_what_it_cannot_calibrate():
+    with pytest.raises(ValueError, match="interval must be .spread. or .conformal., got .bands."):
+        CollapseEnsemble(small_forecaster(), interval="bands").fit(TRAIN)
+    with pytest.raises(ValueError, match="bootstrap=True resamples them otherwise"):
+        CollapseEnsemble(small_forecaster(), interval="conformal", bootstrap=True).fit(TRAIN)
+    with pytest.raises(ValueError, match=r"got 1 column\(s\)"):
+        CollapseEnsemble(small_forecaster(), n_members=2, interval="conformal").fit([1.0])
+    with pytest.raises(ValueError, match="n_members=2"):
+        CollapseEnsemble(small_forecaster(), n_members=2, interval="conformal").fit(TRAIN)
+    with pytest.raises(ValueError, match="not site rows"):
+        CollapseEnsemble(interval="conformal").fit(np.zeros((4, 3)), np.zeros((4, 2)))
