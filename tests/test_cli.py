@@ -278,3 +278,26 @@ def test_a_bad_output_path_names_its_option(tmp_path, monkeypatch, capsys):
     assert "--output: 'a.npz' already exists; use --force to replace it" in line
     assert run("simulate --aspect-ratio 1 --dx 0.02 --figure nowhere/f.png") == 2
     assert "--figure: the folder" in one_line_error(capsys, "simulate")
+
+
+def test_fit_defaults_follow_the_framework(tmp_path):
+    # the default configuration's values for its framework, the paper's for the others
+    from skgranular.core.defaults import PAPER_PIPELINE, PIPELINE_DEFAULTS
+
+    def fitted(*flags):
+        model = tmp_path / f"m{len(list(tmp_path.iterdir()))}.npz"
+        cmd = "fit --aspect-ratios 1.0 --dx 0.05 --dt 0.025 --n-centers 40 --solver-dx 0.05"
+        assert run(f"{cmd} {' '.join(flags)} --output {{model}} --quiet", model=model) == 0
+        return load_model(model).pipeline_
+
+    default = fitted()
+    assert type(default[0]).__name__ == "ConservativeStencilTransformer"
+    assert default[0].radius == PIPELINE_DEFAULTS["framework_params"]["radius"] == 3
+    assert default[-1].epsilon == PIPELINE_DEFAULTS["epsilon"]
+    assert default[-1].center_selection == "farthest"
+    paper = fitted("--framework", "eulerian")
+    assert paper[0].radius == 1 and paper[-1].epsilon == PAPER_PIPELINE["epsilon"]
+    assert paper[-1].alpha == PAPER_PIPELINE["alpha"] and paper[-1].center_selection == "random"
+    given = fitted("--epsilon", "3", "--centers", "kmeans", "--radius", "2")
+    assert given[-1].epsilon == 3 and given[-1].center_selection == "kmeans"
+    assert given[0].radius == 2

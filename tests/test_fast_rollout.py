@@ -147,3 +147,21 @@ def test_skipping_dry_and_unchanged_sites_gives_the_same_forecast(monkeypatch, f
     assert evaluated[0] > skipped_total  # the shortcut did skip work
     np.testing.assert_allclose(fast.h, full.h, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fast.u, full.u, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("n_features", [3, 6, 14, 20])
+def test_serial_and_parallel_kernels_agree(monkeypatch, n_features):
+    # small calls (a rollout's step) run on one thread, large ones on all: the same sums
+    from skgranular.learning import _rbf
+
+    rng = np.random.default_rng(n_features)
+    centres, weights = rng.normal(size=(200, n_features)), rng.normal(size=(200, 2))
+    points = rng.normal(size=(150, n_features))
+    kernel = _rbf.PreparedKernel(centres, weights, 0.7)
+    monkeypatch.setattr(_rbf, "PARALLEL_MIN_TERMS", 0)
+    parallel = kernel(points)
+    monkeypatch.setattr(_rbf, "PARALLEL_MIN_TERMS", 10**12)
+    serial = kernel(points)
+    np.testing.assert_allclose(serial, parallel, rtol=1e-13, atol=1e-13)
+    d2 = ((points[:, None, :] - centres[None]) ** 2).sum(axis=-1)
+    np.testing.assert_allclose(serial, np.sqrt(1.0 + 0.7 * d2) @ weights, rtol=1e-11)

@@ -392,3 +392,17 @@ def test_a_solver_dx_too_coarse_for_the_column_is_named():
     forecaster = CollapseForecaster(small_pipeline(), solver_dx=0.02)
     with pytest.raises(ValueError, match=rf"solver_dx=0.02 .*A=10.*solver_dx <= {bound:.6g}"):
         forecaster.fit([10.0])
+
+
+def test_the_default_forecaster_is_the_accurate_configuration():
+    # CollapseForecaster()'s pipeline: conservative r3 correcting a Rusanov flux, 1000
+    # farthest-point centres; measured RMSE/h0 0.0019 on the unseen A = 1 (the paper's
+    # Eulerian pipeline: 0.0119), against the solver at dx = 0.005
+    from skgranular.core.defaults import PIPELINE_DEFAULTS
+
+    forecaster = CollapseForecaster(extrapolation_share=None).fit([0.5, 1.5])
+    stencil, regressor = forecaster.pipeline_[0], forecaster.pipeline_[-1]
+    assert type(stencil).__name__ == "ConservativeStencilTransformer"
+    assert stencil.radius == 3 and stencil.flux_baseline == "rusanov"
+    assert regressor.n_centers_ == PIPELINE_DEFAULTS["n_centers"] == 1000
+    assert -forecaster.score([1.0]) < 0.003

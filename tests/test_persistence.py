@@ -35,6 +35,9 @@ DATA = Path(__file__).parent / "data"
 OLD_MODEL = DATA / "model_skgranular_0_1.joblib.gz"
 OLD_FIT = ["fit", "--aspect-ratios", "0.5", "1.0", "--dx", "0.05", "--dt", "0.025"]
 OLD_FIT += ["--n-centers", "30", "--solver-dx", "0.05", "--quiet"]
+# the defaults of fit when the old file was written (the paper's pipeline), given in full
+OLD_FIT += ["--framework", "eulerian", "--radius", "1", "--epsilon", "10", "--alpha", "1e-4"]
+OLD_FIT += ["--centers", "random"]
 
 
 def small(framework="eulerian", **kwargs):

@@ -238,6 +238,31 @@ def _material(args: argparse.Namespace) -> dict:
     return given
 
 
+def _configuration_defaults(framework: str) -> dict:
+    """The default configuration's values for its framework, the paper's for the others."""
+    from skgranular.core.defaults import PAPER_PIPELINE, PIPELINE_DEFAULTS
+
+    return PIPELINE_DEFAULTS if framework == PIPELINE_DEFAULTS["framework"] else PAPER_PIPELINE
+
+
+def _regression_options(args: argparse.Namespace) -> dict:
+    """``fit``'s epsilon, centres and ridge: those given, else the framework's defaults."""
+    defaults = _configuration_defaults(args.framework)
+    given = {
+        "epsilon": args.epsilon,
+        "n_centers": args.n_centers,
+        "alpha": args.alpha,
+        "center_selection": args.centers,
+    }
+    return {k: defaults[k] if v is None else v for k, v in given.items()}
+
+
+def _fit_radius(args: argparse.Namespace):
+    if args.radius is not None:
+        return args.radius
+    return _configuration_defaults(args.framework)["framework_params"].get("radius", 1)
+
+
 def _cmd_fit(args: argparse.Namespace) -> int:
     import warnings
 
@@ -252,8 +277,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     _check_outputs(args, figure=False, kind="model")
     checkpoint()
-    pipe = rbf_pipeline(args.framework, args.dx, args.dt, args.epsilon, args.n_centers, args.alpha)
-    pipe[0].set_params(radius=args.radius)
+    pipe = rbf_pipeline(args.framework, args.dx, args.dt, **_regression_options(args))
+    pipe[0].set_params(radius=_fit_radius(args))
     configs = []
     for path in args.trajectories or []:
         try:

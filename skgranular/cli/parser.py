@@ -17,7 +17,9 @@ from skgranular.cli.commands import (
     _cmd_reproduce,
     _cmd_simulate,
 )
-from skgranular.core.defaults import PIPELINE_DEFAULTS as D
+from skgranular.core.defaults import PAPER_PIPELINE, PIPELINE_DEFAULTS
+
+D = PIPELINE_DEFAULTS
 
 # Parsing imports nothing numerical (``skgranular --help`` answers at once): the two lists
 # below are those of skgranular.forecasting.persistence and skgranular.learning.frameworks,
@@ -196,7 +198,15 @@ def _parser() -> argparse.ArgumentParser:
         "(default 27.4 22)",
     )
     fit.add_argument("--gravity", type=float, help="with --h0: g in m/s^2 (default 9.81)")
-    fit.add_argument("--framework", choices=framework_choices(), default=D["framework"])
+    fit.add_argument(
+        "--framework",
+        choices=framework_choices(),
+        default=D["framework"],
+        help="the stencil framework (default %(default)s: the conservative framework "
+        "correcting a Rusanov flux); --radius, --epsilon, --alpha, --n-centers and "
+        "--centers default to the values of the default configuration for it, and to "
+        "the paper pipeline's for the others",
+    )
     in_scaled = "in the scaled units of eq. 3, also with --h0"
     fit.add_argument(
         "--dx",
@@ -210,12 +220,39 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument(
         "--radius",
         type=_radius,
-        default=1,
-        help="stencil half-width: an integer, or 'auto' (from the data's Courant number)",
+        default=None,
+        help="stencil half-width: an integer, or 'auto' (from the data's Courant number); "
+        f"default {D['framework_params']['radius']} for {D['framework']}, 1 for the others",
     )
-    fit.add_argument("--epsilon", type=float, default=D["epsilon"])
-    fit.add_argument("--alpha", type=float, default=D["alpha"])
-    fit.add_argument("--n-centers", type=int, default=D["n_centers"])
+    fit.add_argument(
+        "--epsilon",
+        type=float,
+        default=None,
+        help=f"default {D['epsilon']:g} for {D['framework']}, "
+        f"{PAPER_PIPELINE['epsilon']:g} for the others",
+    )
+    fit.add_argument(
+        "--alpha",
+        type=float,
+        default=None,
+        help=f"default {D['alpha']:g} for {D['framework']}, "
+        f"{PAPER_PIPELINE['alpha']:g} for the others",
+    )
+    fit.add_argument(
+        "--n-centers",
+        type=int,
+        default=None,
+        help=f"default {D['n_centers']} for {D['framework']}, "
+        f"{PAPER_PIPELINE['n_centers']} for the others",
+    )
+    fit.add_argument(
+        "--centers",
+        choices=("random", "kmeans", "farthest"),
+        default=None,
+        help="how the centres are picked from the training rows; default "
+        f"{D['center_selection']} for {D['framework']}, {PAPER_PIPELINE['center_selection']} "
+        "for the others",
+    )
     fit.add_argument(
         "--solver-dx",
         type=float,

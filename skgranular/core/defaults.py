@@ -3,9 +3,10 @@
 The collapse time and runout come from the model itself: in the scaled units of
 eq. 3 the front of any column moves as ``x_f = L + 2 t - t^2 / 2`` and stops at
 ``t = 2``, a distance 2 beyond the gate (Kerswell 2005).  The default domain of a
-solver run or a rollout holds that runout with a margin, and the default pipeline
-is the paper's setup with epsilon and alpha from this project's grid search
-(docs/reproduction.rst).
+solver run or a rollout holds that runout with a margin.  The paper's pipeline has
+epsilon and alpha from this project's grid search (docs/reproduction.rst); the
+forecaster's default pipeline is the most accurate configuration of this project's
+ablation, with chosen centres.
 
 Examples
 --------
@@ -21,6 +22,7 @@ from __future__ import annotations
 __all__ = [
     "COLLAPSE_TIME",
     "FRONT_THRESHOLD",
+    "PAPER_PIPELINE",
     "PIPELINE_DEFAULTS",
     "REST_TOLERANCE",
     "RUNOUT",
@@ -43,16 +45,35 @@ DOMAIN_PAD = 0.1
 #: Extra cells at the far end of the default domain.
 DOMAIN_PAD_CELLS = 10
 
-#: The default pipeline: framework, its spacing and step, and the regressor's
-#: epsilon, number of centres and ridge term (read by the forecaster, the CLI
-#: and the experiments).
-PIPELINE_DEFAULTS = {
+#: The paper's pipeline (its Eulerian framework; the Lagrangian one takes the same
+#: sizes): framework, its spacing and step, and the regressor's epsilon, number of
+#: centres and ridge term from this project's grid search, centres drawn at random.
+PAPER_PIPELINE = {
     "framework": "eulerian",
     "dx": 0.01,
     "dt": 0.005,
     "epsilon": 10.0,
     "n_centers": 10_000,
     "alpha": 1e-4,
+    "center_selection": "random",
+    "framework_params": {},
+}
+
+#: ``CollapseForecaster()``'s pipeline (read by the forecaster and the CLI): the
+#: conservative framework correcting a Rusanov flux with a stencil of radius 3, and
+#: 1000 centres chosen by farthest-point sampling, epsilon and alpha chosen on the
+#: validation columns only (docs/what_we_tried.rst, "Fewer, better centres").  On the
+#: generalisation setup it forecasts with RMSE/h0 0.0022 against the paper pipeline's
+#: 0.0117, from a tenth of the kernel work of 1e4 random centres.
+PIPELINE_DEFAULTS = {
+    "framework": "conservative",
+    "dx": 0.01,
+    "dt": 0.005,
+    "epsilon": 1.0,
+    "n_centers": 1000,
+    "alpha": 1e-6,
+    "center_selection": "farthest",
+    "framework_params": {"radius": 3, "flux_baseline": "rusanov"},
 }
 
 

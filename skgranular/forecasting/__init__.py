@@ -18,6 +18,12 @@ beside the built-in ones in ``guards.py``.
 
 from skgranular.forecasting.ensemble import CollapseEnsemble
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
-from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
+from skgranular.forecasting.forecaster import CollapseForecaster, default_pipeline, rbf_pipeline
 
-__all__ = ["CollapseEnsemble", "CollapseForecaster", "EnsembleForecast", "rbf_pipeline"]
+__all__ = [
+    "CollapseEnsemble",
+    "CollapseForecaster",
+    "EnsembleForecast",
+    "default_pipeline",
+    "rbf_pipeline",
+]

@@ -18,7 +18,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, clone
 from sklearn.metrics import r2_score
-from sklearn.utils import check_random_state, resample
+from sklearn.utils import check_random_state, check_X_y, resample
 from sklearn.utils.validation import check_is_fitted
 
 from skgranular._validation import check_choice
@@ -41,7 +41,12 @@ from skgranular.forecasting.conformal import (
 )
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import TrainingRange
-from skgranular.forecasting.forecaster import CollapseForecaster, model_width, rbf_pipeline
+from skgranular.forecasting.forecaster import (
+    CollapseForecaster,
+    default_pipeline,
+    model_width,
+    rbf_pipeline,
+)
 from skgranular.forecasting.rollout import framework_of
 from skgranular.metrics import reference_on, rollout_rmse, score_forecasts
 
@@ -82,9 +87,13 @@ class CollapseEnsemble(BaseEstimator):
     Parameters
     ----------
     forecaster : CollapseForecaster, default=None
-        The template of the members; ``None`` means ``CollapseForecaster()``.  A
-        template without ``random_state`` parameters gives identical members unless
-        ``bootstrap=True``.
+        The template of the members; ``None`` means ``CollapseForecaster(rbf_pipeline())``,
+        the paper's pipeline, whose members differ in their 1e4 random centres.  A
+        template whose ``pipeline`` is None takes ``CollapseForecaster()``'s default
+        pipeline, whose 1000 centres are chosen by farthest-point sampling: its members
+        differ only in the first of them, so their spread is small (use
+        ``interval="conformal"``).  A template without ``random_state`` parameters
+        gives identical members unless ``bootstrap=True``.
     n_members : int, default=10
         Number of members.
     bootstrap : bool, default=False
@@ -188,11 +197,15 @@ class CollapseEnsemble(BaseEstimator):
                 "interval='conformal' leaves one training column out of each member; "
                 "bootstrap=True resamples them otherwise: give one of the two."
             )
-        template = CollapseForecaster() if self.forecaster is None else self.forecaster
+        if self.forecaster is None:
+            return CollapseForecaster(rbf_pipeline())
+        template = self.forecaster
         if not isinstance(template, CollapseForecaster):
             raise TypeError(
                 f"forecaster must be a CollapseForecaster, got {type(template).__name__}."
             )
+        if template.pipeline is None:  # its random_state parameters, for the members' seeds
+            template = clone(template).set_params(pipeline=default_pipeline())
         return template
 
     def _draw_seeds(self, template):
@@ -231,13 +244,15 @@ class CollapseEnsemble(BaseEstimator):
                     "interval='conformal' calibrates on whole columns: fit on "
                     "configurations (aspect ratios or trajectories), not site rows."
                 )
+            # checked before any resample, which could leave a bad row out of every member
+            X, y = check_X_y(X, y, multi_output=True, y_numeric=True)
             seeds, resamples = self._draw_seeds(template)
             data = [(X, y) if r is None else resample(X, y, random_state=r) for r in resamples]
             samples = None
             self.fit_mode_, self.t_end_, self.training_trajectories_ = "rows", None, []
             members = [clone(template).set_params(**s) for s in seeds]
         else:
-            pipe = rbf_pipeline() if template.pipeline is None else template.pipeline
+            pipe = template.pipeline
             framework = framework_of(pipe)
             trajs = solve_configurations(
                 check_configurations(X),

@@ -22,7 +22,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from skgranular._validation import check_choice, check_params, check_real
 from skgranular.core._resample import column_profile
-from skgranular.core.defaults import COLLAPSE_TIME, PIPELINE_DEFAULTS
+from skgranular.core.defaults import COLLAPSE_TIME, PAPER_PIPELINE, PIPELINE_DEFAULTS
 from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn, physical_column_of
 from skgranular.core.scaling import column_width_from_aspect_ratio
@@ -48,9 +48,9 @@ from skgranular.learning.regressor import MultiquadricRBFRegressor
 from skgranular.metrics import rollout_rmse, score_forecasts
 from skgranular.solver._limits import check_resolved
 
-__all__ = ["CollapseForecaster", "rbf_pipeline"]
+__all__ = ["CollapseForecaster", "default_pipeline", "rbf_pipeline"]
 
-_D = PIPELINE_DEFAULTS
+_D = PAPER_PIPELINE
 #: Parameters added since the first model format, with the defaults that model files
 #: written before them load with.
 _ADDED_PARAMETERS = {
@@ -70,11 +70,13 @@ def rbf_pipeline(
     n_centers: int = _D["n_centers"],
     alpha: float = _D["alpha"],
     framework_params: dict | None = None,
+    center_selection: str = _D["center_selection"],
 ) -> Pipeline:
     """``framework -> StandardScaler -> MultiquadricRBFRegressor(random_state=0)``.
 
-    The defaults (:data:`skgranular.core.defaults.PIPELINE_DEFAULTS`) are the paper's
-    setup with epsilon and alpha from this project's grid search.
+    The defaults (:data:`skgranular.core.defaults.PAPER_PIPELINE`) are the paper's
+    setup with epsilon and alpha from this project's grid search;
+    :func:`default_pipeline` is ``CollapseForecaster()``'s.
 
     Parameters
     ----------
@@ -86,6 +88,8 @@ def rbf_pipeline(
         The regressor's shape parameter, number of centres and ridge term.
     framework_params : dict, optional
         Further parameters of the framework, e.g. ``{"radius": 3}``.
+    center_selection : {"random", "kmeans", "farthest"}, default="random"
+        How the regressor picks its centres.
 
     Returns
     -------
@@ -98,10 +102,46 @@ def rbf_pipeline(
     ['lagrangianstenciltransformer', 'standardscaler', 'multiquadricrbfregressor']
     """
     check_choice("framework", framework, tuple(FRAMEWORKS))
+    regressor = MultiquadricRBFRegressor(
+        epsilon=epsilon,
+        n_centers=n_centers,
+        alpha=alpha,
+        center_selection=center_selection,
+        random_state=0,
+    )
     return make_pipeline(
-        FRAMEWORKS[framework](dx=dx, dt=dt, **(framework_params or {})),
-        StandardScaler(),
-        MultiquadricRBFRegressor(epsilon=epsilon, n_centers=n_centers, alpha=alpha, random_state=0),
+        FRAMEWORKS[framework](dx=dx, dt=dt, **(framework_params or {})), StandardScaler(), regressor
+    )
+
+
+def default_pipeline() -> Pipeline:
+    """``CollapseForecaster()``'s pipeline: :data:`~skgranular.core.defaults.PIPELINE_DEFAULTS`.
+
+    The conservative framework correcting a Rusanov flux (radius 3, dx = 0.01, dt =
+    0.005), a :class:`StandardScaler` and ``MultiquadricRBFRegressor(epsilon=1,
+    n_centers=1000, alpha=1e-6, center_selection="farthest", random_state=0)``.
+
+    Returns
+    -------
+    Pipeline
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.forecaster import default_pipeline
+    >>> pipe = default_pipeline()
+    >>> type(pipe[0]).__name__, pipe[0].radius, pipe[-1].n_centers
+    ('ConservativeStencilTransformer', 3, 1000)
+    """
+    d = PIPELINE_DEFAULTS
+    return rbf_pipeline(
+        d["framework"],
+        d["dx"],
+        d["dt"],
+        d["epsilon"],
+        d["n_centers"],
+        d["alpha"],
+        framework_params=dict(d["framework_params"]),
+        center_selection=d["center_selection"],
     )
 
 
@@ -217,11 +257,14 @@ class CollapseForecaster(BaseEstimator):
         First step a framework (:class:`EulerianStencilTransformer`,
         :class:`LagrangianStencilTransformer` or any registered
         :class:`~skgranular.learning.frameworks.StencilFramework`), last step a regressor
-        with two outputs.  ``None`` uses :func:`~skgranular.forecasting.forecaster.rbf_pipeline`:
-        Eulerian stencils at ``dx=0.01, dt=0.005``, a :class:`StandardScaler` and
-        ``MultiquadricRBFRegressor(epsilon=10, n_centers=10_000, alpha=1e-4,
-        random_state=0)``.  A pipeline that is already fitted can be used without
-        calling ``fit``.
+        with two outputs.  ``None`` uses
+        :func:`~skgranular.forecasting.forecaster.default_pipeline`: the conservative
+        framework correcting a Rusanov flux at ``dx=0.01, dt=0.005`` with a stencil of
+        radius 3, a :class:`StandardScaler` and ``MultiquadricRBFRegressor(epsilon=1,
+        n_centers=1000, alpha=1e-6, center_selection="farthest", random_state=0)``
+        (the paper's Eulerian pipeline is
+        :func:`~skgranular.forecasting.forecaster.rbf_pipeline`).  A pipeline that is
+        already fitted can be used without calling ``fit``.
     t_end : float, default=None
         End time of the rollouts.  ``None``: the time the training trajectories
         came to rest (the last of them), or 2.0, the model's collapse time, for a
@@ -421,7 +464,7 @@ class CollapseForecaster(BaseEstimator):
                 raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
 
     def _template(self) -> Pipeline:
-        pipe = rbf_pipeline() if self.pipeline is None else self.pipeline
+        pipe = default_pipeline() if self.pipeline is None else self.pipeline
         if not isinstance(pipe, Pipeline):
             raise TypeError(f"pipeline must be a sklearn Pipeline, got {type(pipe).__name__}.")
         framework_of(pipe)

@@ -150,6 +150,20 @@ def kernel_apply_wide(points, centres3, weights3, epsilon, out, first, second, b
                 out[i, 1] += a1
 
 
+#: Serial twins of the three kernels (``prange`` runs as ``range``) for calls too small
+#: to share: a rollout evaluates a few hundred rows at every step, and a parallel region
+#: per step waits at its barrier for a thread the OS may not be running.  Measured on
+#: the 2-core development machine with its other core busy: a rollout of 1000 centres
+#: took 0.12 s on one thread and 3.1 s on two (``benchmarks/bench_surrogate.py``).
+kernel_apply_serial = njit(fastmath=True, cache=True)(kernel_apply.py_func)
+kernel_apply_narrow_serial = njit(fastmath=True, cache=True)(kernel_apply_narrow.py_func)
+kernel_apply_wide_serial = njit(fastmath=True, cache=True)(kernel_apply_wide.py_func)
+
+#: Kernel terms (rows x centres) below which a call runs on one thread: about 5 ms of
+#: work, where sharing it gains less than one stalled barrier costs.
+PARALLEL_MIN_TERMS = 4_000_000
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def fill_shifted_lower(centres, epsilon, shift, ridge, mat, n_chunks):
     """Lower triangle of ``M = shift 1 1^T - A + ridge I`` into the Fortran-ordered
@@ -313,27 +327,31 @@ class PreparedKernel:
 
     def __call__(self, points: np.ndarray, working_memory: float | None = None) -> np.ndarray:
         """The expansion at ``points`` (n, n_features), in chunks under
-        ``working_memory`` MiB."""
+        ``working_memory`` MiB; on one thread below :data:`PARALLEL_MIN_TERMS` terms."""
         n, d = points.shape
         n_out, eps = self.n_outputs, self.epsilon
+        serial = n * self.n_centres < PARALLEL_MIN_TERMS
         # the fused kernels hold no (rows x centres) matrix; the chunk bounds the
         # temporaries of the caller (the points' copy) and keeps the pool busy
         row_bytes = 8 * (self.n_centres + max(d, 8) + n_out)
         batches = _batches(n, chunk_rows(row_bytes, n, working_memory))
         if self.kind == "general":
+            kernel = kernel_apply_serial if serial else kernel_apply
             out = np.empty((n, n_out))
             for sl in batches:
                 points_sl = np.ascontiguousarray(points[sl])
-                kernel_apply(points_sl, self.centres_t, self.weights_t, eps, out[sl])
+                kernel(points_sl, self.centres_t, self.weights_t, eps, out[sl])
             return out
         out2 = np.empty((n, 2))
         for sl in batches:
             if self.kind == "narrow":
+                kernel = kernel_apply_narrow_serial if serial else kernel_apply_narrow
                 points8 = np.zeros((sl.stop - sl.start, 8))
                 points8[:, :d] = points[sl]
-                kernel_apply_narrow(points8, self.centres8, self.w0, self.w1, eps, out2[sl])
+                kernel(points8, self.centres8, self.w0, self.w1, eps, out2[sl])
             else:
-                kernel_apply_wide(
+                kernel = kernel_apply_wide_serial if serial else kernel_apply_wide
+                kernel(
                     np.ascontiguousarray(points[sl]),
                     self.centres3,
                     self.weights3,
