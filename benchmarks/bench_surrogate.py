@@ -12,28 +12,31 @@ The rows (epsilon and alpha of each chosen on the validation columns A = 0.625 a
 alone, by ``python benchmarks/studies/centres.py``; none saw the test columns):
 
 - ``random 10000``: the issue's baseline, 1e4 random centres, epsilon 30, alpha 1e-2;
-- ``farthest 1000``: 1000 centres chosen by farthest-point sampling, epsilon 1, alpha 1e-6;
+- ``farthest 1000``: 1000 centres chosen by farthest-point sampling, epsilon 1, alpha 1e-6
+  (``CollapseForecaster()``'s default); ``farthest 2000`` (epsilon 10, alpha 1e-4) and
+  ``farthest 600`` (epsilon 1, alpha 1e-6) beside it;
 - ``paper eulerian``: the paper's framework as ``CollapseForecaster()`` had it, for scale.
 
 For each: the fit, the rollout of A = 1, the kernel's share of it and its flop rate
 (rows evaluated x centres x (3 d + 7) flops per kernel term, over the time spent in the
-kernel), RMSE/h0 and the runout error (absolute, h0 units) on the test columns.  The
-machine's peak is taken as cores x clock x 16 double-precision flops a cycle (two 256-bit
-FMA units); the clock is read from ``/proc/cpuinfo``.
+kernel; a rollout's kernel calls run on one thread) against the machine's practical peak
+on one core (a DGEMM's rate), RMSE/h0 and the runout error (absolute, h0 units) on the
+test columns.  The solver at dx = 0.01 and 0.02 is scored the same way against itself at
+dx = 0.005 (eq. 18 on its own grid): the reference line of ``--figure``.
 
     python benchmarks/bench_surrogate.py [--repeats 7] [--ensemble] [--threads N]
-        [--output FILE.json]
+        [--output FILE.json] [--figure FILE.png] [--plot-only]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import time
 import warnings
 
+import numpy as np
 from _common import report_target
 
 from skgranular import CollapseEnsemble, CollapseForecaster, simulate_collapse
@@ -45,7 +48,9 @@ ACCURATE = ("conservative", 0.01, 0.005)
 ACCURATE_PARAMS = {"radius": 3, "flux_baseline": "rusanov"}
 CONFIGS = {
     "random 10000": (ACCURATE, ACCURATE_PARAMS, 10_000, "random", 30.0, 1e-2),
+    "farthest 2000": (ACCURATE, ACCURATE_PARAMS, 2000, "farthest", 10.0, 1e-4),
     "farthest 1000": (ACCURATE, ACCURATE_PARAMS, 1000, "farthest", 1.0, 1e-6),
+    "farthest 600": (ACCURATE, ACCURATE_PARAMS, 600, "farthest", 1.0, 1e-6),
     "paper eulerian": (("eulerian", 0.01, 0.005), {}, 10_000, "random", 10.0, 1e-4),
 }
 BASELINE = "random 10000"
@@ -82,17 +87,21 @@ class KernelClock:
         regressor._prepared = prepared
 
 
-def peak_flops() -> tuple[float, str]:
-    """Cores x clock x 16 flops a cycle, and how it was read."""
-    cores = os.cpu_count() or 1
-    mhz = []
-    try:
-        with open("/proc/cpuinfo") as fh:
-            mhz = [float(line.split(":")[1]) for line in fh if line.startswith("cpu MHz")]
-    except OSError:
-        pass
-    clock = (max(mhz) if mhz else 2500.0) * 1e6
-    return cores * clock * 16, f"{cores} cores x {clock / 1e9:.2f} GHz x 16 flops/cycle"
+def peak_flops(n: int = 1500, repeats: int = 5) -> tuple[float, str]:
+    """The machine's practical peak on one core: the best of ``repeats`` double
+    matrix products (DGEMM, 2 n^3 flops) on one BLAS thread, and how it was read."""
+    from threadpoolctl import threadpool_limits
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(n, n)), rng.normal(size=(n, n))
+    best = np.inf
+    with threadpool_limits(1, user_api="blas"):
+        for _ in range(repeats):
+            start = time.perf_counter()
+            a @ b
+            best = min(best, time.perf_counter() - start)
+    rate = 2.0 * n**3 / best
+    return rate, f"DGEMM on one core, n = {n}: {rate / 1e9:.1f} GFLOP/s"
 
 
 def main() -> None:
@@ -100,10 +109,18 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--ensemble", action="store_true", help="also a 20-member ensemble")
     parser.add_argument("--output", default=None, help="write the results as JSON here")
+    parser.add_argument("--figure", default=None, help="draw accuracy against time here")
+    parser.add_argument(
+        "--plot-only", action="store_true", help="draw --figure from --output, run nothing"
+    )
     parser.add_argument(
         "--threads", type=int, default=None, help="numba threads of the kernels (default: all)"
     )
     args = parser.parse_args()
+    if args.plot_only:
+        with open(args.output) as fh:
+            figure(json.load(fh), args.figure)
+        return
     if args.threads is not None:
         import numba
 
@@ -154,8 +171,14 @@ def main() -> None:
             kernel_gflops=flops / clock.seconds / 1e9,
             n_centers=int(reg.centers_.shape[0]),
         )
+    refs = {a: simulate_collapse(a, dx=SOLVER_DX[0]) for a in TEST}
     for dx in SOLVER_DX:
-        results[f"solver {dx:g}"] = {"rollout_seconds": medians[f"solver {dx:g}"]}
+        coarse = [simulate_collapse(a, dx=dx) for a in TEST]
+        results[f"solver {dx:g}"] = {
+            "rollout_seconds": medians[f"solver {dx:g}"],
+            "rmse": [rollout_rmse(refs[a], c) for a, c in zip(TEST, coarse, strict=True)],
+            "runout_error": [runout_error(refs[a], c) for a, c in zip(TEST, coarse, strict=True)],
+        }
     solver = medians["solver 0.005"]
 
     print(f"rollouts of A = 1, medians of {args.repeats} rounds in turns; peak {peak_how}")
@@ -195,9 +218,53 @@ def main() -> None:
         results["ensemble 20"] = {"predict_seconds": statistics.median(seconds)}
         print(f"20-member ensemble of {FAST}: {statistics.median(seconds):.2f} s to forecast A = 1")
         report_target("20-member ensemble forecast <= 1 s", statistics.median(seconds) <= 1.0)
+    record = {"peak": peak_how, "repeats": args.repeats, "threads": args.threads}
+    record["results"] = results
     if args.output:
         with open(args.output, "w") as fh:
-            json.dump({"peak": peak_how, "repeats": args.repeats, "results": results}, fh, indent=1)
+            json.dump(record, fh, indent=1)
+    if args.figure:
+        figure(record, args.figure)
+
+
+def figure(record: dict, path: str) -> None:
+    """Mean RMSE/h0 of the test columns against the rollout of A = 1: the learned
+    configurations as points, the solver over dx as the reference line."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    results = record["results"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    reference = f"solver {SOLVER_DX[0]:g}"  # the reference itself: no error to show
+    coarse = [n for n in results if n.startswith("solver") and n != reference]
+    solver = [
+        (results[n]["rollout_seconds"], statistics.mean(results[n]["rmse"]), n) for n in coarse
+    ]
+    solver.sort()
+    ax.axvline(results[reference]["rollout_seconds"], color="0.4", ls=":", lw=1)
+    label = f" solver dx = {SOLVER_DX[0]:g}, the reference"
+    where = ax.get_xaxis_transform()
+    x_ref = results[reference]["rollout_seconds"]
+    ax.text(x_ref, 0.03, label, rotation=90, fontsize=8, va="bottom", transform=where)
+    ax.plot([p[0] for p in solver], [p[1] for p in solver], "k-", marker="s", label="solver")
+    for t, e, name in solver:
+        ax.annotate(name.replace("solver ", "dx = "), (t, e), textcoords="offset points",
+                    xytext=(4, 4), fontsize=8)  # fmt: skip
+    for name in CONFIGS:
+        r = results[name]
+        ax.plot(r["rollout_seconds"], statistics.mean(r["rmse"]), "o", label=name)
+    ax.axhline(0.004, color="0.6", ls="--", lw=1)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("rollout of A = 1 [s] (median, in turns)")
+    ax.set_ylabel("RMSE/h0, mean of A = 0.75, 1, 1.25")
+    ax.set_title("Accuracy against rollout time")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,9 @@ Kinds and their options (every kind takes ``:caption:``):
 ``centres``
     ``:file:`` ``figures/levers/centres.json`` of ``benchmarks/studies/centres.py``: accuracy
     against the number and choice of centres.
+``surrogate``
+    ``:file:`` ``figures/levers/surrogate.json`` of ``benchmarks/bench_surrogate.py``: the
+    rollouts and the solver timed in turns, with their errors.
 ``dem-benchmark``
     ``:file:`` ``benchmark_recipe.json`` and ``:baselines:`` ``benchmark_baselines.json``
     of ``benchmarks/dem``: materials x held-out columns x methods.
@@ -326,6 +329,40 @@ def centres(results: dict, opts: dict):
     return header, rows
 
 
+def surrogate(results: dict, opts: dict):
+    """The table of ``benchmarks/bench_surrogate.py --output``."""
+    header = [
+        "rollout of A = 1",
+        "fit [s]",
+        "median [s]",
+        "x solver dx 0.005",
+        "kernel share, GFLOP/s",
+        "RMSE/h0 A = 0.75 / 1 / 1.25",
+        "runout error (mean)",
+    ]
+    rows_in = results["results"]
+    solver = rows_in["solver 0.005"]["rollout_seconds"]
+    rows = []
+    for name, r in rows_in.items():
+        if "rollout_seconds" not in r or "rmse" not in r:
+            continue
+        learned = "kernel_seconds" in r
+        rows.append(
+            [
+                name if learned else name.replace("solver ", "bundled solver, dx = "),
+                f"{r['fit_seconds']:.1f}" if learned else "",
+                f"{r['rollout_seconds']:.3f}",
+                f"{r['rollout_seconds'] / solver:.1f}",
+                f"{r['kernel_seconds'] / r['rollout_seconds']:.0%}, {r['kernel_gflops']:.0f}"
+                if learned
+                else "",
+                " / ".join(f"{v:.4f}" for v in r["rmse"]),
+                f"{sum(r['runout_error']) / len(r['runout_error']):.3f}",
+            ]
+        )
+    return header, rows
+
+
 def _extremes(values: list[float]) -> tuple[float, float]:
     return min(values), max(values)
 
@@ -615,6 +652,7 @@ RENDERERS = {
     "accuracy-speed": accuracy_speed,
     "correction-signal": correction_signal,
     "centres": centres,
+    "surrogate": surrogate,
 }
 
 #: Options naming a results file, read before the renderer runs.
