@@ -319,13 +319,16 @@ def fake_experiments(monkeypatch):
 
         return write
 
-    monkeypatch.setattr(experiments, "choose_hyperparameters", lambda *a: {"epsilon": 1.0})
+    # reproduce calls the private forms, which count their steps on its progress bar
+    monkeypatch.setattr(experiments, "_choose_hyperparameters", lambda *a: {"epsilon": 1.0})
     monkeypatch.setattr(
         experiments, "_fitted", lambda *a: (type("F", (), {"n_training_rows_": 1})(), 0.0)
     )
     monkeypatch.setattr(experiments, "validation", figure("fig3_validation.png"))
     monkeypatch.setattr(experiments, "generalisation", figure("fig4_generalisation.png"))
-    monkeypatch.setattr(experiments, "sensitivity", figure("fig5_dx.png+fig6_dt.png"))
+    sweeps = figure("fig5_dx.png+fig6_dt.png")
+    # _sensitivity(settings, params, memory, output_dir, ..., progress)
+    monkeypatch.setattr(experiments, "_sensitivity", lambda *a: sweeps(a[3]))
     monkeypatch.setattr(experiments, "results_table", lambda results: "new table\n")
     return calls
 
@@ -364,7 +367,7 @@ def test_an_interrupted_reproduce_leaves_the_folder_as_it_was(
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(experiments, "sensitivity", interrupted)  # after Figs. 3-4 are drawn
+    monkeypatch.setattr(experiments, "_sensitivity", interrupted)  # after Figs. 3-4 are drawn
     with pytest.raises(KeyboardInterrupt):
         run_reproduce(tmp_path, overwrite=True)
     assert fake_experiments == ["fig3_validation.png", "fig4_generalisation.png"]

@@ -61,6 +61,7 @@ def ensemble_forecast(forecaster, config, args: argparse.Namespace):
     ``config``."""
     from sklearn.base import clone
 
+    from skgranular._progress import terminal_verbose
     from skgranular.forecasting.ensemble import MAX_MEMBERS, CollapseEnsemble
 
     if not 1 <= args.ensemble <= MAX_MEMBERS:
@@ -81,7 +82,11 @@ def ensemble_forecast(forecaster, config, args: argparse.Namespace):
             f"model has {len(trajectories)} and --ensemble is {args.ensemble}."
         )
     ensemble = CollapseEnsemble(
-        clone(forecaster), n_members=args.ensemble, random_state=0, interval="conformal"
+        clone(forecaster),
+        n_members=args.ensemble,
+        random_state=0,
+        interval="conformal",
+        verbose=terminal_verbose(args.quiet),
     )
     [forecast] = ensemble.fit(trajectories).predict([config])
     return forecast

@@ -192,6 +192,7 @@ def _log(args):
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     _check_folder("--output-dir", args.output_dir)
     _check_folder("--memory", args.memory)
+    from skgranular._progress import terminal_verbose
     from skgranular.experiments import reproduce
 
     checkpoint()
@@ -201,6 +202,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         memory=args.memory,
         log=_log(args),
         overwrite=args.force,
+        # a bar on a terminal, nothing when standard error is redirected or --quiet
+        verbose=terminal_verbose(args.quiet),
     )
     if not args.quiet:
         from skgranular.experiments import results_table

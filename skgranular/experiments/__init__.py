@@ -24,8 +24,16 @@ import os
 import time
 
 from skgranular._atomic import staged_folder
+from skgranular._progress import Progress
 from skgranular._validation import check_choice
-from skgranular.experiments.paper import _fitted, generalisation, sensitivity, validation
+from skgranular.experiments.paper import (
+    _fitted,
+    _sensitivity,
+    generalisation,
+    sensitivity,
+    sweep_size,
+    validation,
+)
 from skgranular.experiments.settings import ExperimentSettings
 from skgranular.experiments.setup import (
     BEYOND_PAPER,
@@ -35,8 +43,10 @@ from skgranular.experiments.setup import (
     TEST,
     TRAIN,
     VALIDATE,
+    _choose_hyperparameters,
     choose_hyperparameters,
     experiment_pipeline,
+    grid_size,
 )
 from skgranular.experiments.tables import results_table
 from skgranular.learning.frameworks import FRAMEWORKS
@@ -68,6 +78,7 @@ def reproduce(
     settings: ExperimentSettings | None = None,
     frameworks: tuple[str, ...] = REPRODUCED,
     overwrite: bool = False,
+    verbose: int = 0,
 ) -> dict:
     """Run every experiment; write figures, ``results.json`` and ``results.md``.
 
@@ -88,7 +99,7 @@ def reproduce(
         Cache of the simulations (pickles: use a folder only you write to).  The
         command line's ``--memory``.
     log : callable, default=print
-        Progress messages; ``None`` for silence.
+        A message as each stage starts; ``None`` for silence.
     settings : ExperimentSettings, optional
         Sizes of your own, instead of those ``full`` picks.
     frameworks : tuple of str, default=("eulerian", "lagrangian", "conservative r3")
@@ -99,6 +110,12 @@ def reproduce(
         Whether to replace the files of an earlier run.  Without it, an ``output_dir``
         that already holds any of the files this writes is an error, raised before
         anything runs.  The command line's ``--force``.
+    verbose : int, default=0
+        Above 0, every step (a candidate of a grid search, a fit, an experiment, a
+        point of the sensitivity sweeps) is counted on standard error with an estimate
+        of the time left: a bar on a terminal, a line per step elsewhere
+        (:mod:`skgranular._progress`).  The command line shows the bar on a terminal
+        unless ``--quiet``, and nothing when standard error is not a terminal.
 
     Returns
     -------
@@ -130,17 +147,21 @@ def reproduce(
     staged = staged_folder(
         output_dir, outputs, overwrite, hint=hint, last=("results.json", "results.md")
     )
-    with staged as staging:
-        return _reproduce(mode, settings, frameworks, staging, memory, log)
+    # each framework's grid and its fit, the two forecast experiments, the sweeps (and
+    # the Eulerian grid they take their epsilon and alpha from, when it is not run)
+    steps = len(frameworks) * (grid_size(settings) + 1) + 2 + sweep_size(settings)
+    steps += 0 if "eulerian" in frameworks else grid_size(settings)
+    with staged as staging, Progress(steps, "reproduce", verbose=verbose) as progress:
+        return _reproduce(mode, settings, frameworks, staging, memory, log, progress)
 
 
-def _reproduce(mode, settings, frameworks, output_dir, memory, log) -> dict:
+def _reproduce(mode, settings, frameworks, output_dir, memory, log, progress) -> dict:
     """The body of :func:`reproduce`, writing into the staging folder ``output_dir``."""
     start = time.perf_counter()
     n_stages = len(frameworks) + 3
 
     def stage(k, what):
-        log(f"[{k}/{n_stages}] {what} ({time.perf_counter() - start:.0f} s)")
+        progress.write(f"[{k}/{n_stages}] {what} ({time.perf_counter() - start:.0f} s)", log)
 
     results: dict = {"mode": mode, "settings": settings.__dict__}
     results["beyond_paper"] = {
@@ -151,20 +172,27 @@ def _reproduce(mode, settings, frameworks, output_dir, memory, log) -> dict:
     chosen, forecasters = {}, {}
     for k, name in enumerate(frameworks, 1):
         stage(k, f"grid search of epsilon and alpha, {name} framework")
-        chosen[name] = choose_hyperparameters(name, settings, memory)
+        chosen[name] = _choose_hyperparameters(name, settings, memory, progress)
         forecasters[name], fit_seconds = _fitted(name, settings, chosen[name], memory)
+        progress.update(what=f"fit, {name}")
         chosen[name]["fit_seconds"] = fit_seconds
         chosen[name]["n_training_rows"] = forecasters[name].n_training_rows_
     results["hyperparameters"] = chosen
     stage(n_stages - 2, "validation, Fig. 3")
     results["validation"] = validation(forecasters, output_dir)
+    progress.update(what="validation")
     stage(n_stages - 1, "generalisation, Fig. 4")
     results["generalisation"] = generalisation(forecasters, output_dir)
+    progress.update(what="generalisation")
     stage(n_stages, "sensitivity to dx and dt, Figs. 5-6")
-    eulerian = chosen.get("eulerian") or choose_hyperparameters("eulerian", settings, memory)
-    results["sensitivity"] = sensitivity(settings, eulerian, memory, output_dir)
+    eulerian = chosen.get("eulerian") or _choose_hyperparameters(
+        "eulerian", settings, memory, progress
+    )
+    results["sensitivity"] = _sensitivity(
+        settings, eulerian, memory, output_dir, "eulerian", 1, None, progress
+    )
     results["seconds"] = time.perf_counter() - start
-    log(f"done in {results['seconds']:.0f} s")
+    progress.write(f"done in {results['seconds']:.0f} s", log)
     if output_dir is not None:
         with open(os.path.join(output_dir, "results.json"), "w", encoding="utf-8") as fh:
             json.dump(results, fh, indent=2, default=float)

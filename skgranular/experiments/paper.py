@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import time
 
+from skgranular._progress import Progress
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.experiments.figures import figure_profiles, figure_sensitivity
 from skgranular.experiments.settings import ExperimentSettings
@@ -116,6 +117,8 @@ def sensitivity(
     framework: str = "eulerian",
     radius: int | str = 1,
     framework_params: dict | None = None,
+    *,
+    verbose: int = 0,
 ) -> dict:
     """Figs. 5-6: A = 2, Eulerian; RMSE/h0 against dx/l0 at fixed dt/t_end (the paper:
     1/400) and against dt/t_end at fixed dx/l0 (the paper: 1/50).
@@ -142,12 +145,29 @@ def sensitivity(
         The framework's stencil radius.
     framework_params : dict, optional
         Further parameters of the framework, e.g. ``{"flux_baseline": "none"}``.
+    verbose : int, default=0
+        Above 0, each point of the sweeps is counted on standard error, with the time
+        left (:mod:`skgranular._progress`).
 
     Returns
     -------
     dict
         ``l0``, ``t_end`` and a summary per point of each sweep.
     """
+    args = (settings, params, memory, output_dir, framework, radius, framework_params)
+    with Progress(sweep_size(settings), "sensitivity", verbose=verbose, unit="fit") as progress:
+        return _sensitivity(*args, progress)
+
+
+def sweep_size(settings: ExperimentSettings) -> int:
+    """Points of :func:`sensitivity`'s sweeps, each a fit and a rollout."""
+    return len(settings.sensitivity_dx) + len(settings.sensitivity_dt)
+
+
+def _sensitivity(
+    settings, params, memory, output_dir, framework, radius, framework_params, progress
+) -> dict:
+    """:func:`sensitivity`, each point counted on ``progress``."""
     aspect = 2.0
     l0 = column_width_from_aspect_ratio(aspect)
     t_end = simulate_collapse(aspect, dx=settings.solver_dx).t_rest
@@ -187,10 +207,12 @@ def sensitivity(
         summary, pred, truth = run(ratio * l0, dt_fixed)
         out["dx"].append({"dx_over_l0": ratio, **summary})
         profiles["dx"].append((ratio, pred, truth))
+        progress.update(what=f"sensitivity, dx/l0 = {ratio:.3g}")
     for ratio in settings.sensitivity_dt:
         summary, pred, truth = run(dx_fixed, ratio * t_end)
         out["dt"].append({"dt_over_t_end": ratio, **summary})
         profiles["dt"].append((ratio, pred, truth))
+        progress.update(what=f"sensitivity, dt/t_end = {ratio:.3g}")
     if output_dir is not None:
         figure_sensitivity(out, profiles, output_dir)
     return out

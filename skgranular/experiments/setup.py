@@ -10,6 +10,7 @@ import numpy as np
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
 from sklearn.pipeline import Pipeline
 
+from skgranular._progress import Progress
 from skgranular.exceptions import IllConditionedWarning, RolloutWarning
 from skgranular.experiments.settings import ExperimentSettings
 from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
@@ -86,7 +87,9 @@ def _quiet():
         yield
 
 
-def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=None) -> dict:
+def choose_hyperparameters(
+    framework: str, settings: ExperimentSettings, memory=None, *, verbose: int = 0
+) -> dict:
     """Grid search of epsilon and alpha for one framework (see the module docstring).
 
     Parameters
@@ -97,6 +100,9 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
         Sizes and the grid.
     memory : str or joblib.Memory, optional
         Cache of the simulations.
+    verbose : int, default=0
+        Above 0, each candidate scored is counted on standard error, with the time left
+        (:mod:`skgranular._progress`: a bar on a terminal, a line elsewhere).
 
     Returns
     -------
@@ -110,15 +116,36 @@ def choose_hyperparameters(framework: str, settings: ExperimentSettings, memory=
     >>> best["epsilon"], best["alpha"]
     (30.0, 0.01)
     """
+    desc = f"grid search, {framework}"
+    with Progress(grid_size(settings), desc, verbose=verbose, unit="fit") as progress:
+        return _choose_hyperparameters(framework, settings, memory, progress)
+
+
+def grid_size(settings: ExperimentSettings) -> int:
+    """Candidates of :func:`choose_hyperparameters`' grid, each a fit and a scoring."""
+    return len(settings.epsilons) * len(settings.alphas)
+
+
+def _choose_hyperparameters(framework, settings, memory, progress: Progress) -> dict:
+    """:func:`choose_hyperparameters`, each candidate counted on ``progress`` as it is
+    scored (the search runs in this process: one split, no n_jobs)."""
     pipe = experiment_pipeline(framework, settings.dx, settings.dt, n_centers=settings.n_centers)
     base = _forecaster(pipe, settings, memory)
     step = "pipeline__multiquadricrbfregressor__"
     grid = {step + "epsilon": list(settings.epsilons), step + "alpha": list(settings.alphas)}
     X = TRAIN + VALIDATE
     split = PredefinedSplit([-1] * len(TRAIN) + [0] * len(VALIDATE))
-    search = GridSearchCV(
-        base, grid, cv=split, scoring=search_scorer, refit=False, error_score="raise"
-    )
+
+    def scored(estimator, X, y=None):
+        scores = search_scorer(estimator, X, y)
+        regressor = estimator.get_params()
+        progress.update(
+            what=f"grid search, {framework}: epsilon {regressor[step + 'epsilon']:g}, "
+            f"alpha {regressor[step + 'alpha']:g}"
+        )
+        return scores
+
+    search = GridSearchCV(base, grid, cv=split, scoring=scored, refit=False, error_score="raise")
     with _quiet():
         search.fit(X)
     res = search.cv_results_

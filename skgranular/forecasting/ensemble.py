@@ -21,6 +21,7 @@ from sklearn.metrics import r2_score
 from sklearn.utils import check_random_state, resample
 from sklearn.utils.validation import check_is_fitted
 
+from skgranular._progress import Progress
 from skgranular._validation import check_choice
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import (
@@ -109,6 +110,11 @@ class CollapseEnsemble(BaseEstimator):
         on each skipped column, whose forecast then errs more like the whole
         ensemble's, and each member learns from fewer columns; 3 gave sharper and
         better calibrated intervals than one column per fold in the coverage study.
+    verbose : int, default=0
+        Above 0, ``fit`` counts each member fitted (and, with ``interval="conformal"``,
+        each member's forecast of its skipped columns) on standard error, with an
+        estimate of the time left: a bar on a terminal, a line per member elsewhere
+        (:mod:`skgranular._progress`).  0 writes nothing.
 
     Attributes
     ----------
@@ -162,6 +168,7 @@ class CollapseEnsemble(BaseEstimator):
         n_jobs: int | None = None,
         interval: str = "spread",
         calibration_folds: int = 3,
+        verbose: int = 0,
     ) -> None:
         self.forecaster = forecaster
         self.n_members = n_members
@@ -170,6 +177,7 @@ class CollapseEnsemble(BaseEstimator):
         self.n_jobs = n_jobs
         self.interval = interval
         self.calibration_folds = calibration_folds
+        self.verbose = verbose
 
     def _template(self) -> CollapseForecaster:
         n = self.n_members
@@ -277,35 +285,48 @@ class CollapseEnsemble(BaseEstimator):
             )
             data = [(trajs if s is None else [trajs[i] for i in s], None) for s in samples]
             members = [clone(template).set_params(t_end=self.t_end_, **s) for s in seeds]
-        self.members_ = Parallel(n_jobs=self.n_jobs)(
-            delayed(m.fit)(Xm, ym) for m, (Xm, ym) in zip(members, data, strict=True)
-        )
-        if y is None:  # members fitted in worker processes come back with copies: share one
-            for member, (subset, _) in zip(self.members_, data, strict=True):
-                member.training_trajectories_ = subset
-        self.member_seeds_ = seeds
-        self.bootstrap_indices_ = samples if self.bootstrap else None
-        if self.held_out_ is not None:
-            start = time.perf_counter()
-            self.calibration_ = self._calibrate()
-            self.calibration_seconds_ = time.perf_counter() - start
+        steps = self.n_members * (1 if self.held_out_ is None else 2)
+        with Progress(steps, "ensemble", verbose=self.verbose, unit="member") as progress:
+            self.members_ = []
+            # a generator: each member is counted as it comes back from its worker
+            fitted = Parallel(n_jobs=self.n_jobs, return_as="generator")(
+                delayed(m.fit)(Xm, ym) for m, (Xm, ym) in zip(members, data, strict=True)
+            )
+            for k, member in enumerate(fitted):
+                self.members_.append(member)
+                progress.update(what=f"member {k} fitted")
+            if y is None:  # members fitted in worker processes come back with copies
+                for member, (subset, _) in zip(self.members_, data, strict=True):
+                    member.training_trajectories_ = subset
+            self.member_seeds_ = seeds
+            self.bootstrap_indices_ = samples if self.bootstrap else None
+            if self.held_out_ is not None:
+                start = time.perf_counter()
+                self.calibration_ = self._calibrate(progress)
+                self.calibration_seconds_ = time.perf_counter() - start
         self.n_features_in_ = self.members_[0].n_features_in_
         if hasattr(self.members_[0], "feature_names_in_"):
             self.feature_names_in_ = self.members_[0].feature_names_in_
         return self
 
-    def _calibrate(self) -> ConformalCalibration:
-        """Each member forecasts the column it skipped; the scores of every column
-        against itself.  The skipped columns at the ends of the range are
-        extrapolations of their members, whose warnings are expected and not raised."""
+    def _calibrate(self, progress: Progress) -> ConformalCalibration:
+        """Each member forecasts the column it skipped (counted on ``progress``); the
+        scores of every column against itself.  The skipped columns at the ends of the
+        range are extrapolations of their members, whose warnings are expected and not
+        raised."""
         trajs = self.training_trajectories_
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("ignore", RolloutWarning)
-            done = Parallel(n_jobs=self.n_jobs)(
-                delayed(_member_forecasts)(m, [trajs[j] for j in out])
-                for m, out in zip(self.members_, self.held_out_, strict=True)
-            )
+            done = []
+            for k, forecasts in enumerate(
+                Parallel(n_jobs=self.n_jobs, return_as="generator")(
+                    delayed(_member_forecasts)(m, [trajs[j] for j in out])
+                    for m, out in zip(self.members_, self.held_out_, strict=True)
+                )
+            ):
+                done.append(forecasts)
+                progress.update(what=f"member {k} forecast its skipped columns")
         errors, failed = [], []
         residuals = {name: [] for name in CALIBRATED_QUANTITIES}
         for j, truth in enumerate(trajs):

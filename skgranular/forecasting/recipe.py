@@ -44,6 +44,7 @@ from joblib import Parallel, delayed
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
+from skgranular._progress import Progress
 from skgranular._validation import check_choice
 from skgranular.core._resample import as_trajectory_list
 from skgranular.core.physical import physical_column_of
@@ -305,7 +306,7 @@ def fit_recipe(
     n_centers: int = 2000,
     random_state=0,
     n_jobs: int | None = None,
-    verbose: bool = False,
+    verbose: int = 0,
 ) -> CollapseForecaster:
     """Fit a forecaster to trajectories, every choice made by leave-one-column-out.
 
@@ -349,8 +350,11 @@ def fit_recipe(
         Seeds the choice of centres.
     n_jobs : int, default=None
         Folds run in parallel through joblib.
-    verbose : bool, default=False
-        Print each candidate's validation score.
+    verbose : int, default=0
+        Above 0, each candidate is counted on standard error as it is scored, with its
+        score and an estimate of the time left: a bar on a terminal, a line per
+        candidate elsewhere (:mod:`skgranular._progress`).  The total is the most
+        candidates a round can take; a later round is added as it starts.
 
     Returns
     -------
@@ -461,22 +465,30 @@ def fit_recipe(
                 "fold_one_step_error": [float(m) for _, _, m in folds],
                 "seconds": time.perf_counter() - t1,
             }
-            if verbose:
-                print(f"{results[key]['score']:.4f}  {asdict(choice)}")
+            again = ""
+        else:
+            again = " (scored before)"
+        differs = {k: v for k, v in asdict(choice).items() if v != asdict(start)[k]}
+        tried = ", ".join(f"{k}={v}" for k, v in differs.items()) or "the start"
+        progress.update(what=f"{tried}: score {results[key]['score']:.4f}{again}")
         return results[key]["score"]
 
-    best = start
-    best_score = evaluate(best)
-    for _ in range(n_rounds):
-        changed = False
-        for names, values in coordinates:
-            for value in values:
-                candidate = replace(best, **dict(zip(names, value, strict=True)))
-                score = evaluate(candidate)
-                if score < best_score * (1.0 - TIE):
-                    best, best_score, changed = candidate, score, True
-        if not changed:
-            break
+    per_round = sum(len(values) for _, values in coordinates)
+    with Progress(1 + per_round, "recipe", verbose=verbose, unit="candidate") as progress:
+        best = start
+        best_score = evaluate(best)
+        for round_ in range(n_rounds):
+            if round_:
+                progress.extend(per_round)
+            changed = False
+            for names, values in coordinates:
+                for value in values:
+                    candidate = replace(best, **dict(zip(names, value, strict=True)))
+                    score = evaluate(candidate)
+                    if score < best_score * (1.0 - TIE):
+                        best, best_score, changed = candidate, score, True
+            if not changed:
+                break
     if not math.isfinite(best_score):
         raise ValueError(
             "every candidate of the recipe failed a leave-one-column-out rollout; see "
