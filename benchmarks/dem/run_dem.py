@@ -52,6 +52,9 @@ discs, parameters, runtime); the particle frames (float32) go to
 ``benchmarks/dem/runs/`` (not committed).
 
 Usage: ``python benchmarks/dem/run_dem.py [--aspect-ratios 0.5 1.0 ...] [--force]``.
+On a terminal a bar on standard error counts the runs, with the time elapsed and an
+estimate of the time left (the runs differ in size: taller columns take longer);
+``--quiet`` prints nothing but failures.
 
 The benchmark (``--benchmark``)
 -------------------------------
@@ -93,6 +96,7 @@ sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
 
+from skgranular._progress import Progress, terminal_verbose  # noqa: E402
 from skgranular.io.dem import _METADATA, DEM_ASPECT_RATIOS, particles_to_profiles  # noqa: E402
 
 PARAMETERS = {
@@ -611,7 +615,14 @@ def _benchmark_metadata(material: str, replicas: int) -> dict:
     }
 
 
-def run_benchmark(materials, aspect_ratios, replicas: int, jobs: int, force: bool) -> int:
+def _say(quiet: bool):
+    """The log of a run: a line on standard output, none with ``--quiet``."""
+    return (lambda message: None) if quiet else (lambda message: print(message, flush=True))
+
+
+def run_benchmark(
+    materials, aspect_ratios, replicas: int, jobs: int, force: bool, quiet: bool = False
+) -> int:
     """Every benchmark run not yet on disk (all with ``force``), ``jobs`` at a time;
     returns the number of runs that failed."""
     start = time.perf_counter()
@@ -622,10 +633,10 @@ def run_benchmark(materials, aspect_ratios, replicas: int, jobs: int, force: boo
         if force or not (BENCHMARK / t[0] / f"collapse_{_stem(*t[1:])}.npz").exists()
     ]
     meta = {m: _benchmark_metadata(m, replicas) for m in materials}
-    print(
+    say = _say(quiet)
+    say(
         f"{len(tasks)} runs, {len(tasks) - len(todo)} already done, {len(todo)} to run "
-        f"on {jobs} worker(s)",
-        flush=True,
+        f"on {jobs} worker(s)"
     )
     os.environ["OMP_NUM_THREADS"] = "1"  # one thread per LAMMPS instance
     pool = None
@@ -636,33 +647,35 @@ def run_benchmark(materials, aspect_ratios, replicas: int, jobs: int, force: boo
     else:
         results = map(benchmark_run, todo)
     failed = 0
+    progress = Progress(len(todo), "DEM benchmark", verbose=terminal_verbose(quiet), unit="run")
     for done, rec in enumerate(results, 1):
-        label = f"[{done}/{len(todo)}] {rec['material']} A={rec['aspect_ratio_nominal']:g} " + (
-            f"r{rec['replica']} (seed {rec['seed']})"
-        )
+        name = f"{rec['material']} A={rec['aspect_ratio_nominal']:g} r{rec['replica']}"
+        label = f"[{done}/{len(todo)}] {name} (seed {rec['seed']})"
+        progress.update(what=name)
         if "error" in rec:
             failed += 1
-            print(f"{label}: FAILED\n{rec['error']}", flush=True)
+            progress.write(f"{label}: FAILED\n{rec['error']}", _say(False))
             continue
         m = meta[rec["material"]]
         m["runs"] = [r for r in m["runs"] if r["file"] != rec["file"]] + [rec]
         m["runs"].sort(key=lambda r: (r["aspect_ratio_nominal"], r["replica"]))
         m["lammps_version"] = rec["lammps_version"]
         _write_json(BENCHMARK / rec["material"] / _METADATA, m)
-        print(
+        progress.write(
             f"{label}: {rec['n_discs']} discs, h0={rec['h0']:.4f} m, l0={rec['l0']:.4f} m, "
             f"phi={rec['packing_fraction']:.3f}, to t={rec['duration_s']:.3f} s "
             f"({'at rest' if rec['at_rest'] else 'NOT at rest'}), reach "
             f"{rec['max_reach_m']:.3f} of {rec['x_max']:.3f} m; settle "
             f"{rec['settle_seconds']:.0f} s, collapse {rec['collapse_seconds']:.0f} s, "
             f"wall {rec['wall_seconds']:.0f} s; elapsed {time.perf_counter() - start:.0f} s",
-            flush=True,
+            say,
         )
+    progress.close()
     if pool is not None:
         pool.close()
         pool.join()
     total = time.perf_counter() - start
-    print(f"total wall time {total:.0f} s ({total / 3600:.2f} h), {failed} failed", flush=True)
+    say(f"total wall time {total:.0f} s ({total / 3600:.2f} h), {failed} failed")
     return failed
 
 
@@ -691,6 +704,9 @@ def main(argv=None) -> None:
         help="runs per held-out column (default %(default)s)",
     )
     bench.add_argument("--jobs", type=int, default=1, help="worker processes, one core each")
+    parser.add_argument(
+        "--quiet", action="store_true", help="print nothing but failures (no progress bar)"
+    )
     args = parser.parse_args(argv)
     if args.benchmark:
         aspect_ratios = args.aspect_ratios or list(BENCHMARK_ASPECT_RATIOS)
@@ -699,7 +715,9 @@ def main(argv=None) -> None:
             raise SystemExit(f"--aspect-ratios: {bad} not in {list(BENCHMARK_ASPECT_RATIOS)}.")
         if args.jobs < 1 or args.replicas < 1:
             raise SystemExit("--jobs and --replicas must be at least 1.")
-        failed = run_benchmark(args.materials, aspect_ratios, args.replicas, args.jobs, args.force)
+        failed = run_benchmark(
+            args.materials, aspect_ratios, args.replicas, args.jobs, args.force, args.quiet
+        )
         raise SystemExit(1 if failed else 0)
     args.aspect_ratios = args.aspect_ratios or list(DEM_ASPECT_RATIOS)
     lammps = load_lammps()
@@ -707,9 +725,12 @@ def main(argv=None) -> None:
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {"columns": []}
     meta["parameters"] = PARAMETERS
     meta["lammps_version"] = lammps.lammps(cmdargs=["-log", "none", "-screen", "none"]).version()
-    for i, a in enumerate(args.aspect_ratios):
+    for a in args.aspect_ratios:
         if a not in TARGET_H0:
             raise SystemExit(f"--aspect-ratios: {a} is not one of {sorted(TARGET_H0)}.")
+    n = len(args.aspect_ratios)
+    progress = Progress(n, "DEM dataset", verbose=terminal_verbose(args.quiet), unit="column")
+    for i, a in enumerate(args.aspect_ratios):
         run = run_column(lammps, a, args.seed + i)
         record = reduce_and_save(run, args.force)
         meta["columns"] = [c for c in meta["columns"] if c["aspect_ratio_nominal"] != a]
@@ -717,13 +738,15 @@ def main(argv=None) -> None:
         meta["columns"].sort(key=lambda c: c["aspect_ratio_nominal"])
         DATASET.mkdir(parents=True, exist_ok=True)
         meta_path.write_text(json.dumps(meta, indent=1) + "\n")
-        print(
+        progress.update(what=f"A={a:g}")
+        progress.write(
             f"A={a:g}: {record['n_discs']} discs, h0={record['h0']:.4f} m, l0={record['l0']:.4f} "
             f"m, A={record['aspect_ratio']:.3f}, phi={record['packing_fraction']:.3f}, "
             f"{record['n_frames']} frames to t={record['duration_s']:.3f} s; settle "
             f"{record['settle_seconds']:.0f} s, collapse {record['collapse_seconds']:.0f} s",
-            flush=True,
+            _say(args.quiet),
         )
+    progress.close()
 
 
 if __name__ == "__main__":

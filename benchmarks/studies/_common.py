@@ -12,11 +12,24 @@ A script in this folder imports this module as ``_common`` (run as
 
 from __future__ import annotations
 
+from skgranular._progress import Progress, terminal_verbose
 from skgranular.experiments import ExperimentSettings
 
 #: The paper's grid: epsilon in {3, 10, 30, 100} x alpha in {1e-6, 1e-4, 1e-2}.
 EPSILONS = ExperimentSettings.paper().epsilons
 ALPHAS = ExperimentSettings.paper().alphas
+
+
+def add_quiet(parser) -> None:
+    """``--quiet``: no progress bar.  Without it a study's long loop shows one on standard
+    error when that is a terminal (the count, the time elapsed and left), and none when
+    it is redirected; the results go to standard output either way."""
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def progress(args, total: int, desc: str, unit: str = "step") -> Progress:
+    """The progress bar of a study's long loop, as :func:`add_quiet` says."""
+    return Progress(total, desc, verbose=terminal_verbose(args.quiet), unit=unit)
 
 
 def markdown_table(head, rows) -> str:

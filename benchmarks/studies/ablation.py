@@ -27,7 +27,7 @@ import time
 import warnings
 
 import numpy as np
-from _common import ALPHAS, EPSILONS, markdown_table
+from _common import ALPHAS, EPSILONS, add_quiet, markdown_table, progress
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
@@ -214,22 +214,24 @@ def main() -> None:
     parser.add_argument("--n-centers", type=int, default=10_000)
     parser.add_argument("--rows", default=";".join(ROWS), help="row names separated by ';'")
     parser.add_argument("--memory", default=None, help="cache of the solver's runs")
+    add_quiet(parser)
     args = parser.parse_args()
     results = []
     if os.path.exists(args.output):  # resume: keep the rows already measured
         with open(args.output) as fh:
             results = [r for r in json.load(fh) if r["row"] in ROWS]
     done = {r["row"] for r in results}
-    for row in args.rows.split(";"):
-        if row in done:
-            continue
-        start = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the grid visits unstable settings on purpose
-            results.append(run_row(row, args.n_centers, args.memory))
-        print(f"{row}: {time.perf_counter() - start:.0f} s", flush=True)
-        with open(args.output, "w") as fh:
-            json.dump(results, fh, indent=2)
+    todo = [row for row in args.rows.split(";") if row not in done]
+    with progress(args, len(todo), "ablation", unit="row") as bar:
+        for row in todo:
+            start = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the grid visits unstable settings on purpose
+                results.append(run_row(row, args.n_centers, args.memory))
+            bar.update(what=row)
+            bar.write(f"{row}: {time.perf_counter() - start:.0f} s")
+            with open(args.output, "w") as fh:
+                json.dump(results, fh, indent=2)
     print(table(results))
 
 

@@ -41,7 +41,7 @@ import time
 import warnings
 
 import numpy as np
-from _common import ALPHAS, EPSILONS
+from _common import ALPHAS, EPSILONS, add_quiet, progress
 from matplotlib.figure import Figure
 
 from skgranular import CollapseForecaster, simulate_collapse
@@ -355,6 +355,7 @@ def main() -> None:
     parser.add_argument(
         "--numba-threads", type=int, default=None, help="threads of the compiled kernels"
     )
+    add_quiet(parser)
     args = parser.parse_args()
     if args.numba_threads is not None:
         import numba
@@ -368,23 +369,23 @@ def main() -> None:
     done = {r["name"] for r in results["configurations"]}
     if results.get("solver") is None:
         results["solver"] = solver_seconds(args.repeats)
-    for name in args.configs.split(";"):
-        if name in done:
-            continue
-        start = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the grid visits unstable settings on purpose
-            results["configurations"].append(run_config(name, args.memory, args.repeats))
-        r = results["configurations"][-1]
-        rmse = "failed" if r["rmse"] is None else f"{r['rmse']:.4f}"
-        print(
-            f"{name}: epsilon {r['epsilon']:g}, alpha {r['alpha']:g}, radius {r['radius']}, "
-            f"RMSE/h0 {rmse}, rollout {r['mean_rollout_seconds']:.3f} s "
-            f"({time.perf_counter() - start:.0f} s)",
-            flush=True,
-        )
-        with open(args.output, "w") as fh:
-            json.dump(results, fh, indent=2)
+    todo = [name for name in args.configs.split(";") if name not in done]
+    with progress(args, len(todo), "accuracy and speed", unit="configuration") as bar:
+        for name in todo:
+            start = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the grid visits unstable settings on purpose
+                results["configurations"].append(run_config(name, args.memory, args.repeats))
+            r = results["configurations"][-1]
+            rmse = "failed" if r["rmse"] is None else f"{r['rmse']:.4f}"
+            bar.update(what=name)
+            bar.write(
+                f"{name}: epsilon {r['epsilon']:g}, alpha {r['alpha']:g}, radius {r['radius']}, "
+                f"RMSE/h0 {rmse}, rollout {r['mean_rollout_seconds']:.3f} s "
+                f"({time.perf_counter() - start:.0f} s)"
+            )
+            with open(args.output, "w") as fh:
+                json.dump(results, fh, indent=2)
     coarse = {(c["dx"], c["dt"]) for c in results.get("coarse_solver", [])}
     for r in results["configurations"]:
         if (r["dx"], r["dt"]) not in coarse:

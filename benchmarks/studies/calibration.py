@@ -37,10 +37,11 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from _common import markdown_table  # noqa: E402
+from _common import add_quiet, markdown_table  # noqa: E402
 from scipy.stats import pearsonr, spearmanr  # noqa: E402
 
 from skgranular import CollapseEnsemble, CollapseForecaster, EnsembleForecast  # noqa: E402
+from skgranular._progress import terminal_verbose  # noqa: E402
 from skgranular.core.quantities import runout_distance  # noqa: E402
 from skgranular.experiments import TEST, TRAIN  # noqa: E402
 from skgranular.forecasting.forecaster import rbf_pipeline  # noqa: E402
@@ -207,6 +208,7 @@ def main() -> None:
     parser.add_argument("--output-dir", default=None)
     parser.add_argument("--memory", default=None, help="cache of the solver's runs")
     parser.add_argument("--n-jobs", type=int, default=1)
+    add_quiet(parser)
     args = parser.parse_args()
     mode = "quick" if args.quick else "full"
     output_dir = args.output_dir or (
@@ -218,7 +220,13 @@ def main() -> None:
     s = SIZES[mode]
     pipe = rbf_pipeline(dx=s["dx"], dt=s["dt"], n_centers=s["n_centers"])
     member = CollapseForecaster(pipe, solver_dx=s["solver_dx"], memory=args.memory)
-    ensemble = CollapseEnsemble(member, n_members=max(COUNTS), random_state=0, n_jobs=args.n_jobs)
+    ensemble = CollapseEnsemble(
+        member,
+        n_members=max(COUNTS),
+        random_state=0,
+        n_jobs=args.n_jobs,
+        verbose=terminal_verbose(args.quiet),  # a bar of the members on a terminal
+    )
     start = time.perf_counter()
     ensemble.fit(TRAIN)
     fit_seconds = time.perf_counter() - start

@@ -47,7 +47,7 @@ import time
 import warnings
 
 import numpy as np
-from _common import EPSILONS, markdown_table
+from _common import EPSILONS, add_quiet, markdown_table, progress
 
 from skgranular import CollapseForecaster
 from skgranular.experiments import TEST, TRAIN, VALIDATE
@@ -288,6 +288,7 @@ def main() -> None:
         "--retime-fits", action="store_true",
         help="time again the final fit of the configurations named that are in the file",
     )  # fmt: skip
+    add_quiet(parser)
     args = parser.parse_args()
     results = {"configurations": []}
     if os.path.exists(args.output):  # resume: keep the configurations already measured
@@ -306,24 +307,25 @@ def main() -> None:
         with open(args.output, "w") as fh:
             json.dump(results, fh, indent=2)
         names = []
-    for name in [] if args.table else names:
-        if name in {r["name"] for r in results["configurations"]} and not args.force:
-            continue
-        start = time.perf_counter()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the search visits ill-posed settings on purpose
-            r = run_config(name, args.memory, args.repeats)
-        results["configurations"] = [c for c in results["configurations"] if c["name"] != name]
-        results["configurations"].append(r)
-        rmse = "failed" if r["rmse"] is None else f"{r['rmse']:.4f}"
-        print(
-            f"{name}: epsilon {r['epsilon']:g}, alpha {r['alpha']:g}, RMSE/h0 {rmse}, "
-            f"work {r['mean_kernel_work']:.3g}, rollout {r['mean_rollout_seconds']:.2f} s "
-            f"({time.perf_counter() - start:.0f} s)",
-            flush=True,
-        )
-        with open(args.output, "w") as fh:
-            json.dump(results, fh, indent=2)
+    measured = {r["name"] for r in results["configurations"]}
+    todo = [n for n in ([] if args.table else names) if args.force or n not in measured]
+    with progress(args, len(todo), "centres", unit="configuration") as bar:
+        for name in todo:
+            start = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the search visits ill-posed settings on purpose
+                r = run_config(name, args.memory, args.repeats)
+            kept = [c for c in results["configurations"] if c["name"] != name]
+            results["configurations"] = [*kept, r]
+            rmse = "failed" if r["rmse"] is None else f"{r['rmse']:.4f}"
+            bar.update(what=name)
+            bar.write(
+                f"{name}: epsilon {r['epsilon']:g}, alpha {r['alpha']:g}, RMSE/h0 {rmse}, "
+                f"work {r['mean_kernel_work']:.3g}, rollout {r['mean_rollout_seconds']:.2f} s "
+                f"({time.perf_counter() - start:.0f} s)"
+            )
+            with open(args.output, "w") as fh:
+                json.dump(results, fh, indent=2)
     print(table(results))
 
 

@@ -41,7 +41,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from _common import markdown_table  # noqa: E402
+from _common import add_quiet, markdown_table, progress  # noqa: E402
 
 from skgranular import CollapseEnsemble, CollapseForecaster, simulate_collapse  # noqa: E402
 from skgranular.forecasting.conformal import CALIBRATED_QUANTITIES, WET_HEIGHT  # noqa: E402
@@ -150,6 +150,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one ensemble, 10 held-out")
     parser.add_argument("--output-dir", default=None)
+    add_quiet(parser)
     args = parser.parse_args()
     output_dir = args.output_dir or (
         os.path.join("build", "conformal-quick")
@@ -167,6 +168,7 @@ def main() -> None:
     n_members = SETUP["members_per_column"] * len(SETUP["train"])
     results = {"conformal": {"runs": []}, "spread": {"runs": []}}
     outside = []
+    bar = progress(args, 2 * len(seeds), "conformal", unit="ensemble")
     for seed in seeds:
         for interval in ("spread", "conformal"):
             ensemble = CollapseEnsemble(
@@ -197,8 +199,10 @@ def main() -> None:
                        calibration_seconds=calibration,
                        calibration_cost=calibration / (seconds - calibration))  # fmt: skip
             results[interval]["runs"].append(run)
-            print(f"seed {seed} {interval}: fit {seconds:.1f} s (calibration "
-                  f"{calibration:.1f} s), forecasts {predict_seconds:.1f} s")  # fmt: skip
+            bar.update(what=f"seed {seed} {interval}")
+            bar.write(f"seed {seed} {interval}: fit {seconds:.1f} s (calibration "
+                      f"{calibration:.1f} s), forecasts {predict_seconds:.1f} s")  # fmt: skip
+    bar.close()
     for interval in results:
         results[interval]["pooled"] = pooled(results[interval]["runs"])
     total = time.perf_counter() - start_all

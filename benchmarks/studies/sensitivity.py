@@ -43,9 +43,10 @@ import warnings
 from fractions import Fraction
 
 import numpy as np
-from _common import ALPHAS, EPSILONS
+from _common import ALPHAS, EPSILONS, add_quiet, progress
 
 from skgranular import CollapseForecaster, simulate_collapse
+from skgranular._progress import terminal_verbose
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.experiments import SENSITIVITY_TRAIN, ExperimentSettings, sensitivity
 from skgranular.forecasting.forecaster import rbf_pipeline
@@ -256,9 +257,13 @@ def tuned_sensitivity(args, radius) -> dict:
     done = {p["point"] for p in out["points"]}
     only = None if args.points is None else set(args.points.split(";"))
     seen: dict[tuple, dict] = {(p["dx_over_l0"], p["dt_over_t_end"]): p for p in out["points"]}
-    for label, rx, rt in sweep_points(settings):
-        if label in done or (only is not None and label not in only):
-            continue
+    todo = [
+        (label, rx, rt)
+        for label, rx, rt in sweep_points(settings)
+        if label not in done and (only is None or label in only)
+    ]
+    bar = progress(args, len(todo), "tuned sensitivity", unit="point")
+    for label, rx, rt in todo:
         start = time.perf_counter()
         if (rx, rt) in seen:  # dx 1/50 at dt 1/400 is the same point as dt 1/400 at dx 1/50
             result = {k: v for k, v in seen[(rx, rt)].items() if k not in ("point",)}
@@ -280,15 +285,16 @@ def tuned_sensitivity(args, radius) -> dict:
         seen[(rx, rt)] = point
         out["points"].append(point)
         rmse = "failed" if point["rmse"] is None else f"{point['rmse']:.4f}"
-        print(
+        bar.update(what=label)
+        bar.write(
             f"{label}: epsilon {point['epsilon']:g}, alpha {point['alpha']:g}, radius "
             f"{point['radius']}, validation {point['validation_rmse']}, RMSE/h0 {rmse} "
             f"({point['rollout_status']}; {time.perf_counter() - start:.0f} s); the bundled "
-            f"solver alone on the same grid {point['coarse_solver_rmse']:.4f}",
-            flush=True,
+            f"solver alone on the same grid {point['coarse_solver_rmse']:.4f}"
         )
         with open(args.output, "w") as fh:
             json.dump(out, fh, indent=2, default=float)
+    bar.close()
     return out
 
 
@@ -324,6 +330,7 @@ def main() -> None:
         help="the conservative framework's flux_baseline (default: the framework's); the "
         "whole-flux runs in docs/figures/levers predate the baseline: --flux-baseline none",
     )
+    add_quiet(parser)
     args = parser.parse_args()
     radius = args.radius if args.radius == "auto" else int(args.radius)
     if args.flux_baseline is not None:
@@ -334,7 +341,14 @@ def main() -> None:
     settings = ExperimentSettings(dx=0.01, dt=0.005, n_centers=args.n_centers, solver_dx=0.005)
     params = {"epsilon": args.epsilon, "alpha": args.alpha}
     out = sensitivity(
-        settings, params, args.memory, args.figures, args.framework, radius, FRAMEWORK_PARAMS
+        settings,
+        params,
+        args.memory,
+        args.figures,
+        args.framework,
+        radius,
+        FRAMEWORK_PARAMS,
+        verbose=terminal_verbose(args.quiet),
     )
     for key, ratio in (("dx", "dx_over_l0"), ("dt", "dt_over_t_end")):
         for r in out[key]:
