@@ -165,3 +165,14 @@ def test_serial_and_parallel_kernels_agree(monkeypatch, n_features):
     np.testing.assert_allclose(serial, parallel, rtol=1e-13, atol=1e-13)
     d2 = ((points[:, None, :] - centres[None]) ** 2).sum(axis=-1)
     np.testing.assert_allclose(serial, np.sqrt(1.0 + 0.7 * d2) @ weights, rtol=1e-11)
+
+
+@pytest.mark.parametrize("n_jobs", [None, 2])
+def test_forecasts_together_and_one_by_one_are_identical(n_jobs):
+    forecaster = _small_conservative(radius=2, flux_baseline="rusanov")
+    forecaster.set_params(n_jobs=n_jobs)
+    together = forecaster.predict([0.75, 1.0, 1.25])
+    for a, batched in zip([0.75, 1.0, 1.25], together, strict=True):
+        [alone] = forecaster.predict([a])
+        np.testing.assert_array_equal(batched.h, alone.h)
+        np.testing.assert_array_equal(batched.u, alone.u)
