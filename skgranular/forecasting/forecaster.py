@@ -31,6 +31,7 @@ from skgranular.exceptions import ExtrapolationWarning, RolloutWarning
 from skgranular.forecasting.calibration import with_friction_angles
 from skgranular.forecasting.configurations import (
     check_configurations,
+    check_memory,
     configuration_label,
     solve_configurations,
 )
@@ -222,7 +223,11 @@ class CollapseForecaster(BaseEstimator):
         ratios (at most the framework's ``dx``).
     memory : str, path or joblib.Memory, default=None
         Cache the simulations there (``None``: no caching).  The cache holds
-        pickles, which run code when read: use a folder only you write to.
+        pickles, which run code when read: use a folder only you write to.  A cached
+        run whose settings are not the call's, or that cannot be read, is recomputed
+        with a :class:`UserWarning` naming the entry
+        (:mod:`skgranular.forecasting.configurations`).  A model file in the npz format
+        does not restore it (:func:`~skgranular.load_model`).
     n_jobs : int, default=None
         Simulations and rollouts of several configurations run in parallel
         through joblib (``None`` means 1 unless in a ``parallel_config`` context).
@@ -387,6 +392,7 @@ class CollapseForecaster(BaseEstimator):
         if self.t_end is not None:
             check_real(self.t_end, "t_end")
         check_choice("hold_after_rest", self.hold_after_rest, (True, False))
+        check_memory(self.memory)
         if self.extrapolation_share is not None:
             check_real(self.extrapolation_share, "extrapolation_share", include_min=True)
             if self.extrapolation_share > 1.0:
