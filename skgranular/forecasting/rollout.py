@@ -138,6 +138,33 @@ def column_record(config) -> dict:
     return {}
 
 
+def _guard_name(guard) -> str:
+    return getattr(guard, "__name__", None) or repr(guard)
+
+
+def _cause(guards, step: RolloutStep) -> tuple[str | None, Exception | None]:
+    """The cause the first guard to name one gives, or None, and what a guard raised.
+
+    A guard of your own that raises, or returns anything but a string or None, fails the
+    rollout it checks (only that one) with a cause that says so: a bug in a guard is not
+    a silent pass, and does not take the other configurations' forecasts with it."""
+    for guard in guards:
+        try:
+            cause = guard(step)
+        except Exception as exc:  # a guard of the user's: whatever it raises
+            problem = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+            return f"the guard {_guard_name(guard)} raised {problem}", exc
+        if cause is None:
+            continue
+        if not isinstance(cause, str):
+            return (
+                f"the guard {_guard_name(guard)} returned {cause!r} ({type(cause).__name__}), "
+                "not a cause (a string) or None"
+            ), None
+        return cause or f"the guard {_guard_name(guard)} returned an empty cause", None
+    return None, None
+
+
 def roll_out(
     pipe: Pipeline,
     config,
@@ -166,6 +193,8 @@ def roll_out(
         Thresholds of the guards; their defaults if None.
     guards : sequence of callables, optional
         Run in order after every step; the first cause they return stops the rollout.
+        A guard that raises, or returns anything but a string or None, stops it too,
+        with a cause naming the guard and what it did.
     on_failure : {"raise", "flag"}, default="raise"
         Raise :class:`RolloutError`, or warn with :class:`RolloutWarning` and return
         the steps before the failure with the cause in ``rollout_status``.
@@ -233,14 +262,14 @@ def roll_out(
         with np.errstate(all="ignore"):
             result = framework.advance(state, predictor, cache)
         step = RolloutStep(n, result, framework, grid, mass0, h_max0, limits)
-        cause = next((c for c in (guard(step) for guard in guards) if c is not None), None)
+        cause, raised = _cause(guards, step)
         if cause is not None:
             message = (
                 f"rollout of configuration {index} ({configuration_label(config)}) failed "
                 f"at step {n} (t={result.state.t:.4g}): {cause}"
             )
             if on_failure == "raise":
-                raise RolloutError(message)
+                raise RolloutError(message) from raised  # the guard's own traceback below
             warnings.warn(
                 message + "; returning the steps before it.", RolloutWarning, stacklevel=3
             )
