@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -39,15 +40,64 @@ __all__ = ["FAILED_FOLD_SCORE", "failed_folds", "refit_working"]
 FAILED_FOLD_SCORE = -FAILED_ROLLOUT_ERROR / 100
 
 
+def _check_results(cv_results, name: str = "cv_results") -> Mapping:
+    """A search's ``cv_results_``, or a one-line error naming the argument and the value."""
+    if not isinstance(cv_results, Mapping):
+        shown = " ".join(repr(cv_results).split())
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        hint = ""
+        if hasattr(cv_results, "fit"):
+            hint = "; pass the search's cv_results_, not the search"
+        raise TypeError(
+            f"{name} must be a search's cv_results_ (a dict of arrays), got {shown} "
+            f"({type(cv_results).__name__}){hint}."
+        )
+    if len(cv_results) == 0:
+        raise ValueError(f"{name} must hold a search's results, got an empty dict {{}}.")
+    return cv_results
+
+
+def _column(cv_results: Mapping, key: str, like: str | None = None) -> np.ndarray:
+    """``cv_results[key]`` as a 1-D float array of one number per candidate, as many as
+    ``cv_results[like]`` holds, or a one-line error naming the key and what it holds."""
+    value = cv_results[key]
+    try:
+        column = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        shown = " ".join(repr(value).split())[:80]
+        raise ValueError(
+            f"cv_results[{key!r}] must hold one number per candidate, got {shown}."
+        ) from None
+    if column.ndim != 1 or column.size == 0:
+        shape = "x".join(map(str, column.shape)) if column.ndim else "a scalar"
+        raise ValueError(
+            f"cv_results[{key!r}] must hold one number per candidate, got an array of "
+            f"shape {shape}."
+        )
+    if like is not None and column.size != len(cv_results[like]):
+        raise ValueError(
+            f"cv_results[{key!r}] holds {column.size} candidates and cv_results[{like!r}] "
+            f"{len(cv_results[like])}: the columns of one search's results disagree."
+        )
+    return column
+
+
 def _metric(cv_results: dict) -> str:
     if "mean_test_score" in cv_results:
         return "score"
     for candidate in ("rmse", "rmse_scorer"):
         if f"mean_test_{candidate}" in cv_results:
             return candidate
-    names = sorted(k[len("mean_test_") :] for k in cv_results if k.startswith("mean_test_"))
+    keys = [k for k in cv_results if isinstance(k, str)]
+    names = sorted(k[len("mean_test_") :] for k in keys if k.startswith("mean_test_"))
     if len(names) == 1:
         return names[0]
+    if not names:
+        shown = ", ".join(map(repr, list(cv_results)[:8])) + (", ..." if len(keys) > 8 else "")
+        raise ValueError(
+            "refit_working needs one score to rank by: cv_results_ holds no mean_test_<metric> "
+            f"column (it holds {shown})."
+        )
     raise ValueError(
         "refit_working needs one score to rank by: cv_results_ holds mean_test_score, "
         f"mean_test_rmse or a single metric, got the metrics {names}."
@@ -69,19 +119,23 @@ def failed_folds(cv_results: dict) -> np.ndarray:
     ...               "split1_test_score": np.array([-0.1, -0.1])}).tolist()
     [0, 1]
     """
+    cv_results = _check_results(cv_results)
+    keys = [k for k in cv_results if isinstance(k, str)]
     splits = sorted(
-        (k for k in cv_results if re.fullmatch(r"split\d+_test_failed_rollouts", k)),
+        (k for k in keys if re.fullmatch(r"split\d+_test_failed_rollouts", k)),
         key=lambda k: int(k[5 : k.index("_")]),
     )
-    if splits:
-        # NaN (a fit that raised, scored with error_score=nan) counts as failed
-        return sum((~(np.asarray(cv_results[k], dtype=float) <= 0)).astype(int) for k in splits)
-    metric = _metric(cv_results)
-    splits = [k for k in cv_results if re.fullmatch(rf"split\d+_test_{re.escape(metric)}", k)]
     if not splits:
-        raise ValueError(f"cv_results_ holds no per-fold scores split<k>_test_{metric}.")
-    scores = np.column_stack([np.asarray(cv_results[k], dtype=float) for k in splits])
-    return (~(scores > FAILED_FOLD_SCORE)).sum(axis=1)  # NaN counts as failed
+        metric = _metric(cv_results)
+        splits = [k for k in keys if re.fullmatch(rf"split\d+_test_{re.escape(metric)}", k)]
+        if not splits:
+            raise ValueError(f"cv_results_ holds no per-fold scores split<k>_test_{metric}.")
+    _column(cv_results, splits[0])
+    columns = np.column_stack([_column(cv_results, k, splits[0]) for k in splits])
+    if splits[0].endswith("_failed_rollouts"):
+        # NaN (a fit that raised, scored with error_score=nan) counts as failed
+        return (~(columns <= 0)).sum(axis=1)
+    return (~(columns > FAILED_FOLD_SCORE)).sum(axis=1)  # NaN counts as failed
 
 
 def refit_working(cv_results: dict) -> int:
@@ -96,6 +150,15 @@ def refit_working(cv_results: dict) -> int:
     -------
     int
         The index of the chosen candidate (``best_index_``).
+
+    Raises
+    ------
+    TypeError
+        When ``cv_results`` is not a dict (None, a list, the search itself).
+    ValueError
+        When it is empty, holds no score to rank by, or its columns disagree (other
+        numbers of candidates, or entries that are not numbers); the message names the
+        column.
 
     Warns
     -----
@@ -119,14 +182,26 @@ def refit_working(cv_results: dict) -> int:
     (1, True)
     """
     failed = failed_folds(cv_results)
-    mean = np.asarray(cv_results[f"mean_test_{_metric(cv_results)}"], dtype=float)
+    mean = _column(cv_results, f"mean_test_{_metric(cv_results)}")
+    if mean.size != failed.size:
+        raise ValueError(
+            f"cv_results[{f'mean_test_{_metric(cv_results)}'!r}] holds {mean.size} candidates "
+            f"and its per-fold columns {failed.size}: the columns of one search's results "
+            "disagree."
+        )
     mean = np.where(np.isfinite(mean), mean, -np.inf)
+    params = cv_results.get("params")
+    if params is not None and (isinstance(params, (str, bytes)) or len(params) != failed.size):
+        count = len(params) if hasattr(params, "__len__") else type(params).__name__
+        raise ValueError(
+            f"cv_results['params'] holds {count} candidates and the scores {failed.size}: "
+            "the columns of one search's results disagree."
+        )
     fewest = int(failed.min())
     # lexicographic: fewest failed folds first, then the best mean score
     candidates = np.flatnonzero(failed == fewest)
     best = int(candidates[np.argmax(mean[candidates])])
     if fewest > 0:
-        params = cv_results.get("params")
         named = f" ({params[best]})" if params is not None else ""
         warnings.warn(
             f"every one of the {failed.size} candidates of the search had a rollout fail in "
