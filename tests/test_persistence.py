@@ -25,7 +25,7 @@ from skgranular import (
     save_model,
 )
 from skgranular.cli import main
-from skgranular.forecasting.forecaster import rbf_pipeline
+from skgranular.forecasting.forecaster import _ADDED_PARAMETERS, rbf_pipeline
 from skgranular.forecasting.persistence import MODEL_FORMAT, RECORD_NAME
 
 DATA = Path(__file__).parent / "data"
@@ -125,15 +125,84 @@ def test_npz_holds_a_random_state_given_as_a_numpy_random_state(tmp_path):
     )
 
 
-def test_npz_holds_a_memory_folder_given_as_a_path(tmp_path):
+def test_npz_writes_a_memory_folder_but_does_not_restore_it(tmp_path):
+    # the folder is written as it is (a Path), and loads as None with a note: a cache
+    # holds pickles, and a file that runs no code must not choose where they are read from
     model = small(memory=tmp_path / "cache")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         model.fit([0.5, 1.0])
     save_model(model, tmp_path / "m.npz")
-    back = load_model(tmp_path / "m.npz")
-    assert back.memory == tmp_path / "cache" and isinstance(back.memory, Path)
+    with np.load(tmp_path / "m.npz", allow_pickle=False) as archive:
+        assert str(tmp_path / "cache") in str(archive[RECORD_NAME])
+    with pytest.warns(UserWarning, match=r"sets memory=.*cache.* on its CollapseForecaster") as w:
+        back = load_model(tmp_path / "m.npz")
+    [note] = [str(x.message) for x in w if "memory" in str(x.message)]
+    assert "m.npz" in note and "not restored" in note and "\n" not in note
+    assert back.memory is None and model.memory == tmp_path / "cache"
     np.testing.assert_array_equal(forecast(back, [0.75])[0].h, forecast(model, [0.75])[0].h)
+    # a pickle runs the code it holds anyway: it keeps its folder
+    save_model(model, tmp_path / "m.pkl", format="pickle")
+    assert load_model(tmp_path / "m.pkl", allow_pickle=True).memory == tmp_path / "cache"
+
+
+def set_memory(tree, folder):
+    """The record with every estimator's ``memory`` set to ``folder``; how many were set."""
+    count = 0
+    if isinstance(tree, dict):
+        if "__object__" in tree and "memory" in tree["state"]:
+            tree["state"]["memory"] = folder
+            count += 1
+        count += sum(set_memory(v, folder) for v in tree.values())
+    elif isinstance(tree, list):
+        count += sum(set_memory(v, folder) for v in tree)
+    return count
+
+
+@pytest.mark.parametrize("which", ["forecaster", "ensemble"])
+def test_a_crafted_memory_folder_anywhere_in_a_model_is_dropped_with_one_note(fitted, tmp_path,
+                                                                              which):  # fmt: skip
+    model = fitted["eulerian"]
+    if which == "ensemble":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            model = CollapseEnsemble(small(), n_members=2, random_state=0).fit([0.5, 1.0])
+    save_model(model, tmp_path / "m.npz")
+    arrays = dict(np.load(tmp_path / "m.npz", allow_pickle=False))
+    record = json.loads(str(arrays[RECORD_NAME]))
+    # the forecaster's own and its pipelines' (sklearn's Pipeline caches its fits there)
+    count = set_memory(record["model"], str(tmp_path / "planted"))
+    assert count >= 3
+    arrays[RECORD_NAME] = np.array(json.dumps(record))
+    np.savez(tmp_path / "crafted.npz", **arrays)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        back = load_model(tmp_path / "crafted.npz")
+    [note] = [str(w.message) for w in caught if "memory" in str(w.message)]
+    assert f"({count} in all)" in note and "Pipeline" in note and "planted" in note
+    assert set_memory_of(back) == {None}
+
+
+def set_memory_of(model):
+    """Every ``memory`` parameter found in a model's estimators."""
+    found, stack = set(), [model]
+    while stack:
+        obj = stack.pop()
+        if hasattr(obj, "get_params"):
+            params = obj.get_params(deep=True)
+            found |= {v for k, v in params.items() if k.split("__")[-1] == "memory"}
+            stack += [v for v in vars(obj).values() if hasattr(v, "get_params")]
+            stack += [m for v in vars(obj).values() if isinstance(v, list) for m in v]
+    return found
+
+
+def test_fit_memory_caches_the_fit_and_stays_out_of_the_model_file(tmp_path, capsys):
+    argv = [*OLD_FIT, "--memory", str(tmp_path / "cache"), "--output", str(tmp_path / "m.npz")]
+    assert main(argv) == 0
+    assert list((tmp_path / "cache").rglob("output.pkl"))  # the cache was used
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no note: the file sets no folder
+        assert load_model(tmp_path / "m.npz").memory is None
 
 
 def test_npz_records_format_and_versions(fitted, tmp_path):
@@ -356,3 +425,55 @@ def test_a_record_nested_beyond_the_stack_is_an_error_not_a_crash(tmp_path):
     np.savez(tmp_path / "deep.npz", **{RECORD_NAME: np.array(text)})
     with pytest.raises(ValueError, match=r"deep\.npz"):
         load_model(tmp_path / "deep.npz")
+
+
+def damaged_copies(path, tmp_path):
+    """Copies of the model file at ``path``, each with one attribute of one estimator or
+    value of its fitted pipeline and forecaster taken out: (what was removed, copy)."""
+    arrays = dict(np.load(path, allow_pickle=False))
+    record = json.loads(str(arrays[RECORD_NAME]))
+    model = record["model"]
+    objects = [("forecaster", model), ("training_range_", model["state"]["training_range_"])]
+    for k, step in enumerate(model["state"]["pipeline_"]["state"]["steps"]):
+        objects.append((f"pipeline_ step {k}", step["__tuple__"][1]))
+    objects.append(("pipeline_", model["state"]["pipeline_"]))
+    for where, node in objects:
+        for key in list(node["state"]):
+            if key in ("training_trajectories_", "cond_warning") or key in _ADDED_PARAMETERS:
+                continue  # not read by a forecast, or given its default (an older file's)
+            value = node["state"].pop(key)
+            arrays[RECORD_NAME] = np.array(json.dumps(record))
+            copy = tmp_path / "damaged.npz"
+            np.savez(copy, **arrays)
+            node["state"][key] = value
+            yield f"{where}.{key}", copy
+
+
+def test_a_damaged_model_is_one_line_naming_its_file_whatever_it_lacks(fitted, tmp_path, capsys):
+    """Each parameter and fitted attribute of the forecaster, its pipeline and its steps
+    taken out in turn: ``forecast`` refuses the file in one line naming it (exit 2), or,
+    for what a forecast does not need (scores of the fit, counts), forecasts the same."""
+    from skgranular.io import load_profiles
+
+    save_model(fitted["eulerian"], tmp_path / "m.npz")
+    argv = ["forecast", "--aspect-ratio", "0.75", "--quiet", "--force"]
+    out = tmp_path / "out.npz"
+    assert main([*argv, "--model", str(tmp_path / "m.npz"), "--output", str(out)]) in (0, 3)
+    intact = load_profiles(out)
+    refused, used = [], []
+    for removed, copy in damaged_copies(tmp_path / "m.npz", tmp_path):
+        out.unlink(missing_ok=True)
+        code = main([*argv, "--model", str(copy), "--output", str(out)])
+        err = capsys.readouterr().err
+        errors = [line for line in err.splitlines() if "warning:" not in line]
+        assert "Traceback" not in err and code in (0, 2, 3), removed
+        if code == 2:
+            assert len(errors) == 1 and "damaged.npz" in errors[0], (removed, err)
+            assert not out.exists()
+            refused.append(removed)
+        else:
+            np.testing.assert_array_equal(load_profiles(out).h, intact.h, err_msg=removed)
+            used.append(removed)
+    assert len(refused) > 40 and len(used) < 20  # every parameter, every fitted array
+    for needed in ("pipeline_ step 1.scale_", "pipeline_ step 2.centers_", "forecaster.t_end_"):
+        assert needed in refused

@@ -4,6 +4,7 @@ the exit code."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 
@@ -56,6 +57,22 @@ def _load_model(path: str):
             "'skgranular fit'."
         )
     return model
+
+
+@contextlib.contextmanager
+def _model_in_use(path: str):
+    """Turn what a damaged model raises when it is used (an attribute, a key or an entry of
+    its fitted state missing, a step not fitted) into a one-line error naming its file."""
+    from sklearn.exceptions import NotFittedError
+
+    try:
+        yield
+    except (AttributeError, KeyError, IndexError, NotFittedError) as exc:
+        problem = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
+        raise ValueError(
+            f"--model {path!r} holds a damaged or incomplete model: using it failed with "
+            f"{problem}; refit it with 'skgranular fit'."
+        ) from None
 
 
 def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "profiles") -> None:
@@ -273,6 +290,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             log(f"warning: {w.message}")
 
     checkpoint()
+    # --memory cached this fit's simulations; the model file does not carry the folder
+    # (an npz model would not restore it: see load_model)
+    forecaster.set_params(memory=None)
     try:
         save_model(forecaster, args.output, format=args.format, overwrite=args.force)
     except FileExistsError as exc:  # appeared since the check: the same hint
@@ -299,7 +319,7 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
         forecaster.set_params(on_failure=args.on_failure)
     config = column if column is not None else args.aspect_ratio
     name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, _model_in_use(args.model):
         warnings.simplefilter("always")
         if args.ensemble is not None:
             members = ensemble_forecast(forecaster, config, args)

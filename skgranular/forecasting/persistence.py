@@ -10,7 +10,10 @@ Two formats, told apart by their content, whatever the file is called:
   their attributes and nothing more, and imports no module the file names.  It holds
   every model skgranular fits; a model with parts it cannot hold (a guard function in
   ``extra_guards``, an estimator from another library) is refused with the path of the
-  part, and can be written as a pickle instead.
+  part, and can be written as a pickle instead.  A cache folder (the ``memory``
+  parameter of a forecaster or a pipeline) is written as it is but not restored: it
+  loads as None, with a warning, since the pickles in a cache run code when read and
+  the file must not choose where a later ``fit`` or ``score`` reads them from.
 - ``"pickle"`` (by explicit choice only): joblib's pickle, which holds anything, and runs
   the code it holds when loaded; :func:`load_model` reads one only with
   ``allow_pickle=True``.  Model files written by skgranular 0.1 (``skgranular fit``) are
@@ -224,11 +227,11 @@ def _float(text: Any, where: str) -> float:
     return number
 
 
-def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
+def _decode(value: Any, arrays: dict[str, np.ndarray], where: str, dropped=None) -> Any:
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     if isinstance(value, list):
-        return [_decode(v, arrays, where) for v in value]
+        return [_decode(v, arrays, where, dropped) for v in value]
     if not isinstance(value, dict) or len(value) not in (1, 2):
         raise _RecordError(f"{where}: an entry of the model record is malformed.")
     if "__array__" in value:
@@ -241,7 +244,7 @@ def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
     if "__scalar__" in value:
         return _scalar(value, arrays, where)
     if "__tuple__" in value:
-        return tuple(_decode(v, arrays, where) for v in value["__tuple__"])
+        return tuple(_decode(v, arrays, where, dropped) for v in value["__tuple__"])
     if "__path__" in value:
         if not isinstance(value["__path__"], str):
             raise _RecordError(f"{where}: a path of the model record is not a string.")
@@ -259,10 +262,12 @@ def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
             isinstance(p, list) and len(p) == 2 for p in pairs
         ):
             raise _RecordError(f"{where}: a dict of the model record is malformed.")
-        return {_decode(k, arrays, where): _decode(v, arrays, where) for k, v in pairs}
+        return {
+            _decode(k, arrays, where, dropped): _decode(v, arrays, where, dropped) for k, v in pairs
+        }
     if "__object__" in value:
         cls = _resolve(str(value["__object__"]), where)
-        state = {k: _decode(v, arrays, where) for k, v in value["state"].items()}
+        state = {k: _decode(v, arrays, where, dropped) for k, v in value["state"].items()}
         if is_dataclass(cls):  # a value type: its constructor checks what the file holds
             try:
                 return cls(**state)
@@ -273,13 +278,21 @@ def _decode(value: Any, arrays: dict[str, np.ndarray], where: str) -> Any:
             # skgranular's own __setstate__ (library code, not the file's) gives the
             # parameters added since the file was written the values it was fitted with
             obj.__setstate__(state)
-            missing = [n for n in cls._get_param_names() if n not in obj.__dict__]
+        else:
+            obj.__dict__.update(state)
+        if issubclass(cls, BaseEstimator):
+            names = cls._get_param_names()
+            missing = [n for n in names if n not in obj.__dict__]
             if missing:
                 raise _RecordError(
                     f"{where}: the {cls.__name__} in the model lacks its parameters {missing}."
                 )
-        else:
-            obj.__dict__.update(state)
+            if "memory" in names and obj.__dict__["memory"] is not None:
+                # a cache folder holds pickles, which run code when read: a file that runs
+                # no code must not choose the folder a later fit or score reads them from
+                if dropped is not None:
+                    dropped.append((cls.__name__, obj.__dict__["memory"]))
+                obj.__dict__["memory"] = None
         return obj
     raise _RecordError(f"{where}: an entry of the model record is malformed.")
 
@@ -408,7 +421,15 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
     ValueError
         With one line naming the file: not a file, empty, not a model file, a pickle
         without ``allow_pickle=True``, a record that names a class outside the
-        allow-list, a format newer than this skgranular reads.
+        allow-list, an estimator that lacks a parameter, a format newer than this
+        skgranular reads.
+
+    Warns
+    -----
+    UserWarning
+        When an npz model sets ``memory`` (a cache folder) on a forecaster or a pipeline:
+        it loads with ``memory=None`` instead (a cache holds pickles, which run code when
+        read); the warning names the folder.
     """
     path = os.fsdecode(path)
     if not os.path.isfile(path):
@@ -450,11 +471,25 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
     if not isinstance(record, dict) or record.get("format") != "skgranular model":
         raise ValueError(f"{path!r} is not a skgranular model file (its record says otherwise).")
     _check_record(path, record)
+    dropped: list = []
     try:
-        return _decode(record.get("model"), arrays, repr(path))
+        model = _decode(record.get("model"), arrays, repr(path), dropped)
     except _RecordError:
         raise
     except (TypeError, ValueError, KeyError, AttributeError, OverflowError, RecursionError) as exc:
         # a tampered record: one line naming the file, whatever the entry broke
         problem = " ".join(f"{type(exc).__name__}: {exc}".split())[:200]
         raise ValueError(f"{path!r}: its model record is malformed ({problem}).") from None
+    if dropped:
+        owners = sorted({owner for owner, _ in dropped})
+        folders = sorted({str(folder) for _, folder in dropped})
+        warnings.warn(
+            f"{path!r} sets memory={folders[0]!r}"
+            + (f" and {len(folders) - 1} other cache folder(s)" if len(folders) > 1 else "")
+            + f" on its {', '.join(owners)} ({len(dropped)} in all); not restored: a cache "
+            "holds pickles, which run code when read, and an npz model file runs none. "
+            "set_params(memory=...) to a folder only you write to.",
+            UserWarning,
+            stacklevel=2,
+        )
+    return model
