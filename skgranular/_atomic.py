@@ -40,6 +40,36 @@ def _check_flag(overwrite: object) -> bool:
     return bool(overwrite)
 
 
+#: The longest file name, in bytes, where the filesystem does not say (most allow 255).
+DEFAULT_NAME_MAX = 255
+#: Bytes of a temporary file's name besides the destination's (the dot, the marker, the
+#: eight random characters of :func:`tempfile.mkstemp`).
+_TEMP_EXTRA = 1 + len(".tmp-") + 8
+
+
+def _name_max(folder: str) -> int:
+    """The longest file name the filesystem of ``folder`` takes, in bytes."""
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (AttributeError, OSError, ValueError):  # no pathconf (Windows), or no answer
+        return DEFAULT_NAME_MAX
+
+
+def _temp_affixes(name: str, name_max: int) -> tuple[str, str]:
+    """The prefix and suffix of the temporary file of ``name``: a hidden name beginning
+    with (at most 100 characters of) the destination's, ending in its suffix (writers
+    choose their format by it), short enough for the filesystem.  A suffix too long to
+    fit is no format's and is left out."""
+    suffix = os.path.splitext(name)[1]
+    if len(os.fsencode(suffix)) + _TEMP_EXTRA > name_max:
+        suffix = ""
+    budget = name_max - _TEMP_EXTRA - len(os.fsencode(suffix))
+    stem = name[:100]
+    while len(os.fsencode(stem)) > budget:  # characters may take several bytes
+        stem = stem[:-1]
+    return f".{stem}{TEMP_MARKER}", suffix
+
+
 def _exists_message(path: str, hint: str) -> str:
     return f"{path!r} already exists; {hint} to replace it."
 
@@ -71,7 +101,7 @@ def check_destination(
     FileNotFoundError
         When the folder ``path`` would be written in does not exist.
     ValueError
-        When ``path`` is empty.
+        When ``path`` is empty, or its file name is longer than the filesystem takes.
     """
     overwrite = _check_flag(overwrite)
     path = os.fsdecode(path)
@@ -79,9 +109,15 @@ def check_destination(
         raise ValueError("path must name a file, got ''.")
     if os.path.isdir(path) or path.endswith(("/", os.sep)):
         raise IsADirectoryError(f"path {path!r} names a folder; give the path of a file.")
-    folder = os.path.dirname(os.path.abspath(path))
+    folder, name = os.path.split(os.path.abspath(path))
     if not os.path.isdir(folder):
         raise FileNotFoundError(f"the folder {folder!r} of path {path!r} does not exist.")
+    size, name_max = len(os.fsencode(name)), _name_max(folder)
+    if size > name_max:
+        raise ValueError(
+            f"path {path!r} has a file name of {size} bytes; its filesystem takes names of "
+            f"at most {name_max}: choose a shorter name."
+        )
     if not overwrite and os.path.lexists(path):
         raise FileExistsError(_exists_message(path, hint))
     return path
@@ -126,6 +162,12 @@ def commit(tmp: str, path: str, overwrite: bool = False, *, hint: str = API_HINT
     os.unlink(tmp)
 
 
+def _about(exc: OSError, path: str) -> OSError:
+    """``exc`` naming the destination ``path`` (the user's) rather than a temporary file."""
+    reason = exc.strerror or str(exc)
+    return type(exc)(exc.errno, f"{reason}: cannot write {path!r}")
+
+
 @contextmanager
 def atomic_path(
     path: str | os.PathLike, overwrite: bool = False, *, hint: str = API_HINT
@@ -164,14 +206,22 @@ def atomic_path(
     path = check_destination(path, overwrite, hint=hint)
     target = os.path.realpath(path) if os.path.islink(path) else path
     folder, name = os.path.split(os.path.abspath(target))
-    suffix = os.path.splitext(name)[1]
-    fd, tmp = tempfile.mkstemp(prefix=f".{name[:100]}{TEMP_MARKER}", suffix=suffix, dir=folder)
+    prefix, suffix = _temp_affixes(name, _name_max(folder))
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
+    except OSError as exc:  # named after the destination, not the file it never made
+        raise _about(exc, path) from None
     os.close(fd)
     try:
         os.chmod(tmp, _default_mode(target))
         yield tmp
         _fsync(tmp)
-        commit(tmp, target, overwrite, hint=hint)
+        try:
+            commit(tmp, target, overwrite, hint=hint)
+        except FileExistsError:
+            raise
+        except OSError as exc:
+            raise _about(exc, path) from None
     except BaseException:
         with suppress(OSError):
             os.unlink(tmp)

@@ -599,3 +599,78 @@ def test_truncated_training_data_on_the_command_line(tmp_path, complete_csv, cap
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and repr(str(path)) in err[0] and "incomplete" in err[0]
     assert listing(tmp_path) == ["cut.csv"]
+
+
+# -- long file names: the error names the user's path, never the temporary file ---------
+
+NAME_MAX = os.pathconf(tempfile.gettempdir(), "PC_NAME_MAX")
+
+
+@given(
+    n_chars=st.integers(100, 330),
+    char=st.sampled_from(["a", "é", "字"]),  # one, two and three bytes in UTF-8
+    kind=st.sampled_from(sorted(WRITERS)),
+)
+def test_a_long_file_name_is_written_as_named_or_refused_naming_it(n_chars, char, kind):
+    write, name = WRITERS[kind]
+    suffix = os.path.splitext(name)[1]
+    stem = char * n_chars
+    while len(os.fsencode(stem + suffix)) > 330:
+        stem = stem[:-1]
+    name = stem + suffix
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, name)
+        if len(os.fsencode(name)) <= NAME_MAX:
+            write(OLD, path, False)  # up to the longest name the filesystem takes
+            assert listing(folder) == [name] and holds(kind, path, OLD)
+        else:
+            with pytest.raises(ValueError) as info:
+                write(OLD, path, False)
+            message = str(info.value)
+            assert repr(path) in message and TEMP_MARKER not in message
+            assert f"{len(os.fsencode(name))} bytes" in message and "\n" not in message
+            assert listing(folder) == []
+
+
+def test_the_longest_name_and_a_long_suffix_are_written_exactly(tmp_path):
+    for name in ["a" * (NAME_MAX - 4) + ".npz", "x." + "n" * (NAME_MAX - 2)]:
+        with atomic_path(tmp_path / name) as tmp:
+            assert len(os.fsencode(os.path.basename(tmp))) <= NAME_MAX
+            with open(tmp, "wb") as fh:
+                fh.write(b"complete")
+        assert (tmp_path / name).read_bytes() == b"complete"
+    assert len(listing(tmp_path)) == 2
+
+
+def test_the_command_line_names_a_long_output_as_given(tmp_path, capsys):
+    out = str(tmp_path / ("a" * 300 + ".npz"))
+    assert main(["simulate", "--aspect-ratio", "1", "--dx", "0.05", "--output", out]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"skgranular simulate: error: --output: path {out!r} has a file name")
+    assert TEMP_MARKER not in err and err.count("\n") == 1 and listing(tmp_path) == []
+
+
+@pytest.mark.parametrize("where", ["mkstemp", "link", "replace"])
+def test_a_failing_filesystem_call_names_the_destination_not_the_temporary_file(
+    tmp_path, monkeypatch, where
+):
+    import errno
+
+    def refuse(*args, **kwargs):  # as the OS does: naming the temporary file
+        raise OSError(errno.EACCES, "Permission denied", str(tmp_path / ".out.npz.tmp-x.npz"))
+
+    if where == "mkstemp":
+        monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    else:
+        monkeypatch.setattr(os, "link", refuse)  # no hard links: the rename is the fallback
+        if where == "replace":
+            monkeypatch.setattr(os, "replace", refuse)
+    dest = tmp_path / "out.npz"
+    if where == "link":  # the fallback renames: the file lands
+        save_profiles(OLD, dest)
+        assert listing(tmp_path) == ["out.npz"]
+        return
+    with pytest.raises(PermissionError) as info:
+        save_profiles(OLD, dest)
+    assert repr(str(dest)) in str(info.value) and TEMP_MARKER not in str(info.value)
+    assert listing(tmp_path) == []
