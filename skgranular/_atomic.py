@@ -65,7 +65,7 @@ def _temp_affixes(name: str, name_max: int) -> tuple[str, str]:
         suffix = ""
     budget = name_max - _TEMP_EXTRA - len(os.fsencode(suffix))
     stem = name[:100]
-    while len(os.fsencode(stem)) > budget:  # characters may take several bytes
+    while stem and len(os.fsencode(stem)) > budget:  # characters may take several bytes
         stem = stem[:-1]
     return f".{stem}{TEMP_MARKER}", suffix
 
