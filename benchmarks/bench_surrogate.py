@@ -19,10 +19,11 @@ alone, by ``python benchmarks/studies/centres.py``; none saw the test columns):
 
 For each: the fit, the rollout of A = 1, the kernel's share of it and its flop rate
 (rows evaluated x centres x (3 d + 7) flops per kernel term, over the time spent in the
-kernel; a rollout's kernel calls run on one thread) against the machine's practical peak
-on one core (a DGEMM's rate), RMSE/h0 and the runout error (absolute, h0 units) on the
-test columns.  The solver at dx = 0.01 and 0.02 is scored the same way against itself at
-dx = 0.005 (eq. 18 on its own grid): the reference line of ``--figure``.
+kernel) against the machine's practical peak (a DGEMM's rate on all cores; a rollout's
+kernel calls share their work only on an idle machine), RMSE/h0 and the runout error
+(absolute, h0 units) on the test columns.  The solver at dx = 0.01 and 0.02 is scored
+the same way against itself at dx = 0.005 (eq. 18 on its own grid): the reference line
+of ``--figure``.
 
     python benchmarks/bench_surrogate.py [--repeats 7] [--ensemble] [--threads N]
         [--output FILE.json] [--figure FILE.png] [--plot-only]
@@ -87,21 +88,18 @@ class KernelClock:
         regressor._prepared = prepared
 
 
-def peak_flops(n: int = 1500, repeats: int = 5) -> tuple[float, str]:
-    """The machine's practical peak on one core: the best of ``repeats`` double
-    matrix products (DGEMM, 2 n^3 flops) on one BLAS thread, and how it was read."""
-    from threadpoolctl import threadpool_limits
-
+def peak_flops(n: int = 2000, repeats: int = 5) -> tuple[float, str]:
+    """The machine's practical peak: the best of ``repeats`` double matrix products
+    (DGEMM, 2 n^3 flops) on all cores, and how it was read."""
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(n, n)), rng.normal(size=(n, n))
     best = np.inf
-    with threadpool_limits(1, user_api="blas"):
-        for _ in range(repeats):
-            start = time.perf_counter()
-            a @ b
-            best = min(best, time.perf_counter() - start)
+    for _ in range(repeats):
+        start = time.perf_counter()
+        a @ b
+        best = min(best, time.perf_counter() - start)
     rate = 2.0 * n**3 / best
-    return rate, f"DGEMM on one core, n = {n}: {rate / 1e9:.1f} GFLOP/s"
+    return rate, f"DGEMM on all cores, n = {n}: {rate / 1e9:.1f} GFLOP/s"
 
 
 def main() -> None:

@@ -149,6 +149,17 @@ def test_skipping_dry_and_unchanged_sites_gives_the_same_forecast(monkeypatch, f
     np.testing.assert_allclose(fast.u, full.u, rtol=0, atol=1e-12)
 
 
+def test_serial_twins_do_not_share_the_parallel_kernels_cache():
+    # numba's cache keys a function by its name and line: a twin of the same name would
+    # load the parallel machine code (or the parallel kernel the serial one)
+    from skgranular.learning import _rbf
+
+    for name in ("kernel_apply", "kernel_apply_narrow", "kernel_apply_wide"):
+        parallel, serial = getattr(_rbf, name), getattr(_rbf, f"{name}_serial")
+        assert serial.py_func.__qualname__ == f"{name}_serial" != parallel.py_func.__qualname__
+        assert parallel.targetoptions.get("parallel") and not serial.targetoptions.get("parallel")
+
+
 @pytest.mark.parametrize("n_features", [3, 6, 14, 20])
 def test_serial_and_parallel_kernels_agree(monkeypatch, n_features):
     # small calls (a rollout's step) run on one thread, large ones on all: the same sums
@@ -157,12 +168,16 @@ def test_serial_and_parallel_kernels_agree(monkeypatch, n_features):
     rng = np.random.default_rng(n_features)
     centres, weights = rng.normal(size=(200, n_features)), rng.normal(size=(200, 2))
     points = rng.normal(size=(150, n_features))
+    monkeypatch.setattr(_rbf, "other_cores_idle", lambda: False)  # a busy machine
     kernel = _rbf.PreparedKernel(centres, weights, 0.7)
     monkeypatch.setattr(_rbf, "PARALLEL_MIN_TERMS", 0)
     parallel = kernel(points)
     monkeypatch.setattr(_rbf, "PARALLEL_MIN_TERMS", 10**12)
     serial = kernel(points)
-    np.testing.assert_allclose(serial, parallel, rtol=1e-13, atol=1e-13)
+    # the same sums in the same order per row: a forecast does not depend on the load
+    np.testing.assert_array_equal(serial, parallel)
+    monkeypatch.setattr(_rbf, "other_cores_idle", lambda: True)  # an idle one: shared
+    np.testing.assert_array_equal(_rbf.PreparedKernel(centres, weights, 0.7)(points), serial)
     d2 = ((points[:, None, :] - centres[None]) ** 2).sum(axis=-1)
     np.testing.assert_allclose(serial, np.sqrt(1.0 + 0.7 * d2) @ weights, rtol=1e-11)
 

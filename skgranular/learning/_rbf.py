@@ -19,6 +19,8 @@ falls back to LU on ``A``.
 from __future__ import annotations
 
 import math
+import os
+import types
 
 import numba
 import numpy as np
@@ -151,17 +153,41 @@ def kernel_apply_wide(points, centres3, weights3, epsilon, out, first, second, b
 
 
 #: Serial twins of the three kernels (``prange`` runs as ``range``) for calls too small
-#: to share: a rollout evaluates a few hundred rows at every step, and a parallel region
-#: per step waits at its barrier for a thread the OS may not be running.  Measured on
-#: the 2-core development machine with its other core busy: a rollout of 1000 centres
-#: took 0.12 s on one thread and 3.1 s on two (``benchmarks/bench_surrogate.py``).
-kernel_apply_serial = njit(fastmath=True, cache=True)(kernel_apply.py_func)
-kernel_apply_narrow_serial = njit(fastmath=True, cache=True)(kernel_apply_narrow.py_func)
-kernel_apply_wide_serial = njit(fastmath=True, cache=True)(kernel_apply_wide.py_func)
+#: to share on a busy machine: a rollout evaluates a few hundred rows at every step, and
+#: a parallel region per step waits at its barrier for a thread the OS may not be
+#: running.  Measured on the 2-core development machine with its other core busy: a
+#: rollout of 1000 centres took 0.12 s on one thread and 3.1 s on two.
+def _serial_twin(kernel, name: str):
+    """``kernel``'s Python function compiled without ``parallel``, under a name of its own:
+    numba's on-disk cache keys a function by its name and line, not by ``parallel``, so a
+    twin of the same name would load the other's machine code from the cache."""
+    f = kernel.py_func
+    twin = types.FunctionType(f.__code__, f.__globals__, name, f.__defaults__, f.__closure__)
+    twin.__qualname__ = name
+    twin.__doc__ = f.__doc__
+    return njit(fastmath=True, cache=True)(twin)
 
-#: Kernel terms (rows x centres) below which a call runs on one thread: about 5 ms of
-#: work, where sharing it gains less than one stalled barrier costs.
+
+kernel_apply_serial = _serial_twin(kernel_apply, "kernel_apply_serial")
+kernel_apply_narrow_serial = _serial_twin(kernel_apply_narrow, "kernel_apply_narrow_serial")
+kernel_apply_wide_serial = _serial_twin(kernel_apply_wide, "kernel_apply_wide_serial")
+
+#: Kernel terms (rows x centres) below which a call shares its work only when the other
+#: cores look idle: about 5 ms of work, where sharing gains less than one stalled
+#: barrier costs.  Quiet, two threads sum a rollout's step in 97 us against 157 us on
+#: one; the two give the same numbers to the bit (``tests/test_fast_rollout.py``).
 PARALLEL_MIN_TERMS = 4_000_000
+
+
+def other_cores_idle() -> bool:
+    """Whether the machine's other cores look idle: the 1-minute load average below the
+    number of cores less a half (the caller's own work counts one).  False where the
+    system keeps no load average."""
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return False
+    return load < (os.cpu_count() or 1) - 0.5
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -305,6 +331,9 @@ class PreparedKernel:
         m, d = centres.shape
         self.n_features, self.n_outputs = d, weights.shape[1]
         self.n_centres, self.epsilon = m, float(epsilon)
+        # read once per prepared kernel (a rollout): small calls share their work only
+        # on an idle machine
+        self.share_small_calls = other_cores_idle()
         if d <= 8 and self.n_outputs <= 2:
             self.kind = "narrow"
             self.centres8 = np.zeros((8, m))
@@ -327,10 +356,11 @@ class PreparedKernel:
 
     def __call__(self, points: np.ndarray, working_memory: float | None = None) -> np.ndarray:
         """The expansion at ``points`` (n, n_features), in chunks under
-        ``working_memory`` MiB; on one thread below :data:`PARALLEL_MIN_TERMS` terms."""
+        ``working_memory`` MiB; on one thread below :data:`PARALLEL_MIN_TERMS` terms
+        unless the other cores looked idle when the kernel was prepared."""
         n, d = points.shape
         n_out, eps = self.n_outputs, self.epsilon
-        serial = n * self.n_centres < PARALLEL_MIN_TERMS
+        serial = n * self.n_centres < PARALLEL_MIN_TERMS and not self.share_small_calls
         # the fused kernels hold no (rows x centres) matrix; the chunk bounds the
         # temporaries of the caller (the points' copy) and keeps the pool busy
         row_bytes = 8 * (self.n_centres + max(d, 8) + n_out)
