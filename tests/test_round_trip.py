@@ -199,3 +199,43 @@ def test_a_grid_other_than_the_recorded_one_is_interpolated(scaled_csv):
     centres = (np.arange(back.x.size) + 0.5) * 0.15
     expected = np.stack([np.interp(centres, traj.x, h, right=0.0) for h in traj.h])
     np.testing.assert_allclose(back.h, expected, rtol=1e-12)
+
+
+@pytest.mark.parametrize("which", ["first", "middle", "last", "none"])
+def test_a_scaled_csv_keeps_the_time_of_rest(tmp_path, which):
+    traj = synthetic(3, 12, 9, 0.1, 0.4, 1.0)
+    traj.t_rest = {"first": traj.t[0], "middle": traj.t[4], "last": traj.t[-1], "none": None}[which]
+    save_profiles(traj, tmp_path / "r.csv")
+    assert load_profiles(tmp_path / "r.csv").t_rest == traj.t_rest
+
+
+def test_a_csv_at_rest_from_the_release_keeps_t_rest_zero(tmp_path):
+    traj = synthetic(4, 10, 5, 0.1, 0.5, 1.0)
+    traj.t = traj.t - traj.t[0]
+    traj.t_rest = 0.0
+    save_profiles(traj, tmp_path / "r.csv")
+    assert load_profiles(tmp_path / "r.csv").t_rest == 0.0
+
+
+def test_a_physical_csv_keeps_the_time_of_rest_as_its_times(tmp_path):
+    traj = simulate_collapse(column=COLUMN, dx=0.02)
+    assert traj.t_rest is not None
+    save_profiles(traj, tmp_path / "r.csv", units="physical")
+    back = load_profiles(tmp_path / "r.csv", **READ)
+    # seconds and back: the same round-off as the stored times themselves
+    k = int(np.argmin(np.abs(traj.t - traj.t_rest)))
+    assert abs(back.t_rest - traj.t_rest) <= 4 * max(abs(back.t[k] - traj.t[k]), 1e-15)
+
+
+@pytest.mark.parametrize("record", ['{"t_rest": "soon"}', '{"t_rest": -1}', '{"when": 1}', "{"])
+def test_a_damaged_time_of_rest_is_refused_naming_the_file(tmp_path, record):
+    traj = synthetic(5, 10, 5, 0.1, 0.5, 1.0)
+    traj.t_rest = float(traj.t[2])
+    path = tmp_path / "r.csv"
+    save_profiles(traj, path)
+    lines = path.read_text().splitlines(keepends=True)
+    lines[1] = lines[1].replace(f'rest {{"t_rest": {traj.t_rest!r}}}', f"rest {record}")
+    assert "rest " + record in lines[1]
+    path.write_text("".join(lines))
+    with pytest.raises(ValueError, match=r"r\.csv.*time of rest"):
+        load_profiles(path)

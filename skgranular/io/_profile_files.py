@@ -33,6 +33,9 @@ SCALED_COLUMN = re.compile(r"; scaled column (\{[^{}]*\})")
 #: Both kinds of CSV record the trajectory's grid, ``grid {"dx": ..., "n_cells": ...}``
 #: (``dx`` in the model's units): the samples are the centres of its cells.
 RECORDED_GRID = re.compile(r"; grid (\{[^{}]*\})")
+#: CSVs written by skgranular record the time of rest in the file's units of time,
+#: ``rest {"t_rest": ...}`` (null for a run that never came to rest).
+RECORDED_REST = re.compile(r"; rest (\{[^{}]*\})")
 
 
 def read_text(path: str) -> str:
@@ -378,6 +381,25 @@ def recorded_grid(path: str, second: str) -> dict | None:
         "dx": float(_record_number(path, "grid", record, "dx")),
         "n_cells": _record_number(path, "grid", record, "n_cells", integral=True),
     }
+
+
+def recorded_rest(path: str, second: str) -> float | None:
+    """The time of rest a CSV written by skgranular records, in the file's units of time,
+    checked; None where it records none (older CSVs) or records that the run never came
+    to rest."""
+    record = _json_record(path, second, RECORDED_REST, "time of rest")
+    if record is None:
+        if second.startswith(CSV_MARKER) and "; rest " in second:
+            raise ValueError(
+                f"{path!r}: the time of rest its second line records ('; rest {{...}}') "
+                "cannot be read: damaged or hand-edited?"
+            )
+        return None
+    _record_keys(path, "time of rest", record, ("t_rest",))
+    if record["t_rest"] == 0 and not isinstance(record["t_rest"], bool):
+        return 0.0  # at rest from the start
+    value = _record_number(path, "time of rest", record, "t_rest", optional=True)
+    return None if value is None else float(value)
 
 
 def recorded_scaled_column(path: str, second: str) -> dict | None:

@@ -79,6 +79,7 @@ from skgranular.io._profile_files import (
     read_npz_profiles,
     recorded_cells,
     recorded_grid,
+    recorded_rest,
     recorded_scaled_column,
     second_line,
     trajectory_file,
@@ -266,6 +267,7 @@ def load_profiles(
     if not os.path.isfile(path):
         raise ValueError(f"path {path!r} is not a file.")
     ext = os.path.splitext(path)[1].lower()
+    t_rest = None  # a time of rest only a CSV written by skgranular records
     if ext == ".npz":
         read = read_npz_profiles(path)
         if isinstance(read, dict):
@@ -279,6 +281,7 @@ def load_profiles(
         read = read_csv(path)
         second = second_line(path)
         own = recorded_scaled_column(path, second)
+        t_rest = recorded_rest(path, second)
         if own is not None and h0 is not None:
             raise ValueError(
                 f"h0={h0!r} is for dimensional profiles, and {path!r} is in the model's units "
@@ -363,6 +366,8 @@ def load_profiles(
 
         with np.errstate(over="ignore"):
             times = scale(t=times)["t"]
+            if t_rest is not None:
+                t_rest = float(scale(t=np.array([t_rest]))["t"][0])
             profiles = [
                 (scale(x=x)["x"], scale(h=h)["h"], None if u is None else scale(u=u)["u"])
                 for x, h, u in profiles
@@ -460,6 +465,7 @@ def load_profiles(
             else aspect_ratio_from_width(
                 column_width, internal_friction_angle, basal_friction_angle
             ),
+            t_rest=t_rest,
             settings={
                 "source": path,
                 "velocity": "measured" if known_u else "estimated from mass conservation",

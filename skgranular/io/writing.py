@@ -50,8 +50,9 @@ def save_profiles(
     :func:`load_profiles` reads either back exactly: the CSV's second line records
     the trajectory's column (its ``column_width`` and ``aspect_ratio``, or for
     ``units="physical"`` its :class:`~skgranular.PhysicalColumn`) and its grid (``dx``
-    and the number of cells, whose centres the samples are), so the reader takes the
-    width, the aspect ratio and every cell as they were.  The write is atomic (the file is written
+    and the number of cells, whose centres the samples are) and its time of rest (in
+    the file's units of time), so the reader takes the width, the aspect ratio, every
+    cell and ``t_rest`` as they were.  The write is atomic (the file is written
     under a temporary name beside ``path`` and renamed into place when complete), and
     a CSV ends with a line ``# end: <n> rows`` by which the reader tells a complete
     file from a truncated one.
@@ -131,6 +132,11 @@ def save_profiles(
     # the samples are the centres of these cells (dx in the model's units): the reader
     # takes them as they are, up to the last cell
     note += f"; grid {json.dumps({'dx': cell_width(trajectory), 'n_cells': n_x})}"
+    # the time of rest, in the file's units of time (None for a run that never came to rest)
+    t_rest = trajectory.t_rest
+    if t_rest is not None and units == "physical":
+        t_rest = float(t_rest) * view.column.time_scale
+    note += f"; rest {json.dumps({'t_rest': t_rest})}"
     table = np.column_stack(
         (np.repeat(view.t, n_x), np.tile(view.x, n_t), view.h.ravel(), view.u.ravel())
     )
