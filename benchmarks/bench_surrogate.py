@@ -158,7 +158,9 @@ def main() -> None:
     for name, model in models.items():
         reg = model.pipeline_[-1]
         clock = KernelClock(reg)
+        start = time.perf_counter()
         model.predict([1.0])
+        clocked = time.perf_counter() - start  # the kernel's share is of this same run
         del reg._prepared
         d = reg.centers_.shape[1]
         flops = clock.rows * reg.centers_.shape[0] * (3 * d + 7)
@@ -166,6 +168,7 @@ def main() -> None:
             rollout_seconds=medians[name],
             kernel_rows=clock.rows,
             kernel_seconds=clock.seconds,
+            kernel_share=clock.seconds / clocked,
             kernel_gflops=flops / clock.seconds / 1e9,
             n_centers=int(reg.centers_.shape[0]),
         )
@@ -189,7 +192,7 @@ def main() -> None:
         print(
             f"{name:16s} {r['fit_seconds']:6.1f} {r['rollout_seconds']:9.3f} "
             f"{r['rollout_seconds'] / solver:8.1f} "
-            f"{r['kernel_seconds'] / r['rollout_seconds']:7.0%} {r['kernel_gflops']:8.1f} "
+            f"{r['kernel_share']:7.0%} {r['kernel_gflops']:8.1f} "
             f"{' / '.join(f'{v:.4f}' for v in r['rmse']):>26s} "
             f"{' / '.join(f'{v:.3f}' for v in r['runout_error']):>20s}"
         )
@@ -259,7 +262,7 @@ def figure(record: dict, path: str) -> None:
     ax.set_xlabel("rollout of A = 1 [s] (median, in turns)")
     ax.set_ylabel("RMSE/h0, mean of A = 0.75, 1, 1.25")
     ax.set_title("Accuracy against rollout time")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -353,9 +353,7 @@ def surrogate(results: dict, opts: dict):
                 f"{r['fit_seconds']:.1f}" if learned else "",
                 f"{r['rollout_seconds']:.3f}",
                 f"{r['rollout_seconds'] / solver:.1f}",
-                f"{r['kernel_seconds'] / r['rollout_seconds']:.0%}, {r['kernel_gflops']:.0f}"
-                if learned
-                else "",
+                f"{r['kernel_share']:.0%}, {r['kernel_gflops']:.0f}" if learned else "",
                 " / ".join(f"{v:.4f}" for v in r["rmse"]),
                 f"{sum(r['runout_error']) / len(r['runout_error']):.3f}",
             ]
