@@ -7,8 +7,9 @@ A sand column 0.2 m high and 0.1 m wide, internal friction 32 degrees, basal fri
 and how sure is the model?  The learned map lives in the scaled variables of eq. 3,
 where the material enters only through the column's scaled width, so a model trained
 on any columns whose widths bracket this one serves it.  An ensemble of forecasters,
-each with its own random RBF centres, gives a band around the forecast; the bundled
-solver, run on the same column, is the check.
+each with its own random RBF centres, gives a band around the forecast; a calibrated
+ensemble (``interval="conformal"``) gives an interval measured on training columns its
+members did not see; the bundled solver, run on the same column, is the check.
 """
 
 # %%
@@ -25,6 +26,7 @@ from skgranular import (
     PhysicalColumn,
     simulate_collapse,
 )
+from skgranular.forecasting.forecaster import rbf_pipeline
 
 sand = PhysicalColumn(height=0.2, width=0.1, internal_friction_angle=32, basal_friction_angle=24)
 print(sand, f"scaled width L = {sand.column_width:.3f}")
@@ -102,7 +104,35 @@ fig.tight_layout()
 # paper's setup), and they differ only in their centres, so their spread shows how much
 # the fit varies, not that shared error.  The forecaster also warned that a large share
 # of the stencil states its rollout visited lie far from every training state: this
-# coarse model is guessing.  How wide a band is, and how often it holds the solver's
-# heights, is measured on unseen columns in :doc:`/uncertainty` (the 90 % band holds
-# about 42 % of the solver's heights there): read the band as where the forecast is less
-# certain, not as a confidence interval.
+# coarse model is guessing.  Read that band as where the forecast is less certain, not
+# as a confidence interval.
+#
+# Calibrated intervals
+# --------------------
+# ``interval="conformal"`` measures the error instead: each member leaves a third of the
+# training columns out, forecasts them, and the errors on those columns it never saw
+# set the interval (:doc:`/uncertainty`).  With n training columns an interval can hold
+# at most n / (n + 1) of them, so a 90 % interval needs at least nine; twelve columns
+# spanning A = 0.75 to 3, of the default glass beads, bracket the sand column (A = 2).
+# The point estimate is the members' median corrected by their mean error on the
+# columns they skipped.
+calibrated_member = CollapseForecaster(
+    rbf_pipeline("conservative", 0.04, 0.02, 10, 500, 1e-4), solver_dx=0.02
+)
+calibrated = CollapseEnsemble(
+    calibrated_member, n_members=36, random_state=0, interval="conformal"
+).fit(list(np.linspace(0.75, 3.0, 12)))
+[cal] = calibrated.predict([sand])
+metres = sand.length_scale
+lo_c, hi_c = (v * metres for v in cal.quantity_band("runout_distance", 0.9))
+estimate = cal.quantity_estimate("runout_distance") * metres
+print(f"runout: {estimate:.3f} m, calibrated 90 % interval {lo_c:.3f}-{hi_c:.3f} m; "
+      f"solver {solver.runout_distance():.3f} m")  # fmt: skip
+print(f"{cal.n_members} members, {len(cal.failed)} failed")
+
+# %%
+# The calibrated interval is wider than the members' spread above, because it holds
+# the error the members share; on unseen columns of the solver its 90 % intervals of
+# the runout held every column, wider than they need be, and its 90 % bands of the
+# heights held 94 % of them (:doc:`/uncertainty`).  Outside the training columns'
+# range the interval is refused rather than narrowed.
