@@ -44,6 +44,7 @@ from skgranular.experiments.setup import (
     TRAIN,
     VALIDATE,
     _choose_hyperparameters,
+    beyond_paper,
     choose_hyperparameters,
     experiment_pipeline,
     grid_size,
@@ -102,10 +103,11 @@ def reproduce(
         A message as each stage starts; ``None`` for silence.
     settings : ExperimentSettings, optional
         Sizes of your own, instead of those ``full`` picks.
-    frameworks : tuple of str, default=("eulerian", "lagrangian", "conservative r3")
+    frameworks : tuple of str, default=("eulerian", "lagrangian", "conservative r3", "default")
         Registered frameworks or :data:`BEYOND_PAPER` configurations to run: by
         default the paper's two, then the best configuration of this project's
-        ablation beside them.
+        ablation and ``CollapseForecaster()``'s (the same with 1000 chosen centres)
+        beside them.
     overwrite : bool, default=False
         Whether to replace the files of an earlier run.  Without it, an ``output_dir``
         that already holds any of the files this writes is an error, raised before
@@ -127,7 +129,7 @@ def reproduce(
     >>> from skgranular.experiments import ExperimentSettings, reproduce
     >>> results = reproduce(settings=ExperimentSettings.tiny(), log=None)
     >>> [name for name in results["generalisation"] if not name.endswith("_seconds")]
-    ['eulerian', 'lagrangian', 'conservative r3']
+    ['eulerian', 'lagrangian', 'conservative r3', 'default']
     """
     for name in frameworks:
         check_choice("frameworks[...]", name, (*FRAMEWORKS, *BEYOND_PAPER))
@@ -165,7 +167,7 @@ def _reproduce(mode, settings, frameworks, output_dir, memory, log, progress) ->
 
     results: dict = {"mode": mode, "settings": settings.__dict__}
     results["beyond_paper"] = {
-        name: {"framework": BEYOND_PAPER[name][0], **BEYOND_PAPER[name][1]}
+        name: {"framework": beyond_paper(name)[0], **beyond_paper(name)[1], **beyond_paper(name)[2]}
         for name in frameworks
         if name in BEYOND_PAPER
     }

@@ -21,10 +21,28 @@ from skgranular.metrics import (
 #: The frameworks of the paper, run first by :func:`reproduce`.
 PAPER_FRAMEWORKS = ("eulerian", "lagrangian")
 
-#: Configurations beyond the paper, by name: ``(registered framework, its parameters)``.
-#: ``"conservative r3"`` is the best of the ablation in docs/reproduction.rst: the
-#: conservative framework correcting a Rusanov flux with a stencil of radius 3.
-BEYOND_PAPER = {"conservative r3": ("conservative", {"radius": 3, "flux_baseline": "rusanov"})}
+#: Configurations beyond the paper, by name: ``(registered framework, its parameters)``
+#: or ``(framework, its parameters, the regressor's)``.  ``"conservative r3"`` is the best
+#: of the ablation in docs/reproduction.rst: the conservative framework correcting a
+#: Rusanov flux with a stencil of radius 3, with the run's random centres.  ``"default"``
+#: is ``CollapseForecaster()``'s configuration: the same framework with 1000 centres
+#: chosen by farthest-point sampling (the run's grid, epsilon and alpha searched alike).
+BEYOND_PAPER = {
+    "conservative r3": ("conservative", {"radius": 3, "flux_baseline": "rusanov"}),
+    "default": (
+        "conservative",
+        {"radius": 3, "flux_baseline": "rusanov"},
+        {"n_centers": 1000, "center_selection": "farthest"},
+    ),
+}
+
+
+def beyond_paper(name: str) -> tuple[str, dict, dict]:
+    """``(framework, framework parameters, regressor parameters)`` of a registered
+    framework (no parameters) or of a :data:`BEYOND_PAPER` configuration."""
+    framework, params, *regressor = BEYOND_PAPER.get(name, (name, {}))
+    return framework, dict(params), dict(regressor[0]) if regressor else {}
+
 
 #: What :func:`reproduce` runs unless told otherwise: the paper's frameworks, then the
 #: best configuration beside them.
@@ -48,11 +66,15 @@ def experiment_pipeline(
     >>> from skgranular.experiments import experiment_pipeline
     >>> experiment_pipeline("conservative r3", 0.02, 0.01)[0].radius
     3
+    >>> experiment_pipeline("default", 0.02, 0.01, n_centers=1500)[-1].n_centers
+    1000
     """
-    framework, params = BEYOND_PAPER.get(name, (name, {}))
+    framework, params, regressor = beyond_paper(name)
     given = {"epsilon": epsilon, "n_centers": n_centers, "alpha": alpha}
     given = {k: v for k, v in given.items() if v is not None}
-    return rbf_pipeline(framework, dx, dt, framework_params=params, **given)
+    pipe = rbf_pipeline(framework, dx, dt, framework_params=params, **given)
+    pipe[-1].set_params(**regressor)  # the configuration's own centres, whatever the run's
+    return pipe
 
 
 #: The split of the columns by aspect ratio, shared by the experiments and the benchmarks:

@@ -89,11 +89,17 @@ def results_table(results: dict) -> str:
     ]
     for name, params in results.get("beyond_paper", {}).items():
         given = ", ".join(f"{k}={v!r}" for k, v in params.items() if k != "framework")
+        why = (
+            "CollapseForecaster()'s configuration, its epsilon and alpha searched like the "
+            'others\' (docs/what_we_tried.rst, "Fewer, better centres")'
+            if params.get("center_selection", "random") != "random"
+            else "the best configuration of the ablation at the paper's sizes "
+            '(docs/reproduction.rst, "Rollout levers")'
+        )
         lines += [
             "",
             f"Beyond the paper: *{name}* is the {params['framework']} framework with {given}, "
-            "the best configuration of the ablation at the paper's sizes "
-            '(docs/reproduction.rst, "Rollout levers").',
+            f"{why}.",
         ]
     for key, title in [
         ("validation", "Validation (Fig. 3)"),
