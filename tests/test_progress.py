@@ -149,4 +149,7 @@ def test_cli_reproduce_shows_no_progress_when_stderr_is_not_a_terminal(
     assert main(["reproduce", "--output-dir", str(tmp_path / "out")]) == 0
     out, err = capsys.readouterr()
     assert err == ""
-    assert "[1/6] grid search" in out and "done in" in out  # the stages, on stdout
+    from skgranular.experiments import REPRODUCED
+
+    stages = len(REPRODUCED) + 3  # a grid search per configuration, then three experiments
+    assert f"[1/{stages}] grid search" in out and "done in" in out  # the stages, on stdout
