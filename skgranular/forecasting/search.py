@@ -40,6 +40,11 @@ __all__ = ["FAILED_FOLD_SCORE", "failed_folds", "refit_working"]
 FAILED_FOLD_SCORE = -FAILED_ROLLOUT_ERROR / 100
 
 
+def _candidates(count) -> str:
+    """``"1 candidate"``, ``"3 candidates"`` (a count that is not a number as it is)."""
+    return f"{count} candidate" if count == 1 else f"{count} candidates"
+
+
 def _check_results(cv_results, name: str = "cv_results") -> Mapping:
     """A search's ``cv_results_``, or a one-line error naming the argument and the value."""
     if not isinstance(cv_results, Mapping):
@@ -76,7 +81,7 @@ def _column(cv_results: Mapping, key: str, like: str | None = None) -> np.ndarra
         )
     if like is not None and column.size != len(cv_results[like]):
         raise ValueError(
-            f"cv_results[{key!r}] holds {column.size} candidates and cv_results[{like!r}] "
+            f"cv_results[{key!r}] holds {_candidates(column.size)} and cv_results[{like!r}] "
             f"{len(cv_results[like])}: the columns of one search's results disagree."
         )
     return column
@@ -185,7 +190,7 @@ def refit_working(cv_results: dict) -> int:
     mean = _column(cv_results, f"mean_test_{_metric(cv_results)}")
     if mean.size != failed.size:
         raise ValueError(
-            f"cv_results[{f'mean_test_{_metric(cv_results)}'!r}] holds {mean.size} candidates "
+            f"cv_results[{f'mean_test_{_metric(cv_results)}'!r}] holds {_candidates(mean.size)} "
             f"and its per-fold columns {failed.size}: the columns of one search's results "
             "disagree."
         )
@@ -194,7 +199,7 @@ def refit_working(cv_results: dict) -> int:
     if params is not None and (isinstance(params, (str, bytes)) or len(params) != failed.size):
         count = len(params) if hasattr(params, "__len__") else type(params).__name__
         raise ValueError(
-            f"cv_results['params'] holds {count} candidates and the scores {failed.size}: "
+            f"cv_results['params'] holds {_candidates(count)} and the scores {failed.size}: "
             "the columns of one search's results disagree."
         )
     fewest = int(failed.min())
