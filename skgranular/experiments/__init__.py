@@ -166,11 +166,10 @@ def _reproduce(mode, settings, frameworks, output_dir, memory, log, progress) ->
         progress.write(f"[{k}/{n_stages}] {what} ({time.perf_counter() - start:.0f} s)", log)
 
     results: dict = {"mode": mode, "settings": settings.__dict__}
-    results["beyond_paper"] = {
-        name: {"framework": beyond_paper(name)[0], **beyond_paper(name)[1], **beyond_paper(name)[2]}
-        for name in frameworks
-        if name in BEYOND_PAPER
-    }
+    results["beyond_paper"] = {}
+    for name in (n for n in frameworks if n in BEYOND_PAPER):
+        framework, params, regressor = beyond_paper(name)
+        results["beyond_paper"][name] = {"framework": framework, **params, **regressor}
     chosen, forecasters = {}, {}
     for k, name in enumerate(frameworks, 1):
         stage(k, f"grid search of epsilon and alpha, {name} framework")
