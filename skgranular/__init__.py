@@ -41,6 +41,7 @@ __all__ = [
     "PoorFitWarning",
     "RolloutError",
     "RolloutWarning",
+    "TwoGridForecaster",
     "aspect_ratio_from_width",
     "column_width_from_aspect_ratio",
     "earth_pressure_coefficient",
@@ -82,6 +83,7 @@ _NAMES = {
     "skgranular.forecasting": ["CollapseEnsemble", "CollapseForecaster", "EnsembleForecast"],
     "skgranular.forecasting.persistence": ["load_model", "save_model"],
     "skgranular.forecasting.recipe": ["fit_recipe"],
+    "skgranular.forecasting.regimes": ["TwoGridForecaster"],
     "skgranular.io": [
         "load_dem_collapses",
         "load_profiles",

@@ -17,6 +17,7 @@ import skgranular.io.dem_benchmark as dem_benchmark
 from skgranular import (
     CollapseForecaster,
     CollapseTrajectory,
+    TwoGridForecaster,
     fit_recipe,
     load_model,
     save_model,
@@ -370,3 +371,85 @@ def test_round_off_ties_keep_the_earlier_choice_and_angles_go_with_the_flux(monk
         runs, search_space={"epsilon": (30.0,)}, n_rounds=1, n_centers=50, calibrate=False
     )
     assert eager.recipe_["choice"]["epsilon"] == 30.0
+
+
+@pytest.fixture(scope="module")
+def five_column_recipe():
+    train = [c.mean for c in load_dem_benchmark("beads", [0.5, 1.0, 2.0, 4.0, 8.0])]
+    forecaster = fit_recipe(
+        train,
+        search_space={"dx_bins": (1.25, 2.0), "epsilon": (10.0, 30.0)},
+        n_rounds=1,
+        calibrate=False,
+        narrow_grid=True,
+    )
+    return train, forecaster
+
+
+def test_the_second_grid_is_searched_on_the_narrowest_columns(five_column_recipe):
+    train, model = five_column_recipe
+    recipe = model.recipe_
+    narrow = recipe["narrow"]
+    # the three narrowest (A = 2, 4, 8), the narrower two left out in turn; its cell a
+    # multiple of *their* coarsest spacing, finer
+    assert narrow["columns"] == [2, 3, 4] and narrow["left_out"] == [3, 4]
+    assert narrow["grid_spacing"] == pytest.approx(max(t.dx for t in train[2:]))
+    assert narrow["grid_spacing"] < 0.9 * recipe["grid_spacing"]
+    assert narrow["score"] == min(c["score"] for c in narrow["candidates"])
+    # the main choice on the same two columns, each forecast by the other four; on A = 4
+    # that is the main search's own fold
+    folds = narrow["wide_folds"]
+    at = recipe["left_out"].index(3)
+    assert folds["fold_rmse"][0] == pytest.approx(recipe["fold_rmse"][at], rel=1e-12)
+    wide = np.mean(np.multiply(folds["fold_rmse"], np.add(1.0, folds["fold_runout_error"])))
+    assert narrow["wide_score"] == pytest.approx(wide, rel=1e-12)
+    assert narrow["used"] == (narrow["score"] < narrow["wide_score"] * (1.0 - 1e-6))
+    # the main search's candidates are its own: three folds each
+    assert all(len(c["fold_rmse"]) == 3 for c in recipe["candidates"])
+    assert all(len(c["fold_rmse"]) == 2 for c in narrow["candidates"])
+    if narrow["used"]:
+        assert isinstance(model, TwoGridForecaster)
+        # the narrow part forecasts the columns at most as wide as A = 4
+        assert model.models_for(train) == ["wide", "wide", "wide", "narrow", "narrow"]
+        assert len(model.narrow_.training_trajectories_) == 3
+        forecasts = model.predict(train[3:], on_failure="flag")
+        for forecast in forecasts:
+            assert forecast.rollout_status.ok
+            mass = forecast.mass()
+            np.testing.assert_allclose(mass, mass[0], rtol=1e-12)
+    else:
+        assert isinstance(model, CollapseForecaster)
+
+
+def test_the_second_grid_s_first_fold_is_a_4_forecast_by_a_2_and_8(
+    five_column_recipe,
+):
+    train, model = five_column_recipe
+    narrow = model.recipe_["narrow"]
+    choice = RecipeChoice(**narrow["choice"])
+    others = [smooth_profiles(t, space=choice.smoothing, time=choice.smoothing) for t in
+              (train[2], train[4])]  # fmt: skip
+    for t in others:
+        t.t_rest = (
+            None if choice.rest_tolerance is None else stopping_time(t, choice.rest_tolerance, 0.05)
+        )
+    dx = max(t.dx for t in train[2:])
+    dt = max(float(np.max(np.diff(t.t))) for t in train[2:])
+    pipe = recipe_pipeline(choice, choice.dx_bins * dx, choice.dt_bins * dt)
+    by_hand = CollapseForecaster(
+        pipe,
+        start_smoothing=choice.smoothing,
+        min_column_cells=choice.min_column_cells,
+        extrapolation_share=None,
+    ).fit(others)
+    [forecast] = by_hand.predict([train[3]], on_failure="flag")
+    chosen = next(c for c in narrow["candidates"] if c["choice"] == narrow["choice"])
+    assert chosen["fold_rmse"][0] == pytest.approx(data_rmse(forecast, train[3]), rel=1e-9)
+
+
+def test_narrow_grid_true_needs_five_columns_and_bad_values_are_named():
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
+    with pytest.raises(ValueError, match="narrow_grid=True needs at least five columns.*0.3"):
+        fit_recipe(runs, narrow_grid=True)
+    with pytest.raises(ValueError, match="narrow_grid must be True, False or 'auto', got 'yes'"):
+        fit_recipe(runs, narrow_grid="yes")

@@ -33,7 +33,8 @@ angles fitted to the training columns, for the hybrid: ``--flux-baselines
 none,rusanov,solver,solver_flux`` lets the recipe choose a learned correction of the
 calibrated solver's step), ``--no-calibrate`` (the recipe does not fit the angles itself
 and so cannot learn in their units; by default it fits them, the data being in metres)
-or ``--min-column-cells 4`` (the grid that follows narrow columns, imposed) runs a
+``--min-column-cells 4`` (the grid that follows narrow columns, imposed) or ``--one-grid``
+(no second grid for the narrowest columns, ``fit_recipe(narrow_grid=False)``) runs a
 variant of the recipe, kept apart in the results' ``"variants"``; ``--plot-only`` draws
 the figures and prints which columns meet each target, from the results file alone.
 (writes ``benchmarks/dem/results/benchmark_recipe.json`` and the figures
@@ -166,6 +167,19 @@ def score_material(
             seconds = time.perf_counter() - t1
         replicas = [quantities(r) for r in column.replicas]
         mass = forecast.mass()
+        other = None
+        if hasattr(forecaster, "models_for") and forecaster.narrow_ is not None:
+            # the part that did not forecast it, for the ablation of the routing
+            name = {"wide": "narrow", "narrow": "wide"}[forecaster.models_for([mean])[0]]
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                [guess] = getattr(forecaster, f"{name}_").predict([mean], on_failure="flag")
+            other = {
+                "grid": name,
+                "rmse_vs_mean": data_rmse(guess, mean) if guess.rollout_status.ok else None,
+                "status": guess.rollout_status.cause,
+                **(quantities(guess) if guess.rollout_status.ok else {}),
+            }
         rows.append(
             {
                 "A": column.aspect_ratio,
@@ -175,6 +189,11 @@ def score_material(
                 "dem_replicas": replicas,
                 "dem_seconds": float(np.mean([r["wall_seconds"] for r in column.records])),
                 "learned": {
+                    "grid": (
+                        forecaster.models_for([mean])[0]
+                        if hasattr(forecaster, "models_for")
+                        else "wide"
+                    ),
                     "rmse_vs_mean": data_rmse(forecast, mean),
                     "rmse_vs_replicas": [data_rmse(forecast, r) for r in column.replicas],
                     **quantities(forecast),
@@ -183,6 +202,7 @@ def score_material(
                     "mass_drift": float(np.max(np.abs(mass - mass[0])) / mass[0]),
                     "warnings": sorted({str(w.message) for w in caught}),
                 },
+                "other_grid": other,
                 "solver_sweep": solver_sweep(column, angles),
             }
         )
@@ -191,8 +211,14 @@ def score_material(
     return {
         "train_aspect_ratios": [c.aspect_ratio for c in train],
         "held_out_aspect_ratios": [c.aspect_ratio for c in held],
-        "recipe": {k: v for k, v in forecaster.recipe_.items() if k != "candidates"},
+        "recipe": {
+            **{k: v for k, v in forecaster.recipe_.items() if k not in ("candidates", "narrow")},
+            "narrow": None
+            if forecaster.recipe_["narrow"] is None
+            else {k: v for k, v in forecaster.recipe_["narrow"].items() if k != "candidates"},
+        },
         "candidates": forecaster.recipe_["candidates"],
+        "narrow_candidates": (forecaster.recipe_["narrow"] or {}).get("candidates", []),
         "recipe_seconds": recipe_seconds,
         "tall_slope": {
             "aspect_ratios": a,
@@ -395,6 +421,11 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--min-column-cells", type=float, default=None, help="fix min_column_cells (a variant)"
     )
+    parser.add_argument(
+        "--one-grid",
+        action="store_true",
+        help="fit_recipe(narrow_grid=False): no second grid for the narrow columns (a variant)",
+    )
     args = parser.parse_args(argv)
     options = {k: v for k, v in (("folds", args.folds), ("criterion", args.criterion)) if v}
     space = dict(SEARCH_SPACE)
@@ -409,6 +440,8 @@ def main(argv=None) -> None:
         options["scaling"] = args.scaling
     if args.no_calibrate:
         options["calibrate"] = False
+    if args.one_grid:
+        options["narrow_grid"] = False
     baselines = json.loads(BASELINES.read_text())
     if args.plot_only:
         out = json.loads(args.output.read_text())
@@ -438,6 +471,7 @@ def main(argv=None) -> None:
             ("flux_baseline", args.flux_baselines),
             ("min_column_cells", args.min_column_cells),
             ("calibrate", False if args.no_calibrate else None),
+            ("narrow_grid", False if args.one_grid else None),
         )
         if v is not None
     )

@@ -35,7 +35,11 @@ Kinds and their options (every kind takes ``:caption:``):
     ``:file:`` ``benchmark_recipe.json``: the recipe's choice per material, and its
     variants.
 ``dem-candidates``
-    ``:file:`` ``benchmark_recipe.json`` and ``:material:``: every candidate of the search.
+    ``:file:`` ``benchmark_recipe.json`` and ``:material:``: every candidate of the search
+    (with ``:narrow:``, of the second grid's search).
+``dem-grids``
+    ``:file:`` ``benchmark_recipe.json``: each held-out column forecast by both parts of
+    a two-grid model, the one the routing picked marked.
 ``sweep``
     The ten points of the sensitivity sweeps (A = 2) as rows, one column per line of
     ``:columns:``: ``LABEL = PATH`` or ``LABEL = PATH | FLAGS``, where FLAGS (comma
@@ -526,6 +530,8 @@ def dem_benchmark(results: dict, opts: dict):
             walls = [q["wall_height"] for q in r["dem_replicas"]]
             stops = [q["stop_time_s"] for q in r["dem_replicas"] if q["stop_time_s"] is not None]
             status = "" if learned["status"] == "ok" else f" ({failure(learned['status'])})"
+            if learned.get("grid") == "narrow":
+                status += " (narrow grid)"
             rows.append(
                 [
                     material,
@@ -575,6 +581,7 @@ def dem_recipe(results: dict, opts: dict):
         "validation: score, RMSE/h0",
         "held-out RMSE/h0: mean, worst",
         "runout slope A = 3-6: learned / DEM",
+        "second grid: score / main choice's on its folds",
         "selection [s]",
     ]
     start = results.get("start", {})
@@ -591,6 +598,20 @@ def dem_recipe(results: dict, opts: dict):
             ]
             rmse = [r["learned"]["rmse_vs_mean"] for r in result["rows"]]
             slope = result["tall_slope"]
+            narrow = rec.get("narrow")
+            if narrow is None:
+                second = "not tried"
+            else:
+                diffs = [
+                    f"{k}={_choice_value(v)}"
+                    for k, v in narrow["choice"].items()
+                    if rec["choice"].get(k) != v
+                ]
+                second = (
+                    f"{narrow['score']:.4f} / {narrow['wide_score']:.4f}: "
+                    + ("used" if narrow["used"] else "not used")
+                    + (f" ({', '.join(diffs)})" if diffs else "")
+                )
             rows.append(
                 [
                     name,
@@ -599,7 +620,42 @@ def dem_recipe(results: dict, opts: dict):
                     f"{rec['score']:.4f}, {rec['validation_rmse']:.4f}",
                     f"{sum(rmse) / len(rmse):.4f}, {max(rmse):.4f}",
                     f"{slope['learned_99']:.2f} / {slope['dem_99']:.2f}",
+                    second,
                     f"{result['recipe_seconds']:.0f}",
+                ]
+            )
+    return header, rows
+
+
+def _grid_cell(part: dict, used: bool) -> str:
+    if part.get("rmse_vs_mean") is None:
+        text = failure(part["status"])
+    else:
+        text = f"{part['rmse_vs_mean']:.4f}, {part['runout_99']:.2f}"
+    return text + (" (used)" if used else "")
+
+
+def dem_grids(results: dict, opts: dict):
+    """Held-out columns of the materials whose recipe chose a second grid: RMSE/h0 and
+    runout of either part, the one that forecast the column marked."""
+    header = ["material", "A", "wide grid: RMSE/h0, runout", "narrow grid: RMSE/h0, runout",
+              "DEM runout"]  # fmt: skip
+    rows = []
+    for material, result in results["materials"].items():
+        for r in result["rows"]:
+            other = r.get("other_grid")
+            if other is None:
+                continue
+            mine = r["learned"]
+            parts = {mine["grid"]: mine, other["grid"]: other}
+
+            rows.append(
+                [
+                    material,
+                    f"{r['A']:g}",
+                    _grid_cell(parts["wide"], used=mine["grid"] == "wide"),
+                    _grid_cell(parts["narrow"], used=mine["grid"] == "narrow"),
+                    f"{r['dem']['runout_99']:.2f}",
                 ]
             )
     return header, rows
@@ -611,6 +667,10 @@ def dem_candidates(results: dict, opts: dict):
     material = opts["material"]
     result = results["materials"][material]
     start = results.get("start", {})
+    candidates = result["candidates"]
+    if "narrow" in opts:  # the second grid's search, from the main choice
+        candidates = result.get("narrow_candidates", [])
+        start = result["recipe"]["choice"]
     header = [
         "candidate (differences from the start)",
         "score",
@@ -618,7 +678,7 @@ def dem_candidates(results: dict, opts: dict):
         "runout error by fold",
     ]
     rows = []
-    for c in result["candidates"]:
+    for c in candidates:
         changed = [f"{k}={_choice_value(v)}" for k, v in c["choice"].items() if start.get(k) != v]
         score = c["score"]
         rows.append(
@@ -642,6 +702,7 @@ RENDERERS = {
     "dem-benchmark": dem_benchmark,
     "dem-recipe": dem_recipe,
     "dem-candidates": dem_candidates,
+    "dem-grids": dem_grids,
     "hyperparameters": hyperparameters,
     "columns": columns,
     "sensitivity": sensitivity,
@@ -734,6 +795,7 @@ def setup(app):
             "sweep": directives.unchanged,
             "baselines": directives.unchanged,
             "material": directives.unchanged,
+            "narrow": directives.flag,
         }
 
         def run(self):

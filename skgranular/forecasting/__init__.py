@@ -10,6 +10,8 @@
 - ``persistence.py``: model files (:func:`save_model`, :func:`load_model`);
 - ``recipe.py``: :func:`fit_recipe`, every choice made by leave-one-column-out;
 - ``similarity.py``: columns of any width, on a grid that follows the column;
+- ``regimes.py``: :class:`~skgranular.TwoGridForecaster`, narrow columns on a grid of
+  their own;
 - ``calibration.py``: the solver's friction angles fitted to columns in metres.
 
 A new guard is a function passed as ``CollapseForecaster(extra_guards=[...])``, or one

@@ -41,6 +41,7 @@ from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
 from joblib import Parallel, delayed
+from sklearn.base import clone
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
@@ -51,7 +52,8 @@ from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
-from skgranular.forecasting.forecaster import CollapseForecaster
+from skgranular.forecasting.forecaster import CollapseForecaster, model_width
+from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.io.denoise import smooth_profiles
 from skgranular.learning.frameworks import FRAMEWORKS
 from skgranular.learning.regressor import MultiquadricRBFRegressor
@@ -294,6 +296,87 @@ def _check_space(space: Mapping[str, Sequence]) -> dict[str, tuple]:
     return out
 
 
+class _Search:
+    """The coordinate descent, its scored candidates kept across searches: a candidate
+    is keyed by its choice and the columns left out."""
+
+    def __init__(self, trajs, criterion, n_centers, random_state, n_jobs, progress, start):
+        self.trajs, self.criterion = trajs, criterion
+        self.n_centers, self.random_state, self.n_jobs = n_centers, random_state, n_jobs
+        self.progress, self.start = progress, start
+        self.results: dict[tuple, dict] = {}
+
+    def evaluate(self, choice, left_out, spacing, among) -> float:
+        key = (_key(choice), tuple(left_out), tuple(among))
+        if key not in self.results:
+            t1 = time.perf_counter()
+            pool = [self.trajs[k] for k in among]
+            folds = Parallel(n_jobs=self.n_jobs)(
+                delayed(_fold)(
+                    choice, pool, among.index(k), spacing(choice), self.n_centers,
+                    self.random_state,
+                )
+                for k in left_out
+            )  # fmt: skip
+            rmse = [float(r) for r, _, _ in folds]
+            self.results[key] = {
+                "choice": asdict(choice),
+                "score": _score(folds, self.criterion),
+                "validation_rmse": float(np.mean(rmse)),
+                "fold_rmse": rmse,
+                "fold_runout_error": [float(e) for _, e, _ in folds],
+                "fold_one_step_error": [float(m) for _, _, m in folds],
+                "seconds": time.perf_counter() - t1,
+            }
+            again = ""
+        else:
+            again = " (scored before)"
+        differs = {k: v for k, v in asdict(choice).items() if v != asdict(self.start)[k]}
+        tried = ", ".join(f"{k}={v}" for k, v in differs.items()) or "the start"
+        self.progress.update(what=f"{tried}: score {self.results[key]['score']:.4f}{again}")
+        return self.results[key]["score"]
+
+    def run(self, start, coordinates, left_out, spacing, n_rounds, among=None):
+        """The best choice from ``start`` and its score, leaving out ``left_out`` (indices
+        into the trajectories) of the columns ``among`` (all by default)."""
+        among = tuple(range(len(self.trajs))) if among is None else tuple(among)
+        per_round = sum(len(values) for _, values in coordinates)
+        best = start
+        best_score = self.evaluate(best, left_out, spacing, among)
+        for round_ in range(n_rounds):
+            if round_:
+                self.progress.extend(per_round)
+            changed = False
+            for names, values in coordinates:
+                for value in values:
+                    candidate = replace(best, **dict(zip(names, value, strict=True)))
+                    score = self.evaluate(candidate, left_out, spacing, among)
+                    if score < best_score * (1.0 - TIE):
+                        best, best_score, changed = candidate, score, True
+            if not changed:
+                break
+        return best, best_score
+
+
+def _narrow_columns(widths, narrow_grid) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+    """The columns of the second grid (the three narrowest) and the two of them its
+    search leaves out (the narrower two), or None when ``narrow_grid`` asks for none or
+    cannot have one (fewer than five columns of distinct widths)."""
+    if narrow_grid is False:
+        return None
+    order = sorted(range(len(widths)), key=lambda k: widths[k])
+    among, scored = tuple(sorted(order[:3])), tuple(sorted(order[:2]))
+    possible = len(widths) >= 5 and all(
+        widths[a] < widths[b] for a, b in zip(order[:3], order[1:4], strict=True)
+    )
+    if not possible and narrow_grid is True:
+        raise ValueError(
+            "narrow_grid=True needs at least five columns, the four narrowest of distinct "
+            f"widths; the widths are {sorted(widths)}."
+        )
+    return (among, scored) if possible else None
+
+
 def fit_recipe(
     trajectories,
     *,
@@ -305,9 +388,10 @@ def fit_recipe(
     calibrate: bool | str = "auto",
     n_centers: int = 2000,
     random_state=0,
+    narrow_grid: bool | str = "auto",
     n_jobs: int | None = None,
     verbose: int = 0,
-) -> CollapseForecaster:
+) -> CollapseForecaster | TwoGridForecaster:
     """Fit a forecaster to trajectories, every choice made by leave-one-column-out.
 
     Parameters
@@ -348,6 +432,19 @@ def fit_recipe(
         Centres of the multiquadric (all rows when there are fewer).
     random_state : int, RandomState or None, default=0
         Seeds the choice of centres.
+    narrow_grid : bool or "auto", default="auto"
+        Try a second grid for the narrowest columns: a search of its own, from the
+        chosen configuration (its angles kept), on the three narrowest columns alone,
+        whose cell is then a multiple of *their* coarsest spacing (finer, in the scaled
+        units, than the wide columns').  Its folds leave out the two narrowest in turn,
+        each forecast by the other two; the main choice is scored on the same two
+        columns (each forecast by all the others), and the second grid is used when it
+        scores lower (by more than :data:`TIE`).  The recipe then returns a
+        :class:`~skgranular.forecasting.regimes.TwoGridForecaster` whose narrow part
+        forecasts the columns at most as wide as the wider of the two (where it was
+        shown the better; between that one and the widest of the three only the main
+        choice was validated).  ``"auto"``: tried when there are at least five columns;
+        True: the same, and an error when it cannot be tried; False: one grid.
     n_jobs : int, default=None
         Folds run in parallel through joblib.
     verbose : int, default=0
@@ -358,14 +455,19 @@ def fit_recipe(
 
     Returns
     -------
-    CollapseForecaster
-        Fitted on every trajectory with the chosen configuration.  Its ``recipe_`` dict
+    CollapseForecaster or TwoGridForecaster
+        Fitted on every trajectory with the chosen configuration (a
+        :class:`~skgranular.forecasting.regimes.TwoGridForecaster` when the second grid
+        was chosen, whose ``wide_`` part is that forecaster).  Its ``recipe_`` dict
         holds the ``"choice"`` (a dict of :class:`RecipeChoice` fields), the chosen
         candidate's ``"score"``, its ``"validation_rmse"`` (the mean of eq. 18 over the
         folds), ``"fold_rmse"`` and ``"fold_runout_error"`` (one per column of
         ``"left_out"``, indices into ``trajectories``), every ``"candidates"`` entry
         (choice, score, mean error, folds, seconds), the ``"criterion"`` and ``"folds"``
-        used, the training columns' widths and ``"seconds"``, the search's wall time.
+        used, the training columns' widths, ``"narrow"`` (the second grid's search: its
+        ``"columns"``, ``"choice"``, ``"score"`` against the main choice's
+        ``"wide_score"`` on the same column, whether it is ``"used"`` and its
+        ``"candidates"``; None when not tried) and ``"seconds"``, the search's wall time.
 
     Raises
     ------
@@ -415,6 +517,9 @@ def fit_recipe(
         )
     t0 = time.perf_counter()
     calibration = None
+    if not (narrow_grid is True or narrow_grid is False or narrow_grid == "auto"):
+        raise ValueError(f"narrow_grid must be True, False or 'auto', got {narrow_grid!r}.")
+    narrow = _narrow_columns(widths, narrow_grid)
     if not (calibrate is True or calibrate is False or calibrate == "auto"):
         raise ValueError(f"calibrate must be True, False or 'auto', got {calibrate!r}.")
     if calibrate == "auto":
@@ -440,61 +545,52 @@ def fit_recipe(
             coordinates.insert(0, (("friction_angles",), tuple((a,) for a in angles_tried)))
     spacings: dict = {}
 
-    def spacing_of(choice: RecipeChoice) -> tuple[float, float]:
-        if choice.friction_angles not in spacings:
-            spacings[choice.friction_angles] = _spacing(trajs, choice.friction_angles)
-        return spacings[choice.friction_angles]
-
-    results: dict[tuple, dict] = {}
-
-    def evaluate(choice: RecipeChoice) -> float:
-        key = _key(choice)
-        if key not in results:
-            t1 = time.perf_counter()
-            folds = Parallel(n_jobs=n_jobs)(
-                delayed(_fold)(choice, trajs, k, spacing_of(choice), n_centers, random_state)
-                for k in left_out
-            )
-            rmse = [float(r) for r, _, _ in folds]
-            results[key] = {
-                "choice": asdict(choice),
-                "score": _score(folds, criterion),
-                "validation_rmse": float(np.mean(rmse)),
-                "fold_rmse": rmse,
-                "fold_runout_error": [float(e) for _, e, _ in folds],
-                "fold_one_step_error": [float(m) for _, _, m in folds],
-                "seconds": time.perf_counter() - t1,
-            }
-            again = ""
-        else:
-            again = " (scored before)"
-        differs = {k: v for k, v in asdict(choice).items() if v != asdict(start)[k]}
-        tried = ", ".join(f"{k}={v}" for k, v in differs.items()) or "the start"
-        progress.update(what=f"{tried}: score {results[key]['score']:.4f}{again}")
-        return results[key]["score"]
+    def spacing_of(choice: RecipeChoice, among: tuple[int, ...] = tuple(range(len(trajs)))):
+        key = (choice.friction_angles, among)
+        if key not in spacings:
+            spacings[key] = _spacing([trajs[k] for k in among], choice.friction_angles)
+        return spacings[key]
 
     per_round = sum(len(values) for _, values in coordinates)
     with Progress(1 + per_round, "recipe", verbose=verbose, unit="candidate") as progress:
-        best = start
-        best_score = evaluate(best)
-        for round_ in range(n_rounds):
-            if round_:
-                progress.extend(per_round)
-            changed = False
-            for names, values in coordinates:
-                for value in values:
-                    candidate = replace(best, **dict(zip(names, value, strict=True)))
-                    score = evaluate(candidate)
-                    if score < best_score * (1.0 - TIE):
-                        best, best_score, changed = candidate, score, True
-            if not changed:
-                break
-    if not math.isfinite(best_score):
-        raise ValueError(
-            "every candidate of the recipe failed a leave-one-column-out rollout; see "
-            "search_space, or the trajectories' units."
-        )
-    chosen = results[_key(best)]
+        search = _Search(trajs, criterion, n_centers, random_state, n_jobs, progress, start)
+        best, best_score = search.run(start, coordinates, left_out, spacing_of, n_rounds)
+        if not math.isfinite(best_score):
+            raise ValueError(
+                "every candidate of the recipe failed a leave-one-column-out rollout; see "
+                "search_space, or the trajectories' units."
+            )
+        everyone = tuple(range(len(trajs)))
+        chosen = search.results[(_key(best), tuple(left_out), everyone)]
+        narrow_search = None
+        if narrow is not None:
+            # the second grid: the narrowest columns alone, on their own (finer) spacing,
+            # from the wide choice, its angles kept; scored on the two narrowest (each
+            # forecast by the other two), and the wide choice scored on the same two
+            among, scored = narrow
+            narrow_coordinates = [c for c in coordinates if "friction_angles" not in c[0]]
+            progress.extend(2 + sum(len(values) for _, values in narrow_coordinates))
+            n_best, n_score = search.run(
+                best,
+                narrow_coordinates,
+                list(scored),
+                lambda choice: spacing_of(choice, among),
+                n_rounds,
+                among=among,
+            )
+            wide_score = search.evaluate(best, list(scored), spacing_of, everyone)
+            narrow_search = {
+                "columns": list(among),
+                "left_out": list(scored),
+                "choice": asdict(n_best),
+                "score": n_score,
+                "wide_score": wide_score,
+                "wide_folds": search.results[(_key(best), scored, everyone)],
+                "used": bool(n_score < wide_score * (1.0 - TIE)),
+                "candidates": [r for (_, _, pool), r in search.results.items() if pool == among],
+                "grid_spacing": spacing_of(n_best, among)[0],
+                "output_interval": spacing_of(n_best, among)[1],
+            }
     tolerance = MATERIAL_FACTOR * max(chosen["fold_one_step_error"])
     forecaster = _forecaster(
         best,
@@ -509,16 +605,50 @@ def fit_recipe(
         "criterion": criterion,
         "folds": folds,
         "score": best_score,
-        "validation_rmse": results[_key(best)]["validation_rmse"],
-        "fold_rmse": results[_key(best)]["fold_rmse"],
-        "fold_runout_error": results[_key(best)]["fold_runout_error"],
+        "validation_rmse": chosen["validation_rmse"],
+        "fold_rmse": chosen["fold_rmse"],
+        "fold_runout_error": chosen["fold_runout_error"],
         "fold_one_step_error": chosen["fold_one_step_error"],
-        "candidates": list(results.values()),
+        "candidates": [
+            r
+            for (_, where, pool), r in search.results.items()
+            if where == tuple(left_out) and pool == everyone
+        ],
         "calibration": None if calibration is None else asdict(calibration),
         "column_widths": widths,
         "left_out": left_out,
         "grid_spacing": spacing_of(best)[0],
         "output_interval": spacing_of(best)[1],
+        "narrow": narrow_search,
         "seconds": time.perf_counter() - t0,
     }
-    return forecaster
+    if narrow_search is None or not narrow_search["used"]:
+        return forecaster
+    among, scored = narrow
+    n_choice = RecipeChoice(**narrow_search["choice"])
+    n_chosen = search.results[(_key(n_choice), scored, among)]
+    n_tolerance = MATERIAL_FACTOR * max(n_chosen["fold_one_step_error"])
+    narrow_forecaster = _forecaster(
+        n_choice,
+        [trajs[k] for k in among],
+        spacing_of(n_choice, among),
+        n_centers,
+        random_state,
+        material_tolerance=n_tolerance if math.isfinite(n_tolerance) else None,
+    )
+    # the narrow part forecasts the columns at most as wide as the one it was shown to
+    # forecast better; between that one and the widest of its training columns the wide
+    # part was validated (on its own folds) and the narrow one was not
+    model = TwoGridForecaster(
+        clone(forecaster),
+        clone(narrow_forecaster),
+        narrow_width=max(model_width(forecaster, trajs[k]) for k in scored),
+        narrow_training_width=max(model_width(forecaster, trajs[k]) for k in among),
+    )
+    model.wide_, model.narrow_ = forecaster, narrow_forecaster
+    model.narrow_columns_ = np.array(among, dtype=int)
+    model.fit_mode_ = "configurations"
+    model.n_features_in_ = forecaster.n_features_in_
+    forecaster.recipe_["seconds"] = time.perf_counter() - t0
+    model.recipe_ = forecaster.recipe_
+    return model
