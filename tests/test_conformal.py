@@ -21,6 +21,7 @@ from skgranular.forecasting.conformal import (
     ConformalCalibration,
     finite_sample_quantile,
     max_level,
+    pool_calibrations,
     pooled_quantile,
 )
 
@@ -159,3 +160,105 @@ def test_conformal_refuses_what_it_cannot_calibrate():
         CollapseEnsemble(small_forecaster(), n_members=2, interval="conformal").fit(TRAIN)
     with pytest.raises(ValueError, match="not site rows"):
         CollapseEnsemble(interval="conformal").fit(np.zeros((4, 3)), np.zeros((4, 2)))
+
+
+def test_relative_scores_cover_errors_that_grow_with_the_estimate():
+    # the error of each column is proportional to its value: in absolute units the
+    # small columns are over-covered and the large under-covered; relative units cover both
+    rng = np.random.default_rng(3)
+    trials, n = 3000, 19
+    hits = {"absolute": [0, 0], "relative": [0, 0]}
+    for _ in range(trials):
+        m = rng.uniform(1.0, 10.0, size=n + 1)
+        r = m * (0.2 + rng.normal(0.0, 0.05, size=n + 1))
+        cal = ConformalCalibration([np.zeros(1)] * n, {"runout_distance": r[:n]}, np.ones(n),
+                                   estimates={"runout_distance": m[:n]})  # fmt: skip
+        for scale in hits:
+            lo, hi = cal.with_options(scale=scale).quantity_interval("runout_distance", m[n], 0.9)
+            hits[scale][int(m[n] > 5.5)] += lo <= m[n] + r[n] <= hi
+    tol = 4 * math.sqrt(0.09 / (trials / 2)) + 0.02
+    small, large = (h / (trials / 2) for h in hits["relative"])
+    assert abs(small - 0.9) < tol and abs(large - 0.9) < tol
+    small, large = (h / (trials / 2) for h in hits["absolute"])
+    assert small > 0.93 and large < 0.88  # 0.945 and 0.862, the sampling error 0.008
+
+
+def test_spread_scores_need_the_members_spread():
+    cal = ConformalCalibration([np.zeros(1)] * 9, {"runout_distance": np.linspace(0, 1, 9)},
+                               np.ones(9), spreads={"runout_distance": np.full(9, 0.5)},
+                               scale="spread")  # fmt: skip
+    lo, hi = cal.quantity_interval("runout_distance", 2.0, 0.5, spread=1.0)
+    wide = cal.quantity_interval("runout_distance", 2.0, 0.5, spread=2.0)
+    assert wide[1] - wide[0] == pytest.approx(2 * (hi - lo))  # the width follows the spread
+    with pytest.raises(ValueError, match="scale='spread' sizes the interval .* got None"):
+        cal.quantity_interval("runout_distance", 2.0, 0.5)
+    with pytest.raises(ValueError, match="scale='relative' divides .* estimates has none"):
+        ConformalCalibration([np.zeros(1)], {"runout_distance": np.zeros(1)}, np.ones(1),
+                             scale="relative")  # fmt: skip
+    with pytest.raises(ValueError, match="scale must be one of .* got 'log'"):
+        cal.with_options(scale="log")
+
+
+def test_pooled_calibrations_reach_levels_that_one_cannot(conformal):
+    cal = conformal.calibration_
+    assert cal.interior.tolist() == [False, True, True, True, False]
+    inner = cal.with_options(columns="interior")
+    assert inner.n_columns == 3 and inner.max_level == pytest.approx(0.75)
+    assert inner.height_halfwidth(0.7) == pooled_quantile(
+        [cal.height_errors[j] for j in (1, 2, 3)], 0.7
+    )
+    assert set(cal.estimates) == set(cal.spreads) == set(CALIBRATED_QUANTITIES)
+    pooled = pool_calibrations([cal, cal], scale="relative")
+    assert pooled.n_columns == 10 and pooled.max_level >= 0.9 > cal.max_level
+    assert pooled.scale == "relative" and np.isfinite(pooled.height_halfwidth(0.9))
+    np.testing.assert_array_equal(
+        pooled.residuals["runout_distance"], np.tile(cal.residuals["runout_distance"], 2)
+    )
+    with pytest.raises(TypeError, match="non-empty sequence of ConformalCalibration"):
+        pool_calibrations([])
+
+
+def test_fold_pairing_cancels_a_bias_each_fold_shares():
+    # each fold's model has its own bias, shared by every column it forecasts: paired
+    # with its own fold's forecast of the new column, a residual carries it over exactly
+    rng = np.random.default_rng(4)
+    trials, n, folds, level = 2000, 12, 3, 0.8
+    column_folds = np.arange(n) % folds
+    hits, widths = {"ensemble": 0, "fold": 0}, {"ensemble": [], "fold": []}
+    for _ in range(trials):
+        bias = rng.uniform(0.2, 0.7, size=folds)
+        r = bias[column_folds] + rng.normal(0.0, 0.02, size=n)
+        truth = 1.0
+        by_fold = {f: truth - bias[f] - rng.normal(0.0, 0.02) for f in range(folds)}
+        estimate = float(np.median(list(by_fold.values())))
+        cal = ConformalCalibration([np.zeros(1)] * n, {"runout_distance": r}, np.ones(n),
+                                   column_folds=column_folds)  # fmt: skip
+        for pairing in hits:
+            lo, hi = cal.with_options(pairing=pairing).quantity_interval(
+                "runout_distance", estimate, level, fold_estimates=by_fold
+            )
+            hits[pairing] += lo <= truth <= hi
+            widths[pairing].append(hi - lo)
+    assert hits["fold"] / trials > level - 4 * math.sqrt(level * (1 - level) / trials)
+    assert np.mean(widths["fold"]) < np.mean(widths["ensemble"]) / 3
+    with pytest.raises(ValueError, match="pairing='fold' needs fold_estimates"):
+        cal.with_options(pairing="fold").quantity_interval("runout_distance", 1.0, 0.5)
+    with pytest.raises(ValueError, match="pairing='fold' .* needs column_folds"):
+        ConformalCalibration([np.zeros(1)], {"runout_distance": np.zeros(1)}, np.ones(1),
+                             pairing="fold")  # fmt: skip
+    with pytest.raises(ValueError, match="pooled calibrations pair with the ensemble's"):
+        pool_calibrations([cal, cal], pairing="fold")
+
+
+def test_an_ensemble_pairs_each_column_with_its_fold(conformal):
+    cal = conformal.calibration_.with_options(pairing="fold")
+    assert cal.column_folds.tolist() == [0, 1, 2, 0, 1]  # column j in fold j mod 3
+    [forecast] = conformal.predict([0.9])
+    forecast.calibration = cal
+    by_fold = forecast._fold_medians("runout_distance")
+    runouts = forecast.runout_distances()
+    for fold in range(3):
+        mine = [v for k, v in zip(forecast.member_ids, runouts, strict=True) if k % 3 == fold]
+        assert by_fold[fold] == pytest.approx(np.median(mine))
+    lo, hi = forecast.quantity_band("runout_distance", 0.8)
+    assert lo <= forecast.quantity_estimate("runout_distance") <= hi

@@ -9,10 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from skgranular import CollapseEnsemble, simulate_collapse
+from skgranular import CollapseEnsemble, CollapseForecaster, save_model, simulate_collapse
 from skgranular._progress import Progress, iterate, terminal_verbose
 from skgranular.cli import main
 from skgranular.experiments import ExperimentSettings, choose_hyperparameters
+from skgranular.forecasting.forecaster import rbf_pipeline
 from skgranular.forecasting.recipe import fit_recipe
 
 #: tqdm's "elapsed<left" as it draws them, e.g. 00:01<00:03.
@@ -153,3 +154,41 @@ def test_cli_reproduce_shows_no_progress_when_stderr_is_not_a_terminal(
 
     stages = len(REPRODUCED) + 3  # a grid search per configuration, then three experiments
     assert f"[1/{stages}] grid search" in out and "done in" in out  # the stages, on stdout
+
+
+def test_ensemble_predict_counts_its_members_with_verbose(capsys, monkeypatch):
+    member = CollapseForecaster(rbf_pipeline("eulerian", 0.04, 0.02, 10, 100, 1e-3),
+                                solver_dx=0.04, t_end=0.2)  # fmt: skip
+    quiet = CollapseEnsemble(member, n_members=2, random_state=0).fit([0.5, 1.0])
+    capsys.readouterr()
+    quiet.predict([0.75])
+    assert capsys.readouterr() == ("", "")  # verbose=0: nothing, terminal or not
+    loud = quiet.set_params(verbose=1)
+    loud.predict([0.75, 0.8])
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert [line.split(" (")[0] for line in err.splitlines()] == [
+        "[ensemble predict] 1/2 member 0 rolled out 2 configuration(s)",
+        "[ensemble predict] 2/2 member 1 rolled out 2 configuration(s)",
+    ]
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    loud.predict([0.75])
+    assert "2/2" in terminal.getvalue() and BAR_TIMES.search(terminal.getvalue())
+
+
+def test_cli_forecast_ensemble_shows_no_progress_when_stderr_is_not_a_terminal(tmp_path, capsys):
+    member = CollapseForecaster(rbf_pipeline("eulerian", 0.04, 0.02, 10, 100, 1e-3),
+                                solver_dx=0.04, t_end=0.2)  # fmt: skip
+    model = tmp_path / "model.npz"
+    save_model(member.fit([0.5, 0.75, 1.0]), str(model))
+    capsys.readouterr()
+    code = main(["forecast", "--model", str(model), "--aspect-ratio", "0.8",
+                 "--ensemble", "3", "--output", str(tmp_path / "f.npz")])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert code == 0 and "ensemble of 3 members" in out
+    # the members' warnings alone: no progress line, no bar
+    assert err and all(
+        line.startswith("skgranular forecast: warning:") for line in err.splitlines()
+    )
+    assert "\r" not in err and "[ensemble" not in err

@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -49,11 +49,15 @@ from skgranular.core.quantities import final_wall_height, runout_distance, stopp
 
 __all__ = [
     "CALIBRATED_QUANTITIES",
+    "COLUMNS",
     "ConformalCalibration",
+    "PAIRINGS",
     "REST_TOLERANCE",
+    "SCALES",
     "WET_HEIGHT",
     "finite_sample_quantile",
     "max_level",
+    "pool_calibrations",
     "pooled_quantile",
 ]
 
@@ -77,6 +81,20 @@ CALIBRATED_QUANTITIES = {
     "stopping_time": _stopping_time,
     "final_wall_height": final_wall_height,
 }
+
+
+#: How a quantity's residuals are scaled before they are ranked: ``"absolute"`` (as they
+#: are), ``"relative"`` (divided by the members' median, the estimate), ``"spread"``
+#: (divided by the members' interquartile range).
+SCALES = ("absolute", "relative", "spread")
+#: Which calibration columns score: ``"all"``, or ``"interior"``, those whose width lies
+#: strictly inside the range of the columns their members learned from (a forecast
+#: outside the training range is refused, so the columns that score are the kind that
+#: is forecast).
+COLUMNS = ("all", "interior")
+#: What a quantity's residuals are added to: ``"ensemble"``, the median of all the
+#: members; ``"fold"``, the median of the members of the column's own fold (CV+).
+PAIRINGS = ("ensemble", "fold")
 
 
 def _check_level(level) -> float:
@@ -169,6 +187,23 @@ def jackknife_scores(residuals) -> tuple[float, np.ndarray]:
     return bias, scores
 
 
+def spread_of(values) -> float:
+    """The interquartile range of the finite ``values`` (NaN with none): the members'
+    spread a ``scale="spread"`` calibration divides by."""
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return math.nan
+    q1, q3 = np.percentile(v, [25, 75])
+    return float(q3 - q1)
+
+
+def _check_in(name: str, value, allowed: tuple) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, allowed))}, got {value!r}.")
+    return value
+
+
 @dataclass(frozen=True, eq=False)
 class ConformalCalibration:
     """The nonconformity scores of an ensemble's training columns, forecast by the
@@ -186,6 +221,29 @@ class ConformalCalibration:
         The scaled widths ``L`` of the columns.
     failed : list of int
         Per column, the number of members that failed on it.
+    estimates : dict of str to ndarray, optional
+        Per quantity name, the members' median per column (``scale="relative"``
+        divides by it).
+    spreads : dict of str to ndarray, optional
+        Per quantity name, the interquartile range of the members' values per column
+        (``scale="spread"`` divides by it).
+    interior : ndarray of bool, optional
+        Per column, whether its width lies strictly inside the range of the columns its
+        members learned from (``columns="interior"`` keeps those alone).
+    scale : {"absolute", "relative", "spread"}, default="absolute"
+        The units a quantity's residuals are ranked in (:data:`SCALES`): the interval
+        of a new column is ``estimate + d (bias -/+ q)``, ``bias`` and ``q`` the mean
+        and the conformal quantile of the scaled residuals ``r / d``, and ``d`` 1, the
+        estimate's magnitude or the members' spread.
+    columns : {"all", "interior"}, default="all"
+        Which columns score, heights and quantities alike (:data:`COLUMNS`).
+    column_folds : ndarray of int, optional
+        Per column, the fold of the members that skipped it.
+    pairing : {"ensemble", "fold"}, default="ensemble"
+        What a quantity's residuals are added to (:data:`PAIRINGS`): the median of all
+        the members, or of the members of the column's own fold
+        (:meth:`quantity_interval`).  ``"fold"`` needs ``column_folds`` and
+        ``scale="absolute"``.
 
     Examples
     --------
@@ -205,11 +263,48 @@ class ConformalCalibration:
     residuals: dict
     column_widths: np.ndarray
     failed: list = field(default_factory=list)
+    estimates: dict = field(default_factory=dict)
+    spreads: dict = field(default_factory=dict)
+    interior: np.ndarray | None = None
+    scale: str = "absolute"
+    columns: str = "all"
+    column_folds: np.ndarray | None = None
+    pairing: str = "ensemble"
+
+    def __post_init__(self) -> None:
+        _check_in("scale", self.scale, SCALES)
+        _check_in("columns", self.columns, COLUMNS)
+        _check_in("pairing", self.pairing, PAIRINGS)
+        if self.pairing == "fold" and (self.column_folds is None or self.scale != "absolute"):
+            raise ValueError(
+                "pairing='fold' adds each column's residual to the forecast of the members "
+                "of its fold: it needs column_folds and scale='absolute'; got "
+                f"column_folds={'None' if self.column_folds is None else 'given'} and "
+                f"scale={self.scale!r}."
+            )
+        needs = {"relative": ("estimates", self.estimates), "spread": ("spreads", self.spreads)}
+        if self.scale in needs:
+            what, given = needs[self.scale]
+            missing = sorted(set(self.residuals) - set(given or {}))
+            if missing:
+                raise ValueError(
+                    f"scale={self.scale!r} divides each residual by the column's {what[:-1]}, "
+                    f"and {what} has none for {missing}."
+                )
+        if self.columns == "interior" and self.interior is None:
+            raise ValueError("columns='interior' needs interior, the columns' flags; got None.")
+
+    def _kept(self) -> np.ndarray:
+        """Indices of the columns that score."""
+        n = len(self.height_errors)
+        if self.columns == "all":
+            return np.arange(n)
+        return np.flatnonzero(np.asarray(self.interior, dtype=bool))
 
     @property
     def n_columns(self) -> int:
-        """Number of calibration columns."""
-        return len(self.height_errors)
+        """Number of calibration columns that score."""
+        return int(self._kept().size)
 
     @property
     def max_level(self) -> float:
@@ -218,31 +313,176 @@ class ConformalCalibration:
 
     def height_halfwidth(self, level: float) -> float:
         """Half-width of the ``level`` band of ``h(x, t)`` about the members' mean."""
-        return pooled_quantile(self.height_errors, level)
+        return pooled_quantile([self.height_errors[j] for j in self._kept()], level)
 
-    def quantity_interval(self, name: str, estimate: float, level: float) -> tuple[float, float]:
-        """The ``level`` interval of a quantity whose members' median is ``estimate``:
-        ``estimate + bias -/+ q``; NaN for a missing estimate, unbounded beyond
-        :attr:`max_level`."""
+    def _check_name(self, name: str) -> None:
         if name not in self.residuals:
             raise ValueError(
                 f"no calibration of {name!r}; calibrated quantities: {sorted(self.residuals)}."
             )
+
+    def _divisor(self, name: str, estimate: float, spread: float | None) -> float:
+        if self.scale == "absolute":
+            return 1.0
+        if self.scale == "relative":
+            return abs(float(estimate))
+        if spread is None:
+            raise ValueError(
+                "scale='spread' sizes the interval by the members' spread: give spread, "
+                "the interquartile range of the members' values (spread_of), got None."
+            )
+        return float(spread)
+
+    def _scaled(self, name: str) -> tuple[float, np.ndarray]:
+        """The mean and the jackknife scores of the kept columns' scaled residuals."""
+        kept = self._kept()
+        r = np.asarray(self.residuals[name], dtype=float)[kept]
+        if self.scale != "absolute":
+            source = self.estimates if self.scale == "relative" else self.spreads
+            d = np.abs(np.asarray(source[name], dtype=float)[kept])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = np.where(d > 0, r / d, np.nan)
+        return jackknife_scores(r)
+
+    def _paired(self, name: str, fold_estimates) -> np.ndarray:
+        """``pairing="fold"``: each kept column's residual plus the median of the members
+        of its fold on the new column (NaN where either is missing)."""
+        if fold_estimates is None:
+            raise ValueError(
+                "pairing='fold' needs fold_estimates, the median of each fold's members "
+                "on the new column; got None."
+            )
+        kept = self._kept()
+        folds = np.asarray(self.column_folds, dtype=int)[kept]
+        by_fold = np.array([fold_estimates.get(int(f), math.nan) for f in folds], dtype=float)
+        return by_fold + np.asarray(self.residuals[name], dtype=float)[kept]
+
+    def quantity_interval(
+        self,
+        name: str,
+        estimate: float,
+        level: float,
+        spread: float | None = None,
+        fold_estimates: dict | None = None,
+    ) -> tuple[float, float]:
+        """The ``level`` interval of a quantity whose members' median is ``estimate``
+        (and, for ``scale="spread"``, whose members' interquartile range is ``spread``):
+        ``estimate + d (bias -/+ q)``; NaN for a missing estimate, unbounded beyond
+        :attr:`max_level` or for a zero divisor.
+
+        With ``pairing="fold"``, ``fold_estimates`` maps each fold to the median of its
+        members on the new column; the interval is ``c -/+ q``, ``c`` the median of the
+        paired values ``v_j = fold_estimates[fold of j] + r_j`` and ``q`` the conformal
+        quantile of the scores ``|v_j - median of the other v|`` (the pairing of CV+,
+        Barber et al. 2021: a fold's shared bias cancels)."""
+        self._check_name(name)
         level = _check_level(level)
         if not np.isfinite(estimate):
             return math.nan, math.nan
-        bias, scores = jackknife_scores(self.residuals[name])
+        if self.pairing == "fold":
+            v = self._paired(name, fold_estimates)
+            scores = np.full(v.size, math.inf)
+            for j in np.flatnonzero(np.isfinite(v)):
+                others = np.delete(v, j)
+                others = others[np.isfinite(others)]
+                if others.size:
+                    scores[j] = abs(v[j] - float(np.median(others)))
+            q = finite_sample_quantile(scores, level)
+            finite = v[np.isfinite(v)]
+            if not (np.isfinite(q) and finite.size):
+                return -math.inf, math.inf
+            centre = float(np.median(finite))
+            return centre - q, centre + q
+        d = self._divisor(name, estimate, spread)
+        bias, scores = self._scaled(name)
         q = finite_sample_quantile(scores, level)
-        if not np.isfinite(q):
+        if not (np.isfinite(q) and np.isfinite(d) and d > 0):
             return -math.inf, math.inf
-        centre = estimate + bias
-        return float(centre - q), float(centre + q)
+        centre = estimate + d * bias
+        return float(centre - d * q), float(centre + d * q)
 
-    def quantity_estimate(self, name: str, estimate: float) -> float:
-        """The members' median corrected by the columns' mean residual."""
-        if name not in self.residuals:
-            raise ValueError(
-                f"no calibration of {name!r}; calibrated quantities: {sorted(self.residuals)}."
-            )
-        bias, _ = jackknife_scores(self.residuals[name])
-        return float(estimate + bias) if np.isfinite(bias) else math.nan
+    def quantity_estimate(
+        self,
+        name: str,
+        estimate: float,
+        spread: float | None = None,
+        fold_estimates: dict | None = None,
+    ) -> float:
+        """The members' median corrected by the columns' mean (scaled) residual; with
+        ``pairing="fold"``, the median of the paired values (:meth:`quantity_interval`)."""
+        self._check_name(name)
+        if self.pairing == "fold":
+            v = self._paired(name, fold_estimates)
+            v = v[np.isfinite(v)]
+            return float(np.median(v)) if v.size and np.isfinite(estimate) else math.nan
+        d = self._divisor(name, estimate, spread)
+        bias, _ = self._scaled(name)
+        return float(estimate + d * bias) if np.isfinite(bias) and np.isfinite(d) else math.nan
+
+    def with_options(self, **options) -> ConformalCalibration:
+        """The same scores with other ``scale``, ``columns`` or ``pairing``."""
+        unknown = sorted(set(options) - {"scale", "columns", "pairing"})
+        if unknown:
+            raise ValueError(f"with_options takes scale, columns and pairing, got {unknown}.")
+        return replace(self, **options)
+
+
+def pool_calibrations(calibrations, **options) -> ConformalCalibration:
+    """One calibration from the columns of several (of ensembles of other materials, say):
+    their scores side by side, ``n`` the sum of theirs, so a higher level can be
+    calibrated.  The pooled columns must be exchangeable with the new ones: in scaled
+    units (``scale="relative"``) columns of other materials may be, in absolute units
+    less so (docs, "Uncertainty").
+
+    Parameters
+    ----------
+    calibrations : sequence of ConformalCalibration
+        At least one; the quantities calibrated by all of them are kept.
+    **options
+        ``scale`` and ``columns`` of the result (the first calibration's by default).
+
+    Returns
+    -------
+    ConformalCalibration
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.forecasting.conformal import ConformalCalibration, pool_calibrations
+    >>> one = ConformalCalibration([np.ones(2)] * 5, {"runout_distance": np.zeros(5)}, np.ones(5))
+    >>> one.max_level < 0.9 <= pool_calibrations([one, one]).max_level
+    True
+    """
+    cals = list(calibrations)
+    if not cals or not all(isinstance(c, ConformalCalibration) for c in cals):
+        raise TypeError("calibrations must be a non-empty sequence of ConformalCalibration.")
+    names = [n for n in cals[0].residuals if all(n in c.residuals for c in cals)]
+
+    def joined(attr):
+        if not all(n in getattr(c, attr) for c in cals for n in names):
+            return {}
+        return {n: np.concatenate([np.asarray(getattr(c, attr)[n], float) for c in cals])
+                for n in names}  # fmt: skip
+
+    interior = None
+    if all(c.interior is not None for c in cals):
+        interior = np.concatenate([np.asarray(c.interior, dtype=bool) for c in cals])
+    pooled = ConformalCalibration(
+        [e for c in cals for e in c.height_errors],
+        {n: np.concatenate([np.asarray(c.residuals[n], float) for c in cals]) for n in names},
+        np.concatenate([np.asarray(c.column_widths, float) for c in cals]),
+        [f for c in cals for f in c.failed],
+        estimates=joined("estimates"),
+        spreads=joined("spreads"),
+        interior=interior,
+        scale="absolute",
+        columns="all",
+    )
+    if options.get("pairing", "ensemble") != "ensemble":
+        raise ValueError(
+            "pooled calibrations pair with the ensemble's median only: the folds of "
+            f"different ensembles are different models; got pairing={options['pairing']!r}."
+        )
+    options.setdefault("scale", cals[0].scale)
+    options.setdefault("columns", cals[0].columns)
+    return pooled.with_options(**options)

@@ -39,6 +39,7 @@ from skgranular.forecasting.conformal import (
     CALIBRATED_QUANTITIES,
     WET_HEIGHT,
     ConformalCalibration,
+    spread_of,
 )
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import TrainingRange
@@ -121,9 +122,11 @@ class CollapseEnsemble(BaseEstimator):
         better calibrated intervals than one column per fold in the coverage study.
     verbose : int, default=0
         Above 0, ``fit`` counts each member fitted (and, with ``interval="conformal"``,
-        each member's forecast of its skipped columns) on standard error, with an
-        estimate of the time left: a bar on a terminal, a line per member elsewhere
-        (:mod:`skgranular._progress`).  0 writes nothing.
+        each member's forecast of its skipped columns), and ``predict`` and ``score``
+        each member's rollouts, on standard error, with an estimate of the time left: a
+        bar on a terminal, a line per member elsewhere (:mod:`skgranular._progress`,
+        scikit-learn's convention).  0 writes nothing; the command line passes 1 only
+        when standard error is a terminal.
 
     Attributes
     ----------
@@ -344,7 +347,15 @@ class CollapseEnsemble(BaseEstimator):
                 progress.update(what=f"member {k} forecast its skipped columns")
         errors, failed = [], []
         residuals = {name: [] for name in CALIBRATED_QUANTITIES}
+        estimates = {name: [] for name in CALIBRATED_QUANTITIES}
+        spreads = {name: [] for name in CALIBRATED_QUANTITIES}
+        widths = np.array([t.column_width for t in trajs])
+        interior = []
         for j, truth in enumerate(trajs):
+            # the members that skip column j skip its whole fold and learn from the rest
+            fold = next(out for out in self.held_out_ if j in out)
+            learned = [i for i in range(len(trajs)) if i not in fold]
+            interior.append(bool(widths[learned].min() < widths[j] < widths[learned].max()))
             runs = [
                 f[out.index(j)]
                 for (f, _), out in zip(done, self.held_out_, strict=True)
@@ -356,6 +367,8 @@ class CollapseEnsemble(BaseEstimator):
                 errors.append(np.array([np.inf]))
                 for name in residuals:
                     residuals[name].append(np.nan)
+                    estimates[name].append(np.nan)
+                    spreads[name].append(np.nan)
                 continue
             forecast = EnsembleForecast(ok)
             with warnings.catch_warnings():
@@ -366,14 +379,19 @@ class CollapseEnsemble(BaseEstimator):
             errors.append(np.abs(h - forecast.mean)[wet])
             for name, func in CALIBRATED_QUANTITIES.items():
                 value = func(truth)
-                residuals[name].append(
-                    np.nan if value is None else float(value) - forecast._median(name)
-                )
+                median = forecast._median(name)
+                residuals[name].append(np.nan if value is None else float(value) - median)
+                estimates[name].append(median)
+                spreads[name].append(spread_of(forecast.quantity(func)))
         return ConformalCalibration(
             errors,
             {name: np.array(r) for name, r in residuals.items()},
-            np.array([t.column_width for t in trajs]),
+            widths,
             failed,
+            estimates={name: np.array(v) for name, v in estimates.items()},
+            spreads={name: np.array(v) for name, v in spreads.items()},
+            interior=np.array(interior),
+            column_folds=np.arange(len(trajs)) % len({tuple(out) for out in self.held_out_}),
         )
 
     def _refusal(self, config, member: CollapseForecaster) -> str | None:
@@ -386,9 +404,18 @@ class CollapseEnsemble(BaseEstimator):
     def _forecasts(self, configs: list) -> list:
         """Per configuration, an EnsembleForecast, or when every member failed the
         first member's flagged forecast; each failed member warned about."""
-        done = Parallel(n_jobs=self.n_jobs)(
-            delayed(_member_forecasts)(m, configs) for m in self.members_
-        )
+        done = []
+        with Progress(
+            len(self.members_), "ensemble predict", verbose=self.verbose, unit="member"
+        ) as progress:
+            # a generator: each member is counted as its rollouts come back
+            for k, result in enumerate(
+                Parallel(n_jobs=self.n_jobs, return_as="generator")(
+                    delayed(_member_forecasts)(m, configs) for m in self.members_
+                )
+            ):
+                done.append(result)
+                progress.update(what=f"member {k} rolled out {len(configs)} configuration(s)")
         by_message = {}  # the members' failures are reported below, by member
         for m, (_, caught) in enumerate(done):
             for category, message in caught:

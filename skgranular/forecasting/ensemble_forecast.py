@@ -24,7 +24,11 @@ from skgranular.core.quantities import (
     stopping_time,
 )
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.forecasting.conformal import CALIBRATED_QUANTITIES, ConformalCalibration
+from skgranular.forecasting.conformal import (
+    CALIBRATED_QUANTITIES,
+    ConformalCalibration,
+    spread_of,
+)
 
 __all__ = ["QUANTITIES", "EnsembleForecast"]
 
@@ -212,7 +216,9 @@ class EnsembleForecast:
         if self.calibration is not None:
             name = self._calibrated_name(name_or_callable)
             estimate = self._median(name)
-            return self.calibration.quantity_interval(name, estimate, level)
+            return self.calibration.quantity_interval(
+                name, estimate, level, self._spread(name), self._fold_medians(name)
+            )
         values = self.quantity(name_or_callable)
         if np.isnan(values).all():
             return float("nan"), float("nan")
@@ -231,6 +237,24 @@ class EnsembleForecast:
         values = self.quantity(CALIBRATED_QUANTITIES[name])
         return float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
 
+    def _spread(self, name: str) -> float:
+        return spread_of(self.quantity(CALIBRATED_QUANTITIES[name]))
+
+    def _fold_medians(self, name: str) -> dict | None:
+        """``{fold: median of its members' values}`` for a calibration that pairs by
+        fold (member ``k`` is in fold ``k mod F``); None otherwise."""
+        cal = self.calibration
+        if cal is None or cal.pairing != "fold":
+            return None
+        n_folds = int(np.max(cal.column_folds)) + 1
+        values = self.quantity(CALIBRATED_QUANTITIES[name])
+        out = {}
+        for fold in range(n_folds):
+            v = values[[k % n_folds == fold for k in self.member_ids]]
+            v = v[np.isfinite(v)]
+            out[fold] = float(np.median(v)) if v.size else float("nan")
+        return out
+
     def quantity_estimate(self, name_or_callable: str | Callable) -> float:
         """The point forecast of a quantity: the members' median, corrected by the
         calibration columns' mean residual when calibrated (NaN: no member has one)."""
@@ -238,7 +262,9 @@ class EnsembleForecast:
             values = self.quantity(name_or_callable)
             return float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
         name = self._calibrated_name(name_or_callable)
-        return self.calibration.quantity_estimate(name, self._median(name))
+        return self.calibration.quantity_estimate(
+            name, self._median(name), self._spread(name), self._fold_medians(name)
+        )
 
     def runout_distances(self, threshold: float = FRONT_THRESHOLD) -> np.ndarray:
         """:func:`~skgranular.core.quantities.runout_distance` of every member."""
