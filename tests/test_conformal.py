@@ -15,7 +15,8 @@ from skgranular import (
     EulerianStencilTransformer,
     MultiquadricRBFRegressor,
 )
-from skgranular.exceptions import ExtrapolationWarning
+from skgranular.core.base import RolloutStatus
+from skgranular.exceptions import ExtrapolationWarning, RolloutWarning
 from skgranular.forecasting.conformal import (
     CALIBRATED_QUANTITIES,
     ConformalCalibration,
@@ -262,3 +263,29 @@ def test_an_ensemble_pairs_each_column_with_its_fold(conformal):
         assert by_fold[fold] == pytest.approx(np.median(mine))
     lo, hi = forecast.quantity_band("runout_distance", 0.8)
     assert lo <= forecast.quantity_estimate("runout_distance") <= hi
+
+
+def test_a_band_most_members_failed_on_is_refused_not_narrowed(conformal, monkeypatch):
+    import skgranular.forecasting.ensemble as ensemble_module
+
+    real = ensemble_module._member_forecasts
+    calls = iter(range(6))
+
+    def failing(member, configs):  # members 0 to 3 of 6 fail on every configuration
+        forecasts, caught = real(member, configs)
+        if next(calls) < 4:
+            for f in forecasts:
+                f.settings.update(RolloutStatus("mass drifted", 3).to_settings())
+        return forecasts, caught
+
+    [before] = conformal.predict([1.0])
+    monkeypatch.setattr(ensemble_module, "_member_forecasts", failing)
+    with pytest.warns(RolloutWarning, match="2 of 6 members remain"):
+        [after] = conformal.predict([1.0])
+    assert after.n_failed == 4 and sorted(after.failed) == [0, 1, 2, 3]
+    assert "4 of 6 members failed on it (more than half)" in after.refusal
+    for level in (0.5, 0.8):
+        assert np.isinf(after.band(level)[1]).all()
+        assert after.quantity_band("runout_distance", level) == (-math.inf, math.inf)
+        a, b = before.band(level)
+        assert np.isfinite(b).all() and (b - a).max() < np.inf

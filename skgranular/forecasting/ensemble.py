@@ -394,12 +394,24 @@ class CollapseEnsemble(BaseEstimator):
             column_folds=np.arange(len(trajs)) % len({tuple(out) for out in self.held_out_}),
         )
 
-    def _refusal(self, config, member: CollapseForecaster) -> str | None:
-        """Why the training columns cannot vouch for a band of ``config``, or None."""
+    def _refusal(self, config, member: CollapseForecaster, n_failed: int = 0) -> str | None:
+        """Why the training columns cannot vouch for a band of ``config``, or None: it
+        lies outside their range, or more than half the members failed on it (the
+        survivors agree more than the ensemble would, so their band would narrow)."""
         widths = np.array([t.column_width for t in self.training_trajectories_])
         known = TrainingRange(widths, np.zeros((1, 1)), 0.0)
         problem = known.configuration_problem(model_width(member, config))
-        return None if problem is None else f"{configuration_label(config)}: {problem}"
+        label = configuration_label(config)
+        if problem is not None:
+            return f"{label}: {problem}"
+        n = len(self.members_)
+        if n_failed > n / 2:
+            return (
+                f"{label}: {n_failed} of {n} members failed on it (more than half), and "
+                f"the band of the {n - n_failed} left would be narrower than the ensemble's, "
+                "not surer"
+            )
+        return None
 
     def _forecasts(self, configs: list) -> list:
         """Per configuration, an EnsembleForecast, or when every member failed the
@@ -456,7 +468,7 @@ class CollapseEnsemble(BaseEstimator):
                         [m for m, _ in ok],
                         failed,
                         calibration=self.calibration_,
-                        refusal=self._refusal(config, self.members_[ok[0][0]]),
+                        refusal=self._refusal(config, self.members_[ok[0][0]], len(failed)),
                         warned=warned,
                     )
                 )

@@ -67,9 +67,9 @@ class EnsembleForecast:
         :meth:`quantity_band` are then calibrated intervals (``interval="conformal"``)
         instead of the members' spread.
     refusal : str, optional
-        Why no band can be trusted (the column lies outside the training range): every
-        band is then unbounded, ``[0, inf)`` for heights and ``(-inf, inf)`` for
-        quantities, whatever the members' spread.
+        Why no band can be trusted (the column lies outside the training range, or more
+        than half the members failed on it): every band is then unbounded, ``[0, inf)``
+        for heights and ``(-inf, inf)`` for quantities, whatever the members' spread.
     warned : dict, optional
         ``{member id: messages}`` of the warnings (an
         :class:`~skgranular.exceptions.ExtrapolationWarning`, say) the members raised.
