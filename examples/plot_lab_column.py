@@ -114,8 +114,9 @@ fig.tight_layout()
 # set the interval (:doc:`/uncertainty`).  With n training columns an interval can hold
 # at most n / (n + 1) of them, so a 90 % interval needs at least nine; twelve columns
 # spanning A = 0.75 to 3, of the default glass beads, bracket the sand column (A = 2).
-# The point estimate is the members' median corrected by their mean error on the
-# columns they skipped.
+# Each skipped column's error is added to the forecast of the members that skipped it
+# (they learned from the same columns and share a bias, which cancels); the point
+# estimate is the median of these corrected forecasts.
 calibrated_member = CollapseForecaster(
     rbf_pipeline("conservative", 0.04, 0.02, 10, 500, 1e-4), solver_dx=0.02
 )
@@ -131,8 +132,8 @@ print(f"runout: {estimate:.3f} m, calibrated 90 % interval {lo_c:.3f}-{hi_c:.3f}
 print(f"{cal.n_members} members, {len(cal.failed)} failed")
 
 # %%
-# The calibrated interval is wider than the members' spread above, because it holds
-# the error the members share; on unseen columns of the solver its 90 % intervals of
-# the runout held every column, wider than they need be, and its 90 % bands of the
-# heights held 94 % of them (:doc:`/uncertainty`).  Outside the training columns'
-# range the interval is refused rather than narrowed.
+# The calibrated interval holds the error the members share, which their spread above
+# does not; on unseen columns of the solver its 90 % intervals of the runout held every
+# column, 0.19 wide in scaled units, and its 90 % bands of the heights held 94 % of
+# them (:doc:`/uncertainty`).  Outside the training columns' range, or when most
+# members fail, the interval is refused rather than narrowed.

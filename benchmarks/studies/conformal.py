@@ -17,11 +17,18 @@ solver at the same dx, for each nominal level:
 * the cost: the calibration's wall time against the members' fit.
 
 The same is measured for the members' spread (``interval="spread"``, the same members'
-configuration fitted on all 12 columns), and for columns outside the training range.
-Three ensembles (``random_state`` 0, 1, 2) are pooled.
+configuration fitted on all 12 columns), for a conformal ensemble of two folds (18
+members skip each column), and for columns outside the training range.  Both conformal
+ensembles pair each column's residuals with the whole ensemble's median
+(``pairing="ensemble"``); on the same members' forecasts the study also measures the
+other calibrations (``VARIANTS``): residuals scaled by the estimate or by the members'
+spread, the interior columns alone, and residuals paired with their fold's members
+(``pairing="fold"``, the ensemble's default).  Three ensembles of each kind
+(``random_state`` 0, 1, 2) are pooled.
 
-    python benchmarks/studies/conformal.py              # about 3 min here
+    python benchmarks/studies/conformal.py              # 590 s on the shared 2 cores
     python benchmarks/studies/conformal.py --quick      # one ensemble, 10 held-out columns
+    python benchmarks/studies/conformal.py --plot-only  # the figure from the JSON
 
 Writes ``conformal.json`` and ``reliability.png`` into ``--output-dir`` (default
 ``docs/figures/calibration``) and prints a Markdown table.
@@ -49,6 +56,25 @@ from skgranular.forecasting.forecaster import rbf_pipeline  # noqa: E402
 from skgranular.metrics import reference_on  # noqa: E402
 
 LEVELS = (0.5, 0.6, 0.7, 0.8, 0.9)
+#: The calibrations measured on the same conformal members' forecasts: (scale, columns[,
+#: pairing]) of
+#: :class:`~skgranular.forecasting.conformal.ConformalCalibration`.
+VARIANTS = {
+    "absolute": ("absolute", "all"),
+    "relative": ("relative", "all"),
+    "spread": ("spread", "all"),
+    "absolute, interior": ("absolute", "interior"),
+    "relative, interior": ("relative", "interior"),
+    "spread, interior": ("spread", "interior"),
+    "fold-paired": ("absolute", "all", "fold"),
+    "fold-paired, interior": ("absolute", "interior", "fold"),
+}
+#: The ensembles fitted per seed: name -> (interval, calibration folds).  Two folds put
+#: 18 members on each left-out column (three: 12), each learning from 6 columns.  Both
+#: conformal ensembles pair residuals with the whole ensemble's median
+#: (``pairing="ensemble"``); the variants below measure the fold pairing on their members.
+INTERVALS = {"spread": ("spread", None), "conformal": ("conformal", 3),
+             "conformal, 2 folds": ("conformal", 2)}  # fmt: skip
 QUANTITIES = tuple(CALIBRATED_QUANTITIES)
 SETUP = {
     "framework": "conservative",
@@ -126,14 +152,17 @@ def pooled(runs: list[dict]) -> dict:
     return out
 
 
-def reliability(results: dict, path: str) -> None:
+def reliability(results: dict, variants: dict, path: str) -> None:
     fig, axes = plt.subplots(1, 4, figsize=(13, 3.4), sharey=True)
     names = {"heights": "heights h(x, t)", "runout_distance": "runout",
              "stopping_time": "stop time", "final_wall_height": "final wall height"}  # fmt: skip
     for ax, (key, title) in zip(axes, names.items(), strict=True):
         ax.plot([0.4, 1], [0.4, 1], color="grey", ls=":", label="nominal")
-        for interval, style in (("conformal", "o-"), ("spread", "s--")):
-            cover = results[interval]["pooled"][key]
+        for interval, style in (("conformal", "o-"), ("spread", "s--"),
+                                ("conformal: fold-paired", "^-"),
+                                ("conformal, 2 folds: fold-paired", "d-.")):  # fmt: skip
+            group = results[interval] if interval in results else variants[interval]
+            cover = group["pooled"][key]
             ax.plot(LEVELS, [cover[str(lv)] for lv in LEVELS], style, label=interval)
         ax.set_title(title)
         ax.set_xlabel("nominal level")
@@ -150,6 +179,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one ensemble, 10 held-out")
     parser.add_argument("--output-dir", default=None)
+    parser.add_argument(
+        "--plot-only", action="store_true", help="redraw reliability.png from conformal.json"
+    )
     add_quiet(parser)
     args = parser.parse_args()
     output_dir = args.output_dir or (
@@ -158,6 +190,11 @@ def main() -> None:
         else os.path.join("docs", "figures", "calibration")
     )
     os.makedirs(output_dir, exist_ok=True)
+    if args.plot_only:
+        with open(os.path.join(output_dir, "conformal.json")) as fh:
+            done = json.load(fh)
+        reliability(done["results"], done["variants"], os.path.join(output_dir, "reliability.png"))
+        return
     seeds = (0,) if args.quick else (0, 1, 2)
     test = held_out_columns(10 if args.quick else 30)
     start_all = time.perf_counter()
@@ -166,17 +203,19 @@ def main() -> None:
         for a in test
     ]
     n_members = SETUP["members_per_column"] * len(SETUP["train"])
-    results = {"conformal": {"runs": []}, "spread": {"runs": []}}
+    results = {name: {"runs": []} for name in INTERVALS}
+    variants = {f"{i}: {v}": {"runs": []} for i in INTERVALS if i != "spread" for v in VARIANTS}
     outside = []
-    bar = progress(args, 2 * len(seeds), "conformal", unit="ensemble")
+    bar = progress(args, len(INTERVALS) * len(seeds), "conformal", unit="ensemble")
     for seed in seeds:
-        for interval in ("spread", "conformal"):
+        for name, (interval, folds) in INTERVALS.items():
             ensemble = CollapseEnsemble(
                 member(),
                 n_members=n_members,
                 random_state=seed,
                 interval=interval,
-                calibration_folds=SETUP["calibration_folds"] if interval == "conformal" else None,
+                calibration_folds=folds if interval == "conformal" else None,
+                pairing="ensemble",
             )
             start = time.perf_counter()
             ensemble.fit(SETUP["train"])
@@ -187,24 +226,33 @@ def main() -> None:
                 forecasts = ensemble.predict(test)
                 predict_seconds = time.perf_counter() - start
                 run = score(forecasts, references)
-                if interval == "conformal":
+                if name == "conformal":
                     for a in SETUP["outside"]:
                         [f] = ensemble.predict([a])
                         lo, hi = f.quantity_band("runout_distance", 0.9)
                         outside.append({"seed": seed, "aspect_ratio": a,
                                         "refusal": f.refusal, "runout_90": [lo, hi],
                                         "failed": f.n_failed, "members": n_members})  # fmt: skip
+                if interval == "conformal":
+                    for variant, (scale, columns, *pairing) in VARIANTS.items():
+                        cal = ensemble.calibration_.with_options(
+                            scale=scale, columns=columns, pairing=(pairing or ["ensemble"])[0]
+                        )
+                        for f in forecasts:
+                            f.calibration = cal
+                        variants[f"{name}: {variant}"]["runs"].append(score(forecasts, references))
             calibration = ensemble.calibration_seconds_ or 0.0
             run.update(seed=seed, fit_seconds=seconds, predict_seconds=predict_seconds,
                        calibration_seconds=calibration,
                        calibration_cost=calibration / (seconds - calibration))  # fmt: skip
-            results[interval]["runs"].append(run)
-            bar.update(what=f"seed {seed} {interval}")
-            bar.write(f"seed {seed} {interval}: fit {seconds:.1f} s (calibration "
+            results[name]["runs"].append(run)
+            bar.update(what=f"seed {seed} {name}")
+            bar.write(f"seed {seed} {name}: fit {seconds:.1f} s (calibration "
                       f"{calibration:.1f} s), forecasts {predict_seconds:.1f} s")  # fmt: skip
     bar.close()
-    for interval in results:
-        results[interval]["pooled"] = pooled(results[interval]["runs"])
+    for group in (results, variants):
+        for name in group:
+            group[name]["pooled"] = pooled(group[name]["runs"])
     total = time.perf_counter() - start_all
     out = {
         "command": "python benchmarks/studies/conformal.py" + (" --quick" if args.quick else ""),
@@ -216,25 +264,28 @@ def main() -> None:
         "wet_threshold": WET_HEIGHT,
         "run_seconds": total,
         "results": results,
+        "variants": variants,
         "outside": outside,
     }
     with open(os.path.join(output_dir, "conformal.json"), "w") as fh:
         json.dump(out, fh, indent=1)
-    reliability(results, os.path.join(output_dir, "reliability.png"))
+    reliability(results, variants, os.path.join(output_dir, "reliability.png"))
     head = ("interval", "level", "heights", "runout", "stop time", "wall height")
     rows = []
-    for interval in results:
-        p = results[interval]["pooled"]
+    every = {**results, **{f"conformal ({v})": r for v, r in variants.items()}}
+    for interval in every:
+        p = every[interval]["pooled"]
         for lv in LEVELS:
             rows.append((interval, f"{lv:.0%}", *(f"{p[k][str(lv)]:.3f}" for k in
                          ("heights", *QUANTITIES))))  # fmt: skip
     print(markdown_table(head, rows))
-    for interval in results:
-        p = results[interval]["pooled"]
+    for interval in every:
+        p = every[interval]["pooled"]
         print(f"{interval}: mean 90 % runout width {p['runout_width_90']:.3f}, mean runout "
               f"error of the median {p['runout_error_median']:.3f}, of the estimate "
-              f"{p['runout_error_estimate']:.3f}; calibration cost {p['calibration_cost']:.2f}"
-              f" of the fit; failed members {p['failed_members']:.1f}")  # fmt: skip
+              f"{p['runout_error_estimate']:.3f}; failed members {p['failed_members']:.1f}"
+              + (f"; calibration cost {p['calibration_cost']:.2f} of the fit"
+                 if "calibration_cost" in p else ""))  # fmt: skip
     for row in outside:
         print(f"  outside, seed {row['seed']}, A = {row['aspect_ratio']}: {row['refusal']}")
     print(f"total {total:.0f} s")

@@ -36,6 +36,12 @@ Kinds and their options (every kind takes ``:caption:``):
     variants.
 ``dem-candidates``
     ``:file:`` ``benchmark_recipe.json`` and ``:material:``: every candidate of the search.
+``coverage``, ``coverage-sharpness``
+    ``:file:`` ``figures/calibration/conformal.json`` of ``benchmarks/studies/conformal.py``
+    (the solver's held-out columns) or ``benchmarks/dem/results/band_coverage.json`` of
+    ``benchmarks/dem/band_coverage.py`` (the DEM replicas); ``:rows:`` the entries shown
+    (``;``-separated, default all): nominal against measured coverage per quantity, and
+    the 90 % runout interval's width against the estimate's error.
 ``sweep``
     The ten points of the sensitivity sweeps (A = 2) as rows, one column per line of
     ``:columns:``: ``LABEL = PATH`` or ``LABEL = PATH | FLAGS``, where FLAGS (comma
@@ -638,7 +644,100 @@ def dem_candidates(results: dict, opts: dict):
     return header, rows
 
 
+# -- the conformal coverage studies -----------------------------------------------------
+
+#: The quantities of a coverage table, by their key in the studies' results.
+_COVERED = (
+    ("heights", "heights h(x, t)"),
+    ("runout_distance", "runout"),
+    ("stopping_time", "stop time"),
+    ("final_wall_height", "final wall height"),
+)
+
+
+def _coverage_entries(results: dict, opts: dict) -> list[tuple[str, str, dict, float | None]]:
+    """(data, calibration, pooled record, highest level calibrated) of every entry
+    ``:rows:`` names (``;``-separated; default all), from ``benchmarks/studies/conformal.py``'s
+    file (entries: its intervals and ``INTERVAL: VARIANT``) or ``benchmarks/dem/
+    band_coverage.py``'s (entries: ``ENSEMBLE / VARIANT``, over all materials)."""
+    if "ensembles" in results:
+        available = {
+            f"{label} / {name}": (
+                "DEM replicas",
+                per["all"]["smoothed"] | {"raw_heights": per["all"]["raw"]["heights"]},
+                min(per[m]["max_level"] for m in per if m != "all"),
+            )
+            for label, ens in results["ensembles"].items()
+            for name, per in ens["results"].items()
+        }
+    else:
+        groups = {**results["results"], **results.get("variants", {})}
+        available = {name: ("solver", g["pooled"], None) for name, g in groups.items()}
+    names = [n.strip() for n in opts.get("rows", "").split(";") if n.strip()] or list(available)
+    missing = [n for n in names if n not in available]
+    if missing:
+        raise TableError(f"no entry {missing[0]!r}; the file has {', '.join(available)}")
+    return [(available[n][0], n, available[n][1], available[n][2]) for n in names]
+
+
+def coverage(results: dict, opts: dict):
+    """Nominal against measured coverage: one row per entry and quantity, one column per
+    level; a DEM entry's heights give the raw replicas' share in parentheses, and a
+    level above the highest its columns calibrate is marked (its intervals unbounded)."""
+    levels = results["levels"]
+    header = ["data", "calibration", "quantity", *(f"{lv:.0%}" for lv in levels)]
+    rows = []
+    for data, name, record, top in _coverage_entries(results, opts):
+        for key, label in _COVERED:
+            cells = []
+            for lv in levels:
+                value = record[key][str(lv)]
+                cell = "-" if value is None else f"{value:.3f}" if key == "heights" else (
+                    f"{value:.2f}")  # fmt: skip
+                if key == "heights" and "raw_heights" in record:
+                    cell += f" ({record['raw_heights'][str(lv)]:.3f})"
+                if top is not None and lv > top + 1e-9:
+                    cell += " (unbounded)"
+                cells.append(cell)
+            rows.append([data, name, label, *cells])
+    return header, rows
+
+
+def coverage_sharpness(results: dict, opts: dict):
+    """Per entry: the mean width of the 90 % runout interval against the mean error of
+    the runout's point estimate (and, for the solver, of the members' median)."""
+    header = [
+        "data",
+        "calibration",
+        "mean 90 % runout width",
+        "mean error of the estimate",
+        "width / error",
+        "mean error of the members' median",
+    ]
+    rows = []
+    for data, name, record, _ in _coverage_entries(results, opts):
+        if data == "solver":
+            width, error = record["runout_width_90"], record["runout_error_estimate"]
+            median = f"{record['runout_error_median']:.3f}"
+        else:
+            width, error, median = record["runout_width_90%"], record["runout_error"], ""
+            unbounded = record["runout_unbounded_90%"]
+            if unbounded:
+                median = f"{unbounded:g} of the columns' intervals unbounded"
+        if width is None:
+            ratio = ""
+        elif error < 1e-9:  # the estimate lands on the truth's grid cell, to round-off
+            ratio = "error 0 (to round-off)"
+        else:
+            ratio = f"{width / error:.1f}"
+        rows.append([data, name, "unbounded" if width is None else f"{width:.3f}",
+                     f"{error:.3f}", ratio, median])  # fmt: skip
+    return header, rows
+
+
 RENDERERS = {
+    "coverage": coverage,
+    "coverage-sharpness": coverage_sharpness,
     "dem-benchmark": dem_benchmark,
     "dem-recipe": dem_recipe,
     "dem-candidates": dem_candidates,

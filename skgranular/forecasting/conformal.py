@@ -59,6 +59,7 @@ __all__ = [
     "max_level",
     "pool_calibrations",
     "pooled_quantile",
+    "spread_of",
 ]
 
 #: Heights above which a point of a column or of its forecast is wet and scored.

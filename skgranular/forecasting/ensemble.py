@@ -37,6 +37,7 @@ from skgranular.forecasting.configurations import (
 )
 from skgranular.forecasting.conformal import (
     CALIBRATED_QUANTITIES,
+    PAIRINGS,
     WET_HEIGHT,
     ConformalCalibration,
     spread_of,
@@ -119,7 +120,19 @@ class CollapseEnsemble(BaseEstimator):
         columns leaves one column out of each member).  Fewer folds put more members
         on each skipped column, whose forecast then errs more like the whole
         ensemble's, and each member learns from fewer columns; 3 gave sharper and
-        better calibrated intervals than one column per fold in the coverage study.
+        better calibrated intervals than one column per fold in the coverage study, and
+        2 (with ``pairing="fold"``) sharper runout intervals still, 0.05 wide against
+        0.19, closer to their nominal level.
+    pairing : {"fold", "ensemble"}, default="fold"
+        What the calibrated interval of a quantity (runout, stop time, wall height) is
+        built on, with ``interval="conformal"``.  ``"fold"``: each training column's
+        residual is added to the median of the members of its own fold on the new
+        column (the pairing of CV+, Barber et al. 2021), so a bias the members of a fold
+        share cancels; ``"ensemble"``: to the median of all the members, the interval
+        centred on it plus the columns' mean residual.  On 30 held-out columns of the
+        solver ``"fold"`` gave mean 90 % runout intervals 0.19 wide against 0.70, both
+        holding every runout (docs "Uncertainty").  The heights' band is the same
+        either way.
     verbose : int, default=0
         Above 0, ``fit`` counts each member fitted (and, with ``interval="conformal"``,
         each member's forecast of its skipped columns), and ``predict`` and ``score``
@@ -180,6 +193,7 @@ class CollapseEnsemble(BaseEstimator):
         n_jobs: int | None = None,
         interval: str = "spread",
         calibration_folds: int = 3,
+        pairing: str = "fold",
         verbose: int = 0,
     ) -> None:
         self.forecaster = forecaster
@@ -189,6 +203,7 @@ class CollapseEnsemble(BaseEstimator):
         self.n_jobs = n_jobs
         self.interval = interval
         self.calibration_folds = calibration_folds
+        self.pairing = pairing
         self.verbose = verbose
 
     def _template(self) -> CollapseForecaster:
@@ -203,6 +218,7 @@ class CollapseEnsemble(BaseEstimator):
             )
         check_choice("bootstrap", self.bootstrap, (True, False))
         check_choice("interval", self.interval, ("spread", "conformal"))
+        check_choice("pairing", self.pairing, PAIRINGS)
         if self.interval == "conformal" and self.bootstrap:
             raise ValueError(
                 "interval='conformal' leaves one training column out of each member; "
@@ -392,6 +408,7 @@ class CollapseEnsemble(BaseEstimator):
             spreads={name: np.array(v) for name, v in spreads.items()},
             interior=np.array(interior),
             column_folds=np.arange(len(trajs)) % len({tuple(out) for out in self.held_out_}),
+            pairing=self.pairing,
         )
 
     def _refusal(self, config, member: CollapseForecaster, n_failed: int = 0) -> str | None:
