@@ -289,3 +289,15 @@ def test_a_band_most_members_failed_on_is_refused_not_narrowed(conformal, monkey
         assert after.quantity_band("runout_distance", level) == (-math.inf, math.inf)
         a, b = before.band(level)
         assert np.isfinite(b).all() and (b - a).max() < np.inf
+
+
+def test_the_ensemble_pairs_by_fold_by_default_and_checks_the_pairing(conformal):
+    assert conformal.pairing == "fold" and conformal.calibration_.pairing == "fold"
+    [forecast] = conformal.predict([0.9])
+    by_fold = forecast._fold_medians("runout_distance")
+    cal = conformal.calibration_
+    v = [by_fold[f] + r for f, r in zip(cal.column_folds, cal.residuals["runout_distance"],
+                                        strict=True)]  # fmt: skip
+    assert forecast.quantity_estimate("runout_distance") == pytest.approx(np.median(v))
+    with pytest.raises(ValueError, match="pairing must be .* got 'nearest'"):
+        CollapseEnsemble(small_forecaster(), interval="conformal", pairing="nearest").fit(TRAIN)
