@@ -37,8 +37,10 @@ from skgranular.forecasting.configurations import (
 )
 from skgranular.forecasting.conformal import (
     CALIBRATED_QUANTITIES,
+    PAIRINGS,
     WET_HEIGHT,
     ConformalCalibration,
+    spread_of,
 )
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import TrainingRange
@@ -118,12 +120,26 @@ class CollapseEnsemble(BaseEstimator):
         columns leaves one column out of each member).  Fewer folds put more members
         on each skipped column, whose forecast then errs more like the whole
         ensemble's, and each member learns from fewer columns; 3 gave sharper and
-        better calibrated intervals than one column per fold in the coverage study.
+        better calibrated intervals than one column per fold in the coverage study, and
+        2 (with ``pairing="fold"``) sharper runout intervals still, 0.05 wide against
+        0.19, closer to their nominal level.
+    pairing : {"fold", "ensemble"}, default="fold"
+        What the calibrated interval of a quantity (runout, stop time, wall height) is
+        built on, with ``interval="conformal"``.  ``"fold"``: each training column's
+        residual is added to the median of the members of its own fold on the new
+        column (the pairing of CV+, Barber et al. 2021), so a bias the members of a fold
+        share cancels; ``"ensemble"``: to the median of all the members, the interval
+        centred on it plus the columns' mean residual.  On 30 held-out columns of the
+        solver ``"fold"`` gave mean 90 % runout intervals 0.19 wide against 0.70, both
+        holding every runout (docs "Uncertainty").  The heights' band is the same
+        either way.
     verbose : int, default=0
         Above 0, ``fit`` counts each member fitted (and, with ``interval="conformal"``,
-        each member's forecast of its skipped columns) on standard error, with an
-        estimate of the time left: a bar on a terminal, a line per member elsewhere
-        (:mod:`skgranular._progress`).  0 writes nothing.
+        each member's forecast of its skipped columns), and ``predict`` and ``score``
+        each member's rollouts, on standard error, with an estimate of the time left: a
+        bar on a terminal, a line per member elsewhere (:mod:`skgranular._progress`,
+        scikit-learn's convention).  0 writes nothing; the command line passes 1 only
+        when standard error is a terminal.
 
     Attributes
     ----------
@@ -177,6 +193,7 @@ class CollapseEnsemble(BaseEstimator):
         n_jobs: int | None = None,
         interval: str = "spread",
         calibration_folds: int = 3,
+        pairing: str = "fold",
         verbose: int = 0,
     ) -> None:
         self.forecaster = forecaster
@@ -186,6 +203,7 @@ class CollapseEnsemble(BaseEstimator):
         self.n_jobs = n_jobs
         self.interval = interval
         self.calibration_folds = calibration_folds
+        self.pairing = pairing
         self.verbose = verbose
 
     def _template(self) -> CollapseForecaster:
@@ -200,6 +218,7 @@ class CollapseEnsemble(BaseEstimator):
             )
         check_choice("bootstrap", self.bootstrap, (True, False))
         check_choice("interval", self.interval, ("spread", "conformal"))
+        check_choice("pairing", self.pairing, PAIRINGS)
         if self.interval == "conformal" and self.bootstrap:
             raise ValueError(
                 "interval='conformal' leaves one training column out of each member; "
@@ -344,7 +363,15 @@ class CollapseEnsemble(BaseEstimator):
                 progress.update(what=f"member {k} forecast its skipped columns")
         errors, failed = [], []
         residuals = {name: [] for name in CALIBRATED_QUANTITIES}
+        estimates = {name: [] for name in CALIBRATED_QUANTITIES}
+        spreads = {name: [] for name in CALIBRATED_QUANTITIES}
+        widths = np.array([t.column_width for t in trajs])
+        interior = []
         for j, truth in enumerate(trajs):
+            # the members that skip column j skip its whole fold and learn from the rest
+            fold = next(out for out in self.held_out_ if j in out)
+            learned = [i for i in range(len(trajs)) if i not in fold]
+            interior.append(bool(widths[learned].min() < widths[j] < widths[learned].max()))
             runs = [
                 f[out.index(j)]
                 for (f, _), out in zip(done, self.held_out_, strict=True)
@@ -356,6 +383,8 @@ class CollapseEnsemble(BaseEstimator):
                 errors.append(np.array([np.inf]))
                 for name in residuals:
                     residuals[name].append(np.nan)
+                    estimates[name].append(np.nan)
+                    spreads[name].append(np.nan)
                 continue
             forecast = EnsembleForecast(ok)
             with warnings.catch_warnings():
@@ -366,29 +395,56 @@ class CollapseEnsemble(BaseEstimator):
             errors.append(np.abs(h - forecast.mean)[wet])
             for name, func in CALIBRATED_QUANTITIES.items():
                 value = func(truth)
-                residuals[name].append(
-                    np.nan if value is None else float(value) - forecast._median(name)
-                )
+                median = forecast._median(name)
+                residuals[name].append(np.nan if value is None else float(value) - median)
+                estimates[name].append(median)
+                spreads[name].append(spread_of(forecast.quantity(func)))
         return ConformalCalibration(
             errors,
             {name: np.array(r) for name, r in residuals.items()},
-            np.array([t.column_width for t in trajs]),
+            widths,
             failed,
+            estimates={name: np.array(v) for name, v in estimates.items()},
+            spreads={name: np.array(v) for name, v in spreads.items()},
+            interior=np.array(interior),
+            column_folds=np.arange(len(trajs)) % len({tuple(out) for out in self.held_out_}),
+            pairing=self.pairing,
         )
 
-    def _refusal(self, config, member: CollapseForecaster) -> str | None:
-        """Why the training columns cannot vouch for a band of ``config``, or None."""
+    def _refusal(self, config, member: CollapseForecaster, n_failed: int = 0) -> str | None:
+        """Why the training columns cannot vouch for a band of ``config``, or None: it
+        lies outside their range, or more than half the members failed on it (the
+        survivors agree more than the ensemble would, so their band would narrow)."""
         widths = np.array([t.column_width for t in self.training_trajectories_])
         known = TrainingRange(widths, np.zeros((1, 1)), 0.0)
         problem = known.configuration_problem(model_width(member, config))
-        return None if problem is None else f"{configuration_label(config)}: {problem}"
+        label = configuration_label(config)
+        if problem is not None:
+            return f"{label}: {problem}"
+        n = len(self.members_)
+        if n_failed > n / 2:
+            return (
+                f"{label}: {n_failed} of {n} members failed on it (more than half), and "
+                f"the band of the {n - n_failed} left would be narrower than the ensemble's, "
+                "not surer"
+            )
+        return None
 
     def _forecasts(self, configs: list) -> list:
         """Per configuration, an EnsembleForecast, or when every member failed the
         first member's flagged forecast; each failed member warned about."""
-        done = Parallel(n_jobs=self.n_jobs)(
-            delayed(_member_forecasts)(m, configs) for m in self.members_
-        )
+        done = []
+        with Progress(
+            len(self.members_), "ensemble predict", verbose=self.verbose, unit="member"
+        ) as progress:
+            # a generator: each member is counted as its rollouts come back
+            for k, result in enumerate(
+                Parallel(n_jobs=self.n_jobs, return_as="generator")(
+                    delayed(_member_forecasts)(m, configs) for m in self.members_
+                )
+            ):
+                done.append(result)
+                progress.update(what=f"member {k} rolled out {len(configs)} configuration(s)")
         by_message = {}  # the members' failures are reported below, by member
         for m, (_, caught) in enumerate(done):
             for category, message in caught:
@@ -429,7 +485,7 @@ class CollapseEnsemble(BaseEstimator):
                         [m for m, _ in ok],
                         failed,
                         calibration=self.calibration_,
-                        refusal=self._refusal(config, self.members_[ok[0][0]]),
+                        refusal=self._refusal(config, self.members_[ok[0][0]], len(failed)),
                         warned=warned,
                     )
                 )
