@@ -301,3 +301,34 @@ def test_fit_defaults_follow_the_framework(tmp_path):
     given = fitted("--epsilon", "3", "--centers", "kmeans", "--radius", "2")
     assert given[-1].epsilon == 3 and given[-1].center_selection == "kmeans"
     assert given[0].radius == 2
+
+
+def test_forecast_takes_a_two_grid_model_and_refuses_an_ensemble_of_it(tmp_path, capsys):
+    from skgranular import TwoGridForecaster, save_model
+    from skgranular.core.scaling import column_width_from_aspect_ratio
+    from skgranular.forecasting.forecaster import rbf_pipeline
+
+    def part(dx, dt):
+        pipe = rbf_pipeline("conservative", dx=dx, dt=dt, epsilon=3.0, n_centers=300)
+        return CollapseForecaster(pipe, solver_dx=0.01, extrapolation_share=None)
+
+    model = TwoGridForecaster(
+        part(0.08, 0.02), part(0.02, 0.01),
+        narrow_width=float(column_width_from_aspect_ratio(3.0)),
+        narrow_training_width=float(column_width_from_aspect_ratio(2.0)),
+    ).fit([1.0, 2.0, 3.0, 4.0])  # fmt: skip
+    path = tmp_path / "two.npz"
+    save_model(model, path)
+    for a, dx in (("3.5", 0.02), ("1.5", 0.08)):
+        fc = tmp_path / f"f{a}.npz"
+        cmd = "forecast --model {model} --aspect-ratio " + a + " --on-failure flag --output {fc}"
+        assert run(cmd, model=path, fc=fc) == 0
+        saved = CollapseTrajectory.load(fc)
+        assert saved.dx == pytest.approx(dx)  # the part its width routes it to
+        [expected] = model.predict([float(a)])
+        np.testing.assert_array_equal(saved.h, expected.h)
+    capsys.readouterr()
+    cmd = "forecast --model {model} --aspect-ratio 3.5 --ensemble 3"
+    assert run(cmd, model=path) == 2
+    err = capsys.readouterr().err
+    assert "--ensemble refits one model's members" in err and len(err.strip().splitlines()) == 1

@@ -33,6 +33,7 @@ def _load_model(path: str):
     """
     from skgranular.forecasting import CollapseForecaster
     from skgranular.forecasting.persistence import is_pickle, load_model
+    from skgranular.forecasting.regimes import TwoGridForecaster
 
     if not os.path.isfile(path):
         raise ValueError(
@@ -45,10 +46,11 @@ def _load_model(path: str):
         model = load_model(path, allow_pickle=pickled)
     except ValueError as exc:
         raise ValueError(f"--model: {exc}") from None
-    if not isinstance(model, CollapseForecaster):
+    if not isinstance(model, (CollapseForecaster, TwoGridForecaster)):
         raise ValueError(
             f"--model {path!r} holds a {type(model).__module__}.{type(model).__qualname__}, "
-            "not a CollapseForecaster written by 'skgranular fit'."
+            "not a CollapseForecaster written by 'skgranular fit' (or a TwoGridForecaster "
+            "of fit_recipe)."
         )
     if getattr(model, "fit_mode_", "configurations") == "rows":
         raise ValueError(
@@ -343,7 +345,14 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     for w in caught:
         print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
     checkpoint()
-    if args.on_failure:
+    two_grids = not hasattr(forecaster, "on_failure")  # a TwoGridForecaster: two models
+    if args.ensemble is not None and two_grids:
+        raise ValueError(
+            f"--ensemble refits one model's members, and --model {args.model!r} holds two "
+            "(a TwoGridForecaster of fit_recipe, one for narrow columns); forecast without "
+            "--ensemble, or build a CollapseEnsemble of either part in Python."
+        )
+    if args.on_failure and not two_grids:
         forecaster.set_params(on_failure=args.on_failure)
     config = column if column is not None else args.aspect_ratio
     name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
@@ -353,7 +362,7 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
             members = ensemble_forecast(forecaster, config, args)
             pred = members.mean_trajectory()
         else:
-            [pred] = forecaster.predict([config])
+            [pred] = forecaster.predict([config], on_failure=args.on_failure or None)
     for w in caught:
         print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
     if args.ensemble is not None and not args.quiet:
