@@ -5,8 +5,9 @@ For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem
 1. **The ensemble**, on the five training columns alone (A = 0.5, 1, 2, 4, 8): 20 members
    of the configuration the recipe chose (``results/benchmark_recipe.json``; the search
    itself is not rerun; its main, one-grid choice: the second grid the recipe keeps for
-   the narrowest columns is not in the ensemble), each with centres of its own, in five folds (each column left out
-   of 4 members, the others forecasting it from its first profile):
+   the narrowest columns is not in the ensemble), each with centres of its own, in five
+   folds (each column left out of 4 members, the others forecasting it from its first
+   profile):
    ``CollapseEnsemble(interval="conformal", calibration_folds=5)``.  The training columns
    are prepared as the recipe prepares them (its smoothing and rest hold).
 2. **Forecasts of the held-out columns** (A = 0.75, 1.5, 3, 6), each from the first
