@@ -5,21 +5,31 @@ replaces: the compiled positivity limiter against the vectorised rule, the direc
 assembled stencil ghosts against numpy's padding, the prepared kernel against the
 regressor's own ``predict``, and a rollout that skips dry sites and reuses the
 predictions of unchanged stencils against one that evaluates the model at every site
-of every step."""
+of every step, and the compiled steps of a conservative rollout against the framework's
+own ``advance``."""
+
+import pickle
+import subprocess
+import sys
+import warnings
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.pipeline import make_pipeline
-from sklearn.preprocessing import StandardScaler
+from sklearn.preprocessing import MinMaxScaler, StandardScaler
 
 from skgranular import (
     CollapseForecaster,
     ConservativeStencilTransformer,
     EulerianStencilTransformer,
     MultiquadricRBFRegressor,
+    RolloutError,
+    RolloutWarning,
 )
+from skgranular.forecasting import rollout
+from skgranular.learning import _conservative_rollout
 from skgranular.learning.frameworks import state as state_module
 from skgranular.learning.frameworks.eulerian import padded_stencil
 from skgranular.solver.fluxes import LIMIT_PASSES, ROUND_OFF, limit_fluxes
@@ -121,6 +131,7 @@ def _small_conservative(frame=ConservativeStencilTransformer, **params):
     ],
 )
 def test_skipping_dry_and_unchanged_sites_gives_the_same_forecast(monkeypatch, frame, params):
+    monkeypatch.setattr(rollout, "COMPILED_STEPS", False)  # the framework's own steps
     forecaster = _small_conservative(frame, **params)
     evaluated = [0]
     original = state_module.PredictionCache.predict
@@ -191,3 +202,158 @@ def test_forecasts_together_and_one_by_one_are_identical(n_jobs):
         [alone] = forecaster.predict([a])
         np.testing.assert_array_equal(batched.h, alone.h)
         np.testing.assert_array_equal(batched.u, alone.u)
+
+
+def _both_ways(monkeypatch, forecaster, configs, **kwargs):
+    """Forecasts of the framework's own steps, then of the compiled ones."""
+    out = []
+    for compiled in (False, True):
+        monkeypatch.setattr(rollout, "COMPILED_STEPS", compiled)
+        out.append(forecaster.predict(configs, **kwargs))
+    return out
+
+
+def _assert_same_forecasts(plain, compiled):
+    for a, b in zip(plain, compiled, strict=True):
+        assert a.h.shape == b.h.shape
+        np.testing.assert_allclose(b.h, a.h, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(b.u, a.u, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(b.t, a.t)
+        assert b.settings == a.settings
+
+
+@pytest.mark.parametrize(
+    ("params", "scaled", "kind"),
+    [
+        ({"radius": 1, "flux_baseline": "rusanov"}, True, "narrow"),  # 6 features
+        ({"radius": 2, "flux_baseline": "rusanov"}, True, "wide"),  # 10
+        ({"radius": 3, "flux_baseline": "none"}, True, "wide"),  # 14
+        ({"radius": 3, "flux_baseline": "rusanov"}, False, "wide"),  # no scaler
+        ({"radius": 4, "flux_baseline": "rusanov"}, True, "general"),  # 18
+    ],
+)
+def test_compiled_conservative_steps_are_the_frameworks_own(monkeypatch, params, scaled, kind):
+    steps = [ConservativeStencilTransformer(dx=0.04, dt=0.02, **params)]
+    steps += [StandardScaler()] if scaled else []
+    steps += [MultiquadricRBFRegressor(epsilon=10.0, n_centers=300, alpha=1e-3, random_state=0)]
+    forecaster = CollapseForecaster(
+        make_pipeline(*steps), solver_dx=0.02, t_end=3.0, extrapolation_share=None
+    ).fit([0.5, 1.5])
+    plan = _conservative_rollout.compiled_rollout(
+        forecaster.pipeline_, forecaster.pipeline_[0], forecaster.pipeline_[0].initial_state(0.5)
+    )
+    assert plan is not None and plan.kernel[0] == _conservative_rollout.KERNEL_KINDS[kind]
+    # beyond the data's rest, so that the rest hold takes over part of the way
+    assert forecaster.rest_time_ is not None and forecaster.rest_time_ < 3.0
+    plain, compiled = _both_ways(monkeypatch, forecaster, [0.6, 1.0, 1.7])
+    assert any(f.settings["held_from"] is not None for f in plain)
+    _assert_same_forecasts(plain, compiled)
+    forecaster.set_params(hold_after_rest=False)
+    _assert_same_forecasts(*_both_ways(monkeypatch, forecaster, [1.0]))
+
+
+def test_compiled_steps_stop_where_the_guards_do(monkeypatch):
+    forecaster = _small_conservative(radius=2, flux_baseline="rusanov")
+    [free] = forecaster.predict([1.0])
+    speed = float(np.abs(free.u).max())
+    # a speed cap the rollout passes halfway: the guard stops it at the same step
+    forecaster.set_params(max_speed=0.5 * speed, on_failure="flag")
+    with pytest.warns(RolloutWarning) as caught:
+        plain, compiled = _both_ways(monkeypatch, forecaster, [1.0])
+    messages = [str(w.message) for w in caught]
+    assert len(messages) == 2 and messages[0] == messages[1]
+    failed = plain[0].settings["rollout_failed_step"]
+    assert failed is not None and 1 < failed < free.t.size - 1
+    _assert_same_forecasts(plain, compiled)
+    forecaster.set_params(on_failure="raise")
+    for flag in (False, True):
+        monkeypatch.setattr(rollout, "COMPILED_STEPS", flag)
+        with pytest.raises(RolloutError, match=f"at step {failed} "):
+            forecaster.predict([1.0])
+
+
+def test_compiled_steps_run_guards_of_your_own_at_every_step(monkeypatch):
+    seen = {False: [], True: []}
+    compiled = [False]
+
+    def watching(step):
+        seen[compiled[0]].append((step.n, step.state.t, step.state.h.sum(), step.result.wet.sum()))
+        return "late enough" if step.state.t > 0.5 else None
+
+    forecaster = _small_conservative(radius=3, flux_baseline="rusanov")
+    forecaster.set_params(extra_guards=[watching], on_failure="flag")
+    out = {}
+    for flag in (False, True):
+        monkeypatch.setattr(rollout, "COMPILED_STEPS", flag)
+        compiled[0] = flag
+        with pytest.warns(RolloutWarning, match="late enough"):
+            [out[flag]] = forecaster.predict([1.0])
+    assert len(seen[True]) == len(seen[False]) > 5
+    np.testing.assert_allclose(np.array(seen[True]), np.array(seen[False]), rtol=0, atol=1e-12)
+    _assert_same_forecasts([out[False]], [out[True]])
+
+
+def test_roll_out_takes_the_compiled_steps_only_where_they_apply(monkeypatch):
+    calls = []
+    original = _conservative_rollout.conservative_steps
+
+    def counting(*args):
+        calls.append(1)
+        return original(*args)
+
+    monkeypatch.setattr(_conservative_rollout, "conservative_steps", counting)
+    cases = [
+        ({"radius": 2, "flux_baseline": "rusanov"}, ConservativeStencilTransformer, True),
+        ({"radius": 2, "flux_baseline": "none"}, ConservativeStencilTransformer, True),
+        ({"radius": 2, "flux_baseline": "hll"}, ConservativeStencilTransformer, False),
+        ({"radius": 2}, EulerianStencilTransformer, False),
+    ]
+    for params, frame, expected in cases:
+        forecaster = _small_conservative(frame, **params)
+        calls.clear()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RolloutWarning)  # what it forecasts is not tested
+            forecaster.predict([1.0], on_failure="flag")
+        assert bool(calls) is expected, (frame.__name__, params)
+    monkeypatch.setattr(rollout, "COMPILED_STEPS", False)
+    calls.clear()
+    _small_conservative(radius=2).predict([1.0])
+    assert not calls
+
+    class Renamed(ConservativeStencilTransformer):  # a subclass may step otherwise
+        pass
+
+    pipe = _small_conservative(Renamed, radius=2).pipeline_
+    state = pipe[0].initial_state(0.5)
+    assert _conservative_rollout.compiled_rollout(pipe, pipe[0], state) is None
+    plain = _small_conservative(radius=2).pipeline_
+    other_scaler = make_pipeline(plain[0], StandardScaler(with_std=False), plain[-1])
+    other_scaler[1].fit(np.zeros((3, 10)))
+    assert _conservative_rollout.compiled_rollout(other_scaler, plain[0], state) is not None
+    odd = make_pipeline(plain[0], MinMaxScaler().fit(np.zeros((3, 10))), plain[-1])
+    assert _conservative_rollout.compiled_rollout(odd, plain[0], state) is None
+
+
+def test_compiled_steps_share_their_kernel_in_a_fresh_process(tmp_path):
+    # parallel kernels called from compiled code crashed a process whose numba threads no
+    # call from Python had launched yet (a joblib worker's, given a fitted model): the
+    # rollout launches them
+    forecaster = _small_conservative(radius=2, flux_baseline="rusanov")
+    [here] = forecaster.predict([1.0])
+    with open(tmp_path / "pipe.pkl", "wb") as fh:
+        pickle.dump(forecaster.pipeline_, fh)
+    script = f"""
+import pickle, sys
+import numpy as np
+from skgranular.learning import _rbf
+_rbf.other_cores_idle = lambda: True  # an idle machine: every kernel call is shared
+from skgranular.forecasting.rollout import roll_out
+with open({str(tmp_path / "pipe.pkl")!r}, "rb") as fh:
+    pipe = pickle.load(fh)
+forecast = roll_out(pipe, 1.0, t_end={float(here.t[-1])!r})
+np.save(sys.argv[1], forecast.h)
+"""
+    out = tmp_path / "h.npy"
+    done = subprocess.run([sys.executable, "-c", script, str(out)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    np.testing.assert_allclose(np.load(out), here.h, rtol=0, atol=1e-12)

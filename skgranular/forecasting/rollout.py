@@ -23,7 +23,13 @@ from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import RolloutError, RolloutWarning
 from skgranular.forecasting.configurations import configuration_label
-from skgranular.forecasting.guards import DEFAULT_GUARDS, GuardLimits, RolloutStep
+from skgranular.forecasting.guards import (
+    DEFAULT_GUARDS,
+    ROUND_OFF_HEIGHT,
+    GuardLimits,
+    RolloutStep,
+)
+from skgranular.learning._conservative_rollout import MASS_MARGIN, compiled_rollout
 from skgranular.learning.frameworks.base import StencilFramework, points_on
 from skgranular.learning.frameworks.state import FrameworkState, PredictionCache
 from skgranular.learning.regressor import MultiquadricRBFRegressor
@@ -63,6 +69,12 @@ class UncheckedPipeline:
         for func in self.funcs:
             out = func(out)
         return out
+
+
+#: Whether :func:`roll_out` advances the pipelines that
+#: :func:`~skgranular.learning._conservative_rollout.compiled_rollout` covers in compiled
+#: calls of many steps (the same forecast); False takes every framework's ``advance``.
+COMPILED_STEPS = True
 
 
 def _standardise(scaler: StandardScaler, X: np.ndarray) -> np.ndarray:
@@ -247,20 +259,11 @@ def roll_out(
     record(0, state, framework.to_grid(state, grid))
     mass0 = H[0].sum() * dx
     h_max0 = float(H[0].max())
-    cache = PredictionCache()
-    predictor = unchecked_predictor(pipe)
     status, failed_step = "ok", None
     held_from = None
-    for n in range(1, n_steps + 1):
-        if rest_time is not None and state.t > rest_time + 1e-9 * max(1.0, rest_time):
-            # the current state already lies beyond the data's rest: hold it
-            if held_from is None:
-                held_from = state.t + dt
-            state = FrameworkState(state.t + dt, state.x, state.h, np.zeros_like(state.u))
-            record(n, state, framework.to_grid(state, grid))
-            continue
-        with np.errstate(all="ignore"):
-            result = framework.advance(state, predictor, cache)
+
+    def failure(n, result):
+        """The cause the guards find in step ``n``, raised or warned about, or None."""
         step = RolloutStep(n, result, framework, grid, mass0, h_max0, limits)
         cause, raised = _cause(guards, step)
         if cause is not None:
@@ -271,12 +274,57 @@ def roll_out(
             if on_failure == "raise":
                 raise RolloutError(message) from raised  # the guard's own traceback below
             warnings.warn(
-                message + "; returning the steps before it.", RolloutWarning, stacklevel=3
+                message + "; returning the steps before it.", RolloutWarning, stacklevel=4
             )
-            status, failed_step = cause, n
-            break
-        state = result.state
-        record(n, state, step.profiles)
+        return cause, step
+
+    fast = compiled_rollout(pipe, framework, state) if COMPILED_STEPS else None
+    if fast is not None:
+        # many steps per compiled call; a step the screen hands back goes to the guards
+        hold_after = np.inf if rest_time is None else rest_time + 1e-9 * max(1.0, rest_time)
+        screened = all(any(g is d for d in DEFAULT_GUARDS) for g in guards)
+        screened = screened and mass0 > 0 and not state.x[-1] > grid[-1]
+        screen = (
+            limits.max_height * max(h_max0, 1e-12),
+            limits.max_speed,
+            limits.negative_tolerance,
+            ROUND_OFF_HEIGHT * h_max0,
+            mass0,
+            limits.mass_tolerance - MASS_MARGIN,
+            grid[1] - grid[0] if grid.size > 1 else 0.0,
+        )
+        n, t_end_state = 1, state.t
+        while n <= n_steps:
+            n, back, held = fast.run(n, n_steps, H, U, hold_after, screened, screen)
+            if held is not None and held_from is None:
+                held_from = held
+            t_end_state = fast.t
+            if back:
+                cause, _ = failure(n, fast.result())
+                if cause is not None:
+                    status, failed_step, t_end_state = cause, n, fast.t_before
+                    break
+            n += 1
+        state = FrameworkState(t_end_state, state.x, fast.h, fast.u)
+    else:
+        cache = PredictionCache()
+        predictor = unchecked_predictor(pipe)
+        for n in range(1, n_steps + 1):
+            if rest_time is not None and state.t > rest_time + 1e-9 * max(1.0, rest_time):
+                # the current state already lies beyond the data's rest: hold it
+                if held_from is None:
+                    held_from = state.t + dt
+                state = FrameworkState(state.t + dt, state.x, state.h, np.zeros_like(state.u))
+                record(n, state, framework.to_grid(state, grid))
+                continue
+            with np.errstate(all="ignore"):
+                result = framework.advance(state, predictor, cache)
+            cause, step = failure(n, result)
+            if cause is not None:
+                status, failed_step = cause, n
+                break
+            state = result.state
+            record(n, state, step.profiles)
     n_done = n_steps if failed_step is None else failed_step - 1
     t = state.t - dt * np.arange(n_done, -1, -1)
     t[0] = max(t[0], 0.0)
