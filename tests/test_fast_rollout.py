@@ -17,10 +17,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sklearn.base import clone
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import MinMaxScaler, StandardScaler
 
 from skgranular import (
+    CollapseEnsemble,
     CollapseForecaster,
     ConservativeStencilTransformer,
     EulerianStencilTransformer,
@@ -28,6 +30,7 @@ from skgranular import (
     RolloutError,
     RolloutWarning,
 )
+from skgranular.forecasting import ensemble as ensemble_module
 from skgranular.forecasting import rollout
 from skgranular.learning import _conservative_rollout
 from skgranular.learning.frameworks import state as state_module
@@ -357,3 +360,61 @@ np.save(sys.argv[1], forecast.h)
     done = subprocess.run([sys.executable, "-c", script, str(out)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr[-2000:]
     np.testing.assert_allclose(np.load(out), here.h, rtol=0, atol=1e-12)
+
+
+def _ensemble(**params):
+    return CollapseEnsemble(
+        _small_conservative(radius=2, flux_baseline="rusanov"), random_state=0, **params
+    )
+
+
+def _one_by_one_and_together(monkeypatch, fit_or_predict):
+    out = {}
+    for together in (False, True):
+        monkeypatch.setattr(ensemble_module, "ROLL_OUT_TOGETHER", together)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = fit_or_predict()
+        out[together] = result, [(w.category, str(w.message)) for w in caught]
+    return out[False], out[True]
+
+
+def test_members_rolled_out_together_forecast_as_one_by_one(monkeypatch):
+    ensemble = _ensemble(n_members=5, bootstrap=True).fit([0.5, 1.0, 1.5])
+    calls = []
+    original = _conservative_rollout.conservative_steps_together
+
+    def counting(*args):
+        calls.append(args[0].shape[0])
+        return original(*args)
+
+    monkeypatch.setattr(_conservative_rollout, "conservative_steps_together", counting)
+    # a member of its own speed cap fails halfway, and is left out of both
+    [free] = ensemble.members_[3].predict([1.0])
+    ensemble.members_[3].set_params(max_speed=0.5 * float(np.abs(free.u).max()))
+    (alone, warned_alone), (together, warned_together) = _one_by_one_and_together(
+        monkeypatch, lambda: ensemble.predict([0.8, 1.2])
+    )
+    # every member's rollout of each column in a call with the others (member 3 stops in
+    # it, handed back to its guards, which fail it)
+    assert sum(calls) == 10 and min(calls) >= 5
+    assert warned_together == warned_alone
+    assert any("member 3 failed" in message for _, message in warned_alone)
+    for a, b in zip(alone, together, strict=True):
+        assert a.member_ids == b.member_ids == [0, 1, 2, 4] and a.failed == b.failed
+        np.testing.assert_array_equal(b.heights, a.heights)
+        for ma, mb in zip(a.members, b.members, strict=True):
+            np.testing.assert_array_equal(mb.u, ma.u)
+            assert mb.settings == ma.settings
+
+
+def test_conformal_members_rolled_out_together_calibrate_as_one_by_one(monkeypatch):
+    ensemble = _ensemble(n_members=4, interval="conformal", calibration_folds=2)
+    (alone, _), (together, _) = _one_by_one_and_together(
+        monkeypatch, lambda: clone(ensemble).fit([0.5, 0.75, 1.25, 1.5]).calibration_
+    )
+    assert len(alone.height_errors) == 4
+    for a, b in zip(alone.height_errors, together.height_errors, strict=True):
+        np.testing.assert_array_equal(b, a)
+    for name, values in alone.residuals.items():
+        np.testing.assert_array_equal(together.residuals[name], values)

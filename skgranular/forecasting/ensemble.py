@@ -44,6 +44,8 @@ from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import TrainingRange
 from skgranular.forecasting.forecaster import (
     CollapseForecaster,
+    _reported,
+    _rollouts_together,
     default_pipeline,
     model_width,
     rbf_pipeline,
@@ -59,6 +61,11 @@ _SEED_MAX = np.iinfo(np.int32).max
 MAX_MEMBERS = 1000
 
 
+#: Whether the members of an ensemble in one process roll out together
+#: (:func:`_members_forecasts`; the same forecasts); False rolls them out one by one.
+ROLL_OUT_TOGETHER = True
+
+
 def _member_forecasts(member, configs):
     """``member.predict`` flagging failures, with the warnings it raised (which would
     stay in a joblib worker process) for the caller to raise."""
@@ -66,6 +73,41 @@ def _member_forecasts(member, configs):
         warnings.simplefilter("always")
         forecasts = member.predict(configs, on_failure="flag")
     return forecasts, [(w.category, str(w.message)) for w in caught]
+
+
+def _members_forecasts(members, configs, n_jobs=None):
+    """:func:`_member_forecasts` of every member and its list of configurations
+    (``configs[m]``), in joblib's workers (as they come back); in this process, with
+    ``n_jobs`` None or 1, the members' rollouts run together
+    (:func:`~skgranular.forecasting.rollout.roll_out_together`: the compiled steps of all
+    members in one call, a thread per member), with the same forecasts and warnings as
+    one by one."""
+    if not ROLL_OUT_TOGETHER or n_jobs not in (None, 1) or any(m._row_mode() for m in members):
+        return Parallel(n_jobs=n_jobs, return_as="generator")(
+            delayed(_member_forecasts)(m, c) for m, c in zip(members, configs, strict=True)
+        )
+    plans, caught = [], []
+    for member, member_configs in zip(members, configs, strict=True):
+        with warnings.catch_warnings(record=True) as found:
+            warnings.simplefilter("always")
+            member._check_params()
+            plans.append(member._rollout_jobs(member_configs, "flag"))
+        caught.append(found)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        rolled = iter(_rollouts_together([job for jobs, _ in plans for job in jobs]))
+    done = []
+    for (jobs, finish), found in zip(plans, caught, strict=True):
+        with warnings.catch_warnings(record=True) as more:
+            warnings.simplefilter("always")
+            reported = []
+            for pipe, start, kwargs in jobs:
+                forecast, raised = next(rolled)
+                known, share = kwargs["known"], kwargs["share"]
+                reported.append(_reported(forecast, raised, pipe, start, known, share))
+            forecasts = finish(reported)
+        done.append((forecasts, [(w.category, str(w.message)) for w in [*found, *more]]))
+    return done
 
 
 class CollapseEnsemble(BaseEstimator):
@@ -333,13 +375,9 @@ class CollapseEnsemble(BaseEstimator):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("ignore", RolloutWarning)
+            skipped = [[trajs[j] for j in out] for out in self.held_out_]
             done = []
-            for k, forecasts in enumerate(
-                Parallel(n_jobs=self.n_jobs, return_as="generator")(
-                    delayed(_member_forecasts)(m, [trajs[j] for j in out])
-                    for m, out in zip(self.members_, self.held_out_, strict=True)
-                )
-            ):
+            for k, forecasts in enumerate(_members_forecasts(self.members_, skipped, self.n_jobs)):
                 done.append(forecasts)
                 progress.update(what=f"member {k} forecast its skipped columns")
         errors, failed = [], []
@@ -386,9 +424,7 @@ class CollapseEnsemble(BaseEstimator):
     def _forecasts(self, configs: list) -> list:
         """Per configuration, an EnsembleForecast, or when every member failed the
         first member's flagged forecast; each failed member warned about."""
-        done = Parallel(n_jobs=self.n_jobs)(
-            delayed(_member_forecasts)(m, configs) for m in self.members_
-        )
+        done = list(_members_forecasts(self.members_, [configs] * len(self.members_), self.n_jobs))
         by_message = {}  # the members' failures are reported below, by member
         for m, (_, caught) in enumerate(done):
             for category, message in caught:

@@ -41,7 +41,12 @@ from skgranular.forecasting.extrapolation import (
     training_range,
 )
 from skgranular.forecasting.guards import DEFAULT_GUARDS, GuardLimits
-from skgranular.forecasting.rollout import column_record, framework_of, roll_out
+from skgranular.forecasting.rollout import (
+    column_record,
+    framework_of,
+    roll_out,
+    roll_out_together,
+)
 from skgranular.forecasting.similarity import FACTOR_KEY, similarity_factor, to_similar_units
 from skgranular.io.denoise import check_passes, smooth_profiles
 from skgranular.learning.frameworks import FRAMEWORKS
@@ -146,12 +151,51 @@ def default_pipeline() -> Pipeline:
     )
 
 
+class _Recording:
+    """A context that records the warnings raised within it, RolloutWarnings always,
+    into ``caught``; it may be entered again and again (around each part of a rollout
+    that :func:`roll_out_together` runs in Python)."""
+
+    def __init__(self) -> None:
+        self.caught = []
+
+    def __enter__(self):
+        self._context = warnings.catch_warnings(record=True)
+        self._list = self._context.__enter__()
+        warnings.simplefilter("always", RolloutWarning)
+        return self.caught
+
+    def __exit__(self, *exc):
+        self.caught.extend(self._list)
+        return self._context.__exit__(*exc)
+
+
 def _roll_out_reporting(pipe, config, *, known=None, share=None, **kwargs):
     """:func:`roll_out`, returning the messages of its RolloutWarnings and of the
     ExtrapolationWarnings it deserves (when the training range is ``known``)."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", RolloutWarning)
+    recording = _Recording()
+    with recording:
         forecast = roll_out(pipe, config, **kwargs)
+    return _reported(forecast, recording.caught, pipe, config, known, share)
+
+
+def _rollouts_together(jobs) -> list:
+    """The rollouts of many ``(pipe, start, keywords)`` jobs of :func:`_roll_out_reporting`,
+    run together (:func:`roll_out_together`): per job, its forecast and the warnings it
+    raised, for :func:`_reported` (the same forecasts as one by one)."""
+    recordings = [_Recording() for _ in jobs]
+    rollouts = [
+        (pipe, start, {k: v for k, v in kwargs.items() if k not in ("known", "share")})
+        for pipe, start, kwargs in jobs
+    ]
+    forecasts = roll_out_together(rollouts, recordings)
+    return [(f, r.caught) for f, r in zip(forecasts, recordings, strict=True)]
+
+
+def _reported(forecast, caught, pipe, config, known, share):
+    """``(forecast, messages)`` of a rollout whose warnings were ``caught``: the
+    RolloutWarnings' messages and those of the ExtrapolationWarnings it deserves (when
+    the training range is ``known``); other warnings are raised again."""
     messages = [(str(w.message), RolloutWarning) for w in caught
                 if issubclass(w.category, RolloutWarning)]  # fmt: skip
     for w in caught:  # anything else is raised again as it was
@@ -589,10 +633,25 @@ class CollapseForecaster(BaseEstimator):
             the cause of a failure.
         """
         self._check_params()
-        pipe, t_end = self._fitted()
+        pipe, _ = self._fitted()
         if self._row_mode():
             _refuse_configurations(X)
             return pipe.predict(X)
+        jobs, finish = self._rollout_jobs(X, on_failure)
+        done = Parallel(n_jobs=self.n_jobs)(
+            delayed(_roll_out_reporting)(pipe, start, **kwargs) for pipe, start, kwargs in jobs
+        )
+        return finish(done)
+
+    def _rollout_jobs(self, X, on_failure: str | None):
+        """What :meth:`predict` rolls out, and what it makes of the rollouts.
+
+        Returns ``jobs``, a ``(pipeline, start, keywords)`` of
+        :func:`_roll_out_reporting` per configuration, and ``finish``, which takes their
+        ``(forecast, messages)`` in that order, raises the messages and returns what
+        :meth:`predict` does (so that :class:`~skgranular.CollapseEnsemble` rolls the
+        members out together)."""
+        pipe, t_end = self._fitted()
         configs = check_configurations(X)
         if self.start_smoothing:
             configs = [
@@ -614,32 +673,39 @@ class CollapseForecaster(BaseEstimator):
         )
         guards = (*DEFAULT_GUARDS, *(self.extra_guards or ()))
         rest_time = getattr(self, "rest_time_", None) if self.hold_after_rest else None
-        done = Parallel(n_jobs=self.n_jobs)(
-            delayed(_roll_out_reporting)(
+        jobs = [
+            (
                 pipe,
                 start,
-                t_end=t_end,
-                limits=limits,
-                guards=guards,
-                on_failure=on_failure,
-                index=k,
-                rest_time=rest_time,
-                known=getattr(self, "training_range_", None),
-                share=self.extrapolation_share,
+                {
+                    "t_end": t_end,
+                    "limits": limits,
+                    "guards": guards,
+                    "on_failure": on_failure,
+                    "index": k,
+                    "rest_time": rest_time,
+                    "known": getattr(self, "training_range_", None),
+                    "share": self.extrapolation_share,
+                },
             )
             for k, (start, _) in enumerate(starts)
-        )
-        # warnings raised in joblib's worker processes never reach this one: they travel
-        # back with the results and are raised here, so filters apply as with n_jobs=1
-        for _, messages in done:
-            for message, category in messages:
-                warnings.warn(message, category, stacklevel=2)
-        return [
-            _in_own_angles(_in_own_units(forecast, factor, model), config)
-            for (forecast, _), (_, factor), model, config in zip(
-                done, starts, model_configs, configs, strict=True
-            )
         ]
+
+        def finish(done):
+            # warnings raised in joblib's worker processes never reach this one: they
+            # travel back with the results and are raised here, so filters apply as with
+            # n_jobs=1
+            for _, messages in done:
+                for message, category in messages:
+                    warnings.warn(message, category, stacklevel=3)
+            return [
+                _in_own_angles(_in_own_units(forecast, factor, model), config)
+                for (forecast, _), (_, factor), model, config in zip(
+                    done, starts, model_configs, configs, strict=True
+                )
+            ]
+
+        return jobs, finish
 
     def _in_model_angles(self, config):
         """The configuration in the units of ``friction_angles`` (itself without them)."""

@@ -9,6 +9,7 @@ and returns a :class:`~skgranular.CollapseTrajectory`.  The estimator around it 
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from collections.abc import Callable, Sequence
 
@@ -29,7 +30,7 @@ from skgranular.forecasting.guards import (
     GuardLimits,
     RolloutStep,
 )
-from skgranular.learning._conservative_rollout import MASS_MARGIN, compiled_rollout
+from skgranular.learning._conservative_rollout import MASS_MARGIN, compiled_rollout, run_together
 from skgranular.learning.frameworks.base import StencilFramework, points_on
 from skgranular.learning.frameworks.state import FrameworkState, PredictionCache
 from skgranular.learning.regressor import MultiquadricRBFRegressor
@@ -40,6 +41,8 @@ __all__ = [
     "UncheckedPipeline",
     "framework_of",
     "roll_out",
+    "roll_out_steps",
+    "roll_out_together",
     "unchecked_predictor",
 ]
 
@@ -239,6 +242,81 @@ def roll_out(
     >>> float(forecast.t[-1]), forecast.settings["framework"]
     (1.0, 'EulerianStencilTransformer')
     """
+    steps = roll_out_steps(
+        pipe,
+        config,
+        t_end=t_end,
+        limits=limits,
+        guards=guards,
+        on_failure=on_failure,
+        index=index,
+        rest_time=rest_time,
+    )
+    outcome = None
+    try:
+        while True:
+            outcome = steps.send(outcome).run_pending()
+    except StopIteration as stop:
+        return stop.value
+
+
+def roll_out_together(jobs: Sequence[tuple], contexts: Sequence | None = None) -> list:
+    """:func:`roll_out` of many ``(pipe, config, kwargs)`` jobs, their compiled steps run
+    together: whenever every rollout waits for compiled steps, those of like shapes go
+    in one compiled call of a thread per rollout
+    (:func:`~skgranular.learning._conservative_rollout.run_together`).  Each rollout does
+    the same arithmetic as alone, so the same forecast.
+
+    Parameters
+    ----------
+    jobs : sequence of (Pipeline, configuration, dict)
+        What :func:`roll_out` takes: the pipeline, the configuration and its keywords.
+    contexts : sequence of context managers, optional
+        One per job, entered around each part of its rollout that runs in Python (so
+        that, say, its warnings are recorded apart); each is entered several times.
+
+    Returns
+    -------
+    list of CollapseTrajectory
+        The forecasts, in the order of ``jobs``.  What a rollout raises is raised.
+    """
+    rollouts = [roll_out_steps(pipe, config, **kwargs) for pipe, config, kwargs in jobs]
+    contexts = [contextlib.nullcontext()] * len(jobs) if contexts is None else contexts
+    forecasts = [None] * len(jobs)
+    waiting = {}
+
+    def resume(k, outcome):
+        with contexts[k]:
+            try:
+                waiting[k] = rollouts[k].send(outcome)
+            except StopIteration as stop:
+                forecasts[k] = stop.value
+
+    for k in range(len(jobs)):
+        resume(k, None)
+    while waiting:
+        ready = sorted(waiting)
+        outcomes = run_together([waiting.pop(k) for k in ready])
+        for k, outcome in zip(ready, outcomes, strict=True):
+            resume(k, outcome)
+    return forecasts
+
+
+def roll_out_steps(
+    pipe: Pipeline,
+    config,
+    *,
+    t_end: float,
+    limits: GuardLimits | None = None,
+    guards: Sequence[Callable[[RolloutStep], str | None]] = DEFAULT_GUARDS,
+    on_failure: str = "raise",
+    index: int = 0,
+    rest_time: float | None = None,
+):
+    """:func:`roll_out` as a generator: it yields a
+    :class:`~skgranular.learning._conservative_rollout.CompiledRollout` whenever it
+    wants compiled steps run (``run_pending()``), is sent their outcome, and returns the
+    forecast.  A rollout of the framework's own steps yields nothing."""
     framework = framework_of(pipe)
     limits = GuardLimits() if limits is None else limits
     state, width, aspect, domain = _start(framework, config)
@@ -274,7 +352,7 @@ def roll_out(
             if on_failure == "raise":
                 raise RolloutError(message) from raised  # the guard's own traceback below
             warnings.warn(
-                message + "; returning the steps before it.", RolloutWarning, stacklevel=4
+                message + "; returning the steps before it.", RolloutWarning, stacklevel=5
             )
         return cause, step
 
@@ -295,7 +373,7 @@ def roll_out(
         )
         n, t_end_state = 1, state.t
         while n <= n_steps:
-            n, back, held = fast.run(n, n_steps, H, U, hold_after, screened, screen)
+            n, back, held = yield fast.pending(n, n_steps, H, U, hold_after, screened, screen)
             if held is not None and held_from is None:
                 held_from = held
             t_end_state = fast.t

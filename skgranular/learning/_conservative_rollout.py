@@ -26,7 +26,7 @@ import math
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from sklearn.preprocessing import StandardScaler
 
 from skgranular.learning._rbf import (
@@ -46,7 +46,13 @@ from skgranular.learning.regressor import MultiquadricRBFRegressor
 from skgranular.solver._limiter import limit_fluxes_compiled
 from skgranular.solver.fluxes import LIMIT_PASSES, ROUND_OFF, VELOCITY_DEPTH
 
-__all__ = ["CompiledRollout", "compiled_rollout", "conservative_steps"]
+__all__ = [
+    "CompiledRollout",
+    "compiled_rollout",
+    "conservative_steps",
+    "conservative_steps_together",
+    "run_together",
+]
 
 #: The flux baselines :func:`conservative_steps` computes (its ``rusanov`` flag).
 COMPILED_BASELINES = ("rusanov", "none")
@@ -275,6 +281,93 @@ def conservative_steps(
     return n_last, t_before, t, False, held_from
 
 
+@njit(parallel=True, cache=True)
+def conservative_steps_together(
+    h,
+    u,
+    t,
+    n_first,
+    n_last,
+    dt,
+    hold_after,
+    numerics,
+    radius,
+    rusanov,
+    mean,
+    scale,
+    kernel,
+    c8,
+    w0,
+    w1,
+    c3,
+    w3,
+    first,
+    second,
+    ct,
+    wt,
+    cache_rows,
+    cache_wet,
+    cache_pred,
+    cached,
+    H,
+    U,
+    wet,
+    screen,
+    limits,
+    out,
+    handed_back,
+):
+    """:func:`conservative_steps` of many rollouts at once, a thread per rollout.
+
+    Each argument of :func:`conservative_steps` that differs between the rollouts is
+    stacked along a first axis of one row per rollout (``H`` and ``U`` are lists of
+    their arrays, ``numerics`` and ``limits`` arrays of their tuples); ``kernel`` must
+    ask for the serial kernels.  Rollout ``k``'s ``(n, t_before, t_after, held_from)``
+    go to ``out[k]`` and whether it is handed back to ``handed_back[k]``."""
+    for j in prange(h.shape[0]):
+        k = np.int64(j)  # a typed list's index (prange's is unsigned)
+        num = numerics[k]
+        lim = limits[k]
+        n, t_before, t_after, back, held = conservative_steps(
+            h[k],
+            u[k],
+            t[k],
+            n_first[k],
+            n_last[k],
+            dt[k],
+            hold_after[k],
+            (num[0], num[1], num[2], num[3], num[4]),
+            radius,
+            rusanov,
+            mean[k],
+            scale[k],
+            kernel,
+            c8[k],
+            w0[k],
+            w1[k],
+            c3[k],
+            w3[k],
+            first,
+            second,
+            ct[k],
+            wt[k],
+            cache_rows[k],
+            cache_wet[k],
+            cache_pred[k],
+            cached[k : k + 1],
+            H[k],
+            U[k],
+            wet[k],
+            screen[k],
+            (lim[0], lim[1], lim[2], lim[3], lim[4], lim[5], lim[6]),
+        )
+        out[k, 0] = n
+        out[k, 1] = t_before
+        out[k, 2] = t_after
+        out[k, 3] = held
+        handed_back[k] = back
+
+
 class CompiledRollout:
     """A conservative rollout's state and cache, advanced by :func:`conservative_steps`.
 
@@ -332,6 +425,22 @@ class CompiledRollout:
         self.cached = np.zeros(1, dtype=np.bool_)
         self.wet = np.zeros(m, dtype=np.bool_)
         self.t_before = self.t
+
+    def pending(self, n_first, n_last, H, U, hold_after, screen, limits):
+        """Itself, holding the arguments of a :meth:`run` to come (``run_pending``)."""
+        self.arguments = (n_first, n_last, H, U, hold_after, screen, limits)
+        return self
+
+    def run_pending(self):
+        """:meth:`run` of the arguments :meth:`pending` holds."""
+        return self.run(*self.arguments)
+
+    def key(self):
+        """What rollouts that run together share: shapes, kernel and framework."""
+        shapes = tuple(a.shape for a in self.layout if isinstance(a, np.ndarray))
+        framework = (self.framework.stencil_radius(), self.framework.flux_baseline)
+        _, _, H, U, _, _, _ = self.arguments
+        return (self.h.size, H.shape, U.shape, self.kernel, self.layout[5:7], shapes, framework)
 
     def run(self, n_first, n_last, H, U, hold_after, screen, limits):
         """:func:`conservative_steps` from the current state; returns ``(n, handed_back,
@@ -411,3 +520,76 @@ def compiled_rollout(pipe, framework, state):
         return None
     kernel = PreparedKernel(regressor.centers_, regressor.dual_coef_, float(regressor.epsilon))
     return CompiledRollout(framework, mean, scale, kernel, state)
+
+
+def run_together(rollouts: list) -> list:
+    """The pending steps (:meth:`CompiledRollout.pending`) of many rollouts, those of one
+    :meth:`~CompiledRollout.key` in one call of :func:`conservative_steps_together` on
+    serial kernels; returns each one's :meth:`~CompiledRollout.run` outcome, in order.
+
+    Each rollout does the same arithmetic as :meth:`CompiledRollout.run` alone (the
+    serial kernels sum as the shared ones do), so the same states."""
+    outcomes = [None] * len(rollouts)
+    groups = {}
+    for k, rollout in enumerate(rollouts):
+        groups.setdefault(rollout.key(), []).append(k)
+    for ids in groups.values():
+        if len(ids) == 1:
+            outcomes[ids[0]] = rollouts[ids[0]].run_pending()
+            continue
+        group = [rollouts[k] for k in ids]
+        one = group[0]
+        kind, _, passes, block, n_centres, _ = one.kernel
+        serial = (kind, False, passes, block, n_centres, np.iinfo(np.int64).max)
+
+        def stacked(get, dtype=float, group=group):
+            return np.stack([np.asarray(get(r), dtype=dtype) for r in group])
+
+        def listed(get, group=group):
+            return numba.typed.List([get(r) for r in group])
+
+        h, u = stacked(lambda r: r.h), stacked(lambda r: r.u)
+        cache_rows = stacked(lambda r: r.cache[0])
+        cache_wet = stacked(lambda r: r.cache[1], np.bool_)
+        cache_pred = stacked(lambda r: r.cache[2])
+        cached = stacked(lambda r: r.cached[0], np.bool_)
+        wet = stacked(lambda r: r.wet, np.bool_)
+        layout = [stacked(lambda r, i=i: r.layout[i]) for i in (0, 1, 2, 3, 4)]
+        layout += [one.layout[5], one.layout[6]]
+        layout += [stacked(lambda r, i=i: r.layout[i]) for i in (7, 8)]
+        out = np.empty((len(group), 4))
+        back = np.zeros(len(group), dtype=np.bool_)
+        conservative_steps_together(
+            h,
+            u,
+            stacked(lambda r: r.t),
+            stacked(lambda r: r.arguments[0], np.int64),
+            stacked(lambda r: r.arguments[1], np.int64),
+            stacked(lambda r: r.framework.dt),
+            stacked(lambda r: r.arguments[4]),
+            stacked(lambda r: r.numerics),
+            one.framework.stencil_radius(),
+            one.framework.flux_baseline == "rusanov",
+            stacked(lambda r: r.mean),
+            stacked(lambda r: r.scale),
+            serial,
+            *layout,
+            cache_rows,
+            cache_wet,
+            cache_pred,
+            cached,
+            listed(lambda r: r.arguments[2]),
+            listed(lambda r: r.arguments[3]),
+            wet,
+            stacked(lambda r: r.arguments[5], np.bool_),
+            stacked(lambda r: r.arguments[6]),
+            out,
+            back,
+        )
+        for j, (k, r) in enumerate(zip(ids, group, strict=True)):
+            r.h[:], r.u[:], r.wet[:] = h[j], u[j], wet[j]
+            r.cache[0][:], r.cache[1][:], r.cache[2][:] = cache_rows[j], cache_wet[j], cache_pred[j]
+            r.cached[0] = cached[j]
+            n, r.t_before, r.t, held = out[j]
+            outcomes[k] = (int(n), bool(back[j]), None if math.isnan(held) else float(held))
+    return outcomes
