@@ -19,14 +19,20 @@ alone, by ``python benchmarks/studies/centres.py``; none saw the test columns):
 
 For each: the fit, the rollout of A = 1, the kernel's share of it and its flop rate
 (rows evaluated x centres x (3 d + 7) flops per kernel term, over the time spent in the
-kernel) against the machine's practical peak (a DGEMM's rate on all cores; a rollout's
-kernel calls share their work only on an idle machine), RMSE/h0 and the runout error
-(absolute, h0 units) on the test columns.  The solver at dx = 0.01 and 0.02 is scored
-the same way against itself at dx = 0.005 (eq. 18 on its own grid): the reference line
-of ``--figure``.
+kernel, clocked in a rollout of the framework's own steps: the compiled steps call the
+same kernels on the same rows from compiled code, out of a clock's reach) against the
+machine's practical peak (a DGEMM's rate on all cores; a rollout's kernel calls share
+their work only on an idle machine), RMSE/h0 and the runout error (absolute, h0 units)
+on the test columns.  The solver at dx = 0.01 and 0.02 is scored the same way against
+itself at dx = 0.005 (eq. 18 on its own grid): the reference line of ``--figure``.
+
+With ``--beside-plain`` the default and the baseline are also rolled out on the
+framework's own steps (``skgranular.forecasting.rollout.COMPILED_STEPS = False``, the
+rollout before the compiled steps), and the ensemble's members one by one, with the
+compiled steps and without, all in the same turns.
 
     python benchmarks/bench_surrogate.py [--repeats 7] [--ensemble] [--threads N]
-        [--output FILE.json] [--figure FILE.png] [--plot-only]
+        [--beside-plain] [--output FILE.json] [--figure FILE.png] [--plot-only]
 """
 
 from __future__ import annotations
@@ -42,6 +48,8 @@ from _common import report_target
 
 from skgranular import CollapseEnsemble, CollapseForecaster, simulate_collapse
 from skgranular.experiments import TEST, TRAIN
+from skgranular.forecasting import ensemble as ensemble_module
+from skgranular.forecasting import rollout
 from skgranular.forecasting.forecaster import rbf_pipeline
 from skgranular.metrics import rollout_rmse, runout_error
 
@@ -55,6 +63,8 @@ CONFIGS = {
     "paper eulerian": (("eulerian", 0.01, 0.005), {}, 10_000, "random", 10.0, 1e-4),
 }
 BASELINE = "random 10000"
+#: The rows timed on the framework's own steps with ``--beside-plain``.
+PLAIN = "(framework's steps)"
 FAST = "farthest 1000"
 SOLVER_DX = (0.005, 0.01, 0.02)
 
@@ -114,6 +124,12 @@ def main() -> None:
     parser.add_argument(
         "--threads", type=int, default=None, help="numba threads of the kernels (default: all)"
     )
+    parser.add_argument(
+        "--beside-plain",
+        action="store_true",
+        help=f"also time {FAST!r} and {BASELINE!r} on the framework's own steps, and the "
+        "ensemble's members one by one, in the same turns",
+    )
     args = parser.parse_args()
     if args.plot_only:
         with open(args.output) as fh:
@@ -143,11 +159,19 @@ def main() -> None:
         simulate_collapse(1.0, dx=dx)
 
     times = {name: [] for name in [*CONFIGS, *(f"solver {dx:g}" for dx in SOLVER_DX)]}
+    plain = [FAST, BASELINE] if args.beside_plain else []
+    times.update({f"{name} {PLAIN}": [] for name in plain})
     for _ in range(args.repeats):
         for name, model in models.items():
             start = time.perf_counter()
             model.predict([1.0])
             times[name].append(time.perf_counter() - start)
+        for name in plain:
+            rollout.COMPILED_STEPS = False
+            start = time.perf_counter()
+            models[name].predict([1.0])
+            times[f"{name} {PLAIN}"].append(time.perf_counter() - start)
+            rollout.COMPILED_STEPS = True
         for dx in SOLVER_DX:
             start = time.perf_counter()
             simulate_collapse(1.0, dx=dx)
@@ -158,9 +182,14 @@ def main() -> None:
     for name, model in models.items():
         reg = model.pipeline_[-1]
         clock = KernelClock(reg)
-        start = time.perf_counter()
+        # the compiled steps call the kernels from compiled code, out of the clock's
+        # reach: the clock times the same kernel calls (the same rows, the same kernels) in
+        # a rollout of the framework's own steps, and the share is of the compiled
+        # rollout's median
+        rollout.COMPILED_STEPS = False
         model.predict([1.0])
-        clocked = time.perf_counter() - start  # the kernel's share is of this same run
+        rollout.COMPILED_STEPS = True
+        clocked = medians[name]
         del reg._prepared
         d = reg.centers_.shape[1]
         flops = clock.rows * reg.centers_.shape[0] * (3 * d + 7)
@@ -208,17 +237,38 @@ def main() -> None:
     within = fast["rollout_seconds"] <= 7 * solver
     report_target("rollout within 7x of the solver at dx = 0.005", within)
     report_target("RMSE/h0 <= 0.004 on every test column", max(fast["rmse"]) <= 0.004)
+    if plain:
+        fast_plain = medians[f"{FAST} {PLAIN}"]
+        base_plain = medians[f"{BASELINE} {PLAIN}"]
+        results["plain steps"] = {FAST: fast_plain, BASELINE: base_plain}
+        print(
+            f"{PLAIN}: {FAST} {fast_plain:.3f} s, {BASELINE} {base_plain:.3f} s; the compiled "
+            f"steps {fast_plain / fast['rollout_seconds']:.2f}x and "
+            f"{base_plain / base['rollout_seconds']:.2f}x faster; {FAST} compiled against "
+            f"{BASELINE} {PLAIN}: {base_plain / fast['rollout_seconds']:.1f}x"
+        )
     if args.ensemble:
         ensemble = CollapseEnsemble(forecaster(FAST), n_members=20, random_state=0).fit(TRAIN)
         ensemble.predict([1.0])
-        seconds = []
+        # (compiled steps, members together): as shipped, then the earlier ways beside
+        ways = {"together": (True, True)}
+        if args.beside_plain:
+            ways.update({"one by one": (True, False), f"one by one, {PLAIN}": (False, False)})
+        seconds = {way: [] for way in ways}
         for _ in range(max(3, args.repeats // 2)):
-            start = time.perf_counter()
-            ensemble.predict([1.0])
-            seconds.append(time.perf_counter() - start)
-        results["ensemble 20"] = {"predict_seconds": statistics.median(seconds)}
-        print(f"20-member ensemble of {FAST}: {statistics.median(seconds):.2f} s to forecast A = 1")
-        report_target("20-member ensemble forecast <= 1 s", statistics.median(seconds) <= 1.0)
+            for way, (compiled, together) in ways.items():
+                rollout.COMPILED_STEPS, ensemble_module.ROLL_OUT_TOGETHER = compiled, together
+                start = time.perf_counter()
+                ensemble.predict([1.0])
+                seconds[way].append(time.perf_counter() - start)
+        rollout.COMPILED_STEPS, ensemble_module.ROLL_OUT_TOGETHER = True, True
+        median = {way: statistics.median(s) for way, s in seconds.items()}
+        results["ensemble 20"] = {"predict_seconds": median["together"]}
+        if args.beside_plain:
+            results["ensemble 20"]["beside"] = median
+        for way, value in median.items():
+            print(f"20-member ensemble of {FAST}, members {way}: {value:.2f} s to forecast A = 1")
+        report_target("20-member ensemble forecast <= 1 s", median["together"] <= 1.0)
     record = {"peak": peak_how, "repeats": args.repeats, "threads": args.threads}
     record["results"] = results
     if args.output:
