@@ -313,10 +313,35 @@ def roll_out_steps(
     index: int = 0,
     rest_time: float | None = None,
 ):
-    """:func:`roll_out` as a generator: it yields a
-    :class:`~skgranular.learning._conservative_rollout.CompiledRollout` whenever it
-    wants compiled steps run (``run_pending()``), is sent their outcome, and returns the
-    forecast.  A rollout of the framework's own steps yields nothing."""
+    """:func:`roll_out` as a generator, for a driver that runs the compiled steps of
+    many rollouts together (:func:`roll_out_together`).
+
+    Parameters
+    ----------
+    pipe, config, t_end, limits, guards, on_failure, index, rest_time
+        As :func:`roll_out`.
+
+    Yields
+    ------
+    CompiledRollout
+        Whenever the rollout wants compiled steps run: the driver runs them
+        (``run_pending()``, or with others through
+        :func:`~skgranular.learning._conservative_rollout.run_together`) and sends back
+        the outcome.  A rollout of the framework's own steps yields nothing.
+
+    Returns
+    -------
+    CollapseTrajectory
+        The forecast, as the value of the generator's ``StopIteration``.
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.forecaster import default_pipeline
+    >>> from skgranular.forecasting.rollout import roll_out_steps
+    >>> steps = roll_out_steps(default_pipeline(), 1.0, t_end=0.1)  # nothing runs yet
+    >>> type(steps).__name__
+    'generator'
+    """
     framework = framework_of(pipe)
     limits = GuardLimits() if limits is None else limits
     state, width, aspect, domain = _start(framework, config)
