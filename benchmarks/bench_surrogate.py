@@ -20,11 +20,12 @@ alone, by ``python benchmarks/studies/centres.py``; none saw the test columns):
 For each: the fit, the rollout of A = 1, the kernel's share of it and its flop rate
 (rows evaluated x centres x (3 d + 7) flops per kernel term, over the time spent in the
 kernel, clocked in a rollout of the framework's own steps: the compiled steps call the
-same kernels on the same rows from compiled code, out of a clock's reach) against the
-machine's practical peak (a DGEMM's rate on all cores; a rollout's kernel calls share
-their work only on an idle machine), RMSE/h0 and the runout error (absolute, h0 units)
-on the test columns.  The solver at dx = 0.01 and 0.02 is scored the same way against
-itself at dx = 0.005 (eq. 18 on its own grid): the reference line of ``--figure``.
+same kernels on the same rows from compiled code, out of a clock's reach; the share is of
+a compiled rollout run right after it) against the machine's practical peak (a DGEMM's
+rate on all cores; a rollout's kernel calls share their work only on an idle machine),
+RMSE/h0 and the runout error (absolute, h0 units) on the test columns.  The solver at
+dx = 0.01 and 0.02 is scored the same way against itself at dx = 0.005 (eq. 18 on its own
+grid): the reference line of ``--figure``.
 
 With ``--beside-plain`` the default and the baseline are also rolled out on the
 framework's own steps (``skgranular.forecasting.rollout.COMPILED_STEPS = False``, the
@@ -184,13 +185,15 @@ def main() -> None:
         clock = KernelClock(reg)
         # the compiled steps call the kernels from compiled code, out of the clock's
         # reach: the clock times the same kernel calls (the same rows, the same kernels) in
-        # a rollout of the framework's own steps, and the share is of the compiled
-        # rollout's median
+        # a rollout of the framework's own steps, and the share is of a compiled rollout
+        # run right after it (under the same load, so with the same choice of threads)
         rollout.COMPILED_STEPS = False
         model.predict([1.0])
         rollout.COMPILED_STEPS = True
-        clocked = medians[name]
         del reg._prepared
+        start = time.perf_counter()
+        model.predict([1.0])
+        clocked = time.perf_counter() - start
         d = reg.centers_.shape[1]
         flops = clock.rows * reg.centers_.shape[0] * (3 * d + 7)
         results[name].update(
