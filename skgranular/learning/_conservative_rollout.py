@@ -18,6 +18,12 @@ themselves decide; a rollout with guards of its own has every step handed back.
 :func:`compiled_rollout` says whether a pipeline is one this covers and lays it out;
 :func:`skgranular.forecasting.rollout.roll_out` falls back to the framework's
 ``advance`` otherwise.
+
+numba's on-disk cache keys these functions by this file alone, not by the files of the
+kernels and the limiter they call (``_rbf.py``, ``solver/_limiter.py``): after changing
+one of those, touch this file so that the cached steps are compiled again.  The tests
+that compare the compiled steps with the framework's own (``tests/test_fast_rollout.py``)
+fail on a stale cache that computes otherwise.
 """
 
 from __future__ import annotations
