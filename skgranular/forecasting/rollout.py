@@ -9,6 +9,7 @@ and returns a :class:`~skgranular.CollapseTrajectory`.  The estimator around it 
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from collections.abc import Callable, Sequence
 
@@ -23,7 +24,13 @@ from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import RolloutError, RolloutWarning
 from skgranular.forecasting.configurations import configuration_label
-from skgranular.forecasting.guards import DEFAULT_GUARDS, GuardLimits, RolloutStep
+from skgranular.forecasting.guards import (
+    DEFAULT_GUARDS,
+    ROUND_OFF_HEIGHT,
+    GuardLimits,
+    RolloutStep,
+)
+from skgranular.learning._conservative_rollout import MASS_MARGIN, compiled_rollout, run_together
 from skgranular.learning.frameworks.base import StencilFramework, points_on
 from skgranular.learning.frameworks.state import FrameworkState, PredictionCache
 from skgranular.learning.regressor import MultiquadricRBFRegressor
@@ -34,6 +41,8 @@ __all__ = [
     "UncheckedPipeline",
     "framework_of",
     "roll_out",
+    "roll_out_steps",
+    "roll_out_together",
     "unchecked_predictor",
 ]
 
@@ -63,6 +72,12 @@ class UncheckedPipeline:
         for func in self.funcs:
             out = func(out)
         return out
+
+
+#: Whether :func:`roll_out` advances the pipelines that
+#: :func:`~skgranular.learning._conservative_rollout.compiled_rollout` covers in compiled
+#: calls of many steps (the same forecast); False takes every framework's ``advance``.
+COMPILED_STEPS = True
 
 
 def _standardise(scaler: StandardScaler, X: np.ndarray) -> np.ndarray:
@@ -227,6 +242,106 @@ def roll_out(
     >>> float(forecast.t[-1]), forecast.settings["framework"]
     (1.0, 'EulerianStencilTransformer')
     """
+    steps = roll_out_steps(
+        pipe,
+        config,
+        t_end=t_end,
+        limits=limits,
+        guards=guards,
+        on_failure=on_failure,
+        index=index,
+        rest_time=rest_time,
+    )
+    outcome = None
+    try:
+        while True:
+            outcome = steps.send(outcome).run_pending()
+    except StopIteration as stop:
+        return stop.value
+
+
+def roll_out_together(jobs: Sequence[tuple], contexts: Sequence | None = None) -> list:
+    """:func:`roll_out` of many ``(pipe, config, kwargs)`` jobs, their compiled steps run
+    together: whenever every rollout waits for compiled steps, those of like shapes go
+    in one compiled call of a thread per rollout
+    (:func:`~skgranular.learning._conservative_rollout.run_together`).  Each rollout does
+    the same arithmetic as alone, so the same forecast.
+
+    Parameters
+    ----------
+    jobs : sequence of (Pipeline, configuration, dict)
+        What :func:`roll_out` takes: the pipeline, the configuration and its keywords.
+    contexts : sequence of context managers, optional
+        One per job, entered around each part of its rollout that runs in Python (so
+        that, say, its warnings are recorded apart); each is entered several times.
+
+    Returns
+    -------
+    list of CollapseTrajectory
+        The forecasts, in the order of ``jobs``.  What a rollout raises is raised.
+    """
+    rollouts = [roll_out_steps(pipe, config, **kwargs) for pipe, config, kwargs in jobs]
+    contexts = [contextlib.nullcontext()] * len(jobs) if contexts is None else contexts
+    forecasts = [None] * len(jobs)
+    waiting = {}
+
+    def resume(k, outcome):
+        with contexts[k]:
+            try:
+                waiting[k] = rollouts[k].send(outcome)
+            except StopIteration as stop:
+                forecasts[k] = stop.value
+
+    for k in range(len(jobs)):
+        resume(k, None)
+    while waiting:
+        ready = sorted(waiting)
+        outcomes = run_together([waiting.pop(k) for k in ready])
+        for k, outcome in zip(ready, outcomes, strict=True):
+            resume(k, outcome)
+    return forecasts
+
+
+def roll_out_steps(
+    pipe: Pipeline,
+    config,
+    *,
+    t_end: float,
+    limits: GuardLimits | None = None,
+    guards: Sequence[Callable[[RolloutStep], str | None]] = DEFAULT_GUARDS,
+    on_failure: str = "raise",
+    index: int = 0,
+    rest_time: float | None = None,
+):
+    """:func:`roll_out` as a generator, for a driver that runs the compiled steps of
+    many rollouts together (:func:`roll_out_together`).
+
+    Parameters
+    ----------
+    pipe, config, t_end, limits, guards, on_failure, index, rest_time
+        As :func:`roll_out`.
+
+    Yields
+    ------
+    CompiledRollout
+        Whenever the rollout wants compiled steps run: the driver runs them
+        (``run_pending()``, or with others through
+        :func:`~skgranular.learning._conservative_rollout.run_together`) and sends back
+        the outcome.  A rollout of the framework's own steps yields nothing.
+
+    Returns
+    -------
+    CollapseTrajectory
+        The forecast, as the value of the generator's ``StopIteration``.
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.forecaster import default_pipeline
+    >>> from skgranular.forecasting.rollout import roll_out_steps
+    >>> steps = roll_out_steps(default_pipeline(), 1.0, t_end=0.1)  # nothing runs yet
+    >>> type(steps).__name__
+    'generator'
+    """
     framework = framework_of(pipe)
     limits = GuardLimits() if limits is None else limits
     state, width, aspect, domain = _start(framework, config)
@@ -247,20 +362,11 @@ def roll_out(
     record(0, state, framework.to_grid(state, grid))
     mass0 = H[0].sum() * dx
     h_max0 = float(H[0].max())
-    cache = PredictionCache()
-    predictor = unchecked_predictor(pipe)
     status, failed_step = "ok", None
     held_from = None
-    for n in range(1, n_steps + 1):
-        if rest_time is not None and state.t > rest_time + 1e-9 * max(1.0, rest_time):
-            # the current state already lies beyond the data's rest: hold it
-            if held_from is None:
-                held_from = state.t + dt
-            state = FrameworkState(state.t + dt, state.x, state.h, np.zeros_like(state.u))
-            record(n, state, framework.to_grid(state, grid))
-            continue
-        with np.errstate(all="ignore"):
-            result = framework.advance(state, predictor, cache)
+
+    def failure(n, result):
+        """The cause the guards find in step ``n``, raised or warned about, or None."""
         step = RolloutStep(n, result, framework, grid, mass0, h_max0, limits)
         cause, raised = _cause(guards, step)
         if cause is not None:
@@ -271,12 +377,57 @@ def roll_out(
             if on_failure == "raise":
                 raise RolloutError(message) from raised  # the guard's own traceback below
             warnings.warn(
-                message + "; returning the steps before it.", RolloutWarning, stacklevel=3
+                message + "; returning the steps before it.", RolloutWarning, stacklevel=5
             )
-            status, failed_step = cause, n
-            break
-        state = result.state
-        record(n, state, step.profiles)
+        return cause, step
+
+    fast = compiled_rollout(pipe, framework, state) if COMPILED_STEPS else None
+    if fast is not None:
+        # many steps per compiled call; a step the screen hands back goes to the guards
+        hold_after = np.inf if rest_time is None else rest_time + 1e-9 * max(1.0, rest_time)
+        screened = all(any(g is d for d in DEFAULT_GUARDS) for g in guards)
+        screened = screened and mass0 > 0 and not state.x[-1] > grid[-1]
+        screen = (
+            limits.max_height * max(h_max0, 1e-12),
+            limits.max_speed,
+            limits.negative_tolerance,
+            ROUND_OFF_HEIGHT * h_max0,
+            mass0,
+            limits.mass_tolerance - MASS_MARGIN,
+            grid[1] - grid[0] if grid.size > 1 else 0.0,
+        )
+        n, t_end_state = 1, state.t
+        while n <= n_steps:
+            n, back, held = yield fast.pending(n, n_steps, H, U, hold_after, screened, screen)
+            if held is not None and held_from is None:
+                held_from = held
+            t_end_state = fast.t
+            if back:
+                cause, _ = failure(n, fast.result())
+                if cause is not None:
+                    status, failed_step, t_end_state = cause, n, fast.t_before
+                    break
+            n += 1
+        state = FrameworkState(t_end_state, state.x, fast.h, fast.u)
+    else:
+        cache = PredictionCache()
+        predictor = unchecked_predictor(pipe)
+        for n in range(1, n_steps + 1):
+            if rest_time is not None and state.t > rest_time + 1e-9 * max(1.0, rest_time):
+                # the current state already lies beyond the data's rest: hold it
+                if held_from is None:
+                    held_from = state.t + dt
+                state = FrameworkState(state.t + dt, state.x, state.h, np.zeros_like(state.u))
+                record(n, state, framework.to_grid(state, grid))
+                continue
+            with np.errstate(all="ignore"):
+                result = framework.advance(state, predictor, cache)
+            cause, step = failure(n, result)
+            if cause is not None:
+                status, failed_step = cause, n
+                break
+            state = result.state
+            record(n, state, step.profiles)
     n_done = n_steps if failed_step is None else failed_step - 1
     t = state.t - dt * np.arange(n_done, -1, -1)
     t[0] = max(t[0], 0.0)
