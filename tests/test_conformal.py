@@ -279,6 +279,8 @@ def test_a_band_most_members_failed_on_is_refused_not_narrowed(conformal, monkey
         return forecasts, caught
 
     [before] = conformal.predict([1.0])
+    # one by one, so that each member's forecasts pass through _member_forecasts
+    monkeypatch.setattr(ensemble_module, "ROLL_OUT_TOGETHER", False)
     monkeypatch.setattr(ensemble_module, "_member_forecasts", failing)
     with pytest.warns(RolloutWarning, match="2 of 6 members remain"):
         [after] = conformal.predict([1.0])
