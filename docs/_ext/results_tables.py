@@ -346,7 +346,7 @@ def surrogate(results: dict, opts: dict):
         "fit [s]",
         "median [s]",
         "x solver dx 0.005",
-        "kernel share, GFLOP/s",
+        "kernel s / rollout s (kernel clocked on the framework's steps), GFLOP/s",
         "RMSE/h0 A = 0.75 / 1 / 1.25",
         "runout error (mean)",
     ]
