@@ -17,8 +17,9 @@ solver at the same dx, for each nominal level:
 * the cost: the calibration's wall time against the members' fit.
 
 The same is measured for the members' spread (``interval="spread"``, the same members'
-configuration fitted on all 12 columns), for a conformal ensemble of two folds (18
-members skip each column), and for columns outside the training range.  Both conformal
+configuration fitted on all 12 columns), for conformal ensembles of two folds (18
+members skip each column) and of twelve (leave one column out: 3 members skip each
+column, each learning from 11), and for columns outside the training range.  Both conformal
 ensembles pair each column's residuals with the whole ensemble's median
 (``pairing="ensemble"``); on the same members' forecasts the study also measures the
 other calibrations (``VARIANTS``): residuals scaled by the estimate or by the members'
@@ -70,11 +71,13 @@ VARIANTS = {
     "fold-paired, interior": ("absolute", "interior", "fold"),
 }
 #: The ensembles fitted per seed: name -> (interval, calibration folds).  Two folds put
-#: 18 members on each left-out column (three: 12), each learning from 6 columns.  Both
+#: 18 members on each left-out column (three: 12; twelve: 3), each learning from 6
+#: columns (three: 8; twelve: 11).  Both
 #: conformal ensembles pair residuals with the whole ensemble's median
 #: (``pairing="ensemble"``); the variants below measure the fold pairing on their members.
 INTERVALS = {"spread": ("spread", None), "conformal": ("conformal", 3),
-             "conformal, 2 folds": ("conformal", 2)}  # fmt: skip
+             "conformal, 2 folds": ("conformal", 2),
+             "conformal, 12 folds": ("conformal", 12)}  # fmt: skip
 QUANTITIES = tuple(CALIBRATED_QUANTITIES)
 SETUP = {
     "framework": "conservative",
