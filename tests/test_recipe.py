@@ -451,5 +451,15 @@ def test_narrow_grid_true_needs_five_columns_and_bad_values_are_named():
     runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
     with pytest.raises(ValueError, match="narrow_grid=True needs at least five columns.*0.3"):
         fit_recipe(runs, narrow_grid=True)
+    # five runs on one grid: a second grid would be the same grid on fewer columns
+    five = [
+        simulate_collapse(column_width=w, dx=0.02, output_interval=0.05)
+        for w in (0.25, 0.3, 0.4, 0.5, 0.7)
+    ]
+    with pytest.raises(ValueError, match="narrow_grid=True needs the three narrowest.*0.02"):
+        fit_recipe(five, narrow_grid=True)
+    one_grid = fit_recipe(five, search_space={"epsilon": (10.0,)}, n_rounds=1, n_centers=300)
+    assert isinstance(one_grid, CollapseForecaster) and one_grid.recipe_["narrow"] is None
+    assert len(one_grid.recipe_["candidates"]) == 1  # the start alone: no second search
     with pytest.raises(ValueError, match="narrow_grid must be True, False or 'auto', got 'yes'"):
         fit_recipe(runs, narrow_grid="yes")

@@ -61,6 +61,7 @@ from skgranular.metrics import data_rmse
 
 __all__ = [
     "MATERIAL_FACTOR",
+    "NARROW_SPACING",
     "RUNOUT_SHARE",
     "SEARCH_SPACE",
     "START",
@@ -79,6 +80,9 @@ RUNOUT_SHARE = 0.99
 #: share: two candidates that differ in round-off alone (a flux that ignores the units,
 #: say) keep the one found first.
 TIE = 1e-6
+#: A second grid is tried only when the narrowest columns' coarsest spacing is at most
+#: this share of every column's: a grid at least a tenth finer.
+NARROW_SPACING = 0.9
 #: The fitted forecaster's ``material_tolerance``: this many times the largest relative
 #: one-step error of the chosen candidate on the columns it left out (unseen columns of
 #: the training material).
@@ -358,23 +362,35 @@ class _Search:
         return best, best_score
 
 
-def _narrow_columns(widths, narrow_grid) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
+def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
     """The columns of the second grid (the three narrowest) and the two of them its
     search leaves out (the narrower two), or None when ``narrow_grid`` asks for none or
-    cannot have one (fewer than five columns of distinct widths)."""
+    cannot have one: fewer than five columns of distinct widths, or narrow columns whose
+    coarsest spacing is more than :data:`NARROW_SPACING` of every column's (the same
+    grid, on fewer columns)."""
     if narrow_grid is False:
         return None
     order = sorted(range(len(widths)), key=lambda k: widths[k])
     among, scored = tuple(sorted(order[:3])), tuple(sorted(order[:2]))
-    possible = len(widths) >= 5 and all(
+    why = None
+    if len(widths) < 5 or not all(
         widths[a] < widths[b] for a, b in zip(order[:3], order[1:4], strict=True)
-    )
-    if not possible and narrow_grid is True:
-        raise ValueError(
-            "narrow_grid=True needs at least five columns, the four narrowest of distinct "
-            f"widths; the widths are {sorted(widths)}."
+    ):
+        why = (
+            "at least five columns, the four narrowest of distinct widths; the widths are "
+            f"{sorted(widths)}"
         )
-    return (among, scored) if possible else None
+    else:
+        fine, coarse = _spacing([trajs[k] for k in among])[0], _spacing(trajs)[0]
+        if fine > NARROW_SPACING * coarse:
+            why = (
+                f"the three narrowest columns on finer bins than the others (at most "
+                f"{NARROW_SPACING:g} of the coarsest spacing, {coarse:.4g}); theirs is "
+                f"{fine:.4g}, so a second grid would be the same grid on fewer columns"
+            )
+    if why is not None and narrow_grid is True:
+        raise ValueError(f"narrow_grid=True needs {why}.")
+    return (among, scored) if why is None else None
 
 
 def fit_recipe(
@@ -443,8 +459,11 @@ def fit_recipe(
         :class:`~skgranular.forecasting.regimes.TwoGridForecaster` whose narrow part
         forecasts the columns at most as wide as the wider of the two (where it was
         shown the better; between that one and the widest of the three only the main
-        choice was validated).  ``"auto"``: tried when there are at least five columns;
-        True: the same, and an error when it cannot be tried; False: one grid.
+        choice was validated).  ``"auto"``: tried when there are at least five columns
+        and the three narrowest are recorded on bins at most :data:`NARROW_SPACING` of
+        the coarsest (in the scaled units; columns all on one grid, as a solver's runs
+        are, have no finer grid to offer); True: the same, and an error when it cannot
+        be tried; False: one grid.
     n_jobs : int, default=None
         Folds run in parallel through joblib.
     verbose : int, default=0
@@ -519,7 +538,7 @@ def fit_recipe(
     calibration = None
     if not (narrow_grid is True or narrow_grid is False or narrow_grid == "auto"):
         raise ValueError(f"narrow_grid must be True, False or 'auto', got {narrow_grid!r}.")
-    narrow = _narrow_columns(widths, narrow_grid)
+    narrow = _narrow_columns(trajs, widths, narrow_grid)
     if not (calibrate is True or calibrate is False or calibrate == "auto"):
         raise ValueError(f"calibrate must be True, False or 'auto', got {calibrate!r}.")
     if calibrate == "auto":
