@@ -463,3 +463,12 @@ def test_narrow_grid_true_needs_five_columns_and_bad_values_are_named():
     assert len(one_grid.recipe_["candidates"]) == 1  # the start alone: no second search
     with pytest.raises(ValueError, match="narrow_grid must be True, False or 'auto', got 'yes'"):
         fit_recipe(runs, narrow_grid="yes")
+
+
+def test_a_two_grid_recipe_model_file_round_trips(five_column_recipe, tmp_path):
+    train, model = five_column_recipe
+    save_model(model, tmp_path / "two.npz")
+    loaded = load_model(tmp_path / "two.npz")
+    assert type(loaded) is type(model) and loaded.recipe_ == model.recipe_
+    [a], [b] = model.predict(train[4:]), loaded.predict(train[4:])
+    np.testing.assert_array_equal(a.h, b.h)
