@@ -663,11 +663,7 @@ def fit_recipe(
         clone(narrow_forecaster),
         narrow_width=max(model_width(forecaster, trajs[k]) for k in scored),
         narrow_training_width=max(model_width(forecaster, trajs[k]) for k in among),
-    )
-    model.wide_, model.narrow_ = forecaster, narrow_forecaster
-    model.narrow_columns_ = np.array(among, dtype=int)
-    model.fit_mode_ = "configurations"
-    model.n_features_in_ = forecaster.n_features_in_
+    )._with_parts(forecaster, narrow_forecaster, among, "configurations")
     forecaster.recipe_["seconds"] = time.perf_counter() - t0
     model.recipe_ = forecaster.recipe_
     return model

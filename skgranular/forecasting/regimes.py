@@ -132,33 +132,32 @@ class TwoGridForecaster(BaseEstimator):
         self._check_params()
         wide = clone(self._part("wide"))
         if y is not None:
-            self.wide_ = wide.fit(X, y)
-            self.narrow_, self.narrow_columns_ = None, np.array([], dtype=int)
-            self.fit_mode_ = "rows"
-        else:
-            configs = check_configurations(X)
-            self.wide_ = wide.fit(configs)
-            widths = np.array([model_width(self.wide_, c) for c in configs])
-            bound = (
-                self.narrow_width
-                if self.narrow_training_width is None
-                else self.narrow_training_width
-            )
-            narrow = (
-                np.flatnonzero(widths <= float(bound))
-                if self.narrow_width is not None
-                else np.array([], dtype=int)
-            )
-            self.narrow_columns_ = narrow
-            self.narrow_ = (
-                clone(self._part("narrow")).fit([configs[k] for k in narrow])
-                if narrow.size
-                else None
-            )
-            self.fit_mode_ = "configurations"
-        self.n_features_in_ = self.wide_.n_features_in_
-        if hasattr(self.wide_, "feature_names_in_"):
-            self.feature_names_in_ = self.wide_.feature_names_in_
+            return self._with_parts(wide.fit(X, y), None, [], "rows")
+        configs = check_configurations(X)
+        wide = wide.fit(configs)
+        widths = np.array([model_width(wide, c) for c in configs])
+        bound = (
+            self.narrow_width if self.narrow_training_width is None else self.narrow_training_width
+        )
+        narrow = (
+            np.flatnonzero(widths <= float(bound))
+            if self.narrow_width is not None
+            else np.array([], dtype=int)
+        )
+        fitted = (
+            clone(self._part("narrow")).fit([configs[k] for k in narrow]) if narrow.size else None
+        )
+        return self._with_parts(wide, fitted, narrow, "configurations")
+
+    def _with_parts(self, wide, narrow, narrow_columns, mode: str) -> TwoGridForecaster:
+        """Set the fitted attributes from fitted parts (``fit``, and
+        :func:`~skgranular.fit_recipe`, which fits each part on its own prepared data)."""
+        self.wide_, self.narrow_ = wide, narrow
+        self.narrow_columns_ = np.asarray(narrow_columns, dtype=int)
+        self.fit_mode_ = mode
+        self.n_features_in_ = wide.n_features_in_
+        if hasattr(wide, "feature_names_in_"):
+            self.feature_names_in_ = wide.feature_names_in_
         return self
 
     def _check_fitted(self) -> None:
