@@ -251,6 +251,67 @@ def test_fold_pairing_cancels_a_bias_each_fold_shares():
         pool_calibrations([cal, cal], pairing="fold")
 
 
+def test_fold_pooled_scores_cover_at_their_level_however_the_folds_correlate():
+    # two folds, each with its own bias; at any column their errors correlate by rho.
+    # The estimate (the median of the paired values) pools both folds, so it errs like
+    # their mean: "fold" scores one fold's error and over-covers where the folds err
+    # independently; "fold-pooled" measures how much they disagree on probe columns and
+    # covers at about its level for any rho
+    rng = np.random.default_rng(6)
+    trials, n, folds, n_probes, noise = 1500, 12, 2, 6, 0.1
+    column_folds = np.arange(n) % folds
+    levels = (0.5, 0.7, 0.9)
+    for rho in (0.0, 0.8):
+        chol = np.linalg.cholesky(noise**2 * ((1 - rho) * np.eye(folds) + rho))
+        hits = {p: dict.fromkeys(levels, 0) for p in ("fold", "fold-pooled")}
+        factors = []
+        for _ in range(trials):
+            bias = rng.uniform(0.2, 0.7, size=folds)
+            at_columns = (chol @ rng.normal(size=(folds, n))).T  # both folds, every column
+            r = bias[column_folds] + at_columns[np.arange(n), column_folds]
+            new = chol @ rng.normal(size=folds)
+            by_fold = {f: 1.0 - bias[f] - new[f] for f in range(folds)}
+            at_probes = (chol @ rng.normal(size=(folds, n_probes))).T
+            probes = 3.0 - bias - at_probes  # any truth: it cancels between the folds
+            cal = ConformalCalibration(
+                [np.zeros(1)] * n, {"runout_distance": r}, np.ones(n),
+                column_folds=column_folds, pairing="fold-pooled",
+                probe_fold_estimates={"runout_distance": probes},
+            )  # fmt: skip
+            factors.append(cal.pooling_factor("runout_distance"))
+            for pairing, counts in hits.items():
+                one = cal.with_options(pairing=pairing)
+                for level in levels:
+                    lo, hi = one.quantity_interval("runout_distance", 0.5, level,
+                                                   fold_estimates=by_fold)  # fmt: skip
+                    counts[level] += lo <= 1.0 <= hi
+        # the factor follows sqrt((1 + rho) / 2), the error of a mean of two folds
+        assert abs(np.median(factors) - math.sqrt((1 + rho) / 2)) < 0.08
+        for level in levels:
+            pooled, fold = hits["fold-pooled"][level] / trials, hits["fold"][level] / trials
+            # not a finite-sample bound (the scores are not the estimate's own), so
+            # within 0.04 of nominal plus four standard errors of the trials
+            assert abs(pooled - level) < 0.04 + 4 * math.sqrt(level * (1 - level) / trials)
+            if rho == 0.0:
+                assert fold > level + 0.07
+    # without probes the folds are taken to err alike: the factor is 1, never below
+    alike = ConformalCalibration([np.zeros(1)] * n, {"runout_distance": r}, np.ones(n),
+                                 column_folds=column_folds, pairing="fold-pooled")  # fmt: skip
+    assert alike.pooling_factor("runout_distance") == 1.0
+    assert math.isnan(alike.fold_disagreement("runout_distance"))
+    # a fold with one column, or missing at the new column, leaves its columns unscored
+    cal = ConformalCalibration([np.zeros(1)] * 3, {"runout_distance": np.zeros(3)},
+                               np.ones(3), column_folds=np.array([0, 0, 1]),
+                               pairing="fold-pooled")  # fmt: skip
+    scores = cal._pooled_scores("runout_distance", np.array([1.0, 1.0, 1.0]))
+    assert scores[2] == math.inf and np.isfinite(scores[:2]).all()
+    # a missing paired value is unscored; its residual still corrects its fold-mate
+    scores = cal._pooled_scores("runout_distance", np.array([1.0, np.nan, 1.0]))
+    assert np.isfinite(scores[0]) and np.isinf(scores[1:]).all()
+    with pytest.raises(ValueError, match="pairing='fold-pooled' needs fold_estimates"):
+        cal.quantity_interval("runout_distance", 1.0, 0.5)
+
+
 def test_an_ensemble_pairs_each_column_with_its_fold(conformal):
     cal = conformal.calibration_.with_options(pairing="fold")
     assert cal.column_folds.tolist() == [0, 1, 2, 0, 1]  # column j in fold j mod 3
@@ -303,3 +364,49 @@ def test_the_ensemble_pairs_by_fold_by_default_and_checks_the_pairing(conformal)
     assert forecast.quantity_estimate("runout_distance") == pytest.approx(np.median(v))
     with pytest.raises(ValueError, match="pairing must be .* got 'nearest'"):
         CollapseEnsemble(small_forecaster(), interval="conformal", pairing="nearest").fit(TRAIN)
+
+
+def test_a_fold_pooled_ensemble_measures_its_folds_on_probes_none_learned_from():
+    ensemble = CollapseEnsemble(
+        small_forecaster(), n_members=4, random_state=0, interval="conformal",
+        calibration_folds=2, pairing="fold-pooled",
+    ).fit(TRAIN)  # fmt: skip
+    probes = ensemble._probes()
+    # geometric midpoints of neighbouring training columns: no member learned from them
+    assert probes == pytest.approx(np.sqrt(np.multiply(TRAIN[1:], TRAIN[:-1])))
+    cal = ensemble.calibration_
+    table = cal.probe_fold_estimates["runout_distance"]
+    assert table.shape == (len(probes), 2)
+    forecasts = ensemble.predict(probes)
+    for p, forecast in enumerate(forecasts):
+        runouts = forecast.runout_distances()
+        for fold in (0, 1):
+            mine = [v for k, v in zip(forecast.member_ids, runouts, strict=True) if k % 2 == fold]
+            assert table[p, fold] == pytest.approx(np.median(mine))
+    factor = cal.pooling_factor("runout_distance")
+    assert 1 / math.sqrt(2) - 1e-12 <= factor <= 1.0
+    # the probes are forecast only for this pairing; without them the factor is 1
+    assert cal.with_options(pairing="fold").probe_fold_estimates is not None
+    plain = CollapseEnsemble(small_forecaster(), n_members=4, random_state=0,
+                             interval="conformal", calibration_folds=2).fit(TRAIN)  # fmt: skip
+    assert plain.calibration_.probe_fold_estimates is None
+    assert (
+        plain.calibration_.with_options(pairing="fold-pooled").pooling_factor("runout_distance")
+        == 1.0
+    )
+
+
+def test_columns_that_do_not_know_their_aspect_ratio_get_no_probes():
+    import copy
+
+    ensemble = CollapseEnsemble(
+        small_forecaster(), n_members=4, random_state=0, interval="conformal",
+        calibration_folds=2, pairing="fold-pooled",
+    ).fit(TRAIN)  # fmt: skip
+    anonymous = []
+    for t in ensemble.training_trajectories_:
+        t = copy.copy(t)
+        t.aspect_ratio = None
+        anonymous.append(t)
+    ensemble.training_trajectories_ = anonymous
+    assert ensemble._probes() == []

@@ -50,6 +50,7 @@ from skgranular.core.quantities import final_wall_height, runout_distance, stopp
 __all__ = [
     "CALIBRATED_QUANTITIES",
     "COLUMNS",
+    "FOLD_PAIRINGS",
     "ConformalCalibration",
     "PAIRINGS",
     "REST_TOLERANCE",
@@ -94,8 +95,12 @@ SCALES = ("absolute", "relative", "spread")
 #: is forecast).
 COLUMNS = ("all", "interior")
 #: What a quantity's residuals are added to: ``"ensemble"``, the median of all the
-#: members; ``"fold"``, the median of the members of the column's own fold (CV+).
-PAIRINGS = ("ensemble", "fold")
+#: members; ``"fold"``, the median of the members of the column's own fold (CV+);
+#: ``"fold-pooled"``, the same paired values, with scores of the error of the estimate
+#: pooled over the folds (:meth:`ConformalCalibration.quantity_interval`).
+PAIRINGS = ("ensemble", "fold", "fold-pooled")
+#: The pairings that add each residual to its own fold's forecast.
+FOLD_PAIRINGS = ("fold", "fold-pooled")
 
 
 def _check_level(level) -> float:
@@ -240,11 +245,17 @@ class ConformalCalibration:
         Which columns score, heights and quantities alike (:data:`COLUMNS`).
     column_folds : ndarray of int, optional
         Per column, the fold of the members that skipped it.
-    pairing : {"ensemble", "fold"}, default="ensemble"
+    pairing : {"ensemble", "fold", "fold-pooled"}, default="ensemble"
         What a quantity's residuals are added to (:data:`PAIRINGS`): the median of all
         the members, or of the members of the column's own fold
         (:meth:`quantity_interval`).  ``"fold"`` needs ``column_folds`` and
-        ``scale="absolute"``.
+        ``scale="absolute"``; so does ``"fold-pooled"``, which scores the error of the
+        estimate pooled over the folds.
+    probe_fold_estimates : dict of str to ndarray, optional
+        Per quantity name, an array of shape (n_probes, F): the median of each fold's
+        members on *probe* columns, columns none of the members learned from (NaN where
+        missing).  How much the folds disagree there says how independently they err
+        (:meth:`fold_disagreement`, :meth:`pooling_factor`).  None: taken to err alike.
 
     Examples
     --------
@@ -271,15 +282,18 @@ class ConformalCalibration:
     columns: str = "all"
     column_folds: np.ndarray | None = None
     pairing: str = "ensemble"
+    probe_fold_estimates: dict | None = None
 
     def __post_init__(self) -> None:
         _check_in("scale", self.scale, SCALES)
         _check_in("columns", self.columns, COLUMNS)
         _check_in("pairing", self.pairing, PAIRINGS)
-        if self.pairing == "fold" and (self.column_folds is None or self.scale != "absolute"):
+        if self.pairing in FOLD_PAIRINGS and (
+            self.column_folds is None or self.scale != "absolute"
+        ):
             raise ValueError(
-                "pairing='fold' adds each column's residual to the forecast of the members "
-                "of its fold: it needs column_folds and scale='absolute'; got "
+                f"pairing={self.pairing!r} adds each column's residual to the forecast of the "
+                "members of its fold: it needs column_folds and scale='absolute'; got "
                 f"column_folds={'None' if self.column_folds is None else 'given'} and "
                 f"scale={self.scale!r}."
             )
@@ -346,17 +360,95 @@ class ConformalCalibration:
         return jackknife_scores(r)
 
     def _paired(self, name: str, fold_estimates) -> np.ndarray:
-        """``pairing="fold"``: each kept column's residual plus the median of the members
-        of its fold on the new column (NaN where either is missing)."""
+        """``pairing="fold"`` or ``"fold-pooled"``: each kept column's residual plus the
+        median of the members of its fold on the new column (NaN where either is
+        missing)."""
         if fold_estimates is None:
             raise ValueError(
-                "pairing='fold' needs fold_estimates, the median of each fold's members "
-                "on the new column; got None."
+                f"pairing={self.pairing!r} needs fold_estimates, the median of each fold's "
+                "members on the new column; got None."
             )
         kept = self._kept()
         folds = np.asarray(self.column_folds, dtype=int)[kept]
         by_fold = np.array([fold_estimates.get(int(f), math.nan) for f in folds], dtype=float)
         return by_fold + np.asarray(self.residuals[name], dtype=float)[kept]
+
+    def fold_disagreement(self, name: str) -> float:
+        """The variance between the folds' bias-corrected forecasts of the probe columns
+        (each fold's median plus the mean residual of its kept columns), averaged over
+        the probes every fold forecast; NaN without probes."""
+        probes = (self.probe_fold_estimates or {}).get(name)
+        if probes is None:
+            return math.nan
+        probes = np.atleast_2d(np.asarray(probes, dtype=float))
+        kept = self._kept()
+        folds = np.asarray(self.column_folds, dtype=int)[kept]
+        r = np.asarray(self.residuals[name], dtype=float)[kept]
+        n_folds = probes.shape[1]
+        bias = np.array(
+            [np.mean(r[(folds == k) & np.isfinite(r)]) if np.any((folds == k) & np.isfinite(r))
+             else math.nan for k in range(n_folds)]
+        )  # fmt: skip
+        corrected = probes + bias
+        complete = np.isfinite(corrected).all(axis=1)
+        if n_folds < 2 or not complete.any():
+            return math.nan
+        return float(np.mean(np.var(corrected[complete], axis=1, ddof=1)))
+
+    def pooling_factor(self, name: str, n_folds: int | None = None) -> float:
+        """``pairing="fold-pooled"``: the ratio of the error of the estimate pooled over
+        ``F`` folds to the error of one fold's, ``sqrt(1 - (F - 1) / F * D / S)``,
+        clipped to ``[1 / sqrt(F), 1]``.
+
+        ``S`` is the mean square of the columns' within-fold errors (the unscaled
+        scores of :meth:`_pooled_scores`), the variance ``s^2`` of one fold's
+        bias-corrected forecast; ``D`` is :meth:`fold_disagreement`, the variance
+        between the folds' bias-corrected forecasts of columns none of them learned
+        from, ``s^2 (1 - rho)`` for folds whose errors correlate by ``rho``.  The mean
+        of ``F`` such errors has variance ``s^2 (1 + (F - 1) rho) / F``: the factor is
+        its square root over ``s``.  Without probes the folds are taken to err alike
+        (factor 1)."""
+        kept = self._kept()
+        folds = np.asarray(self.column_folds, dtype=int)[kept]
+        if n_folds is None:
+            n_folds = len(set(folds.tolist()))
+        disagreement = self.fold_disagreement(name)
+        errors = self._within_fold_errors(name)
+        errors = errors[np.isfinite(errors)]
+        if n_folds < 2 or not np.isfinite(disagreement) or not errors.size:
+            return 1.0
+        spread = float(np.mean(errors**2))
+        if not spread > 0:
+            return 1.0
+        share = 1.0 - (n_folds - 1) / n_folds * disagreement / spread
+        return float(math.sqrt(min(1.0, max(1.0 / n_folds, share))))
+
+    def _within_fold_errors(self, name: str) -> np.ndarray:
+        """Per kept column, ``r_j - mean of the other r of its fold`` (NaN where ``r_j``
+        is missing or its fold has no other residual)."""
+        kept = self._kept()
+        folds = np.asarray(self.column_folds, dtype=int)[kept]
+        r = np.asarray(self.residuals[name], dtype=float)[kept]
+        finite = np.isfinite(r)
+        out = np.full(r.size, math.nan)
+        for j in np.flatnonzero(finite):
+            mates = finite & (folds == folds[j])
+            mates[j] = False
+            if mates.any():
+                out[j] = r[j] - float(r[mates].mean())
+        return out
+
+    def _pooled_scores(self, name: str, paired: np.ndarray) -> np.ndarray:
+        """``pairing="fold-pooled"``: per kept column, ``|r_j - mean of the other r of its
+        fold|`` times :meth:`pooling_factor` for the ``F`` folds with a paired value on
+        the new column; ``inf`` where ``v_j`` is missing or its fold has no other
+        residual."""
+        kept = self._kept()
+        folds = np.asarray(self.column_folds, dtype=int)[kept]
+        errors = self._within_fold_errors(name)
+        finite = np.isfinite(paired) & np.isfinite(errors)
+        factor = self.pooling_factor(name, len(set(folds[np.isfinite(paired)].tolist())))
+        return np.where(finite, np.abs(errors) * factor, math.inf)
 
     def quantity_interval(
         self,
@@ -375,19 +467,31 @@ class ConformalCalibration:
         members on the new column; the interval is ``c -/+ q``, ``c`` the median of the
         paired values ``v_j = fold_estimates[fold of j] + r_j`` and ``q`` the conformal
         quantile of the scores ``|v_j - median of the other v|`` (the pairing of CV+,
-        Barber et al. 2021: a fold's shared bias cancels)."""
+        Barber et al. 2021: a fold's shared bias cancels).
+
+        With ``pairing="fold-pooled"``, the same centre ``c``; the scores are those of
+        the estimate's error rather than of one fold's: ``c`` pools the ``F`` folds
+        forecasting the new column, so its error is about the mean of ``F`` folds'
+        errors, while a column's ``v_j`` errs like one fold's.  Column ``j``'s score is
+        its residual against the mean of the other residuals of its fold (the error of
+        its fold's bias-corrected forecast), times :meth:`pooling_factor`: from
+        ``1 / sqrt(F)`` for folds that err independently to 1 for folds that err alike,
+        as their measured disagreement says."""
         self._check_name(name)
         level = _check_level(level)
         if not np.isfinite(estimate):
             return math.nan, math.nan
-        if self.pairing == "fold":
+        if self.pairing in FOLD_PAIRINGS:
             v = self._paired(name, fold_estimates)
-            scores = np.full(v.size, math.inf)
-            for j in np.flatnonzero(np.isfinite(v)):
-                others = np.delete(v, j)
-                others = others[np.isfinite(others)]
-                if others.size:
-                    scores[j] = abs(v[j] - float(np.median(others)))
+            if self.pairing == "fold":
+                scores = np.full(v.size, math.inf)
+                for j in np.flatnonzero(np.isfinite(v)):
+                    others = np.delete(v, j)
+                    others = others[np.isfinite(others)]
+                    if others.size:
+                        scores[j] = abs(v[j] - float(np.median(others)))
+            else:
+                scores = self._pooled_scores(name, v)
             q = finite_sample_quantile(scores, level)
             finite = v[np.isfinite(v)]
             if not (np.isfinite(q) and finite.size):
@@ -412,7 +516,7 @@ class ConformalCalibration:
         """The members' median corrected by the columns' mean (scaled) residual; with
         ``pairing="fold"``, the median of the paired values (:meth:`quantity_interval`)."""
         self._check_name(name)
-        if self.pairing == "fold":
+        if self.pairing in FOLD_PAIRINGS:
             v = self._paired(name, fold_estimates)
             v = v[np.isfinite(v)]
             return float(np.median(v)) if v.size and np.isfinite(estimate) else math.nan

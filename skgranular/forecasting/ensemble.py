@@ -10,6 +10,7 @@ and the spread of the engineering quantities of :mod:`skgranular.core.quantities
 
 from __future__ import annotations
 
+import math
 import numbers
 import time
 import warnings
@@ -61,6 +62,9 @@ _SEED_MAX = np.iinfo(np.int32).max
 #: Most members an ensemble fits: each is a whole forecaster's fit (an RBF system of its
 #: ``n_centers``) and a rollout of every configuration it forecasts.
 MAX_MEMBERS = 1000
+#: Most probe columns a ``pairing="fold-pooled"`` calibration forecasts with every member
+#: (:meth:`CollapseEnsemble._probes`), to measure how independently its folds err.
+MAX_PROBES = 6
 
 
 #: Whether the members of an ensemble in one process roll out together
@@ -361,7 +365,9 @@ class CollapseEnsemble(BaseEstimator):
             )
             data = [(trajs if s is None else [trajs[i] for i in s], None) for s in samples]
             members = [clone(template).set_params(t_end=self.t_end_, **s) for s in seeds]
-        steps = self.n_members * (1 if self.held_out_ is None else 2)
+        steps = self.n_members * (
+            1 if self.held_out_ is None else 3 if self.pairing == "fold-pooled" else 2
+        )
         with Progress(steps, "ensemble", verbose=self.verbose, unit="member") as progress:
             self.members_ = []
             # a generator: each member is counted as it comes back from its worker
@@ -437,6 +443,10 @@ class CollapseEnsemble(BaseEstimator):
                 residuals[name].append(np.nan if value is None else float(value) - median)
                 estimates[name].append(median)
                 spreads[name].append(spread_of(forecast.quantity(func)))
+        n_folds = len({tuple(out) for out in self.held_out_})
+        probes = None
+        if self.pairing == "fold-pooled":
+            probes = self._probe_fold_estimates(n_folds, progress)
         return ConformalCalibration(
             errors,
             {name: np.array(r) for name, r in residuals.items()},
@@ -445,9 +455,64 @@ class CollapseEnsemble(BaseEstimator):
             estimates={name: np.array(v) for name, v in estimates.items()},
             spreads={name: np.array(v) for name, v in spreads.items()},
             interior=np.array(interior),
-            column_folds=np.arange(len(trajs)) % len({tuple(out) for out in self.held_out_}),
+            column_folds=np.arange(len(trajs)) % n_folds,
             pairing=self.pairing,
+            probe_fold_estimates=probes,
         )
+
+    def _probes(self) -> list[float]:
+        """Aspect ratios between the training columns that no member learned from, at
+        most ``MAX_PROBES`` (every ``k``-th geometric midpoint of neighbouring columns);
+        none unless every training column knows its aspect ratio and a member's model
+        puts an aspect ratio where that column lies (so that a probe is a column of the
+        training data's kind)."""
+        trajs = self.training_trajectories_
+        ratios = [t.aspect_ratio for t in trajs]
+        if any(a is None for a in ratios):
+            return []
+        member = self.members_[0]
+        for t in trajs:
+            width = model_width(member, float(t.aspect_ratio))
+            if not math.isclose(width, t.column_width, rel_tol=1e-6):
+                return []
+        a = np.unique(np.asarray(ratios, dtype=float))
+        mids = np.sqrt(a[1:] * a[:-1])
+        if mids.size > MAX_PROBES:
+            mids = mids[np.round(np.linspace(0, mids.size - 1, MAX_PROBES)).astype(int)]
+        return [float(m) for m in mids]
+
+    def _probe_fold_estimates(self, n_folds: int, progress: Progress) -> dict | None:
+        """Per calibrated quantity, each fold's median on each probe (``_probes``), of
+        shape (n_probes, n_folds), NaN where a fold's members all failed; None without
+        probes.  The probes' forecasts are counted on ``progress``."""
+        probes = self._probes()
+        if not probes:
+            return None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            warnings.simplefilter("ignore", RolloutWarning)
+            runs = []
+            configs = [probes] * len(self.members_)
+            for k, (forecasts, _) in enumerate(
+                _members_forecasts(self.members_, configs, self.n_jobs)
+            ):
+                runs.append(forecasts)
+                progress.update(what=f"member {k} forecast the probes")
+        out = {}
+        for name, func in CALIBRATED_QUANTITIES.items():
+            values = np.full((len(probes), len(runs)), np.nan)
+            for k, forecasts in enumerate(runs):
+                for p, f in enumerate(forecasts):
+                    if f.rollout_status.ok:
+                        value = func(f)
+                        values[p, k] = np.nan if value is None else float(value)
+            table = np.full((len(probes), n_folds), np.nan)
+            for fold in range(n_folds):
+                mine = values[:, [k % n_folds == fold for k in range(len(runs))]]
+                has = np.isfinite(mine).any(axis=1)
+                table[has, fold] = np.nanmedian(mine[has], axis=1)
+            out[name] = table
+        return out
 
     def _refusal(self, config, member: CollapseForecaster, n_failed: int = 0) -> str | None:
         """Why the training columns cannot vouch for a band of ``config``, or None: it

@@ -26,6 +26,7 @@ from skgranular.core.quantities import (
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.conformal import (
     CALIBRATED_QUANTITIES,
+    FOLD_PAIRINGS,
     ConformalCalibration,
     spread_of,
 )
@@ -244,7 +245,7 @@ class EnsembleForecast:
         """``{fold: median of its members' values}`` for a calibration that pairs by
         fold (member ``k`` is in fold ``k mod F``); None otherwise."""
         cal = self.calibration
-        if cal is None or cal.pairing != "fold":
+        if cal is None or cal.pairing not in FOLD_PAIRINGS:
             return None
         n_folds = int(np.max(cal.column_folds)) + 1
         values = self.quantity(CALIBRATED_QUANTITIES[name])
