@@ -26,7 +26,7 @@ from skgranular import (
 )
 from skgranular.cli import main
 from skgranular.forecasting.forecaster import _ADDED_PARAMETERS, rbf_pipeline
-from skgranular.forecasting.persistence import MODEL_FORMAT, RECORD_NAME
+from skgranular.forecasting.persistence import MODEL_FORMAT, RECORD_NAME, is_pickle
 
 DATA = Path(__file__).parent / "data"
 #: Written by skgranular 0.1 (the flat layout) with
@@ -330,8 +330,9 @@ def test_a_newer_format_is_refused_and_an_older_version_warned_of(tmp_path):
     ("content", "match"),
     [
         (b"", "is empty"),
-        (b"PK\x03\x04 truncated", "not a model file written by skgranular"),
+        (b"PK\x03\x04 truncated", "is a damaged or truncated npz archive"),
         (b"\x80\x04 not a pickle", "not a model file written by skgranular"),
+        (b"t,x,h\n0,0.1,1\n", "neither an npz archive nor a pickle"),
     ],
 )
 def test_bad_files_are_one_line_errors_naming_them(tmp_path, content, match):
@@ -480,3 +481,16 @@ def test_a_damaged_model_is_one_line_naming_its_file_whatever_it_lacks(fitted, t
     assert len(refused) > 40 and len(used) < 20  # every parameter, every fitted array
     for needed in ("pipeline_ step 1.scale_", "pipeline_ step 2.centers_", "forecaster.t_end_"):
         assert needed in refused
+
+
+@pytest.mark.parametrize("allow_pickle", [False, True])
+def test_a_truncated_npz_model_is_named_truncated_not_a_pickle(fitted, tmp_path, allow_pickle):
+    # a model file cut short is no longer a zip archive; it was taken for a pickle: refused
+    # with advice to pass allow_pickle=True, and unpickled when it was passed
+    save_model(fitted["eulerian"], tmp_path / "m.npz")
+    data = (tmp_path / "m.npz").read_bytes()
+    (tmp_path / "cut.npz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="cut.npz' is a damaged or truncated npz archive"):
+        load_model(tmp_path / "cut.npz", allow_pickle=allow_pickle)
+    assert not is_pickle(tmp_path / "cut.npz")
+    assert is_pickle(OLD_MODEL)  # a gzipped joblib pickle still is one

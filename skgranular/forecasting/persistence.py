@@ -394,10 +394,43 @@ def _check_record(path: str, record: Any) -> None:
         )
 
 
+#: How the files joblib writes begin: a pickle of protocol 2 or later (``joblib.dump``'s
+#: default), or one compressed by one of joblib's compressors (zlib, gzip, bz2, lzma, xz,
+#: lz4, and the ``ZF`` files of old joblib versions).
+PICKLE_HEADS = (b"\x80", b"x", b"\x1f\x8b", b"BZ", b"]\x00", b"\xfd7zXZ", b'\x04"M\x18', b"ZF")
+#: How a zip archive (an npz file) begins: a local file header, or the end of an empty one.
+ZIP_HEADS = (b"PK\x03\x04", b"PK\x05\x06")
+
+
+def _head(path: str, n: int = 8) -> bytes:
+    with open(path, "rb") as fh:
+        return fh.read(n)
+
+
 def is_pickle(path: str | os.PathLike) -> bool:
-    """Whether ``path`` is a model file in the pickle format (not an npz archive)."""
+    """Whether ``path`` is a model file in the pickle format: not an npz archive (whole or
+    truncated) and begun as joblib begins its pickles."""
     path = os.fsdecode(path)
-    return os.path.isfile(path) and not zipfile.is_zipfile(path)
+    if not os.path.isfile(path) or zipfile.is_zipfile(path):
+        return False
+    return _head(path).startswith(PICKLE_HEADS)
+
+
+def _check_kind(path: str) -> None:
+    """Refuse, in one line, a file that is neither an npz archive nor a pickle: a truncated
+    or damaged npz (it begins as a zip archive but does not read as one) or another file."""
+    if zipfile.is_zipfile(path) or is_pickle(path):
+        return
+    head = _head(path)
+    if head.startswith(ZIP_HEADS):
+        raise ValueError(
+            f"model file {path!r} is a damaged or truncated npz archive: it begins as a zip "
+            "archive but does not read as one; write it again with save_model."
+        )
+    raise ValueError(
+        f"{path!r} is not a model file written by skgranular: neither an npz archive nor a "
+        f"pickle (it begins {head!r})."
+    )
 
 
 def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
@@ -419,7 +452,8 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
     Raises
     ------
     ValueError
-        With one line naming the file: not a file, empty, not a model file, a pickle
+        With one line naming the file: not a file, empty, a truncated or damaged npz
+        archive, neither an npz archive nor a pickle (it is never unpickled), a pickle
         without ``allow_pickle=True``, a record that names a class outside the
         allow-list, an estimator that lacks a parameter, a format newer than this
         skgranular reads.
@@ -439,6 +473,7 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
         )
     if os.path.getsize(path) == 0:
         raise ValueError(f"model file {path!r} is empty (0 bytes).")
+    _check_kind(path)
     if is_pickle(path):
         if not allow_pickle:
             raise ValueError(
