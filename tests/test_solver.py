@@ -251,3 +251,21 @@ def test_the_solver_names_bad_friction_angles():
 def test_domain_too_short_is_reported():
     with pytest.raises(DomainTooShortError, match="larger domain_length"):
         simulate_collapse(column_width=0.5, dx=0.01, domain_length=1.0)
+
+
+@pytest.mark.parametrize(
+    ("output_interval", "max_time", "times"),
+    [(100.0, 20.0, [0.0, 100.0]), (1.5, 2.5, [0.0, 1.5, 3.0])],
+)
+def test_an_output_time_beyond_max_time_still_runs_to_rest(output_interval, max_time, times):
+    # an output time beyond max_time stopped the run before it was stepped to, with "the
+    # deposit did not come to rest by max_time" (it rests by t = 2)
+    traj = simulate_collapse(
+        column_width=0.5, dx=0.02, output_interval=output_interval, max_time=max_time
+    )
+    assert traj.t.tolist() == times
+    assert traj.t_rest is not None and 1.5 < traj.t_rest < 2.5
+    rested = simulate_collapse(column_width=0.5, dx=0.02)
+    assert abs(traj.front_position()[-1] - rested.front_position()[-1]) <= 0.02
+    with pytest.raises(RuntimeError, match=r"did not come to rest by max_time=0\.5"):
+        simulate_collapse(column_width=0.5, dx=0.02, output_interval=3.0, max_time=0.5)

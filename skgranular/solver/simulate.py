@@ -125,15 +125,14 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, inertial_friction, cfl
         t_target = k_next * output_interval
         if t_end is not None and t_target > t_end * (1 + 1e-12):
             t_target = t_end
-        if t_end is None and t_target > max_time * (1 + 1e-12):
-            raise RuntimeError(
-                f"the deposit did not come to rest by max_time={max_time!r}; "
-                "raise max_time or give t_end."
-            )
-        while t_rest is None and t < t_target:
+        # run to rest: the steps stop at max_time, even short of an output time beyond it
+        # (a deposit at rest is a fixed point of the step: it is the state stored then)
+        past_max = t_end is None and t_target > max_time * (1 + 1e-12)
+        limit = max_time if past_max else t_target
+        while t_rest is None and t < limit:
             # chunks of steps: Python regains control between them (Ctrl-C, the step limit)
             t, steps, at_rest, reached_end = advance(
-                h, q, dx, cfl, friction, inertial_friction, t, t_target, STEP_CHUNK
+                h, q, dx, cfl, friction, inertial_friction, t, limit, STEP_CHUNK
             )
             n_steps += steps
             if reached_end:
@@ -149,6 +148,11 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, inertial_friction, cfl
                     f"the solver took more than {MAX_STEPS:g} steps by t={t:.4g}; "
                     "raise cfl or dx, or give a shorter t_end."
                 )
+        if past_max and t_rest is None:
+            raise RuntimeError(
+                f"the deposit did not come to rest by max_time={max_time!r}; "
+                "raise max_time or give t_end."
+            )
         t = t_target
         times.append(t)
         hs.append(h.copy())
@@ -380,7 +384,8 @@ def simulate_collapse(
         ``aspect_ratio`` and ``column_width``; a ``column`` carries its own.
     max_time : float, default=20.0
         With ``t_end=None``, give up (``RuntimeError``) if the deposit has not
-        come to rest by this time.
+        come to rest by this time; a deposit at rest by then is stored at the next
+        output time, even one beyond it.
     engine : {"compiled", "numpy"}, default="compiled"
         The compiled (numba) kernel, or its plain-numpy twin kept as a reference
         implementation; both give the same profiles to round-off.
