@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from skgranular.core._resample import profiles_at, remap_profiles
+from skgranular.core._resample import SPACING_TOLERANCE, profiles_at, remap_profiles
 from skgranular.core.quantities import runout_distance
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import ShortReferenceWarning
@@ -46,6 +46,17 @@ __all__ = [
 WET_HEIGHT = 1e-12
 
 
+def _check_trajectory(name: str, value) -> None:
+    """Refuse, in one line naming the argument, what is not a trajectory in the scaled
+    units of eq. 3 (a list of them, a physical trajectory, ...)."""
+    if not isinstance(value, CollapseTrajectory):
+        hint = ": pass its to_scaled()" if hasattr(value, "to_scaled") else ""
+        raise TypeError(
+            f"{name} must be a CollapseTrajectory (in the scaled units of eq. 3), got "
+            f"{type(value).__name__}{hint}."
+        )
+
+
 def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndarray:
     """Heights of ``truth`` on the grid and at the times of ``pred``, as every error here
     compares them: remapped conservatively onto the forecast's cells, linear in time
@@ -61,6 +72,14 @@ def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndar
     >>> reference_on(coarse, fine).shape == coarse.h.shape
     True
     """
+    _check_trajectory("pred", pred)
+    _check_trajectory("truth", truth)
+    if pred.dx < truth.dx * (1.0 - SPACING_TOLERANCE):
+        raise ValueError(
+            f"pred's cells (dx={pred.dx:g}) are finer than truth's (dx={truth.dx:g}): the "
+            "errors compare on pred's grid, and truth is not known between its cells; "
+            "compare on truth's grid with rollout_rmse(truth, on_reference_grid(pred, truth))."
+        )
     t = pred.t
     tol = 1e-9 * max(1.0, float(abs(t[-1])))
     late = t > truth.t[-1] + tol
@@ -108,6 +127,8 @@ def on_reference_grid(forecast: CollapseTrajectory, reference: CollapseTrajector
     >>> on_fine.h.shape[1] == fine.x.size, bool(np.allclose(on_fine.mass(), coarse.mass()))
     (True, True)
     """
+    _check_trajectory("forecast", forecast)
+    _check_trajectory("reference", reference)
     same = abs(forecast.dx - reference.dx) <= 1e-9 * reference.dx
     if same and abs(forecast.x[0] - reference.x[0]) <= 1e-9 * reference.dx:
         # the same cells: copied (padded with dry cells or cut), free of round-off
@@ -167,6 +188,8 @@ def data_rmse(forecast: CollapseTrajectory, data: CollapseTrajectory) -> float:
     >>> data_rmse(run, run)
     0.0
     """
+    _check_trajectory("forecast", forecast)
+    _check_trajectory("data", data)
     reference = data
     end = float(forecast.t[-1])
     if data.t_rest is not None and end > float(data.t[-1]) and data.n_times > 1:
@@ -247,6 +270,8 @@ def runout_error(
     >>> bool(0 < runout_error(fine, coarse) < 0.2)
     True
     """
+    _check_trajectory("truth", truth)
+    _check_trajectory("pred", pred)
     return abs(runout_distance(pred, threshold) - runout_distance(truth, threshold))
 
 
@@ -260,6 +285,7 @@ def mass_drift(pred: CollapseTrajectory) -> float:
     >>> bool(mass_drift(simulate_collapse(column_width=0.5, dx=0.02)) < 1e-12)
     True
     """
+    _check_trajectory("pred", pred)
     mass = pred.mass()
     return float(np.max(np.abs(mass - mass[0])) / mass[0])
 

@@ -3,8 +3,17 @@
 import numpy as np
 import pytest
 
-from skgranular import CollapseTrajectory, simulate_collapse
-from skgranular.metrics import WET_HEIGHT, final_profile_error, on_reference_grid, rollout_rmse
+from skgranular import CollapseTrajectory, PhysicalColumn, simulate_collapse
+from skgranular.metrics import (
+    WET_HEIGHT,
+    data_rmse,
+    final_profile_error,
+    mass_drift,
+    on_reference_grid,
+    reference_on,
+    rollout_rmse,
+    runout_error,
+)
 
 
 def test_round_off_of_a_remap_does_not_widen_the_footprint():
@@ -56,3 +65,45 @@ def test_flow_after_the_data_came_to_rest_is_charged():
     assert rollout_rmse(on_reference_grid(forecast, data), data) == 0.0
     data.t_rest = None  # not known to be at rest: its own frames only
     assert data_rmse(forecast, data) == 0.0
+
+
+@pytest.fixture(scope="module")
+def two_grids():
+    coarse = simulate_collapse(column_width=0.5, dx=0.04, output_interval=0.1)
+    fine = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.1)
+    return coarse, fine
+
+
+@pytest.mark.parametrize(
+    ("error", "arguments", "name"),
+    [
+        (rollout_rmse, lambda c: ([c], c), "truth"),
+        (rollout_rmse, lambda c: (c, 1.0), "pred"),
+        (final_profile_error, lambda c: (c, [c]), "pred"),
+        (runout_error, lambda c: (c, [c]), "pred"),
+        (mass_drift, lambda c: ([c],), "pred"),
+        (data_rmse, lambda c: (c, None), "data"),
+        (on_reference_grid, lambda c: ((c,), c), "forecast"),
+        (reference_on, lambda c: (c, c.to_physical()), "truth"),
+    ],
+)
+def test_errors_name_an_argument_that_is_not_a_trajectory(error, arguments, name):
+    # a list, a float or a physical trajectory raised AttributeError ("'list' object has
+    # no attribute 't'"), and physical trajectories were scored in metres, silently
+    coarse = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.04, output_interval=0.1)
+    with pytest.raises(TypeError, match=rf"^{name} must be a CollapseTrajectory") as info:
+        error(*arguments(coarse))
+    assert "\n" not in str(info.value)
+    with pytest.raises(TypeError, match="pass its to_scaled"):
+        rollout_rmse(coarse.to_physical(), coarse.to_physical())
+
+
+def test_a_forecast_finer_than_its_reference_is_refused_naming_both(two_grids):
+    # the remap's own check spoke of a "dx" the caller never passed
+    coarse, fine = two_grids
+    with pytest.raises(ValueError, match=r"pred's cells \(dx=0\.02\) are finer than truth's"):
+        rollout_rmse(coarse, fine)
+    with pytest.raises(ValueError, match="on_reference_grid"):
+        final_profile_error(coarse, fine)
+    # the way the message gives
+    assert 0 < rollout_rmse(coarse, on_reference_grid(fine, coarse)) < 0.05
