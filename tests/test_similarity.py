@@ -143,3 +143,31 @@ def test_a_column_on_bins_coarser_than_the_models_cells_is_forecast_from_its_fir
     n = min(a.x.size, b.x.size)
     np.testing.assert_allclose(a.h[:, :n], b.h[:, :n], atol=1e-12)
     assert a.mass()[0] == pytest.approx(coarse.mass()[0], rel=1e-12)
+
+
+@pytest.fixture(scope="module")
+def coarse_model():
+    pipe = rbf_pipeline("eulerian", dx=0.05, dt=0.025, epsilon=10, n_centers=50, alpha=1e-4)
+    return CollapseForecaster(pipe, t_end=0.5, solver_dx=0.01).fit([0.5, 1.0])
+
+
+@pytest.mark.parametrize("config", [50.0, 1e4, PhysicalColumn(1.0, 0.02)])
+def test_a_column_narrower_than_a_cell_is_refused_unless_its_grid_follows_it(coarse_model, config):
+    """On cells of 0.05 a column of width 0.01 (A = 50) was a layer 0.2 high in its first
+    cell, and its forecast of that layer returned, flagged only as an extrapolation (the
+    command line printed 'runout 0, status: ok' for A = 1e4)."""
+    with pytest.raises(
+        ValueError, match=r"narrower than one of the framework's cells \(dx=0\.05\)"
+    ):
+        coarse_model.predict([config])
+    coarse_model.set_params(min_column_cells=4)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            [forecast] = coarse_model.predict([config], on_failure="flag")
+    finally:
+        coarse_model.set_params(min_column_cells=None)
+    assert forecast.h[0].max() == pytest.approx(1.0)  # the column, on cells that follow it
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # it leaves the training range, and may fail
+        coarse_model.predict([5.0], on_failure="flag")  # two cells wide: rolled out

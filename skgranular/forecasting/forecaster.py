@@ -233,6 +233,25 @@ def _on_cells_of(start, pipe: Pipeline):
     )
 
 
+def _check_resolved(start, pipe: Pipeline, label: str) -> None:
+    """Refuse a column narrower than one of the framework's cells, in the units its rollout
+    runs in: on the grid it is a layer lower than the column, not the column, and its
+    forecast would be of that layer."""
+    width = (
+        float(start.column_width)
+        if isinstance(start, (CollapseTrajectory, PhysicalColumn))
+        else float(column_width_from_aspect_ratio(start))
+    )
+    cell = float(framework_of(pipe).dx)
+    if width < cell * (1 - 1e-9):
+        raise ValueError(
+            f"{label}: its column (scaled width L = {width:.3g}) is narrower than one of the "
+            f"framework's cells (dx={cell:g}), so its rollout would start from a layer "
+            f"{width / cell:.2g} high, not from the column; CollapseForecaster("
+            "min_column_cells=...) forecasts it on cells that follow its width."
+        )
+
+
 def _in_own_units(forecast: CollapseTrajectory, factor: float, config) -> CollapseTrajectory:
     """A forecast run in units changed by ``factor``, back in the configuration's own,
     recording the factor and the configuration's physical column again."""
@@ -631,6 +650,13 @@ class CollapseForecaster(BaseEstimator):
             One forecast per configuration, on the framework's grid at every
             ``dt`` up to ``t_end_``; ``rollout_status.cause`` is ``"ok"`` or
             the cause of a failure.
+
+        Raises
+        ------
+        ValueError
+            For a column narrower than one of the framework's cells (in the units its
+            rollout runs in): on that grid it is a layer lower than the column.
+            ``min_column_cells`` forecasts it on cells that follow its width.
         """
         self._check_params()
         pipe, _ = self._fitted()
@@ -666,6 +692,8 @@ class CollapseForecaster(BaseEstimator):
             for k, (start, _) in enumerate(starts):
                 self._check_material(start, pipe, configuration_label(configs[k]))
         starts = [(_on_cells_of(start, pipe), factor) for start, factor in starts]
+        for (start, _), config in zip(starts, configs, strict=True):
+            _check_resolved(start, pipe, configuration_label(config))
         on_failure = self.on_failure if on_failure is None else on_failure
         check_choice("on_failure", on_failure, ("raise", "flag"))
         limits = GuardLimits(
