@@ -207,6 +207,8 @@ def test_flagged_rollout_returns_the_good_steps_and_scores_the_failure_penalty()
             r"X\[1\] must be a CollapseTrajectory, a PhysicalColumn or an aspect ratio",
         ),
         (np.ones((3, 2)), ValueError, "requires y to be passed"),
+        # a 0-d array was taken for site rows: "requires y to be passed", even in predict
+        (np.array(1.0), TypeError, r"got a 0-d array \(array\(1\.\)\); give a list of one"),
     ],
 )
 def test_bad_configurations_are_named(X, error, match):

@@ -81,6 +81,12 @@ def check_configurations(X) -> list:
     if isinstance(X, (CollapseTrajectory, PhysicalColumn)):
         return [X]
     if isinstance(X, np.ndarray):
+        if X.ndim == 0:
+            # one aspect ratio as a 0-d array: not site rows, which need targets y
+            raise TypeError(
+                "X must be a list of CollapseTrajectory, PhysicalColumn or aspect ratios, got "
+                f"a 0-d array ({X!r}); give a list of one, [{X.item()!r}]."
+            )
         if X.ndim != 1:
             raise ValueError(
                 "CollapseForecaster requires y to be passed, but the target y is None: a "
