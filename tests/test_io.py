@@ -103,6 +103,11 @@ def test_bad_paths(tmp_path):
     other.write_text("t,x,h\n")
     with pytest.raises(ValueError, match=r"must end in \.csv or \.npz"):
         load_profiles(other)
+    # a number or a list of paths raised os.fsdecode's "expected str, bytes or
+    # os.PathLike object, not int", naming neither the argument nor the value
+    for bad in (3, [str(other)]):
+        with pytest.raises(TypeError, match=r"^path must be a str or path-like, got "):
+            load_profiles(bad)
 
 
 def test_csv_from_elsewhere_needs_no_trailer(tmp_path, small_collapses):

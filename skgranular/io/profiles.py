@@ -249,6 +249,8 @@ def load_profiles(
     >>> traj.t.tolist(), round(traj.dx, 12), traj.h.shape
     ([0.0, 0.1], 0.2, (2, 3))
     """
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise TypeError(f"path must be a str or path-like, got {type(path).__name__} {path!r}.")
     path = os.fsdecode(path)
     for name, value in (
         ("column_width", column_width),
