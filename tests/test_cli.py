@@ -99,6 +99,15 @@ def test_every_subcommand_that_writes_takes_force(command, capsys):
     assert "--force" in capsys.readouterr().out
 
 
+def test_the_fit_summary_names_the_model_file_not_joblib(capsys):
+    # 'fit a forecaster and save it with joblib', though fit writes the npz format unless
+    # --format pickle is given
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    [line] = [line for line in capsys.readouterr().out.splitlines() if line.split()[:1] == ["fit"]]
+    assert "joblib" not in line and "model file" in line
+
+
 @pytest.mark.parametrize(
     "command, flags",
     [

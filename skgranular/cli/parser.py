@@ -174,7 +174,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--force", action="store_true", help=force_help)
     rep.set_defaults(func=_cmd_reproduce)
 
-    fit = sub.add_parser("fit", help="fit a forecaster and save it with joblib")
+    fit = sub.add_parser("fit", help="fit a forecaster and save it as a model file")
     fit.add_argument("--aspect-ratios", type=float, nargs="+", help="columns to simulate")
     fit.add_argument(
         "--trajectories",
