@@ -33,8 +33,9 @@ angles fitted to the training columns, for the hybrid: ``--flux-baselines
 none,rusanov,solver,solver_flux`` lets the recipe choose a learned correction of the
 calibrated solver's step), ``--no-calibrate`` (the recipe does not fit the angles itself
 and so cannot learn in their units; by default it fits them, the data being in metres)
-``--min-column-cells 4`` (the grid that follows narrow columns, imposed) or ``--one-grid``
-(no second grid for the narrowest columns, ``fit_recipe(narrow_grid=False)``) runs a
+``--min-column-cells 4`` (the grid that follows narrow columns, imposed), ``--one-grid``
+(no second grid for the narrowest columns, ``fit_recipe(narrow_grid=False)``) or
+``--rest-tolerances none,0.002,0.005,0.01,0.02,0.05`` (the rest holds searched) runs a
 variant of the recipe, kept apart in the results' ``"variants"``; ``--plot-only`` draws
 the figures and prints which columns meet each target, from the results file alone.
 (writes ``benchmarks/dem/results/benchmark_recipe.json`` and the figures
@@ -426,9 +427,20 @@ def main(argv=None) -> None:
         action="store_true",
         help="fit_recipe(narrow_grid=False): no second grid for the narrow columns (a variant)",
     )
+    parser.add_argument(
+        "--rest-tolerances",
+        default=None,
+        help="the rest_tolerance values searched, comma separated, 'none' for no hold (a variant)",
+    )
     args = parser.parse_args(argv)
     options = {k: v for k, v in (("folds", args.folds), ("criterion", args.criterion)) if v}
     space = dict(SEARCH_SPACE)
+    if args.rest_tolerances:
+        space["rest_tolerance"] = tuple(
+            None if v.strip().lower() == "none" else float(v)
+            for v in args.rest_tolerances.split(",")
+        )
+        options["search_space"] = space
     if args.flux_baselines:
         space["flux_baseline"] = tuple(args.flux_baselines.split(","))
         options["search_space"] = space
@@ -472,6 +484,7 @@ def main(argv=None) -> None:
             ("min_column_cells", args.min_column_cells),
             ("calibrate", False if args.no_calibrate else None),
             ("narrow_grid", False if args.one_grid else None),
+            ("rest_tolerance", args.rest_tolerances),
         )
         if v is not None
     )

@@ -156,7 +156,7 @@ SEARCH_SPACE: dict[str, tuple] = {
     "radius": (1, 2, 3),
     "flux_baseline": ("none", "rusanov", "hll", "solver", "solver_flux"),
     "dry_depth": (0.005, 0.02, 0.05),
-    "rest_tolerance": (None, 0.01, 0.02, 0.05),
+    "rest_tolerance": (None, 0.002, 0.005, 0.01, 0.02, 0.05),
     "epsilon": (3.0, 10.0, 30.0, 100.0),
     "alpha": (1e-4, 1e-3, 1e-2),
 }
