@@ -795,9 +795,35 @@ def coverage_sharpness(results: dict, opts: dict):
     return header, rows
 
 
+def coverage_draws(results: dict, opts: dict):
+    """``benchmarks/studies/conformal_draws.py``: per calibration, its distance from
+    nominal on the selection draws (the choice marked) and on the report draws, and on
+    the report draws the coverage of each quantity at 50 %, 70 % and 90 % (the 90 % with
+    its standard error over the draws; with ``--mass-runout`` also the runout at 99 % of
+    the mass), and the 90 % runout half-width against the estimate's error."""
+    covered = list(_COVERED)
+    if "runout_mass_99" in next(iter(results["report"].values())):
+        covered.append(("runout_mass_99", "runout at 99 % of the mass"))
+    header = ["calibration", "distance (selection)", "distance (report)"]
+    header += [f"{label} (report)" for _, label in covered]
+    header += ["90 % runout half-width / error (report)"]
+    rows = []
+    for name, sel in results["selection"].items():
+        rep = results["report"][name]
+        cells = [name + (" (chosen)" if name == results["chosen"] else ""),
+                 f"{sel['distance']:.3f}", f"{rep['distance']:.3f}"]  # fmt: skip
+        for key, _ in covered:
+            low = " / ".join(f"{rep[key][str(lv)]:.2f}" for lv in (0.5, 0.7))
+            cells.append(f"{low} / {rep[key]['0.9']:.2f} +/- {rep[key + '_se']['0.9']:.2f}")
+        cells.append(f"{rep['runout_halfwidth_over_error']:.1f}")
+        rows.append(cells)
+    return header, rows
+
+
 RENDERERS = {
     "coverage": coverage,
     "coverage-sharpness": coverage_sharpness,
+    "coverage-draws": coverage_draws,
     "dem-benchmark": dem_benchmark,
     "dem-recipe": dem_recipe,
     "dem-candidates": dem_candidates,

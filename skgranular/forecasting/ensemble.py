@@ -169,16 +169,21 @@ class CollapseEnsemble(BaseEstimator):
         better calibrated intervals than one column per fold in the coverage study, and
         2 (with ``pairing="fold"``) sharper runout intervals still, 0.05 wide against
         0.19, closer to their nominal level.
-    pairing : {"fold", "ensemble"}, default="fold"
+    pairing : {"fold", "fold-pooled", "ensemble"}, default="fold"
         What the calibrated interval of a quantity (runout, stop time, wall height) is
         built on, with ``interval="conformal"``.  ``"fold"``: each training column's
         residual is added to the median of the members of its own fold on the new
         column (the pairing of CV+, Barber et al. 2021), so a bias the members of a fold
-        share cancels; ``"ensemble"``: to the median of all the members, the interval
-        centred on it plus the columns' mean residual.  On 30 held-out columns of the
-        solver ``"fold"`` gave mean 90 % runout intervals 0.19 wide against 0.70, both
-        holding every runout (docs "Uncertainty").  The heights' band is the same
-        either way.
+        share cancels; ``"fold-pooled"``: the same values, scored as the error of the
+        estimate pooled over the folds, which the calibration measures by forecasting
+        up to ``MAX_PROBES`` probe columns between the training columns with every
+        member (:meth:`~skgranular.forecasting.conformal.ConformalCalibration.pooling_factor`);
+        ``"ensemble"``: to the median of all the members, the interval centred on it
+        plus the columns' mean residual.  On 30 held-out columns of the solver
+        ``"fold"`` gave mean 90 % runout intervals 0.19 wide against 0.70, both holding
+        every runout; ``"fold-pooled"`` is sharper and, over draws of the training
+        columns, under-covers the runout, which the forecasts count in cells (docs
+        "Uncertainty").  The heights' band is the same either way.
     verbose : int, default=0
         Above 0, ``fit`` counts each member fitted (and, with ``interval="conformal"``,
         each member's forecast of its skipped columns), and ``predict`` and ``score``
