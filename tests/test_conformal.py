@@ -410,3 +410,21 @@ def test_columns_that_do_not_know_their_aspect_ratio_get_no_probes():
         anonymous.append(t)
     ensemble.training_trajectories_ = anonymous
     assert ensemble._probes() == []
+
+
+def test_a_fold_pooled_fit_without_probes_still_counts_every_step(capsys):
+    # verbose progress counts the probes' forecasts; without probes (a column that does
+    # not know its aspect ratio) they are counted done at once, so the count ends full
+    import copy
+
+    trajs = []
+    for a in TRAIN:
+        t = copy.copy(small_forecaster().fit([a]).training_trajectories_[0])
+        t.aspect_ratio = None
+        trajs.append(t)
+    ensemble = CollapseEnsemble(small_forecaster(), n_members=4, random_state=0,
+                                interval="conformal", calibration_folds=2,
+                                pairing="fold-pooled", verbose=1).fit(trajs)  # fmt: skip
+    assert ensemble.calibration_.probe_fold_estimates is None
+    err = capsys.readouterr().err
+    assert "12/12" in err and "no probe columns" in err

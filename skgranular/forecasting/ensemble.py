@@ -492,6 +492,8 @@ class CollapseEnsemble(BaseEstimator):
         probes.  The probes' forecasts are counted on ``progress``."""
         probes = self._probes()
         if not probes:
+            # the steps counted for the probes' forecasts, done at once
+            progress.update(len(self.members_), what="no probe columns")
             return None
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
