@@ -312,7 +312,7 @@ def test_fit_defaults_follow_the_framework(tmp_path):
     assert given[0].radius == 2
 
 
-def test_forecast_takes_a_two_grid_model_and_refuses_an_ensemble_of_it(tmp_path, capsys):
+def test_forecast_takes_a_two_grid_model_and_ensembles_the_part_of_the_column(tmp_path, capsys):
     from skgranular import TwoGridForecaster, save_model
     from skgranular.core.scaling import column_width_from_aspect_ratio
     from skgranular.forecasting.forecaster import rbf_pipeline
@@ -336,8 +336,23 @@ def test_forecast_takes_a_two_grid_model_and_refuses_an_ensemble_of_it(tmp_path,
         assert saved.dx == pytest.approx(dx)  # the part its width routes it to
         [expected] = model.predict([float(a)])
         np.testing.assert_array_equal(saved.h, expected.h)
+    # --ensemble: members like the part the column's width routes it to, refitted on
+    # that part's training columns (the narrow part's: A = 2, 3 and 4), as in Python
+    from sklearn.base import clone
+
+    from skgranular import CollapseEnsemble
+
     capsys.readouterr()
-    cmd = "forecast --model {model} --aspect-ratio 3.5 --ensemble 3"
-    assert run(cmd, model=path) == 2
-    err = capsys.readouterr().err
-    assert "--ensemble refits one model's members" in err and len(err.strip().splitlines()) == 1
+    fc = tmp_path / "ens.npz"
+    cmd = "forecast --model {model} --aspect-ratio 3.5 --ensemble 3 --output {fc}"
+    assert run(cmd, model=path, fc=fc) == 0
+    out = capsys.readouterr().out
+    assert "narrow part forecasts A = 3.5" in out and "on its 3 training columns" in out
+    assert "90 % interval unbounded" in out  # three columns calibrate at most 75 %
+    narrow = model.narrow_
+    ensemble = CollapseEnsemble(clone(narrow), n_members=3, random_state=0,
+                                interval="conformal")  # fmt: skip
+    [expected] = ensemble.fit(narrow.training_trajectories_).predict([3.5])
+    saved = CollapseTrajectory.load(fc)
+    assert saved.dx == pytest.approx(0.02)
+    np.testing.assert_allclose(saved.h, expected.mean, rtol=0, atol=1e-12)

@@ -346,16 +346,21 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
         print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
     checkpoint()
     two_grids = not hasattr(forecaster, "on_failure")  # a TwoGridForecaster: two models
-    if args.ensemble is not None and two_grids:
-        raise ValueError(
-            f"--ensemble refits one model's members, and --model {args.model!r} holds two "
-            "(a TwoGridForecaster of fit_recipe, one for narrow columns); forecast without "
-            "--ensemble, or build a CollapseEnsemble of either part in Python."
-        )
-    if args.on_failure and not two_grids:
-        forecaster.set_params(on_failure=args.on_failure)
     config = column if column is not None else args.aspect_ratio
     name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
+    if args.ensemble is not None and two_grids:
+        # the members are refitted like the part that forecasts this column, on its data
+        [part] = forecaster.models_for([config])
+        forecaster = getattr(forecaster, f"{part}_")
+        if not args.quiet:
+            n = len(getattr(forecaster, "training_trajectories_", None) or [])
+            print(
+                f"the model's {part} part forecasts {name}: the ensemble's members are "
+                f"refitted like it, on its {n} training columns"
+            )
+        two_grids = False
+    if args.on_failure and not two_grids:
+        forecaster.set_params(on_failure=args.on_failure)
     with warnings.catch_warnings(record=True) as caught, _model_in_use(args.model):
         warnings.simplefilter("always")
         if args.ensemble is not None:

@@ -291,7 +291,8 @@ def _parser() -> argparse.ArgumentParser:
         "--ensemble",
         type=int,
         metavar="N",
-        help="also refit N members like the model, each with centres of its own and some "
+        help="also refit N members like the model (like the part that forecasts the column, "
+        "for a two-grid model), each with centres of its own and some "
         "training columns left out, on its training data, and print calibrated 90 %% "
         "intervals of the runout and stop time (conformal, from the left-out columns: "
         "unbounded with fewer than 9 columns); --output and --figure get the members' mean",
