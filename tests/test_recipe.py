@@ -245,11 +245,45 @@ def test_start_smoothing_smooths_the_first_profile_only():
         ({"criterion": "mae"}, "criterion"),
         ({"calibrate": 1}, "calibrate must be True, False or 'auto', got 1"),
         ({"calibrate": "yes"}, "calibrate"),
+        # a value no fold can fit used to score as a failed fold and lose, in silence
+        ({"search_space": {"radius": (2, 0)}}, r"search_space\['radius'\]: radius == 0"),
+        ({"search_space": {"framework": ("nope",)}}, r"search_space\['framework'\]"),
+        ({"search_space": {"epsilon": (-1.0,)}}, r"search_space\['epsilon'\]: epsilon"),
+        ({"search_space": {"dx_bins": (0.0,)}}, r"search_space\['dx_bins'\]: dx_bins"),
+        ({"search_space": {"smoothing": (-1,)}}, r"search_space\['smoothing'\]: smoothing"),
+        ({"search_space": {"rest_tolerance": (-0.1,)}}, "rest_tolerance == -0.1"),
+        ({"search_space": {"flux_baseline": ("hl",)}}, "flux_baseline must be"),
+        ({"search_space": {"friction_angles": ((27.0,),)}}, "friction_angles must be"),
+        ({"start": RecipeChoice(alpha=-1.0)}, "start: alpha == -1.0"),
+        # every fold failed, and the error blamed the search space
+        ({"n_centers": 0}, "n_centers == 0, must be >= 1"),
+        ({"random_state": "x"}, "'x' cannot be used to seed"),
     ],
 )
 def test_bad_arguments_are_named(kwargs, match):
     runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
     with pytest.raises(ValueError, match=match):
+        fit_recipe(runs, **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        # a str was split into characters, each a failed candidate
+        ({"search_space": {"flux_baseline": "hll"}}, r"search_space\['flux_baseline'\] must be"),
+        ({"search_space": {"epsilon": 3.0}}, r"search_space\['epsilon'\] must be a sequence"),
+        ({"search_space": "epsilon"}, "search_space must be a mapping"),
+        # converted by float() and searched as a number
+        ({"search_space": {"epsilon": ("30",)}}, "epsilon must be a real number, got str"),
+        ({"n_centers": "100"}, "n_centers must be a real number, got str"),
+        ({"n_centers": 2.5}, "n_centers must be an instance of int"),
+        ({"n_jobs": "2"}, "n_jobs must be None or an integer"),
+        ({"verbose": "1"}, "verbose must be a real number"),
+    ],
+)
+def test_arguments_of_the_wrong_type_are_named(kwargs, match):
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
+    with pytest.raises(TypeError, match=match):
         fit_recipe(runs, **kwargs)
 
 
@@ -291,6 +325,30 @@ def test_data_of_another_material_warn_and_the_training_material_does_not(glass_
     with warnings.catch_warnings():
         warnings.simplefilter("error", ExtrapolationWarning)
         forecaster.predict([first])
+
+
+def test_the_training_columns_are_of_the_training_material():
+    """Fitted on every column with the same centres, the model fits each column less
+    closely than a fold fits its fewer rows: the tolerance set from the left-out column
+    alone made the training columns themselves warn that they move unlike the material
+    learned from.  A faster-dissipating material (a rate-dependent drag) still warns."""
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.02) for w in (0.3, 0.5, 1)]
+    forecaster = fit_recipe(runs, search_space={}, n_rounds=1, calibrate=False)
+
+    def material_warnings(run):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            forecaster.predict([run])  # the rollouts' novelty warns too, on this small model
+        return [w for w in caught if "move unlike the material" in str(w.message)]
+
+    for run in runs:
+        assert not material_warnings(run), run.column_width
+    own = forecaster.recipe_["training_one_step_error"]
+    assert forecaster.material_tolerance == pytest.approx(
+        2.0 * max(*own, *forecaster.recipe_["fold_one_step_error"])
+    )
+    other = simulate_collapse(column_width=0.6, dx=0.02, output_interval=0.02, inertial_friction=2)
+    assert material_warnings(other)
 
 
 def test_interior_folds_need_a_column_inside_the_others():

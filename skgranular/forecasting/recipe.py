@@ -28,15 +28,17 @@ came to rest (at the chosen speed; the end of the longest without a rest hold), 
 narrow columns on a grid that follows their width where that validated better
 (``min_column_cells``), warns when the data given to it move unlike the training
 material (``material_tolerance``: :data:`MATERIAL_FACTOR` times the largest one-step
-error on a left-out column), and keeps mass to round-off (the conservative framework).
+error on a left-out column, or on a training column when larger), and keeps mass to
+round-off (the conservative framework).
 """
 
 from __future__ import annotations
 
 import math
+import numbers
 import time
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, fields, replace
 
 import numpy as np
@@ -44,9 +46,10 @@ from joblib import Parallel, delayed
 from sklearn.base import clone
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils import check_random_state
 
 from skgranular._progress import Progress
-from skgranular._validation import check_choice
+from skgranular._validation import check_choice, check_not_bool, check_real
 from skgranular.core._resample import as_trajectory_list
 from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
@@ -56,6 +59,7 @@ from skgranular.forecasting.forecaster import CollapseForecaster, model_width
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.io.denoise import smooth_profiles
 from skgranular.learning.frameworks import FRAMEWORKS
+from skgranular.learning.frameworks.conservative import FLUX_BASELINES
 from skgranular.learning.regressor import MultiquadricRBFRegressor
 from skgranular.metrics import data_rmse
 
@@ -85,7 +89,8 @@ TIE = 1e-6
 NARROW_SPACING = 0.9
 #: The fitted forecaster's ``material_tolerance``: this many times the largest relative
 #: one-step error of the chosen candidate on the columns it left out (unseen columns of
-#: the training material).
+#: the training material), or of the fitted forecaster on its training columns when
+#: that is larger.
 MATERIAL_FACTOR = 2.0
 
 
@@ -288,16 +293,55 @@ def _key(choice: RecipeChoice) -> tuple:
     return tuple(asdict(choice).values())
 
 
-def _check_space(space: Mapping[str, Sequence]) -> dict[str, tuple]:
+def _check_space(space: Mapping[str, Sequence], start: RecipeChoice) -> dict[str, tuple]:
+    """The search space as a dict of tuples, every value a valid one for its field (a
+    value that cannot be fitted would otherwise score as a failed fold, in silence)."""
+    if not isinstance(space, Mapping):
+        raise TypeError(
+            "search_space must be a mapping of RecipeChoice fields to sequences of values, "
+            f"got {type(space).__name__} {space!r}."
+        )
     names = {f.name for f in fields(RecipeChoice)}
     out = {}
     for name, values in space.items():
         check_choice("search_space key", name, tuple(sorted(names)))
+        if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+            raise TypeError(
+                f"search_space[{name!r}] must be a sequence of values (a tuple or a list), "
+                f"got {type(values).__name__} {values!r}."
+            )
         values = tuple(values)
         if not values:
             raise ValueError(f"search_space[{name!r}] must hold at least one value, got none.")
+        for value in values:
+            _check_choice_fields(replace(start, **{name: value}), f"search_space[{name!r}]")
         out[name] = values
     return out
+
+
+def _check_choice_fields(choice: RecipeChoice, where: str) -> None:
+    """A ValueError or TypeError starting with ``where`` unless every field of ``choice``
+    is one its pipeline and forecaster accept."""
+    try:
+        for name in ("dx_bins", "dt_bins", "radius", "dry_depth", "epsilon", "alpha"):
+            check_not_bool(name, getattr(choice, name))  # recipe_pipeline would convert "3"
+        pipe = recipe_pipeline(choice, 1.0, 1.0)
+        pipe[0]._check_params()
+        pipe[-1]._check_params()
+        check_choice("flux_baseline", choice.flux_baseline, tuple(FLUX_BASELINES))
+        check_real(choice.dx_bins, "dx_bins")
+        check_real(choice.dt_bins, "dt_bins")
+        if choice.rest_tolerance is not None:
+            check_real(choice.rest_tolerance, "rest_tolerance")
+        CollapseForecaster(
+            pipe,
+            start_smoothing=choice.smoothing,
+            min_column_cells=choice.min_column_cells,
+            friction_angles=choice.friction_angles,
+        )._check_params()
+    except (TypeError, ValueError) as exc:
+        message = str(exc).replace("start_smoothing", "smoothing")
+        raise type(exc)(f"{where}: {message}") from None
 
 
 class _Search:
@@ -360,6 +404,22 @@ class _Search:
             if not changed:
                 break
         return best, best_score
+
+
+def _set_material_tolerance(forecaster, trajs, fold_errors) -> list[float | None]:
+    """Set the fitted forecaster's ``material_tolerance`` to :data:`MATERIAL_FACTOR` times
+    the largest one-step error of the chosen candidate on a left-out column, or of the
+    forecaster itself on one of its training columns when that is larger (fitted on all
+    the columns with the same centres, it may fit each less closely than a fold fitted
+    its fewer rows: its training material would then warn); none when a left-out
+    column's error is not finite.  Returns the errors on the training columns."""
+    own = [forecaster._material_error(t, forecaster.pipeline_) for t in trajs]
+    tolerance = None
+    if all(map(math.isfinite, fold_errors)):
+        finite = [e for e in own if e is not None and math.isfinite(e)]
+        tolerance = MATERIAL_FACTOR * max([*fold_errors, *finite])
+    forecaster.set_params(material_tolerance=tolerance)
+    return own
 
 
 def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
@@ -515,7 +575,19 @@ def fit_recipe(
         )
     if not isinstance(start, RecipeChoice):
         raise TypeError(f"start must be a RecipeChoice, got {type(start).__name__}.")
-    space = _check_space(SEARCH_SPACE if search_space is None else search_space)
+    _check_choice_fields(start, "start")
+    space = _check_space(SEARCH_SPACE if search_space is None else search_space, start)
+    check_real(n_centers, "n_centers", min_val=1, include_min=True, integral=True)
+    check_random_state(random_state)  # its error names the value
+    check_not_bool("verbose", verbose)
+    if not isinstance(verbose, numbers.Integral):
+        raise TypeError(f"verbose must be an integer, got {type(verbose).__name__} {verbose!r}.")
+    if n_jobs is not None and (
+        isinstance(n_jobs, (bool, np.bool_)) or not isinstance(n_jobs, numbers.Integral)
+    ):
+        raise TypeError(
+            f"n_jobs must be None or an integer, got {type(n_jobs).__name__} {n_jobs!r}."
+        )
     if isinstance(n_rounds, bool) or not isinstance(n_rounds, int) or n_rounds < 1:
         raise ValueError(f"n_rounds must be a positive integer, got {n_rounds!r}.")
     check_choice("folds", folds, ("interior", "all"))
@@ -610,15 +682,8 @@ def fit_recipe(
                 "grid_spacing": spacing_of(n_best, among)[0],
                 "output_interval": spacing_of(n_best, among)[1],
             }
-    tolerance = MATERIAL_FACTOR * max(chosen["fold_one_step_error"])
-    forecaster = _forecaster(
-        best,
-        trajs,
-        spacing_of(best),
-        n_centers,
-        random_state,
-        material_tolerance=tolerance if math.isfinite(tolerance) else None,
-    )
+    forecaster = _forecaster(best, trajs, spacing_of(best), n_centers, random_state)
+    own_error = _set_material_tolerance(forecaster, trajs, chosen["fold_one_step_error"])
     forecaster.recipe_ = {
         "choice": asdict(best),
         "criterion": criterion,
@@ -628,6 +693,7 @@ def fit_recipe(
         "fold_rmse": chosen["fold_rmse"],
         "fold_runout_error": chosen["fold_runout_error"],
         "fold_one_step_error": chosen["fold_one_step_error"],
+        "training_one_step_error": own_error,
         "candidates": [
             r
             for (_, where, pool), r in search.results.items()
@@ -646,15 +712,11 @@ def fit_recipe(
     among, scored = narrow
     n_choice = RecipeChoice(**narrow_search["choice"])
     n_chosen = search.results[(_key(n_choice), scored, among)]
-    n_tolerance = MATERIAL_FACTOR * max(n_chosen["fold_one_step_error"])
+    narrow_trajs = [trajs[k] for k in among]
     narrow_forecaster = _forecaster(
-        n_choice,
-        [trajs[k] for k in among],
-        spacing_of(n_choice, among),
-        n_centers,
-        random_state,
-        material_tolerance=n_tolerance if math.isfinite(n_tolerance) else None,
+        n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, random_state
     )
+    _set_material_tolerance(narrow_forecaster, narrow_trajs, n_chosen["fold_one_step_error"])
     # the narrow part forecasts the columns at most as wide as the one it was shown to
     # forecast better; between that one and the widest of its training columns the wide
     # part was validated (on its own folds) and the narrow one was not
