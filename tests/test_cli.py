@@ -341,3 +341,18 @@ def test_forecast_takes_a_two_grid_model_and_refuses_an_ensemble_of_it(tmp_path,
     assert run(cmd, model=path) == 2
     err = capsys.readouterr().err
     assert "--ensemble refits one model's members" in err and len(err.strip().splitlines()) == 1
+
+
+def test_forecast_ensemble_of_two_members_calibrates_on_two_folds(tmp_path, capsys):
+    """``--ensemble 2`` was refused with the Python arguments of CollapseEnsemble
+    (calibration_folds=3 and n_members=2) after the command line had said 2 or more
+    would do; ``--ensemble 1`` said from 1."""
+    model = tmp_path / "m.npz"
+    fit = "fit --aspect-ratios 0.5 1 2 --dx 0.04 --dt 0.02 --solver-dx 0.02 --n-centers 200"
+    assert run(fit + " --output {model} --quiet", model=model) == 0
+    cmd = "forecast --model {model} --aspect-ratio 1.0 --ensemble 2"
+    assert run(cmd, model=model) == 0
+    assert "runout" in capsys.readouterr().out
+    assert run("forecast --model {model} --aspect-ratio 1.0 --ensemble 1", model=model) == 2
+    err = capsys.readouterr().err
+    assert "--ensemble must be a number of members from 2 to" in err and "got 1." in err

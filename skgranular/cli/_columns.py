@@ -64,10 +64,10 @@ def ensemble_forecast(forecaster, config, args: argparse.Namespace):
     from skgranular._progress import terminal_verbose
     from skgranular.forecasting.ensemble import MAX_MEMBERS, CollapseEnsemble
 
-    if not 1 <= args.ensemble <= MAX_MEMBERS:
+    if not 2 <= args.ensemble <= MAX_MEMBERS:
         raise ValueError(
-            f"--ensemble must be a number of members from 1 to {MAX_MEMBERS} (each refits the "
-            f"model), got {args.ensemble}."
+            f"--ensemble must be a number of members from 2 to {MAX_MEMBERS} (each refits the "
+            f"model, and each training column is left out of some), got {args.ensemble}."
         )
     trajectories = getattr(forecaster, "training_trajectories_", None)
     if not trajectories:
@@ -75,17 +75,19 @@ def ensemble_forecast(forecaster, config, args: argparse.Namespace):
             f"--ensemble refits the model's members on its training data, and {args.model!r} "
             "holds none (a model fitted on site rows or wrapping a fitted pipeline)."
         )
-    if len(trajectories) < 2 or args.ensemble < 2:
+    if len(trajectories) < 2:
         raise ValueError(
             f"--ensemble calibrates its bands on the model's training columns, each left out "
-            f"of some members: it needs two columns or more and --ensemble 2 or more; the "
-            f"model has {len(trajectories)} and --ensemble is {args.ensemble}."
+            f"of some members: it needs two columns or more; {args.model!r} has "
+            f"{len(trajectories)}."
         )
     ensemble = CollapseEnsemble(
         clone(forecaster),
         n_members=args.ensemble,
         random_state=0,
         interval="conformal",
+        # a fold per member at most: --ensemble 2 calibrates on two folds, not an error
+        calibration_folds=min(3, args.ensemble),
         verbose=terminal_verbose(args.quiet),
     )
     [forecast] = ensemble.fit(trajectories).predict([config])
