@@ -509,3 +509,14 @@ def test_earth_pressure_coefficient_keeps_its_precision_near_90_degrees():
         r = math.sqrt(1 - math.cos(p) ** 2 / math.cos(d) ** 2)
         exact = 2 / (math.cos(d) ** 2 * (1 + r)) - 1
         assert earth_pressure_coefficient(phi, 22.0) == pytest.approx(exact, rel=1e-9)
+
+
+def test_a_trajectory_in_metres_given_for_scaled_ones_names_its_scaled_attribute():
+    """fit_recipe (and every function taking trajectories) refused a PhysicalTrajectory
+    without saying that the scaled trajectory it holds is what they take."""
+    from skgranular import fit_recipe
+
+    runs = [simulate_collapse(column=SAND, dx=0.02, output_interval=0.05)]
+    metres = runs[0].to_physical()
+    with pytest.raises(TypeError, match=r"trajectories\[1\] .* PhysicalTrajectory; its .scaled"):
+        fit_recipe([runs[0], metres, runs[0]])

@@ -84,8 +84,14 @@ def as_trajectory_list(trajectories) -> list[CollapseTrajectory]:
         raise ValueError("trajectories must hold at least one trajectory, got an empty sequence.")
     for k, traj in enumerate(out):
         if not isinstance(traj, CollapseTrajectory):
+            # a PhysicalTrajectory (in metres) holds the scaled one it was made from
+            hint = (
+                "; its .scaled is one"
+                if isinstance(getattr(traj, "scaled", None), CollapseTrajectory)
+                else ""
+            )
             raise TypeError(
-                f"trajectories[{k}] must be a CollapseTrajectory, got {type(traj).__name__}."
+                f"trajectories[{k}] must be a CollapseTrajectory, got {type(traj).__name__}{hint}."
             )
     return out
 
