@@ -428,3 +428,16 @@ def test_a_fold_pooled_fit_without_probes_still_counts_every_step(capsys):
     assert ensemble.calibration_.probe_fold_estimates is None
     err = capsys.readouterr().err
     assert "12/12" in err and "no probe columns" in err
+
+
+def test_fold_pooled_intervals_of_folds_of_one_column_are_unbounded_never_narrow():
+    # leave one column out: no column has a fold-mate to be scored against
+    n = 10
+    cal = ConformalCalibration([np.zeros(1)] * n, {"runout_distance": np.linspace(0, 1, n)},
+                               np.ones(n), column_folds=np.arange(n),
+                               pairing="fold-pooled")  # fmt: skip
+    by_fold = {f: 1.0 for f in range(n)}
+    assert cal.quantity_interval("runout_distance", 1.0, 0.5, fold_estimates=by_fold) == (
+        -math.inf,
+        math.inf,
+    )

@@ -476,7 +476,9 @@ class ConformalCalibration:
         its residual against the mean of the other residuals of its fold (the error of
         its fold's bias-corrected forecast), times :meth:`pooling_factor`: from
         ``1 / sqrt(F)`` for folds that err independently to 1 for folds that err alike,
-        as their measured disagreement says."""
+        as their measured disagreement says.  A column alone in its fold has no
+        fold-mate to score against: with one column a fold (leave one column out) every
+        score is ``inf`` and the interval unbounded."""
         self._check_name(name)
         level = _check_level(level)
         if not np.isfinite(estimate):
