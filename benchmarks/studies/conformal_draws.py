@@ -80,9 +80,7 @@ CANDIDATES = {
 class _Independent(ConformalCalibration):
     """The folds taken to err independently: the pooling factor ``1 / sqrt(F)``."""
 
-    def pooling_factor(self, name, n_folds=None):
-        if n_folds is None:
-            n_folds = len(set(np.asarray(self.column_folds)[self._kept()].tolist()))
+    def _factor(self, name, errors, n_folds):
         return 1.0 / math.sqrt(max(n_folds, 1))
 
 

@@ -385,10 +385,11 @@ class ConformalCalibration:
         folds = np.asarray(self.column_folds, dtype=int)[kept]
         r = np.asarray(self.residuals[name], dtype=float)[kept]
         n_folds = probes.shape[1]
-        bias = np.array(
-            [np.mean(r[(folds == k) & np.isfinite(r)]) if np.any((folds == k) & np.isfinite(r))
-             else math.nan for k in range(n_folds)]
-        )  # fmt: skip
+        bias = np.full(n_folds, math.nan)
+        for k in range(n_folds):
+            mine = r[(folds == k) & np.isfinite(r)]
+            if mine.size:
+                bias[k] = mine.mean()
         corrected = probes + bias
         complete = np.isfinite(corrected).all(axis=1)
         if n_folds < 2 or not complete.any():
@@ -408,12 +409,13 @@ class ConformalCalibration:
         of ``F`` such errors has variance ``s^2 (1 + (F - 1) rho) / F``: the factor is
         its square root over ``s``.  Without probes the folds are taken to err alike
         (factor 1)."""
-        kept = self._kept()
-        folds = np.asarray(self.column_folds, dtype=int)[kept]
         if n_folds is None:
-            n_folds = len(set(folds.tolist()))
+            n_folds = len(set(np.asarray(self.column_folds, dtype=int)[self._kept()].tolist()))
+        return self._factor(name, self._within_fold_errors(name), n_folds)
+
+    def _factor(self, name: str, errors: np.ndarray, n_folds: int) -> float:
+        """:meth:`pooling_factor` from the columns' within-fold ``errors``."""
         disagreement = self.fold_disagreement(name)
-        errors = self._within_fold_errors(name)
         errors = errors[np.isfinite(errors)]
         if n_folds < 2 or not np.isfinite(disagreement) or not errors.size:
             return 1.0
@@ -447,7 +449,7 @@ class ConformalCalibration:
         folds = np.asarray(self.column_folds, dtype=int)[kept]
         errors = self._within_fold_errors(name)
         finite = np.isfinite(paired) & np.isfinite(errors)
-        factor = self.pooling_factor(name, len(set(folds[np.isfinite(paired)].tolist())))
+        factor = self._factor(name, errors, len(set(folds[np.isfinite(paired)].tolist())))
         return np.where(finite, np.abs(errors) * factor, math.inf)
 
     def quantity_interval(
