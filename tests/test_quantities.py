@@ -201,3 +201,60 @@ def test_mass_fronts_ignore_a_lone_grain_that_moves_the_height_front():
             mass_fronts(traj, bad)
     with pytest.raises(TypeError, match="trajectory must be a CollapseTrajectory"):
         mass_fronts(h, 0.5)
+
+
+@pytest.mark.parametrize("shift", np.linspace(0.0, 0.1, 11))
+def test_the_interpolated_front_finds_a_linear_profiles_crossing_exactly(shift):
+    """A wedge h = (x_0 - x) / 2 moved by any fraction of a cell: the interpolated front
+    is where it crosses the threshold, x_0 - 2 threshold, to round-off; the face moves
+    in whole cells, up to half a cell off."""
+    x = (np.arange(40) + 0.5) * 0.1
+    x0 = 2.0 + shift
+    h = np.clip((x0 - x) / 2.0, 0.0, None)[None].repeat(2, 0)
+    wedge = CollapseTrajectory(t=[0.0, 1.0], x=x, h=h, u=0 * h, column_width=1.0)
+    exact = x0 - 2 * 0.05
+    assert front_positions(wedge, 0.05, interpolate=True) == pytest.approx([exact] * 2, abs=1e-12)
+    assert runout_distance(wedge, 0.05, interpolate=True) == pytest.approx(exact, abs=1e-12)
+    face = runout_distance(wedge, 0.05)
+    assert round(face / 0.1, 9) % 1 == 0  # a face
+    assert abs(face - exact) <= 0.05 + 1e-12
+
+
+def test_the_interpolated_front_of_a_bed_wet_to_the_end_stays_in_the_domain():
+    x = (np.arange(10) + 0.5) * 0.1
+    h = np.ones((1, 10))
+    bed = CollapseTrajectory(t=[0.0], x=x, h=h, u=0 * h, column_width=1.0)
+    assert front_positions(bed, interpolate=True)[0] == pytest.approx(1.0, abs=1e-12)
+    dry = CollapseTrajectory(t=[0.0], x=x, h=0 * h, u=0 * h, column_width=1.0)
+    assert front_positions(dry, interpolate=True)[0] == 0.0
+
+
+def test_the_interpolated_runout_converges_with_the_grid_and_lies_within_a_cell(refinements):
+    """The interpolated runouts of the refinements approach each other, and each lies
+    within half a cell of its face."""
+    runouts = [runout_distance(t, interpolate=True) for t in refinements]
+    for traj, within in zip(refinements, runouts, strict=True):
+        assert abs(within - runout_distance(traj)) <= 0.5 * traj.dx + 1e-12
+    assert 0 < runouts[1] - runouts[0]
+    assert 0 < runouts[2] - runouts[1] < 0.6 * (runouts[1] - runouts[0])
+
+
+def test_the_interpolated_stop_time_finds_a_linear_decays_crossing():
+    """Speeds falling linearly in time, u = 1 - t on a wet bed, output every 0.3: the
+    deposit is at rest to 0.25 from t = 0.75 exactly, the first resting output at 0.9."""
+    t = np.arange(0.0, 1.51, 0.3)
+    x = (np.arange(5) + 0.5) * 0.2
+    u = np.clip(1.0 - t, 0.0, None)[:, None] * np.ones(5)
+    h = np.ones_like(u)
+    traj = CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0)
+    assert stopping_time(traj, 0.25) == pytest.approx(0.9)
+    assert stopping_time(traj, 0.25, interpolate=True) == pytest.approx(0.75, abs=1e-12)
+    at_rest = CollapseTrajectory(t=t, x=x, h=h, u=0 * u, column_width=1.0)
+    assert stopping_time(at_rest, 0.25, interpolate=True) == 0.0
+
+
+def test_interpolate_must_be_a_bool():
+    traj = simulate_collapse(column_width=0.5, dx=0.05)
+    for quantity in (front_positions, runout_distance, stopping_time):
+        with pytest.raises(TypeError, match="interpolate must be True or False, got 'yes'"):
+            quantity(traj, interpolate="yes")

@@ -47,8 +47,12 @@ from _common import add_quiet, markdown_table, progress
 from conformal import LEVELS, QUANTITIES, SETUP, member, score
 
 from skgranular import CollapseEnsemble, simulate_collapse
-from skgranular.core.quantities import mass_fronts
-from skgranular.forecasting.conformal import CALIBRATED_QUANTITIES, ConformalCalibration
+from skgranular.core.quantities import mass_fronts, runout_distance, stopping_time
+from skgranular.forecasting.conformal import (
+    CALIBRATED_QUANTITIES,
+    REST_TOLERANCE,
+    ConformalCalibration,
+)
 
 #: ``--mass-runout``: a runout that is not counted in cells, the front with 99 % of the
 #: mass behind it (interpolated within a cell), calibrated beside the others.
@@ -57,6 +61,34 @@ MASS_RUNOUT = "runout_mass_99"
 
 def _mass_runout(trajectory) -> float:
     return float(mass_fronts(trajectory, 0.99)[-1])
+
+
+#: ``--interpolated``: the runout and the stop time interpolated within a cell and an
+#: output interval (``interpolate=True``), calibrated beside those counted in cells and
+#: steps.
+INTERPOLATED = {
+    "runout_interpolated": lambda t: runout_distance(t, interpolate=True),
+    "stopping_time_interpolated": lambda t: stopping_time(t, REST_TOLERANCE, interpolate=True),
+}
+#: The quantities whose 90 % half-width is set beside the estimate's error.
+SHARPNESS = ("runout_distance", "runout_interpolated", MASS_RUNOUT)
+
+
+def sharpness(forecasts, references) -> dict:
+    """Per quantity of ``SHARPNESS`` calibrated here: the mean 90 % width and the mean
+    absolute error of the calibrated estimate."""
+    out = {}
+    for q in SHARPNESS:
+        if q not in CALIBRATED_QUANTITIES:
+            continue
+        truth = np.array([CALIBRATED_QUANTITIES[q](r) for r in references], dtype=float)
+        lo_hi = np.array([f.quantity_band(q, 0.9) for f in forecasts])
+        estimate = np.array([f.quantity_estimate(q) for f in forecasts])
+        out[q] = {
+            "width_90": float(np.mean(lo_hi[:, 1] - lo_hi[:, 0])),
+            "error_estimate": float(np.mean(np.abs(estimate - truth))),
+        }
+    return out
 
 
 #: Seeds of the draws the default is chosen on, and of the draws it is reported on.
@@ -139,6 +171,7 @@ def run_draw(seed: int) -> dict:
             for f in forecasts:
                 f.calibration = cal
             result = score(forecasts, references)
+            result["sharpness"] = sharpness(forecasts, references)
             result["calibration_cost"] = spent / (seconds - spent)
             result["runout_pooling_factor"] = (
                 cal.pooling_factor("runout_distance") if pairing == "fold-pooled" else 1.0
@@ -165,6 +198,10 @@ def summary(draws: list[dict]) -> dict:
         row["runout_halfwidth_over_error"] = (
             row["runout_width_90"] / 2 / row["runout_error_estimate"]
         )
+        for q in runs[0].get("sharpness", {}):
+            width = float(np.mean([r["sharpness"][q]["width_90"] for r in runs]))
+            error = float(np.mean([r["sharpness"][q]["error_estimate"] for r in runs]))
+            row[f"{q}_halfwidth_over_error"] = width / 2 / error
         row["distance"] = float(
             np.mean([abs(row[q][str(lv)] - lv) for q in QUANTITIES for lv in LEVELS])
         )
@@ -181,11 +218,21 @@ def main() -> None:
         action="store_true",
         help="also calibrate the front with 99 %% of the mass behind it (not counted in cells)",
     )
+    parser.add_argument(
+        "--interpolated",
+        action="store_true",
+        help="also calibrate the runout and the stop time interpolated within a cell and "
+        "an output interval (interpolate=True)",
+    )
     add_quiet(parser)
     args = parser.parse_args()
     if args.mass_runout:  # for this study only: the ensembles calibrate one more quantity
         CALIBRATED_QUANTITIES[MASS_RUNOUT] = _mass_runout
-        conformal.QUANTITIES = (*QUANTITIES, MASS_RUNOUT)
+        conformal.QUANTITIES = (*conformal.QUANTITIES, MASS_RUNOUT)
+    if args.interpolated:
+        CALIBRATED_QUANTITIES.update(INTERPOLATED)
+        conformal.QUANTITIES = (*conformal.QUANTITIES, *INTERPOLATED)
+    extras = tuple(q for q in conformal.QUANTITIES if q not in QUANTITIES)
     output_dir = args.output_dir or (
         os.path.join("build", "conformal-draws-quick")
         if args.quick
@@ -207,7 +254,8 @@ def main() -> None:
     out = {
         "command": "python benchmarks/studies/conformal_draws.py"
         + (" --quick" if args.quick else "")
-        + (" --mass-runout" if args.mass_runout else ""),
+        + (" --mass-runout" if args.mass_runout else "")
+        + (" --interpolated" if args.interpolated else ""),
         "setup": {
             **{k: v for k, v in SETUP.items() if k not in ("train", "outside")},
             "n_train": N_TRAIN,
@@ -225,7 +273,8 @@ def main() -> None:
         "draws": done,
         "run_seconds": time.perf_counter() - start,
     }
-    name = "conformal_draws_mass.json" if args.mass_runout else "conformal_draws.json"
+    name = "conformal_draws" + ("_mass" if args.mass_runout else "")
+    name += ("_interpolated" if args.interpolated else "") + ".json"
     with open(os.path.join(output_dir, name), "w") as fh:
         json.dump(out, fh, indent=1)
     head = ("candidate", "part", "distance", "runout 50/70/90", "stop 50/70/90",
@@ -241,14 +290,14 @@ def main() -> None:
                          f"{r['heights']['0.9']:.3f}",
                          f"{r['runout_halfwidth_over_error']:.2f}"))  # fmt: skip
     print(markdown_table(head, rows))
-    if args.mass_runout:
+    for q in extras:
         for name in CANDIDATES:
-            r = reported[name][MASS_RUNOUT]
-            se = reported[name][f"{MASS_RUNOUT}_se"]["0.9"]
+            r = reported[name][q]
+            se = reported[name][f"{q}_se"]["0.9"]
             shares = " / ".join(f"{r[str(lv)]:.2f}" for lv in LEVELS)
-            print(
-                f"{name}: runout at 99 % of the mass, report draws, {shares} (90 %: +/- {se:.2f})"
-            )
+            sharp = reported[name].get(f"{q}_halfwidth_over_error")
+            sharp = "" if sharp is None else f", half-width/error {sharp:.2f}"
+            print(f"{name}: {q}, report draws, {shares} (90 %: +/- {se:.2f}){sharp}")
     print(f"chosen on the selection draws: {chosen}; total {out['run_seconds']:.0f} s")
 
 

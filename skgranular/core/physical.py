@@ -334,27 +334,36 @@ class PhysicalTrajectory:
         return self.scaled
 
     # the engineering quantities, in metres and seconds; thresholds stay fractions of h0
-    def front_positions(self, threshold: float = quantities.FRONT_THRESHOLD) -> np.ndarray:
+    def front_positions(
+        self, threshold: float = quantities.FRONT_THRESHOLD, interpolate: bool = False
+    ) -> np.ndarray:
         """Front position in metres at every output time (see
         :func:`skgranular.core.quantities.front_positions`; ``threshold`` is a fraction of h0)."""
-        return quantities.front_positions(self.scaled, threshold) * self.column.length_scale
+        front = quantities.front_positions(self.scaled, threshold, interpolate)
+        return front * self.column.length_scale
 
-    def runout_distance(self, threshold: float = quantities.FRONT_THRESHOLD) -> float:
+    def runout_distance(
+        self, threshold: float = quantities.FRONT_THRESHOLD, interpolate: bool = False
+    ) -> float:
         """Final front position in metres from the wall."""
-        return quantities.runout_distance(self.scaled, threshold) * self.column.length_scale
+        runout = quantities.runout_distance(self.scaled, threshold, interpolate)
+        return runout * self.column.length_scale
 
-    def normalised_runout(self, threshold: float = quantities.FRONT_THRESHOLD) -> float:
+    def normalised_runout(
+        self, threshold: float = quantities.FRONT_THRESHOLD, interpolate: bool = False
+    ) -> float:
         """``(l_inf - l0) / l0``, dimensionless, the same in any units."""
-        return quantities.normalised_runout(self.scaled, threshold)
+        return quantities.normalised_runout(self.scaled, threshold, interpolate)
 
     def stopping_time(
         self,
         tolerance: float = quantities.REST_TOLERANCE,
         threshold: float = quantities.FRONT_THRESHOLD,
+        interpolate: bool = False,
     ) -> float | None:
         """Stopping time in seconds (``tolerance`` is a scaled speed, see
         :func:`skgranular.core.quantities.stopping_time`), or None if never at rest."""
-        t = quantities.stopping_time(self.scaled, tolerance, threshold)
+        t = quantities.stopping_time(self.scaled, tolerance, threshold, interpolate)
         return None if t is None else t * self.column.time_scale
 
     def final_wall_height(self) -> float:

@@ -6,11 +6,16 @@ trajectory says otherwise), with its definition stated and its threshold or tole
 a parameter:
 
 * the *front* at a time is the right face of the last sample whose height exceeds
-  ``threshold`` (default 1e-2 of the initial column height);
+  ``threshold`` (default 1e-2 of the initial column height), or, with
+  ``interpolate=True``, where the profile, linear between sample centres, falls to
+  ``threshold`` after that sample: a front that moves continuously with the profile
+  instead of in steps of a cell;
 * the *runout distance* is the final front position, and the *normalised runout* is
   ``(l_inf - l0) / l0`` with ``l0`` the initial column width;
 * the *stopping time* is the first output time from which every later profile has
-  ``|u| <= tolerance`` wherever it is wet (``h > threshold``);
+  ``|u| <= tolerance`` wherever it is wet (``h > threshold``), or, with
+  ``interpolate=True``, the time between that output and the one before at which the
+  largest wet speed, linear in time between the two, falls to ``tolerance``;
 * the *final wall height* is the height of the first sample, next to the wall;
 * the *deposit mass* is ``sum(h) dx`` of the last profile.
 
@@ -82,7 +87,9 @@ def _warn_if_failed(trajectory: ScaledTrajectory, quantity: str) -> None:
         )
 
 
-def front_positions(trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD):
+def front_positions(
+    trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD, interpolate: bool = False
+):
     """Front position at every output time (shape ``(n_times,)``).
 
     Parameters
@@ -90,6 +97,12 @@ def front_positions(trajectory: ScaledTrajectory, threshold: float = FRONT_THRES
     trajectory : CollapseTrajectory
     threshold : float, default=1e-2
         Height below which the bed counts as dry.
+    interpolate : bool, default=False
+        Place the front where the profile, linear between the centre of the last sample
+        above ``threshold`` and the next one's (or a dry bed beyond the domain), falls
+        to ``threshold``, within a cell of that sample's centre, instead of at its right
+        face.  The front then moves continuously as the profile does, and compares
+        across grids: the face moves in whole cells.
 
     Returns
     -------
@@ -102,13 +115,51 @@ def front_positions(trajectory: ScaledTrajectory, threshold: float = FRONT_THRES
     >>> front = front_positions(simulate_collapse(column_width=0.5, dx=0.01))
     >>> float(front[0]), round(float(front[-1]), 2)
     (0.5, 1.99)
+
+    A wedge falling to zero at x = 1.0, sampled at cell centres 0.05, 0.15, ...: the
+    interpolated front finds where it crosses 0.22, at x = 0.78, the face only the cell.
+
+    >>> import numpy as np
+    >>> from skgranular import CollapseTrajectory
+    >>> x = (np.arange(20) + 0.5) * 0.1
+    >>> h = np.clip(1.0 - x, 0.0, None)[None]
+    >>> wedge = CollapseTrajectory(t=[0.0], x=x, h=h, u=0 * h, column_width=1.0)
+    >>> face = front_positions(wedge, 0.22)
+    >>> within = front_positions(wedge, 0.22, interpolate=True)
+    >>> round(float(face[0]), 12), round(float(within[0]), 12)
+    (0.8, 0.78)
     """
     _check(trajectory, threshold)
-    return trajectory.front_position(threshold)
+    if not isinstance(interpolate, (bool, np.bool_)):
+        raise TypeError(f"interpolate must be True or False, got {interpolate!r}.")
+    if not interpolate:
+        return trajectory.front_position(threshold)
+    return _interpolated_front(trajectory, threshold)
 
 
-def runout_distance(trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
-    """The final front position ``l_inf`` (from the wall), see :func:`front_positions`.
+def _interpolated_front(trajectory: ScaledTrajectory, threshold: float) -> np.ndarray:
+    h = np.asarray(trajectory.h, dtype=float)
+    x = np.asarray(trajectory.x, dtype=float)
+    dx = float(trajectory.dx)
+    n = x.size
+    wet = h > threshold
+    any_wet = wet.any(axis=1)
+    last = np.where(any_wet, n - 1 - np.argmax(wet[:, ::-1], axis=1), 0)
+    rows = np.arange(h.shape[0])
+    above = h[rows, last]
+    # beyond the domain the bed is dry; the next sample is at or below the threshold
+    below = np.where(last + 1 < n, h[rows, np.minimum(last + 1, n - 1)], 0.0)
+    drop = above - below
+    share = np.divide(above - threshold, drop, out=np.ones_like(above), where=drop > 0)
+    front = np.minimum(x[last] + np.clip(share, 0.0, 1.0) * dx, x[-1] + 0.5 * dx)
+    return np.where(any_wet, front, 0.0)
+
+
+def runout_distance(
+    trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD, interpolate: bool = False
+) -> float:
+    """The final front position ``l_inf`` (from the wall), see :func:`front_positions`
+    (``interpolate`` too).
 
     Examples
     --------
@@ -118,7 +169,7 @@ def runout_distance(trajectory: ScaledTrajectory, threshold: float = FRONT_THRES
     >>> round(runout_distance(traj), 2), round(runout_distance(traj, threshold=1e-6), 2)
     (1.99, 2.2)
     """
-    front = front_positions(trajectory, threshold)
+    front = front_positions(trajectory, threshold, interpolate)
     _warn_if_failed(trajectory, "runout_distance")
     return float(front[-1])
 
@@ -172,8 +223,11 @@ def mass_fronts(trajectory: ScaledTrajectory, fraction: float = 0.99) -> np.ndar
     return np.where(cum[:, -1] > 0, out, 0.0)
 
 
-def normalised_runout(trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD) -> float:
-    """``(l_inf - l0) / l0``, with ``l0`` the trajectory's initial column width.
+def normalised_runout(
+    trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD, interpolate: bool = False
+) -> float:
+    """``(l_inf - l0) / l0``, with ``l0`` the trajectory's initial column width (the
+    front of :func:`front_positions`, ``interpolate`` too).
 
     Examples
     --------
@@ -184,7 +238,7 @@ def normalised_runout(trajectory: ScaledTrajectory, threshold: float = FRONT_THR
     True
     """
     l0 = float(trajectory.column_width) if isinstance(trajectory, ScaledTrajectory) else 0.0
-    front = front_positions(trajectory, threshold)
+    front = front_positions(trajectory, threshold, interpolate)
     _warn_if_failed(trajectory, "normalised_runout")
     return (float(front[-1]) - l0) / l0
 
@@ -193,6 +247,7 @@ def stopping_time(
     trajectory: ScaledTrajectory,
     tolerance: float = REST_TOLERANCE,
     threshold: float = FRONT_THRESHOLD,
+    interpolate: bool = False,
 ) -> float | None:
     """First output time from which the deposit is at rest to ``tolerance``.
 
@@ -210,6 +265,10 @@ def stopping_time(
         Largest speed of material at rest.
     threshold : float, default=1e-2
         Height below which a sample is dry and its speed does not count.
+    interpolate : bool, default=False
+        Between that output time and the one before (when the deposit was moving), the
+        time at which the largest wet speed, linear in time between the two, falls to
+        ``tolerance``: a stop time that moves continuously, not in output intervals.
 
     Returns
     -------
@@ -222,9 +281,14 @@ def stopping_time(
     >>> traj = simulate_collapse(column_width=0.5, dx=0.01)
     >>> 1.8 < stopping_time(traj) <= traj.t_rest + 1e-12
     True
+    >>> step, at_output = float(traj.t[1] - traj.t[0]), stopping_time(traj)
+    >>> bool(at_output - step < stopping_time(traj, interpolate=True) <= at_output)
+    True
     """
     _check(trajectory, threshold)
     check_real(tolerance, "tolerance")
+    if not isinstance(interpolate, (bool, np.bool_)):
+        raise TypeError(f"interpolate must be True or False, got {interpolate!r}.")
     _warn_if_failed(trajectory, "stopping_time")
     moving = (np.abs(trajectory.u) > tolerance) & (trajectory.h > threshold)
     held = trajectory.settings.get("held_from")
@@ -238,7 +302,14 @@ def stopping_time(
     # the first index of the final run of resting profiles
     moving_times = np.flatnonzero(~still)
     first = 0 if moving_times.size == 0 else int(moving_times[-1]) + 1
-    return float(trajectory.t[first])
+    if not interpolate or first == 0:
+        return float(trajectory.t[first])
+    wet = trajectory.h[first - 1 : first + 1] > threshold
+    speed = np.where(wet, np.abs(trajectory.u[first - 1 : first + 1]), 0.0).max(axis=1)
+    # speed[0] > tolerance >= speed[1]: the crossing lies in (t[first - 1], t[first]]
+    share = (speed[0] - tolerance) / (speed[0] - speed[1])
+    t0, t1 = float(trajectory.t[first - 1]), float(trajectory.t[first])
+    return t0 + share * (t1 - t0)
 
 
 def final_wall_height(trajectory: ScaledTrajectory) -> float:
