@@ -13,13 +13,19 @@ import pytest
 from scipy.spatial.distance import cdist
 
 from skgranular import (
+    CollapseForecaster,
     CollapseTrajectory,
     LagrangianStencilTransformer,
     MultiquadricRBFRegressor,
     earth_pressure_coefficient,
+    front_position_exact,
+    material_point_positions,
+    sample_profiles,
+    simulate_flow,
     smooth_profiles,
 )
 from skgranular import _atomic as atomic
+from skgranular.cli import main
 from skgranular.core._resample import profiles_at, remap_profiles, resample_times
 from skgranular.core.quantities import front_positions
 from skgranular.learning.frameworks.eulerian import eulerian_rows
@@ -270,3 +276,117 @@ def test_the_passive_coefficient_without_basal_friction_is_rankines():
     assert earth_pressure_coefficient(30, 1e-9, branch="passive") == pytest.approx(
         (1 + s) / (1 - s), rel=1e-12
     )
+
+
+# -- 10. what a new user gets wrong, refused with the argument and its value ------------------
+
+
+@pytest.mark.parametrize(
+    "flag, message",
+    [("--dx 0", "dx == 0.0, must be > 0.0"), ("--dx -1", "dx == -1.0, must be > 0.0"),
+     ("--dt -1", "dt == -1.0, must be > 0.0"), ("--dt nan", "dt must be finite, got nan")],
+)  # fmt: skip
+def test_fit_names_a_bad_framework_spacing_not_the_solver_s(tmp_path, capsys, flag, message):
+    # --dx 0 was a ZeroDivisionError traceback, --dx -1 "solver_dx is too coarse" and
+    # --dt -1 "output_interval must be positive": the framework's are checked first
+    argv = ["fit", "--aspect-ratios", "1", "--output", str(tmp_path / "m.npz"), *flag.split()]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("skgranular fit: error: ") and message in err
+    assert err.count("\n") == 1 and not (tmp_path / "m.npz").exists()
+
+
+def _one_cell_trajectory(**changes):
+    x = (np.arange(20) + 0.5) * 0.1
+    h = np.where(x < 1.0, 1.0, 0.0)[None, :]
+    return CollapseTrajectory(**{"t": [0.0], "x": x, "h": h, "u": 0 * h, "column_width": 1.0,
+                                 **changes})  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [({"material_x0": [0.1, 0.2], "material_x": np.zeros((5, 5))},
+      "material_x must have shape (len(t), len(material_x0)) = (1, 2), got (5, 5)"),
+     ({"material_x": np.zeros((1, 2))}, "material point paths need material_x0"),
+     ({"material_x0": [np.nan, 0.2]}, "material_x0[0] is nan"),
+     ({"x": (np.arange(20) + 0.5) * 0.1 + 5.0}, "its grid does not start at the wall"),
+     ({"column_width": 50.0}, "column_width=50.0 is wider than its domain"),
+     ({"settings": [1]}, "settings are not a mapping")],
+)  # fmt: skip
+def test_save_refuses_what_load_would_refuse_and_writes_nothing(tmp_path, changes, message):
+    # each was written, and the file then refused by CollapseTrajectory.load
+    path = tmp_path / "traj.npz"
+    with pytest.raises(ValueError, match="not written: it would not load back") as info:
+        _one_cell_trajectory(**changes).save(path)
+    assert message in str(info.value)
+    assert os.listdir(tmp_path) == []
+
+
+def test_save_names_settings_that_are_not_json(tmp_path):
+    with pytest.raises(TypeError, match="settings must be JSON-serialisable"):
+        _one_cell_trajectory(settings={"a": object()}).save(tmp_path / "traj.npz")
+    assert os.listdir(tmp_path) == []
+
+
+def test_profile_interpolation_refuses_profiles_that_do_not_match_their_grid():
+    x = np.array([0.5, 1.5, 2.5])
+    # one value too many was read on the grid of three, silently
+    with pytest.raises(
+        ValueError, match=r"values must have shape .* len\(x\) = 3, got shape \(4,\)"
+    ):
+        sample_profiles(x, np.array([1.0, 2.0, 3.0, 4.0]), np.array([1.0]))
+    with pytest.raises(ValueError, match=r"h must have shape .* len\(x\) = 3, got shape \(4,\)"):
+        material_point_positions(x, np.array([1.0, 1.0, 0.0, 0.0]), np.array([0.5]))
+    uneven = np.array([0.5, 1.0, 3.0])
+    with pytest.raises(ValueError, match="x must be finite, uniformly spaced and increasing"):
+        sample_profiles(uneven, np.array([1.0, 2.0, 3.0]), np.array([2.0]))
+    with pytest.raises(ValueError, match="x must be finite, uniformly spaced and increasing"):
+        material_point_positions(uneven, np.array([1.0, 1.0, 0.0]), np.array([0.5]))
+    with pytest.raises(ValueError, match="positions must be finite"):
+        sample_profiles(x, np.array([1.0, 2.0, 3.0]), np.array([np.nan]))
+    with pytest.raises(ValueError, match="mass_coordinate must be finite"):
+        material_point_positions(x, np.array([1.0, 1.0, 0.0]), np.array([np.nan]))
+    with pytest.raises(ValueError, match="h must be non-negative, its minimum is -1.0"):
+        material_point_positions(x, np.array([1.0, -1.0, 0.0]), np.array([0.5]))
+
+
+def test_front_and_nearest_profile_refuse_a_nan_or_negative_argument():
+    traj = _one_cell_trajectory()
+    # a NaN threshold put the front at the wall, a negative one at the domain's end
+    with pytest.raises(ValueError, match="threshold must be finite, got nan"):
+        traj.front_position(np.nan)
+    with pytest.raises(ValueError, match="threshold == -1"):
+        traj.front_position(-1)
+    # a NaN time gave the first profile
+    with pytest.raises(ValueError, match="time must be finite, got nan"):
+        traj.at_time(np.nan)
+    with pytest.raises(TypeError, match="time must be a real number, got str"):
+        traj.at_time("0.5")
+    with pytest.raises(ValueError, match="column_width must be a positive finite number, got nan"):
+        front_position_exact(1.0, np.nan)
+
+
+def test_simulate_flow_names_the_bad_initial_value():
+    h0 = np.r_[1.0, 1.0, np.zeros(10)]
+    with pytest.raises(ValueError, match=r"got initial_height\[1\]=-1.0"):
+        simulate_flow(np.r_[1.0, -1.0, np.zeros(10)], dx=0.05)
+    # the shapes agree: the message said "finite with the shape ... got shape (12,)"
+    with pytest.raises(
+        ValueError, match=r"initial_velocity must be finite, got initial_velocity\[0\]=nan"
+    ):
+        simulate_flow(h0, dx=0.05, initial_velocity=np.r_[np.nan, np.zeros(11)])
+
+
+@pytest.mark.parametrize("selection", ["random", "kmeans", "farthest"])
+def test_least_squares_on_fewer_rows_than_centres_is_refused(selection):
+    # random and farthest fitted on the centres alone, k-means on too few rows
+    rng = np.random.default_rng(0)
+    X, y = rng.random((50, 3)), rng.random(50)
+    model = MultiquadricRBFRegressor(n_centers=10, n_fit_rows=5, center_selection=selection)
+    with pytest.raises(ValueError, match="n_fit_rows=5 is below n_centers=10"):
+        model.fit(X, y)
+
+
+def test_a_single_extra_guard_not_in_a_list_is_named():
+    with pytest.raises(TypeError, match="extra_guards must be None or a list .* in a list"):
+        CollapseForecaster(extra_guards=lambda state: None).fit([1.0])

@@ -8,6 +8,7 @@ as it, so plots and metrics work on solved and predicted collapses alike.
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -15,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from skgranular._atomic import atomic_path
-from skgranular._validation import check_not_bool, check_positive
+from skgranular._validation import check_not_bool, check_positive, check_real
 from skgranular._version import __version__
 from skgranular.core._npz import (  # noqa: F401 (the limits are documented here, on the type)
     ARRAY_NAMES,
@@ -35,6 +36,33 @@ from skgranular.core.defaults import FRONT_THRESHOLD
 from skgranular.core.physical import SETTINGS_KEY, PhysicalTrajectory, physical_column_of
 
 __all__ = ["CollapseTrajectory", "material_point_positions", "sample_profiles"]
+
+
+def _check_profiles(x: np.ndarray, values: np.ndarray, name: str, min_cells: int = 2) -> None:
+    """Refuse positions that are not a uniform increasing grid, and profiles whose last
+    axis is not one value per position: the interpolation would run on, silently."""
+    if x.ndim != 1 or x.size < min_cells:
+        raise ValueError(
+            f"x must be a 1-D array of at least {min_cells} positions, got shape {x.shape}."
+        )
+    if x.size > 1:
+        spacing = np.diff(x)
+        if not (
+            np.all(np.isfinite(x))
+            and np.all(spacing > 0)
+            and np.allclose(spacing, spacing[0], rtol=1e-6, atol=0)
+        ):
+            raise ValueError(f"x must be finite, uniformly spaced and increasing, got {x!r}.")
+    if values.ndim not in (1, 2) or values.shape[-1] != x.size:
+        raise ValueError(
+            f"{name} must have shape (n_cells,) or (n_rows, n_cells) with n_cells = len(x) = "
+            f"{x.size}, got shape {values.shape}."
+        )
+
+
+def _check_finite(name: str, values: np.ndarray) -> None:
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"{name} must be finite; it holds NaN or inf: {values!r}.")
 
 
 def material_point_mass(x: np.ndarray, h: np.ndarray, positions: np.ndarray) -> np.ndarray:
@@ -83,6 +111,13 @@ def material_point_positions(
     x = np.asarray(x, dtype=float)
     h = np.asarray(h, dtype=float)
     m = np.asarray(mass_coordinate, dtype=float)
+    _check_profiles(x, h, "h", min_cells=1)
+    _check_finite("h", h)
+    if np.any(h < 0):
+        raise ValueError(f"h must be non-negative, its minimum is {float(h.min())!r}.")
+    _check_finite("mass_coordinate", m)
+    if m.ndim != 1:
+        raise ValueError(f"mass_coordinate must be 1-D, got shape {m.shape}.")
     squeeze = h.ndim == 1
     h2 = np.atleast_2d(h)
     dx = x[1] - x[0] if x.size > 1 else 2.0 * x[0]
@@ -141,10 +176,18 @@ def sample_profiles(
     array([0. , 1.5, 1.5, 0. ])
     """
     x = np.asarray(x, dtype=float)
-    v = np.atleast_2d(np.asarray(values, dtype=float))
+    v = np.asarray(values, dtype=float)
     p = np.asarray(positions, dtype=float)
+    _check_profiles(x, v, "values")
+    v = np.atleast_2d(v)
+    _check_finite("positions", p)
     squeeze = np.ndim(values) == 1 and p.ndim == 1
     p = np.atleast_2d(p)
+    if p.ndim != 2 or p.shape[0] not in (1, v.shape[0]):
+        raise ValueError(
+            f"positions must have shape (n_points,) or (n_rows, n_points) with n_rows = "
+            f"{v.shape[0]} rows of values, got shape {np.shape(positions)}."
+        )
     p = np.broadcast_to(p, (v.shape[0], p.shape[1]))
     dx = x[1] - x[0]
     sign = np.where(p < 0, -1.0 if odd else 1.0, 1.0)
@@ -282,6 +325,8 @@ class CollapseTrajectory:
         sample whose height exceeds ``threshold`` (a fraction of the column's height
         h0 = 1, the default :data:`~skgranular.core.defaults.FRONT_THRESHOLD`), shape
         (n_times,)."""
+        # a NaN threshold would put every front at the wall, a negative one at the end
+        check_real(threshold, "threshold")
         wet = self.h > threshold
         last = np.where(wet.any(axis=1), self.x.size - 1 - np.argmax(wet[:, ::-1], axis=1), -1)
         return np.where(last >= 0, self.x[np.maximum(last, 0)] + 0.5 * self.dx, 0.0)
@@ -325,6 +370,8 @@ class CollapseTrajectory:
 
     def at_time(self, time: float) -> tuple[np.ndarray, np.ndarray]:
         """Profiles ``(h, u)`` at the output time nearest to ``time``."""
+        # a NaN time is nearest to none: it would give the first profile
+        check_real(time, "time", min_val=-math.inf)
         n = int(np.argmin(np.abs(self.t - time)))
         return self.h[n], self.u[n]
 
@@ -347,7 +394,12 @@ class CollapseTrajectory:
         Raises
         ------
         ValueError
-            When ``path`` does not end in ``.npz``.
+            When ``path`` does not end in ``.npz``, or the trajectory holds what
+            :meth:`load` refuses (material point arrays of the wrong shape or not finite,
+            a grid that does not start half a cell from the wall, a column wider than
+            the domain, settings that are not a dict): nothing is written.
+        TypeError
+            When its ``settings`` are not JSON-serialisable.
         FileExistsError
             When ``path`` exists and ``overwrite`` is False.
 
@@ -385,7 +437,20 @@ class CollapseTrajectory:
             "t_rest": self.t_rest,
             "settings": self.settings,
         }
-        arrays["meta"] = np.array(json.dumps(meta))
+        try:
+            arrays["meta"] = np.array(json.dumps(meta))
+        except (TypeError, ValueError) as exc:
+            raise TypeError(
+                f"{path!r} not written: the trajectory's settings must be JSON-serialisable "
+                f"({exc})."
+            ) from None
+        # what load would refuse is refused here, before anything is written: a file
+        # that save writes, load reads
+        try:
+            type(self)._from_arrays(path, arrays)
+        except ValueError as exc:
+            message = str(exc).removeprefix(f"{path!r}: ")
+            raise ValueError(f"{path!r} not written: it would not load back: {message}") from None
         # through a file object: numpy would append ".npz" to a path lacking it
         with atomic_path(path, overwrite) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, **arrays)

@@ -528,6 +528,12 @@ class CollapseForecaster(BaseEstimator):
             check_real(self.min_column_cells, "min_column_cells")
         if self.material_tolerance is not None:
             check_real(self.material_tolerance, "material_tolerance")
+        if self.extra_guards is not None and not isinstance(self.extra_guards, (list, tuple)):
+            raise TypeError(
+                "extra_guards must be None or a list of callables, got "
+                f"{type(self.extra_guards).__name__} {self.extra_guards!r}"
+                + (": put the one guard in a list." if callable(self.extra_guards) else ".")
+            )
         for k, guard in enumerate(self.extra_guards or ()):
             if not callable(guard):
                 raise TypeError(f"extra_guards[{k}] must be callable, got {guard!r}.")
@@ -541,6 +547,9 @@ class CollapseForecaster(BaseEstimator):
 
     def _references(self, configs: list, pipe: Pipeline) -> list[CollapseTrajectory]:
         framework = framework_of(pipe)
+        # its dx and dt set the reference solver's: checked as the framework's own, not
+        # as the solver's (a ZeroDivisionError, or "output_interval" for a bad dt)
+        framework._check_params()
         dx = min(float(self.solver_dx), float(framework.dx))
         for config in configs:
             if isinstance(config, CollapseTrajectory):

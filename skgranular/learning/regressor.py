@@ -71,7 +71,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
     n_fit_rows : int or None, default=None
         ``None`` solves the square system on the centres.  An integer fits the
         weights by least squares on that many distinct rows (the centres and
-        others drawn at random; all rows if fewer).
+        others drawn at random; all rows if fewer), at least ``n_centers``.
     center_selection : {"random", "kmeans", "farthest"}, default="random"
         How the centres are chosen among the distinct training rows.
 
@@ -203,6 +203,14 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         check_real(self.n_centers, "n_centers", min_val=1, include_min=True, integral=True)
         if self.n_fit_rows is not None:
             check_real(self.n_fit_rows, "n_fit_rows", min_val=1, include_min=True, integral=True)
+            # fewer would fit on the centres alone (random, farthest) or leave the weights
+            # underdetermined (k-means): not the least squares asked for
+            if self.n_fit_rows < self.n_centers:
+                raise ValueError(
+                    f"n_fit_rows={self.n_fit_rows!r} is below n_centers={self.n_centers!r}: a "
+                    "least-squares fit needs at least as many rows as centres; raise "
+                    "n_fit_rows, or give None for the square system."
+                )
         check_choice("center_selection", self.center_selection, CENTER_SELECTIONS)
         check_real(self.alpha, "alpha", include_min=True)
         check_real(self.fit_tolerance, "fit_tolerance")

@@ -105,6 +105,7 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     >>> float(front_position_exact(1.0, 0.5)), float(front_position_exact(5.0, 0.5))
     (2.0, 2.5)
     """
+    column_width = check_positive("column_width", column_width)
     t = np.minimum(np.asarray(t, dtype=float), COLLAPSE_TIME)
     return column_width + 2.0 * t - 0.5 * t**2
 
@@ -273,7 +274,11 @@ def simulate_flow(
     if h0.ndim != 1 or h0.size < 8:
         raise ValueError(f"initial_height must be 1-D with at least 8 cells, got shape {h0.shape}.")
     if not np.all(np.isfinite(h0)) or np.any(h0 < 0):
-        raise ValueError("initial_height must be finite and non-negative.")
+        bad = int(np.flatnonzero(~(h0 >= 0) | ~np.isfinite(h0))[0])
+        raise ValueError(
+            f"initial_height must be finite and non-negative, got initial_height[{bad}]="
+            f"{float(h0[bad])!r}."
+        )
     if not np.any(h0 > 0):
         raise ValueError("initial_height must hold some material (all cells are dry).")
     if np.any(h0[-3:] > 0):
@@ -282,10 +287,15 @@ def simulate_flow(
         u0 = np.zeros_like(h0)
     else:
         u0 = np.asarray(initial_velocity, dtype=float)
-        if u0.shape != h0.shape or not np.all(np.isfinite(u0)):
+        if u0.shape != h0.shape:
             raise ValueError(
-                f"initial_velocity must be finite with the shape of initial_height {h0.shape}, "
+                f"initial_velocity must have the shape of initial_height {h0.shape}, "
                 f"got shape {u0.shape}."
+            )
+        if not np.all(np.isfinite(u0)):
+            bad = int(np.flatnonzero(~np.isfinite(u0))[0])
+            raise ValueError(
+                f"initial_velocity must be finite, got initial_velocity[{bad}]={float(u0[bad])!r}."
             )
     q0 = np.where(h0 > DRY_DEPTH, h0 * u0, 0.0)
     check_work(dx, cfl, COLLAPSE_TIME if t_end is None else t_end, h0, u0)
