@@ -390,3 +390,19 @@ def test_least_squares_on_fewer_rows_than_centres_is_refused(selection):
 def test_a_single_extra_guard_not_in_a_list_is_named():
     with pytest.raises(TypeError, match="extra_guards must be None or a list .* in a list"):
         CollapseForecaster(extra_guards=lambda state: None).fit([1.0])
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["forecast", "--model", "m.npz", "--aspect-ratio", "nan"], "--aspect-ratio must be"),
+        (["fit", "--aspect-ratios", "1", "inf", "--output", "m.npz"], "--aspect-ratios must be"),
+    ],
+)
+def test_the_command_line_names_the_flag_of_a_bad_aspect_ratio(tmp_path, capsys, argv, message):
+    # they named X[0] and X[1], the forecaster's argument, which the command line has not
+    argv = [str(tmp_path / a) if a == "m.npz" else a for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"skgranular {argv[0]}: error: {message} a positive finite number, got ")
+    assert err.count("\n") == 1

@@ -77,6 +77,16 @@ def _model_in_use(path: str):
         ) from None
 
 
+def _check_aspect_ratios(flag: str, values) -> None:
+    """Refuse an aspect ratio that is not a positive finite number, naming the flag (the
+    forecaster would name its ``X[k]``, which the command line has not)."""
+    import math
+
+    for value in values or ():
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{flag} must be a positive finite number, got {value!r}.")
+
+
 def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "profiles") -> None:
     """Refuse bad or existing output paths before any work: suffixes the writers do not
     write, two outputs at one path, an existing file without ``--force``."""
@@ -290,6 +300,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     if not (args.trajectories or args.aspect_ratios):
         raise ValueError("give --aspect-ratios or --trajectories to learn from")
+    _check_aspect_ratios("--aspect-ratios", args.aspect_ratios)
     material = _material(args)
     _check_folder("--memory", args.memory)
 
@@ -338,6 +349,7 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     from skgranular.core.quantities import runout_distance
 
     column = column_from_args(args)
+    _check_aspect_ratios("--aspect-ratio", [args.aspect_ratio] if column is None else [])
     _check_outputs(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
