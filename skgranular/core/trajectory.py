@@ -52,7 +52,10 @@ def _check_profiles(x: np.ndarray, values: np.ndarray, name: str, min_cells: int
             and np.all(spacing > 0)
             and np.allclose(spacing, spacing[0], rtol=1e-6, atol=0)
         ):
-            raise ValueError(f"x must be finite, uniformly spaced and increasing, got {x!r}.")
+            raise ValueError(
+                "x must be finite, uniformly spaced and increasing, got spacings from "
+                f"{float(np.min(spacing))!r} to {float(np.max(spacing))!r}."
+            )
     if values.ndim not in (1, 2) or values.shape[-1] != x.size:
         raise ValueError(
             f"{name} must have shape (n_cells,) or (n_rows, n_cells) with n_cells = len(x) = "
@@ -62,7 +65,9 @@ def _check_profiles(x: np.ndarray, values: np.ndarray, name: str, min_cells: int
 
 def _check_finite(name: str, values: np.ndarray) -> None:
     if not np.all(np.isfinite(values)):
-        raise ValueError(f"{name} must be finite; it holds NaN or inf: {values!r}.")
+        bad = np.unravel_index(int(np.flatnonzero(~np.isfinite(values))[0]), values.shape)
+        where = ", ".join(str(int(i)) for i in bad)
+        raise ValueError(f"{name} must be finite, got {name}[{where}]={float(values[bad])!r}.")
 
 
 def material_point_mass(x: np.ndarray, h: np.ndarray, positions: np.ndarray) -> np.ndarray:
