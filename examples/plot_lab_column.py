@@ -127,13 +127,14 @@ calibrated = CollapseEnsemble(
 metres = sand.length_scale
 lo_c, hi_c = (v * metres for v in cal.quantity_band("runout_distance", 0.9))
 estimate = cal.quantity_estimate("runout_distance") * metres
+# the calibrated runout is the front interpolated within a cell; the solver's, read alike
 print(f"runout: {estimate:.3f} m, calibrated 90 % interval {lo_c:.3f}-{hi_c:.3f} m; "
-      f"solver {solver.runout_distance():.3f} m")  # fmt: skip
+      f"solver {solver.runout_distance(interpolate=True):.3f} m")  # fmt: skip
 print(f"{cal.n_members} members, {len(cal.failed)} failed")
 
 # %%
 # The calibrated interval holds the error the members share, which their spread above
 # does not; on unseen columns of the solver its 90 % intervals of the runout held every
-# column, 0.19 wide in scaled units, and its 90 % bands of the heights held 94 % of
+# column, 0.18 wide in scaled units, and its 90 % bands of the heights held 94 % of
 # them (:doc:`/uncertainty`).  Outside the training columns' range, or when most
 # members fail, the interval is refused rather than narrowed.

@@ -323,7 +323,8 @@ def plot_band(forecast, time: float, *, ax=None, reference=None, level: float = 
 
 
 def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float = 0.9):
-    """Histogram of an ensemble forecast's runout distances, with their band.
+    """Histogram of an ensemble forecast's runout distances, with their band (the
+    fronts interpolated within a cell, as the calibrated runout is).
 
     Parameters
     ----------
@@ -357,12 +358,14 @@ def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float 
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.5))
-    runouts = forecast.runout_distances()
+    runouts = forecast.runout_distances(interpolate=True)  # as the band's runout
     ax.hist(runouts, bins=max(1, min(10, runouts.size)), color="C0", alpha=0.8, label="members")
     lower, upper = forecast.quantity_band("runout_distance", level)
     ax.axvspan(lower, upper, color="C0", alpha=0.15, label=f"{level:.0%} band")
     if reference is not None:
-        ax.axvline(runout_distance(reference), color="k", ls="--", label="reference")
+        ax.axvline(
+            runout_distance(reference, interpolate=True), color="k", ls="--", label="reference"
+        )
     ax.set_xlabel("runout distance (scaled)")
     ax.set_ylabel("members")
     ax.legend(fontsize="small")

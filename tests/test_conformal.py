@@ -3,6 +3,7 @@ CollapseEnsemble(interval="conformal"): its folds, calibrated bands, and refusal
 
 import math
 import warnings
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -24,6 +25,7 @@ from skgranular.forecasting.conformal import (
     max_level,
     pool_calibrations,
     pooled_quantile,
+    quantity_functions,
 )
 
 TRAIN = [0.5, 0.75, 1.0, 1.25, 1.5]
@@ -155,7 +157,7 @@ def test_conformal_refuses_what_it_cannot_calibrate():
         CollapseEnsemble(small_forecaster(), interval="bands").fit(TRAIN)
     with pytest.raises(ValueError, match="bootstrap=True resamples them otherwise"):
         CollapseEnsemble(small_forecaster(), interval="conformal", bootstrap=True).fit(TRAIN)
-    with pytest.raises(ValueError, match=r"got 1 column\(s\)"):
+    with pytest.raises(ValueError, match=r"got 1 distinct column\(s\) \(of 1\)"):
         CollapseEnsemble(small_forecaster(), n_members=2, interval="conformal").fit([1.0])
     with pytest.raises(ValueError, match="n_members=2"):
         CollapseEnsemble(small_forecaster(), n_members=2, interval="conformal").fit(TRAIN)
@@ -318,7 +320,7 @@ def test_an_ensemble_pairs_each_column_with_its_fold(conformal):
     [forecast] = conformal.predict([0.9])
     forecast.calibration = cal
     by_fold = forecast._fold_medians("runout_distance")
-    runouts = forecast.runout_distances()
+    runouts = forecast.runout_distances(interpolate=True)  # as calibrated
     for fold in range(3):
         mine = [v for k, v in zip(forecast.member_ids, runouts, strict=True) if k % 3 == fold]
         assert by_fold[fold] == pytest.approx(np.median(mine))
@@ -379,7 +381,7 @@ def test_a_fold_pooled_ensemble_measures_its_folds_on_probes_none_learned_from()
     assert table.shape == (len(probes), 2)
     forecasts = ensemble.predict(probes)
     for p, forecast in enumerate(forecasts):
-        runouts = forecast.runout_distances()
+        runouts = forecast.runout_distances(interpolate=True)
         for fold in (0, 1):
             mine = [v for k, v in zip(forecast.member_ids, runouts, strict=True) if k % 2 == fold]
             assert table[p, fold] == pytest.approx(np.median(mine))
@@ -441,3 +443,83 @@ def test_fold_pooled_intervals_of_folds_of_one_column_are_unbounded_never_narrow
         -math.inf,
         math.inf,
     )
+
+
+def test_the_calibrated_runout_and_stop_time_are_read_within_a_cell(conformal, tmp_path):
+    """An ensemble calibrates the interpolated runout and stop time and says so; its
+    estimate is the bias-corrected median of the members' interpolated runouts; a model
+    file keeps the record; a calibration that records none (an older file's) is read as
+    counted, its estimate from the members' counted runouts."""
+    from skgranular import load_model, save_model
+
+    cal = conformal.calibration_
+    assert cal.quantity_definitions == "interpolated"
+    [forecast] = conformal.predict([0.9])
+    within = forecast.runout_distances(interpolate=True)
+    counted = forecast.runout_distances()
+    assert not np.allclose(within, counted)  # the two readings differ on this forecast
+    assert forecast._median("runout_distance") == pytest.approx(np.median(within))
+    forecast.calibration = replace(cal, quantity_definitions="counted")
+    assert forecast._median("runout_distance") == pytest.approx(np.median(counted))
+    assert forecast._function("stopping_time") is quantity_functions("counted")["stopping_time"]
+    save_model(conformal, tmp_path / "e.pkl", format="pickle")
+    assert (
+        load_model(tmp_path / "e.pkl", allow_pickle=True).calibration_.quantity_definitions
+        == "interpolated"
+    )
+    old = object.__new__(ConformalCalibration)  # unpickled from a file that predates it
+    assert old.quantity_definitions == "counted"
+    state = {f.name: getattr(cal, f.name) for f in fields(cal) if f.name != "quantity_definitions"}
+    assert ConformalCalibration(**state).quantity_definitions == "counted"
+    with pytest.raises(ValueError, match="quantity_definitions must be one of"):
+        replace(cal, quantity_definitions="rounded")
+    with pytest.raises(ValueError, match=r"read their quantities alike to be pooled"):
+        pool_calibrations([cal, replace(cal, quantity_definitions="counted")])
+
+
+def test_replicas_of_a_column_share_a_fold():
+    """Two columns of one width (replicas) are left out together: no member that skips
+    one learned from the other, so a column's error is not a replica's scatter.  Without
+    replicas the folds are j mod F, as before."""
+    plain = CollapseEnsemble(
+        small_forecaster(), n_members=3, random_state=0, interval="conformal"
+    ).fit(TRAIN)
+    assert plain.held_out_ == [[0, 3], [1, 4], [2]]
+    columns = [0.5, 0.75, 0.5, 1.0, 1.25, 0.75]
+    ensemble = CollapseEnsemble(
+        small_forecaster(), n_members=3, random_state=0, interval="conformal",
+        calibration_folds=3,
+    ).fit(columns)  # fmt: skip
+    # distinct columns 0.5, 0.75, 1.0, 1.25 in folds 0, 1, 2, 0
+    assert ensemble.held_out_ == [[0, 2, 4], [1, 5], [3]]
+    widths = np.array([t.column_width for t in ensemble.training_trajectories_])
+    for out in ensemble.held_out_:
+        learned = [i for i in range(len(columns)) if i not in out]
+        assert not np.isin(widths[out], widths[learned]).any()
+    assert ensemble.calibration_.column_folds.tolist() == [0, 1, 0, 2, 0, 1]
+    with pytest.raises(ValueError, match=r"got 1 distinct column\(s\) \(of 3\)"):
+        CollapseEnsemble(small_forecaster(), n_members=3, interval="conformal").fit([1.0, 1.0, 1.0])
+
+
+def test_a_skipped_column_a_member_cannot_forecast_scores_as_its_failure():
+    """A training column narrower than one of the members' cells: the members that skip
+    it cannot forecast it (predict refuses it), so it scores as a failure of theirs, and
+    the calibration goes on instead of stopping the fit."""
+    pipe = make_pipeline(
+        EulerianStencilTransformer(dx=0.05, dt=0.025),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=10, n_centers=150, alpha=1e-4, random_state=0),
+    )
+    member = CollapseForecaster(pipe, solver_dx=0.005)
+    with pytest.raises(ValueError, match="narrower than one of the framework's cells"):
+        member.fit([0.5, 1.0]).predict([12.0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # members trained on the narrow column fail, flagged
+        ensemble = CollapseEnsemble(member, n_members=3, random_state=0, interval="conformal").fit(
+            [0.5, 0.75, 1.0, 12.0]
+        )
+    cal = ensemble.calibration_
+    assert ensemble.held_out_[0] == [0, 3]
+    assert cal.failed[3] == 1  # its one member could not forecast it
+    assert np.isnan(cal.residuals["runout_distance"][3])
+    assert np.isinf(cal.height_errors[3]).all()

@@ -26,6 +26,7 @@ from skgranular import (
     RolloutWarning,
     simulate_collapse,
 )
+from skgranular.core.quantities import runout_distance
 from skgranular.metrics import FAILED_ROLLOUT_ERROR, rollout_rmse
 
 matplotlib.use("Agg")
@@ -312,7 +313,9 @@ def test_plot_runout_distribution(forecast_and_reference):
     assert span.get_x() == pytest.approx(lo) and span.get_x() + span.get_width() == pytest.approx(
         up
     )
-    assert ax.lines[-1].get_xdata()[0] == pytest.approx(reference.front_position(1e-2)[-1])
+    assert ax.lines[-1].get_xdata()[0] == pytest.approx(
+        runout_distance(reference, interpolate=True)
+    )
     plt.close("all")
 
 

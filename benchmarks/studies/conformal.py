@@ -135,7 +135,8 @@ def score(forecasts, references) -> dict:
             out[q][str(level)] = float(np.mean(inside))
     lo_hi = np.array([f.quantity_band("runout_distance", 0.9) for f in forecasts])
     truth = np.array(truths["runout_distance"], dtype=float)
-    median = np.array([np.nanmedian(f.runout_distances()) for f in forecasts])
+    runout = CALIBRATED_QUANTITIES["runout_distance"]  # interpolated within a cell
+    median = np.array([np.nanmedian(f.quantity(runout)) for f in forecasts])
     estimate = np.array([f.quantity_estimate("runout_distance") for f in forecasts])
     out["runout_width_90"] = float(np.mean(lo_hi[:, 1] - lo_hi[:, 0]))
     out["runout_error_median"] = float(np.mean(np.abs(median - truth)))

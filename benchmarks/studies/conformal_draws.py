@@ -63,15 +63,15 @@ def _mass_runout(trajectory) -> float:
     return float(mass_fronts(trajectory, 0.99)[-1])
 
 
-#: ``--interpolated``: the runout and the stop time interpolated within a cell and an
-#: output interval (``interpolate=True``), calibrated beside those counted in cells and
-#: steps.
-INTERPOLATED = {
-    "runout_interpolated": lambda t: runout_distance(t, interpolate=True),
-    "stopping_time_interpolated": lambda t: stopping_time(t, REST_TOLERANCE, interpolate=True),
+#: ``--counted``: the runout and the stop time counted in whole cells and output
+#: intervals (``interpolate=False``, what the ensembles calibrated before), calibrated
+#: beside the interpolated ones.
+COUNTED = {
+    "runout_counted": lambda t: runout_distance(t),
+    "stopping_time_counted": lambda t: stopping_time(t, REST_TOLERANCE),
 }
 #: The quantities whose 90 % half-width is set beside the estimate's error.
-SHARPNESS = ("runout_distance", "runout_interpolated", MASS_RUNOUT)
+SHARPNESS = ("runout_distance", "runout_counted", MASS_RUNOUT)
 
 
 def sharpness(forecasts, references) -> dict:
@@ -219,19 +219,19 @@ def main() -> None:
         help="also calibrate the front with 99 %% of the mass behind it (not counted in cells)",
     )
     parser.add_argument(
-        "--interpolated",
+        "--counted",
         action="store_true",
-        help="also calibrate the runout and the stop time interpolated within a cell and "
-        "an output interval (interpolate=True)",
+        help="also calibrate the runout and the stop time counted in whole cells and output "
+        "intervals (interpolate=False)",
     )
     add_quiet(parser)
     args = parser.parse_args()
     if args.mass_runout:  # for this study only: the ensembles calibrate one more quantity
         CALIBRATED_QUANTITIES[MASS_RUNOUT] = _mass_runout
         conformal.QUANTITIES = (*conformal.QUANTITIES, MASS_RUNOUT)
-    if args.interpolated:
-        CALIBRATED_QUANTITIES.update(INTERPOLATED)
-        conformal.QUANTITIES = (*conformal.QUANTITIES, *INTERPOLATED)
+    if args.counted:
+        CALIBRATED_QUANTITIES.update(COUNTED)
+        conformal.QUANTITIES = (*conformal.QUANTITIES, *COUNTED)
     extras = tuple(q for q in conformal.QUANTITIES if q not in QUANTITIES)
     output_dir = args.output_dir or (
         os.path.join("build", "conformal-draws-quick")
@@ -255,7 +255,7 @@ def main() -> None:
         "command": "python benchmarks/studies/conformal_draws.py"
         + (" --quick" if args.quick else "")
         + (" --mass-runout" if args.mass_runout else "")
-        + (" --interpolated" if args.interpolated else ""),
+        + (" --counted" if args.counted else ""),
         "setup": {
             **{k: v for k, v in SETUP.items() if k not in ("train", "outside")},
             "n_train": N_TRAIN,
@@ -274,7 +274,7 @@ def main() -> None:
         "run_seconds": time.perf_counter() - start,
     }
     name = "conformal_draws" + ("_mass" if args.mass_runout else "")
-    name += ("_interpolated" if args.interpolated else "") + ".json"
+    name += ("_counted" if args.counted else "") + ".json"
     with open(os.path.join(output_dir, name), "w") as fh:
         json.dump(out, fh, indent=1)
     head = ("candidate", "part", "distance", "runout 50/70/90", "stop 50/70/90",

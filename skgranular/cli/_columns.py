@@ -133,7 +133,8 @@ def ensemble_summary(forecast, column) -> str:
     else:
         text += "; no member comes to rest"
     # a positive scale commutes with quantiles: the spread in scaled units, then scaled
-    lo, hi = np.nanquantile(forecast.runout_distances(), [0.05, 0.95]) * length
+    runouts = forecast.runout_distances(interpolate=True)  # as the calibrated runout
+    lo, hi = np.nanquantile(runouts, [0.05, 0.95]) * length
     return text + f"; the members' own runouts span {lo:.3g}-{hi:.3g}{unit} (not calibrated)"
 
 

@@ -50,6 +50,7 @@ from skgranular.core.quantities import final_wall_height, runout_distance, stopp
 __all__ = [
     "CALIBRATED_QUANTITIES",
     "COLUMNS",
+    "DEFINITIONS",
     "FOLD_PAIRINGS",
     "ConformalCalibration",
     "PAIRINGS",
@@ -60,6 +61,7 @@ __all__ = [
     "max_level",
     "pool_calibrations",
     "pooled_quantile",
+    "quantity_functions",
     "spread_of",
 ]
 
@@ -71,18 +73,56 @@ WET_HEIGHT = 1e-2
 REST_TOLERANCE = 5e-2
 
 
+def _runout_distance(trajectory) -> float:
+    return runout_distance(trajectory, interpolate=True)
+
+
 def _stopping_time(trajectory) -> float | None:
+    return stopping_time(trajectory, REST_TOLERANCE, interpolate=True)
+
+
+def _counted_stopping_time(trajectory) -> float | None:
     return stopping_time(trajectory, REST_TOLERANCE)
 
 
-_stopping_time.__name__ = "stopping_time"
+_runout_distance.__name__ = "runout_distance"
+_stopping_time.__name__ = _counted_stopping_time.__name__ = "stopping_time"
 #: The quantities an ensemble calibrates, by name: the definitions of
-#: :mod:`skgranular.core.quantities` at their defaults, the stop time at ``REST_TOLERANCE``.
+#: :mod:`skgranular.core.quantities`, the runout and the stop time interpolated within a
+#: cell and an output interval (``interpolate=True``: counted in whole cells and output
+#: intervals, the estimate erred twice as much and the intervals were wider at the same
+#: coverage, :doc:`/uncertainty`), the stop time at ``REST_TOLERANCE``.
 CALIBRATED_QUANTITIES = {
-    "runout_distance": runout_distance,
+    "runout_distance": _runout_distance,
     "stopping_time": _stopping_time,
     "final_wall_height": final_wall_height,
 }
+#: How a calibration's runout and stop time were read off the trajectories: within a
+#: cell and an output interval (``"interpolated"``, what ensembles calibrate), or in
+#: whole cells and output intervals (``"counted"``, the calibrations of skgranular model
+#: files written before the interpolated ones, which record none).
+DEFINITIONS = ("interpolated", "counted")
+_COUNTED = {"runout_distance": runout_distance, "stopping_time": _counted_stopping_time}
+
+
+def quantity_functions(definitions: str = "interpolated") -> dict:
+    """The functions of the calibrated quantities, by name, read as ``definitions``
+    says (:data:`DEFINITIONS`).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.forecasting.conformal import quantity_functions
+    >>> traj = simulate_collapse(column_width=0.5, dx=0.04)
+    >>> within = quantity_functions()["runout_distance"](traj)
+    >>> counted = quantity_functions("counted")["runout_distance"](traj)
+    >>> round(counted, 2), bool(abs(within - counted) <= 0.02)
+    (1.84, True)
+    """
+    _check_in("definitions", definitions, DEFINITIONS)
+    if definitions == "interpolated":
+        return CALIBRATED_QUANTITIES
+    return {**CALIBRATED_QUANTITIES, **_COUNTED}
 
 
 #: How a quantity's residuals are scaled before they are ranked: ``"absolute"`` (as they
@@ -256,6 +296,11 @@ class ConformalCalibration:
         members on *probe* columns, columns none of the members learned from (NaN where
         missing).  How much the folds disagree there says how independently they err
         (:meth:`fold_disagreement`, :meth:`pooling_factor`).  None: taken to err alike.
+    quantity_definitions : {"interpolated", "counted"}, default="counted"
+        How the residuals' runout and stop time were read (:data:`DEFINITIONS`;
+        :func:`quantity_functions`), and so how a forecast's must be.  An ensemble
+        records ``"interpolated"``; the default is what a calibration that records none,
+        from an older model file, holds.
 
     Examples
     --------
@@ -283,8 +328,10 @@ class ConformalCalibration:
     column_folds: np.ndarray | None = None
     pairing: str = "ensemble"
     probe_fold_estimates: dict | None = None
+    quantity_definitions: str = "counted"
 
     def __post_init__(self) -> None:
+        _check_in("quantity_definitions", self.quantity_definitions, DEFINITIONS)
         _check_in("scale", self.scale, SCALES)
         _check_in("columns", self.columns, COLUMNS)
         _check_in("pairing", self.pairing, PAIRINGS)
@@ -566,6 +613,13 @@ def pool_calibrations(calibrations, **options) -> ConformalCalibration:
     if not cals or not all(isinstance(c, ConformalCalibration) for c in cals):
         raise TypeError("calibrations must be a non-empty sequence of ConformalCalibration.")
     names = [n for n in cals[0].residuals if all(n in c.residuals for c in cals)]
+    definitions = {c.quantity_definitions for c in cals}
+    if len(definitions) > 1:
+        raise ValueError(
+            "calibrations must read their quantities alike to be pooled, got "
+            f"quantity_definitions {sorted(definitions)} (an older model file's calibration "
+            "counts its runout in whole cells)."
+        )
 
     def joined(attr):
         if not all(n in getattr(c, attr) for c in cals for n in names):
@@ -586,6 +640,7 @@ def pool_calibrations(calibrations, **options) -> ConformalCalibration:
         interior=interior,
         scale="absolute",
         columns="all",
+        quantity_definitions=cals[0].quantity_definitions,
     )
     if options.get("pairing", "ensemble") != "ensemble":
         raise ValueError(

@@ -24,6 +24,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from skgranular._progress import Progress
 from skgranular._validation import check_choice
+from skgranular.core.base import RolloutStatus
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import (
     ExtrapolationWarning,
@@ -81,6 +82,40 @@ def _member_forecasts(member, configs):
     return forecasts, [(w.category, str(w.message)) for w in caught]
 
 
+class _NotForecast:
+    """What stands for a member's forecast of a column it cannot forecast at all (its
+    ``predict`` refuses it: a column narrower than one of its cells, say): a failed
+    rollout, so that the column scores as a failure of that member instead of stopping
+    the calibration."""
+
+    def __init__(self, reason: str) -> None:
+        self.rollout_status = RolloutStatus(f"not forecast: {reason}", 0)
+
+
+def _calibration_forecasts(members, configs, n_jobs=None):
+    """:func:`_members_forecasts` of the calibration's columns and probes, where a column
+    a member refuses is a :class:`_NotForecast` of it: the members are then rolled out
+    one configuration at a time."""
+    done = 0
+    try:
+        for result in _members_forecasts(members, configs, n_jobs):
+            done += 1
+            yield result
+        return
+    except ValueError:
+        pass  # the members from the one that refused, one configuration at a time
+    for member, member_configs in zip(members[done:], configs[done:], strict=True):
+        forecasts, caught = [], []
+        for config in member_configs:
+            try:
+                [forecast], found = _member_forecasts(member, [config])
+            except ValueError as exc:
+                forecast, found = _NotForecast(str(exc)), []
+            forecasts.append(forecast)
+            caught.extend(found)
+        yield forecasts, caught
+
+
 def _members_forecasts(members, configs, n_jobs=None):
     """:func:`_member_forecasts` of every member and its list of configurations
     (``configs[m]``), in joblib's workers (as they come back); in this process, with
@@ -114,6 +149,21 @@ def _members_forecasts(members, configs, n_jobs=None):
             forecasts = finish(reported)
         done.append((forecasts, [(w.category, str(w.message)) for w in [*found, *more]]))
     return done
+
+
+def _configuration_groups(trajs) -> np.ndarray:
+    """Per training column, the index of its configuration among the distinct ones, in
+    order of first appearance: columns of one scaled width (to a millionth) are one
+    configuration, replicas of one column."""
+    widths = np.array([float(t.column_width) for t in trajs])
+    groups = np.full(widths.size, -1)
+    n_groups = 0
+    for j, w in enumerate(widths):
+        if groups[j] >= 0:
+            continue
+        groups[(groups < 0) & np.isclose(widths, w, rtol=1e-6, atol=0.0)] = n_groups
+        n_groups += 1
+    return groups
 
 
 class CollapseEnsemble(BaseEstimator):
@@ -158,17 +208,19 @@ class CollapseEnsemble(BaseEstimator):
         calibrated intervals, from forecasts of the training columns by members that
         did not learn from them (:mod:`skgranular.forecasting.conformal`): with ``F``
         folds, member ``k`` skips the columns ``j`` with ``j mod F = k mod F``, and
-        after the fit forecasts them.  Needs at least two training columns and a
-        member per fold, and no ``bootstrap``; ``n`` columns calibrate levels up to
-        ``n / (n + 1)`` (nine for 90 %), beyond which the intervals are unbounded.
+        after the fit forecasts them; columns of one width (replicas of one column)
+        count as one ``j`` and are skipped together.  Needs at least two distinct
+        training columns and a member per fold, and no ``bootstrap``; ``n`` columns
+        calibrate levels up to ``n / (n + 1)`` (nine for 90 %), beyond which the
+        intervals are unbounded.
     calibration_folds : int, default=3
         ``F`` above, at least 2 (at most the number of training columns: as many as
         columns leaves one column out of each member).  Fewer folds put more members
         on each skipped column, whose forecast then errs more like the whole
         ensemble's, and each member learns from fewer columns; 3 gave sharper and
         better calibrated intervals than one column per fold in the coverage study, and
-        2 (with ``pairing="fold"``) sharper runout intervals still, 0.05 wide against
-        0.19, closer to their nominal level.
+        2 (with ``pairing="fold"``) sharper runout intervals still, 0.046 wide against
+        0.18, closer to their nominal level.
     pairing : {"fold", "fold-pooled", "ensemble"}, default="fold"
         What the calibrated interval of a quantity (runout, stop time, wall height) is
         built on, with ``interval="conformal"``.  ``"fold"``: each training column's
@@ -180,7 +232,7 @@ class CollapseEnsemble(BaseEstimator):
         member (:meth:`~skgranular.forecasting.conformal.ConformalCalibration.pooling_factor`);
         ``"ensemble"``: to the median of all the members, the interval centred on it
         plus the columns' mean residual.  On 30 held-out columns of the solver
-        ``"fold"`` gave mean 90 % runout intervals 0.19 wide against 0.70, both holding
+        ``"fold"`` gave mean 90 % runout intervals 0.18 wide against 0.68, both holding
         every runout; ``"fold-pooled"`` is sharper and, over draws of the training
         columns, under-covers the runout, which the forecasts count in cells (docs
         "Uncertainty").  The heights' band is the same either way.
@@ -346,18 +398,28 @@ class CollapseEnsemble(BaseEstimator):
             ]
             if self.interval == "conformal":
                 folds = self.calibration_folds
+                groups = _configuration_groups(trajs)
+                n_groups = int(groups.max()) + 1
                 if isinstance(folds, numbers.Integral) and not isinstance(folds, bool):
-                    folds = min(int(folds), n)
-                if n < 2 or not isinstance(folds, int) or folds < 2 or self.n_members < folds:
+                    folds = min(int(folds), n_groups)
+                if (
+                    n_groups < 2
+                    or not isinstance(folds, int)
+                    or folds < 2
+                    or self.n_members < folds
+                ):
                     raise ValueError(
                         f"interval='conformal' leaves a fold of the training columns out of "
                         f"each member and needs at least two columns, from 2 to that many "
-                        f"folds and a member per fold: got {n} column(s), "
-                        f"calibration_folds={self.calibration_folds!r} and "
+                        f"folds and a member per fold: got {n_groups} distinct column(s) "
+                        f"(of {n}), calibration_folds={self.calibration_folds!r} and "
                         f"n_members={self.n_members}."
                     )
+                # replicas of one column (equal widths) share a fold: left out with its
+                # twin still learned from, a column's error would be a replica's scatter
                 self.held_out_ = [
-                    [j for j in range(n) if j % folds == k % folds] for k in range(self.n_members)
+                    [j for j in range(n) if groups[j] % folds == k % folds]
+                    for k in range(self.n_members)
                 ]
                 samples = [[i for i in range(n) if i not in out] for out in self.held_out_]
             t_end = template.t_end  # None: as the forecaster reckons it, from all of them
@@ -407,7 +469,9 @@ class CollapseEnsemble(BaseEstimator):
             warnings.simplefilter("ignore", RolloutWarning)
             skipped = [[trajs[j] for j in out] for out in self.held_out_]
             done = []
-            for k, forecasts in enumerate(_members_forecasts(self.members_, skipped, self.n_jobs)):
+            for k, forecasts in enumerate(
+                _calibration_forecasts(self.members_, skipped, self.n_jobs)
+            ):
                 done.append(forecasts)
                 progress.update(what=f"member {k} forecast its skipped columns")
         errors, failed = [], []
@@ -460,9 +524,15 @@ class CollapseEnsemble(BaseEstimator):
             estimates={name: np.array(v) for name, v in estimates.items()},
             spreads={name: np.array(v) for name, v in spreads.items()},
             interior=np.array(interior),
-            column_folds=np.arange(len(trajs)) % n_folds,
+            column_folds=np.array(
+                [
+                    next(f for f in range(n_folds) if j in self.held_out_[f])
+                    for j in range(len(trajs))
+                ]
+            ),
             pairing=self.pairing,
             probe_fold_estimates=probes,
+            quantity_definitions="interpolated",
         )
 
     def _probes(self) -> list[float]:
@@ -501,7 +571,7 @@ class CollapseEnsemble(BaseEstimator):
             runs = []
             configs = [probes] * len(self.members_)
             for k, (forecasts, _) in enumerate(
-                _members_forecasts(self.members_, configs, self.n_jobs)
+                _calibration_forecasts(self.members_, configs, self.n_jobs)
             ):
                 runs.append(forecasts)
                 progress.update(what=f"member {k} forecast the probes")

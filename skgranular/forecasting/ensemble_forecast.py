@@ -28,6 +28,7 @@ from skgranular.forecasting.conformal import (
     CALIBRATED_QUANTITIES,
     FOLD_PAIRINGS,
     ConformalCalibration,
+    quantity_functions,
     spread_of,
 )
 
@@ -207,7 +208,8 @@ class EnsembleForecast:
         ``level`` of the members; members without a value (NaN) are left out.
 
         Calibrated (``calibration`` given), the interval of a name in
-        :data:`~skgranular.forecasting.conformal.CALIBRATED_QUANTITIES` (the stop time
+        :data:`~skgranular.forecasting.conformal.CALIBRATED_QUANTITIES` (the runout and
+        the stop time interpolated within a cell and an output interval, the stop time
         at its ``REST_TOLERANCE``) meant to hold the truth with probability ``level``,
         ``(-inf, inf)`` where the columns cannot calibrate ``level``; other quantities
         are refused.  Unbounded when the forecast is refused (``refusal``)."""
@@ -234,12 +236,18 @@ class EnsembleForecast:
             )
         return name_or_callable
 
+    def _function(self, name: str):
+        """The calibrated quantity ``name``, read as the calibration's residuals were."""
+        cal = self.calibration
+        definitions = "interpolated" if cal is None else cal.quantity_definitions
+        return quantity_functions(definitions)[name]
+
     def _median(self, name: str) -> float:
-        values = self.quantity(CALIBRATED_QUANTITIES[name])
+        values = self.quantity(self._function(name))
         return float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
 
     def _spread(self, name: str) -> float:
-        return spread_of(self.quantity(CALIBRATED_QUANTITIES[name]))
+        return spread_of(self.quantity(self._function(name)))
 
     def _fold_medians(self, name: str) -> dict | None:
         """``{fold: median of its members' values}`` for a calibration that pairs by
@@ -248,7 +256,7 @@ class EnsembleForecast:
         if cal is None or cal.pairing not in FOLD_PAIRINGS:
             return None
         n_folds = int(np.max(cal.column_folds)) + 1
-        values = self.quantity(CALIBRATED_QUANTITIES[name])
+        values = self.quantity(self._function(name))
         out = {}
         for fold in range(n_folds):
             v = values[[k % n_folds == fold for k in self.member_ids]]
@@ -267,15 +275,21 @@ class EnsembleForecast:
             name, self._median(name), self._spread(name), self._fold_medians(name)
         )
 
-    def runout_distances(self, threshold: float = FRONT_THRESHOLD) -> np.ndarray:
-        """:func:`~skgranular.core.quantities.runout_distance` of every member."""
-        return self.quantity(lambda m: runout_distance(m, threshold))
+    def runout_distances(
+        self, threshold: float = FRONT_THRESHOLD, interpolate: bool = False
+    ) -> np.ndarray:
+        """:func:`~skgranular.core.quantities.runout_distance` of every member (the
+        calibrated runout is interpolated within a cell: ``interpolate=True``)."""
+        return self.quantity(lambda m: runout_distance(m, threshold, interpolate))
 
     def stopping_times(
-        self, tolerance: float = REST_TOLERANCE, threshold: float = FRONT_THRESHOLD
+        self,
+        tolerance: float = REST_TOLERANCE,
+        threshold: float = FRONT_THRESHOLD,
+        interpolate: bool = False,
     ) -> np.ndarray:
         """:func:`~skgranular.core.quantities.stopping_time` of every member (NaN: not at rest)."""
-        return self.quantity(lambda m: stopping_time(m, tolerance, threshold))
+        return self.quantity(lambda m: stopping_time(m, tolerance, threshold, interpolate))
 
     def final_wall_heights(self) -> np.ndarray:
         """:func:`~skgranular.core.quantities.final_wall_height` of every member."""
