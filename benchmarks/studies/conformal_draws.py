@@ -24,11 +24,11 @@ column or the interior ones alone.
 * *Report*: every candidate on the draws ``REPORT`` (seeds 100 to 115), none of
   which the selection saw.
 
-    python benchmarks/studies/conformal_draws.py            # about 6 min, 2 cores
+    python benchmarks/studies/conformal_draws.py --mass-runout --counted  # 14 min, 2 cores
     python benchmarks/studies/conformal_draws.py --quick    # 2 + 2 draws
 
-Writes ``conformal_draws.json`` into ``--output-dir`` (default
-``docs/figures/calibration``) and prints Markdown tables.
+Writes ``conformal_draws.json`` (``conformal_draws_mass_counted.json`` with both flags)
+into ``--output-dir`` (default ``docs/figures/calibration``) and prints Markdown tables.
 """
 
 from __future__ import annotations

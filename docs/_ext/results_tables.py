@@ -800,13 +800,20 @@ def coverage_draws(results: dict, opts: dict):
     nominal on the selection draws (the choice marked) and on the report draws, and on
     the report draws the coverage of each quantity at 50 %, 70 % and 90 % (the 90 % with
     its standard error over the draws; with ``--mass-runout`` also the runout at 99 % of
-    the mass), and the 90 % runout half-width against the estimate's error."""
+    the mass, with ``--counted`` the runout and stop time counted in cells and outputs),
+    and the 90 % runout half-width against the estimate's error."""
     covered = list(_COVERED)
-    if "runout_mass_99" in next(iter(results["report"].values())):
-        covered.append(("runout_mass_99", "runout at 99 % of the mass"))
+    first = next(iter(results["report"].values()))
+    extras = (("runout_mass_99", "runout at 99 % of the mass"),
+              ("runout_counted", "runout counted in cells"),
+              ("stopping_time_counted", "stop time counted in outputs"))  # fmt: skip
+    covered += [(key, label) for key, label in extras if key in first]
+    sharp = [("runout_halfwidth_over_error", "90 % runout half-width / error (report)")]
+    if "runout_counted_halfwidth_over_error" in first:
+        sharp.append(("runout_counted_halfwidth_over_error", "the same, counted (report)"))
     header = ["calibration", "distance (selection)", "distance (report)"]
     header += [f"{label} (report)" for _, label in covered]
-    header += ["90 % runout half-width / error (report)"]
+    header += [label for _, label in sharp]
     rows = []
     for name, sel in results["selection"].items():
         rep = results["report"][name]
@@ -815,7 +822,7 @@ def coverage_draws(results: dict, opts: dict):
         for key, _ in covered:
             low = " / ".join(f"{rep[key][str(lv)]:.2f}" for lv in (0.5, 0.7))
             cells.append(f"{low} / {rep[key]['0.9']:.2f} +/- {rep[key + '_se']['0.9']:.2f}")
-        cells.append(f"{rep['runout_halfwidth_over_error']:.1f}")
+        cells += [f"{rep[key]:.1f}" for key, _ in sharp]
         rows.append(cells)
     return header, rows
 

@@ -234,8 +234,8 @@ class CollapseEnsemble(BaseEstimator):
         plus the columns' mean residual.  On 30 held-out columns of the solver
         ``"fold"`` gave mean 90 % runout intervals 0.18 wide against 0.68, both holding
         every runout; ``"fold-pooled"`` is sharper and, over draws of the training
-        columns, under-covers the runout, which the forecasts count in cells (docs
-        "Uncertainty").  The heights' band is the same either way.
+        columns, holds 0.84-0.94 of the runouts at 90 % (docs "Uncertainty").  The
+        heights' band is the same either way.
     verbose : int, default=0
         Above 0, ``fit`` counts each member fitted (and, with ``interval="conformal"``,
         each member's forecast of its skipped columns), and ``predict`` and ``score``
