@@ -121,7 +121,8 @@ def ensemble_summary(forecast, column) -> str:
     text = (
         f"ensemble of {forecast.n_members + forecast.n_failed} members ({forecast.n_failed} "
         f"failed, left out), calibrated on {cal.n_columns} training columns: runout "
-        f"{forecast.quantity_estimate('runout_distance') * length:.3g}{unit}, "
+        f"{forecast.quantity_estimate('runout_distance') * length:.3g}{unit} (front read "
+        "within a cell), "
         f"{_interval(forecast, 'runout_distance', length, unit)}"
     )
     stop = forecast.quantity_estimate("stopping_time")
