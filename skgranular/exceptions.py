@@ -22,6 +22,7 @@ __all__ = [
     "RolloutError",
     "RolloutWarning",
     "ShortReferenceWarning",
+    "UnresolvedColumnError",
 ]
 
 
@@ -131,5 +132,18 @@ class ShortReferenceWarning(UserWarning):
     --------
     >>> from skgranular.exceptions import ShortReferenceWarning
     >>> issubclass(ShortReferenceWarning, UserWarning)
+    True
+    """
+
+
+class UnresolvedColumnError(ValueError):
+    """A column narrower than one of a forecaster's cells: on its grid the column would be
+    a lower layer, not the column, so the forecaster refuses it (a ``ValueError``, which
+    it was before it had a name of its own).
+
+    Examples
+    --------
+    >>> from skgranular.exceptions import UnresolvedColumnError
+    >>> issubclass(UnresolvedColumnError, ValueError)
     True
     """

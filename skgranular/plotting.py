@@ -7,7 +7,6 @@ from collections.abc import Sequence
 import numpy as np
 
 from skgranular.core.physical import PhysicalTrajectory
-from skgranular.core.quantities import runout_distance
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 
@@ -323,8 +322,8 @@ def plot_band(forecast, time: float, *, ax=None, reference=None, level: float = 
 
 
 def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float = 0.9):
-    """Histogram of an ensemble forecast's runout distances, with their band (the
-    fronts interpolated within a cell, as the calibrated runout is).
+    """Histogram of an ensemble forecast's runout distances, with their band, every
+    runout read as the band reads it (within a cell for a calibrated forecast).
 
     Parameters
     ----------
@@ -358,14 +357,15 @@ def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float 
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.5))
-    runouts = forecast.runout_distances(interpolate=True)  # as the band's runout
+    # read as the band reads it: within a cell for a calibration that did (the members'
+    # spread, and an older file's calibration, count the front in cells)
+    runout = forecast._function("runout_distance")
+    runouts = forecast.quantity(runout)
     ax.hist(runouts, bins=max(1, min(10, runouts.size)), color="C0", alpha=0.8, label="members")
     lower, upper = forecast.quantity_band("runout_distance", level)
     ax.axvspan(lower, upper, color="C0", alpha=0.15, label=f"{level:.0%} band")
     if reference is not None:
-        ax.axvline(
-            runout_distance(reference, interpolate=True), color="k", ls="--", label="reference"
-        )
+        ax.axvline(runout(reference), color="k", ls="--", label="reference")
     ax.set_xlabel("runout distance (scaled)")
     ax.set_ylabel("members")
     ax.legend(fontsize="small")

@@ -157,7 +157,7 @@ def test_conformal_refuses_what_it_cannot_calibrate():
         CollapseEnsemble(small_forecaster(), interval="bands").fit(TRAIN)
     with pytest.raises(ValueError, match="bootstrap=True resamples them otherwise"):
         CollapseEnsemble(small_forecaster(), interval="conformal", bootstrap=True).fit(TRAIN)
-    with pytest.raises(ValueError, match=r"got 1 distinct column\(s\) \(of 1\)"):
+    with pytest.raises(ValueError, match=r"got 1 column\(s\)"):
         CollapseEnsemble(small_forecaster(), n_members=2, interval="conformal").fit([1.0])
     with pytest.raises(ValueError, match="n_members=2"):
         CollapseEnsemble(small_forecaster(), n_members=2, interval="conformal").fit(TRAIN)
@@ -462,6 +462,20 @@ def test_the_calibrated_runout_and_stop_time_are_read_within_a_cell(conformal, t
     forecast.calibration = replace(cal, quantity_definitions="counted")
     assert forecast._median("runout_distance") == pytest.approx(np.median(counted))
     assert forecast._function("stopping_time") is quantity_functions("counted")["stopping_time"]
+    forecast.calibration = cal
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from skgranular.plotting import plot_runout_distribution
+
+    reference = conformal.training_trajectories_[2]
+    ax = plot_runout_distribution(forecast, reference=reference)
+    assert ax.lines[-1].get_xdata()[0] == pytest.approx(
+        quantity_functions()["runout_distance"](reference)
+    )
+    assert ax.lines[-1].get_xdata()[0] != pytest.approx(
+        quantity_functions("counted")["runout_distance"](reference)
+    )
     save_model(conformal, tmp_path / "e.pkl", format="pickle")
     assert (
         load_model(tmp_path / "e.pkl", allow_pickle=True).calibration_.quantity_definitions
@@ -477,28 +491,22 @@ def test_the_calibrated_runout_and_stop_time_are_read_within_a_cell(conformal, t
         pool_calibrations([cal, replace(cal, quantity_definitions="counted")])
 
 
-def test_replicas_of_a_column_share_a_fold():
-    """Two columns of one width (replicas) are left out together: no member that skips
-    one learned from the other, so a column's error is not a replica's scatter.  Without
-    replicas the folds are j mod F, as before."""
+def test_replicas_of_a_column_are_refused_and_distinct_columns_fold_as_before():
+    """Two training columns of one width (replicas, or one column given twice) would be
+    two calibration columns and one could be left out while its twin is learned from:
+    refused, naming them.  Distinct columns fold as j mod F."""
     plain = CollapseEnsemble(
         small_forecaster(), n_members=3, random_state=0, interval="conformal"
     ).fit(TRAIN)
     assert plain.held_out_ == [[0, 3], [1, 4], [2]]
-    columns = [0.5, 0.75, 0.5, 1.0, 1.25, 0.75]
-    ensemble = CollapseEnsemble(
-        small_forecaster(), n_members=3, random_state=0, interval="conformal",
-        calibration_folds=3,
-    ).fit(columns)  # fmt: skip
-    # distinct columns 0.5, 0.75, 1.0, 1.25 in folds 0, 1, 2, 0
-    assert ensemble.held_out_ == [[0, 2, 4], [1, 5], [3]]
-    widths = np.array([t.column_width for t in ensemble.training_trajectories_])
-    for out in ensemble.held_out_:
-        learned = [i for i in range(len(columns)) if i not in out]
-        assert not np.isin(widths[out], widths[learned]).any()
-    assert ensemble.calibration_.column_folds.tolist() == [0, 1, 0, 2, 0, 1]
-    with pytest.raises(ValueError, match=r"got 1 distinct column\(s\) \(of 3\)"):
-        CollapseEnsemble(small_forecaster(), n_members=3, interval="conformal").fit([1.0, 1.0, 1.0])
+    assert plain.calibration_.column_folds.tolist() == [0, 1, 2, 0, 1]
+    with pytest.raises(ValueError, match=r"columns \[0, 2\] share the scaled width"):
+        CollapseEnsemble(small_forecaster(), n_members=3, interval="conformal").fit(
+            [0.5, 0.75, 0.5, 1.0]
+        )
+    # the spread of the members needs no calibration columns: replicas are fine there
+    spread = CollapseEnsemble(small_forecaster(), n_members=2, random_state=0)
+    assert len(spread.fit([0.5, 0.75, 0.5, 1.0]).training_trajectories_) == 4
 
 
 def test_a_skipped_column_a_member_cannot_forecast_scores_as_its_failure():
@@ -523,3 +531,15 @@ def test_a_skipped_column_a_member_cannot_forecast_scores_as_its_failure():
     assert cal.failed[3] == 1  # its one member could not forecast it
     assert np.isnan(cal.residuals["runout_distance"][3])
     assert np.isinf(cal.height_errors[3]).all()
+
+
+def test_the_calibration_raises_an_error_that_is_not_an_unresolved_column(monkeypatch):
+    import skgranular.forecasting.ensemble as ensemble_module
+
+    def broken(members, configs, n_jobs=None):
+        raise ValueError("operands could not be broadcast together")
+        yield  # a generator, as the real one
+
+    monkeypatch.setattr(ensemble_module, "_members_forecasts", broken)
+    with pytest.raises(ValueError, match="operands could not be broadcast"):
+        CollapseEnsemble(small_forecaster(), n_members=3, interval="conformal").fit(TRAIN)

@@ -313,9 +313,8 @@ def test_plot_runout_distribution(forecast_and_reference):
     assert span.get_x() == pytest.approx(lo) and span.get_x() + span.get_width() == pytest.approx(
         up
     )
-    assert ax.lines[-1].get_xdata()[0] == pytest.approx(
-        runout_distance(reference, interpolate=True)
-    )
+    # uncalibrated, the band is the members' counted runouts; the reference is read alike
+    assert ax.lines[-1].get_xdata()[0] == pytest.approx(runout_distance(reference))
     plt.close("all")
 
 

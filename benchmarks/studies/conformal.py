@@ -116,7 +116,12 @@ def member() -> CollapseForecaster:
 def score(forecasts, references) -> dict:
     """Coverage per level of heights and quantities, and the runout's widths and errors."""
     out = {"heights": {}, **{q: {} for q in QUANTITIES}}
-    truths = {q: [CALIBRATED_QUANTITIES[q](r) for r in references] for q in QUANTITIES}
+    # each truth read as the forecast's band reads it: calibrated, as its calibration
+    # (the runout within a cell); the members' spread, as EnsembleForecast.quantity
+    truths = {
+        q: [f._function(q)(r) for f, r in zip(forecasts, references, strict=True)]
+        for q in QUANTITIES
+    }
     for level in LEVELS:
         hits, count = 0, 0
         for f, ref in zip(forecasts, references, strict=True):
@@ -135,8 +140,7 @@ def score(forecasts, references) -> dict:
             out[q][str(level)] = float(np.mean(inside))
     lo_hi = np.array([f.quantity_band("runout_distance", 0.9) for f in forecasts])
     truth = np.array(truths["runout_distance"], dtype=float)
-    runout = CALIBRATED_QUANTITIES["runout_distance"]  # interpolated within a cell
-    median = np.array([np.nanmedian(f.quantity(runout)) for f in forecasts])
+    median = np.array([np.nanmedian(f.quantity(f._function("runout_distance"))) for f in forecasts])
     estimate = np.array([f.quantity_estimate("runout_distance") for f in forecasts])
     out["runout_width_90"] = float(np.mean(lo_hi[:, 1] - lo_hi[:, 0]))
     out["runout_error_median"] = float(np.mean(np.abs(median - truth)))

@@ -121,8 +121,8 @@ def ensemble_summary(forecast, column) -> str:
     text = (
         f"ensemble of {forecast.n_members + forecast.n_failed} members ({forecast.n_failed} "
         f"failed, left out), calibrated on {cal.n_columns} training columns: runout "
-        f"{forecast.quantity_estimate('runout_distance') * length:.3g}{unit} (front read "
-        "within a cell), "
+        f"{forecast.quantity_estimate('runout_distance') * length:.3g}{unit}"
+        f"{' (front read within a cell)' if cal.quantity_definitions == 'interpolated' else ''}, "
         f"{_interval(forecast, 'runout_distance', length, unit)}"
     )
     stop = forecast.quantity_estimate("stopping_time")
@@ -134,7 +134,7 @@ def ensemble_summary(forecast, column) -> str:
     else:
         text += "; no member comes to rest"
     # a positive scale commutes with quantiles: the spread in scaled units, then scaled
-    runouts = forecast.runout_distances(interpolate=True)  # as the calibrated runout
+    runouts = forecast.quantity(forecast._function("runout_distance"))  # as calibrated
     lo, hi = np.nanquantile(runouts, [0.05, 0.95]) * length
     return text + f"; the members' own runouts span {lo:.3g}-{hi:.3g}{unit} (not calibrated)"
 

@@ -121,7 +121,7 @@ def quantity_functions(definitions: str = "interpolated") -> dict:
     """
     _check_in("definitions", definitions, DEFINITIONS)
     if definitions == "interpolated":
-        return CALIBRATED_QUANTITIES
+        return dict(CALIBRATED_QUANTITIES)
     return {**CALIBRATED_QUANTITIES, **_COUNTED}
 
 

@@ -31,6 +31,7 @@ from skgranular.exceptions import (
     RolloutError,
     RolloutWarning,
     ShortReferenceWarning,
+    UnresolvedColumnError,
 )
 from skgranular.forecasting.configurations import (
     check_configurations,
@@ -84,9 +85,9 @@ def _member_forecasts(member, configs):
 
 class _NotForecast:
     """What stands for a member's forecast of a column it cannot forecast at all (its
-    ``predict`` refuses it: a column narrower than one of its cells, say): a failed
-    rollout, so that the column scores as a failure of that member instead of stopping
-    the calibration."""
+    ``predict`` refuses it as narrower than one of its cells,
+    :class:`~skgranular.exceptions.UnresolvedColumnError`): a failed rollout, so that
+    the column scores as a failure of that member instead of stopping the calibration."""
 
     def __init__(self, reason: str) -> None:
         self.rollout_status = RolloutStatus(f"not forecast: {reason}", 0)
@@ -94,23 +95,26 @@ class _NotForecast:
 
 def _calibration_forecasts(members, configs, n_jobs=None):
     """:func:`_members_forecasts` of the calibration's columns and probes, where a column
-    a member refuses is a :class:`_NotForecast` of it: the members are then rolled out
-    one configuration at a time."""
+    a member refuses as unresolved is a :class:`_NotForecast` of it (any other error is
+    raised): the members from the first that refused one are then rolled out one
+    configuration at a time, in this process."""
     done = 0
     try:
         for result in _members_forecasts(members, configs, n_jobs):
             done += 1
             yield result
         return
-    except ValueError:
+    except UnresolvedColumnError:
         pass  # the members from the one that refused, one configuration at a time
     for member, member_configs in zip(members[done:], configs[done:], strict=True):
         forecasts, caught = [], []
         for config in member_configs:
             try:
-                [forecast], found = _member_forecasts(member, [config])
-            except ValueError as exc:
-                forecast, found = _NotForecast(str(exc)), []
+                result = _member_forecasts(member, [config])
+            except UnresolvedColumnError as exc:
+                forecasts.append(_NotForecast(str(exc)))
+                continue
+            [forecast], found = result
             forecasts.append(forecast)
             caught.extend(found)
         yield forecasts, caught
@@ -151,19 +155,21 @@ def _members_forecasts(members, configs, n_jobs=None):
     return done
 
 
-def _configuration_groups(trajs) -> np.ndarray:
-    """Per training column, the index of its configuration among the distinct ones, in
-    order of first appearance: columns of one scaled width (to a millionth) are one
-    configuration, replicas of one column."""
+def _check_distinct(trajs) -> None:
+    """Refuse training columns of one scaled width (to a millionth), replicas of one
+    column, for a conformal calibration: each would count as a calibration column of its
+    own (calibrating levels their distinct columns cannot), and one left out while its
+    twin is learned from would score the replicas' scatter as the model's error."""
     widths = np.array([float(t.column_width) for t in trajs])
-    groups = np.full(widths.size, -1)
-    n_groups = 0
-    for j, w in enumerate(widths):
-        if groups[j] >= 0:
-            continue
-        groups[(groups < 0) & np.isclose(widths, w, rtol=1e-6, atol=0.0)] = n_groups
-        n_groups += 1
-    return groups
+    for w in widths:
+        twins = np.flatnonzero(np.isclose(widths, w, rtol=1e-6, atol=0.0))
+        if twins.size > 1:
+            raise ValueError(
+                f"interval='conformal' needs distinct training columns: columns "
+                f"{twins.tolist()} share the scaled width L = {w:.6g} (replicas of one column"
+                ", or one configuration given twice); give each column once (the mean of its "
+                "replicas, say: load_dem_benchmark returns it)."
+            )
 
 
 class CollapseEnsemble(BaseEstimator):
@@ -208,11 +214,10 @@ class CollapseEnsemble(BaseEstimator):
         calibrated intervals, from forecasts of the training columns by members that
         did not learn from them (:mod:`skgranular.forecasting.conformal`): with ``F``
         folds, member ``k`` skips the columns ``j`` with ``j mod F = k mod F``, and
-        after the fit forecasts them; columns of one width (replicas of one column)
-        count as one ``j`` and are skipped together.  Needs at least two distinct
-        training columns and a member per fold, and no ``bootstrap``; ``n`` columns
-        calibrate levels up to ``n / (n + 1)`` (nine for 90 %), beyond which the
-        intervals are unbounded.
+        after the fit forecasts them.  Needs at least two training columns, each given
+        once (replicas of one column, of equal widths, are refused: pass their mean), a
+        member per fold, and no ``bootstrap``; ``n`` columns calibrate levels up to
+        ``n / (n + 1)`` (nine for 90 %), beyond which the intervals are unbounded.
     calibration_folds : int, default=3
         ``F`` above, at least 2 (at most the number of training columns: as many as
         columns leaves one column out of each member).  Fewer folds put more members
@@ -398,28 +403,19 @@ class CollapseEnsemble(BaseEstimator):
             ]
             if self.interval == "conformal":
                 folds = self.calibration_folds
-                groups = _configuration_groups(trajs)
-                n_groups = int(groups.max()) + 1
+                _check_distinct(trajs)
                 if isinstance(folds, numbers.Integral) and not isinstance(folds, bool):
-                    folds = min(int(folds), n_groups)
-                if (
-                    n_groups < 2
-                    or not isinstance(folds, int)
-                    or folds < 2
-                    or self.n_members < folds
-                ):
+                    folds = min(int(folds), n)
+                if n < 2 or not isinstance(folds, int) or folds < 2 or self.n_members < folds:
                     raise ValueError(
                         f"interval='conformal' leaves a fold of the training columns out of "
                         f"each member and needs at least two columns, from 2 to that many "
-                        f"folds and a member per fold: got {n_groups} distinct column(s) "
-                        f"(of {n}), calibration_folds={self.calibration_folds!r} and "
+                        f"folds and a member per fold: got {n} column(s), "
+                        f"calibration_folds={self.calibration_folds!r} and "
                         f"n_members={self.n_members}."
                     )
-                # replicas of one column (equal widths) share a fold: left out with its
-                # twin still learned from, a column's error would be a replica's scatter
                 self.held_out_ = [
-                    [j for j in range(n) if groups[j] % folds == k % folds]
-                    for k in range(self.n_members)
+                    [j for j in range(n) if j % folds == k % folds] for k in range(self.n_members)
                 ]
                 samples = [[i for i in range(n) if i not in out] for out in self.held_out_]
             t_end = template.t_end  # None: as the forecaster reckons it, from all of them
@@ -508,10 +504,11 @@ class CollapseEnsemble(BaseEstimator):
             errors.append(np.abs(h - forecast.mean)[wet])
             for name, func in CALIBRATED_QUANTITIES.items():
                 value = func(truth)
-                median = forecast._median(name)
+                members = forecast.quantity(func)
+                median = float(np.nanmedian(members)) if np.isfinite(members).any() else np.nan
                 residuals[name].append(np.nan if value is None else float(value) - median)
                 estimates[name].append(median)
-                spreads[name].append(spread_of(forecast.quantity(func)))
+                spreads[name].append(spread_of(members))
         n_folds = len({tuple(out) for out in self.held_out_})
         probes = None
         if self.pairing == "fold-pooled":

@@ -237,10 +237,12 @@ class EnsembleForecast:
         return name_or_callable
 
     def _function(self, name: str):
-        """The calibrated quantity ``name``, read as the calibration's residuals were."""
+        """The quantity ``name`` as this forecast's bands read it: as the calibration's
+        residuals were, or, uncalibrated, as :meth:`quantity` reads it."""
         cal = self.calibration
-        definitions = "interpolated" if cal is None else cal.quantity_definitions
-        return quantity_functions(definitions)[name]
+        if cal is None:
+            return QUANTITIES[name]
+        return quantity_functions(cal.quantity_definitions)[name]
 
     def _median(self, name: str) -> float:
         values = self.quantity(self._function(name))

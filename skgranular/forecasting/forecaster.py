@@ -27,7 +27,7 @@ from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn, physical_column_of
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import ExtrapolationWarning, RolloutWarning
+from skgranular.exceptions import ExtrapolationWarning, RolloutWarning, UnresolvedColumnError
 from skgranular.forecasting.calibration import with_friction_angles
 from skgranular.forecasting.configurations import (
     check_configurations,
@@ -244,7 +244,7 @@ def _check_resolved(start, pipe: Pipeline, label: str) -> None:
     )
     cell = float(framework_of(pipe).dx)
     if width < cell * (1 - 1e-9):
-        raise ValueError(
+        raise UnresolvedColumnError(
             f"{label}: its column (scaled width L = {width:.3g}) is narrower than one of the "
             f"framework's cells (dx={cell:g}), so its rollout would start from a layer "
             f"{width / cell:.2g} high, not from the column; CollapseForecaster("
