@@ -521,12 +521,7 @@ class CollapseEnsemble(BaseEstimator):
             estimates={name: np.array(v) for name, v in estimates.items()},
             spreads={name: np.array(v) for name, v in spreads.items()},
             interior=np.array(interior),
-            column_folds=np.array(
-                [
-                    next(f for f in range(n_folds) if j in self.held_out_[f])
-                    for j in range(len(trajs))
-                ]
-            ),
+            column_folds=np.arange(len(trajs)) % n_folds,
             pairing=self.pairing,
             probe_fold_estimates=probes,
             quantity_definitions="interpolated",
