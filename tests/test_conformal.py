@@ -519,7 +519,9 @@ def test_a_skipped_column_a_member_cannot_forecast_scores_as_its_failure():
         MultiquadricRBFRegressor(epsilon=10, n_centers=150, alpha=1e-4, random_state=0),
     )
     member = CollapseForecaster(pipe, solver_dx=0.005)
-    with pytest.raises(ValueError, match="narrower than one of the framework's cells"):
+    from skgranular.exceptions import UnresolvedColumnError
+
+    with pytest.raises(UnresolvedColumnError, match="narrower than one of the framework's cells"):
         member.fit([0.5, 1.0]).predict([12.0])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # members trained on the narrow column fail, flagged
