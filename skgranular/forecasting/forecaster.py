@@ -662,9 +662,10 @@ class CollapseForecaster(BaseEstimator):
 
         Raises
         ------
-        ValueError
-            For a column narrower than one of the framework's cells (in the units its
-            rollout runs in): on that grid it is a layer lower than the column.
+        UnresolvedColumnError
+            (a ``ValueError``) For a column narrower than one of the framework's cells
+            (in the units its rollout runs in): on that grid it is a layer lower than the
+            column.
             ``min_column_cells`` forecasts it on cells that follow its width.
         """
         self._check_params()
