@@ -406,3 +406,28 @@ def test_the_command_line_names_the_flag_of_a_bad_aspect_ratio(tmp_path, capsys,
     err = capsys.readouterr().err
     assert err.startswith(f"skgranular {argv[0]}: error: {message} a positive finite number, got ")
     assert err.count("\n") == 1
+
+
+# -- the training range of a material of other friction angles ---------------------------
+
+
+def test_the_training_range_reports_the_columns_own_aspect_ratios(tmp_path):
+    """A material of other friction angles has other A at one scaled width: the range an
+    extrapolating forecast names is that of the training columns' A, not the A of the
+    package's default angles at their widths (which named A in [0.808, 1.62] for these
+    columns of A = 1 and 2), also after a model file's round trip."""
+    from skgranular import PhysicalColumn, load_model, save_model, simulate_collapse
+    from skgranular.exceptions import ExtrapolationWarning
+    from skgranular.forecasting import rbf_pipeline
+
+    columns = [PhysicalColumn(0.1 * a, 0.1, 34.0, 26.0) for a in (1.0, 1.5, 2.0)]
+    runs = [simulate_collapse(column=c, dx=0.02, output_interval=0.04) for c in columns]
+    pipe = rbf_pipeline("conservative", dx=0.04, dt=0.04, epsilon=30, n_centers=200)
+    forecaster = CollapseForecaster(pipe).fit(runs)
+    save_model(forecaster, tmp_path / "m.npz")
+    far = PhysicalColumn(0.02, 0.2, 34.0, 26.0)  # A = 0.1
+    for model in (forecaster, load_model(tmp_path / "m.npz")):
+        with pytest.warns(ExtrapolationWarning, match=r"extrapolates") as caught:
+            model.predict([far])
+        [message] = [str(w.message) for w in caught if "extrapolates" in str(w.message)]
+        assert "(A in [1, 2])" in message, message

@@ -68,6 +68,10 @@ class TrainingRange:
         Sampled training states, in the regressor's input space.
     threshold : float
         Distance beyond which a state counts as novel.
+    aspect_ratios : ndarray or None
+        The training columns' own aspect ratios, which the range reports (a column's
+        ``A`` depends on its material's friction angles as well as on ``L``); None: the
+        ``A`` of the package's default angles (a model file of an earlier version).
 
     Examples
     --------
@@ -78,17 +82,29 @@ class TrainingRange:
     (True, 1.0)
     """
 
-    def __init__(self, widths: np.ndarray, reference: np.ndarray, threshold: float) -> None:
+    def __init__(
+        self,
+        widths: np.ndarray,
+        reference: np.ndarray,
+        threshold: float,
+        aspect_ratios: np.ndarray | None = None,
+    ) -> None:
         self.widths = np.asarray(widths, dtype=float)
         self.reference = np.asarray(reference, dtype=float)
         self.threshold = float(threshold)
+        self.aspect_ratios = None if aspect_ratios is None else np.asarray(aspect_ratios, float)
         self._tree = None
 
     @classmethod
     def from_rows(
-        cls, widths: np.ndarray, states: np.ndarray, random_state: int = 0
+        cls,
+        widths: np.ndarray,
+        states: np.ndarray,
+        random_state: int = 0,
+        aspect_ratios: np.ndarray | None = None,
     ) -> TrainingRange:
-        """Record the widths and sample the states (rows in the regressor's input space).
+        """Record the widths (and the columns' aspect ratios) and sample the states (rows
+        in the regressor's input space).
 
         Half of a random sample of at most ``2 * REFERENCE_ROWS`` states is kept as the
         reference, the other half sets the threshold: the 99th percentile of its
@@ -100,9 +116,10 @@ class TrainingRange:
         half = max(1, order.size // 2)
         reference, held_out = states[order[:half]], states[order[half:]]
         if held_out.shape[0] == 0:
-            return cls(widths, reference, 0.0)
+            return cls(widths, reference, 0.0, aspect_ratios)
         distances = cKDTree(reference).query(held_out)[0]
-        return cls(widths, reference, float(np.quantile(distances, NOVELTY_QUANTILE)))
+        threshold = float(np.quantile(distances, NOVELTY_QUANTILE))
+        return cls(widths, reference, threshold, aspect_ratios)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -114,7 +131,12 @@ class TrainingRange:
         lo, hi = float(self.widths.min()), float(self.widths.max())
         if lo <= column_width <= hi:
             return None
-        a_lo, a_hi = aspect_ratio_from_width(hi), aspect_ratio_from_width(lo)
+        known = getattr(self, "aspect_ratios", None)  # None in older model files
+        if known is not None and known.size:
+            # the columns' own: a material of other friction angles has other A at one L
+            a_lo, a_hi = float(known.min()), float(known.max())
+        else:
+            a_lo, a_hi = aspect_ratio_from_width(hi), aspect_ratio_from_width(lo)
         return (
             f"its scaled width L = {column_width:.3g} is outside the training range "
             f"L in [{lo:.3g}, {hi:.3g}] (A in [{a_lo:.3g}, {a_hi:.3g}])"
@@ -138,7 +160,11 @@ class TrainingRange:
 def training_range(pipe, trajectories, rows: np.ndarray) -> TrainingRange:
     """The range of a pipeline fitted on ``rows`` collected from ``trajectories``."""
     states = pipe[:-1].transform(rows)
-    return TrainingRange.from_rows(np.array([t.column_width for t in trajectories]), states)
+    return TrainingRange.from_rows(
+        np.array([t.column_width for t in trajectories]),
+        states,
+        aspect_ratios=np.array([t.aspect_ratio for t in trajectories]),
+    )
 
 
 def one_step_error(pipe, trajectory) -> float | None:
