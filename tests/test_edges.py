@@ -431,3 +431,31 @@ def test_the_training_range_reports_the_columns_own_aspect_ratios(tmp_path):
             model.predict([far])
         [message] = [str(w.message) for w in caught if "extrapolates" in str(w.message)]
         assert "(A in [1, 2])" in message, message
+
+
+# -- fit --h0 with columns of different heights ----------------------------------------
+
+
+def test_fit_scales_each_trajectory_file_with_its_own_h0(tmp_path, capsys):
+    """Columns of one material measured at different heights: ``fit --h0`` takes one
+    height per file (it took one for all, and the files that record another h0 were
+    refused with no way to give theirs); a count that matches neither is named."""
+    from skgranular import PhysicalColumn, load_model, simulate_collapse
+    from skgranular.io import save_profiles
+
+    columns = [PhysicalColumn(h0, 0.1, 34.0, 26.0) for h0 in (0.1, 0.15, 0.2)]
+    paths = []
+    for k, column in enumerate(columns):
+        run = simulate_collapse(column=column, dx=0.02, output_interval=0.04)
+        paths.append(str(tmp_path / f"c{k}.csv"))
+        save_profiles(run, paths[-1], units="physical")
+    model = str(tmp_path / "m.npz")
+    common = ["--friction", "34", "26", "--dx", "0.04", "--dt", "0.04", "--n-centers", "100"]
+    argv = ["fit", "--trajectories", *paths, "--h0", "0.1", "0.15", "0.2", *common]
+    assert main([*argv, "--output", model, "--quiet"]) == 0
+    widths = [t.column_width for t in load_model(model).training_trajectories_]
+    np.testing.assert_allclose(widths, [c.column_width for c in columns], rtol=1e-12)
+    other = str(tmp_path / "other.npz")
+    assert main([*argv[:-6], "--h0", "0.1", "0.15", *common, "--output", other]) == 2
+    err = capsys.readouterr().err
+    assert "--h0 gives 2 heights for 3 --trajectories files: give one for every file" in err

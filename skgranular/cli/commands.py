@@ -243,13 +243,13 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _material(args: argparse.Namespace) -> dict:
-    """``fit --h0 H0 [--friction PHI DELTA] [--gravity G]``: the scaling of the dimensional
+    """``fit --h0 H0 [H0 ...] [--friction PHI DELTA] [--gravity G]``: the scaling of the dimensional
     profiles of ``--trajectories``.  Refused without them, as ``simulate`` and ``forecast``
     refuse ``--friction`` and ``--gravity`` without ``--height``: ``--aspect-ratios`` are
     simulated in the scaled units of eq. 3, where the angles and g play no part."""
     given, flags = {}, []
     if args.h0 is not None:
-        flags.append(f"--h0 {args.h0:g}")
+        flags.append("--h0 " + " ".join(f"{h:g}" for h in args.h0))
     if args.friction is not None:
         given.update(
             internal_friction_angle=args.friction[0], basal_friction_angle=args.friction[1]
@@ -313,9 +313,18 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     pipe = rbf_pipeline(args.framework, args.dx, args.dt, **_regression_options(args))
     pipe[0].set_params(radius=_fit_radius(args))
     configs = []
-    for path in args.trajectories or []:
+    paths = args.trajectories or []
+    heights = [None] * len(paths) if args.h0 is None else list(args.h0)
+    if len(heights) == 1:
+        heights *= len(paths)
+    if len(heights) != len(paths):
+        raise ValueError(
+            f"--h0 gives {len(heights)} heights for {len(paths)} --trajectories files: give "
+            "one for every file or one per file, in their order."
+        )
+    for path, h0 in zip(paths, heights, strict=True):
         try:
-            configs.append(load_profiles(path, h0=args.h0, **material))
+            configs.append(load_profiles(path, h0=h0, **material))
         except ValueError as exc:
             raise ValueError(f"--trajectories: {exc}") from None
     configs += list(args.aspect_ratios or [])

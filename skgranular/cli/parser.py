@@ -185,9 +185,10 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument(
         "--h0",
         type=float,
+        nargs="+",
         default=None,
         help="initial column height of the dimensional profiles of --trajectories "
-        "(scaled by eq. 3)",
+        "(scaled by eq. 3): one for every file, or one per file in their order",
     )
     fit.add_argument(
         "--friction",
