@@ -530,3 +530,25 @@ def test_a_two_grid_recipe_model_file_round_trips(five_column_recipe, tmp_path):
     assert type(loaded) is type(model) and loaded.recipe_ == model.recipe_
     [a], [b] = model.predict(train[4:]), loaded.predict(train[4:])
     np.testing.assert_array_equal(a.h, b.h)
+
+
+def test_when_every_candidate_fails_the_error_says_why():
+    """A narrow column on fine bins among coarse ones: the cell the start chooses (twice
+    the coarsest spacing) is wider than the column, so every fold fails; the error said
+    only that, and now names the column and the cause (and its remedy)."""
+    runs = [
+        simulate_collapse(column_width=0.05, dx=0.005, output_interval=0.05),
+        simulate_collapse(column_width=0.07, dx=0.005, output_interval=0.05),
+        simulate_collapse(column_width=0.5, dx=0.04, output_interval=0.05),
+    ]
+    with pytest.raises(ValueError) as info:
+        fit_recipe(
+            runs, search_space={"epsilon": (10.0,)}, n_rounds=1, n_centers=50, narrow_grid=False
+        )
+    message = str(info.value)
+    assert message.startswith("every candidate of the recipe failed a leave-one-column-out")
+    assert "leaving out trajectories[1] (A = 7.162, L = 0.07) failed: UnresolvedColumnError" in (
+        message
+    )
+    assert "narrower than one of the framework's cells (dx=0.08)" in message
+    assert "min_column_cells" in message

@@ -282,6 +282,31 @@ def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, fl
     return rmse, runout_error(forecast, left_out), math.inf if one_step is None else one_step
 
 
+def _failure(choice, trajs, k, spacing, n_centers, random_state) -> str:
+    """Why the fold of ``choice`` leaving out column ``k`` fails (:func:`_fold` scores it
+    ``inf`` in silence): the error of its fit or rollout, or its rollout's status."""
+    train = [t for j, t in enumerate(trajs) if j != k]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            forecaster = _forecaster(
+                choice,
+                train,
+                spacing,
+                n_centers,
+                random_state,
+                on_failure="flag",
+                extrapolation_share=None,
+            )
+            [forecast] = forecaster.predict([trajs[k]])
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
+            return f"{type(exc).__name__}: {exc}"
+    status = forecast.rollout_status
+    if status.ok:
+        return "its one-step error is not finite."
+    return f"its rollout failed at step {status.failed_step}: {status.cause}."
+
+
 def _score(folds: list[tuple[float, float]], criterion: str) -> float:
     """The candidate's validation score: the mean over folds of eq. 18, times one plus
     the relative runout error for ``criterion="rmse_runout"``."""
@@ -647,9 +672,13 @@ def fit_recipe(
         search = _Search(trajs, criterion, n_centers, random_state, n_jobs, progress, start)
         best, best_score = search.run(start, coordinates, left_out, spacing_of, n_rounds)
         if not math.isfinite(best_score):
+            k = left_out[0]
+            why = _failure(best, trajs, k, spacing_of(best), n_centers, random_state)
             raise ValueError(
                 "every candidate of the recipe failed a leave-one-column-out rollout; see "
-                "search_space, or the trajectories' units."
+                "search_space, or the trajectories' units.  The start's fold leaving out "
+                f"trajectories[{k}] (A = {trajs[k].aspect_ratio:.4g}, L = "
+                f"{trajs[k].column_width:.4g}) failed: {why}"
             )
         everyone = tuple(range(len(trajs)))
         chosen = search.results[(_key(best), tuple(left_out), everyone)]
