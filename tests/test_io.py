@@ -167,3 +167,25 @@ def test_default_column_width_is_the_wet_extent_without_round_off(tmp_path):
     assert back.dx == pytest.approx(0.01, rel=1e-14)
     assert back.column_width == pytest.approx(60.0, rel=1e-12)
     assert np.array_equal(back.h[0] > 0, h[0, : back.x.size] > 0)
+
+
+def test_uniform_bins_written_with_few_digits_are_read_on_their_own_grid(tmp_path):
+    """Bins of 2.7 mm written to 0.1 mm: their finest difference (2.6 mm) undershoots the
+    spacing by 4 %, and the profiles were interpolated onto that finer grid, which
+    drifts from the bins by a cell every 27; they are read on the bins' own grid."""
+    spacing, n_bins = 0.0027, 200
+    x = np.round((np.arange(n_bins) + 0.5) * spacing, 4)
+    heights = np.array([0.6 - x * s for s in (0.0, 0.5, 0.8)])
+    rows = [
+        f"{t:g},{xi:.4f},{hi:.6f}"
+        for t, h in zip((0.0, 0.1, 0.2), heights, strict=True)
+        for xi, hi in zip(x, h, strict=True)
+    ]
+    path = tmp_path / "bins.csv"
+    path.write_text("t,x,h\n" + "\n".join(rows) + "\n")
+    traj = load_profiles(path)
+    assert traj.dx == pytest.approx(spacing, rel=1e-3)
+    assert traj.x.size == n_bins - 1  # from the wall to the last sample, as before
+    # each cell is the bin at its place: the heights are the file's (to the 0.05 mm the
+    # positions are off by, times the slope), not a mix of two bins
+    np.testing.assert_allclose(traj.h, heights[:, : n_bins - 1], atol=1e-4)

@@ -25,9 +25,11 @@ CSV (long format)
 Positions need not be uniform: every profile is interpolated linearly onto the cell
 centres ``(i + 1/2) dx`` of a uniform grid from the wall (``x = 0``) to the last sample,
 ``dx`` being the finest spacing of the data unless given (a CSV that records its grid is
-taken as it is, unless another ``dx`` is given).  Where ``u`` is unknown it is
-estimated from mass conservation, ``u = -(1/h) d/dt int_0^x h dx`` (the wall lets
-nothing through), and that is recorded in the trajectory's settings.
+taken as it is, unless another ``dx`` is given; positions of uniform bins written with
+few digits, each within a tenth of a bin of a uniform grid, are taken on that grid).
+Where ``u`` is unknown it is estimated from mass conservation,
+``u = -(1/h) d/dt int_0^x h dx`` (the wall lets nothing through), and that is recorded
+in the trajectory's settings.
 
 Dimensional data (metres, seconds) are scaled with eq. 3 when ``h0`` is given:
 ``x = x_hat tan(delta) / (h0 K)``, ``t = t_hat tan(delta) sqrt(g / (h0 K))``,
@@ -160,17 +162,23 @@ def check_number(name: str, value) -> None:
         raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r}.")
 
 
+#: Positions each within this share of a cell of a uniform grid are that grid's, rounded.
+UNIFORM_SLACK = 0.1
+
+
 def _uniform_spacing(profiles, finest: float) -> float:
     """The spacing of positions on a uniform grid, or ``finest`` for others.
 
     Positions written with round-off make the finest difference undershoot the spacing
     by the round-off of the largest one, and the centres ``(i + 1/2) dx`` then drift from
-    the samples by ``i`` times that (1e-9 of a cell at 3e4 cells): the fullest profile's
-    mean spacing does not drift."""
+    the samples by ``i`` times that (1e-9 of a cell at 3e4 cells, and 3 % of a cell per
+    cell for bins of 2.7 mm written to 0.1 mm): the fullest profile's mean spacing does
+    not drift.  Its positions count as uniform when each lies within
+    :data:`UNIFORM_SLACK` of a cell of the uniform grid through its first and last."""
     x = max((x for x, _, _ in profiles), key=len)
     mean = float(x[-1] - x[0]) / (x.size - 1)
-    tol = 1e-9 * mean
-    if abs(mean - finest) <= tol and np.all(np.abs(np.diff(x) - mean) <= tol):
+    uniform = x[0] + mean * np.arange(x.size)
+    if finest > 0 and np.all(np.abs(x - uniform) <= UNIFORM_SLACK * mean):
         return mean
     return finest
 
