@@ -433,6 +433,22 @@ def test_the_training_range_reports_the_columns_own_aspect_ratios(tmp_path):
         assert "(A in [1, 2])" in message, message
 
 
+def test_columns_that_do_not_know_their_aspect_ratio_are_reported_in_the_default_angles():
+    from skgranular import CollapseTrajectory, simulate_collapse
+    from skgranular.core.scaling import aspect_ratio_from_width
+    from skgranular.forecasting.forecaster import rbf_pipeline
+
+    columns = []
+    for width in (0.5, 1.0):
+        run = simulate_collapse(column_width=width, dx=0.02, output_interval=0.02)
+        columns.append(CollapseTrajectory(t=run.t, x=run.x, h=run.h, u=run.u, column_width=width))
+    assert all(c.aspect_ratio is None for c in columns)
+    forecaster = CollapseForecaster(rbf_pipeline("conservative", 0.04, 0.02, 10, 300, 1e-4))
+    message = forecaster.fit(columns).training_range_.configuration_problem(2.0)
+    a_lo, a_hi = aspect_ratio_from_width(1.0), aspect_ratio_from_width(0.5)
+    assert f"(A in [{a_lo:.3g}, {a_hi:.3g}])" in message, message
+
+
 # -- fit --h0 with columns of different heights ----------------------------------------
 
 

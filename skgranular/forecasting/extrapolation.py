@@ -160,10 +160,12 @@ class TrainingRange:
 def training_range(pipe, trajectories, rows: np.ndarray) -> TrainingRange:
     """The range of a pipeline fitted on ``rows`` collected from ``trajectories``."""
     states = pipe[:-1].transform(rows)
+    ratios = [getattr(t, "aspect_ratio", None) for t in trajectories]
     return TrainingRange.from_rows(
         np.array([t.column_width for t in trajectories]),
         states,
-        aspect_ratios=np.array([t.aspect_ratio for t in trajectories]),
+        # columns that do not all know their A are reported in the default angles' A
+        aspect_ratios=None if any(a is None for a in ratios) else np.array(ratios, float),
     )
 
 
