@@ -406,3 +406,72 @@ def test_the_command_line_names_the_flag_of_a_bad_aspect_ratio(tmp_path, capsys,
     err = capsys.readouterr().err
     assert err.startswith(f"skgranular {argv[0]}: error: {message} a positive finite number, got ")
     assert err.count("\n") == 1
+
+
+# -- the training range of a material of other friction angles ---------------------------
+
+
+def test_the_training_range_reports_the_columns_own_aspect_ratios(tmp_path):
+    """A material of other friction angles has other A at one scaled width: the range an
+    extrapolating forecast names is that of the training columns' A, not the A of the
+    package's default angles at their widths (which named A in [0.808, 1.62] for these
+    columns of A = 1 and 2), also after a model file's round trip."""
+    from skgranular import PhysicalColumn, load_model, save_model, simulate_collapse
+    from skgranular.exceptions import ExtrapolationWarning
+    from skgranular.forecasting import rbf_pipeline
+
+    columns = [PhysicalColumn(0.1 * a, 0.1, 34.0, 26.0) for a in (1.0, 1.5, 2.0)]
+    runs = [simulate_collapse(column=c, dx=0.02, output_interval=0.04) for c in columns]
+    pipe = rbf_pipeline("conservative", dx=0.04, dt=0.04, epsilon=30, n_centers=200)
+    forecaster = CollapseForecaster(pipe).fit(runs)
+    save_model(forecaster, tmp_path / "m.npz")
+    far = PhysicalColumn(0.02, 0.2, 34.0, 26.0)  # A = 0.1
+    for model in (forecaster, load_model(tmp_path / "m.npz")):
+        with pytest.warns(ExtrapolationWarning, match=r"extrapolates") as caught:
+            model.predict([far])
+        [message] = [str(w.message) for w in caught if "extrapolates" in str(w.message)]
+        assert "(A in [1, 2])" in message, message
+
+
+def test_columns_that_do_not_know_their_aspect_ratio_are_reported_in_the_default_angles():
+    from skgranular import CollapseTrajectory, simulate_collapse
+    from skgranular.core.scaling import aspect_ratio_from_width
+    from skgranular.forecasting.forecaster import rbf_pipeline
+
+    columns = []
+    for width in (0.5, 1.0):
+        run = simulate_collapse(column_width=width, dx=0.02, output_interval=0.02)
+        columns.append(CollapseTrajectory(t=run.t, x=run.x, h=run.h, u=run.u, column_width=width))
+    assert all(c.aspect_ratio is None for c in columns)
+    forecaster = CollapseForecaster(rbf_pipeline("conservative", 0.04, 0.02, 10, 300, 1e-4))
+    message = forecaster.fit(columns).training_range_.configuration_problem(2.0)
+    a_lo, a_hi = aspect_ratio_from_width(1.0), aspect_ratio_from_width(0.5)
+    assert f"(A in [{a_lo:.3g}, {a_hi:.3g}])" in message, message
+
+
+# -- fit --h0 with columns of different heights ----------------------------------------
+
+
+def test_fit_scales_each_trajectory_file_with_its_own_h0(tmp_path, capsys):
+    """Columns of one material measured at different heights: ``fit --h0`` takes one
+    height per file (it took one for all, and the files that record another h0 were
+    refused with no way to give theirs); a count that matches neither is named."""
+    from skgranular import PhysicalColumn, load_model, simulate_collapse
+    from skgranular.io import save_profiles
+
+    columns = [PhysicalColumn(h0, 0.1, 34.0, 26.0) for h0 in (0.1, 0.15, 0.2)]
+    paths = []
+    for k, column in enumerate(columns):
+        run = simulate_collapse(column=column, dx=0.02, output_interval=0.04)
+        paths.append(str(tmp_path / f"c{k}.csv"))
+        save_profiles(run, paths[-1], units="physical")
+    model = str(tmp_path / "m.npz")
+    common = ["--friction", "34", "26", "--dx", "0.04", "--dt", "0.04", "--n-centers", "100"]
+    argv = ["fit", "--trajectories", *paths, "--h0", "0.1", "0.15", "0.2", *common]
+    assert main([*argv, "--output", model, "--quiet"]) == 0
+    widths = [t.column_width for t in load_model(model).training_trajectories_]
+    np.testing.assert_allclose(widths, [c.column_width for c in columns], rtol=1e-12)
+    other = str(tmp_path / "other.npz")
+    assert main([*argv[:-6], "--h0", "0.1", "0.15", *common, "--output", other]) == 2
+    err = capsys.readouterr().err
+    assert "--h0 gives 2 heights for 3 --trajectories files: give one for every file" in err
