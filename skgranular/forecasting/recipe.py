@@ -674,11 +674,12 @@ def fit_recipe(
         if not math.isfinite(best_score):
             k = left_out[0]
             why = _failure(best, trajs, k, spacing_of(best), n_centers, random_state)
+            a = trajs[k].aspect_ratio
+            column = ("" if a is None else f"A = {a:.4g}, ") + f"L = {trajs[k].column_width:.4g}"
             raise ValueError(
                 "every candidate of the recipe failed a leave-one-column-out rollout; see "
                 "search_space, or the trajectories' units.  The start's fold leaving out "
-                f"trajectories[{k}] (A = {trajs[k].aspect_ratio:.4g}, L = "
-                f"{trajs[k].column_width:.4g}) failed: {why}"
+                f"trajectories[{k}] ({column}) failed: {why}"
             )
         everyone = tuple(range(len(trajs)))
         chosen = search.results[(_key(best), tuple(left_out), everyone)]
