@@ -371,3 +371,38 @@ def test_forecast_ensemble_of_two_members_calibrates_on_two_folds(tmp_path, caps
     assert run("forecast --model {model} --aspect-ratio 1.0 --ensemble 1", model=model) == 2
     err = capsys.readouterr().err
     assert "--ensemble must be a number of members from 2 to" in err and "got 1." in err
+
+
+def test_forecast_takes_the_training_materials_angles_unless_given(tmp_path, capsys):
+    """A model fitted on columns of one material (34 / 26 degrees) forecasts a column in
+    metres in that material's angles when the command line gives none, and says so; the
+    package's 27.4 / 22 would put the column at another scaled width (and the runout
+    elsewhere).  --friction overrides; a model of aspect ratios records no material."""
+    from skgranular import PhysicalColumn, simulate_collapse
+    from skgranular.io import save_profiles
+
+    files = []
+    for a in (1.0, 1.5, 2.0):
+        run_ = simulate_collapse(column=PhysicalColumn(0.1, 0.1 / a, 34, 26), dx=0.01)
+        files.append(tmp_path / f"a{a}.csv")
+        save_profiles(run_, files[-1], units="physical")
+    fit = (
+        "fit --trajectories {a} {b} {c} --h0 0.1 --friction 34 26 --dx 0.04 --dt 0.02 "
+        "--n-centers 300 --epsilon 10 --alpha 1e-4 --output {m}"
+    )
+    assert run(fit, a=files[0], b=files[1], c=files[2], m=tmp_path / "m.npz") == 0
+    capsys.readouterr()
+    forecast = "forecast --model {m} --height 0.1 --width 0.08"
+    run(forecast, m=tmp_path / "m.npz")
+    out = capsys.readouterr().out
+    assert "training columns record phi = 34 deg, delta = 26 deg" in out
+    assert "(A = 1.25, phi = 34 deg, delta = 26 deg)" in out
+    run(forecast + " --friction 27.4 22", m=tmp_path / "m.npz")
+    out = capsys.readouterr().out
+    assert "training columns record" not in out and "phi = 27.4 deg, delta = 22 deg" in out
+    run("fit --aspect-ratios 1 1.5 --dx 0.04 --dt 0.02 --n-centers 300 --output {m}",
+        m=tmp_path / "a.npz")  # fmt: skip
+    capsys.readouterr()
+    run(forecast, m=tmp_path / "a.npz")
+    out = capsys.readouterr().out
+    assert "training columns record" not in out and "phi = 27.4 deg, delta = 22 deg" in out

@@ -51,6 +51,51 @@ def column_from_args(args: argparse.Namespace):
         raise ValueError(message) from None
 
 
+def training_material(forecaster) -> tuple[float, float, float] | None:
+    """``(phi, delta, g)`` that every training column of ``forecaster`` (of both parts of
+    a two-grid model) records, or None: when some record none or they differ, or when the
+    model learns in friction angles of its own (``friction_angles``: a column's angles
+    then do not change its forecast in metres)."""
+    from skgranular.core.physical import physical_column_of
+
+    parts = [getattr(forecaster, name, None) for name in ("wide_", "narrow_")]
+    parts = [p for p in parts if p is not None] or [forecaster]
+    materials = set()
+    for part in parts:
+        if getattr(part, "friction_angles", None) is not None:
+            return None
+        for traj in getattr(part, "training_trajectories_", None) or [None]:
+            column = None if traj is None else physical_column_of(traj)
+            if column is None:
+                return None
+            materials.add(
+                tuple(
+                    round(float(v), 9)
+                    for v in (column.internal_friction_angle, column.basal_friction_angle, column.g)
+                )
+            )
+    return materials.pop() if len(materials) == 1 else None
+
+
+def with_training_material(column, forecaster, args: argparse.Namespace):
+    """``column`` in the angles (and g) of the model's training material when the command
+    line gives none, with a line saying so; as it is otherwise."""
+    from skgranular.core.physical import PhysicalColumn
+
+    material = training_material(forecaster)
+    if column is None or args.friction is not None or material is None:
+        return column, None
+    phi, delta, g = material
+    g = g if args.gravity is None else column.g
+    if (phi, delta, g) == (column.internal_friction_angle, column.basal_friction_angle, column.g):
+        return column, None
+    note = (
+        f"the model's training columns record phi = {phi:g} deg, delta = {delta:g} deg and "
+        f"g = {g:g}: the column takes them (--friction, --gravity override)"
+    )
+    return PhysicalColumn(column.height, column.width, phi, delta, g), note
+
+
 def physical_summary(traj) -> str:
     return f"{traj.to_physical().summary()}; front at h = {FRONT_THRESHOLD:g} h0"
 
@@ -153,6 +198,7 @@ def add_physical_arguments(parser: argparse.ArgumentParser) -> None:
         type=float,
         nargs=2,
         metavar=("PHI", "DELTA"),
-        help="internal and basal friction angles in degrees, DELTA < PHI (default 27.4 22)",
+        help="internal and basal friction angles in degrees, DELTA < PHI (default 27.4 22; "
+        "forecast: those of the model's training columns, when they all record one material)",
     )
     parser.add_argument("--gravity", type=float, help="g in m/s^2 (default 9.81)")

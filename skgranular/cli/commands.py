@@ -13,6 +13,7 @@ from skgranular.cli._columns import (
     ensemble_forecast,
     ensemble_summary,
     physical_summary,
+    with_training_material,
 )
 from skgranular.cli._interrupt import checkpoint
 from skgranular.core.defaults import FRONT_THRESHOLD
@@ -366,6 +367,9 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     for w in caught:
         print(f"skgranular forecast: warning: {w.message}", file=sys.stderr)
     checkpoint()
+    column, note = with_training_material(column, forecaster, args)
+    if note and not args.quiet:
+        print(note)
     two_grids = not hasattr(forecaster, "on_failure")  # a TwoGridForecaster: two models
     config = column if column is not None else args.aspect_ratio
     name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
