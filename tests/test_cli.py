@@ -406,3 +406,17 @@ def test_forecast_takes_the_training_materials_angles_unless_given(tmp_path, cap
     run(forecast, m=tmp_path / "a.npz")
     out = capsys.readouterr().out
     assert "training columns record" not in out and "phi = 27.4 deg, delta = 22 deg" in out
+
+
+def test_fit_names_the_flag_of_a_stencil_finer_than_the_data(tmp_path, capsys):
+    from skgranular import simulate_collapse
+    from skgranular.io import save_profiles
+
+    save_profiles(simulate_collapse(aspect_ratio=1.0, dx=0.01, output_interval=0.02),
+                  tmp_path / "a.csv")  # fmt: skip
+    code = run("fit --trajectories {a} --dt 0.005 --dx 0.04 --output {m}",
+               a=tmp_path / "a.csv", m=tmp_path / "m.npz")  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "dt=0.005 is finer than the trajectory's output interval 0.02" in err
+    assert "(the stencil's dt is --dt)" in err

@@ -335,7 +335,15 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         log(f"fitting on {len(configs)} configuration(s) ...")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        forecaster.fit(configs)
+        try:
+            forecaster.fit(configs)
+        except ValueError as exc:
+            # the stencil's dx and dt are this command's --dx and --dt
+            message = str(exc)
+            for name in ("dx", "dt"):
+                if f" {name}=" in f" {message}" and f"--{name}" not in message:
+                    message += f" (the stencil's {name} is --{name})"
+            raise ValueError(message) from None
     for w in caught:
         if log:
             log(f"warning: {w.message}")
