@@ -47,11 +47,11 @@ from _common import add_quiet, markdown_table, progress
 from conformal import LEVELS, QUANTITIES, SETUP, member, score
 
 from skgranular import CollapseEnsemble, simulate_collapse
-from skgranular.core.quantities import mass_fronts, runout_distance, stopping_time
+from skgranular.core.quantities import mass_fronts
 from skgranular.forecasting.conformal import (
     CALIBRATED_QUANTITIES,
-    REST_TOLERANCE,
     ConformalCalibration,
+    quantity_functions,
 )
 
 #: ``--mass-runout``: a runout that is not counted in cells, the front with 99 % of the
@@ -67,8 +67,8 @@ def _mass_runout(trajectory) -> float:
 #: intervals (``interpolate=False``, what the ensembles calibrated before), calibrated
 #: beside the interpolated ones.
 COUNTED = {
-    "runout_counted": lambda t: runout_distance(t),
-    "stopping_time_counted": lambda t: stopping_time(t, REST_TOLERANCE),
+    "runout_counted": quantity_functions("counted")["runout_distance"],
+    "stopping_time_counted": quantity_functions("counted")["stopping_time"],
 }
 #: The quantities whose 90 % half-width is set beside the estimate's error.
 SHARPNESS = ("runout_distance", "runout_counted", MASS_RUNOUT)

@@ -253,38 +253,10 @@ def runout_error(forecast: CollapseTrajectory, data: CollapseTrajectory) -> floa
     return abs(guess - truth) / max(truth, data.dx)
 
 
-def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, float, float]:
-    """Eq. 18 error, runout error and one-step error (relative, on its own steps) of the
-    column ``k`` forecast by a model fitted on the others (``inf`` for a failed rollout
-    or a configuration that cannot be fitted)."""
-    train = [t for j, t in enumerate(trajs) if j != k]
-    left_out = trajs[k]
-    with warnings.catch_warnings():
-        # a left-out column may lie outside the others' range, by design
-        warnings.simplefilter("ignore")
-        try:
-            forecaster = _forecaster(
-                choice,
-                train,
-                spacing,
-                n_centers,
-                random_state,
-                on_failure="flag",
-                extrapolation_share=None,
-            )
-            [forecast] = forecaster.predict([left_out])
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-            return math.inf, math.inf, math.inf
-        if not forecast.rollout_status.ok:
-            return math.inf, math.inf, math.inf
-        one_step = forecaster._material_error(left_out, forecaster.pipeline_)
-    rmse = data_rmse(forecast, left_out)
-    return rmse, runout_error(forecast, left_out), math.inf if one_step is None else one_step
-
-
-def _failure(choice, trajs, k, spacing, n_centers, random_state) -> str:
-    """Why the fold of ``choice`` leaving out column ``k`` fails (:func:`_fold` scores it
-    ``inf`` in silence): the error of its fit or rollout, or its rollout's status."""
+def _fold_run(choice, trajs, k, spacing, n_centers, random_state):
+    """The forecaster of ``choice`` fitted on every column but ``k``, and its forecast of
+    column ``k``; ``(None, None, error)`` when the fit or the rollout raises.  Warnings
+    are silenced: a left-out column may lie outside the others' range, by design."""
     train = [t for j, t in enumerate(trajs) if j != k]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -300,7 +272,31 @@ def _failure(choice, trajs, k, spacing, n_centers, random_state) -> str:
             )
             [forecast] = forecaster.predict([trajs[k]])
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
-            return f"{type(exc).__name__}: {exc}"
+            return None, None, exc
+    return forecaster, forecast, None
+
+
+def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, float, float]:
+    """Eq. 18 error, runout error and one-step error (relative, on its own steps) of the
+    column ``k`` forecast by a model fitted on the others (``inf`` for a failed rollout
+    or a configuration that cannot be fitted)."""
+    left_out = trajs[k]
+    forecaster, forecast, error = _fold_run(choice, trajs, k, spacing, n_centers, random_state)
+    if error is not None or not forecast.rollout_status.ok:
+        return math.inf, math.inf, math.inf
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        one_step = forecaster._material_error(left_out, forecaster.pipeline_)
+    rmse = data_rmse(forecast, left_out)
+    return rmse, runout_error(forecast, left_out), math.inf if one_step is None else one_step
+
+
+def _failure(choice, trajs, k, spacing, n_centers, random_state) -> str:
+    """Why the fold of ``choice`` leaving out column ``k`` fails (:func:`_fold` scores it
+    ``inf`` in silence): the error of its fit or rollout, or its rollout's status."""
+    _, forecast, error = _fold_run(choice, trajs, k, spacing, n_centers, random_state)
+    if error is not None:
+        return f"{type(error).__name__}: {error}"
     status = forecast.rollout_status
     if status.ok:
         return "its one-step error is not finite."
