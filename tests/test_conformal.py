@@ -545,3 +545,137 @@ def test_the_calibration_raises_an_error_that_is_not_an_unresolved_column(monkey
     monkeypatch.setattr(ensemble_module, "_members_forecasts", broken)
     with pytest.raises(ValueError, match="operands could not be broadcast"):
         CollapseEnsemble(small_forecaster(), n_members=3, interval="conformal").fit(TRAIN)
+
+
+def test_several_partitions_give_each_column_members_that_learned_from_other_columns(tmp_path):
+    """calibration_partitions=P: member k skips fold k mod F of partition (k // F) mod P,
+    partition 0 the folds j mod F; every column is skipped by n_members / F members, no
+    two of which skipped the same columns, and its residual is paired with their median
+    on the new column."""
+    ensemble = CollapseEnsemble(
+        small_forecaster(), n_members=6, random_state=0, interval="conformal",
+        calibration_partitions=2,
+    ).fit(TRAIN)  # fmt: skip
+    held = ensemble.held_out_
+    assert held[:3] == [[0, 3], [1, 4], [2]]  # partition 0: j mod 3
+    assert sorted(j for out in held[3:] for j in out) == list(range(len(TRAIN)))
+    cal = ensemble.calibration_
+    assert cal.column_folds.tolist() == list(range(len(TRAIN)))  # a group per column
+    for j, group in enumerate(cal.group_members):
+        assert group == tuple(k for k, out in enumerate(held) if j in out)
+        assert len(group) == 2 and held[group[0]] != held[group[1]]
+    with warnings.catch_warnings():  # members of 3 of the 5 columns: some novel states
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        [forecast] = ensemble.predict([0.9])
+    runouts = forecast.runout_distances(interpolate=True)  # as calibrated
+    value = dict(zip(forecast.member_ids, runouts, strict=True))
+    residuals = cal.residuals["runout_distance"]
+    v = [np.median([value[k] for k in g]) + r
+         for g, r in zip(cal.group_members, residuals, strict=True)]  # fmt: skip
+    assert forecast.quantity_estimate("runout_distance") == pytest.approx(np.median(v))
+    lo, hi = forecast.quantity_band("runout_distance", 0.8)
+    scores = [abs(v[j] - np.median(np.delete(v, j))) for j in range(len(v))]
+    q = finite_sample_quantile(scores, 0.8)
+    assert (lo, hi) == pytest.approx((np.median(v) - q, np.median(v) + q))
+    # a model file keeps the groups and each member's residuals
+    from skgranular import load_model, save_model
+
+    save_model(ensemble, tmp_path / "e.pkl", format="pickle")
+    back = load_model(tmp_path / "e.pkl", allow_pickle=True)
+    assert back.calibration_.group_members == cal.group_members
+    for pairing in ("fold", "member"):
+        back.calibration_ = back.calibration_.with_options(pairing=pairing)
+        ensemble.calibration_ = cal.with_options(pairing=pairing)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            [a], [b] = ensemble.predict([0.9]), back.predict([0.9])
+        assert a.quantity_band("runout_distance", 0.8) == b.quantity_band("runout_distance", 0.8)
+    # one partition is the folds, as before
+    one = CollapseEnsemble(small_forecaster(), n_members=6, random_state=0,
+                           interval="conformal", calibration_partitions=1).fit(TRAIN)  # fmt: skip
+    assert one.calibration_.group_members is None and one.held_out_ == held[:3] * 2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"calibration_partitions": 0}, r"calibration_partitions must be .* got 0"),
+        ({"calibration_partitions": 3}, r"from 1 to n_members // calibration_folds = 6 // 3"),
+        ({"calibration_partitions": 1.5}, r"calibration_partitions must be .* got 1.5"),
+        ({"calibration_partitions": 2, "pairing": "fold-pooled"}, r"'fold-pooled' .* fold-mates"),
+    ],
+)
+def test_bad_partitions_are_named(kwargs, match):
+    ensemble = CollapseEnsemble(small_forecaster(), n_members=6, interval="conformal", **kwargs)
+    with pytest.raises(ValueError, match=match):
+        ensemble.fit(TRAIN)
+
+
+def test_a_calibration_of_member_groups_refuses_fold_pooled_scores():
+    cal = ConformalCalibration([np.zeros(1)] * 3, {"runout_distance": np.zeros(3)}, np.ones(3),
+                               column_folds=np.arange(3), pairing="fold",
+                               group_members=((0, 1), (1, 2), (0, 2)))  # fmt: skip
+    with pytest.raises(ValueError, match="a group per column"):
+        cal.with_options(pairing="fold-pooled")
+
+
+def test_member_pairing_cancels_a_bias_each_member_carries():
+    # each member has its own bias, shared by every column it forecasts; the members that
+    # skip a column are any few of them: each member's residual, added to its own value
+    # on the new column, carries its bias over exactly, whichever members a column has
+    rng = np.random.default_rng(5)
+    trials, n, n_members, level = 1000, 12, 9, 0.8
+    hits, widths = {"ensemble": 0, "member": 0}, {"ensemble": [], "member": []}
+    for _ in range(trials):
+        bias = rng.uniform(0.2, 0.7, size=n_members)
+        column_members = tuple(
+            tuple(sorted(rng.choice(n_members, size=3, replace=False).tolist())) for _ in range(n)
+        )
+        own = [bias[list(m)] + rng.normal(0.0, 0.02, size=3) for m in column_members]
+        truth = 1.0
+        values = {k: truth - bias[k] - rng.normal(0.0, 0.02) for k in range(n_members)}
+        estimate = float(np.median(list(values.values())))
+        cal = ConformalCalibration(
+            [np.zeros(1)] * n, {"runout_distance": np.array([np.median(o) for o in own])},
+            np.ones(n), column_members=column_members,
+            member_residuals={"runout_distance": own},
+        )  # fmt: skip
+        for pairing in hits:
+            lo, hi = cal.with_options(pairing=pairing).quantity_interval(
+                "runout_distance", estimate, level, fold_estimates=values
+            )
+            hits[pairing] += lo <= truth <= hi
+            widths[pairing].append(hi - lo)
+    assert hits["member"] / trials > level - 4 * math.sqrt(level * (1 - level) / trials)
+    assert np.mean(widths["member"]) < np.mean(widths["ensemble"]) / 3
+    # the paired values by hand: the median over a column's members of value + residual
+    v = [np.median([values[k] for k in m] + o) for m, o in zip(column_members, own, strict=True)]
+    member = cal.with_options(pairing="member")
+    assert member.quantity_estimate("runout_distance", estimate, fold_estimates=values) == (
+        pytest.approx(np.median(v))
+    )
+    with pytest.raises(ValueError, match="pairing='member' .* needs column_members"):
+        ConformalCalibration([np.zeros(1)], {"runout_distance": np.zeros(1)}, np.ones(1),
+                             pairing="member")  # fmt: skip
+
+
+def test_an_ensemble_records_each_member_s_residuals_for_member_pairing(conformal):
+    cal = conformal.calibration_
+    assert cal.column_members == ((0, 3), (1, 4), (2, 5), (0, 3), (1, 4))  # j mod 3 of 6
+    [forecast] = conformal.predict([0.9])
+    forecast.calibration = cal.with_options(pairing="member")
+    runouts = forecast.runout_distances(interpolate=True)  # as calibrated
+    value = dict(zip(forecast.member_ids, runouts, strict=True))
+    truth = [CALIBRATED_QUANTITIES["runout_distance"](t) for t in conformal.training_trajectories_]
+    with warnings.catch_warnings():  # the ends of the range are its members' extrapolations
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        skipped = conformal.predict(conformal.training_trajectories_)
+    for j, members in enumerate(cal.column_members):
+        for k, r in zip(members, cal.member_residuals["runout_distance"][j], strict=True):
+            # member k's own forecast of column j, which it skipped
+            mine = skipped[j].members[skipped[j].member_ids.index(k)]
+            assert r == pytest.approx(truth[j] - CALIBRATED_QUANTITIES["runout_distance"](mine))
+    v = [np.median([value[k] + r for k, r in zip(m, cal.member_residuals["runout_distance"][j],
+                                                   strict=True)])
+         for j, m in enumerate(cal.column_members)]  # fmt: skip
+    assert forecast.quantity_estimate("runout_distance") == pytest.approx(np.median(v))

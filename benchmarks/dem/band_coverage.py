@@ -20,7 +20,8 @@ For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem
 
 Each calibration is measured as the ensemble makes it (``"material"``), and with each
 column's residual added to the forecast of the members of its own fold
-(``pairing="fold"``, CV+).  Five columns calibrate levels up to 5/6 alone.  So the
+(``pairing="fold"``, CV+) or each member's residual to that member's own forecast
+(``pairing="member"``).  Five columns calibrate levels up to 5/6 alone.  So the
 calibration is also measured
 *pooled* over the three materials' training columns (15 columns: up to 15/16; no held-out
 column of any material in it), in absolute units and with each quantity's residual
@@ -76,6 +77,7 @@ QUANTITIES = tuple(CALIBRATED_QUANTITIES)
 VARIANTS = (
     ("material", False, "absolute", "all", "ensemble"),
     ("material, fold-paired", False, "absolute", "all", "fold"),
+    ("material, member-paired", False, "absolute", "all", "member"),
     ("material, relative", False, "relative", "all", "ensemble"),
     ("pooled", True, "absolute", "all", "ensemble"),
     ("pooled, relative", True, "relative", "all", "ensemble"),

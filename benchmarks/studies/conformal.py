@@ -23,8 +23,9 @@ column, each learning from 11), and for columns outside the training range.  Bot
 ensembles pair each column's residuals with the whole ensemble's median
 (``pairing="ensemble"``); on the same members' forecasts the study also measures the
 other calibrations (``VARIANTS``): residuals scaled by the estimate or by the members'
-spread, the interior columns alone, and residuals paired with their fold's members
-(``pairing="fold"``, the ensemble's default).  Three ensembles of each kind
+spread, the interior columns alone, residuals paired with their fold's members
+(``pairing="fold"``, the ensemble's default), and each member's residual paired with that
+member's own forecast (``pairing="member"``).  Three ensembles of each kind
 (``random_state`` 0, 1, 2) are pooled.
 
     python benchmarks/studies/conformal.py              # 590 s on the shared 2 cores
@@ -69,12 +70,15 @@ VARIANTS = {
     "spread, interior": ("spread", "interior"),
     "fold-paired": ("absolute", "all", "fold"),
     "fold-paired, interior": ("absolute", "interior", "fold"),
+    "member-paired": ("absolute", "all", "member"),
+    "member-paired, interior": ("absolute", "interior", "member"),
 }
 #: The ensembles fitted per seed: name -> (interval, calibration folds).  Two folds put
 #: 18 members on each left-out column (three: 12; twelve: 3), each learning from 6
 #: columns (three: 8; twelve: 11).  Both
 #: conformal ensembles pair residuals with the whole ensemble's median
-#: (``pairing="ensemble"``); the variants below measure the fold pairing on their members.
+#: (``pairing="ensemble"``); the variants below measure the fold and member pairings on their
+#: members.
 INTERVALS = {"spread": ("spread", None), "conformal": ("conformal", 3),
              "conformal, 2 folds": ("conformal", 2),
              "conformal, 12 folds": ("conformal", 12)}  # fmt: skip

@@ -10,9 +10,10 @@ columns too).  Here each *draw* trains on its own 12 aspect ratios, drawn unifor
 the coverage is pooled over the draws, and its standard error is that of the mean of
 the draws' coverages.
 
-Per draw, two conformal ensembles of 36 members (the configuration of
-``conformal.py``), in two folds and in three, and on their members' forecasts every
-calibration of ``CANDIDATES``: the residuals paired with their fold (``"fold"``, the
+Per draw, four conformal ensembles of 36 members (the configuration of
+``conformal.py``), in two folds and in three, each with one partition of the columns into
+folds and with 18 or 12 (``calibration_partitions``), and on their members' forecasts
+every calibration of ``CANDIDATES``: the residuals paired with their fold (``"fold"``, the
 default before this study) or scored as the error of the estimate pooled over the folds
 (``"fold-pooled"``), its pooling factor measured on the probes (the ensemble's), set
 for folds that err independently (``1 / sqrt(F)``) or alike (1); with every calibration
@@ -99,13 +100,32 @@ N_TRAIN, N_TEST, RANGE, MIN_GAP = 12, 10, (0.5, 2.0), 0.04
 #: (the ensemble's own), the folds taken to err independently (``1 / sqrt(F)``), or
 #: alike (1).
 POOLING = ("measured", "independent", "alike")
-#: The calibrations compared: name -> (calibration folds, pairing, pooling, columns).
+#: Members of each ensemble.
+N_MEMBERS = 36
+#: The calibrations compared: name -> (calibration folds, partitions, pairing, pooling,
+#: columns).  One partition: column ``j`` in fold ``j mod F``; ``N_MEMBERS // F``
+#: partitions: every member of a column's group learned from other columns
+#: (``CollapseEnsemble(calibration_partitions=...)``), paired by that group.
 CANDIDATES = {
-    f"{folds} folds, {pairing}{'' if pooling is None else f' ({pooling})'}, {columns}": (
-        folds, pairing, pooling, columns)
-    for folds in (2, 3)
-    for pairing, pooling in (("fold", None), *(("fold-pooled", p) for p in POOLING))
-    for columns in ("all", "interior")
+    **{
+        f"{folds} folds, {pairing}{'' if pooling is None else f' ({pooling})'}, {columns}": (
+            folds, 1, pairing, pooling, columns)
+        for folds in (2, 3)
+        for pairing, pooling in (("fold", None), *(("fold-pooled", p) for p in POOLING))
+        for columns in ("all", "interior")
+    },
+    **{
+        f"{folds} folds, member, {columns}": (folds, 1, "member", None, columns)
+        for folds in (2, 3)
+        for columns in ("all", "interior")
+    },
+    **{
+        f"{folds} folds x {N_MEMBERS // folds} partitions, {pairing}, {columns}": (
+            folds, N_MEMBERS // folds, pairing, None, columns)
+        for folds in (2, 3)
+        for pairing in ("fold", "member")
+        for columns in ("all", "interior")
+    },
 }  # fmt: skip
 
 
@@ -148,14 +168,15 @@ def run_draw(seed: int) -> dict:
         for a in test
     ]
     out = {"seed": seed, "train": train, "test": test, "candidates": {}}
-    for folds in (2, 3):
+    for folds, partitions in sorted({c[:2] for c in CANDIDATES.values()}):
         ensemble = CollapseEnsemble(
             member(),
-            n_members=36,
+            n_members=N_MEMBERS,
             random_state=seed,
             interval="conformal",
             calibration_folds=folds,
-            pairing="fold-pooled",
+            calibration_partitions=partitions,
+            pairing="fold-pooled" if partitions == 1 else "fold",
         )
         start = time.perf_counter()
         ensemble.fit(train)
@@ -164,8 +185,8 @@ def run_draw(seed: int) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the members' warnings are counted
             forecasts = ensemble.predict(test)
-        for name, (f_folds, pairing, pooling, columns) in CANDIDATES.items():
-            if f_folds != folds:
+        for name, (f_folds, f_partitions, pairing, pooling, columns) in CANDIDATES.items():
+            if (f_folds, f_partitions) != (folds, partitions):
                 continue
             cal = calibration(ensemble.calibration_, pairing, pooling, columns)
             for f in forecasts:
@@ -262,7 +283,7 @@ def main() -> None:
             "n_test": N_TEST,
             "range": list(RANGE),
             "min_gap": MIN_GAP,
-            "n_members": 36,
+            "n_members": N_MEMBERS,
         },  # fmt: skip
         "levels": list(LEVELS),
         "selection_seeds": list(selection),

@@ -53,6 +53,7 @@ __all__ = [
     "DEFINITIONS",
     "FOLD_PAIRINGS",
     "ConformalCalibration",
+    "PAIRED",
     "PAIRINGS",
     "REST_TOLERANCE",
     "SCALES",
@@ -137,10 +138,14 @@ COLUMNS = ("all", "interior")
 #: What a quantity's residuals are added to: ``"ensemble"``, the median of all the
 #: members; ``"fold"``, the median of the members of the column's own fold (CV+);
 #: ``"fold-pooled"``, the same paired values, with scores of the error of the estimate
-#: pooled over the folds (:meth:`ConformalCalibration.quantity_interval`).
-PAIRINGS = ("ensemble", "fold", "fold-pooled")
+#: pooled over the folds (:meth:`ConformalCalibration.quantity_interval`); ``"member"``,
+#: each member's own residual on a column it skipped added to its own value on the new
+#: column, the median over the column's members (CV+ with every member a model).
+PAIRINGS = ("ensemble", "fold", "fold-pooled", "member")
 #: The pairings that add each residual to its own fold's forecast.
 FOLD_PAIRINGS = ("fold", "fold-pooled")
+#: The pairings whose interval is centred on paired values ``v_j`` of the new column.
+PAIRED = (*FOLD_PAIRINGS, "member")
 
 
 def _check_level(level) -> float:
@@ -284,18 +289,31 @@ class ConformalCalibration:
     columns : {"all", "interior"}, default="all"
         Which columns score, heights and quantities alike (:data:`COLUMNS`).
     column_folds : ndarray of int, optional
-        Per column, the fold of the members that skipped it.
-    pairing : {"ensemble", "fold", "fold-pooled"}, default="ensemble"
+        Per column, the group of the members that skipped it: its fold.
+    pairing : {"ensemble", "fold", "fold-pooled", "member"}, default="ensemble"
         What a quantity's residuals are added to (:data:`PAIRINGS`): the median of all
         the members, or of the members of the column's own fold
-        (:meth:`quantity_interval`).  ``"fold"`` needs ``column_folds`` and
-        ``scale="absolute"``; so does ``"fold-pooled"``, which scores the error of the
-        estimate pooled over the folds.
+        (:meth:`quantity_interval`), or, each member's own residual, that member's value
+        (``"member"``, which needs ``column_members`` and ``member_residuals``).
+        ``"fold"`` needs ``column_folds`` and ``scale="absolute"``; so does
+        ``"fold-pooled"``, which scores the error of the estimate pooled over the folds.
     probe_fold_estimates : dict of str to ndarray, optional
         Per quantity name, an array of shape (n_probes, F): the median of each fold's
         members on *probe* columns, columns none of the members learned from (NaN where
         missing).  How much the folds disagree there says how independently they err
         (:meth:`fold_disagreement`, :meth:`pooling_factor`).  None: taken to err alike.
+    column_members : tuple of tuple of int, optional
+        Per column, the ids of the members that skipped it (``pairing="member"``).
+    member_residuals : dict of str to list of ndarray, optional
+        Per quantity name and column, ``truth - value`` of each member of
+        ``column_members`` (NaN where it failed or has none): ``pairing="member"`` adds
+        each to that member's own value on the new column.
+    group_members : tuple of tuple of int, optional
+        Per group of ``column_folds``, the ids of its members.  None: the folds, member
+        ``k`` in fold ``k mod F``.  An ensemble of several partitions into folds
+        (``CollapseEnsemble(calibration_partitions=P)``) puts each column in a group of
+        its own, the members that skipped it, which learned from different columns;
+        ``"fold-pooled"`` needs the folds.
     quantity_definitions : {"interpolated", "counted"}, default="counted"
         How the residuals' runout and stop time were read (:data:`DEFINITIONS`;
         :func:`quantity_functions`), and so how a forecast's must be.  An ensemble
@@ -329,6 +347,9 @@ class ConformalCalibration:
     pairing: str = "ensemble"
     probe_fold_estimates: dict | None = None
     quantity_definitions: str = "counted"
+    group_members: tuple | None = None
+    column_members: tuple | None = None
+    member_residuals: dict | None = None
 
     def __post_init__(self) -> None:
         _check_in("quantity_definitions", self.quantity_definitions, DEFINITIONS)
@@ -344,6 +365,25 @@ class ConformalCalibration:
                 f"column_folds={'None' if self.column_folds is None else 'given'} and "
                 f"scale={self.scale!r}."
             )
+        if self.pairing == "member" and (
+            getattr(self, "column_members", None) is None
+            or getattr(self, "member_residuals", None) is None
+            or self.scale != "absolute"
+        ):
+            raise ValueError(
+                "pairing='member' adds each member's residual on a column it skipped to its "
+                "own forecast of the new column: it needs column_members, member_residuals "
+                "and scale='absolute' (an ensemble records them); got "
+                f"column_members={'None' if self.column_members is None else 'given'}, "
+                f"member_residuals={'None' if self.member_residuals is None else 'given'} and "
+                f"scale={self.scale!r}."
+            )
+        if self.pairing == "fold-pooled" and self.groups() is not None:
+            raise ValueError(
+                "pairing='fold-pooled' scores each column against the other columns of its "
+                "fold, and these columns' members form a group per column (several "
+                "partitions into folds): use pairing='fold' or 'ensemble'."
+            )
         needs = {"relative": ("estimates", self.estimates), "spread": ("spreads", self.spreads)}
         if self.scale in needs:
             what, given = needs[self.scale]
@@ -355,6 +395,11 @@ class ConformalCalibration:
                 )
         if self.columns == "interior" and self.interior is None:
             raise ValueError("columns='interior' needs interior, the columns' flags; got None.")
+
+    def groups(self) -> tuple | None:
+        """:attr:`group_members`, or None for the folds (also for a calibration of a
+        model file written before the attribute existed)."""
+        return getattr(self, "group_members", None)
 
     def _kept(self) -> np.ndarray:
         """Indices of the columns that score."""
@@ -409,13 +454,27 @@ class ConformalCalibration:
     def _paired(self, name: str, fold_estimates) -> np.ndarray:
         """``pairing="fold"`` or ``"fold-pooled"``: each kept column's residual plus the
         median of the members of its fold on the new column (NaN where either is
-        missing)."""
+        missing).  ``pairing="member"``: per kept column, the median over the members
+        that skipped it of their value on the new column plus their own residual
+        (``fold_estimates`` then maps member ids to their values)."""
         if fold_estimates is None:
             raise ValueError(
                 f"pairing={self.pairing!r} needs fold_estimates, the median of each fold's "
-                "members on the new column; got None."
+                "members (each member's value, for 'member') on the new column; got None."
             )
         kept = self._kept()
+        if self.pairing == "member":
+            out = np.full(kept.size, math.nan)
+            for i, j in enumerate(kept):
+                own = np.array(
+                    [fold_estimates.get(int(k), math.nan) for k in self.column_members[j]],
+                    dtype=float,
+                )
+                values = own + np.asarray(self.member_residuals[name][j], dtype=float)
+                values = values[np.isfinite(values)]
+                if values.size:
+                    out[i] = float(np.median(values))
+            return out
         folds = np.asarray(self.column_folds, dtype=int)[kept]
         by_fold = np.array([fold_estimates.get(int(f), math.nan) for f in folds], dtype=float)
         return by_fold + np.asarray(self.residuals[name], dtype=float)[kept]
@@ -532,9 +591,9 @@ class ConformalCalibration:
         level = _check_level(level)
         if not np.isfinite(estimate):
             return math.nan, math.nan
-        if self.pairing in FOLD_PAIRINGS:
+        if self.pairing in PAIRED:
             v = self._paired(name, fold_estimates)
-            if self.pairing == "fold":
+            if self.pairing in ("fold", "member"):
                 scores = np.full(v.size, math.inf)
                 for j in np.flatnonzero(np.isfinite(v)):
                     others = np.delete(v, j)
@@ -567,7 +626,7 @@ class ConformalCalibration:
         """The members' median corrected by the columns' mean (scaled) residual; with
         ``pairing="fold"``, the median of the paired values (:meth:`quantity_interval`)."""
         self._check_name(name)
-        if self.pairing in FOLD_PAIRINGS:
+        if self.pairing in PAIRED:
             v = self._paired(name, fold_estimates)
             v = v[np.isfinite(v)]
             return float(np.median(v)) if v.size and np.isfinite(estimate) else math.nan

@@ -226,7 +226,17 @@ class CollapseEnsemble(BaseEstimator):
         better calibrated intervals than one column per fold in the coverage study, and
         2 (with ``pairing="fold"``) sharper runout intervals still, 0.046 wide against
         0.18, closer to their nominal level.
-    pairing : {"fold", "fold-pooled", "ensemble"}, default="fold"
+    calibration_partitions : int, default=1
+        ``P``: how many partitions of the training columns into ``F`` folds the members
+        are spread over, from 1 to ``n_members // F``.  Member ``k`` skips fold
+        ``k mod F`` of partition ``(k // F) mod P``; partition 0 puts column ``j`` in fold
+        ``j mod F``, the others are drawn at random (with ``random_state``).  With
+        ``P > 1`` the members that skip a column learned from different columns, so
+        their median errs more like the whole ensemble's than one fold's does (the
+        subsampling of the jackknife+-after-bootstrap, Kim, Xu and Barber 2020), and
+        ``pairing="fold"`` pairs each column's residual with the median of the members
+        that skipped it; ``"fold-pooled"`` needs ``P = 1``.
+    pairing : {"fold", "fold-pooled", "member", "ensemble"}, default="fold"
         What the calibrated interval of a quantity (runout, stop time, wall height) is
         built on, with ``interval="conformal"``.  ``"fold"``: each training column's
         residual is added to the median of the members of its own fold on the new
@@ -235,6 +245,10 @@ class CollapseEnsemble(BaseEstimator):
         estimate pooled over the folds, which the calibration measures by forecasting
         up to ``MAX_PROBES`` probe columns between the training columns with every
         member (:meth:`~skgranular.forecasting.conformal.ConformalCalibration.pooling_factor`);
+        ``"member"``: each member's own residual on a column it skipped is added to its
+        own value on the new column, and a column's paired value is the median of its
+        members' (CV+ with each member a model of its own, so a bias each member carries
+        cancels even when the members of a column learned from different columns);
         ``"ensemble"``: to the median of all the members, the interval centred on it
         plus the columns' mean residual.  On 30 held-out columns of the solver
         ``"fold"`` gave mean 90 % runout intervals 0.18 wide against 0.68, both holding
@@ -301,6 +315,7 @@ class CollapseEnsemble(BaseEstimator):
         n_jobs: int | None = None,
         interval: str = "spread",
         calibration_folds: int = 3,
+        calibration_partitions: int = 1,
         pairing: str = "fold",
         verbose: int = 0,
     ) -> None:
@@ -311,6 +326,7 @@ class CollapseEnsemble(BaseEstimator):
         self.n_jobs = n_jobs
         self.interval = interval
         self.calibration_folds = calibration_folds
+        self.calibration_partitions = calibration_partitions
         self.pairing = pairing
         self.verbose = verbose
 
@@ -355,6 +371,38 @@ class CollapseEnsemble(BaseEstimator):
         if self.bootstrap:
             resamples = [int(r) for r in rng.randint(_SEED_MAX, size=self.n_members)]
         return [dict(zip(names, map(int, row), strict=True)) for row in seeds], resamples
+
+    def _skipped_columns(self, n: int, folds: int) -> list[list[int]]:
+        """The training columns each member skips: member ``k`` is in fold ``k mod F`` of
+        partition ``(k // F) mod P``; partition 0 puts column ``j`` in fold ``j mod F``,
+        the others are random partitions (with ``random_state``) into folds of sizes
+        differing by one at most."""
+        partitions = self.calibration_partitions
+        if (
+            isinstance(partitions, bool)
+            or not isinstance(partitions, numbers.Integral)
+            or not 1 <= partitions <= max(1, self.n_members // folds)
+        ):
+            raise ValueError(
+                f"calibration_partitions must be an integer from 1 to n_members // "
+                f"calibration_folds = {self.n_members} // {folds} (a member per fold of "
+                f"each partition), got {partitions!r}."
+            )
+        if partitions > 1 and self.pairing == "fold-pooled":
+            raise ValueError(
+                "pairing='fold-pooled' scores each column against its fold-mates, which "
+                f"calibration_partitions={partitions} leaves without one fold of their "
+                "own: use calibration_partitions=1, or pairing='fold' or 'ensemble'."
+            )
+        fold_of = [np.arange(n) % folds]
+        if partitions > 1:  # drawn only here: one partition leaves random_state untouched
+            rng = check_random_state(self.random_state)
+            for _ in range(1, int(partitions)):
+                fold_of.append(fold_of[0][rng.permutation(n)])
+        return [
+            np.flatnonzero(fold_of[(k // folds) % partitions] == k % folds).tolist()
+            for k in range(self.n_members)
+        ]
 
     def fit(self, X, y=None) -> CollapseEnsemble:
         """Fit the members.
@@ -414,9 +462,7 @@ class CollapseEnsemble(BaseEstimator):
                         f"calibration_folds={self.calibration_folds!r} and "
                         f"n_members={self.n_members}."
                     )
-                self.held_out_ = [
-                    [j for j in range(n) if j % folds == k % folds] for k in range(self.n_members)
-                ]
+                self.held_out_ = self._skipped_columns(n, folds)
                 samples = [[i for i in range(n) if i not in out] for out in self.held_out_]
             t_end = template.t_end  # None: as the forecaster reckons it, from all of them
             if t_end is None:
@@ -470,17 +516,19 @@ class CollapseEnsemble(BaseEstimator):
             ):
                 done.append(forecasts)
                 progress.update(what=f"member {k} forecast its skipped columns")
-        errors, failed = [], []
+        errors, failed, n, column_members = [], [], len(trajs), []
         residuals = {name: [] for name in CALIBRATED_QUANTITIES}
+        member_residuals = {name: [] for name in CALIBRATED_QUANTITIES}
         estimates = {name: [] for name in CALIBRATED_QUANTITIES}
         spreads = {name: [] for name in CALIBRATED_QUANTITIES}
         widths = np.array([t.column_width for t in trajs])
         interior = []
         for j, truth in enumerate(trajs):
-            # the members that skip column j skip its whole fold and learn from the rest
-            fold = next(out for out in self.held_out_ if j in out)
-            learned = [i for i in range(len(trajs)) if i not in fold]
-            interior.append(bool(widths[learned].min() < widths[j] < widths[learned].max()))
+            # interior: inside the widths every member that skipped it learned from
+            learned = [
+                np.delete(widths, out) for out in self.held_out_ if j in out and len(out) < n
+            ]
+            interior.append(bool(learned) and all(w.min() < widths[j] < w.max() for w in learned))
             runs = [
                 f[out.index(j)]
                 for (f, _), out in zip(done, self.held_out_, strict=True)
@@ -488,6 +536,13 @@ class CollapseEnsemble(BaseEstimator):
             ]
             ok = [f for f in runs if f.rollout_status.ok]
             failed.append(len(runs) - len(ok))
+            column_members.append(tuple(k for k, out in enumerate(self.held_out_) if j in out))
+            for name, func in CALIBRATED_QUANTITIES.items():
+                value = func(truth)
+                own = [func(f) if f.rollout_status.ok and value is not None else None for f in runs]
+                member_residuals[name].append(
+                    np.array([np.nan if v is None else float(value) - float(v) for v in own])
+                )
             if not ok:
                 errors.append(np.array([np.inf]))
                 for name in residuals:
@@ -510,6 +565,9 @@ class CollapseEnsemble(BaseEstimator):
                 estimates[name].append(median)
                 spreads[name].append(spread_of(members))
         n_folds = len({tuple(out) for out in self.held_out_})
+        groups, column_folds = None, np.arange(n) % n_folds
+        if self.calibration_partitions != 1:  # a group per column: the members that skipped it
+            groups, column_folds = tuple(column_members), np.arange(n)
         probes = None
         if self.pairing == "fold-pooled":
             probes = self._probe_fold_estimates(n_folds, progress)
@@ -521,10 +579,13 @@ class CollapseEnsemble(BaseEstimator):
             estimates={name: np.array(v) for name, v in estimates.items()},
             spreads={name: np.array(v) for name, v in spreads.items()},
             interior=np.array(interior),
-            column_folds=np.arange(len(trajs)) % n_folds,
+            column_folds=column_folds,
             pairing=self.pairing,
             probe_fold_estimates=probes,
             quantity_definitions="interpolated",
+            group_members=groups,
+            column_members=tuple(column_members),
+            member_residuals=member_residuals,
         )
 
     def _probes(self) -> list[float]:

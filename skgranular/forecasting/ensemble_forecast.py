@@ -252,18 +252,28 @@ class EnsembleForecast:
         return spread_of(self.quantity(self._function(name)))
 
     def _fold_medians(self, name: str) -> dict | None:
-        """``{fold: median of its members' values}`` for a calibration that pairs by
-        fold (member ``k`` is in fold ``k mod F``); None otherwise."""
+        """``{group: median of its members' values}`` for a calibration that pairs by
+        fold (member ``k`` in fold ``k mod F``, or the calibration's ``group_members``),
+        ``{member id: its value}`` for ``pairing="member"``; None otherwise."""
         cal = self.calibration
+        if cal is not None and cal.pairing == "member":  # each member's own value
+            values = self.quantity(self._function(name))
+            return {int(k): float(v) for k, v in zip(self.member_ids, values, strict=True)}
         if cal is None or cal.pairing not in FOLD_PAIRINGS:
             return None
-        n_folds = int(np.max(cal.column_folds)) + 1
+        groups = cal.groups()
+        if groups is None:
+            n_folds = int(np.max(cal.column_folds)) + 1
+            groups = [
+                [k for k in self.member_ids if k % n_folds == fold] for fold in range(n_folds)
+            ]
         values = self.quantity(self._function(name))
+        position = {k: i for i, k in enumerate(self.member_ids)}
         out = {}
-        for fold in range(n_folds):
-            v = values[[k % n_folds == fold for k in self.member_ids]]
+        for group, members in enumerate(groups):
+            v = values[[position[k] for k in members if k in position]]
             v = v[np.isfinite(v)]
-            out[fold] = float(np.median(v)) if v.size else float("nan")
+            out[group] = float(np.median(v)) if v.size else float("nan")
         return out
 
     def quantity_estimate(self, name_or_callable: str | Callable) -> float:
