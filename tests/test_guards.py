@@ -35,6 +35,59 @@ def test_round_off_at_the_end_of_the_domain_is_not_material():
     assert domain_end(step(0.0, last_point=0.96)) is not None
 
 
+@pytest.mark.parametrize("compiled", [True, False])
+def test_noise_at_the_end_of_a_measured_first_profile_has_not_reached_it(monkeypatch, compiled):
+    """Measured data hold noise on the dry bed, the last bin included: every rollout from
+    such a first profile failed at its first step, "material reached the end of the
+    domain" (and fit_recipe's every candidate with it).  Material reaches the end when
+    it grows there beyond what the first profile held.  The conservative framework (the
+    recipe's) leaves that noise in place, in its compiled steps as in its own; a
+    framework that predicts every wet site's height moves it, and may still fail."""
+    from types import SimpleNamespace
+
+    from skgranular.guards import domain_end
+
+    from skgranular import CollapseTrajectory, ConservativeStencilTransformer, simulate_collapse
+    from skgranular.forecasting import rollout
+
+    monkeypatch.setattr(rollout, "COMPILED_STEPS", compiled)
+
+    h = np.zeros(10)
+    h[-1] = 0.01
+    at_start = SimpleNamespace(state=SimpleNamespace(x=np.array([0.9])),
+                               grid=np.linspace(0.05, 0.95, 10), profiles=(h, 0 * h),
+                               initial_max_height=1.0, initial_end_height=0.01)  # fmt: skip
+    assert domain_end(at_start) is None
+    at_start.profiles = (h + 1e-9, 0 * h)
+    assert domain_end(at_start) == "material reached the end of the domain"
+
+    run = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.02)
+    first = run.h[:1].copy()
+    first[0, run.x > 0.6] = 0.004 * (1 + np.sin(37.0 * run.x[run.x > 0.6]))  # noise, >= 0
+    noisy = CollapseTrajectory(t=run.t[:1], x=run.x, h=first, u=0 * first,
+                               column_width=run.column_width)  # fmt: skip
+    for framework in (
+        ConservativeStencilTransformer(dx=0.04, dt=0.02, radius=2),
+        ConservativeStencilTransformer(dx=0.04, dt=0.02, radius=2, dry_depth=0.02),
+    ):
+        pipe = make_pipeline(
+            framework,
+            MultiquadricRBFRegressor(epsilon=30, n_centers=300, alpha=1e-2, random_state=0),
+        )
+        forecaster = CollapseForecaster(pipe, t_end=0.5, extrapolation_share=None).fit([run])
+        [forecast] = forecaster.predict([noisy])
+        assert forecast.rollout_status.ok, forecast.rollout_status
+        # a domain too short for the collapse still fails
+        short = CollapseTrajectory(t=run.t[:1], x=run.x[:40], h=first[:, :40],
+                                   u=0 * first[:, :40], column_width=run.column_width)  # fmt: skip
+        [cut] = (
+            CollapseForecaster(pipe, t_end=2.0, extrapolation_share=None)
+            .fit([run])
+            .predict([short], on_failure="flag")
+        )
+        assert cut.rollout_status.cause == "material reached the end of the domain"
+
+
 # --- guards of one's own that go wrong: the configuration and the step named, and with
 # on_failure="flag" only the rollout they checked is lost -------------------------------
 

@@ -76,6 +76,9 @@ class RolloutStep:
         Largest initial height on the grid.
     limits : GuardLimits
         The thresholds.
+    initial_end_height : float
+        Height of the initial state at the last fixed point (0 for a column on a dry
+        bed; measured data may hold noise there).
     """
 
     n: int
@@ -85,6 +88,7 @@ class RolloutStep:
     initial_mass: float
     initial_max_height: float
     limits: GuardLimits
+    initial_end_height: float = 0.0
 
     @property
     def state(self) -> FrameworkState:
@@ -145,11 +149,21 @@ ROUND_OFF_HEIGHT = 1e-12
 
 def domain_end(step: RolloutStep) -> str | None:
     """Material at the last fixed point (more than :data:`ROUND_OFF_HEIGHT` of the initial
-    maximum height), or a material point beyond it."""
+    maximum height, and more than the initial state held there: the noise of measured
+    data on a dry bed did not *reach* the end), or a material point beyond it."""
     end_height = step.profiles[0][-1]
-    if step.state.x[-1] > step.grid[-1] or end_height > ROUND_OFF_HEIGHT * step.initial_max_height:
+    start = getattr(step, "initial_end_height", 0.0)  # a step made by hand may lack it
+    if step.state.x[-1] > step.grid[-1] or end_height > end_allowance(
+        step.initial_max_height, start
+    ):
         return "material reached the end of the domain"
     return None
+
+
+def end_allowance(initial_max_height: float, initial_end_height: float) -> float:
+    """The height at the last fixed point above which material has reached it: round-off
+    of the initial maximum (:data:`ROUND_OFF_HEIGHT`), or what was there at the start."""
+    return max(ROUND_OFF_HEIGHT * initial_max_height, initial_end_height)
 
 
 def mass_drift(step: RolloutStep) -> str | None:

@@ -26,9 +26,9 @@ from skgranular.exceptions import RolloutError, RolloutWarning
 from skgranular.forecasting.configurations import configuration_label
 from skgranular.forecasting.guards import (
     DEFAULT_GUARDS,
-    ROUND_OFF_HEIGHT,
     GuardLimits,
     RolloutStep,
+    end_allowance,
 )
 from skgranular.learning._conservative_rollout import MASS_MARGIN, compiled_rollout, run_together
 from skgranular.learning.frameworks.base import StencilFramework, points_on
@@ -362,12 +362,13 @@ def roll_out_steps(
     record(0, state, framework.to_grid(state, grid))
     mass0 = H[0].sum() * dx
     h_max0 = float(H[0].max())
+    h_end0 = float(H[0][-1])
     status, failed_step = "ok", None
     held_from = None
 
     def failure(n, result):
         """The cause the guards find in step ``n``, raised or warned about, or None."""
-        step = RolloutStep(n, result, framework, grid, mass0, h_max0, limits)
+        step = RolloutStep(n, result, framework, grid, mass0, h_max0, limits, h_end0)
         cause, raised = _cause(guards, step)
         if cause is not None:
             message = (
@@ -391,7 +392,7 @@ def roll_out_steps(
             limits.max_height * max(h_max0, 1e-12),
             limits.max_speed,
             limits.negative_tolerance,
-            ROUND_OFF_HEIGHT * h_max0,
+            end_allowance(h_max0, h_end0),
             mass0,
             limits.mass_tolerance - MASS_MARGIN,
             grid[1] - grid[0] if grid.size > 1 else 0.0,
