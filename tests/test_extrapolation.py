@@ -93,3 +93,32 @@ def test_a_model_file_from_before_the_parameter_loads_with_its_default(forecaste
     assert loaded.get_params()["extrapolation_share"] == 0.1
     [forecast] = loaded.predict([1.0])  # no training range recorded: nothing to check
     np.testing.assert_array_equal(forecast.h, forecaster.predict([1.0])[0].h)
+
+
+def test_the_one_step_error_is_relative_to_the_whole_flux_not_the_baseline_s_correction():
+    """With a flux baseline the model learns a correction of the baseline's face flux;
+    the relative error was over that correction's size, which is mostly noise when the
+    baseline is close to the data (near one for any material).  It is over the whole
+    flux: the same residual, the size of the flux a framework without a baseline learns."""
+    from skgranular import ConservativeStencilTransformer, simulate_collapse
+    from skgranular.forecasting.extrapolation import one_step_error
+
+    run = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.02)
+    errors = {}
+    for baseline in ("none", "rusanov"):
+        pipe = make_pipeline(
+            ConservativeStencilTransformer(dx=0.04, dt=0.02, radius=2, flux_baseline=baseline),
+            StandardScaler(),
+            MultiquadricRBFRegressor(epsilon=10, n_centers=200, alpha=1e-3, random_state=0),
+        )
+        rows, targets, _ = pipe[0].collect([run])
+        pipe.fit(rows, targets)
+        errors[baseline] = one_step_error(pipe, run)
+        if baseline == "rusanov":
+            wet = pipe[0]._wet_sites(rows)
+            residual = pipe.predict(rows[wet])[:, 0] - targets[wet, 0]
+            whole = pipe[0].baseline_fluxes(rows[wet]) + targets[wet, 0]
+            expected = np.sqrt(np.mean(residual**2) / np.mean(whole**2))
+            assert errors[baseline] == pytest.approx(expected, rel=1e-9)
+            correction = np.sqrt(np.mean(residual**2) / np.mean(targets[wet, 0] ** 2))
+            assert errors[baseline] < 0.5 * correction

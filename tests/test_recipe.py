@@ -327,28 +327,61 @@ def test_data_of_another_material_warn_and_the_training_material_does_not(glass_
         forecaster.predict([first])
 
 
-def test_the_training_columns_are_of_the_training_material():
+def _coarse_runs(**kwargs):
+    return [
+        simulate_collapse(column_width=w, dx=0.02, output_interval=0.02, **kwargs)
+        for w in (0.3, 0.5, 1)
+    ]
+
+
+@pytest.fixture(scope="module")
+def coarse_recipe():
+    runs = _coarse_runs()
+    return runs, fit_recipe(runs, search_space={}, n_rounds=1, calibrate=False)
+
+
+def _material_warnings(forecaster, run):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecaster.predict([run])
+    return [w for w in caught if "move unlike the material" in str(w.message)]
+
+
+def test_the_training_columns_are_of_the_training_material(coarse_recipe):
     """Fitted on every column with the same centres, the model fits each column less
     closely than a fold fits its fewer rows: the tolerance set from the left-out column
     alone made the training columns themselves warn that they move unlike the material
     learned from.  A faster-dissipating material (a rate-dependent drag) still warns."""
-    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.02) for w in (0.3, 0.5, 1)]
-    forecaster = fit_recipe(runs, search_space={}, n_rounds=1, calibrate=False)
-
-    def material_warnings(run):
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            forecaster.predict([run])  # the rollouts' novelty warns too, on this small model
-        return [w for w in caught if "move unlike the material" in str(w.message)]
-
+    runs, forecaster = coarse_recipe
     for run in runs:
-        assert not material_warnings(run), run.column_width
+        assert not _material_warnings(forecaster, run), run.column_width
     own = forecaster.recipe_["training_one_step_error"]
     assert forecaster.material_tolerance == pytest.approx(
         2.0 * max(*own, *forecaster.recipe_["fold_one_step_error"])
     )
     other = simulate_collapse(column_width=0.6, dx=0.02, output_interval=0.02, inertial_friction=2)
-    assert material_warnings(other)
+    assert _material_warnings(forecaster, other)
+
+
+def test_a_model_correcting_the_solver_still_tells_another_material():
+    """The material check's one-step error was relative to the model's own target: with a
+    flux baseline, the correction of the baseline's flux.  Correcting the solver's step
+    on the solver's own runs leaves a correction that is mostly round-off and noise, so
+    the relative error was near one for any data, the tolerance twice that, and data of
+    another material passed.  It is now relative to the whole face flux."""
+    runs = _coarse_runs()
+    forecaster = fit_recipe(
+        runs,
+        start=RecipeChoice(flux_baseline="solver_flux"),
+        search_space={},
+        n_rounds=1,
+        calibrate=False,
+    )
+    assert forecaster.material_tolerance < 0.1
+    for run in runs:
+        assert not _material_warnings(forecaster, run), run.column_width
+    other = simulate_collapse(column_width=0.6, dx=0.02, output_interval=0.02, inertial_friction=2)
+    assert _material_warnings(forecaster, other)
 
 
 def test_interior_folds_need_a_column_inside_the_others():

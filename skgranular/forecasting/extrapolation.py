@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.spatial import cKDTree
+from sklearn.base import clone
 
 from skgranular.core.scaling import aspect_ratio_from_width
 from skgranular.exceptions import ExtrapolationWarning  # noqa: F401 (its skgranular 0.1 path)
@@ -175,7 +176,10 @@ def one_step_error(pipe, trajectory) -> float | None:
     Every step of the trajectory (resampled to the framework's ``dt``, on its grid) is a
     site row and its target, as :meth:`~skgranular.learning.frameworks.StencilFramework.collect`
     makes them; the error is the RMS of the first target's residual (a height, or the
-    conservative framework's face flux) over the wet sites, over the RMS of that target.
+    conservative framework's face flux) over the wet sites, over the RMS of that
+    quantity itself: the whole face flux, not the correction a ``flux_baseline`` leaves
+    to the model (with a baseline close to the data that correction is mostly noise,
+    and the ratio near one for every material).
     A material the map did not learn moves otherwise from the same states, which the
     states' novelty does not see and this does.  None for a trajectory of one profile.
 
@@ -199,8 +203,18 @@ def one_step_error(pipe, trajectory) -> float | None:
         return None
     truth = targets[wet, 0]
     residual = pipe.predict(rows[wet])[:, 0] - truth
-    scale = float(np.sqrt(np.mean(truth**2)))
+    whole = _whole_targets(framework, trajectory, targets)[wet, 0]
+    scale = float(np.sqrt(np.mean(whole**2)))
     return float(np.sqrt(np.mean(residual**2)) / scale) if scale > 0 else None
+
+
+def _whole_targets(framework, trajectory, targets: np.ndarray) -> np.ndarray:
+    """The targets of a trajectory's rows without the framework's flux baseline: the
+    whole face flux, of which a baseline leaves the model a correction."""
+    if getattr(framework, "flux_baseline", "none") == "none":
+        return targets
+    plain = clone(framework).set_params(flux_baseline="none", radius=framework.stencil_radius())
+    return plain.collect([trajectory])[1]
 
 
 def extrapolation_messages(
