@@ -65,6 +65,12 @@ def test_state_share_threshold_and_none(forecaster):
     assert not any("left the training data" in m for m in extrapolation_warnings(lax, [3.0]))
     quiet = small(extrapolation_share=None).fit([0.5, 1.5])
     assert extrapolation_warnings(quiet, [3.0]) == []
+    # a forecast records the share it was judged by (none is judged without a share)
+    [judged], [unjudged] = strict.predict([1.0]), quiet.predict([1.0])
+    messages = extrapolation_warnings(strict, [1.0])
+    share = judged.settings["novel_share"]
+    assert 0.0 < share < 1.0 and any(f"{share:.0%} of the stencil" in m for m in messages)
+    assert "novel_share" not in unjudged.settings
 
 
 @pytest.mark.parametrize("share", [-0.1, 1.5, float("nan"), "a"])

@@ -363,6 +363,33 @@ def test_the_training_columns_are_of_the_training_material(coarse_recipe):
     assert _material_warnings(forecaster, other)
 
 
+def test_no_column_inside_the_training_range_warns_that_it_left_the_training_data(
+    coarse_recipe,
+):
+    """A rollout drifts off the states of its one-step rows, the more the less accurate
+    the model: this coarse model's forecasts of its own training columns visit 20-40 %
+    novel states, and at the forecaster's default extrapolation_share (0.1) every one of
+    them warned that it had left the training data.  The recipe now sets the share from
+    its folds (1.5 times the largest share of a left-out column's forecast or of a
+    training column's own, at most 0.5), as it sets material_tolerance."""
+    runs, forecaster = coarse_recipe
+    recipe = forecaster.recipe_
+    shares = [*recipe["fold_novel_share"], *recipe["training_novel_share"]]
+    assert max(recipe["training_novel_share"]) > 0.1  # the default would have warned
+    assert forecaster.extrapolation_share == recipe["extrapolation_share"]
+    assert forecaster.extrapolation_share == pytest.approx(min(0.5, 1.5 * max(shares)))
+    inside = simulate_collapse(column_width=0.7, dx=0.02, output_interval=0.02)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ExtrapolationWarning)
+        forecasts = forecaster.predict([*runs, inside])
+    # each forecast records its share; the training columns' are the recipe's
+    assert [f.settings["novel_share"] for f in forecasts[:3]] == recipe["training_novel_share"]
+    assert 0.0 < forecasts[3].settings["novel_share"] <= forecaster.extrapolation_share
+    # a column outside the training widths still warns
+    with pytest.warns(ExtrapolationWarning, match="extrapolates"):
+        forecaster.predict([simulate_collapse(column_width=1.3, dx=0.02, output_interval=0.02)])
+
+
 def test_a_model_correcting_the_solver_still_tells_another_material():
     """The material check's one-step error was relative to the model's own target: with a
     flux baseline, the correction of the baseline's flux.  Correcting the solver's step
@@ -435,7 +462,7 @@ def test_round_off_ties_keep_the_earlier_choice_and_angles_go_with_the_flux(monk
 
     def fake_fold(choice, trajs, k, spacing, n_centers, random_state):
         hybrid = (choice.flux_baseline, choice.friction_angles) == ("hll", (40.0, 12.0))
-        return scores[choice.epsilon] - (0.5 if hybrid else 0.0), 0.0, 0.1
+        return scores[choice.epsilon] - (0.5 if hybrid else 0.0), 0.0, 0.1, 0.05
 
     monkeypatch.setattr(recipe, "_fold", fake_fold)
     monkeypatch.setattr(

@@ -19,7 +19,13 @@ Either finding is an :class:`ExtrapolationWarning` naming the range, raised by
 By construction about 1 % of training-like states count as novel; rollouts drift a
 little off the training states even inside the range, so the default ``share`` of
 0.1 sits above what forecasts inside the training range show (measured by
-``python benchmarks/studies/extrapolation.py``, quoted in the user guide).
+``python benchmarks/studies/extrapolation.py``, quoted in the user guide).  A rollout
+drifts off its training states the more the less accurate the model, even on its own
+training columns, while a physically consistent run does not: runs of the calibrated
+solver visit 0.1-4 % novel states of a recipe model whose own rollouts, 0.1-0.4 off the
+data, visit 57-90 % (``python benchmarks/studies/new_material.py``).
+:func:`~skgranular.fit_recipe` therefore sets the share of the model it returns from the
+forecasts its folds validated.
 
 Examples
 --------
@@ -46,7 +52,7 @@ from sklearn.base import clone
 from skgranular.core.scaling import aspect_ratio_from_width
 from skgranular.exceptions import ExtrapolationWarning  # noqa: F401 (its skgranular 0.1 path)
 
-__all__ = ["TrainingRange", "one_step_error"]
+__all__ = ["NOVELTY_KEY", "TrainingRange", "forecast_novelty", "one_step_error"]
 
 #: Training states kept as the reference of novelty, and held out to set its threshold.
 REFERENCE_ROWS = 4000
@@ -54,6 +60,9 @@ REFERENCE_ROWS = 4000
 CHECKED_ROWS = 20_000
 #: Quantile of the held-out training states' distances that sets the novelty threshold.
 NOVELTY_QUANTILE = 0.99
+#: Where a forecast records the share of its visited states that are novel (a forecast
+#: by a forecaster with a training range and an ``extrapolation_share``).
+NOVELTY_KEY = "novel_share"
 
 
 class TrainingRange:
@@ -217,22 +226,38 @@ def _whole_targets(framework, trajectory, targets: np.ndarray) -> np.ndarray:
     return plain.collect([trajectory])[1]
 
 
+def forecast_novelty(known: TrainingRange, pipe, framework, forecast) -> float | None:
+    """The share of the stencil states a forecast visited (its wet sites' rows, in the
+    regressor's input space) that are novel to ``known``; None when it visited none."""
+    visited = framework.visited_rows(forecast)
+    if not visited.shape[0]:
+        return None
+    return known.novel_share(pipe[:-1].transform(visited))
+
+
 def extrapolation_messages(
-    known: TrainingRange, pipe, framework, column_width: float, label: str, forecast, share: float
+    known: TrainingRange,
+    pipe,
+    framework,
+    column_width: float,
+    label: str,
+    forecast,
+    share: float,
+    novel: float | None = None,
 ) -> list[str]:
-    """Messages of the :class:`ExtrapolationWarning` a forecast deserves, if any."""
+    """Messages of the :class:`ExtrapolationWarning` a forecast deserves, if any
+    (``novel``: its :func:`forecast_novelty`, computed here when not given)."""
     messages = []
     problem = known.configuration_problem(column_width)
     if problem is not None:
         messages.append(f"forecast of {label} extrapolates: {problem}.")
-    visited = framework.visited_rows(forecast)
-    if visited.shape[0]:
-        novel = known.novel_share(pipe[:-1].transform(visited))
-        if novel > share:
-            messages.append(
-                f"forecast of {label} left the training data: {novel:.0%} of the stencil "
-                f"states it visited are farther from every training state than "
-                f"{NOVELTY_QUANTILE:.0%} of the training states are (extrapolation_share="
-                f"{share:g})."
-            )
+    if novel is None:
+        novel = forecast_novelty(known, pipe, framework, forecast)
+    if novel is not None and novel > share:
+        messages.append(
+            f"forecast of {label} left the training data: {novel:.0%} of the stencil "
+            f"states it visited are farther from every training state than "
+            f"{NOVELTY_QUANTILE:.0%} of the training states are (extrapolation_share="
+            f"{share:g})."
+        )
     return messages

@@ -36,7 +36,9 @@ from skgranular.forecasting.configurations import (
     solve_configurations,
 )
 from skgranular.forecasting.extrapolation import (
+    NOVELTY_KEY,
     extrapolation_messages,
+    forecast_novelty,
     one_step_error,
     training_range,
 )
@@ -203,8 +205,11 @@ def _reported(forecast, caught, pipe, config, known, share):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     if known is not None and share is not None:
         label = configuration_label(config)
+        framework = framework_of(pipe)
+        novel = forecast_novelty(known, pipe, framework, forecast)
+        forecast.settings[NOVELTY_KEY] = novel
         found = extrapolation_messages(
-            known, pipe, framework_of(pipe), forecast.column_width, label, forecast, share
+            known, pipe, framework, forecast.column_width, label, forecast, share, novel
         )
         messages += [(message, ExtrapolationWarning) for message in found]
     return forecast, messages
@@ -374,8 +379,10 @@ class CollapseForecaster(BaseEstimator):
         Warn (:class:`~skgranular.exceptions.ExtrapolationWarning`) when a forecast
         leaves the training range: always when the column's scaled width is outside the
         training columns', and when more than this share of the stencil states the
-        rollout visited are novel (see :mod:`skgranular.forecasting.extrapolation`).  ``None``
-        checks nothing.
+        rollout visited are novel (see :mod:`skgranular.forecasting.extrapolation`); each
+        forecast records that share in ``settings["novel_share"]``.
+        :func:`~skgranular.fit_recipe` sets it from the shares of the columns it left
+        out.  ``None`` checks nothing.
     start_smoothing : int, default=0
         Passes of the binomial filter in space (:func:`~skgranular.smooth_profiles`)
         over the first profile of a trajectory given to :meth:`predict`, where the

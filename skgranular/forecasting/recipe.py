@@ -28,8 +28,12 @@ came to rest (at the chosen speed; the end of the longest without a rest hold), 
 narrow columns on a grid that follows their width where that validated better
 (``min_column_cells``), warns when the data given to it move unlike the training
 material (``material_tolerance``: :data:`MATERIAL_FACTOR` times the largest one-step
-error on a left-out column, or on a training column when larger), and keeps mass to
-round-off (the conservative framework).
+error on a left-out column, or on a training column when larger), warns that a forecast
+left the training data when more of the stencil states it visited are novel than the
+forecasts of the left-out columns showed (``extrapolation_share``: :data:`NOVELTY_FACTOR`
+times the largest share among them and the training columns' own forecasts, at least
+the default 0.1 and at most :data:`NOVELTY_CEILING`), and keeps mass to round-off (the
+conservative framework).
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
+from skgranular.forecasting.extrapolation import NOVELTY_KEY
 from skgranular.forecasting.forecaster import CollapseForecaster, model_width
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.io.denoise import smooth_profiles
@@ -66,6 +71,8 @@ from skgranular.metrics import data_rmse
 __all__ = [
     "MATERIAL_FACTOR",
     "NARROW_SPACING",
+    "NOVELTY_CEILING",
+    "NOVELTY_FACTOR",
     "RUNOUT_SHARE",
     "SEARCH_SPACE",
     "START",
@@ -92,6 +99,19 @@ NARROW_SPACING = 0.9
 #: the training material), or of the fitted forecaster on its training columns when
 #: that is larger.
 MATERIAL_FACTOR = 2.0
+#: The fitted forecaster's ``extrapolation_share``: this many times the largest share of
+#: novel stencil states in the forecasts of the columns it left out (each by the model
+#: fitted on the others), or in the fitted forecaster's own forecasts of its training
+#: columns when that is larger; never below the forecaster's default (0.1), nor above
+#: :data:`NOVELTY_CEILING`.
+NOVELTY_FACTOR = 1.5
+#: The most the recipe sets ``extrapolation_share`` to: a model whose forecasts of the
+#: columns it was validated or trained on visit more novel states than this drifts off
+#: the data everywhere, and its forecasts keep saying so (on solver data of new materials,
+#: the models of a reduced search, 0.1-0.4 off in RMSE/h0, visited 57-90 % novel states
+#: on their own training columns, where runs of the calibrated solver visited 0.1-4 %;
+#: ``benchmarks/studies/new_material.py``).
+NOVELTY_CEILING = 0.5
 
 
 @dataclass(frozen=True)
@@ -255,8 +275,9 @@ def runout_error(forecast: CollapseTrajectory, data: CollapseTrajectory) -> floa
 
 def _fold_run(choice, trajs, k, spacing, n_centers, random_state):
     """The forecaster of ``choice`` fitted on every column but ``k``, and its forecast of
-    column ``k``; ``(None, None, error)`` when the fit or the rollout raises.  Warnings
-    are silenced: a left-out column may lie outside the others' range, by design."""
+    column ``k`` (which records its share of novel states; no share warns, at 1);
+    ``(None, None, error)`` when the fit or the rollout raises.  Warnings are silenced: a
+    left-out column may lie outside the others' range, by design."""
     train = [t for j, t in enumerate(trajs) if j != k]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -268,7 +289,7 @@ def _fold_run(choice, trajs, k, spacing, n_centers, random_state):
                 n_centers,
                 random_state,
                 on_failure="flag",
-                extrapolation_share=None,
+                extrapolation_share=1.0,
             )
             [forecast] = forecaster.predict([trajs[k]])
         except (ValueError, np.linalg.LinAlgError, FloatingPointError) as exc:
@@ -276,19 +297,25 @@ def _fold_run(choice, trajs, k, spacing, n_centers, random_state):
     return forecaster, forecast, None
 
 
-def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, float, float]:
-    """Eq. 18 error, runout error and one-step error (relative, on its own steps) of the
-    column ``k`` forecast by a model fitted on the others (``inf`` for a failed rollout
-    or a configuration that cannot be fitted)."""
+def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, ...]:
+    """Eq. 18 error, runout error, one-step error (relative, on its own steps) and share
+    of novel stencil states of the column ``k`` forecast by a model fitted on the others
+    (``inf`` for a failed rollout or a configuration that cannot be fitted)."""
     left_out = trajs[k]
     forecaster, forecast, error = _fold_run(choice, trajs, k, spacing, n_centers, random_state)
     if error is not None or not forecast.rollout_status.ok:
-        return math.inf, math.inf, math.inf
+        return math.inf, math.inf, math.inf, math.inf
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         one_step = forecaster._material_error(left_out, forecaster.pipeline_)
     rmse = data_rmse(forecast, left_out)
-    return rmse, runout_error(forecast, left_out), math.inf if one_step is None else one_step
+    novel = forecast.settings.get(NOVELTY_KEY)
+    return (
+        rmse,
+        runout_error(forecast, left_out),
+        math.inf if one_step is None else one_step,
+        0.0 if novel is None else float(novel),  # none visited: none novel
+    )
 
 
 def _failure(choice, trajs, k, spacing, n_centers, random_state) -> str:
@@ -303,10 +330,10 @@ def _failure(choice, trajs, k, spacing, n_centers, random_state) -> str:
     return f"its rollout failed at step {status.failed_step}: {status.cause}."
 
 
-def _score(folds: list[tuple[float, float]], criterion: str) -> float:
+def _score(folds: list[tuple[float, ...]], criterion: str) -> float:
     """The candidate's validation score: the mean over folds of eq. 18, times one plus
     the relative runout error for ``criterion="rmse_runout"``."""
-    values = [r if criterion == "rmse" else r * (1.0 + e) for r, e, _ in folds]
+    values = [r if criterion == "rmse" else r * (1.0 + e) for r, e, *_ in folds]
     return float(np.mean(values)) if all(map(math.isfinite, values)) else math.inf
 
 
@@ -387,14 +414,15 @@ class _Search:
                 )
                 for k in left_out
             )  # fmt: skip
-            rmse = [float(r) for r, _, _ in folds]
+            rmse = [float(fold[0]) for fold in folds]
             self.results[key] = {
                 "choice": asdict(choice),
                 "score": _score(folds, self.criterion),
                 "validation_rmse": float(np.mean(rmse)),
                 "fold_rmse": rmse,
-                "fold_runout_error": [float(e) for _, e, _ in folds],
-                "fold_one_step_error": [float(m) for _, _, m in folds],
+                "fold_runout_error": [float(fold[1]) for fold in folds],
+                "fold_one_step_error": [float(fold[2]) for fold in folds],
+                "fold_novel_share": [float(fold[3]) for fold in folds],
                 "seconds": time.perf_counter() - t1,
             }
             again = ""
@@ -440,6 +468,25 @@ def _set_material_tolerance(forecaster, trajs, fold_errors) -> list[float | None
         finite = [e for e in own if e is not None and math.isfinite(e)]
         tolerance = MATERIAL_FACTOR * max([*fold_errors, *finite])
     forecaster.set_params(material_tolerance=tolerance)
+    return own
+
+
+def _set_extrapolation_share(forecaster, trajs, fold_shares) -> list[float | None]:
+    """Set the fitted forecaster's ``extrapolation_share`` to :data:`NOVELTY_FACTOR` times
+    the largest share of novel states in the chosen candidate's forecasts of the columns
+    it left out, or in the forecaster's own forecasts of its training columns when that
+    is larger (a rollout drifts off the states of its one-step rows even on them, the
+    more the less accurate the model: at the default share such a model warned on every
+    column it was trained on); never below the default, nor above
+    :data:`NOVELTY_CEILING`.  Returns the shares of the training columns' forecasts."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        forecasts = forecaster.predict(trajs, on_failure="flag")
+    own = [f.settings.get(NOVELTY_KEY) for f in forecasts]
+    shares = [s for s in (*fold_shares, *own) if s is not None and math.isfinite(s)]
+    default = CollapseForecaster().extrapolation_share
+    share = min(NOVELTY_CEILING, max(default, NOVELTY_FACTOR * max(shares, default=0.0)))
+    forecaster.set_params(extrapolation_share=share)
     return own
 
 
@@ -568,6 +615,10 @@ def fit_recipe(
         ``"columns"``, ``"choice"``, ``"score"`` against the main choice's
         ``"wide_score"`` on the same column, whether it is ``"used"`` and its
         ``"candidates"``; None when not tried) and ``"seconds"``, the search's wall time.
+        The chosen candidate's ``"fold_one_step_error"`` and ``"fold_novel_share"`` (the
+        share of novel stencil states in each fold's forecast), and the fitted model's
+        ``"training_one_step_error"`` and ``"training_novel_share"`` on its training
+        columns, set its ``material_tolerance`` and its ``"extrapolation_share"``.
 
     Raises
     ------
@@ -710,6 +761,7 @@ def fit_recipe(
             }
     forecaster = _forecaster(best, trajs, spacing_of(best), n_centers, random_state)
     own_error = _set_material_tolerance(forecaster, trajs, chosen["fold_one_step_error"])
+    own_novelty = _set_extrapolation_share(forecaster, trajs, chosen["fold_novel_share"])
     forecaster.recipe_ = {
         "choice": asdict(best),
         "criterion": criterion,
@@ -720,6 +772,9 @@ def fit_recipe(
         "fold_runout_error": chosen["fold_runout_error"],
         "fold_one_step_error": chosen["fold_one_step_error"],
         "training_one_step_error": own_error,
+        "fold_novel_share": chosen["fold_novel_share"],
+        "training_novel_share": own_novelty,
+        "extrapolation_share": forecaster.extrapolation_share,
         "candidates": [
             r
             for (_, where, pool), r in search.results.items()
@@ -743,6 +798,7 @@ def fit_recipe(
         n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, random_state
     )
     _set_material_tolerance(narrow_forecaster, narrow_trajs, n_chosen["fold_one_step_error"])
+    _set_extrapolation_share(narrow_forecaster, narrow_trajs, n_chosen["fold_novel_share"])
     # the narrow part forecasts the columns at most as wide as the one it was shown to
     # forecast better; between that one and the widest of its training columns the wide
     # part was validated (on its own folds) and the narrow one was not
