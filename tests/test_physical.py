@@ -474,9 +474,46 @@ def test_a_csv_in_metres_reads_back_its_column_width(moon_csv):
     phys, expected = back.to_physical(), traj.to_physical()
     assert phys.normalised_runout() == pytest.approx(expected.normalised_runout(), rel=1e-9)
     assert phys.runout_distance() == pytest.approx(expected.runout_distance(), rel=1e-9)
-    # a width of the caller's own is kept, and the recorded column then does not apply
+    # a width of the caller's own is kept, and the trajectory records the column of that
+    # width instead of the file's
     own = load_profiles(moon_csv, column_width=0.05, **RIGHT)
-    assert physical_column_of(own) is None
+    assert physical_column_of(own) == PhysicalColumn(0.2, 0.05, 32, 24, 1.62)
+    assert own.aspect_ratio == pytest.approx(4.0, rel=1e-12)
+
+
+def test_a_csv_in_metres_from_elsewhere_records_its_column(tmp_path):
+    """A lab's CSV in metres (no line of skgranular's) read with h0 recorded no physical
+    column: to_physical() and the friction angles' calibration refused it, and
+    fit_recipe(calibrate="auto") skipped the calibration in silence.  It records the
+    column of h0, the width (the first profile's wet extent, or the caller's) and the
+    angles it was scaled with."""
+    from skgranular.forecasting.calibration import with_friction_angles
+    from skgranular.io import load_profiles
+
+    column = PhysicalColumn(0.1, 0.1, 35.0, 18.0)
+    p = simulate_collapse(column=column, dx=0.02, output_interval=0.05).to_physical()
+    rows = [
+        f"{t:.6f},{x:.6f},{h:.6f}"
+        for t, hs in zip(p.t, p.h, strict=True)
+        for x, h in zip(p.x, hs, strict=True)
+    ]
+    path = tmp_path / "lab.csv"
+    path.write_text("t,x,h\n" + "\n".join(rows) + "\n")
+    angles = {"internal_friction_angle": 35.0, "basal_friction_angle": 18.0}
+    back = load_profiles(path, h0=0.1, **angles)
+    read = physical_column_of(back)
+    assert (read.height, read.internal_friction_angle, read.basal_friction_angle, read.g) == (
+        0.1, 35.0, 18.0, 9.81
+    )  # fmt: skip
+    # the first profile's wet extent, as back.column_width: up to a bin or so wider
+    assert read.width == pytest.approx(0.1, abs=1.5 * float(p.x[1] - p.x[0]))
+    assert read.column_width == pytest.approx(back.column_width, rel=1e-12)
+    assert back.aspect_ratio == pytest.approx(read.aspect_ratio, rel=1e-12)
+    np.testing.assert_allclose(back.to_physical().h, back.h * 0.1)
+    with_friction_angles(back, 30.0, 15.0)  # its units can change: it can be calibrated
+    given = load_profiles(path, h0=0.1, column_width=0.1, **angles)
+    assert physical_column_of(given) == column
+    assert physical_column_of(load_profiles(path)) is None  # scaled data: no metres
 
 
 def test_fit_refuses_a_csv_in_metres_without_h0(moon_csv, tmp_path, capsys):

@@ -232,7 +232,11 @@ def load_profiles(
         records (whose samples are then taken as they are).
     h0 : float, optional
         Initial column height in the file's units: the data are dimensional and are
-        scaled with eq. 3.  Without it they are taken as already scaled.
+        scaled with eq. 3.  Without it they are taken as already scaled.  Dimensional
+        data record their physical column (``settings["physical_column"]``: ``h0``, the
+        width, the angles and ``g``), so that ``to_physical()``, the friction angles'
+        calibration and :func:`~skgranular.fit_recipe`'s ``calibrate="auto"`` work on
+        them (a CSV written by :func:`save_profiles` in metres records its own).
     internal_friction_angle, basal_friction_angle, g : float
         For the scaling.
 
@@ -463,6 +467,18 @@ def load_profiles(
         if wet.size == 0:
             raise ValueError(f"{path!r}: the first profile holds no material.")
         column_width = float((wet[-1] + 1) * dx)
+    if column is None and h0 is not None:
+        # dimensional data from elsewhere: their column is the height, the width and
+        # the angles they were scaled with (without it, calibrate="auto" skipped them)
+        angles = (internal_friction_angle, basal_friction_angle, g)
+        try:
+            column = (
+                PhysicalColumn.from_scaled(column_width, h0, *angles)
+                if given_width is None
+                else PhysicalColumn(h0, given_width, *angles)  # the caller's, in metres
+            )
+        except (TypeError, ValueError):
+            column = None  # angles eq. 3 scales with but a column refuses: none recorded
     try:
         return CollapseTrajectory(
             t=times,
