@@ -114,9 +114,10 @@ fig.tight_layout()
 # set the interval (:doc:`/uncertainty`).  With n training columns an interval can hold
 # at most n / (n + 1) of them, so a 90 % interval needs at least nine; twelve columns
 # spanning A = 0.75 to 3, of the default glass beads, bracket the sand column (A = 2).
-# Each skipped column's error is added to the forecast of the members that skipped it
-# (they learned from the same columns and share a bias, which cancels); the point
-# estimate is the median of these corrected forecasts.
+# Each member's error on a column it skipped is added to that member's own forecast of
+# the new column (a bias the member carries cancels), a column's corrected forecast is
+# the median over the members that skipped it, and the point estimate is the median of
+# these corrected forecasts.
 calibrated_member = CollapseForecaster(
     rbf_pipeline("conservative", 0.04, 0.02, 10, 500, 1e-4), solver_dx=0.02
 )
@@ -127,14 +128,21 @@ calibrated = CollapseEnsemble(
 metres = sand.length_scale
 lo_c, hi_c = (v * metres for v in cal.quantity_band("runout_distance", 0.9))
 estimate = cal.quantity_estimate("runout_distance") * metres
-# the calibrated runout is the front interpolated within a cell; the solver's, read alike
+# the calibrated runout is the front interpolated within a cell; the solver's, read alike,
+# on the training data's cell (solver_dx = 0.02) and on the finer one above
+trained_on = simulate_collapse(column=sand, dx=0.02).to_physical()
 print(f"runout: {estimate:.3f} m, calibrated 90 % interval {lo_c:.3f}-{hi_c:.3f} m; "
-      f"solver {solver.runout_distance(interpolate=True):.3f} m")  # fmt: skip
+      f"solver {trained_on.runout_distance(interpolate=True):.3f} m at the training "
+      f"data's cell, {solver.runout_distance(interpolate=True):.3f} m at dx = 0.005")  # fmt: skip
 print(f"{cal.n_members} members, {len(cal.failed)} failed")
 
 # %%
 # The calibrated interval holds the error the members share, which their spread above
 # does not; on unseen columns of the solver its 90 % intervals of the runout held every
-# column, 0.18 wide in scaled units, and its 90 % bands of the heights held 94 % of
-# them (:doc:`/uncertainty`).  Outside the training columns' range, or when most
-# members fail, the interval is refused rather than narrowed.
+# column, 0.035 wide in scaled units, and its 90 % bands of the heights held 94 % of
+# them (:doc:`/uncertainty`).  It holds the error against the data the members learned
+# from, here the solver on cells of 0.02, and not that data's own error: on cells four
+# times finer the solver runs 3 % further, to the edge of this interval (0.6054 m against
+# its 0.6048 m).  Calibrate on data as close as you can have to the truth you want
+# bounded.  Outside the training columns' range, or when most members fail, the interval
+# is refused rather than narrowed.

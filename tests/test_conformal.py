@@ -356,11 +356,12 @@ def test_a_band_most_members_failed_on_is_refused_not_narrowed(conformal, monkey
         assert np.isfinite(b).all() and (b - a).max() < np.inf
 
 
-def test_the_ensemble_pairs_by_fold_by_default_and_checks_the_pairing(conformal):
-    assert conformal.pairing == "fold" and conformal.calibration_.pairing == "fold"
+def test_the_ensemble_pairs_by_member_by_default_and_checks_the_pairing(conformal):
+    assert conformal.pairing == "member" and conformal.calibration_.pairing == "member"
     [forecast] = conformal.predict([0.9])
+    cal = conformal.calibration_.with_options(pairing="fold")
+    forecast.calibration = cal
     by_fold = forecast._fold_medians("runout_distance")
-    cal = conformal.calibration_
     v = [by_fold[f] + r for f, r in zip(cal.column_folds, cal.residuals["runout_distance"],
                                         strict=True)]  # fmt: skip
     assert forecast.quantity_estimate("runout_distance") == pytest.approx(np.median(v))

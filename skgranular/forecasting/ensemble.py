@@ -225,7 +225,8 @@ class CollapseEnsemble(BaseEstimator):
         ensemble's, and each member learns from fewer columns; 3 gave sharper and
         better calibrated intervals than one column per fold in the coverage study, and
         2 (with ``pairing="fold"``) sharper runout intervals still, 0.046 wide against
-        0.18, closer to their nominal level.
+        0.18, closer to their nominal level; with ``pairing="member"`` the folds matter
+        less (0.045 against 0.035).
     calibration_partitions : int, default=1
         ``P``: how many partitions of the training columns into ``F`` folds the members
         are spread over, from 1 to ``n_members // F``.  Member ``k`` skips fold
@@ -235,8 +236,9 @@ class CollapseEnsemble(BaseEstimator):
         their median errs more like the whole ensemble's than one fold's does (the
         subsampling of the jackknife+-after-bootstrap, Kim, Xu and Barber 2020), and
         ``pairing="fold"`` pairs each column's residual with the median of the members
-        that skipped it; ``"fold-pooled"`` needs ``P = 1``.
-    pairing : {"fold", "fold-pooled", "member", "ensemble"}, default="fold"
+        that skipped it; ``"fold-pooled"`` needs ``P = 1``.  Over draws of the solver's
+        columns it did not sharpen the default's intervals (docs "Uncertainty").
+    pairing : {"member", "fold", "fold-pooled", "ensemble"}, default="member"
         What the calibrated interval of a quantity (runout, stop time, wall height) is
         built on, with ``interval="conformal"``.  ``"fold"``: each training column's
         residual is added to the median of the members of its own fold on the new
@@ -250,10 +252,13 @@ class CollapseEnsemble(BaseEstimator):
         members' (CV+ with each member a model of its own, so a bias each member carries
         cancels even when the members of a column learned from different columns);
         ``"ensemble"``: to the median of all the members, the interval centred on it
-        plus the columns' mean residual.  On 30 held-out columns of the solver
-        ``"fold"`` gave mean 90 % runout intervals 0.18 wide against 0.68, both holding
-        every runout; ``"fold-pooled"`` is sharper and, over draws of the training
-        columns, holds 0.84-0.94 of the runouts at 90 % (docs "Uncertainty").  The
+        plus the columns' mean residual.  On 30 held-out columns of the solver, three
+        folds, the mean 90 % runout intervals were 0.035 wide with ``"member"``, 0.18
+        with ``"fold"`` and 0.68 with ``"ensemble"``, each holding every runout; over
+        draws of the training columns ``"member"`` was the sharper of the two on the
+        draws the default was chosen on, at the same coverage, and holds 0.99 of the
+        runouts at 90 %; ``"fold-pooled"`` is sharper still and holds 0.84-0.94 of
+        them, below its level for some of its variants (docs "Uncertainty").  The
         heights' band is the same either way.
     verbose : int, default=0
         Above 0, ``fit`` counts each member fitted (and, with ``interval="conformal"``,
@@ -316,7 +321,7 @@ class CollapseEnsemble(BaseEstimator):
         interval: str = "spread",
         calibration_folds: int = 3,
         calibration_partitions: int = 1,
-        pairing: str = "fold",
+        pairing: str = "member",
         verbose: int = 0,
     ) -> None:
         self.forecaster = forecaster
