@@ -612,3 +612,19 @@ def test_when_every_candidate_fails_the_error_says_why():
     )
     assert "narrower than one of the framework's cells (dx=0.08)" in message
     assert "min_column_cells" in message
+
+
+def test_a_training_column_narrower_than_a_cell_does_not_stop_the_recipe():
+    """The fitted model forecasts its training columns to set its extrapolation share; one
+    narrower than its cell (the DEM benchmark's A = 8, which a two-grid recipe forecasts
+    on its second grid) cannot be forecast and has no share, instead of an error."""
+    runs = [
+        simulate_collapse(column_width=w, dx=0.0025, output_interval=0.02)
+        for w in (0.03, 0.3, 0.5, 1.0)
+    ]
+    fitted = fit_recipe(
+        runs, search_space={"dx_bins": (16.0,)}, n_rounds=1, n_centers=300, narrow_grid=False
+    )
+    shares = fitted.recipe_["training_novel_share"]
+    assert shares[0] is None and all(0.0 <= s <= 1.0 for s in shares[1:])
+    assert fitted.extrapolation_share >= 1.5 * max(shares[1:]) or fitted.extrapolation_share == 0.5

@@ -58,6 +58,7 @@ from skgranular.core._resample import as_trajectory_list
 from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import UnresolvedColumnError
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
 from skgranular.forecasting.extrapolation import NOVELTY_KEY
 from skgranular.forecasting.forecaster import CollapseForecaster, model_width
@@ -478,11 +479,19 @@ def _set_extrapolation_share(forecaster, trajs, fold_shares) -> list[float | Non
     is larger (a rollout drifts off the states of its one-step rows even on them, the
     more the less accurate the model: at the default share such a model warned on every
     column it was trained on); never below the default, nor above
-    :data:`NOVELTY_CEILING`.  Returns the shares of the training columns' forecasts."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        forecasts = forecaster.predict(trajs, on_failure="flag")
-    own = [f.settings.get(NOVELTY_KEY) for f in forecasts]
+    :data:`NOVELTY_CEILING`.  Returns the shares of the training columns' forecasts (None
+    for a column narrower than one of the model's cells, which it cannot forecast: a
+    two-grid recipe forecasts it on its second grid)."""
+    own = []
+    for t in trajs:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                [forecast] = forecaster.predict([t], on_failure="flag")
+            except UnresolvedColumnError:
+                own.append(None)
+                continue
+        own.append(forecast.settings.get(NOVELTY_KEY))
     shares = [s for s in (*fold_shares, *own) if s is not None and math.isfinite(s)]
     default = CollapseForecaster().extrapolation_share
     share = min(NOVELTY_CEILING, max(default, NOVELTY_FACTOR * max(shares, default=0.0)))
