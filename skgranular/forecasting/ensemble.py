@@ -542,11 +542,15 @@ class CollapseEnsemble(BaseEstimator):
             ok = [f for f in runs if f.rollout_status.ok]
             failed.append(len(runs) - len(ok))
             column_members.append(tuple(k for k, out in enumerate(self.held_out_) if j in out))
+            truths, values = {}, {}  # per quantity: the column's, each member's (NaN: none)
             for name, func in CALIBRATED_QUANTITIES.items():
-                value = func(truth)
-                own = [func(f) if f.rollout_status.ok and value is not None else None for f in runs]
+                truths[name] = func(truth)
+                own = [func(f) if f.rollout_status.ok else None for f in runs]
+                values[name] = np.array([np.nan if v is None else float(v) for v in own])
                 member_residuals[name].append(
-                    np.array([np.nan if v is None else float(value) - float(v) for v in own])
+                    np.full(len(runs), np.nan)
+                    if truths[name] is None
+                    else float(truths[name]) - values[name]
                 )
             if not ok:
                 errors.append(np.array([np.inf]))
@@ -562,9 +566,9 @@ class CollapseEnsemble(BaseEstimator):
             wet = (h > WET_HEIGHT) | (forecast.mean > WET_HEIGHT)
             wet[0] = False
             errors.append(np.abs(h - forecast.mean)[wet])
-            for name, func in CALIBRATED_QUANTITIES.items():
-                value = func(truth)
-                members = forecast.quantity(func)
+            succeeded = np.array([f.rollout_status.ok for f in runs])
+            for name, value in truths.items():
+                members = values[name][succeeded]  # as forecast.quantity() reads them
                 median = float(np.nanmedian(members)) if np.isfinite(members).any() else np.nan
                 residuals[name].append(np.nan if value is None else float(value) - median)
                 estimates[name].append(median)
