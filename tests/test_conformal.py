@@ -680,3 +680,19 @@ def test_an_ensemble_records_each_member_s_residuals_for_member_pairing(conforma
                                                    strict=True)])
          for j, m in enumerate(cal.column_members)]  # fmt: skip
     assert forecast.quantity_estimate("runout_distance") == pytest.approx(np.median(v))
+
+
+def test_a_calibration_pickled_before_the_member_fields_existed_loads_with_their_defaults():
+    import pickle
+
+    cal = ConformalCalibration([np.zeros(1)] * 3, {"runout_distance": np.zeros(3)}, np.ones(3),
+                               column_folds=np.arange(3) % 2, pairing="fold")  # fmt: skip
+    old = dict(cal.__dict__)
+    for name in ("group_members", "column_members", "member_residuals", "quantity_definitions"):
+        del old[name]  # what an earlier version pickled
+    back = pickle.loads(pickle.dumps(cal))
+    back.__setstate__(old)
+    assert back.quantity_definitions == "counted" and back.column_members is None
+    assert back.with_options(pairing="ensemble").pairing == "ensemble"
+    with pytest.raises(ValueError, match="pairing='member' .* needs column_members"):
+        back.with_options(pairing="member")

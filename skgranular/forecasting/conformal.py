@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -395,6 +395,14 @@ class ConformalCalibration:
                 )
         if self.columns == "interior" and self.interior is None:
             raise ValueError("columns='interior' needs interior, the columns' flags; got None.")
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, the fields a pickle of an earlier version lacks at their defaults
+        (``quantity_definitions`` "counted", no member groups or residuals)."""
+        for f in fields(self):
+            if f.name not in state:
+                state[f.name] = f.default if f.default is not MISSING else f.default_factory()
+        object.__setattr__(self, "__dict__", state)
 
     def groups(self) -> tuple | None:
         """:attr:`group_members`, or None for the folds (also for a calibration of a
