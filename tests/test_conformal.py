@@ -578,11 +578,12 @@ def test_several_partitions_give_each_column_members_that_learned_from_other_col
     scores = [abs(v[j] - np.median(np.delete(v, j))) for j in range(len(v))]
     q = finite_sample_quantile(scores, 0.8)
     assert (lo, hi) == pytest.approx((np.median(v) - q, np.median(v) + q))
-    # a model file keeps the groups and each member's residuals
+    # a model file (npz, which runs no code when loaded) keeps the groups and each
+    # member's residuals
     from skgranular import load_model, save_model
 
-    save_model(ensemble, tmp_path / "e.pkl", format="pickle")
-    back = load_model(tmp_path / "e.pkl", allow_pickle=True)
+    save_model(ensemble, tmp_path / "e.npz")
+    back = load_model(tmp_path / "e.npz")
     assert back.calibration_.group_members == cal.group_members
     for pairing in ("fold", "member"):
         back.calibration_ = back.calibration_.with_options(pairing=pairing)

@@ -47,6 +47,7 @@ from skgranular._version import __version__
 from skgranular.core._npz import read_npz_arrays
 from skgranular.core.physical import PhysicalColumn
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.forecasting.conformal import ConformalCalibration
 from skgranular.forecasting.extrapolation import TrainingRange
 from skgranular.learning.frameworks import FRAMEWORKS
 
@@ -62,7 +63,7 @@ MODEL_RECORD = "_skgranular_model_file"
 #: The name of the JSON record in an ``"npz"`` model file.
 RECORD_NAME = "skgranular_model"
 #: skgranular's value types an ``"npz"`` model file may hold besides estimators.
-VALUE_TYPES = (CollapseTrajectory, PhysicalColumn, TrainingRange)
+VALUE_TYPES = (CollapseTrajectory, PhysicalColumn, TrainingRange, ConformalCalibration)
 #: The kinds of numpy scalar an ``"npz"`` model file holds: numbers and strings.
 SCALAR_KINDS = "biufU"
 #: The packages whose estimators an ``"npz"`` model file may hold.
