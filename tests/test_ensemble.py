@@ -373,3 +373,26 @@ def test_the_mean_of_held_members_is_held_from_the_first_of_them():
     assert stopping_time(mean) is None
     free = [CollapseTrajectory(t=t, x=x, h=h, u=u, column_width=1.0)]
     assert EnsembleForecast(free).mean_trajectory().settings["held_from"] is None
+
+
+def test_members_warnings_that_differ_only_in_their_novel_share_are_one_warning():
+    from skgranular.exceptions import ExtrapolationWarning
+    from skgranular.forecasting.ensemble import _grouped_warnings
+
+    def novel(share):
+        return (f"forecast of A=1 left the training data: {share}% of the stencil states it "
+                "visited are farther from every training state than 99% of the training "
+                "states are (extrapolation_share=0.1).")  # fmt: skip
+
+    wide = "forecast of A=1 extrapolates: its scaled width L = 0.2 is outside the range."
+    grouped = _grouped_warnings({
+        (ExtrapolationWarning, novel(25)): [1],
+        (ExtrapolationWarning, novel(12)): [0, 2],
+        (ExtrapolationWarning, wide): [3],
+        (UserWarning, novel(40)): [4],
+    })  # fmt: skip
+    assert grouped == [
+        (ExtrapolationWarning, novel("12-25"), [0, 1, 2]),
+        (ExtrapolationWarning, wide, [3]),
+        (UserWarning, novel(40), [4]),
+    ]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 import time
 import warnings
 
@@ -153,6 +154,33 @@ def _members_forecasts(members, configs, n_jobs=None):
             forecasts = finish(reported)
         done.append((forecasts, [(w.category, str(w.message)) for w in [*found, *more]]))
     return done
+
+
+#: The share of novel states in a member's warning that a forecast left the training data
+#: (:func:`~skgranular.forecasting.extrapolation.extrapolation_messages`).
+_NOVEL_SHARE = re.compile(r"(left the training data: )(\d+)(% of the stencil states)")
+
+
+def _grouped_warnings(by_message: dict) -> list[tuple[type, str, list[int]]]:
+    """The members' warnings, each message once with the members that raised it; the
+    members' warnings that a forecast left the training data, which differ only in their
+    share of novel states, as one message with the range of their shares."""
+    groups: dict = {}
+    for (category, message), ids in by_message.items():
+        match = _NOVEL_SHARE.search(message)
+        key = (category, _NOVEL_SHARE.sub(r"\1{}\3", message) if match else message)
+        share = int(match.group(2)) if match else None
+        entry = groups.setdefault(key, ([], []))
+        entry[0].extend(ids)
+        if share is not None:
+            entry[1].append(share)
+    out = []
+    for (category, message), (ids, shares) in groups.items():
+        if shares:
+            lo, hi = min(shares), max(shares)
+            message = message.replace("{}", f"{lo}" if lo == hi else f"{lo}-{hi}", 1)
+        out.append((category, message, sorted(ids)))
+    return out
 
 
 def _check_distinct(trajs) -> None:
@@ -691,7 +719,7 @@ class CollapseEnsemble(BaseEstimator):
             for category, message in caught:
                 if not issubclass(category, RolloutWarning):
                     by_message.setdefault((category, message), []).append(m)
-        for (category, message), ids in by_message.items():
+        for category, message, ids in _grouped_warnings(by_message):
             who = "member" if len(ids) == 1 else "members"
             warnings.warn(
                 f"ensemble {who} {', '.join(map(str, ids))} ({len(ids)} of {len(done)}): {message}",
