@@ -530,6 +530,9 @@ def test_the_second_grid_is_searched_on_the_narrowest_columns(five_column_recipe
         # the narrow part forecasts the columns at most as wide as A = 4
         assert model.models_for(train) == ["wide", "wide", "wide", "narrow", "narrow"]
         assert len(model.narrow_.training_trajectories_) == 3
+        # the narrow part's extrapolation share, set from its own folds, is recorded
+        assert narrow["extrapolation_share"] == model.narrow_.extrapolation_share >= 0.1
+        assert len(narrow["training_novel_share"]) == 3
         forecasts = model.predict(train[3:], on_failure="flag")
         for forecast in forecasts:
             assert forecast.rollout_status.ok

@@ -623,7 +623,9 @@ def fit_recipe(
         used, the training columns' widths, ``"narrow"`` (the second grid's search: its
         ``"columns"``, ``"choice"``, ``"score"`` against the main choice's
         ``"wide_score"`` on the same column, whether it is ``"used"`` and its
-        ``"candidates"``; None when not tried) and ``"seconds"``, the search's wall time.
+        ``"candidates"``, and when used its part's ``"training_novel_share"`` and
+        ``"extrapolation_share"``; None when not tried) and ``"seconds"``, the search's
+        wall time.
         The chosen candidate's ``"fold_one_step_error"`` and ``"fold_novel_share"`` (the
         share of novel stencil states in each fold's forecast), and the fitted model's
         ``"training_one_step_error"`` and ``"training_novel_share"`` on its training
@@ -807,7 +809,11 @@ def fit_recipe(
         n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, random_state
     )
     _set_material_tolerance(narrow_forecaster, narrow_trajs, n_chosen["fold_one_step_error"])
-    _set_extrapolation_share(narrow_forecaster, narrow_trajs, n_chosen["fold_novel_share"])
+    own_novelty = _set_extrapolation_share(
+        narrow_forecaster, narrow_trajs, n_chosen["fold_novel_share"]
+    )
+    narrow_search["training_novel_share"] = own_novelty
+    narrow_search["extrapolation_share"] = narrow_forecaster.extrapolation_share
     # the narrow part forecasts the columns at most as wide as the one it was shown to
     # forecast better; between that one and the widest of its training columns the wide
     # part was validated (on its own folds) and the narrow one was not
