@@ -12,9 +12,13 @@ A script in this folder imports this module as ``_common`` (run as
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from skgranular._progress import Progress, terminal_verbose
 from skgranular.experiments import ExperimentSettings
 
+#: The project's root: default outputs go under it, wherever the script is run from.
+ROOT = Path(__file__).resolve().parents[2]
 #: The paper's grid: epsilon in {3, 10, 30, 100} x alpha in {1e-6, 1e-4, 1e-2}.
 EPSILONS = ExperimentSettings.paper().epsilons
 ALPHAS = ExperimentSettings.paper().alphas

@@ -50,7 +50,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from _common import add_quiet, markdown_table, progress  # noqa: E402
+from _common import ROOT, add_quiet, markdown_table, progress  # noqa: E402
 
 from skgranular import CollapseEnsemble, CollapseForecaster, simulate_collapse  # noqa: E402
 from skgranular.forecasting.conformal import CALIBRATED_QUANTITIES, WET_HEIGHT  # noqa: E402
@@ -197,9 +197,9 @@ def main() -> None:
     add_quiet(parser)
     args = parser.parse_args()
     output_dir = args.output_dir or (
-        os.path.join("build", "conformal-quick")
+        os.path.join(ROOT, "build", "conformal-quick")
         if args.quick
-        else os.path.join("docs", "figures", "calibration")
+        else os.path.join(ROOT, "docs", "figures", "calibration")
     )
     os.makedirs(output_dir, exist_ok=True)
     if args.plot_only:

@@ -44,7 +44,7 @@ from dataclasses import fields, replace
 
 import conformal
 import numpy as np
-from _common import add_quiet, markdown_table, progress
+from _common import ROOT, add_quiet, markdown_table, progress
 from conformal import LEVELS, QUANTITIES, SETUP, member, score
 
 from skgranular import CollapseEnsemble, simulate_collapse
@@ -255,9 +255,9 @@ def main() -> None:
         conformal.QUANTITIES = (*conformal.QUANTITIES, *COUNTED)
     extras = tuple(q for q in conformal.QUANTITIES if q not in QUANTITIES)
     output_dir = args.output_dir or (
-        os.path.join("build", "conformal-draws-quick")
+        os.path.join(ROOT, "build", "conformal-draws-quick")
         if args.quick
-        else os.path.join("docs", "figures", "calibration")
+        else os.path.join(ROOT, "docs", "figures", "calibration")
     )
     os.makedirs(output_dir, exist_ok=True)
     selection, report = (SELECTION[:2], REPORT[:2]) if args.quick else (SELECTION, REPORT)
