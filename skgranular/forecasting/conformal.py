@@ -366,9 +366,7 @@ class ConformalCalibration:
                 f"scale={self.scale!r}."
             )
         if self.pairing == "member" and (
-            getattr(self, "column_members", None) is None
-            or getattr(self, "member_residuals", None) is None
-            or self.scale != "absolute"
+            self.column_members is None or self.member_residuals is None or self.scale != "absolute"
         ):
             raise ValueError(
                 "pairing='member' adds each member's residual on a column it skipped to its "
@@ -405,9 +403,8 @@ class ConformalCalibration:
         object.__setattr__(self, "__dict__", state)
 
     def groups(self) -> tuple | None:
-        """:attr:`group_members`, or None for the folds (also for a calibration of a
-        model file written before the attribute existed)."""
-        return getattr(self, "group_members", None)
+        """:attr:`group_members`, or None for the folds."""
+        return self.group_members
 
     def _kept(self) -> np.ndarray:
         """Indices of the columns that score."""
