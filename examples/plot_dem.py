@@ -13,7 +13,9 @@ both friction angles fitted to the same training columns
 the recipe also fits the solver's two friction angles to the training columns and lets
 its folds choose, with the flux the model corrects, whether to learn a correction of the
 calibrated solver's step.  The full search (the default ``search_space``) takes a few
-minutes; this example searches three of its parameters.
+minutes; this example searches three of its parameters.  Last, the recipe scores the
+mean forecast of eight models that differ only in their centres against those models on
+the same folds, and returns the average where it scores lower.
 """
 
 # %%
@@ -46,6 +48,13 @@ print(f"validation: score {recipe['score']:.4f}, RMSE/h0 {recipe['validation_rms
 print(
     f"fitted angles: {recipe['calibration']['internal_friction_angle']:.1f} and "
     f"{recipe['calibration']['basal_friction_angle']:.1f} deg"
+)
+# models of the chosen configuration that differ in their centres alone, on the same folds:
+# the mean of their forecasts against their own scores decides whether the model averages
+averaging = recipe["averaging"]
+print(
+    f"mean of {averaging['n_members']} members: fold score {averaging['score']:.4f} against "
+    f"theirs {averaging['members_score']:.4f} ({'used' if averaging['used'] else 'not used'})"
 )
 
 # %%

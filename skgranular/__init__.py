@@ -25,6 +25,7 @@ from skgranular import _lazy, _legacy
 from skgranular._version import __version__  # noqa: F401 (skgranular.__version__)
 
 __all__ = [
+    "AveragedForecaster",
     "CollapseEnsemble",
     "CollapseForecaster",
     "CollapseTrajectory",
@@ -81,6 +82,7 @@ _NAMES = {
         "RolloutWarning",
     ],
     "skgranular.forecasting": ["CollapseEnsemble", "CollapseForecaster", "EnsembleForecast"],
+    "skgranular.forecasting.averaging": ["AveragedForecaster"],
     "skgranular.forecasting.persistence": ["load_model", "save_model"],
     "skgranular.forecasting.recipe": ["fit_recipe"],
     "skgranular.forecasting.regimes": ["TwoGridForecaster"],

@@ -358,6 +358,32 @@ def test_forecast_takes_a_two_grid_model_and_ensembles_the_part_of_the_column(tm
     np.testing.assert_allclose(saved.h, expected.mean, rtol=0, atol=1e-12)
 
 
+def test_forecast_takes_an_averaged_model_and_ensembles_like_its_first_member(tmp_path, capsys):
+    from sklearn.base import clone
+
+    from skgranular import AveragedForecaster, CollapseEnsemble, save_model
+    from skgranular.forecasting.forecaster import rbf_pipeline
+
+    pipe = rbf_pipeline("conservative", dx=0.04, dt=0.02, epsilon=3.0, n_centers=200)
+    member = CollapseForecaster(pipe, solver_dx=0.02, extrapolation_share=None)
+    model = AveragedForecaster(member, n_members=3, random_state=0).fit([0.5, 1.0, 2.0])
+    path = tmp_path / "averaged.npz"
+    save_model(model, path)
+    fc = tmp_path / "f.npz"
+    assert run("forecast --model {model} --aspect-ratio 1.5 --output {fc}", model=path, fc=fc) == 0
+    [expected] = model.predict([1.5])
+    np.testing.assert_array_equal(CollapseTrajectory.load(fc).h, expected.h)
+    capsys.readouterr()
+    fc = tmp_path / "ensemble.npz"
+    cmd = "forecast --model {model} --aspect-ratio 1.5 --ensemble 3 --output {fc}"
+    assert run(cmd, model=path, fc=fc) == 0
+    assert "averages 3 members" in capsys.readouterr().out
+    first = model.members_[0]
+    ensemble = CollapseEnsemble(clone(first), n_members=3, random_state=0, interval="conformal")
+    [expected] = ensemble.fit(first.training_trajectories_).predict([1.5])
+    np.testing.assert_allclose(CollapseTrajectory.load(fc).h, expected.mean, rtol=0, atol=1e-12)
+
+
 def test_forecast_ensemble_of_two_members_calibrates_on_two_folds(tmp_path, capsys):
     """``--ensemble 2`` was refused with the Python arguments of CollapseEnsemble
     (calibration_folds=3 and n_members=2) after the command line had said 2 or more

@@ -125,6 +125,7 @@ def test_the_recipe_counts_its_candidates_with_verbose(capsys):
         "[recipe] 1/3 the start",
         "[recipe] 2/3 epsilon=3.0",
         "[recipe] 3/3 epsilon=30.0",
+        "[recipe] 4/4 the mean of 8 members",  # the average, after the search
     ]
 
 

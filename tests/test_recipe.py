@@ -25,6 +25,7 @@ from skgranular import (
 )
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.exceptions import ExtrapolationWarning
+from skgranular.forecasting.averaging import AveragedForecaster
 from skgranular.forecasting.recipe import SEARCH_SPACE, START, RecipeChoice, recipe_pipeline
 from skgranular.io.dem_benchmark import load_dem_benchmark, load_dem_benchmark_split
 from skgranular.io.denoise import smooth_profiles
@@ -32,6 +33,12 @@ from skgranular.metrics import data_rmse, on_reference_grid, rollout_rmse
 
 SMALL = {"radius": (2, 3), "epsilon": (10.0, 30.0)}
 TRAIN = [0.5, 1.0, 2.0]
+
+
+def single(model):
+    """The first member of a recipe's averaged model (the model the search scored), or
+    the model itself."""
+    return model.members_[0] if isinstance(model, AveragedForecaster) else model
 
 
 @pytest.fixture(scope="module")
@@ -105,11 +112,11 @@ def test_the_recipe_records_its_search_and_chooses_the_best_candidate(glass_reci
     chosen = RecipeChoice(**recipe["choice"])
     assert chosen.radius in SMALL["radius"] and chosen.epsilon in SMALL["epsilon"]
     # the fitted forecaster is the chosen configuration, fitted on every column
-    framework = forecaster.pipeline_[0]
-    assert framework.radius == chosen.radius
-    assert forecaster.pipeline_[-1].epsilon == chosen.epsilon
-    assert forecaster.start_smoothing == chosen.smoothing
-    assert len(forecaster.training_trajectories_) == len(train)
+    first = single(forecaster)
+    assert first.pipeline_[0].radius == chosen.radius
+    assert first.pipeline_[-1].epsilon == chosen.epsilon
+    assert first.start_smoothing == chosen.smoothing
+    assert len(first.training_trajectories_) == len(train)
 
 
 def test_a_fold_is_the_left_out_column_forecast_by_the_others(glass_recipe):
@@ -211,7 +218,7 @@ def test_a_recipe_model_file_round_trips(glass_recipe, tmp_path):
     save_model(forecaster, tmp_path / "recipe.npz")
     loaded = load_model(tmp_path / "recipe.npz")
     assert loaded.recipe_ == forecaster.recipe_
-    assert loaded.start_smoothing == forecaster.start_smoothing
+    assert single(loaded).start_smoothing == single(forecaster).start_smoothing
     [column] = load_dem_benchmark("glass", [1.5])
     [a], [b] = forecaster.predict([column.mean]), loaded.predict([column.mean])
     np.testing.assert_array_equal(a.h, b.h)
@@ -226,9 +233,9 @@ def test_start_smoothing_smooths_the_first_profile_only():
         n_rounds=1,
         n_centers=300,
     )
-    assert forecaster.start_smoothing == 0
-    smoothing = CollapseForecaster(forecaster.pipeline_, start_smoothing=2, t_end=0.2)
-    [plain] = CollapseForecaster(forecaster.pipeline_, t_end=0.2).predict([runs[1]])
+    assert single(forecaster).start_smoothing == 0
+    smoothing = CollapseForecaster(single(forecaster).pipeline_, start_smoothing=2, t_end=0.2)
+    [plain] = CollapseForecaster(single(forecaster).pipeline_, t_end=0.2).predict([runs[1]])
     [smooth] = smoothing.predict([runs[1]])
     assert not np.array_equal(plain.h[0], smooth.h[0])  # the column's corner rounded
     assert smooth.mass()[0] == pytest.approx(plain.mass()[0], rel=1e-12)
@@ -307,16 +314,20 @@ def test_data_of_another_material_warn_and_the_training_material_does_not(glass_
     column within the tolerance set from the left-out training column, the beads
     (smooth, round, low rolling resistance) beyond it."""
     _, forecaster = glass_recipe
-    tolerance = forecaster.material_tolerance
+    tolerance = single(forecaster).material_tolerance
     fold = forecaster.recipe_["fold_one_step_error"]
-    assert tolerance == pytest.approx(2.0 * max(fold))
+    own = forecaster.recipe_["training_one_step_error"]
+    assert tolerance == pytest.approx(2.0 * max(*fold, *own))
+    assert all(m.material_tolerance == tolerance for m in forecaster.members_)
     [glass] = load_dem_benchmark("glass", [1.5])
     [beads] = load_dem_benchmark("beads", [1.5])
     with warnings.catch_warnings():
         warnings.simplefilter("error", ExtrapolationWarning)
         forecaster.predict([glass.mean])  # no warning
-    with pytest.warns(ExtrapolationWarning, match="move unlike the material"):
+    with pytest.warns(ExtrapolationWarning, match="move unlike the material") as caught:
         forecaster.predict([beads.mean])
+    # said once, not once by each member of an average (their errors differ)
+    assert sum("move unlike the material" in str(w.message) for w in caught) == 1
     # a lone first profile holds no steps: nothing to judge the material by
     first = CollapseTrajectory(
         t=beads.mean.t[:1], x=beads.mean.x, h=beads.mean.h[:1], u=beads.mean.u[:1],
@@ -356,7 +367,7 @@ def test_the_training_columns_are_of_the_training_material(coarse_recipe):
     for run in runs:
         assert not _material_warnings(forecaster, run), run.column_width
     own = forecaster.recipe_["training_one_step_error"]
-    assert forecaster.material_tolerance == pytest.approx(
+    assert single(forecaster).material_tolerance == pytest.approx(
         2.0 * max(*own, *forecaster.recipe_["fold_one_step_error"])
     )
     other = simulate_collapse(column_width=0.6, dx=0.02, output_interval=0.02, inertial_friction=2)
@@ -376,15 +387,15 @@ def test_no_column_inside_the_training_range_warns_that_it_left_the_training_dat
     recipe = forecaster.recipe_
     shares = [*recipe["fold_novel_share"], *recipe["training_novel_share"]]
     assert max(recipe["training_novel_share"]) > 0.1  # the default would have warned
-    assert forecaster.extrapolation_share == recipe["extrapolation_share"]
-    assert forecaster.extrapolation_share == pytest.approx(min(0.5, 1.5 * max(shares)))
+    assert single(forecaster).extrapolation_share == recipe["extrapolation_share"]
+    assert single(forecaster).extrapolation_share == pytest.approx(min(0.5, 1.5 * max(shares)))
     inside = simulate_collapse(column_width=0.7, dx=0.02, output_interval=0.02)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ExtrapolationWarning)
         forecasts = forecaster.predict([*runs, inside])
     # each forecast records its share; the training columns' are the recipe's
     assert [f.settings["novel_share"] for f in forecasts[:3]] == recipe["training_novel_share"]
-    assert 0.0 < forecasts[3].settings["novel_share"] <= forecaster.extrapolation_share
+    assert 0.0 < forecasts[3].settings["novel_share"] <= single(forecaster).extrapolation_share
     # a column outside the training widths still warns
     with pytest.warns(ExtrapolationWarning, match="extrapolates"):
         forecaster.predict([simulate_collapse(column_width=1.3, dx=0.02, output_interval=0.02)])
@@ -404,7 +415,7 @@ def test_a_model_correcting_the_solver_still_tells_another_material():
         n_rounds=1,
         calibrate=False,
     )
-    assert forecaster.material_tolerance < 0.1
+    assert single(forecaster).material_tolerance < 0.1
     for run in runs:
         assert not _material_warnings(forecaster, run), run.column_width
     other = simulate_collapse(column_width=0.6, dx=0.02, output_interval=0.02, inertial_friction=2)
@@ -526,12 +537,12 @@ def test_the_second_grid_is_searched_on_the_narrowest_columns(five_column_recipe
     assert all(len(c["fold_rmse"]) == 3 for c in recipe["candidates"])
     assert all(len(c["fold_rmse"]) == 2 for c in narrow["candidates"])
     if narrow["used"]:
-        assert isinstance(model, TwoGridForecaster)
+        assert isinstance(single(model), TwoGridForecaster)
         # the narrow part forecasts the columns at most as wide as A = 4
         assert model.models_for(train) == ["wide", "wide", "wide", "narrow", "narrow"]
-        assert len(model.narrow_.training_trajectories_) == 3
+        assert len(single(model).narrow_.training_trajectories_) == 3
         # the narrow part's extrapolation share, set from its own folds, is recorded
-        assert narrow["extrapolation_share"] == model.narrow_.extrapolation_share >= 0.1
+        assert narrow["extrapolation_share"] == single(model).narrow_.extrapolation_share >= 0.1
         assert len(narrow["training_novel_share"]) == 3
         forecasts = model.predict(train[3:], on_failure="flag")
         for forecast in forecasts:
@@ -539,7 +550,7 @@ def test_the_second_grid_is_searched_on_the_narrowest_columns(five_column_recipe
             mass = forecast.mass()
             np.testing.assert_allclose(mass, mass[0], rtol=1e-12)
     else:
-        assert isinstance(model, CollapseForecaster)
+        assert isinstance(single(model), CollapseForecaster)
 
 
 def test_the_second_grid_s_first_fold_is_a_4_forecast_by_a_2_and_8(
@@ -580,7 +591,7 @@ def test_narrow_grid_true_needs_five_columns_and_bad_values_are_named():
     with pytest.raises(ValueError, match="narrow_grid=True needs the three narrowest.*0.02"):
         fit_recipe(five, narrow_grid=True)
     one_grid = fit_recipe(five, search_space={"epsilon": (10.0,)}, n_rounds=1, n_centers=300)
-    assert isinstance(one_grid, CollapseForecaster) and one_grid.recipe_["narrow"] is None
+    assert isinstance(single(one_grid), CollapseForecaster) and one_grid.recipe_["narrow"] is None
     assert len(one_grid.recipe_["candidates"]) == 1  # the start alone: no second search
     with pytest.raises(ValueError, match="narrow_grid must be True, False or 'auto', got 'yes'"):
         fit_recipe(runs, narrow_grid="yes")
@@ -630,4 +641,5 @@ def test_a_training_column_narrower_than_a_cell_does_not_stop_the_recipe():
     )
     shares = fitted.recipe_["training_novel_share"]
     assert shares[0] is None and all(0.0 <= s <= 1.0 for s in shares[1:])
-    assert fitted.extrapolation_share >= 1.5 * max(shares[1:]) or fitted.extrapolation_share == 0.5
+    share = single(fitted).extrapolation_share
+    assert share >= 1.5 * max(shares[1:]) or share == 0.5

@@ -130,9 +130,10 @@ def test_a_column_on_bins_coarser_than_the_models_cells_is_forecast_from_its_fir
         simulate_collapse(column_width=w, dx=0.01, output_interval=0.02) for w in (0.3, 0.5, 0.8)
     ]
     start = RecipeChoice(smoothing=0, dx_bins=2.0, dt_bins=2.0)
-    forecaster = fit_recipe(
-        runs, search_space={"epsilon": (30.0,)}, start=start, n_rounds=1, n_centers=300
-    )
+    forecaster = fit_recipe(  # one member: the forecaster itself, not an average of them
+        runs, search_space={"epsilon": (30.0,)}, start=start, n_rounds=1, n_centers=300,
+        n_members=1,
+    )  # fmt: skip
     assert forecaster.pipeline_[0].dx == pytest.approx(0.02)
     coarse = simulate_collapse(column_width=0.5, dx=0.05, output_interval=0.02)  # 2.5 cells a bin
     fine = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.02)

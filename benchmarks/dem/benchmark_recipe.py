@@ -16,7 +16,11 @@ For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem
    * the final height at the wall, and the stop time (the first frame from which the
      deposit moves slower than 0.02 wherever h > 0.05, as the recipe's rest hold
      judges it; a forecast held at rest by decree has none);
-   * the forecast's wall time, beside the DEM's for the same column.
+   * the forecast's wall time, beside the DEM's for the same column;
+   * when the recipe returned an average of models that differ in their centres
+     (:class:`skgranular.AveragedForecaster`), each member's own forecast in the same
+     terms (``"members"``; the first, ``"single_member"``, is the model the search
+     scored): the ablation of the average.
 
 3. **Accuracy against cost**: the solver with the calibrated angles of
    ``results/benchmark_baselines.json`` swept over dx (scaled 0.04 to 0.0025), each
@@ -35,7 +39,8 @@ calibrated solver's step), ``--no-calibrate`` (the recipe does not fit the angle
 and so cannot learn in their units; by default it fits them, the data being in metres)
 ``--min-column-cells 4`` (the grid that follows narrow columns, imposed), ``--one-grid``
 (no second grid for the narrowest columns, ``fit_recipe(narrow_grid=False)``) or
-``--rest-tolerances none,0.002,0.005,0.01,0.02,0.05`` (the rest holds searched) runs a
+``--rest-tolerances none,0.002,0.005,0.01,0.02,0.05`` (the rest holds searched) or
+``--members 1`` (no average, ``fit_recipe(n_members=1)``) runs a
 variant of the recipe, kept apart in the results' ``"variants"``; ``--plot-only`` draws
 the figures and prints which columns meet each target, from the results file alone.
 (writes ``benchmarks/dem/results/benchmark_recipe.json`` and the figures
@@ -71,6 +76,7 @@ from skgranular.core.quantities import (  # noqa: E402
     runout_distance,
     stopping_time,
 )
+from skgranular.forecasting.averaging import mean_forecast  # noqa: E402
 from skgranular.forecasting.recipe import SEARCH_SPACE, START  # noqa: E402
 from skgranular.io.dem_benchmark import (  # noqa: E402
     dem_benchmark_materials,
@@ -169,18 +175,36 @@ def score_material(
         replicas = [quantities(r) for r in column.replicas]
         mass = forecast.mass()
         other = None
-        if hasattr(forecaster, "models_for") and forecaster.narrow_ is not None:
+        # an average's members (the first is the model the search scored), or the model
+        members = getattr(forecaster, "members_", [forecaster])
+        if getattr(members[0], "narrow_", None) is not None:
             # the part that did not forecast it, for the ablation of the routing
             name = {"wide": "narrow", "narrow": "wide"}[forecaster.models_for([mean])[0]]
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                [guess] = getattr(forecaster, f"{name}_").predict([mean], on_failure="flag")
+                runs = [getattr(m, f"{name}_").predict([mean], on_failure="flag")[0]
+                        for m in members]  # fmt: skip
+            ok = [run for run in runs if run.rollout_status.ok]
+            guess = mean_forecast(ok) if ok else runs[0]
             other = {
                 "grid": name,
                 "rmse_vs_mean": data_rmse(guess, mean) if guess.rollout_status.ok else None,
                 "status": guess.rollout_status.cause,
                 **(quantities(guess) if guess.rollout_status.ok else {}),
             }
+        alone = []
+        if len(members) > 1:  # each member alone, for the ablation of the average
+            for member in members:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    [run] = member.predict([mean], on_failure="flag")
+                alone.append(
+                    {
+                        "rmse_vs_mean": data_rmse(run, mean) if run.rollout_status.ok else None,
+                        "status": run.rollout_status.cause,
+                        **(quantities(run) if run.rollout_status.ok else {}),
+                    }
+                )
         rows.append(
             {
                 "A": column.aspect_ratio,
@@ -204,6 +228,9 @@ def score_material(
                     "warnings": sorted({str(w.message) for w in caught}),
                 },
                 "other_grid": other,
+                # the first member is the model the search scored
+                "single_member": alone[0] if alone else None,
+                "members": alone,
                 "solver_sweep": solver_sweep(column, angles),
             }
         )
@@ -432,8 +459,16 @@ def main(argv=None) -> None:
         default=None,
         help="the rest_tolerance values searched, comma separated, 'none' for no hold (a variant)",
     )
+    parser.add_argument(
+        "--members",
+        type=int,
+        default=None,
+        help="fit_recipe(n_members=...): 1 for the single model, no average (a variant)",
+    )
     args = parser.parse_args(argv)
     options = {k: v for k, v in (("folds", args.folds), ("criterion", args.criterion)) if v}
+    if args.members is not None:
+        options["n_members"] = args.members
     space = dict(SEARCH_SPACE)
     if args.rest_tolerances:
         space["rest_tolerance"] = tuple(
@@ -485,6 +520,7 @@ def main(argv=None) -> None:
             ("calibrate", False if args.no_calibrate else None),
             ("narrow_grid", False if args.one_grid else None),
             ("rest_tolerance", args.rest_tolerances),
+            ("n_members", args.members),
         )
         if v is not None
     )

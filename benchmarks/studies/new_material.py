@@ -117,6 +117,10 @@ def through_csv(traj: CollapseTrajectory, folder: str, name: str) -> CollapseTra
 
 
 def part_for(model, traj):
+    """The forecaster whose one-step error and novelty judge ``traj``: of an average, its
+    first member (the members share the tolerance and the share); of two grids, the part
+    that forecasts it."""
+    model = (getattr(model, "members_", None) or [model])[0]
     if isinstance(model, TwoGridForecaster):
         [which] = model.models_for([traj])
         return model.wide_ if which == "wide" else model.narrow_

@@ -553,6 +553,7 @@ def dem_benchmark(results: dict, opts: dict):
                     f"{_stop(learned['stop_time_s'])} / {_stop(r['dem']['stop_time_s'])} "
                     f"{_range(stops, '.2f') if stops else '[-]'}",
                     f"{learned['seconds']:.2f} / {r['dem_seconds']:.0f}",
+                    _single(r.get("single_member")),
                 ]
             )
     header = [
@@ -566,8 +567,19 @@ def dem_benchmark(results: dict, opts: dict):
         "wall height: learned / DEM mean [replicas]",
         "stop time [s]: learned / DEM mean [replicas]",
         "wall time [s]: forecast / DEM",
+        "the average's first member alone: RMSE/h0, runout",
     ]
     return header, rows
+
+
+def _single(part: dict | None) -> str:
+    """The first member of an averaged recipe model alone (the model its search scored);
+    a dash for a model that is no average."""
+    if part is None:
+        return "-"
+    if part.get("rmse_vs_mean") is None:
+        return failure(part["status"])
+    return f"{part['rmse_vs_mean']:.4f}, {part['runout_99']:.2f}"
 
 
 def _choice_value(value) -> str:
@@ -588,6 +600,7 @@ def dem_recipe(results: dict, opts: dict):
         "held-out RMSE/h0: mean, worst",
         "runout slope A = 3-6: learned / DEM",
         "second grid: score / main choice's on its folds",
+        "average of the members: its score / theirs on the folds",
         "selection [s]",
     ]
     start = results.get("start", {})
@@ -627,10 +640,23 @@ def dem_recipe(results: dict, opts: dict):
                     f"{sum(rmse) / len(rmse):.4f}, {max(rmse):.4f}",
                     f"{slope['learned_99']:.2f} / {slope['dem_99']:.2f}",
                     second,
+                    _averaging(rec.get("averaging")),
                     f"{result['recipe_seconds']:.0f}",
                 ]
             )
     return header, rows
+
+
+def _averaging(averaging: dict | None) -> str:
+    """The recipe's test of the mean of its members on its folds (not run before the
+    recipe had one)."""
+    if averaging is None:
+        return "not tried"
+    verdict = "used" if averaging["used"] else "not used"
+    return (
+        f"{averaging['score']:.4f} / {averaging['members_score']:.4f} "
+        f"({averaging['n_members']} members): {verdict}"
+    )
 
 
 def _grid_cell(part: dict, used: bool) -> str:

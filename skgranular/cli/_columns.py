@@ -58,6 +58,7 @@ def training_material(forecaster) -> tuple[float, float, float] | None:
     then do not change its forecast in metres)."""
     from skgranular.core.physical import physical_column_of
 
+    forecaster = (getattr(forecaster, "members_", None) or [forecaster])[0]  # an average's
     parts = [getattr(forecaster, name, None) for name in ("wide_", "narrow_")]
     parts = [p for p in parts if p is not None] or [forecaster]
     materials = set()

@@ -33,6 +33,7 @@ def _load_model(path: str):
     ``forecast --model`` always has: the command line's user names the file to trust.
     """
     from skgranular.forecasting import CollapseForecaster
+    from skgranular.forecasting.averaging import AveragedForecaster
     from skgranular.forecasting.persistence import is_pickle, load_model
     from skgranular.forecasting.regimes import TwoGridForecaster
 
@@ -47,11 +48,11 @@ def _load_model(path: str):
         model = load_model(path, allow_pickle=pickled)
     except ValueError as exc:
         raise ValueError(f"--model: {exc}") from None
-    if not isinstance(model, (CollapseForecaster, TwoGridForecaster)):
+    if not isinstance(model, (CollapseForecaster, TwoGridForecaster, AveragedForecaster)):
         raise ValueError(
             f"--model {path!r} holds a {type(model).__module__}.{type(model).__qualname__}, "
             "not a CollapseForecaster written by 'skgranular fit' (or a TwoGridForecaster "
-            "of fit_recipe)."
+            "or an AveragedForecaster of fit_recipe)."
         )
     if getattr(model, "fit_mode_", "configurations") == "rows":
         raise ValueError(
@@ -378,9 +379,18 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
     column, note = with_training_material(column, forecaster, args)
     if note and not args.quiet:
         print(note)
-    two_grids = not hasattr(forecaster, "on_failure")  # a TwoGridForecaster: two models
     config = column if column is not None else args.aspect_ratio
     name = str(column) if column is not None else f"A = {args.aspect_ratio:g}"
+    averaged = getattr(forecaster, "members_", None)  # an AveragedForecaster's
+    if args.ensemble is not None and averaged is not None:
+        # the ensemble's members are refitted like the average's first member
+        forecaster = averaged[0]
+        if not args.quiet:
+            print(
+                f"the model averages {len(averaged)} members: the ensemble's members are "
+                "refitted like its first"
+            )
+    two_grids = not hasattr(forecaster, "on_failure")  # two models, or an average of them
     if args.ensemble is not None and two_grids:
         # the members are refitted like the part that forecasts this column, on its data
         [part] = forecaster.models_for([config])

@@ -59,6 +59,7 @@ from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import UnresolvedColumnError
+from skgranular.forecasting.averaging import MAX_AVERAGED, AveragedForecaster, mean_forecast
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
 from skgranular.forecasting.extrapolation import NOVELTY_KEY
 from skgranular.forecasting.forecaster import CollapseForecaster, model_width
@@ -456,47 +457,136 @@ class _Search:
         return best, best_score
 
 
-def _set_material_tolerance(forecaster, trajs, fold_errors) -> list[float | None]:
-    """Set the fitted forecaster's ``material_tolerance`` to :data:`MATERIAL_FACTOR` times
-    the largest one-step error of the chosen candidate on a left-out column, or of the
+def _set_material_tolerance(forecasters, trajs, fold_errors) -> list[float | None]:
+    """Set the fitted forecasters' ``material_tolerance`` to :data:`MATERIAL_FACTOR` times
+    the largest one-step error of the chosen candidate on a left-out column, or of a
     forecaster itself on one of its training columns when that is larger (fitted on all
     the columns with the same centres, it may fit each less closely than a fold fitted
     its fewer rows: its training material would then warn); none when a left-out
-    column's error is not finite.  Returns the errors on the training columns."""
-    own = [forecaster._material_error(t, forecaster.pipeline_) for t in trajs]
+    column's error is not finite.  ``forecasters``: one, or the members of an average,
+    which share the tolerance.  Returns the errors on the training columns (the largest
+    over the members)."""
+    own = [_largest([f._material_error(t, f.pipeline_) for f in forecasters]) for t in trajs]
     tolerance = None
     if all(map(math.isfinite, fold_errors)):
         finite = [e for e in own if e is not None and math.isfinite(e)]
         tolerance = MATERIAL_FACTOR * max([*fold_errors, *finite])
-    forecaster.set_params(material_tolerance=tolerance)
+    for forecaster in forecasters:
+        forecaster.set_params(material_tolerance=tolerance)
     return own
 
 
-def _set_extrapolation_share(forecaster, trajs, fold_shares) -> list[float | None]:
-    """Set the fitted forecaster's ``extrapolation_share`` to :data:`NOVELTY_FACTOR` times
+def _largest(values: list) -> float | None:
+    """The largest of values (None: unknown), None when every one is."""
+    known = [float(v) for v in values if v is not None]
+    return max(known) if known else None
+
+
+def _set_extrapolation_share(forecasters, trajs, fold_shares) -> list[float | None]:
+    """Set the fitted forecasters' ``extrapolation_share`` to :data:`NOVELTY_FACTOR` times
     the largest share of novel states in the chosen candidate's forecasts of the columns
-    it left out, or in the forecaster's own forecasts of its training columns when that
+    it left out, or in a forecaster's own forecasts of its training columns when that
     is larger (a rollout drifts off the states of its one-step rows even on them, the
     more the less accurate the model: at the default share such a model warned on every
     column it was trained on); never below the default, nor above
-    :data:`NOVELTY_CEILING`.  Returns the shares of the training columns' forecasts (None
-    for a column narrower than one of the model's cells, which it cannot forecast: a
-    two-grid recipe forecasts it on its second grid)."""
+    :data:`NOVELTY_CEILING`.  ``forecasters``: one, or the members of an average, which
+    share the share.  Returns the shares of the training columns' forecasts (the largest
+    over the members; None for a column narrower than one of the model's cells, which it
+    cannot forecast: a two-grid recipe forecasts it on its second grid)."""
     own = []
     for t in trajs:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            try:
-                [forecast] = forecaster.predict([t], on_failure="flag")
-            except UnresolvedColumnError:
-                own.append(None)
-                continue
-        own.append(forecast.settings.get(NOVELTY_KEY))
+        found = []
+        for forecaster in forecasters:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                try:
+                    [forecast] = forecaster.predict([t], on_failure="flag")
+                except UnresolvedColumnError:
+                    found.append(None)
+                    continue
+            found.append(forecast.settings.get(NOVELTY_KEY))
+        own.append(_largest(found))
     shares = [s for s in (*fold_shares, *own) if s is not None and math.isfinite(s)]
     default = CollapseForecaster().extrapolation_share
     share = min(NOVELTY_CEILING, max(default, NOVELTY_FACTOR * max(shares, default=0.0)))
-    forecaster.set_params(extrapolation_share=share)
+    for forecaster in forecasters:
+        forecaster.set_params(extrapolation_share=share)
     return own
+
+
+def _member_seeds(random_state, n_members: int) -> list:
+    """The seeds of an average's members: ``random_state`` itself (the single model's),
+    then integers drawn from it."""
+    if n_members == 1:
+        return [random_state]
+    base = (
+        int(random_state)
+        if isinstance(random_state, numbers.Integral)
+        else int(check_random_state(random_state).randint(np.iinfo(np.int32).max))
+    )
+    rng = np.random.RandomState(base)
+    draws = rng.randint(np.iinfo(np.int32).max, size=n_members - 1)
+    return [random_state, *(int(v) for v in draws)]
+
+
+def _fold_forecast(choice, trajs, k, spacing, n_centers, random_state):
+    """The forecast of column ``k`` by the model of ``choice`` fitted on the others, None
+    when the fit or the rollout fails."""
+    _, forecast, error = _fold_run(choice, trajs, k, spacing, n_centers, random_state)
+    return None if error is not None or not forecast.rollout_status.ok else forecast
+
+
+def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
+    """Score the mean of the members' fold forecasts against the members' own.
+
+    ``parts`` lists ``(choice, columns, left out, spacing)``: the main choice on its
+    folds and, with a second grid, the second grid's on its own.  Each left-out column
+    is forecast by one model per seed fitted on the others; a member's score is the
+    criterion over every fold (infinite when it fails one), the mean's the criterion of
+    the mean forecast (of the members that did not fail)."""
+    jobs = [
+        (choice, pool, k, spacing, seed)
+        for choice, pool, left_out, spacing in parts
+        for k in left_out
+        for seed in seeds
+    ]
+    forecasts = Parallel(n_jobs=n_jobs)(
+        delayed(_fold_forecast)(choice, pool, k, spacing, n_centers, seed)
+        for choice, pool, k, spacing, seed in jobs
+    )
+    n = len(seeds)
+    member_folds: list[list] = [[] for _ in seeds]
+    mean_folds = []
+    for at in range(0, len(jobs), n):
+        _, pool, k, _, _ = jobs[at]
+        runs = forecasts[at : at + n]
+        for m, run in enumerate(runs):
+            member_folds[m].append(
+                (math.inf, math.inf)
+                if run is None
+                else (data_rmse(run, pool[k]), runout_error(run, pool[k]))
+            )
+        ok = [run for run in runs if run is not None]
+        mean_folds.append(
+            (math.inf, math.inf)
+            if not ok
+            else (
+                data_rmse(mean := mean_forecast(ok), pool[k]),
+                runout_error(mean, pool[k]),
+            )
+        )
+    member_scores = [_score(folds, criterion) for folds in member_folds]
+    score = _score(mean_folds, criterion)
+    members_score = float(np.mean(member_scores))
+    return {
+        "n_members": n,
+        "score": score,
+        "members_score": members_score,
+        "member_scores": member_scores,
+        "fold_rmse": [float(r) for r, _ in mean_folds],
+        "fold_runout_error": [float(e) for _, e in mean_folds],
+        "used": bool(score < members_score * (1.0 - TIE)),
+    }
 
 
 def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
@@ -542,9 +632,10 @@ def fit_recipe(
     n_centers: int = 2000,
     random_state=0,
     narrow_grid: bool | str = "auto",
+    n_members: int = 8,
     n_jobs: int | None = None,
     verbose: int = 0,
-) -> CollapseForecaster | TwoGridForecaster:
+) -> CollapseForecaster | TwoGridForecaster | AveragedForecaster:
     """Fit a forecaster to trajectories, every choice made by leave-one-column-out.
 
     Parameters
@@ -601,6 +692,17 @@ def fit_recipe(
         the coarsest (in the scaled units; columns all on one grid, as a solver's runs
         are, have no finer grid to offer); True: the same, and an error when it cannot
         be tried; False: one grid.
+    n_members : int, default=8
+        After the search, models of the chosen configuration that differ only in their
+        centres (``random_state`` and integers drawn from it) forecast each left-out
+        column, and the mean of their forecasts is scored against the members' own
+        scores (their mean; the first member is the model the search scored, whose score
+        the search's choice flatters).  Where the mean scores lower (by more than
+        :data:`TIE`), the recipe returns an
+        :class:`~skgranular.forecasting.averaging.AveragedForecaster` of that many members,
+        each fitted on every trajectory; else the single model.  On the DEM benchmark
+        the runout of one held-out column moved by up to 64 % of the DEM's between
+        members (:doc:`/dem`).  1: the single model, as before.
     n_jobs : int, default=None
         Folds run in parallel through joblib.
     verbose : int, default=0
@@ -611,23 +713,26 @@ def fit_recipe(
 
     Returns
     -------
-    CollapseForecaster or TwoGridForecaster
+    CollapseForecaster, TwoGridForecaster or AveragedForecaster
         Fitted on every trajectory with the chosen configuration (a
         :class:`~skgranular.forecasting.regimes.TwoGridForecaster` when the second grid
-        was chosen, whose ``wide_`` part is that forecaster).  Its ``recipe_`` dict
-        holds the ``"choice"`` (a dict of :class:`RecipeChoice` fields), the chosen
-        candidate's ``"score"``, its ``"validation_rmse"`` (the mean of eq. 18 over the
-        folds), ``"fold_rmse"`` and ``"fold_runout_error"`` (one per column of
-        ``"left_out"``, indices into ``trajectories``), every ``"candidates"`` entry
+        was chosen, whose ``wide_`` part is that forecaster; an
+        :class:`~skgranular.forecasting.averaging.AveragedForecaster` of such models
+        when the folds chose the mean of ``n_members``, its ``"averaging"`` entry in
+        ``recipe_`` the scores: the mean's ``"score"``, the ``"member_scores"``, their
+        mean ``"members_score"`` and whether it was ``"used"``; None with one member).
+        Its ``recipe_`` dict holds the ``"choice"`` (a dict of :class:`RecipeChoice`
+        fields), the chosen candidate's ``"score"``, its ``"validation_rmse"`` (the mean of
+        eq. 18 over the folds), ``"fold_rmse"`` and ``"fold_runout_error"`` (one per column
+        of ``"left_out"``, indices into ``trajectories``), every ``"candidates"`` entry
         (choice, score, mean error, folds, seconds), the ``"criterion"`` and ``"folds"``
         used, the training columns' widths, ``"narrow"`` (the second grid's search: its
-        ``"columns"``, ``"choice"``, ``"score"`` against the main choice's
-        ``"wide_score"`` on the same column, whether it is ``"used"`` and its
-        ``"candidates"``, and when used its part's ``"training_novel_share"`` and
-        ``"extrapolation_share"``; None when not tried) and ``"seconds"``, the search's
-        wall time.
-        The chosen candidate's ``"fold_one_step_error"`` and ``"fold_novel_share"`` (the
-        share of novel stencil states in each fold's forecast), and the fitted model's
+        ``"columns"``, ``"choice"``, ``"score"`` against the main choice's ``"wide_score"``
+        on the same column, whether it is ``"used"`` and its ``"candidates"``, and when used
+        its part's ``"training_novel_share"`` and ``"extrapolation_share"``; None when not
+        tried) and ``"seconds"``, the search's wall time. The chosen candidate's
+        ``"fold_one_step_error"`` and ``"fold_novel_share"`` (the share of novel stencil
+        states in each fold's forecast), and the fitted model's
         ``"training_one_step_error"`` and ``"training_novel_share"`` on its training
         columns, set its ``material_tolerance`` and its ``"extrapolation_share"``.
 
@@ -673,6 +778,14 @@ def fit_recipe(
         )
     if isinstance(n_rounds, bool) or not isinstance(n_rounds, int) or n_rounds < 1:
         raise ValueError(f"n_rounds must be a positive integer, got {n_rounds!r}.")
+    if (
+        isinstance(n_members, bool)
+        or not isinstance(n_members, numbers.Integral)
+        or not 1 <= n_members <= MAX_AVERAGED
+    ):
+        raise ValueError(
+            f"n_members must be an integer from 1 to {MAX_AVERAGED}, got {n_members!r}."
+        )
     check_choice("folds", folds, ("interior", "all"))
     check_choice("criterion", criterion, ("rmse_runout", "rmse"))
     widths = [float(t.column_width) for t in trajs]
@@ -770,9 +883,34 @@ def fit_recipe(
                 "grid_spacing": spacing_of(n_best, among)[0],
                 "output_interval": spacing_of(n_best, among)[1],
             }
-    forecaster = _forecaster(best, trajs, spacing_of(best), n_centers, random_state)
-    own_error = _set_material_tolerance(forecaster, trajs, chosen["fold_one_step_error"])
-    own_novelty = _set_extrapolation_share(forecaster, trajs, chosen["fold_novel_share"])
+        seeds = _member_seeds(random_state, n_members)
+        averaging = None
+        if n_members > 1:
+            # the mean of models that differ in their centres against those models, on
+            # the folds of the parts the recipe returns
+            parts = [(best, trajs, left_out, spacing_of(best))]
+            if narrow_search is not None and narrow_search["used"]:
+                among, scored = narrow
+                parts.append(
+                    (
+                        RecipeChoice(**narrow_search["choice"]),
+                        [trajs[k] for k in among],
+                        [among.index(k) for k in scored],
+                        spacing_of(RecipeChoice(**narrow_search["choice"]), among),
+                    )
+                )
+            progress.extend(1)
+            averaging = _averaging(parts, seeds, n_centers, criterion, n_jobs)
+            progress.update(
+                what=f"the mean of {n_members} members: score {averaging['score']:.4f} "
+                f"against the members' {averaging['members_score']:.4f}"
+            )
+            if not averaging["used"]:
+                seeds = seeds[:1]
+    forecasters = [_forecaster(best, trajs, spacing_of(best), n_centers, s) for s in seeds]
+    forecaster = forecasters[0]
+    own_error = _set_material_tolerance(forecasters, trajs, chosen["fold_one_step_error"])
+    own_novelty = _set_extrapolation_share(forecasters, trajs, chosen["fold_novel_share"])
     forecaster.recipe_ = {
         "choice": asdict(best),
         "criterion": criterion,
@@ -797,32 +935,48 @@ def fit_recipe(
         "grid_spacing": spacing_of(best)[0],
         "output_interval": spacing_of(best)[1],
         "narrow": narrow_search,
+        "averaging": averaging,
         "seconds": time.perf_counter() - t0,
     }
+    member_seeds = [{"random_state": s} for s in seeds]
     if narrow_search is None or not narrow_search["used"]:
-        return forecaster
+        if len(forecasters) == 1:
+            return forecaster
+        model = AveragedForecaster(clone(forecaster), n_members=len(forecasters))
+        model = model._with_members(forecasters, member_seeds, "configurations")
+        forecaster.recipe_["seconds"] = time.perf_counter() - t0
+        model.recipe_ = forecaster.recipe_
+        return model
     among, scored = narrow
     n_choice = RecipeChoice(**narrow_search["choice"])
     n_chosen = search.results[(_key(n_choice), scored, among)]
     narrow_trajs = [trajs[k] for k in among]
-    narrow_forecaster = _forecaster(
-        n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, random_state
-    )
-    _set_material_tolerance(narrow_forecaster, narrow_trajs, n_chosen["fold_one_step_error"])
+    narrow_forecasters = [
+        _forecaster(n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, s)
+        for s in seeds
+    ]
+    _set_material_tolerance(narrow_forecasters, narrow_trajs, n_chosen["fold_one_step_error"])
     own_novelty = _set_extrapolation_share(
-        narrow_forecaster, narrow_trajs, n_chosen["fold_novel_share"]
+        narrow_forecasters, narrow_trajs, n_chosen["fold_novel_share"]
     )
     narrow_search["training_novel_share"] = own_novelty
-    narrow_search["extrapolation_share"] = narrow_forecaster.extrapolation_share
+    narrow_search["extrapolation_share"] = narrow_forecasters[0].extrapolation_share
     # the narrow part forecasts the columns at most as wide as the one it was shown to
     # forecast better; between that one and the widest of its training columns the wide
     # part was validated (on its own folds) and the narrow one was not
-    model = TwoGridForecaster(
-        clone(forecaster),
-        clone(narrow_forecaster),
-        narrow_width=max(model_width(forecaster, trajs[k]) for k in scored),
-        narrow_training_width=max(model_width(forecaster, trajs[k]) for k in among),
-    )._with_parts(forecaster, narrow_forecaster, among, "configurations")
+    models = [
+        TwoGridForecaster(
+            clone(wide),
+            clone(thin),
+            narrow_width=max(model_width(wide, trajs[k]) for k in scored),
+            narrow_training_width=max(model_width(wide, trajs[k]) for k in among),
+        )._with_parts(wide, thin, among, "configurations")
+        for wide, thin in zip(forecasters, narrow_forecasters, strict=True)
+    ]
+    model = models[0]
+    if len(models) > 1:
+        model = AveragedForecaster(clone(models[0]), n_members=len(models))
+        model = model._with_members(models, member_seeds, "configurations")
     forecaster.recipe_["seconds"] = time.perf_counter() - t0
     model.recipe_ = forecaster.recipe_
     return model

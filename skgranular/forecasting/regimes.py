@@ -233,10 +233,13 @@ class TwoGridForecaster(BaseEstimator):
         if self.fit_mode_ == "rows":
             return self.wide_.score(X, y)
         configs = check_configurations(X)
-        which = self.models_for(configs)
         forecasts = self.predict(configs, on_failure="flag")
+        return score_forecasts(rollout_rmse, forecasts, self._references(configs))
+
+    def _references(self, configs: list) -> list:
+        """What each configuration's forecast is scored against, by its part."""
         references = []
-        for k, config in enumerate(configs):
-            part = getattr(self, f"{which[k]}_")
+        for config, name in zip(configs, self.models_for(configs), strict=True):
+            part = getattr(self, f"{name}_")
             references.extend(part._references([config], part.pipeline_))
-        return score_forecasts(rollout_rmse, forecasts, references)
+        return references

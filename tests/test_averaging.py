@@ -1,0 +1,173 @@
+"""AveragedForecaster: the mean of forecasters that differ in their centres."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from skgranular import (
+    AveragedForecaster,
+    CollapseForecaster,
+    CollapseTrajectory,
+    RolloutError,
+    RolloutWarning,
+    fit_recipe,
+    load_model,
+    save_model,
+    simulate_collapse,
+)
+from skgranular.core.base import RolloutStatus
+from skgranular.exceptions import ExtrapolationWarning
+from skgranular.forecasting.forecaster import rbf_pipeline
+
+TRAIN = [0.5, 1.0, 2.0]
+
+
+def _member():
+    pipe = rbf_pipeline("conservative", dx=0.04, dt=0.02, n_centers=150, epsilon=3.0)
+    return CollapseForecaster(pipe, extrapolation_share=1.0)
+
+
+@pytest.fixture(scope="module")
+def averaged():
+    return AveragedForecaster(_member(), n_members=3, random_state=0).fit(TRAIN)
+
+
+def test_the_forecast_is_the_mean_of_the_members_forecasts(averaged):
+    [forecast] = averaged.predict([1.5])
+    own = [m.predict([1.5])[0] for m in averaged.members_]
+    # the members differ (their centres do), so the mean is not any one of them
+    assert not np.array_equal(own[0].h, own[1].h)
+    np.testing.assert_allclose(forecast.h, np.mean([f.h for f in own], axis=0), rtol=0, atol=0)
+    np.testing.assert_allclose(forecast.u, np.mean([f.u for f in own], axis=0), rtol=0, atol=0)
+    assert forecast.settings["n_members"] == 3
+    # every member keeps the mass, so the mean does
+    mass = forecast.mass()
+    np.testing.assert_allclose(mass, mass[0], rtol=1e-12)
+    # the members' seeds are their own
+    seeds = [s["pipeline__multiquadricrbfregressor__random_state"] for s in averaged.member_seeds_]
+    assert len(set(seeds)) == 3
+
+
+def test_score_is_minus_the_mean_rmse_of_the_mean_forecasts(averaged):
+    from skgranular.metrics import rollout_rmse
+
+    [forecast] = averaged.predict([1.5])
+    first = averaged.members_[0]  # the reference: the solver at the members' settings
+    [truth] = first._references([1.5], first.pipeline_)
+    assert averaged.score([1.5]) == pytest.approx(-rollout_rmse(truth, forecast), rel=1e-12)
+
+
+def test_row_mode_predicts_the_mean_of_the_members():
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(size=(80, 4)), rng.normal(size=(80, 2))
+    model = AveragedForecaster(n_members=3, random_state=1).fit(X, y)
+    expected = np.mean([m.predict(X) for m in model.members_], axis=0)
+    np.testing.assert_array_equal(model.predict(X), expected)
+
+
+def test_a_warning_of_every_member_is_raised_once(averaged):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        averaged.predict([4.0])  # outside the training widths: every member warns
+    outside = [w for w in caught if "outside the training range" in str(w.message)]
+    assert len(outside) == 1 and issubclass(outside[0].category, ExtrapolationWarning)
+
+
+class _Stub:
+    """A fitted member whose forecasts are given."""
+
+    n_features_in_ = 4
+
+    def __init__(self, h, cause="ok"):
+        self.h, self.cause = h, cause
+
+    def predict(self, configs, on_failure=None):
+        status = RolloutStatus(self.cause, None if self.cause == "ok" else 1)
+        return [
+            CollapseTrajectory(
+                t=[0.0, 1.0], x=[0.25, 0.75], h=self.h, u=np.zeros((2, 2)), column_width=0.5,
+                settings=status.to_settings(),
+            )
+            for _ in configs
+        ]  # fmt: skip
+
+
+def _stubbed(*members):
+    return AveragedForecaster()._with_members(list(members), [{}] * len(members), "configurations")
+
+
+def test_a_failed_member_is_left_out_and_said():
+    good = [[1.0, 0.0], [0.5, 0.5]]
+    model = _stubbed(_Stub(good), _Stub([[1.0, 0.0], [0.7, 0.3]]), _Stub(good, "h < 0"))
+    with pytest.warns(RolloutWarning, match=r"1 of the 3 members failed.*h < 0.*mean of the 2"):
+        [forecast] = model.predict([1.0])
+    np.testing.assert_allclose(forecast.h[1], [0.6, 0.4])
+    assert forecast.settings["n_members"] == 2
+
+
+def test_when_every_member_fails_it_raises_or_flags():
+    model = _stubbed(_Stub([[1.0, 0.0], [0.5, 0.5]], "h < 0"), _Stub([[1.0, 0.0]] * 2, "nan"))
+    with pytest.raises(RolloutError, match="every member.*h < 0"):
+        model.predict([1.0])
+    [flagged] = model.predict([1.0], on_failure="flag")
+    assert flagged.rollout_status.cause == "h < 0"
+
+
+@pytest.mark.parametrize("n", [0, 1.5, True, 101, "8"])
+def test_bad_n_members_is_named(n):
+    with pytest.raises(ValueError, match=f"n_members.*{n!r}"):
+        AveragedForecaster(n_members=n).fit(TRAIN)
+
+
+def test_a_forecaster_of_another_kind_is_refused():
+    with pytest.raises(TypeError, match="forecaster must be a CollapseForecaster.*str"):
+        AveragedForecaster("model").fit(TRAIN)
+
+
+def test_a_model_file_round_trips(averaged, tmp_path):
+    save_model(averaged, tmp_path / "averaged.npz")
+    loaded = load_model(tmp_path / "averaged.npz")
+    [a], [b] = averaged.predict([1.5]), loaded.predict([1.5])
+    np.testing.assert_array_equal(a.h, b.h)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return [
+        simulate_collapse(column_width=w, dx=0.02, output_interval=0.02) for w in (0.3, 0.5, 0.8)
+    ]
+
+
+# 150 centres on three columns: a toy, whose forecasts leave the training data
+@pytest.mark.filterwarnings("ignore::skgranular.exceptions.ExtrapolationWarning")
+def test_the_recipe_averages_when_its_folds_say_so(runs):
+    """The first member is the model the search scored (its fold score is the
+    candidate's), the others differ in their centres; the mean is used exactly when it
+    scores below the members' mean; with one member the recipe returns that model."""
+    kwargs = {"search_space": {}, "n_rounds": 1, "n_centers": 150, "calibrate": False}
+    model = fit_recipe(runs, n_members=4, **kwargs)
+    averaging = model.recipe_["averaging"]
+    assert averaging["n_members"] == 4 and len(averaging["member_scores"]) == 4
+    assert averaging["member_scores"][0] == pytest.approx(model.recipe_["score"], rel=1e-12)
+    assert averaging["members_score"] == pytest.approx(np.mean(averaging["member_scores"]))
+    assert averaging["used"] == (averaging["score"] < averaging["members_score"] * (1 - 1e-6))
+    alone = fit_recipe(runs, n_members=1, **kwargs)
+    assert isinstance(alone, CollapseForecaster) and alone.recipe_["averaging"] is None
+    if averaging["used"]:
+        assert isinstance(model, AveragedForecaster) and len(model.members_) == 4
+        [first] = model.members_[0].predict([runs[1]])
+        [single] = alone.predict([runs[1]])
+        np.testing.assert_array_equal(first.h, single.h)
+        [mean] = model.predict([runs[1]])
+        expected = np.mean([m.predict([runs[1]])[0].h for m in model.members_], axis=0)
+        np.testing.assert_allclose(mean.h, expected, rtol=0, atol=0)
+    else:
+        assert isinstance(model, CollapseForecaster)
+
+
+def test_the_recipe_names_a_bad_n_members(runs):
+    with pytest.raises(ValueError, match="n_members must be an integer from 1 to 100, got 0"):
+        fit_recipe(runs, n_members=0)
