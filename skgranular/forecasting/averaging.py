@@ -114,8 +114,7 @@ def _alike(grouped: list, n_members: int) -> list[tuple[type, str]]:
     for (category, _), (message, ids, variants) in groups.items():
         if variants > 1:
             message += (
-                f" (member {min(ids)}'s numbers; {len(ids)} of the {n_members} members warn "
-                "alike)"
+                f" (member {min(ids)}'s numbers; {len(ids)} of the {n_members} members warn alike)"
             )
         out.append((category, message))
     return out
