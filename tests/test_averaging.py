@@ -171,3 +171,19 @@ def test_the_recipe_averages_when_its_folds_say_so(runs):
 def test_the_recipe_names_a_bad_n_members(runs):
     with pytest.raises(ValueError, match="n_members must be an integer from 1 to 100, got 0"):
         fit_recipe(runs, n_members=0)
+
+
+def test_the_members_fits_warn_once_for_each_kind():
+    """Every member's ridge smooths the data away (alpha = 10 on a flat kernel): one
+    PoorFitWarning for the four fits, which differ in their numbers alone, saying how many
+    were alike."""
+    from skgranular.exceptions import PoorFitWarning
+
+    pipe = rbf_pipeline("conservative", dx=0.04, dt=0.02, n_centers=100, epsilon=0.01, alpha=10.0)
+    member = CollapseForecaster(pipe, extrapolation_share=1.0)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        AveragedForecaster(member, n_members=4, random_state=0).fit([0.5, 1.0])
+    poor = [w for w in caught if issubclass(w.category, PoorFitWarning)]
+    assert len(poor) == 1
+    assert "4 warnings alike from the 4 members' fits" in str(poor[0].message)

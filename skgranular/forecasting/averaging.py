@@ -51,7 +51,7 @@ from skgranular.forecasting.forecaster import CollapseForecaster
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.metrics import rollout_rmse, score_forecasts
 
-__all__ = ["MAX_AVERAGED", "AveragedForecaster", "mean_forecast"]
+__all__ = ["MAX_AVERAGED", "AveragedForecaster", "mean_forecast", "warn_alike"]
 
 #: The most members an averaged forecaster fits (each a fit and a rollout per forecast).
 MAX_AVERAGED = 100
@@ -118,6 +118,21 @@ def _alike(grouped: list, n_members: int) -> list[tuple[type, str]]:
             )
         out.append((category, message))
     return out
+
+
+def warn_alike(caught: list, n_members: int, stacklevel: int = 3) -> None:
+    """Raise the warnings recorded while fitting ``n_members`` members, each kind once:
+    those that differ in their numbers alone (a fit's error, say) as the first of them,
+    saying how many were alike."""
+    groups: dict = {}
+    for w in caught:
+        key = (w.category, _NUMBER.sub("#", str(w.message)))
+        entry = groups.setdefault(key, [str(w.message), 0])
+        entry[1] += 1
+    for (category, _), (message, count) in groups.items():
+        if count > 1:
+            message += f" ({count} warnings alike from the {n_members} members' fits; the first's)"
+        warnings.warn(message, category, stacklevel=stacklevel)
 
 
 class AveragedForecaster(BaseEstimator):
@@ -208,7 +223,10 @@ class AveragedForecaster(BaseEstimator):
         template = self._template()
         seeds = self._seeds(template)
         data = X if y is not None else check_configurations(X)
-        members = [clone(template).set_params(**s).fit(data, y) for s in seeds]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            members = [clone(template).set_params(**s).fit(data, y) for s in seeds]
+        warn_alike(caught, len(seeds))
         return self._with_members(members, seeds, "rows" if y is not None else "configurations")
 
     def _with_members(self, members, seeds, mode: str) -> AveragedForecaster:

@@ -59,7 +59,12 @@ from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import UnresolvedColumnError
-from skgranular.forecasting.averaging import MAX_AVERAGED, AveragedForecaster, mean_forecast
+from skgranular.forecasting.averaging import (
+    MAX_AVERAGED,
+    AveragedForecaster,
+    mean_forecast,
+    warn_alike,
+)
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
 from skgranular.forecasting.extrapolation import NOVELTY_KEY
 from skgranular.forecasting.forecaster import CollapseForecaster, model_width
@@ -907,7 +912,10 @@ def fit_recipe(
             )
             if not averaging["used"]:
                 seeds = seeds[:1]
-    forecasters = [_forecaster(best, trajs, spacing_of(best), n_centers, s) for s in seeds]
+    with warnings.catch_warnings(record=True) as caught:  # the members' fits warn alike
+        warnings.simplefilter("always")
+        forecasters = [_forecaster(best, trajs, spacing_of(best), n_centers, s) for s in seeds]
+    warn_alike(caught, len(seeds))
     forecaster = forecasters[0]
     own_error = _set_material_tolerance(forecasters, trajs, chosen["fold_one_step_error"])
     own_novelty = _set_extrapolation_share(forecasters, trajs, chosen["fold_novel_share"])
@@ -951,10 +959,13 @@ def fit_recipe(
     n_choice = RecipeChoice(**narrow_search["choice"])
     n_chosen = search.results[(_key(n_choice), scored, among)]
     narrow_trajs = [trajs[k] for k in among]
-    narrow_forecasters = [
-        _forecaster(n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, s)
-        for s in seeds
-    ]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        narrow_forecasters = [
+            _forecaster(n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, s)
+            for s in seeds
+        ]
+    warn_alike(caught, len(seeds))
     _set_material_tolerance(narrow_forecasters, narrow_trajs, n_chosen["fold_one_step_error"])
     own_novelty = _set_extrapolation_share(
         narrow_forecasters, narrow_trajs, n_chosen["fold_novel_share"]
