@@ -187,3 +187,10 @@ def test_the_members_fits_warn_once_for_each_kind():
     poor = [w for w in caught if issubclass(w.category, PoorFitWarning)]
     assert len(poor) == 1
     assert "4 warnings alike from the 4 members' fits" in str(poor[0].message)
+
+
+def test_an_ensemble_of_an_average_names_what_to_pass_instead(averaged):
+    from skgranular import CollapseEnsemble
+
+    with pytest.raises(TypeError, match=r"got AveragedForecaster \(of an average, pass a member"):
+        CollapseEnsemble(averaged).fit(TRAIN)

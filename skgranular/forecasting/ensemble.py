@@ -385,8 +385,15 @@ class CollapseEnsemble(BaseEstimator):
             return CollapseForecaster(rbf_pipeline())
         template = self.forecaster
         if not isinstance(template, CollapseForecaster):
+            hint = {
+                "TwoGridForecaster": " (of a two-grid model, pass the part that forecasts "
+                "the column: its wide_ or narrow_)",
+                "AveragedForecaster": " (of an average, pass a member, members_[0]: the "
+                "ensemble's members draw centres of their own)",
+            }.get(type(template).__name__, "")
             raise TypeError(
-                f"forecaster must be a CollapseForecaster, got {type(template).__name__}."
+                f"forecaster must be a CollapseForecaster, got {type(template).__name__}"
+                f"{hint}."
             )
         if template.pipeline is None:  # its random_state parameters, for the members' seeds
             template = clone(template).set_params(pipeline=default_pipeline())
