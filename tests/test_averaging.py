@@ -194,3 +194,35 @@ def test_an_ensemble_of_an_average_names_what_to_pass_instead(averaged):
 
     with pytest.raises(TypeError, match=r"got AveragedForecaster \(of an average, pass a member"):
         CollapseEnsemble(averaged).fit(TRAIN)
+
+
+def test_an_average_of_two_grid_models_routes_and_scores_as_its_members():
+    from skgranular import TwoGridForecaster
+    from skgranular.core.scaling import column_width_from_aspect_ratio
+    from skgranular.metrics import rollout_rmse
+
+    def part(dx):
+        pipe = rbf_pipeline("conservative", dx=dx, dt=0.02, n_centers=400, epsilon=3.0)
+        return CollapseForecaster(pipe, extrapolation_share=1.0)
+
+    template = TwoGridForecaster(
+        part(0.04), part(0.02),
+        narrow_width=float(column_width_from_aspect_ratio(1.25)),
+        narrow_training_width=float(column_width_from_aspect_ratio(1.0)),
+    )  # fmt: skip
+    model = AveragedForecaster(template, n_members=2, random_state=0).fit([0.5, 1.0, 2.0])
+    # both parts of every member draw centres of their own
+    names = sorted(model.member_seeds_[0])
+    assert names == [
+        "narrow__pipeline__multiquadricrbfregressor__random_state",
+        "wide__pipeline__multiquadricrbfregressor__random_state",
+    ]
+    assert len({v for seeds in model.member_seeds_ for v in seeds.values()}) == 4
+    assert model.models_for([0.75, 1.5]) == ["wide", "narrow"]
+    forecasts = model.predict([0.75, 1.5])
+    assert [round(f.dx, 3) for f in forecasts] == [0.04, 0.02]
+    first = model.members_[0]
+    truths = [first.wide_._references([0.75], first.wide_.pipeline_)[0],
+              first.narrow_._references([1.5], first.narrow_.pipeline_)[0]]  # fmt: skip
+    expected = -np.mean([rollout_rmse(t, f) for t, f in zip(truths, forecasts, strict=True)])
+    assert model.score([0.75, 1.5]) == pytest.approx(expected, rel=1e-12)

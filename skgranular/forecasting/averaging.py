@@ -316,8 +316,8 @@ class AveragedForecaster(BaseEstimator):
                 warnings.warn(
                     f"{len(runs) - len(ok)} of the {len(runs)} members failed on "
                     f"configuration {k} ({configuration_label(config)}), the first with: "
-                    f"{first.rollout_status.cause}; the forecast is the mean of the "
-                    f"{len(ok)} others.",
+                    f"{first.rollout_status.cause}; the forecast is "
+                    + ("the other's." if len(ok) == 1 else f"the mean of the {len(ok)} others."),
                     RolloutWarning,
                     stacklevel=2,
                 )

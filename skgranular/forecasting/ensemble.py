@@ -392,8 +392,7 @@ class CollapseEnsemble(BaseEstimator):
                 "ensemble's members draw centres of their own)",
             }.get(type(template).__name__, "")
             raise TypeError(
-                f"forecaster must be a CollapseForecaster, got {type(template).__name__}"
-                f"{hint}."
+                f"forecaster must be a CollapseForecaster, got {type(template).__name__}{hint}."
             )
         if template.pipeline is None:  # its random_state parameters, for the members' seeds
             template = clone(template).set_params(pipeline=default_pipeline())
