@@ -194,6 +194,9 @@ def test_the_choices_do_not_see_the_held_out_columns(tmp_path, monkeypatch):
     assert [c["fold_rmse"] for c in perturbed["candidates"]] == [
         c["fold_rmse"] for c in real["candidates"]
     ]
+    # and so is the test of the average of models that differ in their centres
+    assert real["averaging"]["n_members"] == 8
+    assert perturbed["averaging"] == real["averaging"]
     # a training file with 1 % noise on its heights does change what the recipe sees
     train_file = next(r["file"] for r in meta["runs"] if r["aspect_ratio_nominal"] == 1.0)
     path = copy / "sand" / train_file
