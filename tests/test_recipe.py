@@ -388,10 +388,21 @@ def test_no_column_inside_the_training_range_warns_that_it_left_the_training_dat
     training column's own, at most 0.5), as it sets material_tolerance."""
     runs, forecaster = coarse_recipe
     recipe = forecaster.recipe_
-    shares = [*recipe["fold_novel_share"], *recipe["training_novel_share"]]
     assert max(recipe["training_novel_share"]) > 0.1  # the default would have warned
     assert single(forecaster).extrapolation_share == recipe["extrapolation_share"]
-    assert single(forecaster).extrapolation_share == pytest.approx(min(0.5, 1.5 * max(shares)))
+    # each member of an average by its own folds and its own forecasts of the columns
+    members = getattr(forecaster, "members_", [forecaster])
+    assert recipe["extrapolation_shares"] == [m.extrapolation_share for m in members]
+    for k, member in enumerate(members):
+        folds = recipe["fold_novel_share"]
+        if len(members) > 1:
+            folds = recipe["averaging"]["member_fold_novel_share"][0][k]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            own = [member.predict([run])[0].settings["novel_share"] for run in runs]
+        expected = min(0.5, max(0.1, 1.5 * max(*folds, *own)))
+        assert member.extrapolation_share == pytest.approx(expected)
+    assert recipe["averaging"]["member_fold_novel_share"][0][0] == recipe["fold_novel_share"]
     inside = simulate_collapse(column_width=0.7, dx=0.02, output_interval=0.02)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ExtrapolationWarning)

@@ -488,35 +488,36 @@ def _largest(values: list) -> float | None:
 
 
 def _set_extrapolation_share(forecasters, trajs, fold_shares) -> list[float | None]:
-    """Set the fitted forecasters' ``extrapolation_share`` to :data:`NOVELTY_FACTOR` times
-    the largest share of novel states in the chosen candidate's forecasts of the columns
-    it left out, or in a forecaster's own forecasts of its training columns when that
-    is larger (a rollout drifts off the states of its one-step rows even on them, the
-    more the less accurate the model: at the default share such a model warned on every
-    column it was trained on); never below the default, nor above
-    :data:`NOVELTY_CEILING`.  ``forecasters``: one, or the members of an average, which
-    share the share.  Returns the shares of the training columns' forecasts (the largest
-    over the members; None for a column narrower than one of the model's cells, which it
-    cannot forecast: a two-grid recipe forecasts it on its second grid)."""
-    own = []
-    for t in trajs:
-        found = []
-        for forecaster in forecasters:
+    """Set each fitted forecaster's ``extrapolation_share`` to :data:`NOVELTY_FACTOR` times
+    the largest share of novel states in its forecasts of the columns its folds left out
+    (each by its model fitted on the others), or in its own forecasts of its training
+    columns when that is larger (a rollout drifts off the states of its one-step rows
+    even on them, the more the less accurate the model: at the default share such a
+    model warned on every column it was trained on); never below the default, nor above
+    :data:`NOVELTY_CEILING`.  ``forecasters``: one, or the members of an average, each
+    with its own folds' shares (``fold_shares``: one list per forecaster), so that each
+    warns by what it did on its own folds and columns.  Returns the shares of the
+    training columns' forecasts (the largest over the members; None for a column
+    narrower than one of the model's cells, which it cannot forecast: a two-grid recipe
+    forecasts it on its second grid)."""
+    default = CollapseForecaster().extrapolation_share
+    own_by_member = []
+    for forecaster, folds in zip(forecasters, fold_shares, strict=True):
+        own = []
+        for t in trajs:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 try:
                     [forecast] = forecaster.predict([t], on_failure="flag")
                 except UnresolvedColumnError:
-                    found.append(None)
+                    own.append(None)
                     continue
-            found.append(forecast.settings.get(NOVELTY_KEY))
-        own.append(_largest(found))
-    shares = [s for s in (*fold_shares, *own) if s is not None and math.isfinite(s)]
-    default = CollapseForecaster().extrapolation_share
-    share = min(NOVELTY_CEILING, max(default, NOVELTY_FACTOR * max(shares, default=0.0)))
-    for forecaster in forecasters:
+            own.append(forecast.settings.get(NOVELTY_KEY))
+        shares = [s for s in (*folds, *own) if s is not None and math.isfinite(s)]
+        share = min(NOVELTY_CEILING, max(default, NOVELTY_FACTOR * max(shares, default=0.0)))
         forecaster.set_params(extrapolation_share=share)
-    return own
+        own_by_member.append(own)
+    return [_largest(list(column)) for column in zip(*own_by_member, strict=True)]
 
 
 def _member_seeds(random_state, n_members: int) -> list:
@@ -561,11 +562,16 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
     )
     n = len(seeds)
     member_folds: list[list] = [[] for _ in seeds]
+    # per part, per member, the share of novel states in each of its fold forecasts
+    novel: list[list[list]] = [[[] for _ in seeds] for _ in parts]
     mean_folds = []
     for at in range(0, len(jobs), n):
+        part = next(p for p, (choice, pool, *_) in enumerate(parts) if pool is jobs[at][1])
         _, pool, k, _, _ = jobs[at]
         runs = forecasts[at : at + n]
         for m, run in enumerate(runs):
+            share = None if run is None else run.settings.get(NOVELTY_KEY)
+            novel[part][m].append(math.inf if run is None else float(share or 0.0))
             member_folds[m].append(
                 (math.inf, math.inf)
                 if run is None
@@ -590,6 +596,7 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
         "member_scores": member_scores,
         "fold_rmse": [float(r) for r, _ in mean_folds],
         "fold_runout_error": [float(e) for _, e in mean_folds],
+        "member_fold_novel_share": novel,
         "used": bool(score < members_score * (1.0 - TIE)),
     }
 
@@ -739,7 +746,11 @@ def fit_recipe(
         ``"fold_one_step_error"`` and ``"fold_novel_share"`` (the share of novel stencil
         states in each fold's forecast), and the fitted model's
         ``"training_one_step_error"`` and ``"training_novel_share"`` on its training
-        columns, set its ``material_tolerance`` and its ``"extrapolation_share"``.
+        columns, set its ``material_tolerance`` and its ``"extrapolation_share"``.  The
+        members of an average share the tolerance (the largest over them) and each has
+        the share of its own folds and training columns (``"extrapolation_shares"``, the
+        first member's being ``"extrapolation_share"``; per member and part, the folds'
+        shares are ``recipe_["averaging"]["member_fold_novel_share"]``).
 
     Raises
     ------
@@ -918,7 +929,10 @@ def fit_recipe(
     warn_alike(caught, len(seeds))
     forecaster = forecasters[0]
     own_error = _set_material_tolerance(forecasters, trajs, chosen["fold_one_step_error"])
-    own_novelty = _set_extrapolation_share(forecasters, trajs, chosen["fold_novel_share"])
+    fold_novelty = [chosen["fold_novel_share"]]  # the search's model's own folds
+    if len(forecasters) > 1:
+        fold_novelty = averaging["member_fold_novel_share"][0]
+    own_novelty = _set_extrapolation_share(forecasters, trajs, fold_novelty)
     forecaster.recipe_ = {
         "choice": asdict(best),
         "criterion": criterion,
@@ -932,6 +946,7 @@ def fit_recipe(
         "fold_novel_share": chosen["fold_novel_share"],
         "training_novel_share": own_novelty,
         "extrapolation_share": forecaster.extrapolation_share,
+        "extrapolation_shares": [f.extrapolation_share for f in forecasters],
         "candidates": [
             r
             for (_, where, pool), r in search.results.items()
@@ -967,11 +982,13 @@ def fit_recipe(
         ]
     warn_alike(caught, len(seeds))
     _set_material_tolerance(narrow_forecasters, narrow_trajs, n_chosen["fold_one_step_error"])
-    own_novelty = _set_extrapolation_share(
-        narrow_forecasters, narrow_trajs, n_chosen["fold_novel_share"]
-    )
+    fold_novelty = [n_chosen["fold_novel_share"]]
+    if len(narrow_forecasters) > 1:
+        fold_novelty = averaging["member_fold_novel_share"][1]
+    own_novelty = _set_extrapolation_share(narrow_forecasters, narrow_trajs, fold_novelty)
     narrow_search["training_novel_share"] = own_novelty
     narrow_search["extrapolation_share"] = narrow_forecasters[0].extrapolation_share
+    narrow_search["extrapolation_shares"] = [f.extrapolation_share for f in narrow_forecasters]
     # the narrow part forecasts the columns at most as wide as the one it was shown to
     # forecast better; between that one and the widest of its training columns the wide
     # part was validated (on its own folds) and the narrow one was not
