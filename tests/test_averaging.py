@@ -112,7 +112,8 @@ def test_when_every_member_fails_it_raises_or_flags():
     model = _stubbed(_Stub([[1.0, 0.0], [0.5, 0.5]], "h < 0"), _Stub([[1.0, 0.0]] * 2, "nan"))
     with pytest.raises(RolloutError, match="every member.*h < 0"):
         model.predict([1.0])
-    [flagged] = model.predict([1.0], on_failure="flag")
+    with pytest.warns(RolloutWarning, match="every member.*h < 0.*first member's, flagged"):
+        [flagged] = model.predict([1.0], on_failure="flag")
     assert flagged.rollout_status.cause == "h < 0"
 
 
@@ -186,7 +187,7 @@ def test_the_members_fits_warn_once_for_each_kind():
         AveragedForecaster(member, n_members=4, random_state=0).fit([0.5, 1.0])
     poor = [w for w in caught if issubclass(w.category, PoorFitWarning)]
     assert len(poor) == 1
-    assert "4 warnings alike from the 4 members' fits" in str(poor[0].message)
+    assert "(member 0's numbers; 4 of the 4 members warn alike)" in str(poor[0].message)
 
 
 def test_an_ensemble_of_an_average_names_what_to_pass_instead(averaged):
@@ -226,3 +227,103 @@ def test_an_average_of_two_grid_models_routes_and_scores_as_its_members():
               first.narrow_._references([1.5], first.narrow_.pipeline_)[0]]  # fmt: skip
     expected = -np.mean([rollout_rmse(t, f) for t, f in zip(truths, forecasts, strict=True)])
     assert model.score([0.75, 1.5]) == pytest.approx(expected, rel=1e-12)
+
+
+# found by an adversarial review of the first version
+
+
+def _quiet_fit(model, X, y=None):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return model.fit(X, y)
+
+
+def test_the_default_forecaster_s_members_draw_centres_of_their_own():
+    """forecaster=None (a CollapseForecaster without a pipeline) had no random_state
+    parameter to seed: every member was the same model."""
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(size=(1500, 4)), rng.normal(size=(1500, 2))
+    model = _quiet_fit(AveragedForecaster(n_members=2, random_state=0), X, y)
+    [a], [b] = (list(seeds.values()) for seeds in model.member_seeds_)
+    assert a != b
+    assert not np.array_equal(model.members_[0].predict(X), model.members_[1].predict(X))
+
+
+def test_every_member_failing_with_flag_warns_as_one_member_does():
+    slow = CollapseForecaster(_member().pipeline, max_speed=1e-3, on_failure="flag")
+    model = _quiet_fit(AveragedForecaster(slow, n_members=2, random_state=0), TRAIN)
+    with pytest.warns(RolloutWarning, match="every member of the averaged forecaster failed"):
+        [flagged] = model.predict([1.5])
+    assert not flagged.rollout_status.ok and flagged.settings["n_members"] == 0
+
+
+def test_warnings_of_different_configurations_are_not_merged(averaged):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        averaged.predict([4.0, 6.0])
+    outside = [str(w.message) for w in caught if "outside the training range" in str(w.message)]
+    assert len(outside) == 2
+    assert "A=4" in outside[0] and "A=6" in outside[1]
+
+
+def test_the_fit_warnings_of_a_two_grid_member_s_two_parts_stay_apart():
+    from skgranular import TwoGridForecaster
+    from skgranular.core.scaling import column_width_from_aspect_ratio
+    from skgranular.exceptions import PoorFitWarning
+
+    def part(dx, eps):
+        pipe = rbf_pipeline("conservative", dx=dx, dt=0.02, n_centers=100, epsilon=eps, alpha=10.0)
+        return CollapseForecaster(pipe, extrapolation_share=1.0)
+
+    template = TwoGridForecaster(
+        part(0.04, 0.01), part(0.02, 0.03),
+        narrow_width=float(column_width_from_aspect_ratio(1.25)),
+        narrow_training_width=float(column_width_from_aspect_ratio(1.0)),
+    )  # fmt: skip
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        AveragedForecaster(template, n_members=2, random_state=0).fit(TRAIN)
+    poor = [str(w.message) for w in caught if issubclass(w.category, PoorFitWarning)]
+    assert len(poor) == 2
+    assert "epsilon=0.01" in poor[0] and "epsilon=0.03" in poor[1]
+
+
+@pytest.mark.filterwarnings("ignore::skgranular.exceptions.ExtrapolationWarning")
+def test_the_scorers_take_an_average(runs):
+    from skgranular.metrics import rmse_scorer
+
+    model = fit_recipe(
+        runs, search_space={}, n_rounds=1, n_centers=150, calibrate=False, n_members=3
+    )
+    assert isinstance(model, AveragedForecaster)
+    assert rmse_scorer(model, [runs[1]]) == pytest.approx(model.score([runs[1]]), rel=1e-12)
+    assert model.score([runs[1]]) < 0
+
+
+def test_an_average_of_two_grid_members_flags_as_they_do():
+    from skgranular import TwoGridForecaster
+    from skgranular.core.scaling import column_width_from_aspect_ratio
+
+    slow = CollapseForecaster(_member().pipeline, max_speed=1e-3, on_failure="flag")
+    template = TwoGridForecaster(
+        slow, clone_of(slow),
+        narrow_width=float(column_width_from_aspect_ratio(1.25)),
+        narrow_training_width=float(column_width_from_aspect_ratio(1.0)),
+    )  # fmt: skip
+    model = _quiet_fit(AveragedForecaster(template, n_members=2, random_state=0), TRAIN)
+    with pytest.warns(RolloutWarning):
+        [flagged] = model.predict([0.75])
+    assert not flagged.rollout_status.ok
+
+
+def clone_of(estimator):
+    from sklearn.base import clone
+
+    return clone(estimator)
+
+
+def test_the_mean_keeps_the_settings_its_members_share(averaged):
+    [forecast] = averaged.predict([1.5])
+    own = [m.predict([1.5])[0] for m in averaged.members_]
+    shared = {k for k, v in own[0].settings.items() if all(o.settings.get(k) == v for o in own)}
+    assert shared - {"source"} <= set(forecast.settings)

@@ -44,14 +44,14 @@ from skgranular._validation import check_choice
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import RolloutError, RolloutWarning
 from skgranular.forecasting.configurations import check_configurations, configuration_label
-from skgranular.forecasting.ensemble import _grouped_warnings, _member_forecasts
+from skgranular.forecasting.ensemble import _member_forecasts
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import NOVELTY_KEY
-from skgranular.forecasting.forecaster import CollapseForecaster
+from skgranular.forecasting.forecaster import CollapseForecaster, default_pipeline
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.metrics import rollout_rmse, score_forecasts
 
-__all__ = ["MAX_AVERAGED", "AveragedForecaster", "mean_forecast", "warn_alike"]
+__all__ = ["MAX_AVERAGED", "AveragedForecaster", "fit_alike", "mean_forecast", "merged_warnings"]
 
 #: The most members an averaged forecaster fits (each a fit and a rollout per forecast).
 MAX_AVERAGED = 100
@@ -88,6 +88,10 @@ def mean_forecast(forecasts: list[CollapseTrajectory]) -> CollapseTrajectory:
     [0.5, 0.2]
     """
     mean = EnsembleForecast(list(forecasts)).mean_trajectory()
+    first = forecasts[0]
+    for key, value in first.settings.items():  # what every member records alike
+        if key not in mean.settings and all(_same(f.settings.get(key), value) for f in forecasts):
+            mean.settings[key] = value
     shares = [f.settings.get(NOVELTY_KEY) for f in forecasts]
     shares = [float(s) for s in shares if isinstance(s, numbers.Real)]
     if shares:
@@ -96,43 +100,86 @@ def mean_forecast(forecasts: list[CollapseTrajectory]) -> CollapseTrajectory:
     return mean
 
 
+def _same(a, b) -> bool:
+    """Whether two settings' values are the same (numbers, strings, arrays, None)."""
+    if type(a) is not type(b):
+        return False
+    try:
+        return bool(np.all(np.asarray(a == b)))
+    except (TypeError, ValueError):
+        return False
+
+
 #: A number in a warning: members' warnings that differ in their numbers alone are one.
 _NUMBER = re.compile(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
 
 
-def _alike(grouped: list, n_members: int) -> list[tuple[type, str]]:
-    """The members' warnings (:func:`~skgranular.forecasting.ensemble._grouped_warnings`),
-    those that differ in their numbers alone as one: the first member's, saying how many
-    members raised it when they are not all alike."""
+def merged_warnings(per_member: list, n_members: int) -> list[tuple[type, str]]:
+    """Each member's warnings (a list of ``(category, message)`` per member) merged
+    across the members: the n-th warning of a kind (its category and its message with the
+    numbers masked) of each member is one warning, the first member's, saying how many
+    members raised it when not all did, and that their numbers differ when they do.  A
+    member's own warnings of one kind (two parts' fits, say) stay apart."""
     groups: dict = {}
-    for category, message, ids in grouped:
-        key = (category, _NUMBER.sub("#", message))
-        entry = groups.setdefault(key, [message, set(), 0])
-        entry[1].update(ids)
-        entry[2] += 1
+    for m, found in enumerate(per_member):
+        seen: dict = {}
+        for category, message in found:
+            kind = (category, _NUMBER.sub("#", message))
+            nth = seen[kind] = seen.get(kind, -1) + 1
+            entry = groups.setdefault((*kind, nth), [message, set(), set()])
+            entry[1].add(m)
+            entry[2].add(message)
     out = []
-    for (category, _), (message, ids, variants) in groups.items():
-        if variants > 1:
+    for (category, _, _), (message, members, texts) in groups.items():
+        if len(texts) > 1:
             message += (
-                f" (member {min(ids)}'s numbers; {len(ids)} of the {n_members} members warn alike)"
+                f" (member {min(members)}'s numbers; {len(members)} of the {n_members} "
+                "members warn alike)"
             )
+        elif len(members) < n_members:
+            message += f" ({len(members)} of the {n_members} members)"
         out.append((category, message))
     return out
 
 
-def warn_alike(caught: list, n_members: int, stacklevel: int = 3) -> None:
-    """Raise the warnings recorded while fitting ``n_members`` members, each kind once:
-    those that differ in their numbers alone (a fit's error, say) as the first of them,
-    saying how many were alike."""
-    groups: dict = {}
-    for w in caught:
-        key = (w.category, _NUMBER.sub("#", str(w.message)))
-        entry = groups.setdefault(key, [str(w.message), 0])
-        entry[1] += 1
-    for (category, _), (message, count) in groups.items():
-        if count > 1:
-            message += f" ({count} warnings alike from the {n_members} members' fits; the first's)"
-        warnings.warn(message, category, stacklevel=stacklevel)
+def fit_alike(fits: list) -> list:
+    """Run ``fits`` (functions of no argument, one per member) and raise their warnings
+    merged (:func:`merged_warnings`): eight fits that each warn of their error once, in
+    numbers of their own, warn once."""
+    results, caught = [], []
+    for fit in fits:
+        with warnings.catch_warnings(record=True) as found:
+            warnings.simplefilter("always")
+            results.append(fit())
+        caught.append([(w.category, str(w.message)) for w in found])
+    for category, message in merged_warnings(caught, len(fits)):
+        warnings.warn(message, category, stacklevel=3)
+    return results
+
+
+def _on_failure(member, config) -> str:
+    """What ``member`` does with a failed rollout of ``config``: its own ``on_failure``,
+    or that of the part of a two-grid model that forecasts it."""
+    if hasattr(member, "on_failure"):
+        return member.on_failure
+    if isinstance(member, TwoGridForecaster) and member.fit_mode_ == "configurations":
+        [name] = member.models_for([config])
+        return getattr(member, f"{name}_").on_failure
+    return "raise"
+
+
+def _with_pipelines(template):
+    """``template`` with the default pipeline wherever it has none, so that its members'
+    ``random_state`` parameters exist to be drawn."""
+    if isinstance(template, CollapseForecaster):
+        if template.pipeline is None:
+            return clone(template).set_params(pipeline=default_pipeline())
+        return template
+    parts = {
+        name: _with_pipelines(getattr(template, name) or CollapseForecaster())
+        for name in ("wide", "narrow")
+    }
+    return clone(template).set_params(**parts)
 
 
 class AveragedForecaster(BaseEstimator):
@@ -192,14 +239,19 @@ class AveragedForecaster(BaseEstimator):
                 f"n_members={n!r} would fit and roll out {n} forecasters for every "
                 f"forecast: more than {MAX_AVERAGED}."
             )
-        if self.forecaster is None:
-            return CollapseForecaster()
-        if not isinstance(self.forecaster, (CollapseForecaster, TwoGridForecaster)):
+        template = CollapseForecaster() if self.forecaster is None else self.forecaster
+        if not isinstance(template, (CollapseForecaster, TwoGridForecaster)):
             raise TypeError(
                 "forecaster must be a CollapseForecaster or a TwoGridForecaster, got "
-                f"{type(self.forecaster).__name__}."
+                f"{type(template).__name__}."
             )
-        return self.forecaster
+        template = _with_pipelines(template)
+        if not any(k.endswith("random_state") for k in template.get_params(deep=True)):
+            raise ValueError(
+                "forecaster has no random_state parameter for its members to draw: they "
+                "would all be the same model; give its pipeline a regressor with one."
+            )
+        return template
 
     def _seeds(self, template) -> list[dict]:
         rng = check_random_state(self.random_state)
@@ -223,10 +275,9 @@ class AveragedForecaster(BaseEstimator):
         template = self._template()
         seeds = self._seeds(template)
         data = X if y is not None else check_configurations(X)
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            members = [clone(template).set_params(**s).fit(data, y) for s in seeds]
-        warn_alike(caught, len(seeds))
+        members = fit_alike(
+            [lambda s=s: clone(template).set_params(**s).fit(data, y) for s in seeds]
+        )
         return self._with_members(members, seeds, "rows" if y is not None else "configurations")
 
     def _with_members(self, members, seeds, mode: str) -> AveragedForecaster:
@@ -274,9 +325,11 @@ class AveragedForecaster(BaseEstimator):
         on_failure : {"raise", "flag"}, optional
             When every member fails on a configuration: raise a
             :class:`~skgranular.exceptions.RolloutError`, or return the first member's
-            flagged forecast.  None: the first member's ``on_failure`` ("raise" for
-            members without one).  A member that fails while others do not is left out
-            of that mean, with a :class:`~skgranular.exceptions.RolloutWarning`.
+            flagged forecast (with a :class:`~skgranular.exceptions.RolloutWarning`).
+            None: the first member's ``on_failure`` (of a two-grid member, that of the
+            part that forecasts the configuration).  A member that fails while others do
+            not is left out of that mean, with a ``RolloutWarning``.  The members'
+            other warnings are raised once each (:func:`merged_warnings`).
 
         Returns
         -------
@@ -286,43 +339,73 @@ class AveragedForecaster(BaseEstimator):
         self._check_fitted()
         if self.fit_mode_ == "rows":
             return np.mean([m.predict(X) for m in self.members_], axis=0)
-        if on_failure is None:
-            on_failure = getattr(self.members_[0], "on_failure", "raise")
-        check_choice("on_failure", on_failure, ("raise", "flag"))
-        configs = check_configurations(X)
-        done = [_member_forecasts(m, configs) for m in self.members_]
-        by_message: dict = {}
-        for m, (_, caught) in enumerate(done):
-            for category, message in caught:
-                if not issubclass(category, RolloutWarning):
-                    by_message.setdefault((category, message), []).append(m)
-        for category, message in _alike(_grouped_warnings(by_message), len(self.members_)):
-            warnings.warn(message, category, stacklevel=2)
+        if on_failure is not None:
+            check_choice("on_failure", on_failure, ("raise", "flag"))
+        n = len(self.members_)
         out = []
-        for k, config in enumerate(configs):
-            runs = [forecasts[k] for forecasts, _ in done]
+        for k, config in enumerate(check_configurations(X)):
+            # one configuration at a time: each warning is then of that configuration
+            done = [_member_forecasts(m, [config]) for m in self.members_]
+            caught = [[(c, w) for c, w in found if not issubclass(c, RolloutWarning)]
+                      for _, found in done]  # fmt: skip
+            for category, message in merged_warnings(caught, n):
+                warnings.warn(message, category, stacklevel=2)
+            runs = [forecasts[0] for forecasts, _ in done]
             ok = [f for f in runs if f.rollout_status.ok]
+            label = configuration_label(config)
             if not ok:
-                if on_failure == "raise":
+                cause = runs[0].rollout_status.cause
+                if (on_failure or _on_failure(self.members_[0], config)) == "raise":
                     raise RolloutError(
                         f"every member of the averaged forecaster failed on configuration "
-                        f"{k} ({configuration_label(config)}), the first with: "
-                        f"{runs[0].rollout_status.cause}."
+                        f"{k} ({label}), the first with: {cause}."
                     )
+                warnings.warn(
+                    f"every member of the averaged forecaster failed on configuration {k} "
+                    f"({label}), the first with: {cause}; the forecast is the first "
+                    "member's, flagged.",
+                    RolloutWarning,
+                    stacklevel=2,
+                )
+                runs[0].settings["n_members"] = 0
                 out.append(runs[0])
                 continue
-            if len(ok) < len(runs):
+            if len(ok) < n:
                 first = next(f for f in runs if not f.rollout_status.ok)
                 warnings.warn(
-                    f"{len(runs) - len(ok)} of the {len(runs)} members failed on "
-                    f"configuration {k} ({configuration_label(config)}), the first with: "
-                    f"{first.rollout_status.cause}; the forecast is "
+                    f"{n - len(ok)} of the {n} members failed on configuration {k} "
+                    f"({label}), the first with: {first.rollout_status.cause}; the "
+                    "forecast is "
                     + ("the other's." if len(ok) == 1 else f"the mean of the {len(ok)} others."),
                     RolloutWarning,
                     stacklevel=2,
                 )
             out.append(mean_forecast(ok))
         return out
+
+    def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
+        """The mean forecasts of configurations and the trajectories to compare them with
+        (as :meth:`CollapseForecaster.forecast_with_reference
+        <skgranular.CollapseForecaster.forecast_with_reference>`; the scorers of
+        :mod:`skgranular.metrics` call it).
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+        on_failure : {"raise", "flag"}, optional
+            As in :meth:`predict`.
+
+        Returns
+        -------
+        forecasts, references : list of CollapseTrajectory
+        """
+        self._check_fitted()
+        configs = check_configurations(X)
+        forecasts = self.predict(configs, on_failure=on_failure)
+        first = self.members_[0]
+        if isinstance(first, TwoGridForecaster):
+            return forecasts, first._references(configs)
+        return forecasts, first._references(configs, first.pipeline_)
 
     def score(self, X, y=None) -> float:
         """Minus the mean RMSE over h0 of eq. 18 of the mean forecasts, as
@@ -343,11 +426,4 @@ class AveragedForecaster(BaseEstimator):
             from sklearn.metrics import r2_score
 
             return float(r2_score(y, self.predict(X)))
-        configs = check_configurations(X)
-        forecasts = self.predict(configs, on_failure="flag")
-        first = self.members_[0]
-        if isinstance(first, TwoGridForecaster):
-            references = first._references(configs)
-        else:
-            references = first._references(configs, first.pipeline_)
-        return score_forecasts(rollout_rmse, forecasts, references)
+        return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))

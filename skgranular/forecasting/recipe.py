@@ -62,8 +62,8 @@ from skgranular.exceptions import UnresolvedColumnError
 from skgranular.forecasting.averaging import (
     MAX_AVERAGED,
     AveragedForecaster,
+    fit_alike,
     mean_forecast,
-    warn_alike,
 )
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
 from skgranular.forecasting.extrapolation import NOVELTY_KEY
@@ -708,13 +708,13 @@ def fit_recipe(
         After the search, models of the chosen configuration that differ only in their
         centres (``random_state`` and integers drawn from it) forecast each left-out
         column, and the mean of their forecasts is scored against the members' own
-        scores (their mean; the first member is the model the search scored, whose score
-        the search's choice flatters).  Where the mean scores lower (by more than
-        :data:`TIE`), the recipe returns an
+        scores (their mean: the first member is the model the search scored, for an
+        integer ``random_state``, and the search's choice flatters its score).  Where
+        the mean scores lower (by more than :data:`TIE`), the recipe returns an
         :class:`~skgranular.forecasting.averaging.AveragedForecaster` of that many members,
         each fitted on every trajectory; else the single model.  On the DEM benchmark
-        the runout of one held-out column moved by up to 64 % of the DEM's between
-        members (:doc:`/dem`).  1: the single model, as before.
+        the members' runouts of one held-out column spanned 17-41 % of the DEM's
+        (:doc:`/dem`).  1: the single model, as before.
     n_jobs : int, default=None
         Folds run in parallel through joblib.
     verbose : int, default=0
@@ -923,10 +923,9 @@ def fit_recipe(
             )
             if not averaging["used"]:
                 seeds = seeds[:1]
-    with warnings.catch_warnings(record=True) as caught:  # the members' fits warn alike
-        warnings.simplefilter("always")
-        forecasters = [_forecaster(best, trajs, spacing_of(best), n_centers, s) for s in seeds]
-    warn_alike(caught, len(seeds))
+    forecasters = fit_alike(  # the members' fits, each kind of warning raised once
+        [lambda s=s: _forecaster(best, trajs, spacing_of(best), n_centers, s) for s in seeds]
+    )
     forecaster = forecasters[0]
     own_error = _set_material_tolerance(forecasters, trajs, chosen["fold_one_step_error"])
     fold_novelty = [chosen["fold_novel_share"]]  # the search's model's own folds
@@ -974,13 +973,13 @@ def fit_recipe(
     n_choice = RecipeChoice(**narrow_search["choice"])
     n_chosen = search.results[(_key(n_choice), scored, among)]
     narrow_trajs = [trajs[k] for k in among]
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        narrow_forecasters = [
-            _forecaster(n_choice, narrow_trajs, spacing_of(n_choice, among), n_centers, s)
+    narrow_spacing = spacing_of(n_choice, among)
+    narrow_forecasters = fit_alike(
+        [
+            lambda s=s: _forecaster(n_choice, narrow_trajs, narrow_spacing, n_centers, s)
             for s in seeds
         ]
-    warn_alike(caught, len(seeds))
+    )
     _set_material_tolerance(narrow_forecasters, narrow_trajs, n_chosen["fold_one_step_error"])
     fold_novelty = [n_chosen["fold_novel_share"]]
     if len(narrow_forecasters) > 1:

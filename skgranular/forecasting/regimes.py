@@ -232,9 +232,27 @@ class TwoGridForecaster(BaseEstimator):
         self._check_fitted()
         if self.fit_mode_ == "rows":
             return self.wide_.score(X, y)
+        return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))
+
+    def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
+        """Forecasts of configurations, each by its part, and the trajectories to compare
+        them with (as :meth:`CollapseForecaster.forecast_with_reference
+        <skgranular.CollapseForecaster.forecast_with_reference>`; the scorers of
+        :mod:`skgranular.metrics` call it).
+
+        Parameters
+        ----------
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+        on_failure : {"raise", "flag"}, optional
+            Overrides the parts' ``on_failure`` for this call.
+
+        Returns
+        -------
+        forecasts, references : list of CollapseTrajectory
+        """
+        self._check_fitted()
         configs = check_configurations(X)
-        forecasts = self.predict(configs, on_failure="flag")
-        return score_forecasts(rollout_rmse, forecasts, self._references(configs))
+        return self.predict(configs, on_failure=on_failure), self._references(configs)
 
     def _references(self, configs: list) -> list:
         """What each configuration's forecast is scored against, by its part."""
