@@ -38,6 +38,7 @@ import warnings
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
+from sklearn.metrics import r2_score
 from sklearn.utils import check_random_state
 
 from skgranular._validation import check_choice
@@ -423,7 +424,5 @@ class AveragedForecaster(BaseEstimator):
         """
         self._check_fitted()
         if self.fit_mode_ == "rows":
-            from sklearn.metrics import r2_score
-
             return float(r2_score(y, self.predict(X)))
         return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))
