@@ -327,3 +327,20 @@ def test_the_mean_keeps_the_settings_its_members_share(averaged):
     own = [m.predict([1.5])[0] for m in averaged.members_]
     shared = {k for k, v in own[0].settings.items() if all(o.settings.get(k) == v for o in own)}
     assert shared - {"source"} <= set(forecast.settings)
+
+
+@pytest.mark.filterwarnings("ignore::skgranular.exceptions.ExtrapolationWarning")
+def test_a_recipe_s_members_share_their_training_data_in_memory_and_in_the_file(runs, tmp_path):
+    import os
+
+    kwargs = {"search_space": {}, "n_rounds": 1, "n_centers": 150, "calibrate": False}
+    model = fit_recipe(runs, n_members=4, **kwargs)
+    assert isinstance(model, AveragedForecaster)
+    first, second = (m.training_trajectories_ for m in model.members_[:2])
+    assert all(a is b for a, b in zip(first, second, strict=True))
+    save_model(model, tmp_path / "averaged.npz")
+    save_model(fit_recipe(runs, n_members=1, **kwargs), tmp_path / "single.npz")
+    # four members cost less than two copies of the single model (0.99 and 3.96 MB when
+    # each member held its own copy of the data)
+    size = os.path.getsize
+    assert size(tmp_path / "averaged.npz") < 2 * size(tmp_path / "single.npz")

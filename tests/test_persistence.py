@@ -114,6 +114,28 @@ def test_npz_gives_back_numpy_scalars_and_containers_as_they_were(tmp_path):
         assert type(back[key]) is type(value) and repr(back[key]) == repr(value), key
 
 
+def test_npz_writes_an_array_held_in_several_places_once(tmp_path):
+    """The members of an average share their training data: one copy in the file, and
+    the places that held one array hold one array again; equal arrays that are not the
+    same object stay two."""
+    import zipfile
+
+    X = np.random.default_rng(0).normal(size=(40, 3))
+    model = Ridge().fit(X, X.sum(axis=1))
+    shared, twin = np.arange(1000.0), np.arange(1000.0)
+    model.extra_ = [shared, shared, twin]
+    save_model(model, tmp_path / "m.npz")
+    with zipfile.ZipFile(tmp_path / "m.npz") as archive:
+        arrays = [n for n in archive.namelist() if n.endswith(".npy")]
+    plain = Ridge().fit(X, X.sum(axis=1))
+    save_model(plain, tmp_path / "plain.npz")
+    with zipfile.ZipFile(tmp_path / "plain.npz") as archive:
+        assert len(arrays) == len([n for n in archive.namelist() if n.endswith(".npy")]) + 2
+    a, b, c = load_model(tmp_path / "m.npz").extra_
+    assert a is b and c is not a
+    np.testing.assert_array_equal(c, twin)
+
+
 def test_npz_holds_a_random_state_given_as_a_numpy_random_state(tmp_path):
     X = np.random.default_rng(0).normal(size=(60, 3))
     model = MultiquadricRBFRegressor(n_centers=20, random_state=np.random.RandomState(3))

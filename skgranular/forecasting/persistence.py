@@ -83,6 +83,9 @@ class _Encoder:
 
     def __init__(self) -> None:
         self.arrays: dict[str, np.ndarray] = {}
+        # an array held in several places (the training data an average's members
+        # share) is written once; ``arrays`` keeps it alive, so its id is not reused
+        self.keys: dict[int, str] = {}
 
     def encode(self, obj: Any, where: str) -> Any:
         # numpy's scalars first: np.float64 and np.str_ are also a float and a str, and
@@ -107,8 +110,10 @@ class _Encoder:
                     f"{where} is an array of dtype {obj.dtype}: the npz model format holds "
                     "numeric arrays only; save_model(..., format='pickle') holds it."
                 )
-            key = f"a{len(self.arrays)}"
-            self.arrays[key] = obj
+            key = self.keys.get(id(obj))
+            if key is None:
+                key = self.keys[id(obj)] = f"a{len(self.arrays)}"
+                self.arrays[key] = obj
             return {"__array__": key}
         if isinstance(obj, (list, tuple)):
             items = [self.encode(v, f"{where}[{i}]") for i, v in enumerate(obj)]

@@ -252,11 +252,14 @@ def _forecaster(
     spacing: tuple[float, float],
     n_centers: int,
     random_state,
+    ready: list[CollapseTrajectory] | None = None,
     **params,
 ) -> CollapseForecaster:
-    """A forecaster of ``choice`` fitted on ``trajs`` (raw; prepared here)."""
+    """A forecaster of ``choice`` fitted on ``trajs`` (raw; prepared here, unless
+    ``ready`` holds them prepared, which the members of an average share)."""
     dx, dt = spacing
-    ready = _prepared(trajs, choice)
+    if ready is None:
+        ready = _prepared(trajs, choice)
     pipe = recipe_pipeline(
         choice, choice.dx_bins * dx, choice.dt_bins * dt, n_centers, random_state
     )
@@ -923,8 +926,12 @@ def fit_recipe(
             )
             if not averaging["used"]:
                 seeds = seeds[:1]
+    ready = _prepared(trajs, best)  # one prepared copy of the data, which the members share
     forecasters = fit_alike(  # the members' fits, each kind of warning raised once
-        [lambda s=s: _forecaster(best, trajs, spacing_of(best), n_centers, s) for s in seeds]
+        [
+            lambda s=s: _forecaster(best, trajs, spacing_of(best), n_centers, s, ready=ready)
+            for s in seeds
+        ]
     )
     forecaster = forecasters[0]
     own_error = _set_material_tolerance(forecasters, trajs, chosen["fold_one_step_error"])
@@ -974,9 +981,12 @@ def fit_recipe(
     n_chosen = search.results[(_key(n_choice), scored, among)]
     narrow_trajs = [trajs[k] for k in among]
     narrow_spacing = spacing_of(n_choice, among)
+    narrow_ready = _prepared(narrow_trajs, n_choice)
     narrow_forecasters = fit_alike(
         [
-            lambda s=s: _forecaster(n_choice, narrow_trajs, narrow_spacing, n_centers, s)
+            lambda s=s: _forecaster(
+                n_choice, narrow_trajs, narrow_spacing, n_centers, s, ready=narrow_ready
+            )
             for s in seeds
         ]
     )
