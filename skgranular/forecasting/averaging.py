@@ -45,7 +45,7 @@ from skgranular._validation import check_choice
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import RolloutError, RolloutWarning
 from skgranular.forecasting.configurations import check_configurations, configuration_label
-from skgranular.forecasting.ensemble import _member_forecasts
+from skgranular.forecasting.ensemble import _member_forecasts, member_seeds
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import NOVELTY_KEY
 from skgranular.forecasting.forecaster import CollapseForecaster, default_pipeline
@@ -56,7 +56,6 @@ __all__ = ["MAX_AVERAGED", "AveragedForecaster", "fit_alike", "mean_forecast", "
 
 #: The most members an averaged forecaster fits (each a fit and a rollout per forecast).
 MAX_AVERAGED = 100
-_SEED_MAX = np.iinfo(np.int32).max
 
 
 def mean_forecast(forecasts: list[CollapseTrajectory]) -> CollapseTrajectory:
@@ -254,12 +253,6 @@ class AveragedForecaster(BaseEstimator):
             )
         return template
 
-    def _seeds(self, template) -> list[dict]:
-        rng = check_random_state(self.random_state)
-        names = sorted(k for k in template.get_params(deep=True) if k.endswith("random_state"))
-        seeds = rng.randint(_SEED_MAX, size=(int(self.n_members), len(names)))
-        return [dict(zip(names, map(int, row), strict=True)) for row in seeds]
-
     def fit(self, X, y=None) -> AveragedForecaster:
         """Fit every member on the same data, each with centres of its own.
 
@@ -274,7 +267,7 @@ class AveragedForecaster(BaseEstimator):
         self : AveragedForecaster
         """
         template = self._template()
-        seeds = self._seeds(template)
+        seeds = member_seeds(template, self.n_members, check_random_state(self.random_state))
         data = X if y is not None else check_configurations(X)
         members = fit_alike(
             [lambda s=s: clone(template).set_params(**s).fit(data, y) for s in seeds]

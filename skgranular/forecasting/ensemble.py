@@ -75,6 +75,17 @@ MAX_PROBES = 6
 ROLL_OUT_TOGETHER = True
 
 
+def member_seeds(template, n_members: int, rng: np.random.RandomState) -> list[dict]:
+    """Distinct integers, drawn from ``rng``, for every ``random_state`` parameter of
+    each of ``n_members`` clones of ``template`` (an ensemble's or an average's members).
+    """
+    names = sorted(k for k in template.get_params(deep=True) if k.endswith("random_state"))
+    seeds = rng.randint(_SEED_MAX, size=(int(n_members), len(names)))
+    while np.unique(seeds).size < seeds.size:  # a collision: about 1 in 1e7 for 20
+        seeds = rng.randint(_SEED_MAX, size=seeds.shape)
+    return [dict(zip(names, map(int, row), strict=True)) for row in seeds]
+
+
 def _member_forecasts(member, configs):
     """``member.predict`` flagging failures, with the warnings it raised (which would
     stay in a joblib worker process) for the caller to raise."""
@@ -402,14 +413,11 @@ class CollapseEnsemble(BaseEstimator):
         """Distinct seeds of every member's ``random_state`` parameters, and a seed of
         each member's resample (None without bootstrap), all from ``random_state``."""
         rng = check_random_state(self.random_state)
-        names = sorted(k for k in template.get_params(deep=True) if k.endswith("random_state"))
-        seeds = rng.randint(_SEED_MAX, size=(self.n_members, len(names)))
-        while np.unique(seeds).size < seeds.size:  # a collision: about 1 in 1e7 for 20
-            seeds = rng.randint(_SEED_MAX, size=seeds.shape)
+        seeds = member_seeds(template, self.n_members, rng)
         resamples = [None] * self.n_members
         if self.bootstrap:
             resamples = [int(r) for r in rng.randint(_SEED_MAX, size=self.n_members)]
-        return [dict(zip(names, map(int, row), strict=True)) for row in seeds], resamples
+        return seeds, resamples
 
     def _skipped_columns(self, n: int, folds: int) -> list[list[int]]:
         """The training columns each member skips: member ``k`` is in fold ``k mod F`` of

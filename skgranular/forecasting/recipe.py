@@ -523,6 +523,27 @@ def _set_extrapolation_share(forecasters, trajs, fold_shares) -> list[float | No
     return [_largest(list(column)) for column in zip(*own_by_member, strict=True)]
 
 
+def _fit_members(choice, trajs, spacing, n_centers, seeds, fold_errors, fold_shares):
+    """The members of one part (one per seed) fitted on one prepared copy of ``trajs``,
+    which they share, each kind of their fits' warnings raised once; their material
+    tolerance and extrapolation shares set (``fold_shares``: one list per member).
+    Returns the members and their training columns' one-step errors and novel shares."""
+    ready = _prepared(trajs, choice)
+    members = fit_alike(
+        [lambda s=s: _forecaster(choice, trajs, spacing, n_centers, s, ready=ready) for s in seeds]
+    )
+    own_error = _set_material_tolerance(members, trajs, fold_errors)
+    return members, own_error, _set_extrapolation_share(members, trajs, fold_shares)
+
+
+def _averaged(models: list, seeds: list):
+    """The model the recipe returns: the one model, or the average of the members."""
+    if len(models) == 1:
+        return models[0]
+    model = AveragedForecaster(clone(models[0]), n_members=len(models))
+    return model._with_members(models, [{"random_state": s} for s in seeds], "configurations")
+
+
 def _member_seeds(random_state, n_members: int) -> list:
     """The seeds of an average's members: ``random_state`` itself (the single model's),
     then integers drawn from it."""
@@ -554,14 +575,14 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
     criterion over every fold (infinite when it fails one), the mean's the criterion of
     the mean forecast (of the members that did not fail)."""
     jobs = [
-        (choice, pool, k, spacing, seed)
-        for choice, pool, left_out, spacing in parts
+        (part, choice, pool, k, spacing, seed)
+        for part, (choice, pool, left_out, spacing) in enumerate(parts)
         for k in left_out
         for seed in seeds
     ]
     forecasts = Parallel(n_jobs=n_jobs)(
         delayed(_fold_forecast)(choice, pool, k, spacing, n_centers, seed)
-        for choice, pool, k, spacing, seed in jobs
+        for _, choice, pool, k, spacing, seed in jobs
     )
     n = len(seeds)
     member_folds: list[list] = [[] for _ in seeds]
@@ -569,8 +590,7 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
     novel: list[list[list]] = [[[] for _ in seeds] for _ in parts]
     mean_folds = []
     for at in range(0, len(jobs), n):
-        part = next(p for p, (choice, pool, *_) in enumerate(parts) if pool is jobs[at][1])
-        _, pool, k, _, _ = jobs[at]
+        part, _, pool, k, _, _ = jobs[at]
         runs = forecasts[at : at + n]
         for m, run in enumerate(runs):
             share = None if run is None else run.settings.get(NOVELTY_KEY)
@@ -910,14 +930,9 @@ def fit_recipe(
             parts = [(best, trajs, left_out, spacing_of(best))]
             if narrow_search is not None and narrow_search["used"]:
                 among, scored = narrow
-                parts.append(
-                    (
-                        RecipeChoice(**narrow_search["choice"]),
-                        [trajs[k] for k in among],
-                        [among.index(k) for k in scored],
-                        spacing_of(RecipeChoice(**narrow_search["choice"]), among),
-                    )
-                )
+                n_choice = RecipeChoice(**narrow_search["choice"])
+                pool, spacing = [trajs[k] for k in among], spacing_of(n_choice, among)
+                parts.append((n_choice, pool, [among.index(k) for k in scored], spacing))
             progress.extend(1)
             averaging = _averaging(parts, seeds, n_centers, criterion, n_jobs)
             progress.update(
@@ -926,19 +941,14 @@ def fit_recipe(
             )
             if not averaging["used"]:
                 seeds = seeds[:1]
-    ready = _prepared(trajs, best)  # one prepared copy of the data, which the members share
-    forecasters = fit_alike(  # the members' fits, each kind of warning raised once
-        [
-            lambda s=s: _forecaster(best, trajs, spacing_of(best), n_centers, s, ready=ready)
-            for s in seeds
-        ]
-    )
-    forecaster = forecasters[0]
-    own_error = _set_material_tolerance(forecasters, trajs, chosen["fold_one_step_error"])
     fold_novelty = [chosen["fold_novel_share"]]  # the search's model's own folds
-    if len(forecasters) > 1:
+    if len(seeds) > 1:
         fold_novelty = averaging["member_fold_novel_share"][0]
-    own_novelty = _set_extrapolation_share(forecasters, trajs, fold_novelty)
+    forecasters, own_error, own_novelty = _fit_members(
+        best, trajs, spacing_of(best), n_centers, seeds, chosen["fold_one_step_error"],
+        fold_novelty,
+    )  # fmt: skip
+    forecaster = forecasters[0]
     forecaster.recipe_ = {
         "choice": asdict(best),
         "criterion": criterion,
@@ -967,34 +977,21 @@ def fit_recipe(
         "averaging": averaging,
         "seconds": time.perf_counter() - t0,
     }
-    member_seeds = [{"random_state": s} for s in seeds]
     if narrow_search is None or not narrow_search["used"]:
-        if len(forecasters) == 1:
-            return forecaster
-        model = AveragedForecaster(clone(forecaster), n_members=len(forecasters))
-        model = model._with_members(forecasters, member_seeds, "configurations")
+        model = _averaged(forecasters, seeds)
         forecaster.recipe_["seconds"] = time.perf_counter() - t0
         model.recipe_ = forecaster.recipe_
         return model
     among, scored = narrow
     n_choice = RecipeChoice(**narrow_search["choice"])
     n_chosen = search.results[(_key(n_choice), scored, among)]
-    narrow_trajs = [trajs[k] for k in among]
-    narrow_spacing = spacing_of(n_choice, among)
-    narrow_ready = _prepared(narrow_trajs, n_choice)
-    narrow_forecasters = fit_alike(
-        [
-            lambda s=s: _forecaster(
-                n_choice, narrow_trajs, narrow_spacing, n_centers, s, ready=narrow_ready
-            )
-            for s in seeds
-        ]
-    )
-    _set_material_tolerance(narrow_forecasters, narrow_trajs, n_chosen["fold_one_step_error"])
     fold_novelty = [n_chosen["fold_novel_share"]]
-    if len(narrow_forecasters) > 1:
+    if len(seeds) > 1:
         fold_novelty = averaging["member_fold_novel_share"][1]
-    own_novelty = _set_extrapolation_share(narrow_forecasters, narrow_trajs, fold_novelty)
+    narrow_forecasters, _, own_novelty = _fit_members(
+        n_choice, [trajs[k] for k in among], spacing_of(n_choice, among), n_centers, seeds,
+        n_chosen["fold_one_step_error"], fold_novelty,
+    )  # fmt: skip
     narrow_search["training_novel_share"] = own_novelty
     narrow_search["extrapolation_share"] = narrow_forecasters[0].extrapolation_share
     narrow_search["extrapolation_shares"] = [f.extrapolation_share for f in narrow_forecasters]
@@ -1010,10 +1007,7 @@ def fit_recipe(
         )._with_parts(wide, thin, among, "configurations")
         for wide, thin in zip(forecasters, narrow_forecasters, strict=True)
     ]
-    model = models[0]
-    if len(models) > 1:
-        model = AveragedForecaster(clone(models[0]), n_members=len(models))
-        model = model._with_members(models, member_seeds, "configurations")
+    model = _averaged(models, seeds)
     forecaster.recipe_["seconds"] = time.perf_counter() - t0
     model.recipe_ = forecaster.recipe_
     return model
