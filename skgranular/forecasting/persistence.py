@@ -338,7 +338,9 @@ def save_model(
     Raises
     ------
     TypeError
-        When ``format="npz"`` cannot hold a part of the model; the message names it.
+        When ``model`` is not an estimator (None, a forecast, a list of them: anything
+        without scikit-learn's ``get_params``), or ``format="npz"`` cannot hold a part
+        of the model; the message names it.
     FileExistsError
         When ``path`` exists and ``overwrite`` is False.
 
@@ -357,6 +359,15 @@ def save_model(
     """
     if format not in FORMATS:
         raise ValueError(f"format must be one of {FORMATS}, got {format!r}.")
+    if isinstance(model, type) or not callable(getattr(model, "get_params", None)):
+        # a forecast, a list of forecasts or None is not a model: refused before a file
+        # is written that load_model reads back as it (or, as a pickle, a traceback)
+        shown = model.__name__ if isinstance(model, type) else type(model).__name__
+        raise TypeError(
+            f"model must be an estimator (a fitted CollapseForecaster, CollapseEnsemble, "
+            f"... with scikit-learn's get_params), got {shown}"
+            + (" (a class, not an instance)." if isinstance(model, type) else ".")
+        )
     path = os.fsdecode(path)
     if format == "pickle":
         setattr(model, MODEL_RECORD, _header(MODEL_FORMAT))
