@@ -11,7 +11,7 @@ import numbers
 from typing import Any
 
 import numpy as np
-from sklearn.utils import check_scalar
+from sklearn.utils import check_random_state, check_scalar
 
 __all__ = [
     "check_choice",
@@ -20,6 +20,7 @@ __all__ = [
     "check_params",
     "check_positive",
     "check_real",
+    "check_seed",
 ]
 
 
@@ -87,3 +88,15 @@ def check_exactly_one(**named: Any) -> str:
         got = " and ".join(f"{k}={v!r}" for k, v in named.items())
         raise ValueError(f"give exactly one of {' and '.join(named)}, got {got}.")
     return given[0]
+
+
+def check_seed(name: str, value: Any) -> np.random.RandomState:
+    """:func:`sklearn.utils.check_random_state`, whose errors then name the argument: for
+    ``-1`` or ``2**40`` numpy says only ``Seed must be between 0 and 2**32 - 1``."""
+    try:
+        return check_random_state(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(
+            f"{name} must be None, an integer from 0 to 2**32 - 1 or a "
+            f"numpy.random.RandomState, got {type(value).__name__} {value!r} ({exc})."
+        ) from None

@@ -123,6 +123,13 @@ def test_bad_n_members_is_named(n):
         AveragedForecaster(n_members=n).fit(TRAIN)
 
 
+@pytest.mark.parametrize("seed", [-1, 2**40, 1.5])
+def test_a_bad_random_state_is_named(seed):
+    # numpy's "Seed must be between 0 and 2**32 - 1" named neither the argument nor -1
+    with pytest.raises(ValueError, match=rf"random_state must be .*got \w+ {seed!r} "):
+        AveragedForecaster(_member(), n_members=2, random_state=seed).fit(TRAIN)
+
+
 def test_a_forecaster_of_another_kind_is_refused():
     with pytest.raises(TypeError, match="forecaster must be a CollapseForecaster.*str"):
         AveragedForecaster("model").fit(TRAIN)

@@ -268,12 +268,28 @@ def test_start_smoothing_smooths_the_first_profile_only():
         # every fold failed, and the error blamed the search space
         ({"n_centers": 0}, "n_centers == 0, must be >= 1"),
         ({"random_state": "x"}, "'x' cannot be used to seed"),
+        # numpy's own words named neither the argument nor the value
+        ({"random_state": -1}, r"random_state must be .* got int -1 "),
+        ({"random_state": 2**40}, r"random_state must be .* got int 1099511627776 "),
     ],
 )
 def test_bad_arguments_are_named(kwargs, match):
     runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
     with pytest.raises(ValueError, match=match):
         fit_recipe(runs, **kwargs)
+
+
+def test_a_numpy_integer_number_of_rounds_is_a_number_of_rounds():
+    # n_rounds=np.int64(1) (from an array of settings) was refused as "must be a positive
+    # integer, got np.int64(1)", while n_members took numpy integers
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
+    kwargs = {"search_space": {}, "n_centers": 50, "calibrate": False, "n_members": 1}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)  # a toy of 50 centres
+        numpy_rounds = fit_recipe(runs, n_rounds=np.int64(1), **kwargs)
+        rounds = fit_recipe(runs, n_rounds=1, **kwargs)
+    assert numpy_rounds.recipe_["score"] == rounds.recipe_["score"]
+    assert numpy_rounds.recipe_["choice"] == rounds.recipe_["choice"]
 
 
 @pytest.mark.parametrize(

@@ -39,9 +39,8 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 from sklearn.metrics import r2_score
-from sklearn.utils import check_random_state
 
-from skgranular._validation import check_choice
+from skgranular._validation import check_choice, check_seed
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import RolloutError, RolloutWarning
 from skgranular.forecasting.configurations import check_configurations, configuration_label
@@ -267,7 +266,9 @@ class AveragedForecaster(BaseEstimator):
         self : AveragedForecaster
         """
         template = self._template()
-        seeds = member_seeds(template, self.n_members, check_random_state(self.random_state))
+        seeds = member_seeds(
+            template, self.n_members, check_seed("random_state", self.random_state)
+        )
         data = X if y is not None else check_configurations(X)
         members = fit_alike(
             [lambda s=s: clone(template).set_params(**s).fit(data, y) for s in seeds]

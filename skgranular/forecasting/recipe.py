@@ -53,7 +53,7 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils import check_random_state
 
 from skgranular._progress import Progress
-from skgranular._validation import check_choice, check_not_bool, check_real
+from skgranular._validation import check_choice, check_not_bool, check_real, check_seed
 from skgranular.core._resample import as_trajectory_list
 from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
@@ -805,7 +805,7 @@ def fit_recipe(
     _check_choice_fields(start, "start")
     space = _check_space(SEARCH_SPACE if search_space is None else search_space, start)
     check_real(n_centers, "n_centers", min_val=1, include_min=True, integral=True)
-    check_random_state(random_state)  # its error names the value
+    check_seed("random_state", random_state)
     check_not_bool("verbose", verbose)
     if not isinstance(verbose, numbers.Integral):
         raise TypeError(f"verbose must be an integer, got {type(verbose).__name__} {verbose!r}.")
@@ -815,7 +815,7 @@ def fit_recipe(
         raise TypeError(
             f"n_jobs must be None or an integer, got {type(n_jobs).__name__} {n_jobs!r}."
         )
-    if isinstance(n_rounds, bool) or not isinstance(n_rounds, int) or n_rounds < 1:
+    if isinstance(n_rounds, bool) or not isinstance(n_rounds, numbers.Integral) or n_rounds < 1:
         raise ValueError(f"n_rounds must be a positive integer, got {n_rounds!r}.")
     if (
         isinstance(n_members, bool)
