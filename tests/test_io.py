@@ -1,6 +1,7 @@
 """Bringing your own data: loaders against files of known content."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -77,6 +78,28 @@ def test_dimensional_data_are_scaled_by_eq3(tmp_path):
     assert traj.h.max() == pytest.approx(1.0)
     assert traj.column_width == pytest.approx(0.1 * tan_d / (h0 * k))
     assert traj.t[1] == pytest.approx(0.05 * tan_d * math.sqrt(g / (h0 * k)))
+
+
+@pytest.mark.parametrize(("h0", "times"), [(20.0, "0.01"), (0.0002, "1e[+]03"), (0.2, None)])
+def test_an_h0_in_other_units_than_the_file_is_warned_of(tmp_path, h0, times):
+    # a file in metres read with h0 in centimetres (or millimetres data with h0 in metres)
+    # was scaled in silence: the model then learned columns 0.01 (or 1000) h0 tall
+    import warnings
+
+    x_hat = np.arange(0.0025, 0.5, 0.005)
+    h_hat = np.stack([np.where(x_hat < 0.1, 0.2, 0.0), np.where(x_hat < 0.12, 0.15, 0.0)])
+    path = tmp_path / "lab.npz"
+    np.savez(path, t=np.array([0.0, 0.05]), x=x_hat, h=h_hat)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        traj = load_profiles(path, h0=h0, column_width=0.1)
+    messages = [str(w.message) for w in caught]
+    assert traj.h[0].max() == pytest.approx(0.2 / h0)  # scaled as given, whatever it says
+    if times is None:
+        assert messages == []
+    else:
+        [message] = messages
+        assert re.search(rf"lab\.npz.*tallest height is 0\.2, {times} times h0={h0!r}", message)
 
 
 @pytest.mark.parametrize(

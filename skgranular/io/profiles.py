@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import warnings
 
 import numpy as np
 
@@ -88,6 +89,10 @@ from skgranular.io._profile_files import (
 )
 
 __all__ = ["load_profiles", "scale_to_model"]
+
+#: ``h0`` and the first profile's tallest height disagree by more than this factor: a
+#: warning (the DEM columns' first profiles are 1.02-1.08 h0 tall, a solver's exactly 1).
+H0_SLACK = 2.0
 
 #: Heights of the first profile at most this fraction of its largest are round-off of
 #: the interpolation, not material, for the default ``column_width``.
@@ -236,7 +241,10 @@ def load_profiles(
         data record their physical column (``settings["physical_column"]``: ``h0``, the
         width, the angles and ``g``), so that ``to_physical()``, the friction angles'
         calibration and :func:`~skgranular.fit_recipe`'s ``calibrate="auto"`` work on
-        them (a CSV written by :func:`save_profiles` in metres records its own).
+        them (a CSV written by :func:`save_profiles` in metres records its own).  A
+        first profile whose tallest height is more than :data:`H0_SLACK` (2) times
+        ``h0``, or less than half of it, is warned of (``UserWarning``): ``h0`` in other
+        units than the file's.
     internal_friction_angle, basal_friction_angle, g : float
         For the scaling.
 
@@ -400,6 +408,17 @@ def load_profiles(
                         path, name, values, lambda i, n=name, v=values: f"{n}={v[i]!r} ({label})"
                     )
         units = " (in the model's units)"
+        tallest = float(np.max(profiles[0][1]))
+        if not 1.0 / H0_SLACK <= tallest <= H0_SLACK:
+            # h0 in other units than the file's (cm for a file in m) scales every value by
+            # that factor, in silence, and the model then learns columns 100 h0 tall
+            warnings.warn(
+                f"{path!r}: the first profile's tallest height is {tallest * h0:.6g}, "
+                f"{tallest:.3g} times h0={h0!r}, the column's initial height: are they in "
+                f"the same units? The profiles are scaled with h0={h0!r} as given.",
+                UserWarning,
+                stacklevel=2,
+            )
     extent = max(float(x[-1]) for x, _, _ in profiles)
     given = dx is not None
     if given and (
