@@ -102,6 +102,21 @@ def test_an_h0_in_other_units_than_the_file_is_warned_of(tmp_path, h0, times):
         assert re.search(rf"lab\.npz.*tallest height is 0\.2, {times} times h0={h0!r}", message)
 
 
+@pytest.mark.parametrize("h0", [0.0, -0.1, float("nan"), float("inf")])
+@pytest.mark.parametrize("units", ["physical", "scaled"])
+def test_an_h0_that_is_no_height_is_named_as_such_whatever_the_file(tmp_path, h0, units):
+    # a CSV that records its units said "h0=0.0 differs from the h0=0.1 of the column"
+    # (or "h0=-0.1 is for dimensional profiles"), as if h0=0 were a height
+    from skgranular import PhysicalColumn
+    from skgranular.io import save_profiles
+
+    run = simulate_collapse(column=PhysicalColumn(0.1, 0.1, 34, 26), dx=0.05)
+    save_profiles(run, tmp_path / "p.csv", units=units)
+    angles = {"internal_friction_angle": 34, "basal_friction_angle": 26}
+    with pytest.raises(ValueError, match=rf"^h0 must be a positive finite height, got {h0!r}\.$"):
+        load_profiles(tmp_path / "p.csv", h0=h0, **angles)
+
+
 @pytest.mark.parametrize(
     ("content", "match"),
     [

@@ -284,6 +284,9 @@ def load_profiles(
             check_number(name, value)
     if not (math.isfinite(g) and g > 0):
         raise ValueError(f"g must be positive and finite, got {g!r}.")
+    if h0 is not None and not (math.isfinite(h0) and h0 > 0):
+        # before the file is read: a file's own records compared h0=0 with theirs
+        raise ValueError(f"h0 must be a positive finite height, got {h0!r}.")
     if not os.path.exists(path):
         raise ValueError(f"path {path!r} does not exist.")
     if not os.path.isfile(path):
