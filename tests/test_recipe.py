@@ -279,6 +279,17 @@ def test_bad_arguments_are_named(kwargs, match):
         fit_recipe(runs, **kwargs)
 
 
+def test_a_column_given_twice_is_refused_naming_both():
+    # it was taken: each copy's fold was forecast by a model fitted on the other copy
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
+    a = runs[1]
+    copy = CollapseTrajectory(t=a.t.copy(), x=a.x.copy(), h=a.h.copy(), u=a.u.copy(),
+                              column_width=a.column_width)  # fmt: skip
+    twice = [*runs, copy]
+    with pytest.raises(ValueError, match=r"trajectories\[1\] and trajectories\[3\] are the same"):
+        fit_recipe(twice, search_space={}, n_rounds=1, n_centers=50, calibrate=False)
+
+
 def test_a_numpy_integer_number_of_rounds_is_a_number_of_rounds():
     # n_rounds=np.int64(1) (from an array of settings) was refused as "must be a positive
     # integer, got np.int64(1)", while n_members took numpy integers

@@ -655,6 +655,16 @@ def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[
     return (among, scored) if why is None else None
 
 
+def _duplicates(trajs: list[CollapseTrajectory]) -> list[tuple[int, int]]:
+    """The pairs of indices of trajectories with the same times, positions and profiles."""
+    return [
+        (j, k)
+        for k, b in enumerate(trajs)
+        for j, a in enumerate(trajs[:k])
+        if all(np.array_equal(getattr(a, n), getattr(b, n)) for n in ("t", "x", "h", "u"))
+    ]
+
+
 def fit_recipe(
     trajectories,
     *,
@@ -778,8 +788,8 @@ def fit_recipe(
     Raises
     ------
     ValueError
-        For fewer than three trajectories, an unknown field in ``search_space``, or
-        when every candidate fails a fold.
+        For fewer than three trajectories, the same profiles given twice, an unknown
+        field in ``search_space``, or when every candidate fails a fold.
 
     Examples
     --------
@@ -840,6 +850,13 @@ def fit_recipe(
         raise ValueError(
             "folds='interior' needs a column whose width lies strictly inside the others' "
             f"range; the widths are {sorted(widths)}."
+        )
+    for j, k in _duplicates(trajs):
+        # a column given twice is left out with its twin in the training columns: its
+        # fold forecasts data the model was fitted on, and flatters the candidates
+        raise ValueError(
+            f"trajectories[{j}] and trajectories[{k}] are the same profiles: each column's "
+            "fold would be forecast by a model trained on its copy; give every column once."
         )
     t0 = time.perf_counter()
     calibration = None
