@@ -328,15 +328,19 @@ def test_npz_refuses_what_it_cannot_hold_and_writes_nothing(fitted, tmp_path):
 
 @pytest.mark.parametrize("format", ["npz", "pickle"])
 @pytest.mark.parametrize("what", ["none", "forecast", "forecasts", "class"])
-def test_what_is_not_a_model_is_refused_naming_it_and_writes_nothing(fitted, tmp_path, format,
-                                                                      what):
+def test_what_is_not_a_model_is_refused_naming_it_and_writes_nothing(
+    fitted, tmp_path, format, what
+):
     # save_model(forecaster.predict(...)) by mistake: the npz format wrote it and
     # load_model gave the forecast back as a "model"; the pickle format crashed in setattr
     [traj] = forecast(fitted["eulerian"], [0.75])
     obj = {"none": None, "forecast": traj, "forecasts": [traj], "class": CollapseForecaster}
     shown = {"none": "NoneType", "forecast": "CollapseTrajectory", "forecasts": "list"}
-    with pytest.raises(TypeError, match=r"model must be an estimator.*got "
-                       + shown.get(what, r"CollapseForecaster \(a class")):
+    with pytest.raises(
+        TypeError,
+        match=r"model must be an estimator.*got "
+        + shown.get(what, r"CollapseForecaster \(a class"),
+    ):
         save_model(obj[what], tmp_path / "m.npz", format=format)
     assert os.listdir(tmp_path) == []
 
