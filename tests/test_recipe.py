@@ -290,6 +290,34 @@ def test_a_column_given_twice_is_refused_naming_both():
         fit_recipe(twice, search_space={}, n_rounds=1, n_centers=50, calibrate=False)
 
 
+def test_replicas_of_a_width_are_left_out_together():
+    # a replica (another run of the same width) was in the training columns of its
+    # twin's fold, which then forecast a column the model had all but seen
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
+    a = runs[1]
+    twin = CollapseTrajectory(t=a.t.copy(), x=a.x.copy(), h=a.h * (1 + 0.02 * np.sin(a.x)),
+                              u=a.u.copy(), column_width=a.column_width)  # fmt: skip
+    kwargs = {"search_space": {}, "n_rounds": 1, "n_centers": 50, "calibrate": False,
+              "n_members": 1, "random_state": 0}  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)  # a toy of 50 centres
+        with_twin = fit_recipe([runs[0], a, twin, runs[2]], **kwargs).recipe_
+        alone = fit_recipe(runs, **kwargs).recipe_
+    assert with_twin["left_out"] == [1, 2] and alone["left_out"] == [1]
+    # the fold of column 1 learns from the same two columns either way: the same model
+    assert with_twin["fold_rmse"][0] == alone["fold_rmse"][0]
+    assert with_twin["fold_rmse"][1] != with_twin["fold_rmse"][0]  # the twin's own data
+
+
+def test_columns_of_fewer_than_three_widths_are_refused_naming_them():
+    runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.5, 1)]
+    a = runs[0]
+    twin = CollapseTrajectory(t=a.t.copy(), x=a.x.copy(), h=a.h * 1.01, u=a.u.copy(),
+                              column_width=a.column_width)  # fmt: skip
+    with pytest.raises(ValueError, match=r"at least three widths .* got widths \[0\.5, 1\.0\]"):
+        fit_recipe([a, twin, runs[1]], search_space={}, n_rounds=1, n_centers=50)
+
+
 def test_a_numpy_integer_number_of_rounds_is_a_number_of_rounds():
     # n_rounds=np.int64(1) (from an array of settings) was refused as "must be a positive
     # integer, got np.int64(1)", while n_members took numpy integers
@@ -464,9 +492,11 @@ def test_a_model_correcting_the_solver_still_tells_another_material():
 
 
 def test_interior_folds_need_a_column_inside_the_others():
+    # two columns of the same width and one other: no width strictly inside the others'
     runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5)]
-    with pytest.raises(ValueError, match="strictly inside the others' range"):
-        fit_recipe([*runs, runs[1]])  # two columns of the same width and one other
+    for folds in ("interior", "all"):
+        with pytest.raises(ValueError, match="at least three widths"):
+            fit_recipe([*runs, runs[1]], folds=folds)
 
 
 def test_calibrate_auto_calibrates_exactly_the_columns_that_record_their_metres(monkeypatch):

@@ -6,11 +6,12 @@ metres read by :func:`~skgranular.load_profiles`, a solver's runs) and returns a
 framework, the stencil radius, the grid, the denoising, the dry depth, the rest hold,
 the flux the model corrects, the grid's following of narrow columns, epsilon and
 alpha, is made by *leave-one-column-out* validation on the given trajectories: each
-candidate is fitted on all columns but one and rolled out for the one left out, from its
-first profile, and scored against that column's data on its own bins and frames, the
-data's deposit held until the forecast ends (:func:`~skgranular.metrics.data_rmse`): eq. 18
-times one plus the relative error of the runout (the front with 99 % of the mass behind
-it; eq. 18 alone does not see a thin layer running on).  By default the columns left out
+candidate is fitted on all columns but one (and its replicas, the columns of its width)
+and rolled out for the one left out, from its first profile, and scored against that
+column's data on its own bins and frames, the data's deposit held until the forecast
+ends (:func:`~skgranular.metrics.data_rmse`): eq. 18 times one plus the relative error
+of the runout (the front with 99 % of the mass behind it; eq. 18 alone does not see a
+thin layer running on).  By default the columns left out
 are those inside the others' range of widths, where the forecaster is meant to be used.
 Nothing else informs a choice: no held-out column, no default tuned elsewhere beyond the
 starting point of the search.
@@ -283,12 +284,35 @@ def runout_error(forecast: CollapseTrajectory, data: CollapseTrajectory) -> floa
     return abs(guess - truth) / max(truth, data.dx)
 
 
+def _fold_training(trajs, k) -> list[int]:
+    """The columns a fold that leaves out column ``k`` learns from: every column of
+    another width.  Replicas of ``k``'s width (runs of one column with other seeds, or
+    repeats of an experiment) are left out with it, or its fold would be forecast by a
+    model fitted on its twin."""
+    width = float(trajs[k].column_width)
+    return [
+        j
+        for j, t in enumerate(trajs)
+        if not math.isclose(float(t.column_width), width, rel_tol=1e-9, abs_tol=0.0)
+    ]
+
+
+def _distinct_widths(trajs) -> list[float]:
+    """The columns' widths, each once (widths equal as :func:`_fold_training` reads them)."""
+    out: list[float] = []
+    for w in sorted(float(t.column_width) for t in trajs):
+        if not (out and math.isclose(w, out[-1], rel_tol=1e-9, abs_tol=0.0)):
+            out.append(w)
+    return out
+
+
 def _fold_run(choice, trajs, k, spacing, n_centers, random_state):
-    """The forecaster of ``choice`` fitted on every column but ``k``, and its forecast of
-    column ``k`` (which records its share of novel states; no share warns, at 1);
-    ``(None, None, error)`` when the fit or the rollout raises.  Warnings are silenced: a
-    left-out column may lie outside the others' range, by design."""
-    train = [t for j, t in enumerate(trajs) if j != k]
+    """The forecaster of ``choice`` fitted on every column of another width than ``k``'s
+    (:func:`_fold_training`), and its forecast of column ``k`` (which records its share
+    of novel states; no share warns, at 1); ``(None, None, error)`` when the fit or the
+    rollout raises.  Warnings are silenced: a left-out column may lie outside the
+    others' range, by design."""
+    train = [trajs[j] for j in _fold_training(trajs, k)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -687,8 +711,10 @@ def fit_recipe(
     ----------
     trajectories : sequence of CollapseTrajectory
         At least three columns, in the scaled units of eq. 3 (each through its own h0,
-        as :func:`~skgranular.load_profiles` and the DEM loaders scale them).  They are
-        the only data any choice sees.
+        as :func:`~skgranular.load_profiles` and the DEM loaders scale them), of at
+        least three widths.  Replicas of a column (runs of one width) are welcome: a
+        fold leaves out every run of the width it scores, and the final model learns
+        from them all.  They are the only data any choice sees.
     start : RecipeChoice, default=START
         Where the coordinate descent starts.
     search_space : mapping of str to sequence, optional
@@ -837,6 +863,13 @@ def fit_recipe(
         )
     check_choice("folds", folds, ("interior", "all"))
     check_choice("criterion", criterion, ("rmse_runout", "rmse"))
+    distinct = _distinct_widths(trajs)
+    if len(distinct) < 3:
+        raise ValueError(
+            "trajectories must hold columns of at least three widths for leave-one-column-"
+            "out validation (the replicas of a width are left out together), got widths "
+            f"{distinct}."
+        )
     widths = [float(t.column_width) for t in trajs]
     left_out = [
         k
@@ -846,11 +879,7 @@ def fit_recipe(
         < w
         < max(v for j, v in enumerate(widths) if j != k)
     ]
-    if not left_out:
-        raise ValueError(
-            "folds='interior' needs a column whose width lies strictly inside the others' "
-            f"range; the widths are {sorted(widths)}."
-        )
+    # three widths or more (checked above): the middle one lies inside the others' range
     for j, k in _duplicates(trajs):
         # a column given twice is left out with its twin in the training columns: its
         # fold forecasts data the model was fitted on, and flatters the candidates
