@@ -281,3 +281,19 @@ def test_a_disc_beyond_the_last_bin_is_refused_whatever_its_distance():
                 [0.125, 1e300], [0.01, 0.01], [0.0, 0.0], bin_width=0.05, packing_fraction=1.0,
                 n_bins=4,
             )  # fmt: skip
+
+
+@pytest.mark.parametrize("loader", ["collapses", "benchmark"])
+def test_equal_friction_angles_are_refused_not_loaded_without_their_column(loader):
+    # the runs loaded with no physical column, and calibrate="auto" then skipped them in
+    # silence; PhysicalColumn refuses a base as frictional as the material
+    from skgranular.io.dem_benchmark import load_dem_benchmark
+
+    angles = {"internal_friction_angle": 25.0, "basal_friction_angle": 25.0}
+    with pytest.raises(ValueError, match="basal_friction_angle must be below"):
+        if loader == "collapses":
+            load_dem_collapses(**angles)
+        else:
+            load_dem_benchmark("glass", [0.5], **angles)
+    [run] = load_dem_collapses([1.0], internal_friction_angle=25.0, basal_friction_angle=24.0)
+    assert run.settings["physical_column"]["basal_friction_angle"] == 24.0

@@ -312,8 +312,10 @@ def record_scaling(
     g: float,
 ) -> None:
     """Record in ``traj.settings`` how a DEM run was scaled: the angles and the scales of
-    eq. 3 (``"scaling"``) and, where eq. 3 describes the column (delta < phi), the physical
-    column (``"physical_column"``)."""
+    eq. 3 (``"scaling"``) and the physical column (``"physical_column"``).  Angles that
+    :class:`~skgranular.PhysicalColumn` refuses (``delta >= phi``) are refused here,
+    rather than a trajectory without its column, which ``calibrate="auto"`` would skip
+    in silence."""
     scales = Scales.of(h0, internal_friction_angle, basal_friction_angle, g)
     traj.settings["scaling"] = {
         "internal_friction_angle": internal_friction_angle,
@@ -323,9 +325,8 @@ def record_scaling(
         "time_s": scales.time,
         "velocity_m_s": scales.velocity,
     }
-    if basal_friction_angle < internal_friction_angle:
-        column = PhysicalColumn(h0, l0, internal_friction_angle, basal_friction_angle, g)
-        traj.settings[SETTINGS_KEY] = column.to_dict()
+    column = PhysicalColumn(h0, l0, internal_friction_angle, basal_friction_angle, g)
+    traj.settings[SETTINGS_KEY] = column.to_dict()
 
 
 def load_dem_collapses(
@@ -343,9 +344,10 @@ def load_dem_collapses(
     angles given.  Its ``settings["dem"]`` holds the column's record (see
     :func:`load_dem_metadata`) and ``settings["scaling"]`` the angles, ``g`` and the
     scales of eq. 3 (``"length_m"``, ``"time_s"``, ``"velocity_m_s"``: metres, seconds
-    and metres per second per scaled unit); when ``basal_friction_angle <
-    internal_friction_angle`` it also records its :class:`~skgranular.PhysicalColumn`,
-    so ``traj.to_physical()`` gives the profiles back in metres and seconds.  Every run
+    and metres per second per scaled unit); it also records its
+    :class:`~skgranular.PhysicalColumn` (``basal_friction_angle`` must be below
+    ``internal_friction_angle``), so ``traj.to_physical()`` gives the profiles back in
+    metres and seconds.  Every run
     ended once its discs were at rest (``benchmarks/dem/README.md``), so ``t_rest`` is
     the last output time.
 
