@@ -4,8 +4,10 @@ Simulate a granular column collapse
 
 The bundled solver integrates the dimensionless depth-averaged equations (paper
 eqs. 4-5) until the deposit is at rest.  Here a column of aspect ratio 1 collapses;
-its front follows the exact Coulomb result ``x_f = L + 2t - t^2/2`` and stops close to
-t = 2 with a runout of 2 beyond the gate.
+its front is compared with the exact Coulomb result ``x_f = L + 2t - t^2/2``, which
+stops at t = 2 with a runout of 2 beyond the gate.  On this grid (dx = 0.005) the
+front of heights above 1e-3 trails it and comes to rest at t = 1.95, about 1.75 beyond
+the gate; it closes in as dx shrinks.
 """
 
 # %%

@@ -6,7 +6,7 @@ Profiles measured in a flume (or computed by another solver) load into the traje
 type with :func:`skgranular.load_profiles`, on any grid and interval, in physical units
 scaled by the paper's eq. 3, and the frameworks learn from them like from the bundled
 solver.  Here a "measurement" is made by writing two solved collapses to CSV files in
-metres and seconds, heights only (no velocities), every 2 mm and 20 ms.
+metres and seconds, heights only (no velocities), every 4 mm and 4.5 ms.
 """
 
 # %%
