@@ -92,6 +92,28 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
     assert "Traceback" not in err[0]
 
 
+@pytest.mark.parametrize(
+    ("flag", "value", "message"),
+    [
+        ("--n-centers", "0", "must be a positive integer, got '0'"),
+        ("--n-centers", "2.5", "must be a positive integer, got '2.5'"),
+        ("--epsilon", "-3", "must be a positive finite number, got '-3'"),
+        ("--epsilon", "nan", "must be a positive finite number, got 'nan'"),
+        ("--alpha", "-0.5", "must be a finite number at least 0, got '-0.5'"),
+        ("--alpha", "inf", "must be a finite number at least 0, got 'inf'"),
+        ("--solver-dx", "0", "must be a positive finite number, got '0'"),
+    ],
+)
+def test_fit_refuses_a_bad_model_size_when_parsed_naming_the_flag(flag, value, message, capsys):
+    # these were refused after the training columns were simulated, as "n_centers == 0"
+    argv = ["fit", "--aspect-ratios", "0.5", "1.5", "--output", "x.npz", flag, value]
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"argument {flag}: {message}" in err[0]
+
+
 @pytest.mark.parametrize("command", ["simulate", "fit", "forecast", "reproduce"])
 def test_every_subcommand_that_writes_takes_force(command, capsys):
     with pytest.raises(SystemExit):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import re
 import sys
 
@@ -129,6 +130,36 @@ def _radius(text: str):
     return value
 
 
+def _positive_int(text: str) -> int:
+    """A count: a positive integer (checked when parsed, before any column is simulated)."""
+    value = int(text) if text.isdigit() else 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    """A size or a shape parameter: a positive finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return value
+
+
+def _nonnegative_float(text: str) -> float:
+    """A regularisation: a finite number at least 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number at least 0, got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     memory_help = "folder to cache simulations in (it holds pickles: use one only you write to)"
     force_help = "replace output files that already exist (without it they are an error)"
@@ -158,7 +189,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--figure", type=_file, help="write a figure of the profiles to this file (.png, .pdf)"
     )
-    sim.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    sim.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
     sim.add_argument("--force", action="store_true", help=force_help)
     sim.set_defaults(func=_cmd_simulate)
 
@@ -170,7 +201,7 @@ def _parser() -> argparse.ArgumentParser:
         "--output-dir", type=_folder, default="paper-results", help="folder for figures, tables"
     )
     rep.add_argument("--memory", type=_folder, default=None, help=memory_help)
-    rep.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    rep.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
     rep.add_argument("--force", action="store_true", help=force_help)
     rep.set_defaults(func=_cmd_reproduce)
 
@@ -227,21 +258,21 @@ def _parser() -> argparse.ArgumentParser:
     )
     fit.add_argument(
         "--epsilon",
-        type=float,
+        type=_positive_float,
         default=None,
         help=f"default {D['epsilon']:g} for {D['framework']}, "
         f"{PAPER_PIPELINE['epsilon']:g} for the others",
     )
     fit.add_argument(
         "--alpha",
-        type=float,
+        type=_nonnegative_float,
         default=None,
         help=f"default {D['alpha']:g} for {D['framework']}, "
         f"{PAPER_PIPELINE['alpha']:g} for the others",
     )
     fit.add_argument(
         "--n-centers",
-        type=int,
+        type=_positive_int,
         default=None,
         help=f"default {D['n_centers']} for {D['framework']}, "
         f"{PAPER_PIPELINE['n_centers']} for the others",
@@ -256,7 +287,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     fit.add_argument(
         "--solver-dx",
-        type=float,
+        type=_positive_float,
         default=0.005,
         help=f"the solver's cell size {in_scaled} (default %(default)s)",
     )
@@ -269,7 +300,7 @@ def _parser() -> argparse.ArgumentParser:
         help="model file format: npz (arrays and JSON; loading it runs no code, the default) "
         "or pickle (loading it runs the code it holds)",
     )
-    fit.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fit.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
     fit.add_argument("--force", action="store_true", help=force_help)
     fit.set_defaults(func=_cmd_fit)
 
@@ -287,7 +318,14 @@ def _parser() -> argparse.ArgumentParser:
     column.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
     column.add_argument("--height", type=float, help=HEIGHT_HELP)
     add_physical_arguments(fc)
-    fc.add_argument("--on-failure", choices=["raise", "flag"], default=None)
+    fc.add_argument(
+        "--on-failure",
+        choices=["raise", "flag"],
+        default=None,
+        help="a rollout that goes wrong (NaN, negative heights, mass drift, runaway growth): "
+        "raise an error naming the step and the cause, or flag it and keep the good steps "
+        "(default: the model's own setting)",
+    )
     fc.add_argument(
         "--ensemble",
         type=int,
@@ -300,7 +338,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     fc.add_argument("--output", type=_file, help="write the forecast to this .npz or .csv file")
     fc.add_argument("--figure", type=_file, help="write a figure of the forecast profiles")
-    fc.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    fc.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
     fc.add_argument("--force", action="store_true", help=force_help)
     fc.set_defaults(func=_cmd_forecast)
     parser.commands = {"simulate": sim, "reproduce": rep, "fit": fit, "forecast": fc}
