@@ -535,3 +535,14 @@ def test_a_truncated_npz_model_is_named_truncated_not_a_pickle(fitted, tmp_path,
         load_model(tmp_path / "cut.npz", allow_pickle=allow_pickle)
     assert not is_pickle(tmp_path / "cut.npz")
     assert is_pickle(OLD_MODEL)  # a gzipped joblib pickle still is one
+
+
+@pytest.mark.parametrize("fmt", ["npz", "pickle"])
+def test_an_unfitted_model_is_refused_and_nothing_is_written(tmp_path, fmt):
+    # it was written, and 'skgranular forecast --model' then called the file damaged
+    from sklearn.exceptions import NotFittedError
+
+    path = tmp_path / "m.npz"
+    with pytest.raises(NotFittedError, match="unfitted CollapseForecaster: fit it before"):
+        save_model(CollapseForecaster(), path, format=fmt)
+    assert not path.exists() and not list(tmp_path.iterdir())

@@ -32,7 +32,6 @@ import os
 import pathlib
 import re
 import sys
-import warnings
 import zipfile
 from dataclasses import fields, is_dataclass
 from typing import Any
@@ -41,12 +40,15 @@ import joblib
 import numpy as np
 import sklearn
 from sklearn.base import BaseEstimator
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.validation import check_is_fitted
 
 from skgranular._atomic import atomic_path
 from skgranular._version import __version__
 from skgranular.core._npz import read_npz_arrays
 from skgranular.core.physical import PhysicalColumn
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import warn
 from skgranular.forecasting.conformal import ConformalCalibration
 from skgranular.forecasting.extrapolation import TrainingRange
 from skgranular.learning.frameworks import FRAMEWORKS
@@ -341,6 +343,8 @@ def save_model(
         When ``model`` is not an estimator (None, a forecast, a list of them: anything
         without scikit-learn's ``get_params``), or ``format="npz"`` cannot hold a part
         of the model; the message names it.
+    sklearn.exceptions.NotFittedError
+        When ``model`` is not fitted (nothing is written).
     FileExistsError
         When ``path`` exists and ``overwrite`` is False.
 
@@ -368,6 +372,14 @@ def save_model(
             f"... with scikit-learn's get_params), got {shown}"
             + (" (a class, not an instance)." if isinstance(model, type) else ".")
         )
+    try:
+        check_is_fitted(model)
+    except NotFittedError:
+        # its file loads, and then forecasts nothing: 'damaged or incomplete' on the CLI
+        raise NotFittedError(
+            f"model is an unfitted {type(model).__name__}: fit it before saving it (a file "
+            "of an unfitted model cannot forecast)."
+        ) from None
     path = os.fsdecode(path)
     if format == "pickle":
         setattr(model, MODEL_RECORD, _header(MODEL_FORMAT))
@@ -403,11 +415,10 @@ def _check_record(path: str, record: Any) -> None:
             "skgranular, or refit the model with this one."
         )
     if _version_key(written_by) < _version_key(__version__):
-        warnings.warn(
+        warn(
             f"{path!r} was written by skgranular {written_by}, this is skgranular "
             f"{__version__}; if its forecasts look wrong, refit it.",
             UserWarning,
-            stacklevel=3,
         )
 
 
@@ -535,13 +546,12 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
     if dropped:
         owners = sorted({owner for owner, _ in dropped})
         folders = sorted({str(folder) for _, folder in dropped})
-        warnings.warn(
+        warn(
             f"{path!r} sets memory={folders[0]!r}"
             + (f" and {len(folders) - 1} other cache folder(s)" if len(folders) > 1 else "")
             + f" on its {', '.join(owners)} ({len(dropped)} in all); not restored: a cache "
             "holds pickles, which run code when read, and an npz model file runs none. "
             "set_params(memory=...) to a folder only you write to.",
             UserWarning,
-            stacklevel=2,
         )
     return model
