@@ -2,8 +2,18 @@
 
 import os
 import sys
+import warnings
 
 import skgranular
+
+
+def _short_warning(message, category, filename, lineno, line=None):
+    """A warning as the gallery prints it: the script's or module's name alone, no folder
+    of the machine that built the pages, and no source line."""
+    return f"{os.path.basename(filename)}:{lineno}: {category.__name__}: {message}\n"
+
+
+warnings.formatwarning = _short_warning
 
 # docs/_ext: results_tables, the tables printed from the committed results files
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "_ext"))
@@ -42,7 +52,7 @@ numpydoc_class_members_toctree = False
 
 intersphinx_mapping = {}
 
-# SKGRANULAR_GALLERY=quick (CI) runs the gallery's scripts at small sizes
+# the gallery's scripts run at the sizes they state, in CI too (each keeps its own small)
 sphinx_gallery_conf = {
     "examples_dirs": "../examples",
     "gallery_dirs": "auto_examples",

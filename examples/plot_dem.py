@@ -111,6 +111,7 @@ for ax, time in zip(axes, times, strict=True):
     ax.set_title(f"A = 1.5, t = {time:.2f} s")
     ax.set_xlabel("x [m]")
     ax.set_xlim(0, 0.25)
+    ax.set_xticks([0, 0.05, 0.1, 0.15, 0.2])  # no 0.25 to run into the next panel's 0
 axes[0].set_ylabel("h [m]")
 axes[0].legend(fontsize=8)
 fig.tight_layout()

@@ -1,11 +1,13 @@
 """How far from its training data does a forecast go?  The numbers behind the default
 ``extrapolation_share`` of :class:`skgranular.CollapseForecaster`.
 
-Trains the default forecaster (the paper's setup: Eulerian, dx = 0.01, dt = 0.005,
-1e4 centres) on A = 0.5 and 1.5 and forecasts columns inside and outside that range;
-prints, for each, the share of visited stencil states that are novel (see
-:mod:`skgranular.forecasting.extrapolation`), whether the forecaster warns, the rollout status
-and the RMSE/h0 of eq. 18.  Run by hand (about a minute): ``python
+Trains the default forecaster (``CollapseForecaster()``: the conservative framework,
+radius 3, 1000 centres chosen by farthest-point sampling; the numbers the user guide
+quotes were measured on the paper's Eulerian setup, the default then) on A = 0.5 and
+1.5 and forecasts columns inside and outside that range; prints, for each, the share
+of visited stencil states that are novel (see
+:mod:`skgranular.forecasting.extrapolation`), whether the forecaster warns, the rollout
+status and the RMSE/h0 of eq. 18.  Run by hand (about a minute): ``python
 benchmarks/studies/extrapolation.py``; ``--quick`` uses a coarse grid.
 """
 
