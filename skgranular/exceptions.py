@@ -13,6 +13,10 @@ Examples
 
 from __future__ import annotations
 
+import os
+import sys
+import warnings
+
 __all__ = [
     "DomainTooShortError",
     "ExtrapolationWarning",
@@ -147,3 +151,43 @@ class UnresolvedColumnError(ValueError):
     >>> issubclass(UnresolvedColumnError, ValueError)
     True
     """
+
+
+#: The package's folder: a frame whose file lies in it is skgranular's own.
+_PACKAGE = os.path.dirname(os.path.abspath(__file__)) + os.sep
+#: Packages whose frames between the user's call and skgranular's are passed over too
+#: (a search's ``fit`` calls skgranular through them).
+_PASSED_OVER = ("sklearn", "joblib")
+
+
+def _internal_folders() -> tuple[str, ...]:
+    folders = [_PACKAGE]
+    for name in _PASSED_OVER:
+        module = sys.modules.get(name)  # not imported: none of its frames can be running
+        if module is not None and getattr(module, "__file__", None):
+            folders.append(os.path.dirname(os.path.abspath(module.__file__)) + os.sep)
+    return tuple(folders)
+
+
+def warn(message: str, category: type[Warning] = UserWarning) -> None:
+    """``warnings.warn`` attributed to the first caller outside skgranular (and the
+    scikit-learn and joblib frames between): the line of the user's code that led to it,
+    however deep in the package it was raised, so a warning names that line and the
+    ``"default"`` filter shows it once per line of the user's (``skip_file_prefixes``
+    of Python 3.12, for the versions before it).
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from skgranular.exceptions import warn
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     warn("a message", UserWarning)
+    >>> caught[0].filename.endswith("exceptions.py")
+    False
+    """
+    internal = _internal_folders()
+    frame, level = sys._getframe(1), 2
+    while frame is not None and frame.f_code.co_filename.startswith(internal):
+        frame, level = frame.f_back, level + 1
+    warnings.warn(message, category, stacklevel=level)

@@ -11,14 +11,12 @@ reference is known to be at rest.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
 from skgranular.core._resample import SPACING_TOLERANCE, profiles_at, remap_profiles
 from skgranular.core.quantities import runout_distance
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import ShortReferenceWarning
+from skgranular.exceptions import ShortReferenceWarning, warn
 
 __all__ = [
     "FAILED_ROLLOUT_ERROR",
@@ -84,12 +82,11 @@ def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndar
     tol = 1e-9 * max(1.0, float(abs(t[-1])))
     late = t > truth.t[-1] + tol
     if late.any() and truth.t_rest is None:
-        warnings.warn(
+        warn(
             f"the reference ends at t={truth.t[-1]:.4g}, before the forecast (t={t[-1]:.4g}), "
             f"and is not known to be at rest: its last profile stands for the last "
             f"{int(late.sum())} times of the forecast.",
             ShortReferenceWarning,
-            stacklevel=3,
         )
     h, u = profiles_at(truth.t, truth.h, truth.u, t)
     H, _ = remap_profiles(truth.x, h, u, pred.dx, pred.x.size)

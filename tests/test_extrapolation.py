@@ -57,6 +57,21 @@ def test_inside_the_range_no_word_outside_a_warning_naming_it(forecaster):
     assert any("A=3 extrapolates" in m and "A in [0.5, 1.5]" in m for m in messages)
 
 
+def test_a_warning_names_the_caller_s_line_however_deep_it_was_raised(forecaster):
+    # score() reached the warning through predict(): it named a line of forecaster.py,
+    # and a search's through scikit-learn's frames; now the caller's own line
+    from sklearn.model_selection import cross_val_score
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecaster.predict([3.0])
+        forecaster.score([3.0])
+        cross_val_score(small(), [0.5, 1.0, 1.5, 3.0], cv=2)
+    found = [w for w in caught if issubclass(w.category, ExtrapolationWarning)]
+    assert len(found) >= 3
+    assert {w.filename for w in found} == {__file__}
+
+
 def test_state_share_threshold_and_none(forecaster):
     # a share of 0 flags any novel state at all; a share of 1 never flags states
     strict = small(extrapolation_share=0.0).fit([0.5, 1.5])

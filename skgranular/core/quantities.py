@@ -42,14 +42,13 @@ Examples
 from __future__ import annotations
 
 import numbers
-import warnings
 
 import numpy as np
 
 from skgranular._validation import check_real
 from skgranular.core.base import RolloutStatus, ScaledTrajectory
 from skgranular.core.defaults import FRONT_THRESHOLD, REST_TOLERANCE
-from skgranular.exceptions import RolloutWarning
+from skgranular.exceptions import RolloutWarning, warn
 
 __all__ = [
     "FRONT_THRESHOLD",
@@ -78,12 +77,11 @@ def failure_note(trajectory: ScaledTrajectory) -> str | None:
 def _warn_if_failed(trajectory: ScaledTrajectory, quantity: str) -> None:
     note = failure_note(trajectory)
     if note is not None:
-        warnings.warn(
+        warn(
             f"{quantity} of a forecast whose rollout failed part-way: {note}, so this is the "
             f"{quantity} of its last good profile, at (scaled) t = {trajectory.t[-1]:.4g}, "
             "not of the end of the collapse.",
             RolloutWarning,
-            stacklevel=3,
         )
 
 

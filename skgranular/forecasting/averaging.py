@@ -42,7 +42,7 @@ from sklearn.metrics import r2_score
 
 from skgranular._validation import check_choice, check_seed
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import RolloutError, RolloutWarning
+from skgranular.exceptions import RolloutError, RolloutWarning, warn
 from skgranular.forecasting.configurations import check_configurations, configuration_label
 from skgranular.forecasting.ensemble import _member_forecasts, member_seeds
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
@@ -152,7 +152,7 @@ def fit_alike(fits: list) -> list:
             results.append(fit())
         caught.append([(w.category, str(w.message)) for w in found])
     for category, message in merged_warnings(caught, len(fits)):
-        warnings.warn(message, category, stacklevel=3)
+        warn(message, category)
     return results
 
 
@@ -344,7 +344,7 @@ class AveragedForecaster(BaseEstimator):
             caught = [[(c, w) for c, w in found if not issubclass(c, RolloutWarning)]
                       for _, found in done]  # fmt: skip
             for category, message in merged_warnings(caught, n):
-                warnings.warn(message, category, stacklevel=2)
+                warn(message, category)
             runs = [forecasts[0] for forecasts, _ in done]
             ok = [f for f in runs if f.rollout_status.ok]
             label = configuration_label(config)
@@ -355,25 +355,23 @@ class AveragedForecaster(BaseEstimator):
                         f"every member of the averaged forecaster failed on configuration "
                         f"{k} ({label}), the first with: {cause}."
                     )
-                warnings.warn(
+                warn(
                     f"every member of the averaged forecaster failed on configuration {k} "
                     f"({label}), the first with: {cause}; the forecast is the first "
                     "member's, flagged.",
                     RolloutWarning,
-                    stacklevel=2,
                 )
                 runs[0].settings["n_members"] = 0
                 out.append(runs[0])
                 continue
             if len(ok) < n:
                 first = next(f for f in runs if not f.rollout_status.ok)
-                warnings.warn(
+                warn(
                     f"{n - len(ok)} of the {n} members failed on configuration {k} "
                     f"({label}), the first with: {first.rollout_status.cause}; the "
                     "forecast is "
                     + ("the other's." if len(ok) == 1 else f"the mean of the {len(ok)} others."),
                     RolloutWarning,
-                    stacklevel=2,
                 )
             out.append(mean_forecast(ok))
         return out

@@ -19,7 +19,6 @@ import inspect
 import math
 import numbers
 import os
-import warnings
 from collections.abc import Sequence
 
 import numpy as np
@@ -33,6 +32,7 @@ from skgranular.core.scaling import (
     column_width_from_aspect_ratio,
 )
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import warn
 from skgranular.solver.simulate import simulate_collapse
 
 __all__ = [
@@ -338,6 +338,6 @@ def solve_configurations(
     )
     for _, messages in solved:
         for message in messages:
-            warnings.warn(message, UserWarning, stacklevel=3)
+            warn(message, UserWarning)
     it = iter(run for run, _ in solved)
     return [c if isinstance(c, CollapseTrajectory) else next(it) for c in configs]

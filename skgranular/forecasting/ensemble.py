@@ -33,6 +33,7 @@ from skgranular.exceptions import (
     RolloutWarning,
     ShortReferenceWarning,
     UnresolvedColumnError,
+    warn,
 )
 from skgranular.forecasting.configurations import (
     check_configurations,
@@ -735,10 +736,9 @@ class CollapseEnsemble(BaseEstimator):
                     by_message.setdefault((category, message), []).append(m)
         for category, message, ids in _grouped_warnings(by_message):
             who = "member" if len(ids) == 1 else "members"
-            warnings.warn(
+            warn(
                 f"ensemble {who} {', '.join(map(str, ids))} ({len(ids)} of {len(done)}): {message}",
                 category,
-                stacklevel=3,
             )
         out = []
         for k, config in enumerate(configs):
@@ -747,13 +747,12 @@ class CollapseEnsemble(BaseEstimator):
             ok = [(m, f) for m, f in enumerate(runs) if status[m].ok]
             failed = {m: s.cause for m, s in enumerate(status) if not s.ok}
             for m, cause in failed.items():
-                warnings.warn(
+                warn(
                     f"ensemble member {m} failed on configuration {k} "
                     f"({configuration_label(config)}) at step "
                     f"{status[m].failed_step}: {cause}; it is left "
                     f"out of that forecast ({len(ok)} of {len(runs)} members remain).",
                     RolloutWarning,
-                    stacklevel=3,
                 )
             if ok:
                 label = configuration_label(config)

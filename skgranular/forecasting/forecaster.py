@@ -27,7 +27,7 @@ from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn, physical_column_of
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import ExtrapolationWarning, RolloutWarning, UnresolvedColumnError
+from skgranular.exceptions import ExtrapolationWarning, RolloutWarning, UnresolvedColumnError, warn
 from skgranular.forecasting.calibration import with_friction_angles
 from skgranular.forecasting.configurations import (
     check_configurations,
@@ -742,7 +742,7 @@ class CollapseForecaster(BaseEstimator):
             # n_jobs=1
             for _, messages in done:
                 for message, category in messages:
-                    warnings.warn(message, category, stacklevel=3)
+                    warn(message, category)
             return [
                 _in_own_angles(_in_own_units(forecast, factor, model), config)
                 for (forecast, _), (_, factor), model, config in zip(
@@ -778,21 +778,19 @@ class CollapseForecaster(BaseEstimator):
             return
         error = self._material_error(start, pipe, smoothed=True)
         if error is None:
-            warnings.warn(
+            warn(
                 f"the data of {label} cannot be checked against the material learned from "
                 f"(material_tolerance={self.material_tolerance:g}): their bins or frames are "
                 "coarser than the model's cells and steps, or they hold no wet site.",
                 ExtrapolationWarning,
-                stacklevel=3,
             )
         elif error > self.material_tolerance:
-            warnings.warn(
+            warn(
                 f"the data of {label} move unlike the material learned from: the map's "
                 f"relative one-step error on their steps is {error:.3g}, above "
                 f"material_tolerance={self.material_tolerance:g}; the forecast is the "
                 "training material's collapse of this column.",
                 ExtrapolationWarning,
-                stacklevel=3,
             )
 
     def _material_error(self, trajectory, pipe: Pipeline, *, smoothed: bool = False):

@@ -10,7 +10,6 @@ and returns a :class:`~skgranular.CollapseTrajectory`.  The estimator around it 
 from __future__ import annotations
 
 import contextlib
-import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -22,7 +21,7 @@ from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import RolloutError, RolloutWarning
+from skgranular.exceptions import RolloutError, RolloutWarning, warn
 from skgranular.forecasting.configurations import configuration_label
 from skgranular.forecasting.guards import (
     DEFAULT_GUARDS,
@@ -377,9 +376,7 @@ def roll_out_steps(
             )
             if on_failure == "raise":
                 raise RolloutError(message) from raised  # the guard's own traceback below
-            warnings.warn(
-                message + "; returning the steps before it.", RolloutWarning, stacklevel=5
-            )
+            warn(message + "; returning the steps before it.", RolloutWarning)
         return cause, step
 
     fast = compiled_rollout(pipe, framework, state) if COMPILED_STEPS else None

@@ -24,12 +24,11 @@ Examples
 from __future__ import annotations
 
 import re
-import warnings
 from collections.abc import Mapping
 
 import numpy as np
 
-from skgranular.exceptions import FailedSearchWarning
+from skgranular.exceptions import FailedSearchWarning, warn
 from skgranular.metrics import FAILED_ROLLOUT_ERROR
 
 __all__ = ["FAILED_FOLD_SCORE", "failed_folds", "refit_working"]
@@ -208,12 +207,11 @@ def refit_working(cv_results: dict) -> int:
     best = int(candidates[np.argmax(mean[candidates])])
     if fewest > 0:
         named = f" ({params[best]})" if params is not None else ""
-        warnings.warn(
+        warn(
             f"every one of the {failed.size} candidates of the search had a rollout fail in "
             f"at least {fewest} fold(s), so no candidate is known to work; chose candidate "
             f"{best}{named}, which failed in the fewest folds ({fewest}). Widen the grid "
             "(smaller dt, a larger radius, the conservative framework) before trusting it.",
             FailedSearchWarning,
-            stacklevel=2,
         )
     return best

@@ -58,7 +58,6 @@ from __future__ import annotations
 import math
 import numbers
 import os
-import warnings
 
 import numpy as np
 
@@ -72,6 +71,7 @@ from skgranular.core.scaling import (
     aspect_ratio_from_width,
 )
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import warn
 from skgranular.io._profile_files import (
     SCALED_UNITS,
     check_complete,
@@ -415,12 +415,11 @@ def load_profiles(
         if not 1.0 / H0_SLACK <= tallest <= H0_SLACK:
             # h0 in other units than the file's (cm for a file in m) scales every value by
             # that factor, in silence, and the model then learns columns 100 h0 tall
-            warnings.warn(
+            warn(
                 f"{path!r}: the first profile's tallest height is {tallest * h0:.6g}, "
                 f"{tallest:.3g} times h0={h0!r}, the column's initial height: are they in "
                 f"the same units? The profiles are scaled with h0={h0!r} as given.",
                 UserWarning,
-                stacklevel=2,
             )
     extent = max(float(x[-1]) for x, _, _ in profiles)
     given = dx is not None

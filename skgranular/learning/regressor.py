@@ -10,7 +10,6 @@ private module ``skgranular.learning._rbf`` (compiled kernels, the factorisation
 from __future__ import annotations
 
 import os
-import warnings
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
@@ -20,7 +19,7 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from threadpoolctl import threadpool_limits
 
 from skgranular._validation import check_choice, check_real
-from skgranular.exceptions import IllConditionedWarning, PoorFitWarning
+from skgranular.exceptions import IllConditionedWarning, PoorFitWarning, warn
 from skgranular.learning._rbf import (
     PreparedKernel,
     distinct_rows,
@@ -313,23 +312,21 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
             residual -= float(self.alpha) * weights[check]  # the system is (A - alpha I) w = y
         self.fit_residual_ = _relative_norm(residual, fit_Y[check])
         if self.condition_number_ > self.cond_warning or (exact and self.fit_residual_ > 1e-6):
-            warnings.warn(
+            warn(
                 f"the multiquadric RBF system is ill-conditioned: estimated condition number "
                 f"{self.condition_number_:.3g} (epsilon={self.epsilon!r}, {n_c} centres), "
                 f"relative residual of the fit {self.fit_residual_:.3g}. The weights may be "
                 "inaccurate: increase epsilon, standardise the features, remove near-duplicate "
                 "rows or set alpha > 0.",
                 IllConditionedWarning,
-                stacklevel=2,
             )
         if self.training_error_ > self.fit_tolerance:
-            warnings.warn(
+            warn(
                 f"the RBF network misses its own fitting rows by {self.training_error_:.3g} "
                 f"(relative), beyond fit_tolerance={self.fit_tolerance!r} (epsilon="
                 f"{self.epsilon!r}, alpha={self.alpha!r}): the ridge smooths the data away; "
                 "lower alpha or raise epsilon.",
                 PoorFitWarning,
-                stacklevel=2,
             )
         return self
 

@@ -22,13 +22,13 @@ and the sub-cell structure add.
 from __future__ import annotations
 
 import math
-import warnings
 
 import numpy as np
 
 from skgranular._validation import check_choice
 from skgranular.core._resample import remap_profiles, resample_times
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import warn
 from skgranular.learning.frameworks.base import framework_docstring
 from skgranular.learning.frameworks.eulerian import EulerianStencilTransformer, eulerian_rows
 from skgranular.learning.frameworks.state import FrameworkState, PredictionCache, StepResult
@@ -186,14 +186,13 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         super()._choose_radius(trajs)
         needed = math.ceil(self.courant_number_ - 1e-9)
         if self.flux_baseline == "rusanov_substepped" and needed > self.stencil_radius():
-            warnings.warn(
+            warn(
                 f"flux_baseline='rusanov_substepped' takes {needed} substeps at the data's "
                 f"Courant number {self.courant_number_:.3g}, but a stencil of radius "
                 f"{self.stencil_radius()} holds only {self.stencil_radius()}: each substep "
                 "exceeds the explicit scheme's limit; use radius='auto' or a radius of at "
                 f"least {needed}.",
                 UserWarning,
-                stacklevel=3,
             )
 
     def _substepping(self) -> tuple[float, int]:
