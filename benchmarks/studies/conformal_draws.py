@@ -201,11 +201,12 @@ def run_draw(seed: int) -> dict:
     return out
 
 
-def summary(draws: list[dict]) -> dict:
-    """Per candidate: the mean over draws of each coverage, its standard error, the
-    mean 90 % runout width and errors, and the distance from nominal."""
+def summary(draws: list[dict], candidates=None) -> dict:
+    """Per candidate (of ``candidates``, :data:`CANDIDATES` by default): the mean over
+    draws of each coverage, its standard error, the mean 90 % runout width and errors,
+    and the distance from nominal."""
     out = {}
-    for name in CANDIDATES:
+    for name in CANDIDATES if candidates is None else candidates:
         runs = [d["candidates"][name] for d in draws]
         row = {}
         for key in ("heights", *conformal.QUANTITIES):
