@@ -190,4 +190,15 @@ def warn(message: str, category: type[Warning] = UserWarning) -> None:
     frame, level = sys._getframe(1), 2
     while frame is not None and frame.f_code.co_filename.startswith(internal):
         frame, level = frame.f_back, level + 1
+    if frame is None or frame.f_code.co_filename.startswith(_worker_folders()):
+        level = 2  # a worker process's or thread's task: no caller of the user's, the line
     warnings.warn(message, category, stacklevel=level)
+
+
+def _worker_folders() -> tuple[str, ...]:
+    """The standard library's folders a worker's task starts from (a joblib or
+    multiprocessing process, a thread): there no line of the user's called skgranular."""
+    import threading
+
+    stdlib = os.path.dirname(os.path.abspath(threading.__file__)) + os.sep
+    return tuple(stdlib + name for name in ("multiprocessing", "concurrent", "threading.py"))
