@@ -158,6 +158,27 @@ def test_near_duplicate_rows_warn_and_round_off_copies_merge(rng):
     assert model.n_centers_ == 50
 
 
+@pytest.mark.parametrize("n_fit_rows", [None, 4])
+def test_duplicate_rows_fit_the_mean_of_their_targets_in_any_order(n_fit_rows):
+    """Replicas of one state with other targets are one centre whose target is their
+    mean, not whichever replica came first: the order of the rows changed the model."""
+    X = np.array([[0.0], [0.0], [1.0], [2.0]])
+    y = np.array([0.0, 2.0, 1.0, 0.5])
+    fits = []
+    for order in ([0, 1, 2, 3], [1, 0, 2, 3], [3, 2, 1, 0]):
+        model = MultiquadricRBFRegressor(
+            epsilon=1.0, n_centers=3, n_fit_rows=n_fit_rows, alpha=0.0
+        ).fit(X[order], y[order])
+        fits.append(model.predict([[0.0], [1.0], [2.0]]))
+    for fit in fits:
+        np.testing.assert_allclose(fit, [1.0, 1.0, 0.5], atol=1e-9)
+    # duplicates with equal targets keep them bit for bit
+    same = MultiquadricRBFRegressor(epsilon=1.0, n_centers=3, alpha=0.0).fit(
+        X, np.array([0.1, 0.1, 1.0, 0.5])
+    )
+    assert same.predict([[0.0]])[0] == pytest.approx(0.1, abs=1e-12)
+
+
 @pytest.mark.parametrize(
     ("params", "match"),
     [

@@ -31,10 +31,12 @@ from threadpoolctl import threadpool_limits
 
 __all__ = [
     "chunk_rows",
+    "distinct_groups",
     "distinct_rows",
     "evaluate",
     "PreparedKernel",
     "farthest_points",
+    "merge_duplicate_targets",
     "solve_least_squares",
     "solve_square",
 ]
@@ -412,11 +414,42 @@ def distinct_rows(X: np.ndarray, resolution: float = 1e-9) -> np.ndarray:
     """Indices of the first of each group of rows equal up to ``resolution`` of every
     column's range.  Duplicates, and rows that differ by round-off only (offsets of
     positions, say), would make the interpolation system singular."""
+    return distinct_groups(X, resolution)[0]
+
+
+def distinct_groups(X: np.ndarray, resolution: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`distinct_rows`, and for every row of ``X`` the position in them of the
+    first row of its group."""
     span = np.ptp(X, axis=0)
     span[span == 0] = 1.0
     keys = np.round((X - X.min(axis=0)) / (span * resolution))
-    _, first = np.unique(keys, axis=0, return_index=True)
-    return np.sort(first)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
+    return first[order], rank[np.ravel(inverse)]
+
+
+def merge_duplicate_targets(Y: np.ndarray, first: np.ndarray, group: np.ndarray) -> np.ndarray:
+    """``Y`` with the target of the first row of each group of duplicates
+    (:func:`distinct_groups`) replaced by the mean of the group's targets, where they
+    differ: the fit sees each distinct row once, and its target should not be whichever
+    duplicate came first (replicas of one state, given in another order, gave another
+    model).  Groups whose targets are all equal keep them bit for bit."""
+    differs = np.any(Y != Y[first][group], axis=1)
+    if not differs.any():
+        return Y
+    counts = np.bincount(group, minlength=first.size)
+    merged = np.bincount(group, weights=differs, minlength=first.size) > 0
+    means = (
+        np.column_stack(
+            [np.bincount(group, weights=Y[:, k], minlength=first.size) for k in range(Y.shape[1])]
+        )
+        / counts[:, None]
+    )
+    Y = Y.copy()
+    Y[first[merged]] = means[merged]
+    return Y
 
 
 #: Matrices of at least this many bytes are factorised on one BLAS thread.  The

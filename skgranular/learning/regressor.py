@@ -22,9 +22,10 @@ from skgranular._validation import check_choice, check_real
 from skgranular.exceptions import IllConditionedWarning, PoorFitWarning, warn
 from skgranular.learning._rbf import (
     PreparedKernel,
-    distinct_rows,
+    distinct_groups,
     evaluate,
     farthest_points,
+    merge_duplicate_targets,
     solve_least_squares,
     solve_square,
 )
@@ -53,10 +54,10 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
     ``f(a) = sum_k w_k sqrt(1 + epsilon ||a - a_k||^2)``: a positive kernel, with
     ``epsilon`` multiplying the *squared* distance as in the paper.  The centres
     ``a_k`` are ``n_centers`` distinct training rows drawn at random (rows equal up
-    to 1e-9 of each feature's range count as one), or chosen to cover the rows
-    (``center_selection``); the weights solve the square system on the centres (the
-    paper's choice) or, with ``n_fit_rows``, a least-squares fit on more rows than
-    centres.  All outputs share one factorisation.
+    to 1e-9 of each feature's range count as one, with the mean of their targets), or
+    chosen to cover the rows (``center_selection``); the weights solve the square
+    system on the centres (the paper's choice) or, with ``n_fit_rows``, a least-squares
+    fit on more rows than centres.  All outputs share one factorisation.
 
     Parameters
     ----------
@@ -262,7 +263,8 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         self._y_1d = y.ndim == 1
         Y = y.reshape(len(y), -1).astype(np.float64)
         rng = check_random_state(self.random_state)
-        first = distinct_rows(X)
+        first, group = distinct_groups(X)
+        Y = merge_duplicate_targets(Y, first, group)
         n_c = min(self.n_centers, first.size)
         order = rng.permutation(first.size)
         square = self.n_fit_rows is None
