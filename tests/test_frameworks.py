@@ -283,6 +283,24 @@ def test_auto_radius_is_the_ceiling_of_the_courant_number(dt, radius):
     assert st.fit(X).n_features_in_ == X.shape[1]
 
 
+def test_auto_radius_refit_on_rows_of_another_radius_takes_theirs(small_collapses):
+    """A radius="auto" transformer refitted on site rows of another stencil width takes
+    their radius: it kept the first fit's, and the Lagrangian one then took positions
+    as features where offsets belong."""
+    X1, _, _ = LagrangianStencilTransformer(dx=0.02, dt=0.02, radius=1).collect(small_collapses[1])
+    three = LagrangianStencilTransformer(dx=0.02, dt=0.02, radius=3)
+    X3, _, _ = three.collect(small_collapses[1])
+    st = LagrangianStencilTransformer(dx=0.02, dt=0.02, radius="auto")
+    assert st.fit(X1).radius_ == 1
+    assert st.fit(X3).radius_ == 3
+    np.testing.assert_array_equal(st.transform(X3), three.fit(X3).transform(X3))
+    assert st.get_feature_names_out().tolist() == three.get_feature_names_out().tolist()
+    # the radius collect() chose stays while the rows are of its width
+    auto = EulerianStencilTransformer(dx=0.02, dt=0.02, radius="auto")
+    X, _, _ = auto.collect(small_collapses[1])
+    assert auto.fit(X).radius_ == auto.stencil_radius() == (X.shape[1] // 2 - 1) // 2
+
+
 def test_auto_radius_needs_collect_before_a_step():
     from sklearn.exceptions import NotFittedError
 

@@ -372,7 +372,13 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         """
         self._check_params()
         validate_data(self, X, dtype=np.float64)
-        if self.radius == "auto" and not hasattr(self, "radius_"):
+        # the radius collect() chose is kept while the rows are of its width; rows of
+        # another width are of another radius (a refit must not keep the first one's,
+        # whose features would then be computed on the wrong columns)
+        known = getattr(self, "radius_", None)
+        if self.radius == "auto" and (
+            known is None or len(self._site_columns_of(known)) != self.n_features_in_
+        ):
             self.radius_ = self._radius_of_width(self.n_features_in_)
         return self
 
