@@ -475,3 +475,42 @@ def test_fit_scales_each_trajectory_file_with_its_own_h0(tmp_path, capsys):
     assert main([*argv[:-6], "--h0", "0.1", "0.15", *common, "--output", other]) == 2
     err = capsys.readouterr().err
     assert "--h0 gives 2 heights for 3 --trajectories files: give one for every file" in err
+
+
+# -- refits leave no names of an earlier fit -----------------------------------------------
+
+
+class _NamedRows(np.ndarray):
+    """Site rows that carry column names, as a data frame's do (pandas is not needed)."""
+
+
+def test_a_refit_on_rows_without_names_forgets_the_names_of_the_first_fit(monkeypatch):
+    """Fitted on named rows, then on plain ones: ``feature_names_in_`` of the forecaster
+    and of the models built on it went with the second fit, as the pipeline's do, and
+    not stayed the first fit's."""
+    from sklearn.utils import validation
+
+    from skgranular.forecasting.averaging import AveragedForecaster
+    from skgranular.forecasting.forecaster import rbf_pipeline
+    from skgranular.forecasting.regimes import TwoGridForecaster
+
+    names = np.array([f"c{i}" for i in range(6)], dtype=object)
+    real = validation._get_feature_names
+    monkeypatch.setattr(
+        validation,
+        "_get_feature_names",
+        lambda X: names if isinstance(X, _NamedRows) else real(X),
+    )
+    rng = np.random.default_rng(0)
+    X, y = rng.uniform(size=(40, 6)), rng.uniform(size=(40, 2))
+    member = CollapseForecaster(rbf_pipeline(dx=0.04, dt=0.02, n_centers=20, alpha=1e-3))
+    for model in (
+        member,
+        AveragedForecaster(member, n_members=2, random_state=0),
+        TwoGridForecaster(member),
+    ):
+        model.fit(X.view(_NamedRows), y)
+        assert model.feature_names_in_.tolist() == names.tolist(), type(model).__name__
+        model.fit(X, y)
+        assert not hasattr(model, "feature_names_in_"), type(model).__name__
+        assert model.predict(X).shape == (40, 2)

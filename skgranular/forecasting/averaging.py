@@ -19,7 +19,7 @@ Examples
 --------
 >>> from skgranular import CollapseForecaster
 >>> from skgranular.forecasting.averaging import AveragedForecaster
->>> from skgranular.forecasting.forecaster import rbf_pipeline
+>>> from skgranular.forecasting.forecaster import _copy_feature_names, rbf_pipeline
 >>> member = CollapseForecaster(rbf_pipeline("conservative", dx=0.04, dt=0.02,
 ...                                          n_centers=300, epsilon=3.0),
 ...                             extrapolation_share=0.25)  # 3 columns: many states are new
@@ -47,7 +47,11 @@ from skgranular.forecasting.configurations import check_configurations, configur
 from skgranular.forecasting.ensemble import _member_forecasts, member_seeds
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import NOVELTY_KEY
-from skgranular.forecasting.forecaster import CollapseForecaster, default_pipeline
+from skgranular.forecasting.forecaster import (
+    CollapseForecaster,
+    _copy_feature_names,
+    default_pipeline,
+)
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.metrics import rollout_rmse, score_forecasts
 
@@ -280,8 +284,7 @@ class AveragedForecaster(BaseEstimator):
         :func:`~skgranular.fit_recipe`, which fits them on its own prepared data)."""
         self.members_, self.member_seeds_, self.fit_mode_ = list(members), list(seeds), mode
         self.n_features_in_ = self.members_[0].n_features_in_
-        if hasattr(self.members_[0], "feature_names_in_"):
-            self.feature_names_in_ = self.members_[0].feature_names_in_
+        _copy_feature_names(self, self.members_[0])
         return self
 
     def _check_fitted(self) -> None:

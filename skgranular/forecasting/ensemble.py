@@ -51,6 +51,7 @@ from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 from skgranular.forecasting.extrapolation import TrainingRange
 from skgranular.forecasting.forecaster import (
     CollapseForecaster,
+    _copy_feature_names,
     _reported,
     _rollouts_together,
     default_pipeline,
@@ -544,8 +545,7 @@ class CollapseEnsemble(BaseEstimator):
                 self.calibration_ = self._calibrate(progress)
                 self.calibration_seconds_ = time.perf_counter() - start
         self.n_features_in_ = self.members_[0].n_features_in_
-        if hasattr(self.members_[0], "feature_names_in_"):
-            self.feature_names_in_ = self.members_[0].feature_names_in_
+        _copy_feature_names(self, self.members_[0])
         return self
 
     def _calibrate(self, progress: Progress) -> ConformalCalibration:

@@ -292,6 +292,15 @@ def model_width(forecaster, config) -> float:
     return float(column_width_from_aspect_ratio(config))
 
 
+def _copy_feature_names(estimator, fitted) -> None:
+    """Give ``estimator`` the ``feature_names_in_`` of what it was fitted with, or none:
+    a refit on rows without names must not keep those of an earlier fit."""
+    if hasattr(fitted, "feature_names_in_"):
+        estimator.feature_names_in_ = fitted.feature_names_in_
+    elif hasattr(estimator, "feature_names_in_"):
+        del estimator.feature_names_in_
+
+
 def _refuse_configurations(X) -> None:
     """Row mode takes site rows: a trajectory or a physical column is not one."""
     items = X if isinstance(X, (list, tuple)) else [X]
@@ -627,8 +636,7 @@ class CollapseForecaster(BaseEstimator):
                 self.t_end_ = float(max(ends))
         self.pipeline_ = pipe
         self.n_features_in_ = pipe.n_features_in_
-        if hasattr(pipe, "feature_names_in_"):
-            self.feature_names_in_ = pipe.feature_names_in_
+        _copy_feature_names(self, pipe)
         return self
 
     def _fitted(self) -> tuple[Pipeline, float]:

@@ -40,7 +40,7 @@ from sklearn.exceptions import NotFittedError
 
 from skgranular._validation import check_real
 from skgranular.forecasting.configurations import check_configurations
-from skgranular.forecasting.forecaster import CollapseForecaster, model_width
+from skgranular.forecasting.forecaster import CollapseForecaster, _copy_feature_names, model_width
 from skgranular.metrics import rollout_rmse, score_forecasts
 
 __all__ = ["TwoGridForecaster"]
@@ -156,8 +156,7 @@ class TwoGridForecaster(BaseEstimator):
         self.narrow_columns_ = np.asarray(narrow_columns, dtype=int)
         self.fit_mode_ = mode
         self.n_features_in_ = wide.n_features_in_
-        if hasattr(wide, "feature_names_in_"):
-            self.feature_names_in_ = wide.feature_names_in_
+        _copy_feature_names(self, wide)
         return self
 
     def _check_fitted(self) -> None:
