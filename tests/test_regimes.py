@@ -106,11 +106,24 @@ def test_a_model_file_round_trips(two_grids, tmp_path):
         ({"wide": "coarse"}, TypeError, "wide must be a CollapseForecaster"),
         ({"narrow": 3}, TypeError, "narrow must be a CollapseForecaster"),
         ({"narrow_width": 0.2, "narrow_training_width": 0.0}, ValueError, "narrow_training"),
+        # without narrow_width the narrow part is never fitted: the width did nothing
+        ({"narrow_training_width": 0.5}, ValueError, "narrow_training_width=0.5 was given"),
     ],
 )
 def test_bad_parameters_are_named(kwargs, error, match):
     with pytest.raises(error, match=match):
         TwoGridForecaster(**kwargs).fit([1.0, 2.0])
+
+
+def test_a_split_that_no_training_column_falls_under_says_so():
+    """narrow_width given, but no training column is narrow enough to fit the narrow part:
+    the wide part forecasts every column, which it did without a word."""
+    model = TwoGridForecaster(
+        forecaster(0.08, 0.02), forecaster(0.02, 0.01), narrow_width=0.3, narrow_training_width=0.01
+    )
+    with pytest.warns(UserWarning, match="no training column is at most 0.01 wide"):
+        model.fit([1.0, 2.0])
+    assert model.narrow_ is None and model.models_for([4.0]) == ["wide"]
 
 
 def test_predict_before_fit_says_so():

@@ -39,6 +39,7 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 
 from skgranular._validation import check_real
+from skgranular.exceptions import warn
 from skgranular.forecasting.configurations import check_configurations
 from skgranular.forecasting.forecaster import CollapseForecaster, _copy_feature_names, model_width
 from skgranular.metrics import rollout_rmse, score_forecasts
@@ -115,6 +116,15 @@ class TwoGridForecaster(BaseEstimator):
         for name in ("narrow_width", "narrow_training_width"):
             if getattr(self, name) is not None:
                 check_real(getattr(self, name), name)
+        if self.narrow_width is None and self.narrow_training_width is not None:
+            # without narrow_width no column is forecast by the narrow part, which would
+            # then not be fitted at all: the width given would do nothing
+            raise ValueError(
+                f"narrow_training_width={self.narrow_training_width!r} was given without "
+                "narrow_width, so no column would be forecast by the narrow part and it "
+                "would not be fitted; give narrow_width too (the widest column the narrow "
+                "part forecasts)."
+            )
 
     def fit(self, X, y=None) -> TwoGridForecaster:
         """Fit the wide part on every configuration, the narrow one on the narrow ones.
@@ -147,6 +157,13 @@ class TwoGridForecaster(BaseEstimator):
         fitted = (
             clone(self._part("narrow")).fit([configs[k] for k in narrow]) if narrow.size else None
         )
+        if self.narrow_width is not None and not narrow.size:
+            warn(
+                f"no training column is at most {float(bound):g} wide (scaled; the widths are "
+                f"{', '.join(f'{w:.3g}' for w in sorted(widths))}), so the narrow part is not "
+                f"fitted and the wide part forecasts every column, those at most "
+                f"narrow_width={self.narrow_width!r} wide too.",
+            )
         return self._with_parts(wide, fitted, narrow, "configurations")
 
     def _with_parts(self, wide, narrow, narrow_columns, mode: str) -> TwoGridForecaster:
