@@ -19,7 +19,7 @@ Examples
 --------
 >>> from skgranular import CollapseForecaster
 >>> from skgranular.forecasting.averaging import AveragedForecaster
->>> from skgranular.forecasting.forecaster import _copy_feature_names, rbf_pipeline
+>>> from skgranular.forecasting.forecaster import rbf_pipeline
 >>> member = CollapseForecaster(rbf_pipeline("conservative", dx=0.04, dt=0.02,
 ...                                          n_centers=300, epsilon=3.0),
 ...                             extrapolation_share=0.25)  # 3 columns: many states are new
