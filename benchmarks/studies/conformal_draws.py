@@ -160,15 +160,19 @@ def draw(seed: int) -> tuple[list[float], list[float]]:
     return [float(a) for a in train], sorted(test)
 
 
-def run_draw(seed: int) -> dict:
-    """Every candidate's scores on one draw."""
+def run_draw(seed: int, candidates=None, build=None) -> dict:
+    """Every candidate's scores on one draw: ``candidates`` (:data:`CANDIDATES` by
+    default) maps names to (folds, partitions, pairing, pooling, columns), and ``build``
+    (:func:`calibration` by default) makes each one's calibration from the ensemble's."""
+    candidates = CANDIDATES if candidates is None else candidates
+    build = calibration if build is None else build
     train, test = draw(seed)
     references = [
         simulate_collapse(aspect_ratio=a, dx=SETUP["solver_dx"], output_interval=SETUP["dt"])
         for a in test
     ]
     out = {"seed": seed, "train": train, "test": test, "candidates": {}}
-    for folds, partitions in sorted({c[:2] for c in CANDIDATES.values()}):
+    for folds, partitions in sorted({c[:2] for c in candidates.values()}):
         ensemble = CollapseEnsemble(
             member(),
             n_members=N_MEMBERS,
@@ -185,10 +189,10 @@ def run_draw(seed: int) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the members' warnings are counted
             forecasts = ensemble.predict(test)
-        for name, (f_folds, f_partitions, pairing, pooling, columns) in CANDIDATES.items():
+        for name, (f_folds, f_partitions, pairing, pooling, columns) in candidates.items():
             if (f_folds, f_partitions) != (folds, partitions):
                 continue
-            cal = calibration(ensemble.calibration_, pairing, pooling, columns)
+            cal = build(ensemble.calibration_, pairing, pooling, columns)
             for f in forecasts:
                 f.calibration = cal
             result = score(forecasts, references)

@@ -18,7 +18,7 @@ training and held-out columns and ensembles), on which that study's fixed rule c
 a default: a variant that does not come closer to nominal there than the rule's choice
 is not a candidate, and the report draws are left unseen.
 
-    python benchmarks/studies/conformal_member_pooled.py     # about 9 min on 2 cores
+    python benchmarks/studies/conformal_member_pooled.py     # 6-9 min on 2 cores
     python benchmarks/studies/conformal_member_pooled.py --quick   # 2 draws
 
 Writes ``conformal_member_pooled.json`` into ``--output-dir`` (default
@@ -32,15 +32,13 @@ import json
 import math
 import os
 import time
-import warnings
 from dataclasses import fields
 
 import numpy as np
 from _common import ROOT, add_quiet, markdown_table, progress
-from conformal import LEVELS, QUANTITIES, SETUP, member, score
-from conformal_draws import N_MEMBERS, SELECTION, calibration, draw, sharpness, summary
+from conformal import LEVELS, QUANTITIES
+from conformal_draws import SELECTION, calibration, run_draw, summary
 
-from skgranular import CollapseEnsemble, simulate_collapse
 from skgranular.forecasting.conformal import ConformalCalibration, finite_sample_quantile
 
 
@@ -72,10 +70,11 @@ class MemberPooled(ConformalCalibration):
         return centre - q, centre + q
 
 
-#: name -> (calibration folds, pairing, pooling, columns).
+#: name -> (calibration folds, partitions, pairing, pooling, columns), as
+#: ``conformal_draws.CANDIDATES``: one partition into folds.
 CANDIDATES = {
     f"{folds} folds, {pairing}{'' if pooling is None else f' ({pooling})'}, {columns}": (
-        folds, pairing, pooling, columns)
+        folds, 1, pairing, pooling, columns)
     for folds in (2, 3)
     for pairing, pooling in (("member", None), ("member-pooled", "measured"),
                              ("member-pooled", "independent"), ("fold-pooled", "measured"),
@@ -91,44 +90,6 @@ def candidate(cal: ConformalCalibration, pairing: str, pooling, columns: str):
     out = MemberPooled(**{f.name: getattr(cal, f.name) for f in fields(cal)})
     out = out.with_options(pairing="member", columns=columns)
     out.pooling = pooling
-    return out
-
-
-def run_draw(seed: int) -> dict:
-    """Every candidate's scores on one selection draw."""
-    train, test = draw(seed)
-    references = [
-        simulate_collapse(aspect_ratio=a, dx=SETUP["solver_dx"], output_interval=SETUP["dt"])
-        for a in test
-    ]
-    out = {"seed": seed, "train": train, "test": test, "candidates": {}}
-    for folds in (2, 3):
-        ensemble = CollapseEnsemble(
-            member(),
-            n_members=N_MEMBERS,
-            random_state=seed,
-            interval="conformal",
-            calibration_folds=folds,
-            pairing="fold-pooled",
-        )
-        start = time.perf_counter()
-        ensemble.fit(train)
-        seconds = time.perf_counter() - start
-        spent = ensemble.calibration_seconds_ or 0.0
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the members' warnings are counted
-            forecasts = ensemble.predict(test)
-        for name, (f_folds, pairing, pooling, columns) in CANDIDATES.items():
-            if f_folds != folds:
-                continue
-            cal = candidate(ensemble.calibration_, pairing, pooling, columns)
-            for f in forecasts:
-                f.calibration = cal
-            result = score(forecasts, references)
-            result["sharpness"] = sharpness(forecasts, references)
-            result["calibration_cost"] = spent / (seconds - spent)
-            result["runout_pooling_factor"] = 1.0
-            out["candidates"][name] = result
     return out
 
 
@@ -149,7 +110,7 @@ def main() -> None:
     bar = progress(args, len(seeds), "draws", unit="draw")
     draws = []
     for seed in seeds:
-        draws.append(run_draw(seed))
+        draws.append(run_draw(seed, CANDIDATES, candidate))
         bar.update(what=f"selection draw {seed}")
     bar.close()
     table = summary(draws, CANDIDATES)

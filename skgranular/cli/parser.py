@@ -138,26 +138,25 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
-    """A size or a shape parameter: a positive finite number."""
+def _finite(text: str, allowed, what: str) -> float:
+    """A finite number ``allowed`` takes, or an error saying it must be ``what``."""
     try:
         value = float(text)
     except ValueError:
         value = math.nan
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    if not (math.isfinite(value) and allowed(value)):
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
     return value
+
+
+def _positive_float(text: str) -> float:
+    """A size or a shape parameter: a positive finite number."""
+    return _finite(text, lambda v: v > 0, "a positive finite number")
 
 
 def _nonnegative_float(text: str) -> float:
     """A regularisation: a finite number at least 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number at least 0, got {text!r}")
-    return value
+    return _finite(text, lambda v: v >= 0, "a finite number at least 0")
 
 
 def _parser() -> argparse.ArgumentParser:
