@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import warnings
 
 __all__ = [
@@ -160,6 +161,14 @@ _PACKAGE = os.path.dirname(os.path.abspath(__file__)) + os.sep
 _PASSED_OVER = ("sklearn", "joblib")
 
 
+#: The standard library's folders a worker's task starts from (a joblib or
+#: multiprocessing process, a thread): there no line of the user's called skgranular.
+_WORKER_FOLDERS = tuple(
+    os.path.dirname(os.path.abspath(threading.__file__)) + os.sep + name
+    for name in ("multiprocessing", "concurrent", "threading.py")
+)
+
+
 def _internal_folders() -> tuple[str, ...]:
     folders = [_PACKAGE]
     for name in _PASSED_OVER:
@@ -190,15 +199,6 @@ def warn(message: str, category: type[Warning] = UserWarning) -> None:
     frame, level = sys._getframe(1), 2
     while frame is not None and frame.f_code.co_filename.startswith(internal):
         frame, level = frame.f_back, level + 1
-    if frame is None or frame.f_code.co_filename.startswith(_worker_folders()):
+    if frame is None or frame.f_code.co_filename.startswith(_WORKER_FOLDERS):
         level = 2  # a worker process's or thread's task: no caller of the user's, the line
     warnings.warn(message, category, stacklevel=level)
-
-
-def _worker_folders() -> tuple[str, ...]:
-    """The standard library's folders a worker's task starts from (a joblib or
-    multiprocessing process, a thread): there no line of the user's called skgranular."""
-    import threading
-
-    stdlib = os.path.dirname(os.path.abspath(threading.__file__)) + os.sep
-    return tuple(stdlib + name for name in ("multiprocessing", "concurrent", "threading.py"))
