@@ -272,14 +272,25 @@ def _within(value: float, replicas: list[float], mean: float) -> bool:
 def targets(result: dict, baselines: dict) -> dict:
     """Which held-out columns meet each target, by A."""
     base = {r["A"]: r for r in baselines["rows"]}
-    met: dict[str, list[float]] = {"rmse": [], "runout": [], "wall_height": [], "rolled_out": []}
+    met: dict[str, list[float]] = {
+        "rmse": [],
+        "runout": [],
+        "runout_95": [],
+        "wall_height": [],
+        "rolled_out": [],
+    }
     for r in result["rows"]:
         learned = r["learned"]
         best = min(m["rmse_vs_mean"] for m in base[r["A"]]["models"].values())
         rmse = learned["rmse_vs_mean"]
         if rmse <= RMSE_TARGET and rmse <= RATIO_TARGET * best:
             met["rmse"].append(r["A"])
-        for key, name in (("runout_99", "runout"), ("wall_height", "wall_height")):
+        # the runout at 99 % of the mass is the target's; at 95 %, a second reading
+        for key, name in (
+            ("runout_99", "runout"),
+            ("runout_95", "runout_95"),
+            ("wall_height", "wall_height"),
+        ):
             replicas = [q[key] for q in r["dem_replicas"]]
             if _within(learned[key], replicas, r["dem"][key]):
                 met[name].append(r["A"])
@@ -298,7 +309,8 @@ def print_targets(name: str, results: dict, baselines: dict) -> None:
     for material, result in results.items():
         t = targets(result, baselines[material])
         print(
-            f"{name} {material}: RMSE {t['rmse']}, runout {t['runout']}, wall height "
+            f"{name} {material}: RMSE {t['rmse']}, runout {t['runout']} (at 95 % of the "
+            f"mass {t['runout_95']}), wall height "
             f"{t['wall_height']}, rolled out {len(t['rolled_out'])}/{t['n_columns']}, tall "
             f"slope within 0.1: {t['slope_within_0.1']}"
         )

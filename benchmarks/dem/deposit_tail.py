@@ -1,0 +1,114 @@
+"""Where the learned runouts at 99 % of the mass go wrong: the deposit's thin tail.
+
+The recipe's runouts at 95 % of the mass sit near the DEM's, those at 99 % fall short on
+most held-out columns and run long on glass A = 6 (``benchmark_recipe.py``).  This
+study refits the recipe's chosen configuration of one material (its main grid, one
+model, ``random_state=0``: the first member of an average) on the benchmark's training
+columns and, for each held-out column, prints the runouts at 95 % and 99 % of the mass,
+the length of the tail between them, and the share of the mass lying in a film thinner
+than ``FILM`` h0 beyond the 95 % front, for the DEM's replica mean and for the forecast.
+With the ``"solver"`` baseline a dry stencil still carries the solver's flux; the
+forecast is then rolled out again with no flux at dry stencils (the model unchanged),
+to measure what the solver's film adds.
+
+    python benchmarks/dem/deposit_tail.py                    # glass, about 1 min
+    python benchmarks/dem/deposit_tail.py --material sand
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from skgranular.core.quantities import mass_fronts  # noqa: E402
+from skgranular.forecasting.recipe import RecipeChoice, _forecaster, _spacing  # noqa: E402
+from skgranular.io.dem_benchmark import load_dem_benchmark_split  # noqa: E402
+from skgranular.learning.frameworks import conservative  # noqa: E402
+from skgranular.learning.frameworks.state import FrameworkState, StepResult  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results" / "benchmark_recipe.json"
+#: A film: heights below this (scaled by h0).
+FILM = 0.01
+
+
+def runout(traj, share: float) -> float:
+    return float((mass_fronts(traj, share)[-1] - traj.column_width) / traj.column_width)
+
+
+def film_share(traj) -> float:
+    """Share of the final mass in heights below ``FILM`` beyond the 95 % front."""
+    h = traj.h[-1]
+    beyond = (traj.x > mass_fronts(traj, 0.95)[-1]) & (h < FILM)
+    return float(h[beyond].sum() / h.sum())
+
+
+class NoDryFlux(conservative.ConservativeStencilTransformer):
+    """The conservative framework with no flux at dry stencils, whatever the baseline."""
+
+    def advance(self, state, predictor, cache=None):
+        rows = conservative.eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
+        pred, wet = self.site_predictions(predictor, rows, cache)
+        flux_base, u_base = self._baselines(state.h[None, :], state.u[None, :], rows)
+        flux = conservative.limit_fluxes(state.h, np.where(wet, pred[:, 0] + flux_base, 0.0))
+        h_new = np.maximum(state.h - (flux - np.concatenate(([0.0], flux[:-1]))), 0.0)
+        u_new = np.where(h_new > conservative.VELOCITY_DEPTH, pred[:, 1] + u_base, 0.0)
+        return StepResult(FrameworkState(state.t + self.dt, state.x, h_new, u_new), h_new, wet)
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--material", default="glass")
+    args = parser.parse_args(argv)
+    chosen = json.loads(RESULTS.read_text())["materials"][args.material]["recipe"]["choice"]
+    if chosen["friction_angles"] is not None:
+        chosen["friction_angles"] = tuple(chosen["friction_angles"])
+    choice = RecipeChoice(**chosen)
+    train, held = load_dem_benchmark_split(args.material)
+    trajs = [c.mean for c in train]
+    model = _forecaster(choice, trajs, _spacing(trajs, choice.friction_angles), 2000, 0)
+    print(f"{args.material}: {choice}")
+    print(
+        "| A | DEM 95 % | DEM 99 % | DEM tail | DEM film | learned 95 % | learned 99 % "
+        "| learned tail | learned film | no dry flux: 99 % | rolled out |"
+    )
+    print("|---" * 11 + "|")
+    for column in held:
+        mean = column.mean
+        [guess] = model.predict([mean], on_failure="flag")
+        framework = model.pipeline_[0]
+        framework.__class__ = NoDryFlux  # the fitted framework, its dry stencils still
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                [dry] = model.predict([mean], on_failure="flag")
+        finally:
+            framework.__class__ = conservative.ConservativeStencilTransformer
+        failed = [str(w.message).split(":")[0] for w in caught if "failed" in str(w.message)]
+        row = [
+            runout(mean, 0.95),
+            runout(mean, 0.99),
+            runout(mean, 0.99) - runout(mean, 0.95),
+            film_share(mean),
+            runout(guess, 0.95),
+            runout(guess, 0.99),
+            runout(guess, 0.99) - runout(guess, 0.95),
+            film_share(guess),
+            runout(dry, 0.99),
+        ]
+        print(
+            f"| {column.aspect_ratio:g} | "
+            + " | ".join(f"{v:.3f}" for v in row)
+            + f" | {'no' if failed else 'yes'} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
