@@ -9,10 +9,13 @@ the length of the tail between them, and the share of the mass lying in a film t
 than ``FILM`` h0 beyond the 95 % front, for the DEM's replica mean and for the forecast.
 With the ``"solver"`` baseline a dry stencil still carries the solver's flux; the
 forecast is then rolled out again with no flux at dry stencils (the model unchanged),
-to measure what the solver's film adds.
+to measure what the solver's film adds.  With ``--folds`` it also scores that variant as
+the recipe scores its candidates, by leave-one-column-out on the training columns
+(eq. 18 times one plus the relative runout error), at several dry depths, beside the
+framework as it is.
 
-    python benchmarks/dem/deposit_tail.py                    # glass, about 1 min
-    python benchmarks/dem/deposit_tail.py --material sand
+    python benchmarks/dem/deposit_tail.py                    # glass, seconds
+    python benchmarks/dem/deposit_tail.py --material sand --folds   # about 1 min
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import argparse
 import json
 import sys
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -29,6 +33,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from skgranular.core.quantities import mass_fronts  # noqa: E402
+from skgranular.forecasting import recipe  # noqa: E402
 from skgranular.forecasting.recipe import RecipeChoice, _forecaster, _spacing  # noqa: E402
 from skgranular.io.dem_benchmark import load_dem_benchmark_split  # noqa: E402
 from skgranular.learning.frameworks import conservative  # noqa: E402
@@ -37,6 +42,8 @@ from skgranular.learning.frameworks.state import FrameworkState, StepResult  # n
 RESULTS = Path(__file__).resolve().parent / "results" / "benchmark_recipe.json"
 #: A film: heights below this (scaled by h0).
 FILM = 0.01
+#: The dry depths of the fold scores (``--folds``).
+DRY_DEPTHS = (0.002, 0.005, 0.02, 0.05)
 
 
 def runout(traj, share: float) -> float:
@@ -63,9 +70,41 @@ class NoDryFlux(conservative.ConservativeStencilTransformer):
         return StepResult(FrameworkState(state.t + self.dt, state.x, h_new, u_new), h_new, wet)
 
 
+def fold_scores(choice: RecipeChoice, trajs: list) -> None:
+    """The recipe's validation score of ``choice`` at every dry depth of
+    :data:`DRY_DEPTHS`, with the solver's flux at dry stencils and without it."""
+    spacing = _spacing(trajs, choice.friction_angles)
+    widths = sorted({float(t.column_width) for t in trajs})
+    # the recipe's interior folds: every column but the narrowest and the widest
+    left_out = [k for k, t in enumerate(trajs) if widths[0] < t.column_width < widths[-1]]
+    print("\n| dry stencils | dry depth | fold score | folds' eq. 18 | folds' runout error |")
+    print("|---" * 5 + "|")
+    for name, cls in (
+        ("solver's flux", conservative.ConservativeStencilTransformer),
+        ("no flux", NoDryFlux),
+    ):
+        recipe.FRAMEWORKS["conservative"] = cls
+        try:
+            for depth in DRY_DEPTHS:
+                candidate = replace(choice, dry_depth=depth)
+                folds = [recipe._fold(candidate, trajs, k, spacing, 2000, 0) for k in left_out]
+                print(
+                    f"| {name} | {depth:g} | {recipe._score(folds, 'rmse_runout'):.4f} | "
+                    + ", ".join(f"{f[0]:.3f}" for f in folds)
+                    + " | "
+                    + ", ".join(f"{f[1]:.3f}" for f in folds)
+                    + " |"
+                )
+        finally:
+            recipe.FRAMEWORKS["conservative"] = conservative.ConservativeStencilTransformer
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--material", default="glass")
+    parser.add_argument(
+        "--folds", action="store_true", help="score the variants on the training folds too"
+    )
     args = parser.parse_args(argv)
     chosen = json.loads(RESULTS.read_text())["materials"][args.material]["recipe"]["choice"]
     if chosen["friction_angles"] is not None:
@@ -108,6 +147,8 @@ def main(argv=None) -> None:
             + " | ".join(f"{v:.3f}" for v in row)
             + f" | {'no' if failed else 'yes'} |"
         )
+    if args.folds:
+        fold_scores(choice, trajs)
 
 
 if __name__ == "__main__":
