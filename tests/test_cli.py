@@ -468,3 +468,42 @@ def test_fit_names_the_flag_of_a_stencil_finer_than_the_data(tmp_path, capsys):
     assert code == 2
     assert "dt=0.005 is finer than the trajectory's output interval 0.02" in err
     assert "(the stencil's dt is --dt)" in err
+
+
+def _csv_in_metres(path, aspect_ratio, h0=0.1):
+    """A CSV of profiles in metres from elsewhere (no skgranular records)."""
+    from skgranular import simulate_collapse
+
+    traj = simulate_collapse(aspect_ratio, dx=0.02, output_interval=0.01)
+    rows = [
+        f"{t * 0.1:.6g},{x * h0:.6g},{h * h0:.6g}"
+        for t, hs in zip(traj.t, traj.h, strict=True)
+        for x, h in zip(traj.x, hs, strict=True)
+    ]
+    path.write_text("t,x,h\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_fit_warnings_are_one_line_on_stderr_also_with_quiet(tmp_path, capsys):
+    # they were printed on stdout, dropped with --quiet (whose help says "nothing but
+    # warnings and errors"), and the readers' were Python warnings with a source line
+    a = _csv_in_metres(tmp_path / "a.csv", 1.0)
+    cmd = "fit --trajectories {a} --h0 0.04 --dx 0.04 --dt 0.02 --n-centers 30"
+    cmd += " --solver-dx 0.02 --output {m} --quiet"
+    assert run(cmd, a=a, m=tmp_path / "m.npz") == 0
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    [line] = [ln for ln in captured.err.splitlines() if "same units" in ln]
+    assert line.startswith("skgranular fit: warning: ") and "a.csv" in line
+    assert "UserWarning" not in captured.err
+
+
+def test_fit_prints_the_warnings_that_led_to_its_error(tmp_path, capsys):
+    # h0 in other units than the file's: the warning says so, before the error it causes
+    a = _csv_in_metres(tmp_path / "a.csv", 1.0)
+    cmd = "fit --trajectories {a} --h0 10 --output {m} --quiet"
+    assert run(cmd, a=a, m=tmp_path / "m.npz") == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("skgranular fit: warning: ") and "same units" in err[0]
+    assert err[-1].startswith("skgranular fit: error: ")
+    assert not (tmp_path / "m.npz").exists()

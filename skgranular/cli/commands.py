@@ -324,30 +324,34 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             f"--h0 gives {len(heights)} heights for {len(paths)} --trajectories files: give "
             "one for every file or one per file, in their order."
         )
-    for path, h0 in zip(paths, heights, strict=True):
-        try:
-            configs.append(load_profiles(path, h0=h0, **material))
-        except ValueError as exc:
-            raise ValueError(f"--trajectories: {exc}") from None
-    configs += list(args.aspect_ratios or [])
-    forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
     log = _log(args)
-    if log:
-        log(f"fitting on {len(configs)} configuration(s) ...")
+    # the readers' and the fit's warnings are lines of the command's own on stderr, with
+    # --quiet too ("nothing but warnings and errors"), and before an error they led to;
+    # not Python warnings with a source line
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            forecaster.fit(configs)
-        except ValueError as exc:
-            # the stencil's dx and dt are this command's --dx and --dt
-            message = str(exc)
-            for name in ("dx", "dt"):
-                if f" {name}=" in f" {message}" and f"--{name}" not in message:
-                    message += f" (the stencil's {name} is --{name})"
-            raise ValueError(message) from None
-    for w in caught:
-        if log:
-            log(f"warning: {w.message}")
+            for path, h0 in zip(paths, heights, strict=True):
+                try:
+                    configs.append(load_profiles(path, h0=h0, **material))
+                except ValueError as exc:
+                    raise ValueError(f"--trajectories: {exc}") from None
+            configs += list(args.aspect_ratios or [])
+            forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
+            if log:
+                log(f"fitting on {len(configs)} configuration(s) ...")
+            try:
+                forecaster.fit(configs)
+            except ValueError as exc:
+                # the stencil's dx and dt are this command's --dx and --dt
+                message = str(exc)
+                for name in ("dx", "dt"):
+                    if f" {name}=" in f" {message}" and f"--{name}" not in message:
+                        message += f" (the stencil's {name} is --{name})"
+                raise ValueError(message) from None
+        finally:
+            for w in caught:
+                print(f"skgranular fit: warning: {w.message}", file=sys.stderr)
 
     checkpoint()
     # --memory cached this fit's simulations; the model file does not carry the folder
