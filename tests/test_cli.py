@@ -102,6 +102,10 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
         ("--alpha", "-0.5", "must be a finite number at least 0, got '-0.5'"),
         ("--alpha", "inf", "must be a finite number at least 0, got 'inf'"),
         ("--solver-dx", "0", "must be a positive finite number, got '0'"),
+        # refused after the columns were simulated, as "dx == 0.0, must be > 0.0."
+        ("--dx", "0", "must be a positive finite number, got '0'"),
+        ("--dt", "-0.01", "must be a positive finite number, got '-0.01'"),
+        ("--dt", "nan", "must be a positive finite number, got 'nan'"),
     ],
 )
 def test_fit_refuses_a_bad_model_size_when_parsed_naming_the_flag(flag, value, message, capsys):
@@ -507,3 +511,12 @@ def test_fit_prints_the_warnings_that_led_to_its_error(tmp_path, capsys):
     assert err[0].startswith("skgranular fit: warning: ") and "same units" in err[0]
     assert err[-1].startswith("skgranular fit: error: ")
     assert not (tmp_path / "m.npz").exists()
+
+
+def test_fit_names_the_solver_dx_flag_for_the_solvers_error(capsys):
+    # the solver's refusal of dx=1e-09 was said to be "the stencil's dx", --dx
+    argv = ["fit", "--aspect-ratios", "0.5", "--solver-dx", "1e-9", "--output", "x.npz"]
+    assert main(argv) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert "dx=1e-09" in line and line.endswith("(the solver's dx is --solver-dx)")
+    assert "--dx)" not in line

@@ -297,6 +297,32 @@ def _fit_radius(args: argparse.Namespace):
     return _configuration_defaults(args.framework)["framework_params"].get("radius", 1)
 
 
+def _name_the_flag(message: str, args: argparse.Namespace) -> str:
+    """A fit's error that names ``dx=`` or ``dt=`` says which flag set it: the stencil's
+    dx and dt are --dx and --dt, the solver's cell size --solver-dx, told apart by the
+    value the message quotes (both named when it quotes neither)."""
+    import re
+
+    flags = {
+        "dx": (
+            ("the stencil's dx", "--dx", args.dx),
+            ("the solver's dx", "--solver-dx", args.solver_dx),
+        ),
+        "dt": (("the stencil's dt", "--dt", args.dt),),
+    }
+    for name, candidates in flags.items():
+        if f" {name}=" not in f" {message}" or any(flag in message for _, flag, _ in candidates):
+            continue
+        quoted = [
+            (what, flag)
+            for what, flag, value in candidates
+            if re.search(rf"\b{name}={re.escape(repr(value))}(?![\d.eE])", message)
+        ]
+        quoted = quoted or [(what, flag) for what, flag, _ in candidates]
+        message += " (" + ", ".join(f"{what} is {flag}" for what, flag in quoted) + ")"
+    return message
+
+
 def _cmd_fit(args: argparse.Namespace) -> int:
     import warnings
 
@@ -343,12 +369,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             try:
                 forecaster.fit(configs)
             except ValueError as exc:
-                # the stencil's dx and dt are this command's --dx and --dt
-                message = str(exc)
-                for name in ("dx", "dt"):
-                    if f" {name}=" in f" {message}" and f"--{name}" not in message:
-                        message += f" (the stencil's {name} is --{name})"
-                raise ValueError(message) from None
+                raise ValueError(_name_the_flag(str(exc), args)) from None
         finally:
             for w in caught:
                 print(f"skgranular fit: warning: {w.message}", file=sys.stderr)

@@ -241,12 +241,15 @@ def _parser() -> argparse.ArgumentParser:
     in_scaled = "in the scaled units of eq. 3, also with --h0"
     fit.add_argument(
         "--dx",
-        type=float,
+        type=_positive_float,
         default=D["dx"],
         help=f"stencil spacing {in_scaled} (default %(default)s)",
     )
     fit.add_argument(
-        "--dt", type=float, default=D["dt"], help=f"time step {in_scaled} (default %(default)s)"
+        "--dt",
+        type=_positive_float,
+        default=D["dt"],
+        help=f"time step {in_scaled} (default %(default)s)",
     )
     fit.add_argument(
         "--radius",
