@@ -2,6 +2,7 @@
 
 import math
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -221,9 +222,47 @@ def test_uniform_bins_written_with_few_digits_are_read_on_their_own_grid(tmp_pat
     ]
     path = tmp_path / "bins.csv"
     path.write_text("t,x,h\n" + "\n".join(rows) + "\n")
-    traj = load_profiles(path)
+    # the last bin, wet, lies beyond the grid's last face: left out, and said so
+    with pytest.warns(UserWarning, match=r"bins.csv.*samples beyond it hold material"):
+        traj = load_profiles(path)
     assert traj.dx == pytest.approx(spacing, rel=1e-3)
     assert traj.x.size == n_bins - 1  # from the wall to the last sample, as before
     # each cell is the bin at its place: the heights are the file's (to the 0.05 mm the
     # positions are off by, times the slope), not a mix of two bins
     np.testing.assert_allclose(traj.h, heights[:, : n_bins - 1], atol=1e-4)
+
+
+def test_material_beyond_the_grids_last_face_is_warned_of_not_dropped_in_silence(tmp_path):
+    """Bins written at their centres: the grid ends at the last sample, half a bin short
+    of the last bin's right edge, so the last bin is not a cell; wet, its material was
+    dropped without a word (a tenth of the mass here)."""
+    x = (np.arange(10) + 0.5) * 0.01
+    heights = (np.where(x < 0.03, 0.1, 0.0), np.full(10, 0.03))
+    rows = [
+        f"{t},{xi:.4f},{hi}"
+        for t, h in zip((0, 0.1), heights, strict=True)
+        for xi, hi in zip(x, h, strict=True)
+    ]
+    path = tmp_path / "wet.csv"
+    path.write_text("t,x,h\n" + "\n".join(rows) + "\n")
+    match = r"wet.csv.*grid ends at x=0.09.*1 of 2 profiles \(h=0.03 at x=0.095, t=0.1\)"
+    with pytest.warns(UserWarning, match=match):
+        traj = load_profiles(path)
+    assert traj.x.size == 9
+    mass = traj.h.sum(axis=1) * traj.dx
+    assert mass[1] == pytest.approx(0.9 * mass[0])  # what the warning is about
+    # a dry sample beyond the last, as the warning says: the grid holds every bin
+    rows += [f"{t},0.1050,0" for t in (0, 0.1)]
+    path.write_text("t,x,h\n" + "\n".join(rows) + "\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        traj = load_profiles(path)
+    assert traj.x.size == 10
+    np.testing.assert_allclose(traj.h.sum(axis=1) * traj.dx, 0.003)
+    # dry samples beyond the grid, the solver's own profiles: no warning
+    x = (np.arange(6) + 0.5) * 0.1
+    dry = np.array([[1, 1, 1, 0, 0, 0], [0.8, 0.7, 0.5, 0.3, 0.1, 0]])
+    np.savez(tmp_path / "dry.npz", t=[0.0, 0.1], x=x, h=dry)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert load_profiles(tmp_path / "dry.npz").x.size == 5

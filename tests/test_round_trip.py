@@ -194,7 +194,9 @@ def test_a_scaled_csv_is_read_without_h0(scaled_csv):
 def test_a_grid_other_than_the_recorded_one_is_interpolated(scaled_csv):
     """The caller's own dx still resamples, as for any CSV."""
     traj = synthetic(3, 6, 2, 0.1, 0.5, 1.5)
-    back = load_profiles(scaled_csv, dx=0.15)
+    # its grid ends at x = 0.45, and the wet samples at 0.5 and 0.55 are left out: said
+    with pytest.warns(UserWarning, match=r"grid ends at x=0.45.* 2 of 2 profiles.*leaves out"):
+        back = load_profiles(scaled_csv, dx=0.15)
     assert back.dx == pytest.approx(0.15) and back.x.size == 3
     centres = (np.arange(back.x.size) + 0.5) * 0.15
     expected = np.stack([np.interp(centres, traj.x, h, right=0.0) for h in traj.h])

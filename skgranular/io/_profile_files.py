@@ -291,6 +291,29 @@ def check_coverage(path, times, profiles, centres, dx, units) -> None:
             )
 
 
+def beyond_the_grid(path, times, profiles, end, units) -> str | None:
+    """What the grid ending at ``end`` leaves out: samples beyond it that hold material
+    (the last bin of cell-centred data, whose centre lies half a cell past the grid's
+    last face), as a warning's message; None when they are dry or there are none."""
+    wet = [
+        (n, np.flatnonzero((x > end * (1 + 1e-9)) & (h > 0)))
+        for n, (x, h, _) in enumerate(profiles)
+    ]
+    wet = [(n, i) for n, i in wet if i.size]
+    if not wet:
+        return None
+    n, i = max(((n, i[np.argmax(profiles[n][1][i])]) for n, i in wet),
+               key=lambda ni: profiles[ni[0]][1][ni[1]])  # fmt: skip
+    x, h = profiles[n][0][i], profiles[n][1][i]
+    return (
+        f"{path!r}: the uniform grid ends at x={end:.6g}{units}, the last face of its cells, "
+        f"and samples beyond it hold material in {len(wet)} of {len(profiles)} profiles (h="
+        f"{float(h):.6g} at x={float(x):.6g}, t={float(times[n]):.6g}), which the trajectory "
+        "leaves out: it holds less material than the file. Add a sample with h = 0 one spacing "
+        "beyond the last position, so that the grid reaches past it."
+    )
+
+
 def grid_size(path, times, profiles, extent, dx, given) -> int:
     """The number of cells, refused beyond :data:`MAX_GRID_VALUES` before allocating."""
     ratio = extent / dx

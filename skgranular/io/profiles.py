@@ -27,6 +27,10 @@ centres ``(i + 1/2) dx`` of a uniform grid from the wall (``x = 0``) to the last
 ``dx`` being the finest spacing of the data unless given (a CSV that records its grid is
 taken as it is, unless another ``dx`` is given; positions of uniform bins written with
 few digits, each within a tenth of a bin of a uniform grid, are taken on that grid).
+The grid ends at the last cell face at or before the last sample: samples beyond it
+that hold material (the last bin of data sampled at bin centres, half a bin past that
+face) are left out, with a ``UserWarning`` naming the file and the largest height left
+out; a dry sample one spacing beyond the last brings them in.
 Where ``u`` is unknown it is estimated from mass conservation,
 ``u = -(1/h) d/dt int_0^x h dx`` (the wall lets nothing through), and that is recorded
 in the trajectory's settings.
@@ -74,6 +78,7 @@ from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import warn
 from skgranular.io._profile_files import (
     SCALED_UNITS,
+    beyond_the_grid,
     check_complete,
     check_coverage,
     check_recorded_units,
@@ -447,6 +452,9 @@ def load_profiles(
             )
         centres = (np.arange(n_cells) + 0.5) * dx
         check_coverage(path, times, profiles, centres, dx, units)
+        left_out = beyond_the_grid(path, times, profiles, n_cells * dx, units)
+        if left_out is not None:
+            warn(left_out, UserWarning)
         H = np.stack([np.interp(centres, x, h, right=0.0) for x, h, _ in profiles])
         U = None
         if known_u:
