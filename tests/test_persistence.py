@@ -9,6 +9,7 @@ import sys
 import warnings
 from pathlib import Path
 
+import joblib
 import numpy as np
 import pytest
 from sklearn.linear_model import Ridge
@@ -356,6 +357,33 @@ def test_pickles_load_only_on_request(fitted, tmp_path):
     np.testing.assert_array_equal(
         forecast(back, [0.75])[0].h, forecast(fitted["eulerian"], [0.75])[0].h
     )
+
+
+@pytest.mark.parametrize("flag", ["no", "False", 0, 1, None, "yes"])
+def test_allow_pickle_is_true_or_false_not_any_truthy_value(tmp_path, flag):
+    # allow_pickle="no" (a config file's text) was truthy, and ran the pickle's code
+    ran = tmp_path / "ran"
+    path = tmp_path / "m.joblib"
+    joblib.dump(RunsCode(str(ran)), path)
+    with pytest.raises(TypeError, match=rf"allow_pickle must be True or False, got {flag!r}"):
+        load_model(path, allow_pickle=flag)
+    assert not ran.exists()
+
+
+@pytest.mark.parametrize("path", [None, 3, ["m.npz"]])
+def test_load_model_names_a_path_that_is_no_path(path):
+    with pytest.raises(TypeError, match=r"path must be a str or path-like, got"):
+        load_model(path)
+
+
+class RunsCode:
+    """A pickle that writes a file when it is loaded."""
+
+    def __init__(self, mark: str):
+        self.mark = mark
+
+    def __reduce__(self):
+        return (open, (self.mark, "w"))
 
 
 def test_a_newer_format_is_refused_and_an_older_version_warned_of(tmp_path):

@@ -493,6 +493,11 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
         it loads with ``memory=None`` instead (a cache holds pickles, which run code when
         read); the warning names the folder.
     """
+    if not isinstance(allow_pickle, (bool, np.bool_)):
+        # a truthy "no" or "False" (from a config file) would run a pickle's code
+        raise TypeError(f"allow_pickle must be True or False, got {allow_pickle!r}.")
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        raise TypeError(f"path must be a str or path-like, got {type(path).__name__} {path!r}.")
     path = os.fsdecode(path)
     if not os.path.isfile(path):
         raise ValueError(
