@@ -26,7 +26,14 @@ from contextlib import contextmanager, suppress
 
 import numpy as np
 
-__all__ = ["TEMP_MARKER", "atomic_path", "check_destination", "commit", "staged_folder"]
+__all__ = [
+    "TEMP_MARKER",
+    "atomic_path",
+    "check_destination",
+    "check_writable",
+    "commit",
+    "staged_folder",
+]
 
 #: Part of the name of every temporary file or folder (``.<name>.tmp-<random><suffix>``).
 TEMP_MARKER = ".tmp-"
@@ -121,6 +128,27 @@ def check_destination(
     if not overwrite and os.path.lexists(path):
         raise FileExistsError(_exists_message(path, hint))
     return path
+
+
+def check_writable(path: str | os.PathLike) -> None:
+    """Check that the temporary file of a write to ``path`` can be made, by making one
+    and removing it: a folder that refuses new files (its permissions, a read-only
+    filesystem, ``/proc``) is an ``OSError`` naming ``path`` before any work, not after
+    it.  ``path`` is checked with :func:`check_destination` first."""
+    path = os.fsdecode(path)
+    target = os.path.realpath(path) if os.path.islink(path) else path
+    folder, name = os.path.split(os.path.abspath(target))
+    prefix, suffix = _temp_affixes(name, _name_max(folder))
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise type(exc)(
+            f"cannot write {path!r}: its folder {folder!r} takes no new file ({reason})."
+        ) from None
+    os.close(fd)
+    with suppress(OSError):
+        os.unlink(tmp)
 
 
 def _default_mode(path: str) -> int:

@@ -1,5 +1,8 @@
 """The command line covers the workflow: simulate, fit, forecast, with clean errors."""
 
+import os
+import tempfile
+
 import joblib
 import numpy as np
 import pytest
@@ -313,6 +316,51 @@ def test_a_bad_output_path_names_its_option(tmp_path, monkeypatch, capsys):
     assert "--output: 'a.npz' already exists; use --force to replace it" in line
     assert run("simulate --aspect-ratio 1 --dx 0.02 --figure nowhere/f.png") == 2
     assert "--figure: the folder" in one_line_error(capsys, "simulate")
+
+
+def _unwritable_folder(tmp_path):
+    """A folder that takes no new file, for root too where there is /proc."""
+    if os.path.isdir("/proc"):
+        try:
+            fd, tmp = tempfile.mkstemp(dir="/proc")
+        except OSError:
+            return "/proc"
+        os.close(fd)
+        os.unlink(tmp)
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    if os.access(folder, os.W_OK):
+        pytest.skip("no folder here refuses new files (root without /proc)")
+    return str(folder)
+
+
+@pytest.mark.parametrize("command", ["simulate", "fit", "forecast"])
+def test_an_output_folder_that_takes_no_file_is_refused_before_the_work(
+    tmp_path, monkeypatch, capsys, command
+):
+    # the column was simulated (or the model fitted) first, then the write failed
+    import skgranular.forecasting
+    import skgranular.solver
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work ran before the output path was checked")
+
+    monkeypatch.setattr(skgranular.solver, "simulate_collapse", no_work)
+    monkeypatch.setattr(skgranular.forecasting, "CollapseForecaster", no_work)
+    monkeypatch.setattr("skgranular.cli.commands._load_model", no_work)
+    folder = _unwritable_folder(tmp_path)
+    output = os.path.join(folder, "out.npz")
+    argv = {
+        "simulate": "simulate --aspect-ratio 1 --dx 0.02 --output {out}",
+        "fit": "fit --aspect-ratios 0.5 1.5 --output {out}",
+        "forecast": "forecast --model m.npz --aspect-ratio 1 --output {out}",
+    }[command]
+    assert run(argv, out=output) == 2
+    line = one_line_error(capsys, command)
+    assert line.startswith(f"skgranular {command}: error: --output: ")
+    assert f"cannot write {output!r}: its folder" in line
+    assert not os.path.exists(output)
 
 
 def test_fit_defaults_follow_the_framework(tmp_path):

@@ -94,7 +94,7 @@ def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "p
     write, two outputs at one path, an existing file without ``--force``."""
     import os
 
-    from skgranular._atomic import check_destination
+    from skgranular._atomic import check_destination, check_writable
 
     outputs = [("--output", args.output)]
     if figure:
@@ -123,6 +123,7 @@ def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "p
                 )
         try:
             check_destination(path, args.force, hint=FORCE_HINT)
+            check_writable(path)  # a folder that takes no file: refused before the work
         except (ValueError, OSError) as exc:
             raise type(exc)(f"{flag}: {exc}") from None
 
