@@ -79,9 +79,16 @@ def read_csv(path):
     names = [n.strip().strip("\"'").lower() for n in header.split(",")]
     for required in ("t", "x", "h"):
         if required not in names:
+            other = next((sep for sep in (";", "\t", "|") if sep in header), None)
+            hint = (
+                ""
+                if other is None or "," in header
+                else f" (its fields are separated by {other!r}: skgranular reads "
+                "comma-separated values, with '.' as the decimal point)"
+            )
             raise ValueError(
                 f"{path!r}: the CSV header must name columns t, x and h "
-                f"(and optionally u), got {header!r}."
+                f"(and optionally u), got {header!r}{hint}."
             )
     counts = Counter(names)  # names.count in a loop is quadratic in a huge header
     twice = sorted(n for n, c in counts.items() if n and c > 1)
