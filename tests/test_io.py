@@ -126,6 +126,8 @@ def test_an_h0_that_is_no_height_is_named_as_such_whatever_the_file(tmp_path, h0
         ("t,x,h\n0,0.1,-1\n0,0.2,1\n1,0.1,1\n1,0.2,1\n", "non-negative"),
         ("t,x,h\n0,0.1,1\n0,0.2,nan\n1,0.1,1\n1,0.2,1\n", "finite"),
         ("t,x,h\n0,0.1,1,5\n", "header names 3 columns"),
+        # the line of a field Python's float reads and numpy's does not (it said "row 1")
+        ("t,x,h\n0,0.1,1\n0,0.2,1_0\n", r"line 3, column h: '1_0' is not a number"),
         # a spreadsheet's export in another locale: the separator is named
         ("t;x;h\n0;0,1;1\n", r"got 't;x;h' \(its fields are separated by ';': skgranular"),
         ("t\tx\th\n0\t0.1\t1\n", r"\(its fields are separated by '\\t'"),

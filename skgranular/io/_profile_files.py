@@ -57,6 +57,9 @@ def parse_failure(path, rows, line_no, names, usecols, exc) -> ValueError:
         fields = row.split(",")
         for c in usecols:
             try:
+                # Python's float takes digits grouped with '_' ("1_000"), numpy's not
+                if "_" in fields[c]:
+                    raise ValueError(fields[c])
                 float(fields[c])
             except ValueError:
                 return ValueError(
