@@ -53,6 +53,20 @@ def test_npz_of_plain_arrays_and_estimated_velocity(tmp_path):
     assert X.shape[0] > 1000 and np.all(np.isfinite(y))
 
 
+def test_npz_array_names_are_read_in_any_case_as_a_csv_header(tmp_path):
+    # a measured "U" was left out in silence, and the velocity estimated instead
+    x = (np.arange(4) + 0.5) * 0.1
+    h = np.array([[1.0, 1.0, 0, 0], [0.8, 0.6, 0.4, 0]])
+    u = np.array([[0.0, 0, 0, 0], [0.1, 0.2, 0.3, 0]])
+    np.savez(tmp_path / "p.npz", T=[0.0, 0.1], X=x, H=h, U=u)
+    back = load_profiles(tmp_path / "p.npz")
+    assert back.settings["velocity"] == "measured"
+    np.testing.assert_allclose(back.u[1], [0.1, 0.2, 0.3], rtol=1e-9)
+    np.savez(tmp_path / "both.npz", t=[0.0, 0.1], x=x, h=h, u=u, U=u)
+    with pytest.raises(ValueError, match=r"both.npz' holds both arrays 'u' and 'U'"):
+        load_profiles(tmp_path / "both.npz")
+
+
 def test_trajectory_files_load_as_they_are(tmp_path, small_collapses):
     path = tmp_path / "t.npz"
     small_collapses[1].save(path)

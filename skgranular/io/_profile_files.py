@@ -182,6 +182,20 @@ def read_npz_profiles(path):
     arrays = read_npz_arrays(path)
     if "meta" in arrays:
         return arrays
+    # names in any case, as a CSV's header: a measured "U" was left out in silence (and
+    # the velocity estimated from mass conservation instead)
+    by_name: dict[str, str] = {}
+    for name in arrays:
+        key = name.lower()
+        if key in ("t", "x", "h", "u"):
+            if key in by_name:
+                raise ValueError(
+                    f"{path!r} holds both arrays {by_name[key]!r} and {name!r}; name each of "
+                    "t, x, h and u once."
+                )
+            by_name[key] = name
+    renamed = {name: key for key, name in by_name.items()}
+    arrays = {renamed.get(name, name): values for name, values in arrays.items()}
     for required in ("t", "x", "h"):
         if required not in arrays:
             raise ValueError(
