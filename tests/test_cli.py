@@ -308,6 +308,25 @@ def test_a_folder_option_inside_a_file_is_one_line(tmp_path, monkeypatch, capsys
     assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
 
 
+@pytest.mark.parametrize("flag", ["--output-dir", "--memory"])
+@pytest.mark.parametrize("inside", [False, True])
+def test_a_folder_option_where_nothing_can_be_made_is_one_line(
+    tmp_path, monkeypatch, capsys, flag, inside
+):
+    # it was "[Errno 2] No such file or directory: '/proc/res'", without the flag
+    import skgranular.experiments
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work ran before the folder was checked")
+
+    monkeypatch.setattr(skgranular.experiments, "reproduce", no_work)
+    folder = _unwritable_folder(tmp_path)
+    path = os.path.join(folder, "res") if inside else folder
+    assert run(f"reproduce {flag} {path}") == 2
+    line = one_line_error(capsys, "reproduce")
+    assert f"{flag} {path!r}: the folder {folder!r} takes no new file or folder" in line
+
+
 def test_a_bad_output_path_names_its_option(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "a.npz").write_text("old")

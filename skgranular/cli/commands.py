@@ -132,6 +132,7 @@ def _check_folder(flag: str, path: str | None) -> None:
     """Refuse a folder option that cannot be a folder, before any work: a path that exists
     and is not a folder, or one inside a file (the folder is created if missing)."""
     import os
+    import tempfile
 
     if path is None:
         return
@@ -148,6 +149,16 @@ def _check_folder(flag: str, path: str | None) -> None:
             f"{flag} {path!r} is inside {parent!r}, which is not a folder: give a folder "
             "(created if missing)."
         )
+    # the folder, or the nearest one that exists, must take new entries (not read-only,
+    # not /proc): refused here, before the work, not as an OSError of its first write
+    where = full if os.path.isdir(full) else parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".skgranular-check-", dir=where))
+    except OSError as exc:
+        raise ValueError(
+            f"{flag} {path!r}: the folder {where!r} takes no new file or folder "
+            f"({exc.strerror or exc}); give a folder you can write to."
+        ) from None
 
 
 def _wrote(args: argparse.Namespace, path: str, existed: bool) -> None:
