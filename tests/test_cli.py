@@ -1,5 +1,8 @@
 """The command line covers the workflow: simulate, fit, forecast, with clean errors."""
 
+import os
+import tempfile
+
 import joblib
 import numpy as np
 import pytest
@@ -102,6 +105,10 @@ def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
         ("--alpha", "-0.5", "must be a finite number at least 0, got '-0.5'"),
         ("--alpha", "inf", "must be a finite number at least 0, got 'inf'"),
         ("--solver-dx", "0", "must be a positive finite number, got '0'"),
+        # refused after the columns were simulated, as "dx == 0.0, must be > 0.0."
+        ("--dx", "0", "must be a positive finite number, got '0'"),
+        ("--dt", "-0.01", "must be a positive finite number, got '-0.01'"),
+        ("--dt", "nan", "must be a positive finite number, got 'nan'"),
     ],
 )
 def test_fit_refuses_a_bad_model_size_when_parsed_naming_the_flag(flag, value, message, capsys):
@@ -301,6 +308,25 @@ def test_a_folder_option_inside_a_file_is_one_line(tmp_path, monkeypatch, capsys
     assert sorted(p.name for p in tmp_path.iterdir()) == ["FILE"]
 
 
+@pytest.mark.parametrize("flag", ["--output-dir", "--memory"])
+@pytest.mark.parametrize("inside", [False, True])
+def test_a_folder_option_where_nothing_can_be_made_is_one_line(
+    tmp_path, monkeypatch, capsys, flag, inside
+):
+    # it was "[Errno 2] No such file or directory: '/proc/res'", without the flag
+    import skgranular.experiments
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work ran before the folder was checked")
+
+    monkeypatch.setattr(skgranular.experiments, "reproduce", no_work)
+    folder = _unwritable_folder(tmp_path)
+    path = os.path.join(folder, "res") if inside else folder
+    assert run(f"reproduce {flag} {path}") == 2
+    line = one_line_error(capsys, "reproduce")
+    assert f"{flag} {path!r}: the folder {folder!r} takes no new file or folder" in line
+
+
 def test_a_bad_output_path_names_its_option(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "a.npz").write_text("old")
@@ -309,6 +335,51 @@ def test_a_bad_output_path_names_its_option(tmp_path, monkeypatch, capsys):
     assert "--output: 'a.npz' already exists; use --force to replace it" in line
     assert run("simulate --aspect-ratio 1 --dx 0.02 --figure nowhere/f.png") == 2
     assert "--figure: the folder" in one_line_error(capsys, "simulate")
+
+
+def _unwritable_folder(tmp_path):
+    """A folder that takes no new file, for root too where there is /proc."""
+    if os.path.isdir("/proc"):
+        try:
+            fd, tmp = tempfile.mkstemp(dir="/proc")
+        except OSError:
+            return "/proc"
+        os.close(fd)
+        os.unlink(tmp)
+    folder = tmp_path / "read-only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    if os.access(folder, os.W_OK):
+        pytest.skip("no folder here refuses new files (root without /proc)")
+    return str(folder)
+
+
+@pytest.mark.parametrize("command", ["simulate", "fit", "forecast"])
+def test_an_output_folder_that_takes_no_file_is_refused_before_the_work(
+    tmp_path, monkeypatch, capsys, command
+):
+    # the column was simulated (or the model fitted) first, then the write failed
+    import skgranular.forecasting
+    import skgranular.solver
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("the work ran before the output path was checked")
+
+    monkeypatch.setattr(skgranular.solver, "simulate_collapse", no_work)
+    monkeypatch.setattr(skgranular.forecasting, "CollapseForecaster", no_work)
+    monkeypatch.setattr("skgranular.cli.commands._load_model", no_work)
+    folder = _unwritable_folder(tmp_path)
+    output = os.path.join(folder, "out.npz")
+    argv = {
+        "simulate": "simulate --aspect-ratio 1 --dx 0.02 --output {out}",
+        "fit": "fit --aspect-ratios 0.5 1.5 --output {out}",
+        "forecast": "forecast --model m.npz --aspect-ratio 1 --output {out}",
+    }[command]
+    assert run(argv, out=output) == 2
+    line = one_line_error(capsys, command)
+    assert line.startswith(f"skgranular {command}: error: --output: ")
+    assert f"cannot write {output!r}: its folder" in line
+    assert not os.path.exists(output)
 
 
 def test_fit_defaults_follow_the_framework(tmp_path):
@@ -468,3 +539,51 @@ def test_fit_names_the_flag_of_a_stencil_finer_than_the_data(tmp_path, capsys):
     assert code == 2
     assert "dt=0.005 is finer than the trajectory's output interval 0.02" in err
     assert "(the stencil's dt is --dt)" in err
+
+
+def _csv_in_metres(path, aspect_ratio, h0=0.1):
+    """A CSV of profiles in metres from elsewhere (no skgranular records)."""
+    from skgranular import simulate_collapse
+
+    traj = simulate_collapse(aspect_ratio, dx=0.02, output_interval=0.01)
+    rows = [
+        f"{t * 0.1:.6g},{x * h0:.6g},{h * h0:.6g}"
+        for t, hs in zip(traj.t, traj.h, strict=True)
+        for x, h in zip(traj.x, hs, strict=True)
+    ]
+    path.write_text("t,x,h\n" + "\n".join(rows) + "\n")
+    return path
+
+
+def test_fit_warnings_are_one_line_on_stderr_also_with_quiet(tmp_path, capsys):
+    # they were printed on stdout, dropped with --quiet (whose help says "nothing but
+    # warnings and errors"), and the readers' were Python warnings with a source line
+    a = _csv_in_metres(tmp_path / "a.csv", 1.0)
+    cmd = "fit --trajectories {a} --h0 0.04 --dx 0.04 --dt 0.02 --n-centers 30"
+    cmd += " --solver-dx 0.02 --output {m} --quiet"
+    assert run(cmd, a=a, m=tmp_path / "m.npz") == 0
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    [line] = [ln for ln in captured.err.splitlines() if "same units" in ln]
+    assert line.startswith("skgranular fit: warning: ") and "a.csv" in line
+    assert "UserWarning" not in captured.err
+
+
+def test_fit_prints_the_warnings_that_led_to_its_error(tmp_path, capsys):
+    # h0 in other units than the file's: the warning says so, before the error it causes
+    a = _csv_in_metres(tmp_path / "a.csv", 1.0)
+    cmd = "fit --trajectories {a} --h0 10 --output {m} --quiet"
+    assert run(cmd, a=a, m=tmp_path / "m.npz") == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("skgranular fit: warning: ") and "same units" in err[0]
+    assert err[-1].startswith("skgranular fit: error: ")
+    assert not (tmp_path / "m.npz").exists()
+
+
+def test_fit_names_the_solver_dx_flag_for_the_solvers_error(capsys):
+    # the solver's refusal of dx=1e-09 was said to be "the stencil's dx", --dx
+    argv = ["fit", "--aspect-ratios", "0.5", "--solver-dx", "1e-9", "--output", "x.npz"]
+    assert main(argv) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert "dx=1e-09" in line and line.endswith("(the solver's dx is --solver-dx)")
+    assert "--dx)" not in line

@@ -94,7 +94,7 @@ def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "p
     write, two outputs at one path, an existing file without ``--force``."""
     import os
 
-    from skgranular._atomic import check_destination
+    from skgranular._atomic import check_destination, check_writable
 
     outputs = [("--output", args.output)]
     if figure:
@@ -123,6 +123,7 @@ def _check_outputs(args: argparse.Namespace, figure: bool = True, kind: str = "p
                 )
         try:
             check_destination(path, args.force, hint=FORCE_HINT)
+            check_writable(path)  # a folder that takes no file: refused before the work
         except (ValueError, OSError) as exc:
             raise type(exc)(f"{flag}: {exc}") from None
 
@@ -131,6 +132,7 @@ def _check_folder(flag: str, path: str | None) -> None:
     """Refuse a folder option that cannot be a folder, before any work: a path that exists
     and is not a folder, or one inside a file (the folder is created if missing)."""
     import os
+    import tempfile
 
     if path is None:
         return
@@ -147,6 +149,16 @@ def _check_folder(flag: str, path: str | None) -> None:
             f"{flag} {path!r} is inside {parent!r}, which is not a folder: give a folder "
             "(created if missing)."
         )
+    # the folder, or the nearest one that exists, must take new entries (not read-only,
+    # not /proc): refused here, before the work, not as an OSError of its first write
+    where = full if os.path.isdir(full) else parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".skgranular-check-", dir=where))
+    except OSError as exc:
+        raise ValueError(
+            f"{flag} {path!r}: the folder {where!r} takes no new file or folder "
+            f"({exc.strerror or exc}); give a folder you can write to."
+        ) from None
 
 
 def _wrote(args: argparse.Namespace, path: str, existed: bool) -> None:
@@ -297,6 +309,32 @@ def _fit_radius(args: argparse.Namespace):
     return _configuration_defaults(args.framework)["framework_params"].get("radius", 1)
 
 
+def _name_the_flag(message: str, args: argparse.Namespace) -> str:
+    """A fit's error that names ``dx=`` or ``dt=`` says which flag set it: the stencil's
+    dx and dt are --dx and --dt, the solver's cell size --solver-dx, told apart by the
+    value the message quotes (both named when it quotes neither)."""
+    import re
+
+    flags = {
+        "dx": (
+            ("the stencil's dx", "--dx", args.dx),
+            ("the solver's dx", "--solver-dx", args.solver_dx),
+        ),
+        "dt": (("the stencil's dt", "--dt", args.dt),),
+    }
+    for name, candidates in flags.items():
+        if f" {name}=" not in f" {message}" or any(flag in message for _, flag, _ in candidates):
+            continue
+        quoted = [
+            (what, flag)
+            for what, flag, value in candidates
+            if re.search(rf"\b{name}={re.escape(repr(value))}(?![\d.eE])", message)
+        ]
+        quoted = quoted or [(what, flag) for what, flag, _ in candidates]
+        message += " (" + ", ".join(f"{what} is {flag}" for what, flag in quoted) + ")"
+    return message
+
+
 def _cmd_fit(args: argparse.Namespace) -> int:
     import warnings
 
@@ -324,30 +362,29 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             f"--h0 gives {len(heights)} heights for {len(paths)} --trajectories files: give "
             "one for every file or one per file, in their order."
         )
-    for path, h0 in zip(paths, heights, strict=True):
-        try:
-            configs.append(load_profiles(path, h0=h0, **material))
-        except ValueError as exc:
-            raise ValueError(f"--trajectories: {exc}") from None
-    configs += list(args.aspect_ratios or [])
-    forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
     log = _log(args)
-    if log:
-        log(f"fitting on {len(configs)} configuration(s) ...")
+    # the readers' and the fit's warnings are lines of the command's own on stderr, with
+    # --quiet too ("nothing but warnings and errors"), and before an error they led to;
+    # not Python warnings with a source line
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            forecaster.fit(configs)
-        except ValueError as exc:
-            # the stencil's dx and dt are this command's --dx and --dt
-            message = str(exc)
-            for name in ("dx", "dt"):
-                if f" {name}=" in f" {message}" and f"--{name}" not in message:
-                    message += f" (the stencil's {name} is --{name})"
-            raise ValueError(message) from None
-    for w in caught:
-        if log:
-            log(f"warning: {w.message}")
+            for path, h0 in zip(paths, heights, strict=True):
+                try:
+                    configs.append(load_profiles(path, h0=h0, **material))
+                except ValueError as exc:
+                    raise ValueError(f"--trajectories: {exc}") from None
+            configs += list(args.aspect_ratios or [])
+            forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
+            if log:
+                log(f"fitting on {len(configs)} configuration(s) ...")
+            try:
+                forecaster.fit(configs)
+            except ValueError as exc:
+                raise ValueError(_name_the_flag(str(exc), args)) from None
+        finally:
+            for w in caught:
+                print(f"skgranular fit: warning: {w.message}", file=sys.stderr)
 
     checkpoint()
     # --memory cached this fit's simulations; the model file does not carry the folder

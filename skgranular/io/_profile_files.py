@@ -57,6 +57,9 @@ def parse_failure(path, rows, line_no, names, usecols, exc) -> ValueError:
         fields = row.split(",")
         for c in usecols:
             try:
+                # Python's float takes digits grouped with '_' ("1_000"), numpy's not
+                if "_" in fields[c]:
+                    raise ValueError(fields[c])
                 float(fields[c])
             except ValueError:
                 return ValueError(
@@ -79,9 +82,16 @@ def read_csv(path):
     names = [n.strip().strip("\"'").lower() for n in header.split(",")]
     for required in ("t", "x", "h"):
         if required not in names:
+            other = next((sep for sep in (";", "\t", "|") if sep in header), None)
+            hint = (
+                ""
+                if other is None or "," in header
+                else f" (its fields are separated by {other!r}: skgranular reads "
+                "comma-separated values, with '.' as the decimal point)"
+            )
             raise ValueError(
                 f"{path!r}: the CSV header must name columns t, x and h "
-                f"(and optionally u), got {header!r}."
+                f"(and optionally u), got {header!r}{hint}."
             )
     counts = Counter(names)  # names.count in a loop is quadratic in a huge header
     twice = sorted(n for n, c in counts.items() if n and c > 1)
@@ -172,6 +182,20 @@ def read_npz_profiles(path):
     arrays = read_npz_arrays(path)
     if "meta" in arrays:
         return arrays
+    # names in any case, as a CSV's header: a measured "U" was left out in silence (and
+    # the velocity estimated from mass conservation instead)
+    by_name: dict[str, str] = {}
+    for name in arrays:
+        key = name.lower()
+        if key in ("t", "x", "h", "u"):
+            if key in by_name:
+                raise ValueError(
+                    f"{path!r} holds both arrays {by_name[key]!r} and {name!r}; name each of "
+                    "t, x, h and u once."
+                )
+            by_name[key] = name
+    renamed = {name: key for key, name in by_name.items()}
+    arrays = {renamed.get(name, name): values for name, values in arrays.items()}
     for required in ("t", "x", "h"):
         if required not in arrays:
             raise ValueError(
@@ -289,6 +313,29 @@ def check_coverage(path, times, profiles, centres, dx, units) -> None:
                 f"more than one cell (dx={dx!r}) from the wall; give every time samples from the "
                 "wall on."
             )
+
+
+def beyond_the_grid(path, times, profiles, end, units) -> str | None:
+    """What the grid ending at ``end`` leaves out: samples beyond it that hold material
+    (the last bin of cell-centred data, whose centre lies half a cell past the grid's
+    last face), as a warning's message; None when they are dry or there are none."""
+    wet = [
+        (n, np.flatnonzero((x > end * (1 + 1e-9)) & (h > 0)))
+        for n, (x, h, _) in enumerate(profiles)
+    ]
+    wet = [(n, i) for n, i in wet if i.size]
+    if not wet:
+        return None
+    n, i = max(((n, i[np.argmax(profiles[n][1][i])]) for n, i in wet),
+               key=lambda ni: profiles[ni[0]][1][ni[1]])  # fmt: skip
+    x, h = profiles[n][0][i], profiles[n][1][i]
+    return (
+        f"{path!r}: the uniform grid ends at x={end:.6g}{units}, the last face of its cells, "
+        f"and samples beyond it hold material in {len(wet)} of {len(profiles)} profiles (h="
+        f"{float(h):.6g} at x={float(x):.6g}, t={float(times[n]):.6g}), which the trajectory "
+        "leaves out: it holds less material than the file. Add a sample with h = 0 one spacing "
+        "beyond the last position, so that the grid reaches past it."
+    )
 
 
 def grid_size(path, times, profiles, extent, dx, given) -> int:
