@@ -408,3 +408,21 @@ def test_the_default_forecaster_is_the_accurate_configuration():
     assert stencil.radius == 3 and stencil.flux_baseline == "rusanov"
     assert regressor.n_centers_ == PIPELINE_DEFAULTS["n_centers"] == 1000
     assert -forecaster.score([1.0]) < 0.003
+
+
+@pytest.mark.parametrize("start", [-0.1, -0.005, 0.3])
+def test_a_trajectory_starting_at_any_time_is_forecast_in_steps_of_dt(fitted, start):
+    """A trajectory's clock may start anywhere, before t = 0 too: the forecast starts at
+    its first time and advances by dt (the start was clamped to 0, which shortened the
+    first step of a start at -0.005 to 0.005 and refused one at -0.1 as not increasing),
+    and the map, which does not read the time, gives the same profiles."""
+    run = simulate_collapse(1.0, dx=0.01, output_interval=0.01)
+    late = CollapseTrajectory(
+        t=run.t + start, x=run.x, h=run.h, u=run.u, column_width=run.column_width
+    )
+    [forecast] = fitted.predict([late])
+    [reference] = fitted.predict([run])
+    assert forecast.t[0] == start
+    np.testing.assert_allclose(np.diff(forecast.t), 0.01, rtol=0, atol=1e-9)
+    n = 100  # both before the training data's rest, where the hold begins
+    np.testing.assert_array_equal(forecast.h[:n], reference.h[:n])

@@ -359,6 +359,7 @@ def roll_out_steps(
             paths[0][n], paths[1][n], paths[2][n] = s.x, s.h, s.u
 
     record(0, state, framework.to_grid(state, grid))
+    t_start = float(state.t)
     mass0 = H[0].sum() * dx
     h_max0 = float(H[0].max())
     h_end0 = float(H[0][-1])
@@ -428,7 +429,9 @@ def roll_out_steps(
             record(n, state, step.profiles)
     n_done = n_steps if failed_step is None else failed_step - 1
     t = state.t - dt * np.arange(n_done, -1, -1)
-    t[0] = max(t[0], 0.0)
+    # the start time itself, free of the steps' round-off (a trajectory may start at any
+    # time, before t = 0 too: clamping it to 0 shortened or reversed the first step)
+    t[0] = t_start
     settings = {
         "source": "CollapseForecaster",
         "framework": type(framework).__name__,
