@@ -187,6 +187,11 @@ def data_rmse(forecast: CollapseTrajectory, data: CollapseTrajectory) -> float:
     """
     _check_trajectory("forecast", forecast)
     _check_trajectory("data", data)
+    if data.n_times < 2:
+        raise ValueError(
+            f"data hold a single profile (t={float(data.t[0])!r}): eq. 18 sums over the "
+            "frames after the first, and there is none to score against."
+        )
     reference = data
     end = float(forecast.t[-1])
     if data.t_rest is not None and end > float(data.t[-1]) and data.n_times > 1:
@@ -216,11 +221,16 @@ def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
     truth : CollapseTrajectory
         The reference, e.g. from :func:`~skgranular.simulate_collapse`.
     pred : CollapseTrajectory
-        The forecast.
+        The forecast, of at least two profiles.
 
     Returns
     -------
     float
+
+    Raises
+    ------
+    ValueError
+        For a forecast of a single profile, which has no step to score.
 
     Examples
     --------
@@ -231,6 +241,12 @@ def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
     0.0
     """
     ref = reference_on(pred, truth)
+    if pred.n_times < 2:
+        # no step after the initial one: the mean over none is not a perfect score
+        raise ValueError(
+            f"pred holds a single profile (t={float(pred.t[0])!r}): eq. 18 sums over the "
+            "steps after the initial one, and there is none to score."
+        )
     footprint = (ref > WET_HEIGHT).any(axis=0) | (pred.h > WET_HEIGHT).any(axis=0)
     diff = (pred.h[1:] - ref[1:])[:, footprint]
     return float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
@@ -273,7 +289,8 @@ def runout_error(
 
 
 def mass_drift(pred: CollapseTrajectory) -> float:
-    """Largest relative change of mass ``sum(h) dx`` during a forecast.
+    """Largest relative change of mass ``sum(h) dx`` during a forecast, relative to its
+    first profile's (a ``ValueError`` when that holds no mass).
 
     Examples
     --------
@@ -284,6 +301,11 @@ def mass_drift(pred: CollapseTrajectory) -> float:
     """
     _check_trajectory("pred", pred)
     mass = pred.mass()
+    if not mass[0] > 0:
+        raise ValueError(
+            f"pred's first profile holds no mass (t={float(pred.t[0])!r}, every height is "
+            "0): a drift relative to it is not defined."
+        )
     return float(np.max(np.abs(mass - mass[0])) / mass[0])
 
 

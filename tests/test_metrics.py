@@ -107,3 +107,26 @@ def test_a_forecast_finer_than_its_reference_is_refused_naming_both(two_grids):
         final_profile_error(coarse, fine)
     # the way the message gives
     assert 0 < rollout_rmse(coarse, on_reference_grid(fine, coarse)) < 0.05
+
+
+def test_degenerate_forecasts_are_refused_not_scored_perfect():
+    """A forecast of one profile has no step for eq. 18 to sum over: it scored 0.0, a
+    perfect score, against any reference (and data_rmse against data of one frame); a
+    forecast whose first profile is dry gave a mass drift of NaN with a numpy
+    RuntimeWarning."""
+    run = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.05)
+    first = CollapseTrajectory(
+        t=run.t[:1], x=run.x, h=run.h[:1], u=run.u[:1], column_width=0.5
+    )  # fmt: skip
+    with pytest.raises(ValueError, match=r"^pred holds a single profile \(t=0\.0\)"):
+        rollout_rmse(run, first)
+    with pytest.raises(ValueError, match=r"^data hold a single profile \(t=0\.0\)"):
+        data_rmse(run, first)
+    assert rollout_rmse(run, run) == 0.0  # two profiles or more: scored as before
+    dry = CollapseTrajectory(
+        t=run.t[:3], x=run.x, h=np.zeros((3, run.x.size)), u=np.zeros((3, run.x.size)),
+        column_width=0.5,
+    )  # fmt: skip
+    with pytest.raises(ValueError, match=r"^pred's first profile holds no mass"):
+        mass_drift(dry)
+    assert mass_drift(run) < 1e-12
