@@ -426,3 +426,36 @@ def test_a_trajectory_starting_at_any_time_is_forecast_in_steps_of_dt(fitted, st
     np.testing.assert_allclose(np.diff(forecast.t), 0.01, rtol=0, atol=1e-9)
     n = 100  # both before the training data's rest, where the hold begins
     np.testing.assert_array_equal(forecast.h[:n], reference.h[:n])
+
+
+def test_the_default_pipelines_steps_are_searched_as_an_explicit_one():
+    """``pipeline=None`` (the default pipeline) has no steps for scikit-learn to set: a
+    search over ``pipeline__...`` failed in ``set_params`` with "'NoneType' object has no
+    attribute 'set_params'"; the default is now made explicit first, and the same holds
+    for the ensemble's, the average's and the two-grid model's default parts."""
+    from skgranular import AveragedForecaster, CollapseEnsemble, TwoGridForecaster
+    from skgranular.forecasting.forecaster import default_pipeline, rbf_pipeline
+
+    key = "multiquadricrbfregressor__epsilon"
+    made = CollapseForecaster().set_params(**{f"pipeline__{key}": 3.0})
+    explicit = CollapseForecaster(default_pipeline()).set_params(**{f"pipeline__{key}": 3.0})
+    assert repr(made.pipeline) == repr(explicit.pipeline) and made.pipeline[-1].epsilon == 3.0
+    assert CollapseForecaster().set_params(t_end=1.0).pipeline is None  # untouched otherwise
+    ensemble = CollapseEnsemble().set_params(**{f"forecaster__pipeline__{key}": 3.0})
+    assert repr(ensemble.forecaster.pipeline[0]) == repr(rbf_pipeline()[0])
+    average = AveragedForecaster().set_params(**{f"forecaster__pipeline__{key}": 3.0})
+    two = TwoGridForecaster().set_params(**{f"narrow__pipeline__{key}": 3.0})
+    for part in (ensemble.forecaster, average.forecaster, two.narrow):
+        assert part.pipeline[-1].epsilon == 3.0
+    assert two.wide is None
+    step = "pipeline__conservativestenciltransformer"
+    search = GridSearchCV(
+        CollapseForecaster(solver_dx=0.02, on_failure="flag"),
+        {f"{step}__dx": [0.04], f"{step}__dt": [0.02], f"pipeline__{key}": [1.0, 3.0]},
+        cv=[([0, 2], [1])],
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        search.fit([0.5, 1.0, 1.5])
+    assert np.isfinite(search.cv_results_["mean_test_score"]).all()
+    assert search.best_estimator_.pipeline_[0].dx == 0.04

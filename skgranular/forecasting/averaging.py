@@ -51,6 +51,7 @@ from skgranular.forecasting.forecaster import (
     CollapseForecaster,
     _copy_feature_names,
     default_pipeline,
+    explicit_defaults,
 )
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.metrics import rollout_rmse, score_forecasts
@@ -232,6 +233,17 @@ class AveragedForecaster(BaseEstimator):
         self.forecaster = forecaster
         self.n_members = n_members
         self.random_state = random_state
+
+    def set_params(self, **params) -> AveragedForecaster:
+        """Set parameters; those of the default template (``forecaster__...`` with
+        ``forecaster=None``) are set on ``CollapseForecaster()``, made explicit.
+
+        Returns
+        -------
+        self : AveragedForecaster
+        """
+        explicit_defaults(self, params, {"forecaster": CollapseForecaster})
+        return super().set_params(**params)
 
     def _template(self):
         n = self.n_members

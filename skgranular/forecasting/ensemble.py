@@ -55,6 +55,7 @@ from skgranular.forecasting.forecaster import (
     _reported,
     _rollouts_together,
     default_pipeline,
+    explicit_defaults,
     model_width,
     rbf_pipeline,
 )
@@ -375,6 +376,18 @@ class CollapseEnsemble(BaseEstimator):
         self.calibration_partitions = calibration_partitions
         self.pairing = pairing
         self.verbose = verbose
+
+    def set_params(self, **params) -> CollapseEnsemble:
+        """Set parameters; those of the default template (``forecaster__...`` with
+        ``forecaster=None``) are set on ``CollapseForecaster(rbf_pipeline())``, made
+        explicit.
+
+        Returns
+        -------
+        self : CollapseEnsemble
+        """
+        explicit_defaults(self, params, {"forecaster": lambda: CollapseForecaster(rbf_pipeline())})
+        return super().set_params(**params)
 
     def _template(self) -> CollapseForecaster:
         n = self.n_members

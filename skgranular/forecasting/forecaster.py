@@ -292,6 +292,18 @@ def model_width(forecaster, config) -> float:
     return float(column_width_from_aspect_ratio(config))
 
 
+def explicit_defaults(estimator, params: dict, defaults: dict) -> None:
+    """Before ``set_params(**params)``: make explicit each sub-estimator parameter of
+    ``estimator`` that is None (its default, made at fit) and whose own parameters
+    ``params`` set (``pipeline__...``), with ``defaults[name]()``.  scikit-learn cannot
+    set a parameter of None: a search over ``CollapseForecaster()``'s steps failed with
+    "'NoneType' object has no attribute 'set_params'"."""
+    for name, make in defaults.items():
+        nested = any(key.startswith(f"{name}__") for key in params)
+        if nested and name not in params and getattr(estimator, name) is None:
+            setattr(estimator, name, make())
+
+
 def _copy_feature_names(estimator, fitted) -> None:
     """Give ``estimator`` the ``feature_names_in_`` of what it was fitted with, or none:
     a refit on rows without names must not keep those of an earlier fit."""
@@ -514,6 +526,17 @@ class CollapseForecaster(BaseEstimator):
         for name, default in _ADDED_PARAMETERS.items():
             state.setdefault(name, default)
         super().__setstate__(state)
+
+    def set_params(self, **params) -> CollapseForecaster:
+        """Set parameters; those of the default pipeline's steps (``pipeline__...`` with
+        ``pipeline=None``) are set on :func:`default_pipeline`, made explicit.
+
+        Returns
+        -------
+        self : CollapseForecaster
+        """
+        explicit_defaults(self, params, {"pipeline": default_pipeline})
+        return super().set_params(**params)
 
     def _check_params(self) -> None:
         check_choice("on_failure", self.on_failure, ("raise", "flag"))

@@ -41,7 +41,12 @@ from sklearn.exceptions import NotFittedError
 from skgranular._validation import check_real
 from skgranular.exceptions import warn
 from skgranular.forecasting.configurations import check_configurations
-from skgranular.forecasting.forecaster import CollapseForecaster, _copy_feature_names, model_width
+from skgranular.forecasting.forecaster import (
+    CollapseForecaster,
+    _copy_feature_names,
+    explicit_defaults,
+    model_width,
+)
 from skgranular.metrics import rollout_rmse, score_forecasts
 
 __all__ = ["TwoGridForecaster"]
@@ -101,6 +106,18 @@ class TwoGridForecaster(BaseEstimator):
         self.narrow = narrow
         self.narrow_width = narrow_width
         self.narrow_training_width = narrow_training_width
+
+    def set_params(self, **params) -> TwoGridForecaster:
+        """Set parameters; those of a default part (``wide__...`` with ``wide=None``, or
+        ``narrow__...``) are set on ``CollapseForecaster()``, made explicit.
+
+        Returns
+        -------
+        self : TwoGridForecaster
+        """
+        defaults = {"wide": CollapseForecaster, "narrow": CollapseForecaster}
+        explicit_defaults(self, params, defaults)
+        return super().set_params(**params)
 
     def _part(self, name: str) -> CollapseForecaster:
         part = getattr(self, name)
