@@ -459,3 +459,28 @@ def test_the_default_pipelines_steps_are_searched_as_an_explicit_one():
         search.fit([0.5, 1.0, 1.5])
     assert np.isfinite(search.cv_results_["mean_test_score"]).all()
     assert search.best_estimator_.pipeline_[0].dx == 0.04
+
+
+def test_configurations_given_with_targets_are_named_not_read_as_rows():
+    """fit(X, y) reads X as site rows: configurations given with targets failed deep in
+    scikit-learn ("Expected 2D array ... reshape your data", "float() argument must be a
+    string or a real number, not 'CollapseTrajectory'"), and so did a forecaster fitted
+    in row mode asked for aspect ratios, or scored without targets."""
+    from skgranular import CollapseEnsemble
+
+    run = simulate_collapse(1.0, dx=0.02, output_interval=0.01)
+    X, y, _ = EulerianStencilTransformer(dx=0.04, dt=0.01).collect([run])
+    for X_bad, error, match in [
+        ([0.5, 1.5], ValueError, r"^fit\(X, y\) with targets y reads X as site rows.*X is 1-D"),
+        (np.array([0.5, 1.5]), ValueError, "X is 1-D"),
+        ([run], TypeError, r"^fit\(X, y\) with targets y .* not configurations"),
+    ]:
+        for estimator in (CollapseForecaster(small_pipeline()), CollapseEnsemble(n_members=2)):
+            with pytest.raises(error, match=match):
+                estimator.fit(X_bad, y[:2])
+    rows = CollapseForecaster(small_pipeline()).fit(X, y)
+    with pytest.raises(ValueError, match=r"fitted in row mode.*X is 1-D.*fit\(X\) without y"):
+        rows.predict([1.0])
+    with pytest.raises(ValueError, match=r"score in row mode .*give y"):
+        rows.score(X)
+    assert rows.score(X, y) > 0.99  # rows with their targets: as before

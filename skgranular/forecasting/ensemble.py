@@ -52,6 +52,7 @@ from skgranular.forecasting.extrapolation import TrainingRange
 from skgranular.forecasting.forecaster import (
     CollapseForecaster,
     _copy_feature_names,
+    _refuse_configurations,
     _reported,
     _rollouts_together,
     default_pipeline,
@@ -490,6 +491,7 @@ class CollapseEnsemble(BaseEstimator):
                     "configurations (aspect ratios or trajectories), not site rows."
                 )
             # checked before any resample, which could leave a bad row out of every member
+            _refuse_configurations(X, fitting=True)
             X, y = check_X_y(X, y, multi_output=True, y_numeric=True)
             seeds, resamples = self._draw_seeds(template)
             data = [(X, y) if r is None else resample(X, y, random_state=r) for r in resamples]

@@ -8,6 +8,7 @@ configurations are validated and solved by :mod:`skgranular.forecasting.configur
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from collections.abc import Callable, Sequence
 
@@ -313,14 +314,27 @@ def _copy_feature_names(estimator, fitted) -> None:
         del estimator.feature_names_in_
 
 
-def _refuse_configurations(X) -> None:
-    """Row mode takes site rows: a trajectory or a physical column is not one."""
+def _refuse_configurations(X, *, fitting: bool = False) -> None:
+    """Row mode takes site rows: a trajectory, a physical column or a 1-D list of aspect
+    ratios is not one (``fitting``: X given to ``fit`` with targets y)."""
+    if fitting:
+        mode = "fit(X, y) with targets y reads X as site rows (row mode)"
+        advice = "call fit(X) without y to learn from configurations."
+    else:
+        mode = (
+            "this CollapseForecaster was fitted in row mode (fit(X, y) on site rows), so it "
+            "predicts and scores site rows"
+        )
+        advice = "fit it on configurations (fit(X) without y) to forecast collapses."
     items = X if isinstance(X, (list, tuple)) else [X]
     if any(isinstance(item, (CollapseTrajectory, PhysicalColumn)) for item in items):
-        raise TypeError(
-            "this CollapseForecaster was fitted in row mode (fit(X, y) on site rows), so it "
-            "predicts and scores site rows, not configurations; fit it on configurations "
-            "(fit(X) without y) to forecast collapses."
+        raise TypeError(f"{mode}, not configurations; {advice}")
+    flat = X.ndim == 1 if isinstance(X, np.ndarray) else isinstance(X, (list, tuple))
+    if flat and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in X):
+        # sklearn would say "Expected 2D array ... reshape your data", beside the point
+        raise ValueError(
+            f"{mode}, each a row of stencil values, but X is 1-D (a list of aspect "
+            f"ratios?): {advice} (Reshape your data if it is site rows.)"
         )
 
 
@@ -634,6 +648,7 @@ class CollapseForecaster(BaseEstimator):
         self._check_params()
         pipe = clone(self._template())
         if y is not None:
+            _refuse_configurations(X, fitting=True)
             pipe.fit(X, y)
             self.fit_mode_ = "rows"
             self.training_trajectories_ = []
@@ -943,5 +958,10 @@ class CollapseForecaster(BaseEstimator):
         pipe, _ = self._fitted()
         if self._row_mode():
             _refuse_configurations(X)
+            if y is None:
+                raise ValueError(
+                    "score in row mode is the R^2 of one-step predictions against their "
+                    "targets: give y, the targets of the site rows X."
+                )
             return float(r2_score(y, pipe.predict(X)))
         return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))
