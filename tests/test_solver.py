@@ -253,6 +253,16 @@ def test_domain_too_short_is_reported():
         simulate_collapse(column_width=0.5, dx=0.01, domain_length=1.0)
 
 
+def test_a_flow_reaching_the_end_of_its_profile_is_told_to_pad_it():
+    """simulate_flow's domain is the profile it is given: the error advised "give a
+    larger domain_length", an argument simulate_flow does not take."""
+    heap = np.r_[np.ones(20), np.zeros(60)]
+    with pytest.raises(DomainTooShortError, match="pad initial_height with dry cells") as info:
+        simulate_flow(heap, dx=0.01)
+    assert "domain_length" not in str(info.value)
+    assert simulate_flow(np.r_[heap, np.zeros(200)], dx=0.01).t_rest is not None  # padded
+
+
 @pytest.mark.parametrize(
     ("output_interval", "max_time", "times"),
     [(100.0, 20.0, [0.0, 100.0]), (1.5, 2.5, [0.0, 1.5, 3.0])],

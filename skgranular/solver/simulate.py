@@ -110,8 +110,22 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     return column_width + 2.0 * t - 0.5 * t**2
 
 
-def _run(h0, q0, dx, *, t_end, output_interval, friction, inertial_friction, cfl, max_time, engine):
-    """Time loop: store the state at every output time; stop at t_end or at rest."""
+def _run(
+    h0,
+    q0,
+    dx,
+    *,
+    t_end,
+    output_interval,
+    friction,
+    inertial_friction,
+    cfl,
+    max_time,
+    engine,
+    remedy="give a larger domain_length",
+):
+    """Time loop: store the state at every output time; stop at t_end or at rest.
+    ``remedy`` is what the error of material at the far end advises."""
     advance = ENGINES[engine]
     h = h0.astype(float).copy()
     q = q0.astype(float).copy()
@@ -139,7 +153,7 @@ def _run(h0, q0, dx, *, t_end, output_interval, friction, inertial_friction, cfl
             if reached_end:
                 raise DomainTooShortError(
                     f"material reached the end of the domain (length {n_cells * dx:g}) at "
-                    f"t={t:.4g}; give a larger domain_length."
+                    f"t={t:.4g}; {remedy}."
                 )
             if at_rest:
                 # the state is a fixed point of the step: nothing changes from here on
@@ -308,7 +322,9 @@ def simulate_flow(
         )
     options = {"t_end": t_end, "output_interval": output_interval, "friction": friction}
     options.update(inertial_friction=inertial_friction, cfl=cfl, max_time=max_time, engine=engine)
-    t, h, u, t_rest, n_steps, wall_time = _run(h0, q0, dx, **options)
+    # the domain is the profile given: simulate_flow takes no domain_length
+    remedy = "pad initial_height with dry cells to hold the runout"
+    t, h, u, t_rest, n_steps, wall_time = _run(h0, q0, dx, remedy=remedy, **options)
     x = (np.arange(h0.size) + 0.5) * dx
     wet_extent = float((np.flatnonzero(h0 > 0)[-1] + 1) * dx)
     run = (max_time, n_steps, wall_time)
