@@ -408,3 +408,79 @@ def test_the_default_forecaster_is_the_accurate_configuration():
     assert stencil.radius == 3 and stencil.flux_baseline == "rusanov"
     assert regressor.n_centers_ == PIPELINE_DEFAULTS["n_centers"] == 1000
     assert -forecaster.score([1.0]) < 0.003
+
+
+@pytest.mark.parametrize("start", [-0.1, -0.005, 0.3])
+def test_a_trajectory_starting_at_any_time_is_forecast_in_steps_of_dt(fitted, start):
+    """A trajectory's clock may start anywhere, before t = 0 too: the forecast starts at
+    its first time and advances by dt (the start was clamped to 0, which shortened the
+    first step of a start at -0.005 to 0.005 and refused one at -0.1 as not increasing),
+    and the map, which does not read the time, gives the same profiles."""
+    run = simulate_collapse(1.0, dx=0.01, output_interval=0.01)
+    late = CollapseTrajectory(
+        t=run.t + start, x=run.x, h=run.h, u=run.u, column_width=run.column_width
+    )
+    [forecast] = fitted.predict([late])
+    [reference] = fitted.predict([run])
+    assert forecast.t[0] == start
+    np.testing.assert_allclose(np.diff(forecast.t), 0.01, rtol=0, atol=1e-9)
+    n = 100  # both before the training data's rest, where the hold begins
+    np.testing.assert_array_equal(forecast.h[:n], reference.h[:n])
+
+
+def test_the_default_pipelines_steps_are_searched_as_an_explicit_one():
+    """``pipeline=None`` (the default pipeline) has no steps for scikit-learn to set: a
+    search over ``pipeline__...`` failed in ``set_params`` with "'NoneType' object has no
+    attribute 'set_params'"; the default is now made explicit first, and the same holds
+    for the ensemble's, the average's and the two-grid model's default parts."""
+    from skgranular import AveragedForecaster, CollapseEnsemble, TwoGridForecaster
+    from skgranular.forecasting.forecaster import default_pipeline, rbf_pipeline
+
+    key = "multiquadricrbfregressor__epsilon"
+    made = CollapseForecaster().set_params(**{f"pipeline__{key}": 3.0})
+    explicit = CollapseForecaster(default_pipeline()).set_params(**{f"pipeline__{key}": 3.0})
+    assert repr(made.pipeline) == repr(explicit.pipeline) and made.pipeline[-1].epsilon == 3.0
+    assert CollapseForecaster().set_params(t_end=1.0).pipeline is None  # untouched otherwise
+    ensemble = CollapseEnsemble().set_params(**{f"forecaster__pipeline__{key}": 3.0})
+    assert repr(ensemble.forecaster.pipeline[0]) == repr(rbf_pipeline()[0])
+    average = AveragedForecaster().set_params(**{f"forecaster__pipeline__{key}": 3.0})
+    two = TwoGridForecaster().set_params(**{f"narrow__pipeline__{key}": 3.0})
+    for part in (ensemble.forecaster, average.forecaster, two.narrow):
+        assert part.pipeline[-1].epsilon == 3.0
+    assert two.wide is None
+    step = "pipeline__conservativestenciltransformer"
+    search = GridSearchCV(
+        CollapseForecaster(solver_dx=0.02, on_failure="flag"),
+        {f"{step}__dx": [0.04], f"{step}__dt": [0.02], f"pipeline__{key}": [1.0, 3.0]},
+        cv=[([0, 2], [1])],
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        search.fit([0.5, 1.0, 1.5])
+    assert np.isfinite(search.cv_results_["mean_test_score"]).all()
+    assert search.best_estimator_.pipeline_[0].dx == 0.04
+
+
+def test_configurations_given_with_targets_are_named_not_read_as_rows():
+    """fit(X, y) reads X as site rows: configurations given with targets failed deep in
+    scikit-learn ("Expected 2D array ... reshape your data", "float() argument must be a
+    string or a real number, not 'CollapseTrajectory'"), and so did a forecaster fitted
+    in row mode asked for aspect ratios, or scored without targets."""
+    from skgranular import CollapseEnsemble
+
+    run = simulate_collapse(1.0, dx=0.02, output_interval=0.01)
+    X, y, _ = EulerianStencilTransformer(dx=0.04, dt=0.01).collect([run])
+    for X_bad, error, match in [
+        ([0.5, 1.5], ValueError, r"^fit\(X, y\) with targets y reads X as site rows.*X is 1-D"),
+        (np.array([0.5, 1.5]), ValueError, "X is 1-D"),
+        ([run], TypeError, r"^fit\(X, y\) with targets y .* not configurations"),
+    ]:
+        for estimator in (CollapseForecaster(small_pipeline()), CollapseEnsemble(n_members=2)):
+            with pytest.raises(error, match=match):
+                estimator.fit(X_bad, y[:2])
+    rows = CollapseForecaster(small_pipeline()).fit(X, y)
+    with pytest.raises(ValueError, match=r"fitted in row mode.*X is 1-D.*fit\(X\) without y"):
+        rows.predict([1.0])
+    with pytest.raises(ValueError, match=r"score in row mode .*give y"):
+        rows.score(X)
+    assert rows.score(X, y) > 0.99  # rows with their targets: as before

@@ -52,9 +52,11 @@ from skgranular.forecasting.extrapolation import TrainingRange
 from skgranular.forecasting.forecaster import (
     CollapseForecaster,
     _copy_feature_names,
+    _refuse_configurations,
     _reported,
     _rollouts_together,
     default_pipeline,
+    explicit_defaults,
     model_width,
     rbf_pipeline,
 )
@@ -376,6 +378,18 @@ class CollapseEnsemble(BaseEstimator):
         self.pairing = pairing
         self.verbose = verbose
 
+    def set_params(self, **params) -> CollapseEnsemble:
+        """Set parameters; those of the default template (``forecaster__...`` with
+        ``forecaster=None``) are set on ``CollapseForecaster(rbf_pipeline())``, made
+        explicit.
+
+        Returns
+        -------
+        self : CollapseEnsemble
+        """
+        explicit_defaults(self, params, {"forecaster": lambda: CollapseForecaster(rbf_pipeline())})
+        return super().set_params(**params)
+
     def _template(self) -> CollapseForecaster:
         n = self.n_members
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
@@ -477,6 +491,7 @@ class CollapseEnsemble(BaseEstimator):
                     "configurations (aspect ratios or trajectories), not site rows."
                 )
             # checked before any resample, which could leave a bad row out of every member
+            _refuse_configurations(X, fitting=True)
             X, y = check_X_y(X, y, multi_output=True, y_numeric=True)
             seeds, resamples = self._draw_seeds(template)
             data = [(X, y) if r is None else resample(X, y, random_state=r) for r in resamples]

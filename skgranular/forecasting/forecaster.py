@@ -8,6 +8,7 @@ configurations are validated and solved by :mod:`skgranular.forecasting.configur
 
 from __future__ import annotations
 
+import numbers
 import warnings
 from collections.abc import Callable, Sequence
 
@@ -292,6 +293,18 @@ def model_width(forecaster, config) -> float:
     return float(column_width_from_aspect_ratio(config))
 
 
+def explicit_defaults(estimator, params: dict, defaults: dict) -> None:
+    """Before ``set_params(**params)``: make explicit each sub-estimator parameter of
+    ``estimator`` that is None (its default, made at fit) and whose own parameters
+    ``params`` set (``pipeline__...``), with ``defaults[name]()``.  scikit-learn cannot
+    set a parameter of None: a search over ``CollapseForecaster()``'s steps failed with
+    "'NoneType' object has no attribute 'set_params'"."""
+    for name, make in defaults.items():
+        nested = any(key.startswith(f"{name}__") for key in params)
+        if nested and name not in params and getattr(estimator, name) is None:
+            setattr(estimator, name, make())
+
+
 def _copy_feature_names(estimator, fitted) -> None:
     """Give ``estimator`` the ``feature_names_in_`` of what it was fitted with, or none:
     a refit on rows without names must not keep those of an earlier fit."""
@@ -301,14 +314,27 @@ def _copy_feature_names(estimator, fitted) -> None:
         del estimator.feature_names_in_
 
 
-def _refuse_configurations(X) -> None:
-    """Row mode takes site rows: a trajectory or a physical column is not one."""
+def _refuse_configurations(X, *, fitting: bool = False) -> None:
+    """Row mode takes site rows: a trajectory, a physical column or a 1-D list of aspect
+    ratios is not one (``fitting``: X given to ``fit`` with targets y)."""
+    if fitting:
+        mode = "fit(X, y) with targets y reads X as site rows (row mode)"
+        advice = "call fit(X) without y to learn from configurations."
+    else:
+        mode = (
+            "this CollapseForecaster was fitted in row mode (fit(X, y) on site rows), so it "
+            "predicts and scores site rows"
+        )
+        advice = "fit it on configurations (fit(X) without y) to forecast collapses."
     items = X if isinstance(X, (list, tuple)) else [X]
     if any(isinstance(item, (CollapseTrajectory, PhysicalColumn)) for item in items):
-        raise TypeError(
-            "this CollapseForecaster was fitted in row mode (fit(X, y) on site rows), so it "
-            "predicts and scores site rows, not configurations; fit it on configurations "
-            "(fit(X) without y) to forecast collapses."
+        raise TypeError(f"{mode}, not configurations; {advice}")
+    flat = X.ndim == 1 if isinstance(X, np.ndarray) else isinstance(X, (list, tuple))
+    if flat and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in X):
+        # sklearn would say "Expected 2D array ... reshape your data", beside the point
+        raise ValueError(
+            f"{mode}, each a row of stencil values, but X is 1-D (a list of aspect "
+            f"ratios?): {advice} (Reshape your data if it is site rows.)"
         )
 
 
@@ -515,6 +541,17 @@ class CollapseForecaster(BaseEstimator):
             state.setdefault(name, default)
         super().__setstate__(state)
 
+    def set_params(self, **params) -> CollapseForecaster:
+        """Set parameters; those of the default pipeline's steps (``pipeline__...`` with
+        ``pipeline=None``) are set on :func:`default_pipeline`, made explicit.
+
+        Returns
+        -------
+        self : CollapseForecaster
+        """
+        explicit_defaults(self, params, {"pipeline": default_pipeline})
+        return super().set_params(**params)
+
     def _check_params(self) -> None:
         check_choice("on_failure", self.on_failure, ("raise", "flag"))
         check_params(
@@ -611,6 +648,7 @@ class CollapseForecaster(BaseEstimator):
         self._check_params()
         pipe = clone(self._template())
         if y is not None:
+            _refuse_configurations(X, fitting=True)
             pipe.fit(X, y)
             self.fit_mode_ = "rows"
             self.training_trajectories_ = []
@@ -920,5 +958,10 @@ class CollapseForecaster(BaseEstimator):
         pipe, _ = self._fitted()
         if self._row_mode():
             _refuse_configurations(X)
+            if y is None:
+                raise ValueError(
+                    "score in row mode is the R^2 of one-step predictions against their "
+                    "targets: give y, the targets of the site rows X."
+                )
             return float(r2_score(y, pipe.predict(X)))
         return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))
