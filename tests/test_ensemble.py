@@ -143,6 +143,58 @@ def test_one_member_gives_a_zero_width_band():
     assert forecast.quantity_band("runout_distance") == (forecast.runout_distances()[0],) * 2
 
 
+def test_one_survivor_of_several_members_gives_no_band(monkeypatch):
+    """A band narrows, never widens, as members fail: the one survivor of two is refused,
+    as more than half failing is (its spread is none, not a certainty)."""
+    import skgranular.forecasting.ensemble as ensemble_module
+    from skgranular.core.base import RolloutStatus
+
+    ensemble = CollapseEnsemble(small_forecaster(), n_members=2, random_state=0)
+    ensemble.fit([0.5, 1.5])
+    [before] = ensemble.predict([1.0])
+    assert before.refusal is None and (np.subtract(*before.band(0.9)[::-1]) > 0).any()
+    real = ensemble_module._member_forecasts
+    calls = iter(range(2))
+
+    def failing(member, configs):  # member 0 fails on every configuration
+        forecasts, caught = real(member, configs)
+        if next(calls) == 0:
+            for f in forecasts:
+                f.settings.update(RolloutStatus("mass drifted", 3).to_settings())
+        return forecasts, caught
+
+    monkeypatch.setattr(ensemble_module, "ROLL_OUT_TOGETHER", False)
+    monkeypatch.setattr(ensemble_module, "_member_forecasts", failing)
+    with pytest.warns(RolloutWarning):
+        [after] = ensemble.predict([1.0])
+    assert after.n_failed == 1 and "1 of 2 members failed on it (all but one)" in after.refusal
+    lower, upper = after.band(0.9)
+    assert (lower == 0).all() and np.isinf(upper).all()
+    assert after.quantity_band("runout_distance", 0.9) == (-np.inf, np.inf)
+
+
+def test_a_quantity_few_members_have_gives_no_band():
+    x = np.array([0.25, 0.75])
+    members = [
+        CollapseTrajectory(
+            t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]], u=np.zeros((2, 2)), column_width=0.5
+        )
+        for c in (0.1, 0.2, 0.3, 0.4)
+    ]
+    forecast = EnsembleForecast(members)
+
+    def some(n_valued):  # the last height, for the first n_valued members only
+        valued = {id(m) for m in members[:n_valued]}
+        return lambda m: float(m.h[-1, 1]) if id(m) in valued else None
+
+    assert forecast.quantity_band(some(4), 0.5) == pytest.approx((0.175, 0.325))
+    assert forecast.quantity_band(some(2), 0.5) == pytest.approx((0.125, 0.175))  # half
+    assert forecast.quantity_band(some(1), 0.5) == (-np.inf, np.inf)
+    assert np.isnan(forecast.quantity_band(some(0), 0.5)).all()
+    three = EnsembleForecast(members[:3])
+    assert three.quantity_band(some(1), 0.5) == (-np.inf, np.inf)  # 2 of 3 have none
+
+
 def test_quantities_per_member(forecast_and_reference):
     forecast, _ = forecast_and_reference
     runouts = forecast.runout_distances()

@@ -713,8 +713,9 @@ class CollapseEnsemble(BaseEstimator):
 
     def _refusal(self, config, member: CollapseForecaster, n_failed: int = 0) -> str | None:
         """Why the training columns cannot vouch for a band of ``config``, or None: it
-        lies outside their range, or more than half the members failed on it (the
-        survivors agree more than the ensemble would, so their band would narrow)."""
+        lies outside their range, or more than half the members failed on it, or all
+        but one (the survivors agree more than the ensemble would, so their band would
+        narrow; one survivor's spread is none)."""
         widths = np.array([t.column_width for t in self.training_trajectories_])
         known = TrainingRange(widths, np.zeros((1, 1)), 0.0)
         problem = known.configuration_problem(model_width(member, config))
@@ -722,9 +723,10 @@ class CollapseEnsemble(BaseEstimator):
         if problem is not None:
             return f"{label}: {problem}"
         n = len(self.members_)
-        if n_failed > n / 2:
+        if n_failed > n / 2 or (n_failed and n - n_failed < 2):
+            share = "more than half" if n_failed > n / 2 else "all but one"
             return (
-                f"{label}: {n_failed} of {n} members failed on it (more than half), and "
+                f"{label}: {n_failed} of {n} members failed on it ({share}), and "
                 f"the band of the {n - n_failed} left would be narrower than the ensemble's, "
                 "not surer"
             )

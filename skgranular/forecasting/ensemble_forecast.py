@@ -70,8 +70,9 @@ class EnsembleForecast:
         instead of the members' spread.
     refusal : str, optional
         Why no band can be trusted (the column lies outside the training range, or more
-        than half the members failed on it): every band is then unbounded, ``[0, inf)``
-        for heights and ``(-inf, inf)`` for quantities, whatever the members' spread.
+        than half the members failed on it, or all but one): every band is then
+        unbounded, ``[0, inf)`` for heights and ``(-inf, inf)`` for quantities, whatever
+        the members' spread.
     warned : dict, optional
         ``{member id: messages}`` of the warnings (an
         :class:`~skgranular.exceptions.ExtrapolationWarning`, say) the members raised.
@@ -205,7 +206,10 @@ class EnsembleForecast:
         self, name_or_callable: str | Callable, level: float = 0.9
     ) -> tuple[float, float]:
         """Band ``(lower, upper)`` of a quantity (see :meth:`quantity`) holding
-        ``level`` of the members; members without a value (NaN) are left out.
+        ``level`` of the members; members without a value (NaN) are left out, and the
+        band is unbounded, ``(-inf, inf)``, when more than half of them have none or
+        when one alone has one (of several members): the few with a value agree more
+        than the ensemble would.
 
         Calibrated (``calibration`` given), the interval of a name in
         :data:`~skgranular.forecasting.conformal.CALIBRATED_QUANTITIES` (the runout and
@@ -225,6 +229,9 @@ class EnsembleForecast:
         values = self.quantity(name_or_callable)
         if np.isnan(values).all():
             return float("nan"), float("nan")
+        n_valued = int(np.count_nonzero(~np.isnan(values)))
+        if values.size > 1 and (n_valued < 2 or values.size - n_valued > values.size / 2):
+            return -np.inf, np.inf  # a few members' agreement, not the ensemble's spread
         lower, upper = np.nanquantile(values, [(1 - level) / 2, (1 + level) / 2])
         return float(lower), float(upper)
 
