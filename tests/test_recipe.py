@@ -26,7 +26,13 @@ from skgranular import (
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.exceptions import ExtrapolationWarning
 from skgranular.forecasting.averaging import AveragedForecaster
-from skgranular.forecasting.recipe import SEARCH_SPACE, START, RecipeChoice, recipe_pipeline
+from skgranular.forecasting.recipe import (
+    SEARCH_SPACE,
+    START,
+    RecipeChoice,
+    _narrow_columns,
+    recipe_pipeline,
+)
 from skgranular.io.dem_benchmark import load_dem_benchmark, load_dem_benchmark_split
 from skgranular.io.denoise import smooth_profiles
 from skgranular.metrics import data_rmse, on_reference_grid, rollout_rmse
@@ -290,13 +296,16 @@ def test_a_column_given_twice_is_refused_naming_both():
         fit_recipe(twice, search_space={}, n_rounds=1, n_centers=50, calibrate=False)
 
 
-def test_replicas_of_a_width_are_left_out_together():
+@pytest.mark.parametrize("scale", [1.0, 0.98])
+def test_replicas_of_a_width_are_left_out_together(scale):
     # a replica (another run of the same width) was in the training columns of its
-    # twin's fold, which then forecast a column the model had all but seen
+    # twin's fold, which then forecast a column the model had all but seen; a replica
+    # scaled through its own measured h0 (scale: 2 % lower, as the DEM benchmark's
+    # replicas differ) was a column of its own
     runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.3, 0.5, 1)]
     a = runs[1]
-    twin = CollapseTrajectory(t=a.t.copy(), x=a.x.copy(), h=a.h * (1 + 0.02 * np.sin(a.x)),
-                              u=a.u.copy(), column_width=a.column_width)  # fmt: skip
+    twin = CollapseTrajectory(t=a.t.copy(), x=a.x * scale, h=a.h * (1 + 0.02 * np.sin(a.x)),
+                              u=a.u.copy(), column_width=a.column_width * scale)  # fmt: skip
     kwargs = {"search_space": {}, "n_rounds": 1, "n_centers": 50, "calibrate": False,
               "n_members": 1, "random_state": 0}  # fmt: skip
     with warnings.catch_warnings():
@@ -307,6 +316,26 @@ def test_replicas_of_a_width_are_left_out_together():
     # the fold of column 1 learns from the same two columns either way: the same model
     assert with_twin["fold_rmse"][0] == alone["fold_rmse"][0]
     assert with_twin["fold_rmse"][1] != with_twin["fold_rmse"][0]  # the twin's own data
+
+
+def test_the_dem_benchmark_s_replicas_are_one_column_each():
+    # each replica is scaled through its own measured h0, so the three runs of a column
+    # differ in scaled width by up to 2 %: each was a column of its own, the A = 0.75 and
+    # A = 3 runs were "inside the others' range" and every fold learned from its twins
+    columns = load_dem_benchmark("glass", [0.75, 1.5, 3.0])
+    runs = [r for c in columns for r in c.replicas]
+    assert len({t.column_width for t in runs}) == 9
+    fitted = fit_recipe(runs, search_space={}, n_rounds=1, n_centers=50, calibrate=False,
+                        n_members=1)  # fmt: skip
+    assert fitted.recipe_["left_out"] == [3, 4, 5]  # the A = 1.5 runs, and no other
+    # the second grid takes the three narrowest columns with their replicas, and leaves
+    # out the narrower two: here A = 6 (three runs) and A = 4
+    by_ratio = {c.aspect_ratio: c for c in load_dem_benchmark("glass", [0.5, 1, 3, 4, 6])}
+    five = [r for c in by_ratio.values() for r in c.replicas]
+    among, scored = _narrow_columns(five, [t.column_width for t in five], "auto")
+    ratios = [t.settings["dem"]["aspect_ratio_nominal"] for t in five]
+    assert [ratios[k] for k in among] == [3.0] * 3 + [4.0] + [6.0] * 3
+    assert [ratios[k] for k in scored] == [4.0] + [6.0] * 3
 
 
 def test_columns_of_fewer_than_three_widths_are_refused_naming_them():

@@ -81,6 +81,7 @@ __all__ = [
     "NARROW_SPACING",
     "NOVELTY_CEILING",
     "NOVELTY_FACTOR",
+    "REPLICA_WIDTH",
     "RUNOUT_SHARE",
     "SEARCH_SPACE",
     "START",
@@ -99,6 +100,10 @@ RUNOUT_SHARE = 0.99
 #: share: two candidates that differ in round-off alone (a flux that ignores the units,
 #: say) keep the one found first.
 TIE = 1e-6
+#: Columns whose scaled widths lie within this share of each other are runs of one
+#: column (replicas, each scaled through its own measured h0: on the DEM benchmark they
+#: differ by up to 2 %, its columns by 25 % or more), left out together by a fold.
+REPLICA_WIDTH = 0.05
 #: A second grid is tried only when the narrowest columns' coarsest spacing is at most
 #: this share of every column's: a grid at least a tenth finer.
 NARROW_SPACING = 0.9
@@ -284,25 +289,36 @@ def runout_error(forecast: CollapseTrajectory, data: CollapseTrajectory) -> floa
     return abs(guess - truth) / max(truth, data.dx)
 
 
+def _width_groups(trajs) -> list[int]:
+    """Each trajectory's column, as an index in order of width: widths within
+    :data:`REPLICA_WIDTH` of the narrowest of their group are runs of one column.
+    Replicas scaled through their own measured h0 (the DEM benchmark's, a repeated
+    experiment's) differ in scaled width by that h0's scatter, not by round-off."""
+    group = [0] * len(trajs)
+    at, first = -1, None
+    for k in sorted(range(len(trajs)), key=lambda j: float(trajs[j].column_width)):
+        width = float(trajs[k].column_width)
+        if first is None or width > first * (1.0 + REPLICA_WIDTH):
+            at, first = at + 1, width
+        group[k] = at
+    return group
+
+
 def _fold_training(trajs, k) -> list[int]:
     """The columns a fold that leaves out column ``k`` learns from: every column of
-    another width.  Replicas of ``k``'s width (runs of one column with other seeds, or
-    repeats of an experiment) are left out with it, or its fold would be forecast by a
-    model fitted on its twin."""
-    width = float(trajs[k].column_width)
-    return [
-        j
-        for j, t in enumerate(trajs)
-        if not math.isclose(float(t.column_width), width, rel_tol=1e-9, abs_tol=0.0)
-    ]
+    another width (:func:`_width_groups`).  Replicas of ``k``'s width (runs of one
+    column with other seeds, or repeats of an experiment) are left out with it, or its
+    fold would be forecast by a model fitted on its twin."""
+    group = _width_groups(trajs)
+    return [j for j in range(len(trajs)) if group[j] != group[k]]
 
 
 def _distinct_widths(trajs) -> list[float]:
-    """The columns' widths, each once (widths equal as :func:`_fold_training` reads them)."""
-    out: list[float] = []
-    for w in sorted(float(t.column_width) for t in trajs):
-        if not (out and math.isclose(w, out[-1], rel_tol=1e-9, abs_tol=0.0)):
-            out.append(w)
+    """The columns' widths, each once (the narrowest of each of :func:`_width_groups`)."""
+    group = _width_groups(trajs)
+    out = [math.inf] * (max(group) + 1)
+    for g, t in zip(group, trajs, strict=True):
+        out[g] = min(out[g], float(t.column_width))
     return out
 
 
@@ -649,23 +665,20 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
 
 
 def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
-    """The columns of the second grid (the three narrowest) and the two of them its
-    search leaves out (the narrower two), or None when ``narrow_grid`` asks for none or
-    cannot have one: fewer than five columns of distinct widths, or narrow columns whose
-    coarsest spacing is more than :data:`NARROW_SPACING` of every column's (the same
-    grid, on fewer columns)."""
+    """The columns of the second grid (the three narrowest, each with its replicas) and
+    those of them its search leaves out (the narrower two), or None when ``narrow_grid``
+    asks for none or cannot have one: fewer than five columns or four widths, or narrow
+    columns whose coarsest spacing is more than :data:`NARROW_SPACING` of every
+    column's (the same grid, on fewer columns)."""
     if narrow_grid is False:
         return None
-    order = sorted(range(len(widths)), key=lambda k: widths[k])
-    among, scored = tuple(sorted(order[:3])), tuple(sorted(order[:2]))
+    # by column (:func:`_width_groups`): a column's replicas go together
+    group = _width_groups(trajs)
+    among = tuple(k for k in range(len(trajs)) if group[k] < 3)
+    scored = tuple(k for k in range(len(trajs)) if group[k] < 2)
     why = None
-    if len(widths) < 5 or not all(
-        widths[a] < widths[b] for a, b in zip(order[:3], order[1:4], strict=True)
-    ):
-        why = (
-            "at least five columns, the four narrowest of distinct widths; the widths are "
-            f"{sorted(widths)}"
-        )
+    if len(widths) < 5 or max(group) < 3:
+        why = f"at least five columns, of four widths or more; the widths are {sorted(widths)}"
     else:
         fine, coarse = _spacing([trajs[k] for k in among])[0], _spacing(trajs)[0]
         if fine > NARROW_SPACING * coarse:
@@ -714,7 +727,10 @@ def fit_recipe(
         as :func:`~skgranular.load_profiles` and the DEM loaders scale them), of at
         least three widths.  Replicas of a column (runs of one width) are welcome: a
         fold leaves out every run of the width it scores, and the final model learns
-        from them all.  They are the only data any choice sees.
+        from them all.  Runs whose scaled widths lie within :data:`REPLICA_WIDTH` (5 %)
+        of each other count as one width: replicas scaled through their own measured h0
+        (the DEM benchmark's ``column.replicas``) differ by its scatter.  They are the
+        only data any choice sees.
     start : RecipeChoice, default=START
         Where the coordinate descent starts.
     search_space : mapping of str to sequence, optional
@@ -867,18 +883,14 @@ def fit_recipe(
     if len(distinct) < 3:
         raise ValueError(
             "trajectories must hold columns of at least three widths for leave-one-column-"
-            "out validation (the replicas of a width are left out together), got widths "
-            f"{distinct}."
+            "out validation (the replicas of a width, the columns within "
+            f"{REPLICA_WIDTH:.0%} of it, are left out together), got widths {distinct}."
         )
     widths = [float(t.column_width) for t in trajs]
-    left_out = [
-        k
-        for k, w in enumerate(widths)
-        if folds == "all"
-        or min(v for j, v in enumerate(widths) if j != k)
-        < w
-        < max(v for j, v in enumerate(widths) if j != k)
-    ]
+    # interior: the columns whose width (with its replicas', :func:`_width_groups`) lies
+    # strictly inside the other columns' range
+    group = _width_groups(trajs)
+    left_out = [k for k in range(len(trajs)) if folds == "all" or 0 < group[k] < max(group)]
     # three widths or more (checked above): the middle one lies inside the others' range
     for j, k in _duplicates(trajs):
         # a column given twice is left out with its twin in the training columns: its
