@@ -338,6 +338,25 @@ def test_the_dem_benchmark_s_replicas_are_one_column_each():
     assert [ratios[k] for k in scored] == [4.0] + [6.0] * 3
 
 
+def test_trajectories_of_several_materials_or_units_warn():
+    # they were learned as one material, in silence, and the fitted model's material
+    # tolerance, set from their folds, then accepted any of them
+    kwargs = {"search_space": {}, "n_rounds": 1, "n_centers": 50, "calibrate": False,
+              "n_members": 1, "narrow_grid": False}  # fmt: skip
+    glass = [c.mean for c in load_dem_benchmark("glass", TRAIN)]
+    [sand] = load_dem_benchmark("sand", [1.0])
+    [other] = load_dem_benchmark("glass", [1.0], internal_friction_angle=40.0,
+                                 basal_friction_angle=10.0)  # fmt: skip
+    with pytest.warns(UserWarning, match=r"name 2 materials \('glass': trajectories \[0, 2\]"):
+        fit_recipe([glass[0], sand.mean, glass[2]], **kwargs)
+    with pytest.warns(UserWarning, match=r"2 sets of friction angles .* phi=40, delta=10"):
+        fit_recipe([glass[0], other.mean, glass[2]], **kwargs)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit_recipe(glass, **kwargs)
+    assert not [w for w in caught if "materials" in str(w.message) or "sets of" in str(w.message)]
+
+
 def test_columns_of_fewer_than_three_widths_are_refused_naming_them():
     runs = [simulate_collapse(column_width=w, dx=0.02, output_interval=0.05) for w in (0.5, 1)]
     a = runs[0]

@@ -59,7 +59,7 @@ from skgranular.core._resample import as_trajectory_list
 from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import UnresolvedColumnError
+from skgranular.exceptions import UnresolvedColumnError, warn
 from skgranular.forecasting.averaging import (
     MAX_AVERAGED,
     AveragedForecaster,
@@ -692,6 +692,51 @@ def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[
     return (among, scored) if why is None else None
 
 
+def _material_of(traj: CollapseTrajectory) -> str | None:
+    """The material a trajectory names (the DEM benchmark's columns and runs do), if any."""
+    name = traj.settings.get("material")
+    if name is None and isinstance(traj.settings.get("dem"), Mapping):
+        name = traj.settings["dem"].get("material")
+    return name if isinstance(name, str) else None
+
+
+def _warn_unlike(trajs: list[CollapseTrajectory]) -> None:
+    """Warn when the trajectories name different materials, or record physical columns
+    scaled with different friction angles or ``g`` (eq. 3 in other units): the recipe
+    learns one material in one set of units from them all, and its material tolerance,
+    set from their folds, then accepts any of them."""
+    materials: dict[str, list[int]] = {}
+    units: dict[tuple, list[int]] = {}
+    for k, traj in enumerate(trajs):
+        name = _material_of(traj)
+        if name is not None:
+            materials.setdefault(name, []).append(k)
+        column = physical_column_of(traj)
+        if column is not None:
+            key = (column.internal_friction_angle, column.basal_friction_angle, column.g)
+            units.setdefault(key, []).append(k)
+    if len(materials) > 1:
+        named = "; ".join(f"{name!r}: trajectories {ks}" for name, ks in materials.items())
+        warn(
+            f"trajectories name {len(materials)} materials ({named}): the recipe learns one "
+            "material from them all, and the fitted forecaster will not tell them apart "
+            "(its material_tolerance is set from their folds); fit one material at a time.",
+            UserWarning,
+        )
+    if len(units) > 1:
+        named = "; ".join(
+            f"phi={phi:g}, delta={delta:g}, g={g:g}: trajectories {ks}"
+            for (phi, delta, g), ks in units.items()
+        )
+        warn(
+            f"trajectories are scaled with {len(units)} sets of friction angles and g "
+            f"({named}): their scaled units (eq. 3) differ, and the recipe learns from them "
+            "as they are where it does not choose angles of its own; load them with the "
+            "same angles.",
+            UserWarning,
+        )
+
+
 def _duplicates(trajs: list[CollapseTrajectory]) -> list[tuple[int, int]]:
     """The pairs of indices of trajectories with the same times, positions and profiles."""
     return [
@@ -899,6 +944,7 @@ def fit_recipe(
             f"trajectories[{j}] and trajectories[{k}] are the same profiles: each column's "
             "fold would be forecast by a model trained on its copy; give every column once."
         )
+    _warn_unlike(trajs)
     t0 = time.perf_counter()
     calibration = None
     if not (narrow_grid is True or narrow_grid is False or narrow_grid == "auto"):
