@@ -129,6 +129,22 @@ def test_the_recipe_counts_its_candidates_with_verbose(capsys):
     ]
 
 
+def test_the_recipe_s_second_grid_says_so_with_verbose(capsys):
+    # its candidates' lines read as the main search's, and the main choice scored on its
+    # columns as a candidate of the start's
+    runs = [
+        simulate_collapse(column_width=w, dx=0.0125 if w < 0.5 else 0.04, output_interval=0.04)
+        for w in (0.15, 0.2, 0.3, 0.6, 1.0)
+    ]
+    fit_recipe(runs, search_space={}, n_centers=100, n_rounds=1, n_members=1, verbose=1)
+    lines = [line.split(": score")[0] for line in capsys.readouterr()[1].splitlines()]
+    assert lines == [
+        "[recipe] 1/1 the start",
+        "[recipe] 2/3 second grid: the start",
+        "[recipe] 3/3 second grid's columns, main choice: the start",
+    ]
+
+
 @pytest.fixture
 def tiny_reproduce(monkeypatch):
     """``skgranular reproduce`` at the toy sizes of the doctests (seconds)."""

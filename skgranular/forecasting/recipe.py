@@ -452,7 +452,7 @@ class _Search:
         self.progress, self.start = progress, start
         self.results: dict[tuple, dict] = {}
 
-    def evaluate(self, choice, left_out, spacing, among) -> float:
+    def evaluate(self, choice, left_out, spacing, among, label: str = "") -> float:
         key = (_key(choice), tuple(left_out), tuple(among))
         if key not in self.results:
             t1 = time.perf_counter()
@@ -480,16 +480,18 @@ class _Search:
             again = " (scored before)"
         differs = {k: v for k, v in asdict(choice).items() if v != asdict(self.start)[k]}
         tried = ", ".join(f"{k}={v}" for k, v in differs.items()) or "the start"
-        self.progress.update(what=f"{tried}: score {self.results[key]['score']:.4f}{again}")
+        score = self.results[key]["score"]
+        self.progress.update(what=f"{label}{tried}: score {score:.4f}{again}")
         return self.results[key]["score"]
 
-    def run(self, start, coordinates, left_out, spacing, n_rounds, among=None):
+    def run(self, start, coordinates, left_out, spacing, n_rounds, among=None, label=""):
         """The best choice from ``start`` and its score, leaving out ``left_out`` (indices
-        into the trajectories) of the columns ``among`` (all by default)."""
+        into the trajectories) of the columns ``among`` (all by default); ``label`` starts
+        each candidate's line of progress."""
         among = tuple(range(len(self.trajs))) if among is None else tuple(among)
         per_round = sum(len(values) for _, values in coordinates)
         best = start
-        best_score = self.evaluate(best, left_out, spacing, among)
+        best_score = self.evaluate(best, left_out, spacing, among, label)
         for round_ in range(n_rounds):
             if round_:
                 self.progress.extend(per_round)
@@ -497,7 +499,7 @@ class _Search:
             for names, values in coordinates:
                 for value in values:
                     candidate = replace(best, **dict(zip(names, value, strict=True)))
-                    score = self.evaluate(candidate, left_out, spacing, among)
+                    score = self.evaluate(candidate, left_out, spacing, among, label)
                     if score < best_score * (1.0 - TIE):
                         best, best_score, changed = candidate, score, True
             if not changed:
@@ -1012,8 +1014,11 @@ def fit_recipe(
                 lambda choice: spacing_of(choice, among),
                 n_rounds,
                 among=among,
+                label="second grid: ",
             )
-            wide_score = search.evaluate(best, list(scored), spacing_of, everyone)
+            wide_score = search.evaluate(
+                best, list(scored), spacing_of, everyone, "second grid's columns, main choice: "
+            )
             narrow_search = {
                 "columns": list(among),
                 "left_out": list(scored),
