@@ -59,7 +59,7 @@ from skgranular.core._resample import as_trajectory_list
 from skgranular.core.physical import physical_column_of
 from skgranular.core.quantities import mass_fronts, stopping_time
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import UnresolvedColumnError
+from skgranular.exceptions import UnresolvedColumnError, warn
 from skgranular.forecasting.averaging import (
     MAX_AVERAGED,
     AveragedForecaster,
@@ -81,6 +81,7 @@ __all__ = [
     "NARROW_SPACING",
     "NOVELTY_CEILING",
     "NOVELTY_FACTOR",
+    "REPLICA_WIDTH",
     "RUNOUT_SHARE",
     "SEARCH_SPACE",
     "START",
@@ -99,6 +100,10 @@ RUNOUT_SHARE = 0.99
 #: share: two candidates that differ in round-off alone (a flux that ignores the units,
 #: say) keep the one found first.
 TIE = 1e-6
+#: Columns whose scaled widths lie within this share of each other are runs of one
+#: column (replicas, each scaled through its own measured h0: on the DEM benchmark they
+#: differ by up to 2 %, its columns by 25 % or more), left out together by a fold.
+REPLICA_WIDTH = 0.05
 #: A second grid is tried only when the narrowest columns' coarsest spacing is at most
 #: this share of every column's: a grid at least a tenth finer.
 NARROW_SPACING = 0.9
@@ -284,25 +289,36 @@ def runout_error(forecast: CollapseTrajectory, data: CollapseTrajectory) -> floa
     return abs(guess - truth) / max(truth, data.dx)
 
 
+def _width_groups(trajs) -> list[int]:
+    """Each trajectory's column, as an index in order of width: widths within
+    :data:`REPLICA_WIDTH` of the narrowest of their group are runs of one column.
+    Replicas scaled through their own measured h0 (the DEM benchmark's, a repeated
+    experiment's) differ in scaled width by that h0's scatter, not by round-off."""
+    group = [0] * len(trajs)
+    at, first = -1, None
+    for k in sorted(range(len(trajs)), key=lambda j: float(trajs[j].column_width)):
+        width = float(trajs[k].column_width)
+        if first is None or width > first * (1.0 + REPLICA_WIDTH):
+            at, first = at + 1, width
+        group[k] = at
+    return group
+
+
 def _fold_training(trajs, k) -> list[int]:
     """The columns a fold that leaves out column ``k`` learns from: every column of
-    another width.  Replicas of ``k``'s width (runs of one column with other seeds, or
-    repeats of an experiment) are left out with it, or its fold would be forecast by a
-    model fitted on its twin."""
-    width = float(trajs[k].column_width)
-    return [
-        j
-        for j, t in enumerate(trajs)
-        if not math.isclose(float(t.column_width), width, rel_tol=1e-9, abs_tol=0.0)
-    ]
+    another width (:func:`_width_groups`).  Replicas of ``k``'s width (runs of one
+    column with other seeds, or repeats of an experiment) are left out with it, or its
+    fold would be forecast by a model fitted on its twin."""
+    group = _width_groups(trajs)
+    return [j for j in range(len(trajs)) if group[j] != group[k]]
 
 
 def _distinct_widths(trajs) -> list[float]:
-    """The columns' widths, each once (widths equal as :func:`_fold_training` reads them)."""
-    out: list[float] = []
-    for w in sorted(float(t.column_width) for t in trajs):
-        if not (out and math.isclose(w, out[-1], rel_tol=1e-9, abs_tol=0.0)):
-            out.append(w)
+    """The columns' widths, each once (the narrowest of each of :func:`_width_groups`)."""
+    group = _width_groups(trajs)
+    out = [math.inf] * (max(group) + 1)
+    for g, t in zip(group, trajs, strict=True):
+        out[g] = min(out[g], float(t.column_width))
     return out
 
 
@@ -436,7 +452,7 @@ class _Search:
         self.progress, self.start = progress, start
         self.results: dict[tuple, dict] = {}
 
-    def evaluate(self, choice, left_out, spacing, among) -> float:
+    def evaluate(self, choice, left_out, spacing, among, label: str = "") -> float:
         key = (_key(choice), tuple(left_out), tuple(among))
         if key not in self.results:
             t1 = time.perf_counter()
@@ -464,16 +480,18 @@ class _Search:
             again = " (scored before)"
         differs = {k: v for k, v in asdict(choice).items() if v != asdict(self.start)[k]}
         tried = ", ".join(f"{k}={v}" for k, v in differs.items()) or "the start"
-        self.progress.update(what=f"{tried}: score {self.results[key]['score']:.4f}{again}")
+        score = self.results[key]["score"]
+        self.progress.update(what=f"{label}{tried}: score {score:.4f}{again}")
         return self.results[key]["score"]
 
-    def run(self, start, coordinates, left_out, spacing, n_rounds, among=None):
+    def run(self, start, coordinates, left_out, spacing, n_rounds, among=None, label=""):
         """The best choice from ``start`` and its score, leaving out ``left_out`` (indices
-        into the trajectories) of the columns ``among`` (all by default)."""
+        into the trajectories) of the columns ``among`` (all by default); ``label`` starts
+        each candidate's line of progress."""
         among = tuple(range(len(self.trajs))) if among is None else tuple(among)
         per_round = sum(len(values) for _, values in coordinates)
         best = start
-        best_score = self.evaluate(best, left_out, spacing, among)
+        best_score = self.evaluate(best, left_out, spacing, among, label)
         for round_ in range(n_rounds):
             if round_:
                 self.progress.extend(per_round)
@@ -481,7 +499,7 @@ class _Search:
             for names, values in coordinates:
                 for value in values:
                     candidate = replace(best, **dict(zip(names, value, strict=True)))
-                    score = self.evaluate(candidate, left_out, spacing, among)
+                    score = self.evaluate(candidate, left_out, spacing, among, label)
                     if score < best_score * (1.0 - TIE):
                         best, best_score, changed = candidate, score, True
             if not changed:
@@ -649,23 +667,20 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
 
 
 def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[int, ...]] | None:
-    """The columns of the second grid (the three narrowest) and the two of them its
-    search leaves out (the narrower two), or None when ``narrow_grid`` asks for none or
-    cannot have one: fewer than five columns of distinct widths, or narrow columns whose
-    coarsest spacing is more than :data:`NARROW_SPACING` of every column's (the same
-    grid, on fewer columns)."""
+    """The columns of the second grid (the three narrowest, each with its replicas) and
+    those of them its search leaves out (the narrower two), or None when ``narrow_grid``
+    asks for none or cannot have one: fewer than five columns or four widths, or narrow
+    columns whose coarsest spacing is more than :data:`NARROW_SPACING` of every
+    column's (the same grid, on fewer columns)."""
     if narrow_grid is False:
         return None
-    order = sorted(range(len(widths)), key=lambda k: widths[k])
-    among, scored = tuple(sorted(order[:3])), tuple(sorted(order[:2]))
+    # by column (:func:`_width_groups`): a column's replicas go together
+    group = _width_groups(trajs)
+    among = tuple(k for k in range(len(trajs)) if group[k] < 3)
+    scored = tuple(k for k in range(len(trajs)) if group[k] < 2)
     why = None
-    if len(widths) < 5 or not all(
-        widths[a] < widths[b] for a, b in zip(order[:3], order[1:4], strict=True)
-    ):
-        why = (
-            "at least five columns, the four narrowest of distinct widths; the widths are "
-            f"{sorted(widths)}"
-        )
+    if len(widths) < 5 or max(group) < 3:
+        why = f"at least five columns, of four widths or more; the widths are {sorted(widths)}"
     else:
         fine, coarse = _spacing([trajs[k] for k in among])[0], _spacing(trajs)[0]
         if fine > NARROW_SPACING * coarse:
@@ -677,6 +692,51 @@ def _narrow_columns(trajs, widths, narrow_grid) -> tuple[tuple[int, ...], tuple[
     if why is not None and narrow_grid is True:
         raise ValueError(f"narrow_grid=True needs {why}.")
     return (among, scored) if why is None else None
+
+
+def _material_of(traj: CollapseTrajectory) -> str | None:
+    """The material a trajectory names (the DEM benchmark's columns and runs do), if any."""
+    name = traj.settings.get("material")
+    if name is None and isinstance(traj.settings.get("dem"), Mapping):
+        name = traj.settings["dem"].get("material")
+    return name if isinstance(name, str) else None
+
+
+def _warn_unlike(trajs: list[CollapseTrajectory]) -> None:
+    """Warn when the trajectories name different materials, or record physical columns
+    scaled with different friction angles or ``g`` (eq. 3 in other units): the recipe
+    learns one material in one set of units from them all, and its material tolerance,
+    set from their folds, then accepts any of them."""
+    materials: dict[str, list[int]] = {}
+    units: dict[tuple, list[int]] = {}
+    for k, traj in enumerate(trajs):
+        name = _material_of(traj)
+        if name is not None:
+            materials.setdefault(name, []).append(k)
+        column = physical_column_of(traj)
+        if column is not None:
+            key = (column.internal_friction_angle, column.basal_friction_angle, column.g)
+            units.setdefault(key, []).append(k)
+    if len(materials) > 1:
+        named = "; ".join(f"{name!r}: trajectories {ks}" for name, ks in materials.items())
+        warn(
+            f"trajectories name {len(materials)} materials ({named}): the recipe learns one "
+            "material from them all, and the fitted forecaster will not tell them apart "
+            "(its material_tolerance is set from their folds); fit one material at a time.",
+            UserWarning,
+        )
+    if len(units) > 1:
+        named = "; ".join(
+            f"phi={phi:g}, delta={delta:g}, g={g:g}: trajectories {ks}"
+            for (phi, delta, g), ks in units.items()
+        )
+        warn(
+            f"trajectories are scaled with {len(units)} sets of friction angles and g "
+            f"({named}): their scaled units (eq. 3) differ, and the recipe learns from them "
+            "as they are where it does not choose angles of its own; load them with the "
+            "same angles.",
+            UserWarning,
+        )
 
 
 def _duplicates(trajs: list[CollapseTrajectory]) -> list[tuple[int, int]]:
@@ -714,7 +774,10 @@ def fit_recipe(
         as :func:`~skgranular.load_profiles` and the DEM loaders scale them), of at
         least three widths.  Replicas of a column (runs of one width) are welcome: a
         fold leaves out every run of the width it scores, and the final model learns
-        from them all.  They are the only data any choice sees.
+        from them all.  Runs whose scaled widths lie within :data:`REPLICA_WIDTH` (5 %)
+        of each other count as one width: replicas scaled through their own measured h0
+        (the DEM benchmark's ``column.replicas``) differ by its scatter.  They are the
+        only data any choice sees.
     start : RecipeChoice, default=START
         Where the coordinate descent starts.
     search_space : mapping of str to sequence, optional
@@ -867,18 +930,14 @@ def fit_recipe(
     if len(distinct) < 3:
         raise ValueError(
             "trajectories must hold columns of at least three widths for leave-one-column-"
-            "out validation (the replicas of a width are left out together), got widths "
-            f"{distinct}."
+            "out validation (the replicas of a width, the columns within "
+            f"{REPLICA_WIDTH:.0%} of it, are left out together), got widths {distinct}."
         )
     widths = [float(t.column_width) for t in trajs]
-    left_out = [
-        k
-        for k, w in enumerate(widths)
-        if folds == "all"
-        or min(v for j, v in enumerate(widths) if j != k)
-        < w
-        < max(v for j, v in enumerate(widths) if j != k)
-    ]
+    # interior: the columns whose width (with its replicas', :func:`_width_groups`) lies
+    # strictly inside the other columns' range
+    group = _width_groups(trajs)
+    left_out = [k for k in range(len(trajs)) if folds == "all" or 0 < group[k] < max(group)]
     # three widths or more (checked above): the middle one lies inside the others' range
     for j, k in _duplicates(trajs):
         # a column given twice is left out with its twin in the training columns: its
@@ -887,6 +946,7 @@ def fit_recipe(
             f"trajectories[{j}] and trajectories[{k}] are the same profiles: each column's "
             "fold would be forecast by a model trained on its copy; give every column once."
         )
+    _warn_unlike(trajs)
     t0 = time.perf_counter()
     calibration = None
     if not (narrow_grid is True or narrow_grid is False or narrow_grid == "auto"):
@@ -954,8 +1014,11 @@ def fit_recipe(
                 lambda choice: spacing_of(choice, among),
                 n_rounds,
                 among=among,
+                label="second grid: ",
             )
-            wide_score = search.evaluate(best, list(scored), spacing_of, everyone)
+            wide_score = search.evaluate(
+                best, list(scored), spacing_of, everyone, "second grid's columns, main choice: "
+            )
             narrow_search = {
                 "columns": list(among),
                 "left_out": list(scored),
