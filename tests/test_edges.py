@@ -283,14 +283,18 @@ def test_the_passive_coefficient_without_basal_friction_is_rankines():
 
 @pytest.mark.parametrize(
     "flag, message",
-    [("--dx 0", "dx == 0.0, must be > 0.0"), ("--dx -1", "dx == -1.0, must be > 0.0"),
-     ("--dt -1", "dt == -1.0, must be > 0.0"), ("--dt nan", "dt must be finite, got nan")],
+    [("--dx 0", "argument --dx: must be a positive finite number, got '0'"),
+     ("--dx -1", "argument --dx: must be a positive finite number, got '-1'"),
+     ("--dt -1", "argument --dt: must be a positive finite number, got '-1'"),
+     ("--dt nan", "argument --dt: must be a positive finite number, got 'nan'")],
 )  # fmt: skip
 def test_fit_names_a_bad_framework_spacing_not_the_solver_s(tmp_path, capsys, flag, message):
     # --dx 0 was a ZeroDivisionError traceback, --dx -1 "solver_dx is too coarse" and
-    # --dt -1 "output_interval must be positive": the framework's are checked first
+    # --dt -1 "output_interval must be positive": the flags are checked when parsed
     argv = ["fit", "--aspect-ratios", "1", "--output", str(tmp_path / "m.npz"), *flag.split()]
-    assert main(argv) == 2
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith("skgranular fit: error: ") and message in err
     assert err.count("\n") == 1 and not (tmp_path / "m.npz").exists()
