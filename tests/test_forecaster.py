@@ -428,6 +428,25 @@ def test_a_trajectory_starting_at_any_time_is_forecast_in_steps_of_dt(fitted, st
     np.testing.assert_array_equal(forecast.h[:n], reference.h[:n])
 
 
+def test_a_start_at_or_after_the_end_warns_and_forecasts_one_step(fitted):
+    run = simulate_collapse(1.0, dx=0.01, output_interval=0.01)
+    end = fitted.t_end_
+    late = CollapseTrajectory(
+        t=run.t + end + 1.0, x=run.x, h=run.h, u=run.u, column_width=run.column_width
+    )
+    with pytest.warns(UserWarning, match=r"starts at t=.*at or after the forecast's end"):
+        [forecast] = fitted.predict([late])
+    assert forecast.n_times == 2 and forecast.t[-1] - forecast.t[0] == pytest.approx(0.01)
+    with warnings.catch_warnings():
+        # a start before the end: no warning of it
+        warnings.filterwarnings("error", message=".*at or after the forecast's end")
+        early = CollapseTrajectory(
+            t=run.t + end - 0.02, x=run.x, h=run.h, u=run.u, column_width=run.column_width
+        )
+        [two] = fitted.predict([early])
+    assert two.n_times == 3
+
+
 def test_the_default_pipelines_steps_are_searched_as_an_explicit_one():
     """``pipeline=None`` (the default pipeline) has no steps for scikit-learn to set: a
     search over ``pipeline__...`` failed in ``set_params`` with "'NoneType' object has no

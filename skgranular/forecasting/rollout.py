@@ -346,7 +346,15 @@ def roll_out_steps(
     state, width, aspect, domain = _start(framework, config)
     dx, dt = framework.dx, framework.dt
     grid = (np.arange(points_on(domain, dx)) + 0.5) * dx
-    n_steps = max(int(round((t_end - state.t) / dt)), 1)
+    n_steps = int(round((t_end - state.t) / dt))
+    if n_steps < 1:
+        warn(
+            f"{configuration_label(config)} starts at t={float(state.t):.6g}, at or after the "
+            f"forecast's end t_end={float(t_end):.6g} (scaled): one step of dt={float(dt):.6g} "
+            "is forecast; give a t_end later than the start.",
+            UserWarning,
+        )
+        n_steps = 1
     H = np.zeros((n_steps + 1, grid.size))
     U = np.zeros_like(H)
     paths = None
