@@ -279,3 +279,23 @@ def test_an_output_time_beyond_max_time_still_runs_to_rest(output_interval, max_
     assert abs(traj.front_position()[-1] - rested.front_position()[-1]) <= 0.02
     with pytest.raises(RuntimeError, match=r"did not come to rest by max_time=0\.5"):
         simulate_collapse(column_width=0.5, dx=0.02, output_interval=3.0, max_time=0.5)
+
+
+@pytest.mark.parametrize(
+    ("t", "error", "match"),
+    [
+        (-1.0, ValueError, r"t must hold finite times >= 0, got t=-1.0\.$"),
+        (np.nan, ValueError, r"t must hold finite times >= 0, got t=nan\."),
+        ([0.0, 1.0, -0.5], ValueError, r"got t=-0.5 at index 2\."),
+        ("1", TypeError, "t must be a time or an array of times, got '1'"),
+        (True, TypeError, "t must be a time or an array of times, got True"),
+        (None, TypeError, "t must be a time or an array of times, got None"),
+    ],
+)
+def test_the_exact_front_refuses_times_it_is_not_defined_at(t, error, match):
+    """x_f = L + 2t - t^2/2 holds for 0 <= t <= 2 (then L + 2): a negative time put the
+    front behind the gate (-2.0 for t = -1, L = 0.5) and a string was read as a number."""
+    with pytest.raises(error, match=match):
+        front_position_exact(t, 0.5)
+    exact = front_position_exact(np.array([0.0, 1.0, 2.0, 3.0]), 0.5)
+    np.testing.assert_allclose(exact, [0.5, 2.0, 2.5, 2.5], rtol=0, atol=1e-15)

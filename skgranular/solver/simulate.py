@@ -99,6 +99,12 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     ndarray
         Front positions.
 
+    Raises
+    ------
+    ValueError
+        For a time that is negative or not finite (the front of ``t < 0`` is not
+        defined: the formula would put it behind the gate).
+
     Examples
     --------
     >>> from skgranular import front_position_exact
@@ -106,7 +112,16 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     (2.0, 2.5)
     """
     column_width = check_positive("column_width", column_width)
-    t = np.minimum(np.asarray(t, dtype=float), COLLAPSE_TIME)
+    if isinstance(t, (str, bytes)) or np.asarray(t).dtype.kind not in "iuf":
+        raise TypeError(f"t must be a time or an array of times, got {t!r}.")
+    t = np.asarray(t, dtype=float)
+    bad = ~(np.isfinite(t) & (t >= 0.0))
+    if bad.any():
+        raise ValueError(
+            f"t must hold finite times >= 0, got t={float(t[bad].flat[0])!r}"
+            + (f" at index {int(np.flatnonzero(bad.ravel())[0])}." if t.ndim else ".")
+        )
+    t = np.minimum(t, COLLAPSE_TIME)
     return column_width + 2.0 * t - 0.5 * t**2
 
 
