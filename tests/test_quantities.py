@@ -258,3 +258,24 @@ def test_interpolate_must_be_a_bool():
     for quantity in (front_positions, runout_distance, stopping_time):
         with pytest.raises(TypeError, match="interpolate must be True or False, got 'yes'"):
             quantity(traj, interpolate="yes")
+
+
+def test_a_deposit_below_the_threshold_has_its_front_at_the_wall_with_a_warning():
+    """A deposit thinner than the threshold everywhere (a tall column's at 0.1 h0) put its
+    front at the wall, a runout of 0 and a normalised runout of -1, in silence."""
+    x = (np.arange(30) + 0.5) * 0.1
+    thin = np.where(x < 2.0, 0.05, 0.0)  # mass 0.1, all of it 0.05 high
+    h = np.vstack((np.where(x < 0.1, 1.0, 0.0), thin))
+    traj = CollapseTrajectory(t=[0.0, 1.0], x=x, h=h, u=0 * h, column_width=0.1)
+    match = r"no sample of the last profile \(t = 1\) exceeds threshold=0.1 \(its highest"
+    with pytest.warns(UserWarning, match=match):
+        assert runout_distance(traj, threshold=0.1) == 0.0
+    with pytest.warns(UserWarning, match="normalised_runout: no sample"):
+        assert normalised_runout(traj, threshold=0.1) == pytest.approx(-1.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a threshold below the deposit: its front, silent
+        assert runout_distance(traj, threshold=0.01) == pytest.approx(2.0)
+        assert normalised_runout(traj, threshold=0.01) == pytest.approx(19.0)
+    dry = CollapseTrajectory(t=[0.0], x=x, h=0 * x[None], u=0 * x[None], column_width=0.1)
+    with pytest.warns(UserWarning, match="it holds no material"):
+        assert runout_distance(dry) == 0.0

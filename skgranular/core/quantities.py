@@ -11,7 +11,8 @@ a parameter:
   ``threshold`` after that sample: a front that moves continuously with the profile
   instead of in steps of a cell;
 * the *runout distance* is the final front position, and the *normalised runout* is
-  ``(l_inf - l0) / l0`` with ``l0`` the initial column width;
+  ``(l_inf - l0) / l0`` with ``l0`` the initial column width (both warn when no sample
+  of the last profile exceeds ``threshold``: the front is then at the wall, 0);
 * the *stopping time* is the first output time from which every later profile has
   ``|u| <= tolerance`` wherever it is wet (``h > threshold``), or, with
   ``interpolate=True``, the time between that output and the one before at which the
@@ -83,6 +84,23 @@ def _warn_if_failed(trajectory: ScaledTrajectory, quantity: str) -> None:
             "not of the end of the collapse.",
             RolloutWarning,
         )
+
+
+def _warn_if_no_front(trajectory: ScaledTrajectory, threshold: float, quantity: str) -> None:
+    """Warn when no sample of the last profile exceeds ``threshold``: its front is then put
+    at the wall (0), which is no runout of a deposit that lies below the threshold."""
+    last = np.asarray(trajectory.h[-1], dtype=float)
+    if (last > threshold).any():
+        return
+    what = (
+        f"its highest sample is {float(last.max()):.3g}" if last.any() else "it holds no material"
+    )
+    warn(
+        f"{quantity}: no sample of the last profile (t = {float(trajectory.t[-1]):.4g}) "
+        f"exceeds threshold={threshold!r} ({what}), so the front is put at the wall, 0; a "
+        "deposit thinner than the threshold (a tall column's) has its front at a lower "
+        "threshold, or by mass with mass_fronts.",
+    )
 
 
 def front_positions(
@@ -169,6 +187,7 @@ def runout_distance(
     """
     front = front_positions(trajectory, threshold, interpolate)
     _warn_if_failed(trajectory, "runout_distance")
+    _warn_if_no_front(trajectory, threshold, "runout_distance")
     return float(front[-1])
 
 
@@ -238,6 +257,7 @@ def normalised_runout(
     l0 = float(trajectory.column_width) if isinstance(trajectory, ScaledTrajectory) else 0.0
     front = front_positions(trajectory, threshold, interpolate)
     _warn_if_failed(trajectory, "normalised_runout")
+    _warn_if_no_front(trajectory, threshold, "normalised_runout")
     return (float(front[-1]) - l0) / l0
 
 
