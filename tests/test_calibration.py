@@ -147,3 +147,21 @@ def test_a_model_file_keeps_the_friction_angles(truth, tmp_path):
     assert tuple(loaded.friction_angles) == (30.0, 12.0)
     [a], [b] = forecaster.predict([truth[1]]), loaded.predict([truth[1]])
     np.testing.assert_array_equal(a.h, b.h)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"dx": "0.01"}, TypeError, "dx must be a real number, got str '0.01'"),
+        ({"dx": True}, TypeError, "dx must be a real number, got bool True"),
+        ({"dx": np.inf}, ValueError, "dx must be a positive finite number, got inf"),
+        ({"dx": 0.0}, ValueError, "dx must be a positive finite number, got 0.0"),
+        ({"output_interval": 0}, ValueError, "output_interval must be a positive finite number"),
+        ({"output_interval": np.nan}, ValueError, "output_interval must be a positive finite"),
+    ],
+)
+def test_bad_solver_settings_of_a_calibration_are_named(truth, kwargs, error, match):
+    """Refused before the first trial run: a zero interval gave a ZeroDivisionError, a
+    NaN one 'cannot convert float NaN to integer', and dx=True or inf fitted."""
+    with pytest.raises(error, match=match):
+        calibrate_friction_angles(truth[:1], **kwargs)

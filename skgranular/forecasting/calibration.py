@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
+from skgranular._validation import check_positive
 from skgranular.core._resample import as_trajectory_list, change_units
 from skgranular.core.physical import PhysicalColumn, physical_column_of
 from skgranular.core.trajectory import CollapseTrajectory
@@ -168,6 +169,10 @@ def calibrate_friction_angles(
     >>> round(fit.internal_friction_angle), round(fit.basal_friction_angle)
     (35, 15)
     """
+    # checked before the first trial: inside the fit a string failed a comparison, a
+    # zero interval divided by zero, True counted as dx = 1 and an infinite dx passed
+    dx = check_positive("dx", dx)
+    output_interval = check_positive("output_interval", output_interval)
     trajs = as_trajectory_list(trajectories)
     for k, traj in enumerate(trajs):
         if physical_column_of(traj) is None:
