@@ -279,3 +279,16 @@ def test_a_deposit_below_the_threshold_has_its_front_at_the_wall_with_a_warning(
     dry = CollapseTrajectory(t=[0.0], x=x, h=0 * x[None], u=0 * x[None], column_width=0.1)
     with pytest.warns(UserWarning, match="it holds no material"):
         assert runout_distance(dry) == 0.0
+
+
+def test_a_stop_time_read_below_the_threshold_warns():
+    """A tall column's deposit lies below 0.1 h0: its stop time at that threshold was the
+    time it thinned below it (0.54, while the solver's rest is 1.95), in silence."""
+    traj = simulate_collapse(aspect_ratio=10.0, dx=0.005, output_interval=0.01)
+    assert traj.h[-1].max() < 0.2  # the whole deposit below 0.2 h0
+    with pytest.warns(UserWarning, match=r"stopping_time: no sample .* threshold=0.2"):
+        early = stopping_time(traj, threshold=0.2)
+    assert early < 0.5 * traj.t_rest
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert stopping_time(traj) == pytest.approx(traj.t_rest, abs=0.25)

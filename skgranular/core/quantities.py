@@ -16,7 +16,8 @@ a parameter:
 * the *stopping time* is the first output time from which every later profile has
   ``|u| <= tolerance`` wherever it is wet (``h > threshold``), or, with
   ``interpolate=True``, the time between that output and the one before at which the
-  largest wet speed, linear in time between the two, falls to ``tolerance``;
+  largest wet speed, linear in time between the two, falls to ``tolerance``; it warns,
+  as the runout does, when the last profile has no wet sample;
 * the *final wall height* is the height of the first sample, next to the wall;
 * the *deposit mass* is ``sum(h) dx`` of the last profile.
 
@@ -88,7 +89,8 @@ def _warn_if_failed(trajectory: ScaledTrajectory, quantity: str) -> None:
 
 def _warn_if_no_front(trajectory: ScaledTrajectory, threshold: float, quantity: str) -> None:
     """Warn when no sample of the last profile exceeds ``threshold``: its front is then put
-    at the wall (0), which is no runout of a deposit that lies below the threshold."""
+    at the wall (0), which is no runout of a deposit that lies below the threshold, and no
+    sample's speed counts for its rest."""
     last = np.asarray(trajectory.h[-1], dtype=float)
     if (last > threshold).any():
         return
@@ -97,9 +99,14 @@ def _warn_if_no_front(trajectory: ScaledTrajectory, threshold: float, quantity: 
     )
     warn(
         f"{quantity}: no sample of the last profile (t = {float(trajectory.t[-1]):.4g}) "
-        f"exceeds threshold={threshold!r} ({what}), so the front is put at the wall, 0; a "
-        "deposit thinner than the threshold (a tall column's) has its front at a lower "
-        "threshold, or by mass with mass_fronts.",
+        f"exceeds threshold={threshold!r} ({what}), so "
+        + (
+            "the deposit counts as at rest from when it fell below the threshold, moving or "
+            "not; give a lower threshold."
+            if quantity == "stopping_time"
+            else "the front is put at the wall, 0; a deposit thinner than the threshold (a "
+            "tall column's) has its front at a lower threshold, or by mass with mass_fronts."
+        ),
     )
 
 
@@ -308,6 +315,7 @@ def stopping_time(
     if not isinstance(interpolate, (bool, np.bool_)):
         raise TypeError(f"interpolate must be True or False, got {interpolate!r}.")
     _warn_if_failed(trajectory, "stopping_time")
+    _warn_if_no_front(trajectory, threshold, "stopping_time")
     moving = (np.abs(trajectory.u) > tolerance) & (trajectory.h > threshold)
     held = trajectory.settings.get("held_from")
     if isinstance(held, numbers.Real) and not isinstance(held, bool):
