@@ -259,3 +259,20 @@ def test_inertial_friction_needs_the_coulomb_friction():
 
 if __name__ == "__main__":  # write the reference (see the module's docstring)
     np.savez_compressed(sys.argv[1], **reference_runs())
+
+
+def test_the_deposit_converges_with_the_grid_and_its_time_of_rest_does_not():
+    """As the docstring of simulate_collapse says: with the drag the deposit (wall height,
+    99 % mass front) settles as dx shrinks, while the creep at its end, stopped cell by
+    cell once its speed is about dt, lasts ever longer: t_rest is the grid's."""
+    runs = [
+        simulate_collapse(
+            column_width=0.5, dx=dx, inertial_friction=1.0, max_time=60.0, output_interval=0.01
+        )
+        for dx in (0.02, 0.01)
+    ]
+    walls = [float(r.h[-1, 0]) for r in runs]
+    fronts = [float(mass_fronts(r, 0.99)[-1]) for r in runs]
+    assert walls == pytest.approx([0.941, 0.943], abs=1e-3)
+    assert abs(fronts[1] - fronts[0]) < 1e-3
+    assert runs[1].t_rest > 1.4 * runs[0].t_rest > 1.4 * 8.0

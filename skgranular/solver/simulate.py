@@ -410,7 +410,13 @@ def simulate_collapse(
         ``d`` at solid fraction ``phi_v``, so ``c`` falls as ``1 / h0`` for taller
         columns of one material).  It brakes thin fast layers most, the front
         first.  A finite number >= 0; 0 is the Coulomb friction alone (the same
-        profiles bit for bit), and a positive one needs ``friction=True``.
+        profiles bit for bit), and a positive one needs ``friction=True``.  With
+        ``c > 0`` a deposit ends in a creep that the drag slows without ending it, and
+        the step stops a cell once its speed is about ``dt``: the deposit converges with
+        ``dx``, its time of rest does not (``c = 1``, ``L = 0.5``, output every 0.01:
+        ``t_rest`` 8.4, 13.3 and 20.3 at ``dx`` 0.02, 0.01 and 0.005, the wall height
+        0.941, 0.943 and 0.943), so compare deposits and runouts, not stop times; a
+        large ``c`` (10) does not come to rest by ``max_time``.
     cfl : float, default=0.45
         Courant number, in (0, 0.5] for positivity.
     domain_length : float, optional
