@@ -99,6 +99,12 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     ndarray
         Front positions.
 
+    Raises
+    ------
+    ValueError
+        For a time that is negative or not finite (the front of ``t < 0`` is not
+        defined: the formula would put it behind the gate).
+
     Examples
     --------
     >>> from skgranular import front_position_exact
@@ -106,7 +112,16 @@ def front_position_exact(t: np.ndarray | float, column_width: float) -> np.ndarr
     (2.0, 2.5)
     """
     column_width = check_positive("column_width", column_width)
-    t = np.minimum(np.asarray(t, dtype=float), COLLAPSE_TIME)
+    if isinstance(t, (str, bytes)) or np.asarray(t).dtype.kind not in "iuf":
+        raise TypeError(f"t must be a time or an array of times, got {t!r}.")
+    t = np.asarray(t, dtype=float)
+    bad = ~(np.isfinite(t) & (t >= 0.0))
+    if bad.any():
+        raise ValueError(
+            f"t must hold finite times >= 0, got t={float(t[bad].flat[0])!r}"
+            + (f" at index {int(np.flatnonzero(bad.ravel())[0])}." if t.ndim else ".")
+        )
+    t = np.minimum(t, COLLAPSE_TIME)
     return column_width + 2.0 * t - 0.5 * t**2
 
 
@@ -395,7 +410,13 @@ def simulate_collapse(
         ``d`` at solid fraction ``phi_v``, so ``c`` falls as ``1 / h0`` for taller
         columns of one material).  It brakes thin fast layers most, the front
         first.  A finite number >= 0; 0 is the Coulomb friction alone (the same
-        profiles bit for bit), and a positive one needs ``friction=True``.
+        profiles bit for bit), and a positive one needs ``friction=True``.  With
+        ``c > 0`` a deposit ends in a creep that the drag slows without ending it, and
+        the step stops a cell once its speed is about ``dt``: the deposit converges with
+        ``dx``, its time of rest does not (``c = 1``, ``L = 0.5``, output every 0.01:
+        ``t_rest`` 8.4, 13.3 and 20.3 at ``dx`` 0.02, 0.01 and 0.005, the wall height
+        0.941, 0.943 and 0.943), so compare deposits and runouts, not stop times; a
+        large ``c`` (10) does not come to rest by ``max_time``.
     cfl : float, default=0.45
         Courant number, in (0, 0.5] for positivity.
     domain_length : float, optional
