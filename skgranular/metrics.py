@@ -11,12 +11,18 @@ reference is known to be at rest.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from skgranular.core._resample import SPACING_TOLERANCE, profiles_at, remap_profiles
 from skgranular.core.quantities import runout_distance
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import ShortReferenceWarning, warn
+
+if TYPE_CHECKING:
+    from sklearn.base import BaseEstimator
 
 __all__ = [
     "FAILED_ROLLOUT_ERROR",
@@ -61,6 +67,29 @@ def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndar
     between stored profiles (the stored profile itself where the times coincide), and
     the last profile after the reference ends.
 
+    Parameters
+    ----------
+    pred : CollapseTrajectory
+        The forecast: its grid and times are those of the result.
+    truth : CollapseTrajectory
+        The reference, on cells no coarser than ``pred``'s.
+
+    Returns
+    -------
+    ndarray of shape pred.h.shape
+
+    Raises
+    ------
+    TypeError
+        If ``pred`` or ``truth`` is not a :class:`~skgranular.CollapseTrajectory`.
+    ValueError
+        If ``pred``'s cells are finer than ``truth``'s.
+
+    Warns
+    -----
+    ShortReferenceWarning
+        When ``truth`` ends before ``pred`` and is not known to be at rest.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -93,7 +122,9 @@ def reference_on(pred: CollapseTrajectory, truth: CollapseTrajectory) -> np.ndar
     return H
 
 
-def on_reference_grid(forecast: CollapseTrajectory, reference: CollapseTrajectory):
+def on_reference_grid(
+    forecast: CollapseTrajectory, reference: CollapseTrajectory
+) -> CollapseTrajectory:
     """The forecast's cell averages integrated exactly over the reference's cells.
 
     :func:`rollout_rmse` compares on the forecast's grid; a forecast on cells coarser
@@ -105,6 +136,7 @@ def on_reference_grid(forecast: CollapseTrajectory, reference: CollapseTrajector
     Parameters
     ----------
     forecast : CollapseTrajectory
+        The forecast to remap.
     reference : CollapseTrajectory
         Only its grid is used.
 
@@ -255,6 +287,21 @@ def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
 def final_profile_error(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
     """RMS error of the final height profile over the footprint, over h0.
 
+    The footprint is where either final profile is wet (above :data:`WET_HEIGHT`).
+
+    Parameters
+    ----------
+    truth : CollapseTrajectory
+        The reference (solved or measured), on any grid no coarser than ``pred``'s.
+    pred : CollapseTrajectory
+        The forecast, compared on its own grid and at its own times
+        (:func:`reference_on`).
+
+    Returns
+    -------
+    float
+        0 for an empty footprint.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -274,6 +321,25 @@ def runout_error(
 ) -> float:
     """Absolute error of the final front position (where h falls below ``threshold``).
 
+    Parameters
+    ----------
+    truth : CollapseTrajectory
+        The reference.
+    pred : CollapseTrajectory
+        The forecast.
+    threshold : float, default=1e-2
+        The fronts' height threshold (:func:`~skgranular.core.quantities.runout_distance`).
+
+    Returns
+    -------
+    float
+        ``|runout(pred) - runout(truth)|``, in scaled units.
+
+    Raises
+    ------
+    TypeError
+        If ``truth`` or ``pred`` is not a :class:`~skgranular.CollapseTrajectory`.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -290,7 +356,24 @@ def runout_error(
 
 def mass_drift(pred: CollapseTrajectory) -> float:
     """Largest relative change of mass ``sum(h) dx`` during a forecast, relative to its
-    first profile's (a ``ValueError`` when that holds no mass).
+    first profile's.
+
+    Parameters
+    ----------
+    pred : CollapseTrajectory
+        The forecast.
+
+    Returns
+    -------
+    float
+        ``max |m(t) - m(0)| / m(0)``.
+
+    Raises
+    ------
+    TypeError
+        If ``pred`` is not a :class:`~skgranular.CollapseTrajectory`.
+    ValueError
+        If its first profile holds no mass.
 
     Examples
     --------
@@ -315,7 +398,11 @@ def mass_drift(pred: CollapseTrajectory) -> float:
 FAILED_ROLLOUT_ERROR = 1000.0
 
 
-def score_forecasts(error, forecasts, references=None) -> float:
+def score_forecasts(
+    error: Callable[..., float],
+    forecasts: Sequence[CollapseTrajectory],
+    references: Sequence[CollapseTrajectory] | None = None,
+) -> float:
     """Minus the mean ``error`` over forecasts; a failed rollout counts as
     :data:`FAILED_ROLLOUT_ERROR`.
 
@@ -328,7 +415,10 @@ def score_forecasts(error, forecasts, references=None) -> float:
         ``error(reference, forecast)``, or ``error(forecast)`` when ``references``
         is None.
     forecasts : list of CollapseTrajectory
+        The forecasts; those whose ``rollout_status`` is not ``ok`` are charged
+        :data:`FAILED_ROLLOUT_ERROR`.
     references : list of CollapseTrajectory, optional
+        One per forecast, passed to ``error`` first.
 
     Returns
     -------
@@ -354,13 +444,30 @@ def score_forecasts(error, forecasts, references=None) -> float:
     return -float(np.mean(errors))
 
 
-def failed_rollouts(forecasts) -> int:
-    """Number of forecasts whose rollout failed (whose ``rollout_status`` is not ``ok``)."""
+def failed_rollouts(forecasts: Iterable[CollapseTrajectory]) -> int:
+    """Number of forecasts whose rollout failed (whose ``rollout_status`` is not ``ok``).
+
+    Parameters
+    ----------
+    forecasts : iterable of CollapseTrajectory
+        Forecasts, as ``predict(X, on_failure="flag")`` returns them.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.metrics import failed_rollouts
+    >>> failed_rollouts([simulate_collapse(column_width=0.5, dx=0.05)])
+    0
+    """
     return sum(not p.rollout_status.ok for p in forecasts)
 
 
 def _scorer(error, name, needs_reference=True):
-    def scorer(estimator, X, y=None) -> float:
+    def scorer(estimator: BaseEstimator, X: Sequence, y: None = None) -> float:
         if needs_reference:
             return score_forecasts(error, *estimator.forecast_with_reference(X, on_failure="flag"))
         return score_forecasts(error, estimator.predict(X, on_failure="flag"))
@@ -370,6 +477,16 @@ def _scorer(error, name, needs_reference=True):
         f"Scorer for ``scoring=``: minus the mean :func:`{error.__name__}` over the\n"
         "configurations X (a failed rollout counts as ``FAILED_ROLLOUT_ERROR``, with a\n"
         ":class:`~skgranular.RolloutWarning`); ``(estimator, X, y=None)``.\n\n"
+        "Parameters\n----------\n"
+        "estimator : CollapseForecaster or CollapseEnsemble\n"
+        "    Fitted.\n"
+        "X : sequence of float, PhysicalColumn or CollapseTrajectory\n"
+        "    The configurations to forecast"
+        + (" (trajectories: forecast against them)" if needs_reference else "")
+        + ".\n"
+        "y : None\n"
+        "    Ignored.\n\n"
+        "Returns\n-------\nfloat\n    Higher is better, at most 0.\n\n"
         "Examples\n--------\n"
         ">>> from sklearn.pipeline import make_pipeline\n"
         ">>> from skgranular import (CollapseForecaster, EulerianStencilTransformer,\n"
@@ -385,13 +502,27 @@ def _scorer(error, name, needs_reference=True):
     return scorer
 
 
-def search_scorer(estimator, X, y=None) -> dict:
+def search_scorer(estimator: BaseEstimator, X: Sequence, y: None = None) -> dict:
     """Multi-metric scorer for searches: ``{"rmse": ..., "failed_rollouts": ...}``.
 
     ``"rmse"`` is :func:`rmse_scorer`'s value; ``"failed_rollouts"`` counts the
     configurations of the fold whose rollout failed, so that ``cv_results_`` says
     which candidates failed even when the search runs in parallel and the
     warnings stay in the workers.  Use it with ``refit="rmse"``.
+
+    Parameters
+    ----------
+    estimator : CollapseForecaster or CollapseEnsemble
+        Fitted.
+    X : sequence of float, PhysicalColumn or CollapseTrajectory
+        The configurations to forecast (trajectories: forecast against them).
+    y : None
+        Ignored.
+
+    Returns
+    -------
+    dict
+        ``{"rmse": float, "failed_rollouts": int}``.
 
     Examples
     --------

@@ -42,7 +42,34 @@ OK = "ok"
 
 @runtime_checkable
 class ScaledTrajectory(Protocol):
-    """The attributes of a trajectory in the scaled units of eq. 3 that its readers use."""
+    """The attributes of a trajectory in the scaled units of eq. 3 that its readers use.
+
+    A :class:`typing.Protocol`, checked at run time by ``isinstance``: a
+    :class:`~skgranular.CollapseTrajectory` is one, and so is any object with these
+    attributes.  It is not instantiated.
+
+    Attributes
+    ----------
+    t, x : ndarray
+        Output times and sample positions.
+    h, u : ndarray of shape (n_times, n_points)
+        Heights and velocities.
+    column_width : float
+        The scaled width ``L`` of the initial column.
+    settings : dict
+        What made the trajectory.
+    dx : float
+        The sample spacing.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.core.base import ScaledTrajectory
+    >>> isinstance(simulate_collapse(column_width=0.5, dx=0.05), ScaledTrajectory)
+    True
+    >>> isinstance(object(), ScaledTrajectory)
+    False
+    """
 
     t: np.ndarray
     x: np.ndarray
@@ -68,6 +95,15 @@ class RolloutStatus:
         trajectory), else the cause of the failure, as the guard that stopped it said.
     failed_step : int or None, default=None
         The step at which it failed.
+
+    Examples
+    --------
+    >>> from skgranular.core.base import RolloutStatus
+    >>> status = RolloutStatus("non-finite values", failed_step=12)
+    >>> status.ok, RolloutStatus.from_settings(status.to_settings()) == status
+    (False, True)
+    >>> status.note()
+    'its rollout failed at step 12 (non-finite values)'
     """
 
     cause: str = OK
@@ -80,16 +116,37 @@ class RolloutStatus:
 
     @classmethod
     def from_settings(cls, settings: Mapping[str, Any]) -> RolloutStatus:
-        """The status a trajectory's ``settings`` record; ``"ok"`` when they record none."""
+        """The status a trajectory's ``settings`` record; ``"ok"`` when they record none.
+
+        Parameters
+        ----------
+        settings : mapping
+            A trajectory's ``settings``.
+
+        Returns
+        -------
+        RolloutStatus
+        """
         step = settings.get(FAILED_STEP_KEY)
         return cls(str(settings.get(STATUS_KEY, OK)), None if step is None else int(step))
 
     def to_settings(self) -> dict[str, Any]:
-        """The entries that record this status in a trajectory's ``settings``."""
+        """The entries that record this status in a trajectory's ``settings``.
+
+        Returns
+        -------
+        dict
+            ``{STATUS_KEY: cause, FAILED_STEP_KEY: failed_step}``.
+        """
         return {STATUS_KEY: self.cause, FAILED_STEP_KEY: self.failed_step}
 
     def note(self) -> str | None:
-        """What a forecast that failed part-way says of itself, or None when it did not."""
+        """What a forecast that failed part-way says of itself, or None when it did not.
+
+        Returns
+        -------
+        str or None
+        """
         if self.ok:
             return None
         return f"its rollout failed at step {self.failed_step} ({self.cause})"

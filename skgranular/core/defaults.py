@@ -95,5 +95,12 @@ def default_domain_length(column_width: float, dx: float, advance: float = RUNOU
     Returns
     -------
     float
+        The domain's length, in the units of ``column_width``.
+
+    Examples
+    --------
+    >>> from skgranular.core.defaults import default_domain_length
+    >>> round(default_domain_length(0.5, dx=0.01), 12)   # 0.5 + 2.3 + 0.1 + 0.1
+    3.0
     """
     return column_width + advance * DOMAIN_MARGIN + DOMAIN_PAD + DOMAIN_PAD_CELLS * dx

@@ -162,6 +162,24 @@ class PhysicalColumn:
     ) -> PhysicalColumn:
         """The column of a material and height whose scaled width is ``column_width``.
 
+        Parameters
+        ----------
+        column_width : float
+            The scaled width ``L`` of eq. 3, positive.
+        height : float
+            Initial column height ``h0`` in metres.
+        internal_friction_angle : float, default=27.4
+            Internal friction angle in degrees.
+        basal_friction_angle : float, default=22.0
+            Basal friction angle in degrees.
+        g : float, default=9.81
+            Gravitational acceleration in m/s^2.
+
+        Returns
+        -------
+        PhysicalColumn
+            Its ``width`` is ``column_width`` times the length scale of ``height``.
+
         Examples
         --------
         >>> from skgranular import PhysicalColumn
@@ -178,7 +196,31 @@ class PhysicalColumn:
 
     @classmethod
     def from_dict(cls, record: dict[str, Any]) -> PhysicalColumn:
-        """The column recorded by :meth:`to_dict` (as trajectories store it)."""
+        """The column recorded by :meth:`to_dict` (as trajectories store it).
+
+        Parameters
+        ----------
+        record : dict
+            ``height`` and ``width``, and optionally the friction angles and ``g``.
+
+        Returns
+        -------
+        PhysicalColumn
+
+        Raises
+        ------
+        TypeError
+            If ``record`` is not a dict.
+        ValueError
+            If it holds unknown keys or lacks ``height`` or ``width``.
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn
+        >>> column = PhysicalColumn(0.1, 0.1)
+        >>> PhysicalColumn.from_dict(column.to_dict()) == column
+        True
+        """
         if not isinstance(record, dict):
             raise TypeError(f"a physical column record must be a dict, got {record!r}.")
         names = ("height", "width", "internal_friction_angle", "basal_friction_angle", "g")
@@ -191,7 +233,19 @@ class PhysicalColumn:
         return cls(**record)
 
     def to_dict(self) -> dict[str, float]:
-        """The column as a dict of floats (JSON-friendly)."""
+        """The column as a dict of floats (JSON-friendly).
+
+        Returns
+        -------
+        dict of str to float
+            The five fields by name, as :meth:`from_dict` reads them.
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn
+        >>> PhysicalColumn(0.1, 0.2).to_dict()["width"]
+        0.2
+        """
         return asdict(self)
 
     @property
@@ -330,7 +384,12 @@ class PhysicalTrajectory:
         return self.scaled.dx * self.column.length_scale
 
     def to_scaled(self) -> ScaledTrajectory:
-        """The trajectory in the units of eq. 3 (the very object this view was made of)."""
+        """The trajectory in the units of eq. 3 (the very object this view was made of).
+
+        Returns
+        -------
+        CollapseTrajectory
+        """
         return self.scaled
 
     # the engineering quantities, in metres and seconds; thresholds stay fractions of h0
@@ -338,21 +397,83 @@ class PhysicalTrajectory:
         self, threshold: float = quantities.FRONT_THRESHOLD, interpolate: bool = False
     ) -> np.ndarray:
         """Front position in metres at every output time (see
-        :func:`skgranular.core.quantities.front_positions`; ``threshold`` is a fraction of h0)."""
+        :func:`skgranular.core.quantities.front_positions`).
+
+        Parameters
+        ----------
+        threshold : float, default=1e-2
+            The front's height threshold, a fraction of h0 (as in scaled units).
+        interpolate : bool, default=False
+            Interpolate the front within a cell
+            (:func:`~skgranular.core.quantities.front_positions`).
+
+        Returns
+        -------
+        ndarray of shape (n_times,)
+            Metres from the wall.
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.02).to_physical()
+        >>> front = traj.front_positions()
+        >>> front.shape == traj.t.shape, bool(front[-1] > front[0] > 0.1)
+        (True, True)
+        """
         front = quantities.front_positions(self.scaled, threshold, interpolate)
         return front * self.column.length_scale
 
     def runout_distance(
         self, threshold: float = quantities.FRONT_THRESHOLD, interpolate: bool = False
     ) -> float:
-        """Final front position in metres from the wall."""
+        """Final front position in metres from the wall.
+
+        Parameters
+        ----------
+        threshold : float, default=1e-2
+            The front's height threshold, a fraction of h0 (as in scaled units).
+        interpolate : bool, default=False
+            Interpolate the front within a cell
+            (:func:`~skgranular.core.quantities.front_positions`).
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.02).to_physical()
+        >>> bool(traj.runout_distance() == traj.front_positions()[-1])
+        True
+        """
         runout = quantities.runout_distance(self.scaled, threshold, interpolate)
         return runout * self.column.length_scale
 
     def normalised_runout(
         self, threshold: float = quantities.FRONT_THRESHOLD, interpolate: bool = False
     ) -> float:
-        """``(l_inf - l0) / l0``, dimensionless, the same in any units."""
+        """``(l_inf - l0) / l0``, dimensionless, the same in any units.
+
+        Parameters
+        ----------
+        threshold : float, default=1e-2
+            The front's height threshold, a fraction of h0 (as in scaled units).
+        interpolate : bool, default=False
+            Interpolate the front within a cell
+            (:func:`~skgranular.core.quantities.front_positions`).
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.02).to_physical()
+        >>> bool(abs(traj.normalised_runout() - (traj.runout_distance() - 0.1) / 0.1) < 1e-9)
+        True
+        """
         return quantities.normalised_runout(self.scaled, threshold, interpolate)
 
     def stopping_time(
@@ -361,24 +482,82 @@ class PhysicalTrajectory:
         threshold: float = quantities.FRONT_THRESHOLD,
         interpolate: bool = False,
     ) -> float | None:
-        """Stopping time in seconds (``tolerance`` is a scaled speed, see
-        :func:`skgranular.core.quantities.stopping_time`), or None if never at rest."""
+        """Stopping time in seconds, or None if never at rest.
+
+        Parameters
+        ----------
+        tolerance : float, default=1e-3
+            The speed below which the material is at rest, in scaled units (see
+            :func:`skgranular.core.quantities.stopping_time`).
+        threshold : float, default=1e-2
+            Heights above this (a fraction of h0) count as material.
+        interpolate : bool, default=False
+            Interpolate the stopping time within an output interval.
+
+        Returns
+        -------
+        float or None
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.02).to_physical()
+        >>> 0.3 < traj.stopping_time() < 0.5
+        True
+        """
         t = quantities.stopping_time(self.scaled, tolerance, threshold, interpolate)
         return None if t is None else t * self.column.time_scale
 
     def final_wall_height(self) -> float:
-        """Height at the wall in metres at the last output time."""
+        """Height at the wall in metres at the last output time.
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.02).to_physical()
+        >>> 0.05 < traj.final_wall_height() < 0.1
+        True
+        """
         return quantities.final_wall_height(self.scaled) * self.column.height
 
     def deposit_area(self) -> float:
         """Cross-section area of the deposit in square metres (mass per unit width
-        over the bulk density)."""
+        over the bulk density).
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.02).to_physical()
+        >>> round(traj.deposit_area(), 12)   # the 0.1 m x 0.1 m column's
+        0.01
+        """
         scale = self.column.height * self.column.length_scale
         return quantities.deposit_mass(self.scaled) * scale
 
     def summary(self) -> str:
         """One line: runout in metres, stop time in seconds, height at the wall; for a
-        forecast that failed part-way, the front and wall height where it stopped."""
+        forecast that failed part-way, the front and wall height where it stopped.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> from skgranular import PhysicalColumn, simulate_collapse
+        >>> traj = simulate_collapse(column=PhysicalColumn(0.1, 0.1), dx=0.02).to_physical()
+        >>> print(traj.summary())
+        runout 0.387 m from the wall (2.87 l0 beyond the gate), stops at 0.415 s,
+        0.0765 m high at the wall
+        """
         note = quantities.failure_note(self.scaled)
         if note is not None:
             with warnings.catch_warnings():  # the line says it, not a warning

@@ -87,12 +87,13 @@ def _warn_if_failed(trajectory: ScaledTrajectory, quantity: str) -> None:
 
 def front_positions(
     trajectory: ScaledTrajectory, threshold: float = FRONT_THRESHOLD, interpolate: bool = False
-):
+) -> np.ndarray:
     """Front position at every output time (shape ``(n_times,)``).
 
     Parameters
     ----------
     trajectory : CollapseTrajectory
+        A solved, measured or forecast collapse (scaled units).
     threshold : float, default=1e-2
         Height below which the bed counts as dry.
     interpolate : bool, default=False
@@ -104,7 +105,8 @@ def front_positions(
 
     Returns
     -------
-    ndarray
+    ndarray of shape (n_times,)
+        Positions from the wall; 0 for a dry profile.
 
     Examples
     --------
@@ -159,6 +161,25 @@ def runout_distance(
     """The final front position ``l_inf`` (from the wall), see :func:`front_positions`
     (``interpolate`` too).
 
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        A solved, measured or forecast collapse (scaled units).
+    threshold : float, default=1e-2
+        Height below which the bed counts as dry (:func:`front_positions`).
+    interpolate : bool, default=False
+        Interpolate the front within a cell (:func:`front_positions`).
+
+    Returns
+    -------
+    float
+
+    Warns
+    -----
+    RolloutWarning
+        For a forecast whose rollout failed part-way: the value is that of its last good
+        profile.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -183,6 +204,7 @@ def mass_fronts(trajectory: ScaledTrajectory, fraction: float = 0.99) -> np.ndar
     Parameters
     ----------
     trajectory : CollapseTrajectory
+        A solved, measured or forecast collapse (scaled units).
     fraction : float, default=0.99
         The share of the mass behind the front, in (0, 1].
 
@@ -227,6 +249,25 @@ def normalised_runout(
     """``(l_inf - l0) / l0``, with ``l0`` the trajectory's initial column width (the
     front of :func:`front_positions`, ``interpolate`` too).
 
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        A solved, measured or forecast collapse (scaled units).
+    threshold : float, default=1e-2
+        Height below which the bed counts as dry (:func:`front_positions`).
+    interpolate : bool, default=False
+        Interpolate the front within a cell (:func:`front_positions`).
+
+    Returns
+    -------
+    float
+
+    Warns
+    -----
+    RolloutWarning
+        For a forecast whose rollout failed part-way: the value is that of its last good
+        profile.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -259,6 +300,7 @@ def stopping_time(
     Parameters
     ----------
     trajectory : CollapseTrajectory
+        A solved, measured or forecast collapse (scaled units).
     tolerance : float, default=1e-3
         Largest speed of material at rest.
     threshold : float, default=1e-2
@@ -271,6 +313,13 @@ def stopping_time(
     Returns
     -------
     float or None
+        None if the last profile is not at rest.
+
+    Warns
+    -----
+    RolloutWarning
+        For a forecast whose rollout failed part-way: the value is that of its last good
+        profile.
 
     Examples
     --------
@@ -313,6 +362,21 @@ def stopping_time(
 def final_wall_height(trajectory: ScaledTrajectory) -> float:
     """Height of the last profile next to the wall (its first sample).
 
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        A solved, measured or forecast collapse (scaled units).
+
+    Returns
+    -------
+    float
+
+    Warns
+    -----
+    RolloutWarning
+        For a forecast whose rollout failed part-way: the value is that of its last good
+        profile.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -327,6 +391,21 @@ def final_wall_height(trajectory: ScaledTrajectory) -> float:
 
 def deposit_mass(trajectory: ScaledTrajectory) -> float:
     """Mass ``sum(h) dx`` of the last profile (per unit width).
+
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        A solved, measured or forecast collapse (scaled units).
+
+    Returns
+    -------
+    float
+
+    Warns
+    -----
+    RolloutWarning
+        For a forecast whose rollout failed part-way: the value is that of its last good
+        profile.
 
     Examples
     --------

@@ -22,10 +22,14 @@ from __future__ import annotations
 import math
 import numbers
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skgranular._validation import check_not_bool, check_positive
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 DEFAULT_INTERNAL_FRICTION_ANGLE = 27.4
 """Internal friction angle phi in degrees (Lajeunesse et al. 2004, avalanche angle)."""
@@ -233,7 +237,27 @@ class Scales:
         basal_friction_angle: float,
         g: float,
     ) -> Scales:
-        """The scales of a column ``height`` m high of the given friction angles."""
+        """The scales of a column ``height`` m high of the given friction angles.
+
+        Parameters
+        ----------
+        height : float
+            The column's initial height h0, in metres.
+        internal_friction_angle, basal_friction_angle : float
+            Friction angles in degrees.
+        g : float
+            Gravitational acceleration, in m/s^2.
+
+        Returns
+        -------
+        Scales
+
+        Examples
+        --------
+        >>> from skgranular.core.scaling import Scales
+        >>> round(Scales.of(0.1, 27.4, 22.0, 9.81).length, 4)
+        0.1995
+        """
         k = earth_pressure_coefficient(internal_friction_angle, basal_friction_angle)
         return cls(k, math.tan(math.radians(basal_friction_angle)), height, g)
 
@@ -252,8 +276,31 @@ class Scales:
         """Metres per second per scaled unit of velocity, ``sqrt(g h0 K)``."""
         return math.sqrt(self.g * self.height * self.earth_pressure)
 
-    def to_model(self, t=None, x=None, h=None, u=None) -> dict[str, np.ndarray]:
-        """Physical ``t``, ``x``, ``h``, ``u`` (any given) in the scaled units, by key."""
+    def to_model(
+        self,
+        t: ArrayLike | None = None,
+        x: ArrayLike | None = None,
+        h: ArrayLike | None = None,
+        u: ArrayLike | None = None,
+    ) -> dict[str, np.ndarray]:
+        """Physical ``t``, ``x``, ``h``, ``u`` (any given) in the scaled units, by key.
+
+        Parameters
+        ----------
+        t, x, h, u : array-like, optional
+            Seconds, metres, metres and metres per second.
+
+        Returns
+        -------
+        dict of str to ndarray
+            The scaled arrays under the keys given.
+
+        Examples
+        --------
+        >>> from skgranular.core.scaling import Scales
+        >>> Scales.of(0.1, 27.4, 22.0, 9.81).to_model(h=[0.1, 0.05])["h"].tolist()
+        [1.0, 0.5]
+        """
         k, tan_d, h0, g = self.earth_pressure, self.tan_delta, self.height, self.g
         out = {}
         if t is not None:

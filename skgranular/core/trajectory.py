@@ -33,7 +33,12 @@ from skgranular.core._npz import (  # noqa: F401 (the limits are documented here
 )
 from skgranular.core.base import RolloutStatus
 from skgranular.core.defaults import FRONT_THRESHOLD
-from skgranular.core.physical import SETTINGS_KEY, PhysicalTrajectory, physical_column_of
+from skgranular.core.physical import (
+    SETTINGS_KEY,
+    PhysicalColumn,
+    PhysicalTrajectory,
+    physical_column_of,
+)
 
 __all__ = ["CollapseTrajectory", "material_point_positions", "sample_profiles"]
 
@@ -170,7 +175,9 @@ def sample_profiles(
 
     Returns
     -------
-    ndarray of the broadcast shape of ``values`` rows and ``positions``
+    ndarray of shape (n_rows, n_points) or (n_points,)
+        The samples, one row per profile; 1-D when ``values`` and ``positions`` both
+        are.
 
     Examples
     --------
@@ -322,21 +329,51 @@ class CollapseTrajectory:
         return int(self.t.size)
 
     def mass(self) -> np.ndarray:
-        """Mass ``sum(h) dx`` at every output time, shape (n_times,)."""
+        """Mass ``sum(h) dx`` at every output time.
+
+        Returns
+        -------
+        ndarray of shape (n_times,)
+
+        Examples
+        --------
+        >>> from skgranular import simulate_collapse
+        >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
+        >>> bool(abs(traj.mass()[0] - 0.5) < 1e-12), traj.mass().shape == traj.t.shape
+        (True, True)
+        """
         return self.h.sum(axis=1) * self.dx
 
     def front_position(self, threshold: float = FRONT_THRESHOLD) -> np.ndarray:
-        """Position of the front at every output time: the right face of the last
-        sample whose height exceeds ``threshold`` (a fraction of the column's height
-        h0 = 1, the default :data:`~skgranular.core.defaults.FRONT_THRESHOLD`), shape
-        (n_times,)."""
+        """Position of the front at every output time.
+
+        Parameters
+        ----------
+        threshold : float, default=1e-2
+            The front is the right face of the last sample whose height exceeds this (a
+            fraction of the column's height h0 = 1;
+            :data:`~skgranular.core.defaults.FRONT_THRESHOLD`).
+
+        Returns
+        -------
+        ndarray of shape (n_times,)
+            0 where no sample exceeds ``threshold``.
+
+        Examples
+        --------
+        >>> from skgranular import simulate_collapse
+        >>> traj = simulate_collapse(column_width=0.5, dx=0.02)
+        >>> front = traj.front_position()
+        >>> round(float(front[0]), 12), bool(front[-1] > 1.5)
+        (0.5, True)
+        """
         # a NaN threshold would put every front at the wall, a negative one at the end
         check_real(threshold, "threshold")
         wet = self.h > threshold
         last = np.where(wet.any(axis=1), self.x.size - 1 - np.argmax(wet[:, ::-1], axis=1), -1)
         return np.where(last >= 0, self.x[np.maximum(last, 0)] + 0.5 * self.dx, 0.0)
 
-    def to_physical(self, column=None):
+    def to_physical(self, column: PhysicalColumn | None = None) -> PhysicalTrajectory:
         """This trajectory in metres, seconds and metres per second (eq. 3).
 
         Parameters
@@ -349,6 +386,12 @@ class CollapseTrajectory:
         Returns
         -------
         PhysicalTrajectory
+            The same profiles in metres and seconds, with the column's quantities.
+
+        Raises
+        ------
+        ValueError
+            If ``column`` is None and the trajectory records no physical column.
 
         Examples
         --------
@@ -374,7 +417,25 @@ class CollapseTrajectory:
         return RolloutStatus.from_settings(self.settings)
 
     def at_time(self, time: float) -> tuple[np.ndarray, np.ndarray]:
-        """Profiles ``(h, u)`` at the output time nearest to ``time``."""
+        """Profiles ``(h, u)`` at the output time nearest to ``time``.
+
+        Parameters
+        ----------
+        time : float
+            A time in scaled units; not NaN.
+
+        Returns
+        -------
+        h, u : ndarray of shape (n_points,)
+
+        Examples
+        --------
+        >>> from skgranular import simulate_collapse
+        >>> traj = simulate_collapse(column_width=0.5, dx=0.02, output_interval=0.1)
+        >>> h, u = traj.at_time(0.04)
+        >>> bool((h == traj.h[0]).all()), bool((u == 0).all())
+        (True, True)
+        """
         # a NaN time is nearest to none: it would give the first profile
         check_real(time, "time", min_val=-math.inf)
         n = int(np.argmin(np.abs(self.t - time)))

@@ -62,6 +62,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -93,6 +94,9 @@ from skgranular.io._profile_files import (
     trajectory_file,
 )
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
 __all__ = ["load_profiles", "scale_to_model"]
 
 #: ``h0`` and the first profile's tallest height disagree by more than this factor: a
@@ -105,10 +109,10 @@ WET_FRACTION = 1e-9
 
 
 def scale_to_model(
-    t=None,
-    x=None,
-    h=None,
-    u=None,
+    t: ArrayLike | None = None,
+    x: ArrayLike | None = None,
+    h: ArrayLike | None = None,
+    u: ArrayLike | None = None,
     *,
     h0: float,
     internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -124,15 +128,15 @@ def scale_to_model(
         Dimensional values (seconds, metres, metres, metres per second).
     h0 : float
         Initial column height, in metres.
-    internal_friction_angle, basal_friction_angle : float
+    internal_friction_angle, basal_friction_angle : float, default=27.4, 22.0
         Friction angles in degrees.
     g : float, default=9.81
         Gravitational acceleration.
 
     Returns
     -------
-    dict
-        The scaled arrays under the keys given.
+    dict of str to ndarray
+        The scaled arrays under the keys given (``"t"``, ``"x"``, ``"h"``, ``"u"``).
 
     Examples
     --------
@@ -250,17 +254,22 @@ def load_profiles(
         first profile whose tallest height is more than :data:`H0_SLACK` (2) times
         ``h0``, or less than half of it, is warned of (``UserWarning``): ``h0`` in other
         units than the file's.
-    internal_friction_angle, basal_friction_angle, g : float
-        For the scaling.
+    internal_friction_angle : float, default=27.4
+        Internal friction angle in degrees, for the scaling.
+    basal_friction_angle : float, default=22.0
+        Basal friction angle in degrees, for the scaling.
+    g : float, default=9.81
+        Gravitational acceleration in m/s^2, for the scaling.
 
-    A trajectory file written by :meth:`CollapseTrajectory.save` is read as it is,
-    with :meth:`CollapseTrajectory.load`: ``h0``, the angles and ``g`` are refused
-    for it (it is already scaled), and ``dx`` and ``column_width`` unless they equal
-    the file's.
+        A trajectory file written by :meth:`CollapseTrajectory.save` is read as it is,
+        with :meth:`CollapseTrajectory.load`: ``h0``, the angles and ``g`` are refused
+        for it (it is already scaled), and ``dx`` and ``column_width`` unless they
+        equal the file's.
 
     Returns
     -------
     CollapseTrajectory
+        The profiles on a uniform grid, in the scaled units of eq. 3.
 
     Examples
     --------

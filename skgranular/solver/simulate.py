@@ -259,9 +259,24 @@ def simulate_flow(
         Cell size.
     initial_velocity : array-like of shape (n_cells,), optional
         Initial depth-averaged velocity; zero by default.
-    t_end, output_interval, friction, inertial_friction, cfl, n_material_points, max_time, engine
-        As in :func:`simulate_collapse`.  Material points are seeded across the
-        wet extent of the initial profile.
+    t_end : float, optional
+        Final time; ``None`` runs until the deposit is at rest (friction only), as in
+        :func:`simulate_collapse`.
+    output_interval : float, default=0.005
+        Interval between stored profiles.
+    friction : bool, default=True
+        Coulomb basal friction.
+    inertial_friction : float, default=0.0
+        The rate-dependent part of the basal friction (see :func:`simulate_collapse`).
+    cfl : float, default=0.45
+        Courant number, in (0, 0.5].
+    n_material_points : int, default=101
+        Material points, seeded across the wet extent of the initial profile.
+    max_time : float, default=20.0
+        With ``t_end=None``, give up (``RuntimeError``) if the deposit has not come to
+        rest by this time.
+    engine : {"compiled", "numpy"}, default="compiled"
+        The compiled (numba) kernel or its plain-numpy twin.
 
     Returns
     -------
