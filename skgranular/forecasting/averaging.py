@@ -238,9 +238,16 @@ class AveragedForecaster(BaseEstimator):
         """Set parameters; those of the default template (``forecaster__...`` with
         ``forecaster=None``) are set on ``CollapseForecaster()``, made explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : AveragedForecaster
+            This estimator.
         """
         explicit_defaults(self, params, {"forecaster": CollapseForecaster})
         return super().set_params(**params)

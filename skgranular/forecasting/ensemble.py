@@ -383,9 +383,16 @@ class CollapseEnsemble(BaseEstimator):
         ``forecaster=None``) are set on ``CollapseForecaster(rbf_pipeline())``, made
         explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : CollapseEnsemble
+            This estimator.
         """
         explicit_defaults(self, params, {"forecaster": lambda: CollapseForecaster(rbf_pipeline())})
         return super().set_params(**params)

@@ -7,7 +7,7 @@ for one configuration; it can also be made from any forecasts that share a grid.
 from __future__ import annotations
 
 import numbers
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -165,9 +165,35 @@ class EnsembleForecast:
         """``"conformal"`` (calibrated) or ``"spread"`` (the members' quantiles)."""
         return "spread" if self.calibration is None else "conformal"
 
-    def quantile(self, q) -> np.ndarray:
-        """Pointwise quantile(s) ``q`` (in [0, 1]) of the members' ``h``: an array of
-        shape (n_times, n_points), or (len(q), n_times, n_points) for a sequence."""
+    def quantile(self, q: float | Sequence[float]) -> np.ndarray:
+        """Pointwise quantile(s) of the members' ``h``.
+
+        Parameters
+        ----------
+        q : float or sequence of float
+            Quantile(s), in [0, 1].
+
+        Returns
+        -------
+        ndarray of shape (n_times, n_points), or (len(q), n_times, n_points)
+            The latter for a sequence ``q``.
+
+        Raises
+        ------
+        ValueError
+            If ``q`` is not a number or numbers in [0, 1].
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> forecast.quantile(0.5)[1].round(3).tolist(), forecast.quantile([0, 1]).shape
+        ([0.5, 0.2], (2, 2, 2))
+        """
         try:
             qs = np.asarray(q, dtype=float)
         except (TypeError, ValueError):
@@ -178,7 +204,34 @@ class EnsembleForecast:
 
     def band(self, level: float = 0.9) -> tuple[np.ndarray, np.ndarray]:
         """Pointwise band ``(lower, upper)`` of ``h(x, t)`` holding ``level`` of the
-        members: the quantiles ``(1 - level) / 2`` and ``(1 + level) / 2``."""
+        members: the quantiles ``(1 - level) / 2`` and ``(1 + level) / 2``.
+
+        Calibrated (``calibration`` given), the members' mean plus or minus the
+        calibrated half-width (the lower bound not below 0); ``(0, inf)`` everywhere
+        when the forecast is refused (``refusal``).
+
+        Parameters
+        ----------
+        level : float, default=0.9
+            The share of the members (calibrated: the probability) the band holds, in
+            (0, 1).
+
+        Returns
+        -------
+        lower, upper : ndarray of shape (n_times, n_points)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> lower, upper = forecast.band(0.5)   # quantiles 0.25 and 0.75
+        >>> lower[1].round(3).tolist(), upper[1].round(3).tolist()
+        ([0.5, 0.15], [0.5, 0.25])
+        """
         level = _check_level(level)
         if self.refusal is not None:
             return np.zeros_like(self.mean), np.full_like(self.mean, np.inf)
@@ -189,8 +242,35 @@ class EnsembleForecast:
         return lower, upper
 
     def quantity(self, name_or_callable: str | Callable) -> np.ndarray:
-        """One value per member: a name in ``QUANTITIES`` (``"runout_distance"``,
-        ``"stopping_time"``, ...) or ``f(trajectory) -> float``; None becomes NaN."""
+        """One value of a quantity per member.
+
+        Parameters
+        ----------
+        name_or_callable : str or callable
+            A name in :data:`QUANTITIES` (``"runout_distance"``, ``"stopping_time"``,
+            ...) or ``f(trajectory) -> float or None``.
+
+        Returns
+        -------
+        ndarray of shape (n_members,)
+            NaN where the quantity is None.
+
+        Raises
+        ------
+        ValueError
+            If ``name_or_callable`` is neither a callable nor a name in ``QUANTITIES``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> forecast.quantity(lambda m: float(m.h[-1, 1])).tolist()
+        [0.1, 0.3]
+        """
         func = name_or_callable
         if not callable(func):
             if not isinstance(func, str) or func not in QUANTITIES:
@@ -216,7 +296,39 @@ class EnsembleForecast:
         the stop time interpolated within a cell and an output interval, the stop time
         at its ``REST_TOLERANCE``) meant to hold the truth with probability ``level``,
         ``(-inf, inf)`` where the columns cannot calibrate ``level``; other quantities
-        are refused.  Unbounded when the forecast is refused (``refusal``)."""
+        are refused.  Unbounded when the forecast is refused (``refusal``).
+
+        Parameters
+        ----------
+        name_or_callable : str or callable
+            As for :meth:`quantity`; calibrated, a name in ``CALIBRATED_QUANTITIES``.
+        level : float, default=0.9
+            The share of the members (calibrated: the probability) the band holds, in
+            (0, 1).
+
+        Returns
+        -------
+        lower, upper : float
+            ``(nan, nan)`` when no member has a value (uncalibrated) or the calibrated
+            estimate is missing.
+
+        Raises
+        ------
+        ValueError
+            Calibrated, if ``name_or_callable`` is not a calibrated quantity.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> lower, upper = forecast.quantity_band(lambda m: float(m.h[-1, 1]), level=0.5)
+        >>> round(lower, 3), round(upper, 3)
+        (0.15, 0.25)
+        """
         level = _check_level(level)
         if self.refusal is not None:
             return -np.inf, np.inf
@@ -285,7 +397,29 @@ class EnsembleForecast:
 
     def quantity_estimate(self, name_or_callable: str | Callable) -> float:
         """The point forecast of a quantity: the members' median, corrected by the
-        calibration columns' mean residual when calibrated (NaN: no member has one)."""
+        calibration columns' mean residual when calibrated.
+
+        Parameters
+        ----------
+        name_or_callable : str or callable
+            As for :meth:`quantity`; calibrated, a name in ``CALIBRATED_QUANTITIES``.
+
+        Returns
+        -------
+        float
+            NaN when no member has a value.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> round(forecast.quantity_estimate(lambda m: float(m.h[-1, 1])), 12)
+        0.2
+        """
         if self.calibration is None:
             values = self.quantity(name_or_callable)
             return float(np.nanmedian(values)) if np.isfinite(values).any() else float("nan")
@@ -298,7 +432,30 @@ class EnsembleForecast:
         self, threshold: float = FRONT_THRESHOLD, interpolate: bool = False
     ) -> np.ndarray:
         """:func:`~skgranular.core.quantities.runout_distance` of every member (the
-        calibrated runout is interpolated within a cell: ``interpolate=True``)."""
+        calibrated runout is interpolated within a cell: ``interpolate=True``).
+
+        Parameters
+        ----------
+        threshold : float, default=1e-2
+            The front's height threshold, a fraction of h0.
+        interpolate : bool, default=False
+            Interpolate the front within a cell.
+
+        Returns
+        -------
+        ndarray of shape (n_members,)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> forecast.runout_distances().tolist()
+        [1.0, 1.0]
+        """
         return self.quantity(lambda m: runout_distance(m, threshold, interpolate))
 
     def stopping_times(
@@ -307,16 +464,76 @@ class EnsembleForecast:
         threshold: float = FRONT_THRESHOLD,
         interpolate: bool = False,
     ) -> np.ndarray:
-        """:func:`~skgranular.core.quantities.stopping_time` of every member (NaN: not at rest)."""
+        """:func:`~skgranular.core.quantities.stopping_time` of every member.
+
+        Parameters
+        ----------
+        tolerance : float, default=1e-3
+            The speed below which the material is at rest (scaled units).
+        threshold : float, default=1e-2
+            Heights above this (a fraction of h0) count as material.
+        interpolate : bool, default=False
+            Interpolate the stopping time within an output interval.
+
+        Returns
+        -------
+        ndarray of shape (n_members,)
+            NaN for a member not at rest.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> forecast.stopping_times().tolist()
+        [0.0, 0.0]
+        """
         return self.quantity(lambda m: stopping_time(m, tolerance, threshold, interpolate))
 
     def final_wall_heights(self) -> np.ndarray:
-        """:func:`~skgranular.core.quantities.final_wall_height` of every member."""
+        """:func:`~skgranular.core.quantities.final_wall_height` of every member.
+
+        Returns
+        -------
+        ndarray of shape (n_members,)
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> forecast.final_wall_heights().tolist()
+        [0.5, 0.5]
+        """
         return self.quantity(final_wall_height)
 
     def mean_trajectory(self) -> CollapseTrajectory:
         """The pointwise mean of ``h`` and ``u`` as a :class:`CollapseTrajectory`, for
-        the plots, metrics and quantities that take one."""
+        the plots, metrics and quantities that take one.
+
+        Returns
+        -------
+        CollapseTrajectory
+            Its ``settings`` record the first member's framework and grid and the
+            number of members.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+        ...     u=np.zeros((2, 2)), column_width=0.5) for c in (0.1, 0.3)]
+        >>> forecast = EnsembleForecast(members)
+        >>> forecast.mean_trajectory().h[1].tolist()
+        [0.5, 0.2]
+        """
         first = self.members[0]
         keep = ("framework", "dx", "dt", PHYSICAL_KEY)
         settings = {k: first.settings[k] for k in keep if k in first.settings}

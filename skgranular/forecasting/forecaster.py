@@ -545,9 +545,16 @@ class CollapseForecaster(BaseEstimator):
         """Set parameters; those of the default pipeline's steps (``pipeline__...`` with
         ``pipeline=None``) are set on :func:`default_pipeline`, made explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : CollapseForecaster
+            This estimator.
         """
         explicit_defaults(self, params, {"pipeline": default_pipeline})
         return super().set_params(**params)

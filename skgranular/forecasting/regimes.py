@@ -111,9 +111,16 @@ class TwoGridForecaster(BaseEstimator):
         """Set parameters; those of a default part (``wide__...`` with ``wide=None``, or
         ``narrow__...``) are set on ``CollapseForecaster()``, made explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : TwoGridForecaster
+            This estimator.
         """
         defaults = {"wide": CollapseForecaster, "narrow": CollapseForecaster}
         explicit_defaults(self, params, defaults)

@@ -97,7 +97,13 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
 
     # -- what a framework provides -------------------------------------------------
     def site_columns(self) -> tuple[str, ...]:
-        """Names of the site-row columns at the stencil's radius."""
+        """Names of the site-row columns at the stencil's radius.
+
+        Returns
+        -------
+        tuple of str
+            One name per column of a site row (``"H[i-1]"``, ...).
+        """
         return self._site_columns_of(self.stencil_radius())
 
     @abstractmethod
@@ -150,22 +156,69 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         """
 
     def features(self, rows: np.ndarray) -> np.ndarray:
-        """Regression features of site rows, without input checks (the rows themselves)."""
+        """Regression features of site rows, without input checks (the rows themselves).
+
+        Parameters
+        ----------
+        rows : ndarray of shape (n_rows, n_site_columns)
+            Site rows, as :meth:`collect` makes them.
+
+        Returns
+        -------
+        ndarray of shape (n_rows, n_features)
+            The features; this base class returns ``rows`` itself.
+        """
         return rows
 
     def feature_names(self, names: np.ndarray) -> np.ndarray:
-        """Names of :meth:`features` given the names of the site-row columns."""
+        """Names of :meth:`features` given the names of the site-row columns.
+
+        Parameters
+        ----------
+        names : ndarray of str
+            The names of the site-row columns.
+
+        Returns
+        -------
+        ndarray of str
+            One name per feature; this base class returns ``names`` itself.
+        """
         return names
 
-    def to_grid(self, state: FrameworkState, grid: np.ndarray):
-        """Heights and velocities of a state at the fixed points ``grid``."""
+    def to_grid(self, state: FrameworkState, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Heights and velocities of a state at the fixed points ``grid``.
+
+        Parameters
+        ----------
+        state : FrameworkState
+            A state of this framework.
+        grid : ndarray of shape (n_points,)
+            The fixed points of the rollout's output.
+
+        Returns
+        -------
+        h, u : ndarray of shape (n_points,)
+            This base class returns the state's own ``h`` and ``u`` (its points are the
+            fixed ones).
+        """
         return state.h, state.u
 
     def _fixed_radius(self) -> int:
         return 1 if self.radius == "auto" else int(self.radius)
 
     def default_domain_length(self, column_width: float) -> float:
-        """Extent of the fixed points of a rollout from a column of this width."""
+        """Extent of the fixed points of a rollout from a column of this width.
+
+        Parameters
+        ----------
+        column_width : float
+            The scaled width ``L`` of the column.
+
+        Returns
+        -------
+        float
+            :func:`~skgranular.core.defaults.default_domain_length` at this ``dx``.
+        """
         return default_domain_length(column_width, self.dx)
 
     # -- the shared workflow -----------------------------------------------------------
@@ -203,7 +256,18 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
     def visited_rows(self, trajectory: CollapseTrajectory) -> np.ndarray:
         """Site rows of a trajectory's wet sites, as :meth:`collect` makes them but with
         no targets and nothing refitted (``collect`` chooses ``radius="auto"`` anew):
-        the stencil states a rollout visited, for :mod:`skgranular.forecasting.extrapolation`."""
+        the stencil states a rollout visited, for :mod:`skgranular.forecasting.extrapolation`.
+
+        Parameters
+        ----------
+        trajectory : CollapseTrajectory
+            A solved, measured or forecast collapse.
+
+        Returns
+        -------
+        ndarray of shape (n_wet_sites, n_site_columns)
+            No rows for a trajectory of one profile.
+        """
         self._check_params()
         if trajectory.n_times < 2:
             return np.empty((0, len(self.site_columns())))
@@ -214,7 +278,25 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         self, predictor, rows: np.ndarray, cache: PredictionCache | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Next ``(h, u)`` of the material point of every site (zero at dry sites),
-        and the wet-site mask."""
+        and the wet-site mask.
+
+        Parameters
+        ----------
+        predictor : object
+            Fitted; its ``predict`` takes site rows and returns ``(h, u)`` or their
+            increments per row.
+        rows : ndarray of shape (n_sites, n_site_columns)
+            The site rows of a state.
+        cache : PredictionCache, optional
+            Predictions of the previous step, reused where a stencil has not changed.
+
+        Returns
+        -------
+        pred : ndarray of shape (n_sites, 2)
+            The next ``(h, u)`` (increments added back for ``targets="increment"``).
+        wet : ndarray of bool of shape (n_sites,)
+            Which sites are wet.
+        """
         wet = self._wet_sites(rows)
         if cache is None:
             cache = PredictionCache()

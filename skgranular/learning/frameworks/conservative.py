@@ -160,6 +160,16 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         (zeros for ``"none"``), from the heights and velocities of cells ``i`` and
         ``i + 1``.
 
+        Parameters
+        ----------
+        rows : ndarray of shape (n_rows, n_site_columns)
+            Site rows: ``H`` then ``U`` at ``i - radius .. i + radius``.
+
+        Returns
+        -------
+        ndarray of shape (n_rows,)
+            The baseline flux, in units of height (over ``dx``).
+
         Examples
         --------
         >>> import numpy as np
@@ -228,9 +238,22 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     ) -> StepResult:
         """Advance a state by one ``dt``: predicted face fluxes, limited, move the mass.
 
-        Takes and returns what :meth:`StencilFramework.advance
-        <skgranular.learning.frameworks.StencilFramework.advance>` does; the result's
-        ``predicted_heights`` are the new heights.
+        Parameters
+        ----------
+        state : FrameworkState
+            The current state.
+        predictor : estimator
+            Fitted; its ``predict`` takes site rows and returns the face flux
+            (less ``flux_baseline``'s) and the velocity targets per row.
+        cache : PredictionCache, optional
+            Predictions of the previous step of the same rollout, reused where a
+            site's stencil has not changed.
+
+        Returns
+        -------
+        StepResult
+            The new state, the predicted heights (here the new heights) and the wet
+            sites.
         """
         rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
         pred, wet = self.site_predictions(predictor, rows, cache)

@@ -165,8 +165,21 @@ class EulerianStencilTransformer(StencilFramework):
         ``X_i + U_i dt``; those are interpolated back onto the fixed points.
         Dry sites stay dry; predicted heights at most ``dry_depth`` are dry.
 
-        Takes and returns what :meth:`StencilFramework.advance
-        <skgranular.learning.frameworks.StencilFramework.advance>` does.
+        Parameters
+        ----------
+        state : FrameworkState
+            The current state.
+        predictor : estimator
+            Fitted; its ``predict`` takes site rows and returns ``(h, u)`` or their
+            increments per row.
+        cache : PredictionCache, optional
+            Predictions of the previous step of the same rollout, reused where a
+            site's stencil has not changed.
+
+        Returns
+        -------
+        StepResult
+            The new state, the predicted heights and the wet sites.
         """
         rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
         pred, wet = self.site_predictions(predictor, rows, cache)

@@ -67,10 +67,10 @@ class LagrangianStencilTransformer(StencilFramework):
         Initial spacing of the material points, in the scaled units of eq. 3.
     dt : float, default=0.005
         Time increment between collected steps.
-    {shared_parameters}
     relative_positions : bool, default=True
         Replace positions by the offsets to the centre point; ``False`` keeps
         the nine inputs of eqs. 7-8.
+    {shared_parameters}
 
     {shared_attributes}
 
@@ -124,7 +124,27 @@ class LagrangianStencilTransformer(StencilFramework):
         return width if n_columns >= width else 0
 
     def features(self, rows: np.ndarray) -> np.ndarray:
-        """Offsets ``x[i+k] - x[i]`` (k = -r .. r, k != 0), then the other columns."""
+        """Offsets ``x[i+k] - x[i]`` (k = -r .. r, k != 0), then the other columns.
+
+        Parameters
+        ----------
+        rows : ndarray of shape (n_rows, n_site_columns)
+            Site rows; rows too narrow to hold a position stencil, or any rows with
+            ``relative_positions=False``, are returned as they are.
+
+        Returns
+        -------
+        ndarray of shape (n_rows, n_features)
+            One column fewer than ``rows`` (the centre position is dropped).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import LagrangianStencilTransformer
+        >>> rows = np.array([[0.1, 0.3, 0.5, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0]])
+        >>> LagrangianStencilTransformer().features(rows)[0, :2].round(12).tolist()
+        [-0.2, 0.2]
+        """
         width = self._position_width(rows.shape[1])
         if not self.relative_positions or width == 0:
             return rows
@@ -134,7 +154,18 @@ class LagrangianStencilTransformer(StencilFramework):
         return np.concatenate((others - centre, rows[:, width:]), axis=1)
 
     def feature_names(self, names: np.ndarray) -> np.ndarray:
-        """The offsets' names, then the other columns'."""
+        """The offsets' names, then the other columns'.
+
+        Parameters
+        ----------
+        names : ndarray of str
+            The names of the site-row columns.
+
+        Returns
+        -------
+        ndarray of str
+            The names of :meth:`features`.
+        """
         width = self._position_width(names.size)
         if not self.relative_positions or width == 0:
             return names
@@ -142,8 +173,21 @@ class LagrangianStencilTransformer(StencilFramework):
         head = [f"{names[j]} - {names[r]}" for j in range(width) if j != r]
         return np.asarray(head + list(names[width:]), dtype=object)
 
-    def to_grid(self, state: FrameworkState, grid: np.ndarray):
-        """The material points' values interpolated onto the fixed points ``grid``."""
+    def to_grid(self, state: FrameworkState, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The material points' values interpolated onto the fixed points ``grid``.
+
+        Parameters
+        ----------
+        state : FrameworkState
+            Material points: their positions ``x``, heights ``h`` and velocities ``u``.
+        grid : ndarray of shape (n_points,)
+            The fixed points.
+
+        Returns
+        -------
+        h, u : ndarray of shape (n_points,)
+            Mirrored at the wall, dry beyond the last material point.
+        """
         return material_to_fixed(state.x, state.h, state.u, grid)
 
     def seeds(self, column_width: float) -> np.ndarray:
@@ -152,6 +196,15 @@ class LagrangianStencilTransformer(StencilFramework):
         A column narrower than two points (``column_width < 1.5 dx``) still gets two,
         at the spacing ``column_width / 2``: a single point has no neighbours to form
         a stencil with.
+
+        Parameters
+        ----------
+        column_width : float
+            The scaled width ``L`` of the column.
+
+        Returns
+        -------
+        ndarray of shape (n_points,)
 
         Examples
         --------
@@ -211,8 +264,21 @@ class LagrangianStencilTransformer(StencilFramework):
         Heights and velocities come from the model; positions from eq. 6,
         ``x^{n+1} = x^n + u^n dt``, kept off the far side of the wall and in order.
 
-        Takes and returns what :meth:`StencilFramework.advance
-        <skgranular.learning.frameworks.StencilFramework.advance>` does.
+        Parameters
+        ----------
+        state : FrameworkState
+            The current state.
+        predictor : estimator
+            Fitted; its ``predict`` takes site rows and returns ``(h, u)`` or their
+            increments per row.
+        cache : PredictionCache, optional
+            Predictions of the previous step of the same rollout, reused where a
+            site's stencil has not changed.
+
+        Returns
+        -------
+        StepResult
+            The new state, the predicted heights and the wet sites.
         """
         r = self.stencil_radius()
         rows = lagrangian_rows(state.x[None, :], state.h[None, :], state.u[None, :], r)
