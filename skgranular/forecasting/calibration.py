@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,6 +60,8 @@ def with_friction_angles(
     Returns
     -------
     CollapseTrajectory
+        The same column in the new units, recording its physical column at the new
+        angles.
 
     Raises
     ------
@@ -100,7 +103,9 @@ def with_friction_angles(
 class Calibration:
     """Friction angles fitted to columns, and how well the solver then matches them.
 
-    Attributes
+    Made by :func:`calibrate_friction_angles`; the parameters are its attributes.
+
+    Parameters
     ----------
     internal_friction_angle, basal_friction_angle : float
         Degrees.
@@ -110,6 +115,13 @@ class Calibration:
         Objective evaluations (solver runs of every column).
     seconds : float
         Wall time of the fit.
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.calibration import Calibration
+    >>> fit = Calibration(35.0, 15.0, rmse=0.01, n_evaluations=80, seconds=2.5)
+    >>> fit.internal_friction_angle, fit.basal_friction_angle
+    (35.0, 15.0)
     """
 
     internal_friction_angle: float
@@ -138,7 +150,10 @@ def _error(angles, trajs, dx: float, output_interval: float) -> float:
 
 
 def calibrate_friction_angles(
-    trajectories, *, dx: float = 0.005, output_interval: float = 0.01
+    trajectories: CollapseTrajectory | Sequence[CollapseTrajectory],
+    *,
+    dx: float = 0.005,
+    output_interval: float = 0.01,
 ) -> Calibration:
     """Fit the solver's two friction angles to measured columns.
 
@@ -155,6 +170,13 @@ def calibrate_friction_angles(
     Returns
     -------
     Calibration
+        The angles with the least mean :func:`~skgranular.metrics.data_rmse`, that
+        error, the number of evaluations and the wall time.
+
+    Raises
+    ------
+    ValueError
+        If a trajectory records no physical column.
 
     Examples
     --------
@@ -182,7 +204,7 @@ def calibrate_friction_angles(
     return Calibration(phi, delta, rmse, count, time.perf_counter() - t0)
 
 
-def minimise_over_angles(error) -> tuple[float, float, float, int]:
+def minimise_over_angles(error: Callable[[np.ndarray], float]) -> tuple[float, float, float, int]:
     """Minimise ``error((phi, delta))`` over the friction angles: a coarse grid (phi
     from 20 to 60 deg, delta from 5 deg to below phi, both in steps of 5 deg), then
     Nelder-Mead from its best point.
@@ -196,7 +218,9 @@ def minimise_over_angles(error) -> tuple[float, float, float, int]:
     Returns
     -------
     phi, delta, value : float
+        The best angles found, in degrees, and ``error`` there.
     n_evaluations : int
+        Calls of ``error``.
 
     Examples
     --------

@@ -60,12 +60,14 @@ CACHE_KEYED_SETTINGS = (
 )
 
 
-def check_configurations(X) -> list:
+def check_configurations(X: object) -> list:
     """Validate configurations: trajectories, physical columns or aspect ratios.
 
     Parameters
     ----------
     X : CollapseTrajectory, PhysicalColumn, list of them or of aspect ratios, or 1-D array
+        The configurations: trajectories, physical columns and aspect ratios
+        (positive, finite numbers) may be mixed in a list.
 
     Returns
     -------
@@ -117,9 +119,19 @@ def check_configurations(X) -> list:
     return configs
 
 
-def configuration_label(config) -> str:
+def configuration_label(config: CollapseTrajectory | PhysicalColumn | float) -> str:
     """``"A=1.5"`` for an aspect ratio, a physical column or a trajectory that knows its
     own, else ``"L=..."``.
+
+    Parameters
+    ----------
+    config : CollapseTrajectory, PhysicalColumn or float
+        A configuration, as :func:`check_configurations` returns them.
+
+    Returns
+    -------
+    str
+        A label for messages.
 
     Examples
     --------
@@ -136,9 +148,30 @@ def configuration_label(config) -> str:
     return f"A={config:g}"
 
 
-def check_memory(memory, name: str = "memory"):
+def check_memory(
+    memory: str | os.PathLike | Memory | None, name: str = "memory"
+) -> str | os.PathLike | Memory | None:
     """``memory`` checked: None, a folder path (a non-empty string or path-like) or a
-    :class:`joblib.Memory`; anything else is a one-line TypeError naming it.
+    :class:`joblib.Memory`.
+
+    Parameters
+    ----------
+    memory : str, path-like, joblib.Memory or None
+        The cache to check.
+    name : str, default="memory"
+        The argument's name, for the messages.
+
+    Returns
+    -------
+    str, path-like, joblib.Memory or None
+        ``memory`` itself.
+
+    Raises
+    ------
+    TypeError
+        If ``memory`` is of another type (a one-line message naming it).
+    ValueError
+        If it is a path that names no folder (an empty string).
 
     Examples
     --------
@@ -215,13 +248,26 @@ def _shown(value) -> str:
     return f"{value:g}" if isinstance(value, float) else repr(value)
 
 
-def cached_run_mismatch(run, request: dict) -> str | None:
+def cached_run_mismatch(run: object, request: dict) -> str | None:
     """Why ``run`` (read from a cache) is not the run of ``simulate_collapse(**request)``,
     or None when it records the same settings, column and grid.
 
     A cheap check of what the run records, not of its numbers: the settings the call keys
     on, the aspect ratio, column width and physical column, the grid (its cell size and
     extent) and the initial column (its mass, the column width).
+
+    Parameters
+    ----------
+    run : object
+        What the cache returned; anything but a :class:`~skgranular.CollapseTrajectory`
+        is a mismatch.
+    request : dict
+        The keywords of the :func:`~skgranular.simulate_collapse` call.
+
+    Returns
+    -------
+    str or None
+        The first mismatch found, or None.
 
     Examples
     --------
@@ -297,7 +343,12 @@ def _solver_argument(config) -> dict:
 
 
 def solve_configurations(
-    configs: list, *, dx: float, output_interval: float, memory=None, n_jobs=None
+    configs: list,
+    *,
+    dx: float,
+    output_interval: float,
+    memory: str | os.PathLike | Memory | None = None,
+    n_jobs: int | None = None,
 ) -> list[CollapseTrajectory]:
     """Trajectories of configurations: given trajectories as they are, aspect ratios and
     physical columns simulated by the bundled solver at ``dx`` with outputs every
@@ -320,6 +371,7 @@ def solve_configurations(
     Returns
     -------
     list of CollapseTrajectory
+        One per configuration, in their order.
 
     Examples
     --------

@@ -41,11 +41,16 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Sequence
 from dataclasses import MISSING, dataclass, field, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skgranular.core.quantities import final_wall_height, runout_distance, stopping_time
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 __all__ = [
     "CALIBRATED_QUANTITIES",
@@ -110,6 +115,22 @@ def quantity_functions(definitions: str = "interpolated") -> dict:
     """The functions of the calibrated quantities, by name, read as ``definitions``
     says (:data:`DEFINITIONS`).
 
+    Parameters
+    ----------
+    definitions : {"interpolated", "counted"}, default="interpolated"
+        Within a cell and an output interval, or in whole ones.
+
+    Returns
+    -------
+    dict of str to callable
+        ``f(trajectory) -> float or None`` for each name of
+        :data:`CALIBRATED_QUANTITIES`.
+
+    Raises
+    ------
+    ValueError
+        If ``definitions`` is not one of :data:`DEFINITIONS`.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -155,11 +176,27 @@ def _check_level(level) -> float:
 
 
 def max_level(n_columns: int) -> float:
-    """The highest level ``n / (n + 1)`` that ``n`` exchangeable columns calibrate."""
+    """The highest level ``n / (n + 1)`` that ``n`` exchangeable columns calibrate.
+
+    Parameters
+    ----------
+    n_columns : int
+        The number ``n`` of calibration columns.
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.conformal import max_level
+    >>> max_level(9)
+    0.9
+    """
     return n_columns / (n_columns + 1)
 
 
-def finite_sample_quantile(scores, level: float) -> float:
+def finite_sample_quantile(scores: ArrayLike, level: float) -> float:
     """The conformal quantile of one score per column: the ``ceil((n + 1) level)``-th
     smallest of the ``n`` scores (the empirical quantile at ``ceil((n + 1) level) / n``),
     ``inf`` when that rank exceeds ``n``.
@@ -178,6 +215,19 @@ def finite_sample_quantile(scores, level: float) -> float:
     Returns
     -------
     float
+        The quantile, or ``inf``.
+
+    Raises
+    ------
+    ValueError
+        If ``level`` is not strictly between 0 and 1.
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.conformal import finite_sample_quantile
+    >>> scores = [0.1 * k for k in range(1, 10)]   # nine columns
+    >>> round(finite_sample_quantile(scores, 0.8), 12), finite_sample_quantile(scores, 0.95)
+    (0.8, inf)
     """
     level = _check_level(level)
     s = np.asarray(scores, dtype=float).ravel()
@@ -189,7 +239,7 @@ def finite_sample_quantile(scores, level: float) -> float:
     return float(np.sort(s)[rank - 1])
 
 
-def pooled_quantile(groups, level: float) -> float:
+def pooled_quantile(groups: Sequence[ArrayLike], level: float) -> float:
     """The ``level`` quantile of scores pooled over columns, each column weighing the
     same whatever its number of points; ``inf`` above ``n / (n + 1)``.
 
@@ -208,6 +258,19 @@ def pooled_quantile(groups, level: float) -> float:
     Returns
     -------
     float
+        The quantile, or ``inf``.
+
+    Raises
+    ------
+    ValueError
+        If ``level`` is not strictly between 0 and 1.
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.conformal import pooled_quantile
+    >>> groups = [[0.1, 0.2, 0.3, 0.4]] + [[0.5]] * 9   # ten columns, one of four points
+    >>> pooled_quantile(groups, 0.05), pooled_quantile(groups, 0.5), pooled_quantile(groups, 0.95)
+    (0.2, 0.5, inf)
     """
     level = _check_level(level)
     groups = [np.asarray(g, dtype=float).ravel() for g in groups]
@@ -238,9 +301,27 @@ def jackknife_scores(residuals) -> tuple[float, np.ndarray]:
     return bias, scores
 
 
-def spread_of(values) -> float:
-    """The interquartile range of the finite ``values`` (NaN with none): the members'
-    spread a ``scale="spread"`` calibration divides by."""
+def spread_of(values: ArrayLike) -> float:
+    """The interquartile range of the finite ``values``: the members' spread a
+    ``scale="spread"`` calibration divides by.
+
+    Parameters
+    ----------
+    values : array-like
+        The members' values; NaN and ``inf`` are left out.
+
+    Returns
+    -------
+    float
+        NaN with no finite value.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from skgranular.forecasting.conformal import spread_of
+    >>> spread_of([1.0, 2.0, 3.0, 4.0, 5.0, np.nan]), spread_of([np.nan])
+    (2.0, nan)
+    """
     v = np.asarray(values, dtype=float).ravel()
     v = v[np.isfinite(v)]
     if not v.size:
@@ -270,7 +351,7 @@ class ConformalCalibration:
         missing).
     column_widths : ndarray
         The scaled widths ``L`` of the columns.
-    failed : list of int
+    failed : list of int, optional
         Per column, the number of members that failed on it.
     estimates : dict of str to ndarray, optional
         Per quantity name, the members' median per column (``scale="relative"``
@@ -302,23 +383,23 @@ class ConformalCalibration:
         members on *probe* columns, columns none of the members learned from (NaN where
         missing).  How much the folds disagree there says how independently they err
         (:meth:`fold_disagreement`, :meth:`pooling_factor`).  None: taken to err alike.
-    column_members : tuple of tuple of int, optional
-        Per column, the ids of the members that skipped it (``pairing="member"``).
-    member_residuals : dict of str to list of ndarray, optional
-        Per quantity name and column, ``truth - value`` of each member of
-        ``column_members`` (NaN where it failed or has none): ``pairing="member"`` adds
-        each to that member's own value on the new column.
+    quantity_definitions : {"interpolated", "counted"}, default="counted"
+        How the residuals' runout and stop time were read (:data:`DEFINITIONS`;
+        :func:`quantity_functions`), and so how a forecast's must be.  An ensemble
+        records ``"interpolated"``; the default is what a calibration that records none,
+        from an older model file, holds.
     group_members : tuple of tuple of int, optional
         Per group of ``column_folds``, the ids of its members.  None: the folds, member
         ``k`` in fold ``k mod F``.  An ensemble of several partitions into folds
         (``CollapseEnsemble(calibration_partitions=P)``) puts each column in a group of
         its own, the members that skipped it, which learned from different columns;
         ``"fold-pooled"`` needs the folds.
-    quantity_definitions : {"interpolated", "counted"}, default="counted"
-        How the residuals' runout and stop time were read (:data:`DEFINITIONS`;
-        :func:`quantity_functions`), and so how a forecast's must be.  An ensemble
-        records ``"interpolated"``; the default is what a calibration that records none,
-        from an older model file, holds.
+    column_members : tuple of tuple of int, optional
+        Per column, the ids of the members that skipped it (``pairing="member"``).
+    member_residuals : dict of str to list of ndarray, optional
+        Per quantity name and column, ``truth - value`` of each member of
+        ``column_members`` (NaN where it failed or has none): ``pairing="member"`` adds
+        each to that member's own value on the new column.
 
     Examples
     --------
@@ -403,7 +484,12 @@ class ConformalCalibration:
         object.__setattr__(self, "__dict__", state)
 
     def groups(self) -> tuple | None:
-        """:attr:`group_members`, or None for the folds."""
+        """:attr:`group_members`, or None for the folds.
+
+        Returns
+        -------
+        tuple of tuple of int, or None
+        """
         return self.group_members
 
     def _kept(self) -> np.ndarray:
@@ -424,7 +510,19 @@ class ConformalCalibration:
         return max_level(self.n_columns)
 
     def height_halfwidth(self, level: float) -> float:
-        """Half-width of the ``level`` band of ``h(x, t)`` about the members' mean."""
+        """Half-width of the ``level`` band of ``h(x, t)`` about the members' mean.
+
+        Parameters
+        ----------
+        level : float
+            In (0, 1).
+
+        Returns
+        -------
+        float
+            :func:`pooled_quantile` of the kept columns' height errors; ``inf`` above
+            :attr:`max_level`.
+        """
         return pooled_quantile([self.height_errors[j] for j in self._kept()], level)
 
     def _check_name(self, name: str) -> None:
@@ -487,7 +585,18 @@ class ConformalCalibration:
     def fold_disagreement(self, name: str) -> float:
         """The variance between the folds' bias-corrected forecasts of the probe columns
         (each fold's median plus the mean residual of its kept columns), averaged over
-        the probes every fold forecast; NaN without probes."""
+        the probes every fold forecast.
+
+        Parameters
+        ----------
+        name : str
+            A calibrated quantity.
+
+        Returns
+        -------
+        float
+            NaN without probes.
+        """
         probes = (self.probe_fold_estimates or {}).get(name)
         if probes is None:
             return math.nan
@@ -519,7 +628,19 @@ class ConformalCalibration:
         from, ``s^2 (1 - rho)`` for folds whose errors correlate by ``rho``.  The mean
         of ``F`` such errors has variance ``s^2 (1 + (F - 1) rho) / F``: the factor is
         its square root over ``s``.  Without probes the folds are taken to err alike
-        (factor 1)."""
+        (factor 1).
+
+        Parameters
+        ----------
+        name : str
+            A calibrated quantity.
+        n_folds : int, optional
+            ``F``; by default the number of groups of ``column_folds``.
+
+        Returns
+        -------
+        float
+            In ``[1 / sqrt(F), 1]``."""
         if n_folds is None:
             n_folds = len(set(np.asarray(self.column_folds, dtype=int)[self._kept()].tolist()))
         return self._factor(name, self._within_fold_errors(name), n_folds)
@@ -591,7 +712,32 @@ class ConformalCalibration:
         ``1 / sqrt(F)`` for folds that err independently to 1 for folds that err alike,
         as their measured disagreement says.  A column alone in its fold has no
         fold-mate to score against: with one column a fold (leave one column out) every
-        score is ``inf`` and the interval unbounded."""
+        score is ``inf`` and the interval unbounded.
+
+        Parameters
+        ----------
+        name : str
+            A calibrated quantity.
+        estimate : float
+            The members' median on the new column.
+        level : float
+            In (0, 1).
+        spread : float, optional
+            The members' interquartile range on the new column (``scale="spread"``).
+        fold_estimates : dict, optional
+            For the paired pairings: each fold's median on the new column (by group of
+            ``column_folds``), or each member's value (by member id, ``"member"``).
+
+        Returns
+        -------
+        lower, upper : float
+            NaN for a missing estimate; ``(-inf, inf)`` when unbounded.
+
+        Raises
+        ------
+        ValueError
+            If ``name`` is not calibrated or ``level`` is not in (0, 1).
+        """
         self._check_name(name)
         level = _check_level(level)
         if not np.isfinite(estimate):
@@ -629,7 +775,25 @@ class ConformalCalibration:
         fold_estimates: dict | None = None,
     ) -> float:
         """The members' median corrected by the columns' mean (scaled) residual; with
-        ``pairing="fold"``, the median of the paired values (:meth:`quantity_interval`)."""
+        ``pairing="fold"``, the median of the paired values (:meth:`quantity_interval`).
+
+        Parameters
+        ----------
+        name : str
+            A calibrated quantity.
+        estimate : float
+            The members' median on the new column.
+        spread : float, optional
+            The members' interquartile range there (``scale="spread"``).
+        fold_estimates : dict, optional
+            The paired pairings' values on the new column, by fold or member
+            (:meth:`quantity_interval`).
+
+        Returns
+        -------
+        float
+            NaN for a missing estimate.
+        """
         self._check_name(name)
         if self.pairing in PAIRED:
             v = self._paired(name, fold_estimates)
@@ -639,15 +803,33 @@ class ConformalCalibration:
         bias, _ = self._scaled(name)
         return float(estimate + d * bias) if np.isfinite(bias) and np.isfinite(d) else math.nan
 
-    def with_options(self, **options) -> ConformalCalibration:
-        """The same scores with other ``scale``, ``columns`` or ``pairing``."""
+    def with_options(self, **options: str) -> ConformalCalibration:
+        """The same scores with other ``scale``, ``columns`` or ``pairing``.
+
+        Parameters
+        ----------
+        **options : str
+            ``scale``, ``columns`` or ``pairing``, by name.
+
+        Returns
+        -------
+        ConformalCalibration
+            A copy with those options.
+
+        Raises
+        ------
+        ValueError
+            For any other keyword.
+        """
         unknown = sorted(set(options) - {"scale", "columns", "pairing"})
         if unknown:
             raise ValueError(f"with_options takes scale, columns and pairing, got {unknown}.")
         return replace(self, **options)
 
 
-def pool_calibrations(calibrations, **options) -> ConformalCalibration:
+def pool_calibrations(
+    calibrations: Sequence[ConformalCalibration], **options: str
+) -> ConformalCalibration:
     """One calibration from the columns of several (of ensembles of other materials, say):
     their scores side by side, ``n`` the sum of theirs, so a higher level can be
     calibrated.  The pooled columns must be exchangeable with the new ones: in scaled
@@ -658,12 +840,20 @@ def pool_calibrations(calibrations, **options) -> ConformalCalibration:
     ----------
     calibrations : sequence of ConformalCalibration
         At least one; the quantities calibrated by all of them are kept.
-    **options
+    **options : str
         ``scale`` and ``columns`` of the result (the first calibration's by default).
 
     Returns
     -------
     ConformalCalibration
+        The columns of every calibration, in their order.
+
+    Raises
+    ------
+    TypeError
+        If ``calibrations`` is empty or holds anything but calibrations.
+    ValueError
+        If they read their quantities differently (``quantity_definitions``).
 
     Examples
     --------

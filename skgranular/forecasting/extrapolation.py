@@ -45,12 +45,20 @@ True
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from scipy.spatial import cKDTree
 from sklearn.base import clone
 
 from skgranular.core.scaling import aspect_ratio_from_width
 from skgranular.exceptions import ExtrapolationWarning  # noqa: F401 (its skgranular 0.1 path)
+
+if TYPE_CHECKING:
+    from sklearn.pipeline import Pipeline
+
+    from skgranular.core.trajectory import CollapseTrajectory
+    from skgranular.learning.frameworks.base import StencilFramework
 
 __all__ = ["NOVELTY_KEY", "TrainingRange", "forecast_novelty", "one_step_error"]
 
@@ -68,9 +76,10 @@ NOVELTY_KEY = "novel_share"
 class TrainingRange:
     """What a forecaster was trained on: column widths and a sample of stencil states.
 
-    Build it with :meth:`from_rows`.
+    Build it with :meth:`from_rows`.  The parameters are kept as attributes of the
+    same names (arrays of floats).
 
-    Attributes
+    Parameters
     ----------
     widths : ndarray
         Scaled widths ``L`` of the training columns.
@@ -78,7 +87,7 @@ class TrainingRange:
         Sampled training states, in the regressor's input space.
     threshold : float
         Distance beyond which a state counts as novel.
-    aspect_ratios : ndarray or None
+    aspect_ratios : ndarray or None, default=None
         The training columns' own aspect ratios, which the range reports (a column's
         ``A`` depends on its material's friction angles as well as on ``L``); None: the
         ``A`` of the package's default angles (a model file of an earlier version).
@@ -119,6 +128,30 @@ class TrainingRange:
         Half of a random sample of at most ``2 * REFERENCE_ROWS`` states is kept as the
         reference, the other half sets the threshold: the 99th percentile of its
         distances to the reference.
+
+        Parameters
+        ----------
+        widths : ndarray
+            Scaled widths ``L`` of the training columns.
+        states : ndarray of shape (n_states, n_features)
+            Training states, in the regressor's input space.
+        random_state : int, default=0
+            Seed of the sample.
+        aspect_ratios : ndarray, optional
+            The training columns' own aspect ratios.
+
+        Returns
+        -------
+        TrainingRange
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular.forecasting.extrapolation import TrainingRange
+        >>> states = np.random.default_rng(0).normal(size=(400, 2))
+        >>> known = TrainingRange.from_rows(np.array([0.5, 1.0]), states)
+        >>> known.reference.shape, bool(known.threshold > 0)
+        ((200, 2), True)
         """
         states = np.asarray(states, dtype=float)
         rng = np.random.default_rng(random_state)
@@ -137,7 +170,28 @@ class TrainingRange:
         return state
 
     def configuration_problem(self, column_width: float) -> str | None:
-        """Why a column of this scaled width is outside the training range, or None."""
+        """Why a column of this scaled width is outside the training range, or None.
+
+        Parameters
+        ----------
+        column_width : float
+            A column's scaled width ``L``.
+
+        Returns
+        -------
+        str or None
+            The range in ``L`` and in ``A`` it lies outside of, or None within it.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular.forecasting.extrapolation import TrainingRange
+        >>> known = TrainingRange(np.array([0.5, 1.0]), np.zeros((1, 2)), 0.1)
+        >>> known.configuration_problem(0.75) is None
+        True
+        >>> known.configuration_problem(2.0)  # doctest: +ELLIPSIS
+        'its scaled width L = 2 is outside the training range L in [0.5, 1] (A in ...)'
+        """
         lo, hi = float(self.widths.min()), float(self.widths.max())
         if lo <= column_width <= hi:
             return None
@@ -154,7 +208,29 @@ class TrainingRange:
 
     def novel_share(self, states: np.ndarray, random_state: int = 0) -> float:
         """Share of ``states`` (rows in the regressor's input space) farther from every
-        sampled training state than the threshold."""
+        sampled training state than the threshold.
+
+        Parameters
+        ----------
+        states : ndarray of shape (n_states, n_features)
+            Rows in the regressor's input space; a random ``CHECKED_ROWS`` of them when
+            there are more.
+        random_state : int, default=0
+            Seed of that sample.
+
+        Returns
+        -------
+        float
+            In [0, 1]; 0 for no states.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular.forecasting.extrapolation import TrainingRange
+        >>> known = TrainingRange(np.array([0.5, 1.0]), np.zeros((1, 2)), 0.1)
+        >>> known.novel_share(np.array([[0.0, 0.05], [1.0, 0.0]]))
+        0.5
+        """
         states = np.asarray(states, dtype=float)
         if states.shape[0] == 0:
             return 0.0
@@ -179,7 +255,7 @@ def training_range(pipe, trajectories, rows: np.ndarray) -> TrainingRange:
     )
 
 
-def one_step_error(pipe, trajectory) -> float | None:
+def one_step_error(pipe: Pipeline, trajectory: CollapseTrajectory) -> float | None:
     """The fitted pipeline's relative one-step error on a trajectory's own steps.
 
     Every step of the trajectory (resampled to the framework's ``dt``, on its grid) is a
@@ -190,7 +266,19 @@ def one_step_error(pipe, trajectory) -> float | None:
     to the model (with a baseline close to the data that correction is mostly noise,
     and the ratio near one for every material).
     A material the map did not learn moves otherwise from the same states, which the
-    states' novelty does not see and this does.  None for a trajectory of one profile.
+    states' novelty does not see and this does.
+
+    Parameters
+    ----------
+    pipe : Pipeline
+        Fitted; its first step is the framework.
+    trajectory : CollapseTrajectory
+        The steps to predict.
+
+    Returns
+    -------
+    float or None
+        None for a trajectory of one profile, or without wet sites or flux.
 
     Examples
     --------
@@ -226,9 +314,45 @@ def _whole_targets(framework, trajectory, targets: np.ndarray) -> np.ndarray:
     return plain.collect([trajectory])[1]
 
 
-def forecast_novelty(known: TrainingRange, pipe, framework, forecast) -> float | None:
+def forecast_novelty(
+    known: TrainingRange,
+    pipe: Pipeline,
+    framework: StencilFramework,
+    forecast: CollapseTrajectory,
+) -> float | None:
     """The share of the stencil states a forecast visited (its wet sites' rows, in the
-    regressor's input space) that are novel to ``known``; None when it visited none."""
+    regressor's input space) that are novel to ``known``.
+
+    Parameters
+    ----------
+    known : TrainingRange
+        The forecaster's training range.
+    pipe : Pipeline
+        Fitted; all but its last step map site rows to the regressor's input space.
+    framework : StencilFramework
+        The pipeline's framework, whose site rows the forecast is read in.
+    forecast : CollapseTrajectory
+        The forecast.
+
+    Returns
+    -------
+    float or None
+        :meth:`TrainingRange.novel_share` of the visited states; None when it visited
+        none.
+
+    Examples
+    --------
+    >>> from skgranular import CollapseForecaster
+    >>> from skgranular.forecasting.extrapolation import forecast_novelty
+    >>> from skgranular.forecasting.forecaster import rbf_pipeline
+    >>> pipe = rbf_pipeline("eulerian", dx=0.04, dt=0.02, epsilon=30, n_centers=300)
+    >>> forecaster = CollapseForecaster(pipe, solver_dx=0.02).fit([0.5, 1.5])
+    >>> [forecast] = forecaster.predict([1.0], on_failure="flag")
+    >>> share = forecast_novelty(forecaster.training_range_, forecaster.pipeline_,
+    ...                          forecaster.pipeline_[0], forecast)
+    >>> 0.0 <= share < 0.5
+    True
+    """
     visited = framework.visited_rows(forecast)
     if not visited.shape[0]:
         return None

@@ -49,7 +49,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 from joblib import Parallel, delayed
 from sklearn.base import clone
-from sklearn.pipeline import make_pipeline
+from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils import check_random_state
 
@@ -131,41 +131,52 @@ NOVELTY_CEILING = 0.5
 class RecipeChoice:
     """One configuration the recipe can choose.
 
-    Attributes
+    Parameters
     ----------
-    framework : str
+    framework : str, default="conservative"
         A registered framework's name (:func:`~skgranular.learning.frameworks.register_framework`).
-    dx_bins, dt_bins : float
+    dx_bins, dt_bins : float, default=2.0
         The framework's cell and step, in multiples of the coarsest grid spacing and
         output interval among the training trajectories.
-    radius : int
+    radius : int, default=2
         The stencil's radius.
-    dry_depth : float
+    dry_depth : float, default=0.02
         Heights below this are dry to the framework (scaled, h0 = 1).
-    smoothing : int
+    smoothing : int, default=2
         Passes of the binomial filter in space and in time over the training data
         (:func:`~skgranular.smooth_profiles`); a forecast's first profile gets the same
         passes in space.
-    rest_tolerance : float or None
+    rest_tolerance : float or None, default=0.02
         The training columns' rest: the first time from which they move slower than this
         wherever h > 0.05 (:func:`~skgranular.core.quantities.stopping_time`), from
         which forecasts are held; None: no hold.
-    flux_baseline : str
-        The conservative framework's ``flux_baseline`` (ignored by the others).
+    flux_baseline : str, default="none"
+        The conservative framework's ``flux_baseline``, a key of
+        :data:`~skgranular.learning.frameworks.conservative.FLUX_BASELINES` (ignored by the
+        others).
         ``"solver"`` and ``"solver_flux"`` make the model a correction of the bundled
         solver's step, at the friction angles the trajectories are scaled with: scaled
         with angles fitted to the same columns, that is a hybrid of the calibrated
         solver and a learned correction (:doc:`/dem`).
-    epsilon, alpha : float
-        The multiquadric's shape parameter and ridge.
-    min_column_cells : float or None
+    epsilon : float, default=10.0
+        The multiquadric's shape parameter.
+    alpha : float, default=1e-3
+        The multiquadric's ridge.
+    min_column_cells : float or None, default=None
         Columns narrower than this many cells are learned and forecast in the units
         where they are that wide (``CollapseForecaster(min_column_cells=...)``, the
         similarity of :mod:`skgranular.forecasting.similarity`); None: none is.
-    friction_angles : (float, float) or None
+    friction_angles : (float, float) or None, default=None
         Learn and forecast in the units of these friction angles
         (``CollapseForecaster(friction_angles=...)``); with ``fit_recipe(calibrate=True)``
         the search tries the angles fitted to the columns.  None: the data's own units.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from skgranular.forecasting.recipe import START, RecipeChoice
+    >>> RecipeChoice() == START, replace(START, epsilon=30.0).epsilon
+    (True, 30.0)
     """
 
     framework: str = "conservative"
@@ -201,9 +212,30 @@ SEARCH_SPACE: dict[str, tuple] = {
 
 
 def recipe_pipeline(
-    choice: RecipeChoice, dx: float, dt: float, n_centers: int = 2000, random_state=0
-):
+    choice: RecipeChoice,
+    dx: float,
+    dt: float,
+    n_centers: int = 2000,
+    random_state: int | np.random.RandomState | None = 0,
+) -> Pipeline:
     """The pipeline of a choice, with the framework at ``dx`` and ``dt`` (scaled units).
+
+    Parameters
+    ----------
+    choice : RecipeChoice
+        The framework, its radius and dry depth, the flux baseline, epsilon and alpha.
+    dx, dt : float
+        The framework's cell and step, in scaled units.
+    n_centers : int, default=2000
+        Centres of the multiquadric.
+    random_state : int, RandomState or None, default=0
+        Seeds the choice of centres.
+
+    Returns
+    -------
+    Pipeline
+        The framework, a :class:`~sklearn.preprocessing.StandardScaler` and a
+        :class:`~skgranular.MultiquadricRBFRegressor`, unfitted.
 
     Examples
     --------
@@ -282,7 +314,30 @@ def _forecaster(
 def runout_error(forecast: CollapseTrajectory, data: CollapseTrajectory) -> float:
     """Relative error of the final runout ``L - l0`` of the front with
     :data:`RUNOUT_SHARE` of the mass behind it (robust to lone grains), forecast
-    against data."""
+    against data.
+
+    Parameters
+    ----------
+    forecast : CollapseTrajectory
+        The forecast.
+    data : CollapseTrajectory
+        The trajectory it forecasts; its ``column_width`` is ``l0``.
+
+    Returns
+    -------
+    float
+        ``|runout(forecast) - runout(data)| / runout(data)`` (the divisor at least
+        ``data.dx``).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.forecasting.recipe import runout_error
+    >>> fine = simulate_collapse(column_width=0.5, dx=0.01)
+    >>> coarse = simulate_collapse(column_width=0.5, dx=0.02)
+    >>> runout_error(fine, fine), bool(0 < runout_error(coarse, fine) < 0.05)
+    (0.0, True)
+    """
     l0 = data.column_width
     truth = float(mass_fronts(data, RUNOUT_SHARE)[-1]) - l0
     guess = float(mass_fronts(forecast, RUNOUT_SHARE)[-1]) - l0
@@ -750,7 +805,7 @@ def _duplicates(trajs: list[CollapseTrajectory]) -> list[tuple[int, int]]:
 
 
 def fit_recipe(
-    trajectories,
+    trajectories: Sequence[CollapseTrajectory],
     *,
     start: RecipeChoice = START,
     search_space: Mapping[str, Sequence] | None = None,
@@ -759,7 +814,7 @@ def fit_recipe(
     criterion: str = "rmse_runout",
     calibrate: bool | str = "auto",
     n_centers: int = 2000,
-    random_state=0,
+    random_state: int | np.random.RandomState | None = 0,
     narrow_grid: bool | str = "auto",
     n_members: int = 8,
     n_jobs: int | None = None,
@@ -837,7 +892,7 @@ def fit_recipe(
         each fitted on every trajectory; else the single model.  On the DEM benchmark
         the members' runouts of one held-out column spanned 17-41 % of the DEM's
         (:doc:`/dem`).  1: the single model, as before.
-    n_jobs : int, default=None
+    n_jobs : int or None, default=None
         Folds run in parallel through joblib.
     verbose : int, default=0
         Above 0, each candidate is counted on standard error as it is scored, with its

@@ -10,7 +10,8 @@ and returns a :class:`~skgranular.CollapseTrajectory`.  The estimator around it 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sklearn.pipeline import Pipeline
@@ -34,6 +35,9 @@ from skgranular.learning.frameworks.base import StencilFramework, points_on
 from skgranular.learning.frameworks.state import FrameworkState, PredictionCache
 from skgranular.learning.regressor import MultiquadricRBFRegressor
 
+if TYPE_CHECKING:
+    from skgranular.learning._conservative_rollout import CompiledRollout
+
 __all__ = [
     "RolloutError",
     "RolloutWarning",
@@ -52,6 +56,12 @@ class UncheckedPipeline:
     state once per step, and the checks would cost a third of its time.  Same
     arithmetic as the steps' own methods, so the same numbers.
 
+    Parameters
+    ----------
+    funcs : sequence of callable
+        The steps, each ``f(rows) -> rows``: features, scalings, the regressor's
+        prediction last.
+
     Examples
     --------
     >>> import numpy as np
@@ -66,7 +76,18 @@ class UncheckedPipeline:
         self.funcs = funcs
 
     def predict(self, rows: np.ndarray) -> np.ndarray:
-        """Apply the steps in order."""
+        """Apply the steps in order.
+
+        Parameters
+        ----------
+        rows : ndarray of shape (n_rows, n_site_columns)
+            Site rows.
+
+        Returns
+        -------
+        ndarray
+            What the last step returns: the predictions.
+        """
         out = rows
         for func in self.funcs:
             out = func(out)
@@ -88,10 +109,20 @@ def _standardise(scaler: StandardScaler, X: np.ndarray) -> np.ndarray:
     return X
 
 
-def unchecked_predictor(pipe: Pipeline):
+def unchecked_predictor(pipe: Pipeline) -> UncheckedPipeline | Pipeline:
     """An :class:`UncheckedPipeline` twin of ``pipe.predict`` if every step is of a known
     kind (a framework, a plain :class:`~sklearn.preprocessing.StandardScaler`, a
     :class:`~skgranular.MultiquadricRBFRegressor` last), else ``pipe`` itself.
+
+    Parameters
+    ----------
+    pipe : Pipeline
+        Fitted.
+
+    Returns
+    -------
+    UncheckedPipeline or Pipeline
+        Either predicts as ``pipe.predict`` does.
 
     Examples
     --------
@@ -119,7 +150,29 @@ def unchecked_predictor(pipe: Pipeline):
 
 
 def framework_of(pipe: Pipeline) -> StencilFramework:
-    """The framework of a pipeline: its first step, checked."""
+    """The framework of a pipeline: its first step, checked.
+
+    Parameters
+    ----------
+    pipe : Pipeline
+        A forecaster's pipeline.
+
+    Returns
+    -------
+    StencilFramework
+
+    Raises
+    ------
+    TypeError
+        If the first step is not a :class:`~skgranular.learning.frameworks.StencilFramework`.
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.forecaster import default_pipeline
+    >>> from skgranular.forecasting.rollout import framework_of
+    >>> type(framework_of(default_pipeline())).__name__
+    'ConservativeStencilTransformer'
+    """
     first = pipe.steps[0][1]
     if not isinstance(first, StencilFramework):
         raise TypeError(
@@ -181,7 +234,7 @@ def _cause(guards, step: RolloutStep) -> tuple[str | None, Exception | None]:
 
 def roll_out(
     pipe: Pipeline,
-    config,
+    config: CollapseTrajectory | PhysicalColumn | float,
     *,
     t_end: float,
     limits: GuardLimits | None = None,
@@ -205,7 +258,7 @@ def roll_out(
         End time.
     limits : GuardLimits, optional
         Thresholds of the guards; their defaults if None.
-    guards : sequence of callables, optional
+    guards : sequence of callables, default=DEFAULT_GUARDS
         Run in order after every step; the first cause they return stops the rollout.
         A guard that raises, or returns anything but a string or None, stops it too,
         with a cause naming the guard and what it did.
@@ -278,6 +331,22 @@ def roll_out_together(jobs: Sequence[tuple], contexts: Sequence | None = None) -
     -------
     list of CollapseTrajectory
         The forecasts, in the order of ``jobs``.  What a rollout raises is raised.
+
+    Examples
+    --------
+    >>> from sklearn.pipeline import make_pipeline
+    >>> from skgranular import (EulerianStencilTransformer, MultiquadricRBFRegressor,
+    ...                         simulate_collapse)
+    >>> stencil = EulerianStencilTransformer(dx=0.04, dt=0.02)
+    >>> X, y, _ = stencil.collect([simulate_collapse(a, dx=0.02) for a in (0.5, 1.5)])
+    >>> pipe = make_pipeline(stencil, MultiquadricRBFRegressor(
+    ...     epsilon=30, n_centers=300, alpha=1e-2, random_state=0)).fit(X, y)
+    >>> from skgranular.forecasting.rollout import roll_out, roll_out_together
+    >>> jobs = [(pipe, a, {"t_end": 0.5, "on_failure": "flag"}) for a in (0.75, 1.25)]
+    >>> together = roll_out_together(jobs)
+    >>> alone = roll_out(pipe, 1.25, t_end=0.5, on_failure="flag")
+    >>> len(together), bool((together[1].h == alone.h).all())
+    (2, True)
     """
     rollouts = [roll_out_steps(pipe, config, **kwargs) for pipe, config, kwargs in jobs]
     contexts = [contextlib.nullcontext()] * len(jobs) if contexts is None else contexts
@@ -303,7 +372,7 @@ def roll_out_together(jobs: Sequence[tuple], contexts: Sequence | None = None) -
 
 def roll_out_steps(
     pipe: Pipeline,
-    config,
+    config: CollapseTrajectory | PhysicalColumn | float,
     *,
     t_end: float,
     limits: GuardLimits | None = None,
@@ -311,13 +380,27 @@ def roll_out_steps(
     on_failure: str = "raise",
     index: int = 0,
     rest_time: float | None = None,
-):
+) -> Generator[CompiledRollout, object, CollapseTrajectory]:
     """:func:`roll_out` as a generator, for a driver that runs the compiled steps of
     many rollouts together (:func:`roll_out_together`).
 
     Parameters
     ----------
-    pipe, config, t_end, limits, guards, on_failure, index, rest_time
+    pipe : Pipeline
+        As :func:`roll_out`.
+    config : CollapseTrajectory, PhysicalColumn or float
+        As :func:`roll_out`.
+    t_end : float
+        As :func:`roll_out`.
+    limits : GuardLimits, optional
+        As :func:`roll_out`.
+    guards : sequence of callables, default=DEFAULT_GUARDS
+        As :func:`roll_out`.
+    on_failure : {"raise", "flag"}, default="raise"
+        As :func:`roll_out`.
+    index : int, default=0
+        As :func:`roll_out`.
+    rest_time : float, optional
         As :func:`roll_out`.
 
     Yields

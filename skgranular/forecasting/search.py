@@ -114,6 +114,22 @@ def failed_folds(cv_results: dict) -> np.ndarray:
     Read from the ``failed_rollouts`` columns of :func:`skgranular.metrics.search_scorer`
     when present, else from fold scores at or below :data:`FAILED_FOLD_SCORE`.
 
+    Parameters
+    ----------
+    cv_results : dict
+        A search's ``cv_results_``, with ``split<k>_test_failed_rollouts`` columns or
+        the per-fold scores of its metric (``split<k>_test_score``, or of ``"rmse"``).
+
+    Returns
+    -------
+    ndarray of int of shape (n_candidates,)
+        NaN scores count as failed.
+
+    Raises
+    ------
+    ValueError
+        If ``cv_results`` holds no per-fold scores.
+
     Examples
     --------
     >>> import numpy as np

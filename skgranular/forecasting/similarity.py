@@ -49,6 +49,18 @@ def similarity_factor(column_width: float, min_width: float | None) -> float:
     """The factor ``f`` that makes a column of ``column_width`` at least ``min_width``
     wide (``min(1, column_width / min_width)``; 1 for ``min_width=None``).
 
+    Parameters
+    ----------
+    column_width : float
+        The column's scaled width ``L``.
+    min_width : float or None
+        The least width wanted; None: any.
+
+    Returns
+    -------
+    float
+        In (0, 1].
+
     Examples
     --------
     >>> from skgranular.forecasting.similarity import similarity_factor
@@ -72,6 +84,7 @@ def to_similar_units(traj: CollapseTrajectory, factor: float) -> CollapseTraject
     Parameters
     ----------
     traj : CollapseTrajectory
+        The trajectory to convert.
     factor : float
         Positive.
 
@@ -79,6 +92,15 @@ def to_similar_units(traj: CollapseTrajectory, factor: float) -> CollapseTraject
     -------
     CollapseTrajectory
         ``traj`` itself when ``factor`` is 1.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.forecasting.similarity import to_similar_units
+    >>> traj = simulate_collapse(column_width=0.2, dx=0.02, t_end=0.5)
+    >>> wide = to_similar_units(traj, 0.5)
+    >>> round(wide.column_width, 12), round(wide.dx, 12), wide.settings["similarity_factor"]
+    (0.4, 0.04, 0.5)
     """
     factor = check_positive("factor", factor)
     if factor == 1.0:
