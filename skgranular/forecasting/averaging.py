@@ -79,6 +79,7 @@ def mean_forecast(forecasts: list[CollapseTrajectory]) -> CollapseTrajectory:
     Returns
     -------
     CollapseTrajectory
+        On the forecasts' grid; it keeps the settings every forecast records alike.
 
     Examples
     --------
@@ -281,12 +282,15 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            Configurations to learn from (aspect ratios are simulated with the bundled
+            solver); with ``y`` (row mode), site rows.
         y : array-like of shape (n_rows, 2), default=None
             Targets of site rows (row mode).
 
         Returns
         -------
         self : AveragedForecaster
+            The fitted estimator.
         """
         template = self._template()
         seeds = member_seeds(
@@ -321,6 +325,7 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
 
         Returns
         -------
@@ -332,7 +337,7 @@ class AveragedForecaster(BaseEstimator):
             return first.models_for(X)
         return ["wide"] * len(check_configurations(X))
 
-    def predict(self, X, *, on_failure: str | None = None):
+    def predict(self, X, *, on_failure: str | None = None) -> list[CollapseTrajectory] | np.ndarray:
         """The mean of the members' forecasts of each configuration.
 
         Parameters
@@ -407,6 +412,7 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
         on_failure : {"raise", "flag"}, optional
             As in :meth:`predict`.
 
@@ -430,7 +436,9 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
+            Targets of site rows (row mode); unused for configurations.
 
         Returns
         -------

@@ -479,7 +479,7 @@ class CollapseEnsemble(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
             Configurations to learn from (aspect ratios are solved once, with the
             template's ``solver_dx`` and ``memory``); with ``y``, site rows.
         y : array-like of shape (n_rows, 2), default=None
@@ -488,6 +488,7 @@ class CollapseEnsemble(BaseEstimator):
         Returns
         -------
         self : CollapseEnsemble
+            The fitted estimator.
         """
         template = self._template()
         self.held_out_, self.calibration_, self.calibration_seconds_ = None, None, None
@@ -799,12 +800,13 @@ class CollapseEnsemble(BaseEstimator):
                 out.append(runs[0])
         return out
 
-    def predict(self, X):
+    def predict(self, X) -> list[EnsembleForecast] | np.ndarray:
         """Roll every member out for each configuration.
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to forecast; in row mode, site rows.
 
         Returns
         -------
@@ -849,7 +851,8 @@ class CollapseEnsemble(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
 
         Returns
         -------
@@ -873,7 +876,8 @@ class CollapseEnsemble(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
             Targets of site rows (row mode).
 

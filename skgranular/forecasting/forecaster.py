@@ -93,8 +93,12 @@ def rbf_pipeline(
         A name in :data:`skgranular.learning.frameworks.FRAMEWORKS`.
     dx, dt : float, default=0.01, 0.005
         The framework's spacing and time step.
-    epsilon, n_centers, alpha
-        The regressor's shape parameter, number of centres and ridge term.
+    epsilon : float, default=10.0
+        The regressor's shape parameter.
+    n_centers : int, default=10000
+        The regressor's number of centres.
+    alpha : float, default=1e-4
+        The regressor's ridge term.
     framework_params : dict, optional
         Further parameters of the framework, e.g. ``{"radius": 3}``.
     center_selection : {"random", "kmeans", "farthest"}, default="random"
@@ -103,6 +107,7 @@ def rbf_pipeline(
     Returns
     -------
     Pipeline
+        Unfitted.
 
     Examples
     --------
@@ -133,6 +138,7 @@ def default_pipeline() -> Pipeline:
     Returns
     -------
     Pipeline
+        Unfitted.
 
     Examples
     --------
@@ -651,6 +657,7 @@ class CollapseForecaster(BaseEstimator):
         Returns
         -------
         self : CollapseForecaster
+            The fitted estimator.
         """
         self._check_params()
         pipe = clone(self._template())
@@ -700,7 +707,7 @@ class CollapseForecaster(BaseEstimator):
     def _row_mode(self) -> bool:
         return getattr(self, "fit_mode_", "configurations") == "rows"
 
-    def predict(self, X, *, on_failure: str | None = None):
+    def predict(self, X, *, on_failure: str | None = None) -> list[CollapseTrajectory] | np.ndarray:
         """Roll the learned map out for each configuration (paper Fig. 2).
 
         Parameters
@@ -911,6 +918,7 @@ class CollapseForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
         on_failure : {"raise", "flag"}, optional
             Overrides the forecaster's ``on_failure`` for this call.
 
@@ -955,6 +963,7 @@ class CollapseForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
             Targets of site rows (row mode); unused for configurations.
 

@@ -34,6 +34,8 @@ Examples
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
@@ -48,6 +50,9 @@ from skgranular.forecasting.forecaster import (
     model_width,
 )
 from skgranular.metrics import rollout_rmse, score_forecasts
+
+if TYPE_CHECKING:
+    from skgranular.core.trajectory import CollapseTrajectory
 
 __all__ = ["TwoGridForecaster"]
 
@@ -156,12 +161,15 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            Configurations to learn from (aspect ratios are simulated with the bundled
+            solver); with ``y`` (row mode), site rows.
         y : array-like of shape (n_rows, 2), default=None
             Targets of site rows (row mode: the wide part alone).
 
         Returns
         -------
         self : TwoGridForecaster
+            The fitted estimator.
         """
         self._check_params()
         wide = clone(self._part("wide"))
@@ -213,6 +221,7 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
 
         Returns
         -------
@@ -225,7 +234,7 @@ class TwoGridForecaster(BaseEstimator):
         split = float(self.narrow_width)
         return ["narrow" if model_width(self.wide_, c) <= split else "wide" for c in configs]
 
-    def predict(self, X, *, on_failure: str | None = None):
+    def predict(self, X, *, on_failure: str | None = None) -> list[CollapseTrajectory] | np.ndarray:
         """Forecast each configuration with its part (:meth:`models_for`).
 
         Parameters
@@ -263,7 +272,9 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
+            Targets of site rows (row mode); unused for configurations.
 
         Returns
         -------
@@ -283,6 +294,7 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
         on_failure : {"raise", "flag"}, optional
             Overrides the parts' ``on_failure`` for this call.
 

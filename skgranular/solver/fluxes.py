@@ -11,11 +11,16 @@ kernel (``_finite_volume.py``), where it must be compiled with the rest of the s
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from skgranular.solver._finite_volume import ENGINES
 from skgranular.solver._limiter import limit_fluxes_compiled
 from skgranular.solver._limits import check_inertial_friction
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 __all__ = [
     "face_fluxes",
@@ -30,12 +35,28 @@ __all__ = [
 VELOCITY_DEPTH = 1e-12
 
 
-def rusanov_flux(hl, ul, hr, ur, ratio: float) -> np.ndarray:
+def rusanov_flux(
+    hl: ArrayLike, ul: ArrayLike, hr: ArrayLike, ur: ArrayLike, ratio: float
+) -> np.ndarray:
     """Rusanov (local Lax-Friedrichs) mass flux over one step, in units of height.
 
     ``ratio * (0.5 (h_l u_l + h_r u_r) - 0.5 a (h_r - h_l))`` with ``a`` the larger
     of ``|u| + sqrt(h)`` on the two sides (the scaled equations' wave speed) and
     ``ratio = dt / dx``.
+
+    Parameters
+    ----------
+    hl, ul : float or ndarray
+        Height and velocity left of the face.
+    hr, ur : float or ndarray
+        Height and velocity right of the face (broadcast against ``hl``).
+    ratio : float
+        ``dt / dx``.
+
+    Returns
+    -------
+    ndarray
+        The mass through the face over the step, over ``dx``.
 
     Examples
     --------
@@ -48,10 +69,26 @@ def rusanov_flux(hl, ul, hr, ur, ratio: float) -> np.ndarray:
     return ratio * (0.5 * (hl * ul + hr * ur) - 0.5 * speed * (hr - hl))
 
 
-def hll_flux(hl, ul, hr, ur, ratio: float) -> np.ndarray:
+def hll_flux(
+    hl: ArrayLike, ul: ArrayLike, hr: ArrayLike, ur: ArrayLike, ratio: float
+) -> np.ndarray:
     """HLL mass flux over one step (Einfeldt's bounds, dry-bed speeds), in units of height.
 
     The first-order flux of the bundled solver's scheme, times ``ratio = dt / dx``.
+
+    Parameters
+    ----------
+    hl, ul : float or ndarray
+        Height and velocity left of the face.
+    hr, ur : float or ndarray
+        Height and velocity right of the face (broadcast against ``hl``).
+    ratio : float
+        ``dt / dx``.
+
+    Returns
+    -------
+    ndarray
+        The mass through the face over the step, over ``dx``.
 
     Examples
     --------
@@ -69,7 +106,9 @@ def hll_flux(hl, ul, hr, ur, ratio: float) -> np.ndarray:
     return ratio * np.where(span > 0, flux, 0.0)
 
 
-def substepped_rusanov_flux(H, U, ratio: float, substeps: int) -> np.ndarray:
+def substepped_rusanov_flux(
+    H: np.ndarray, U: np.ndarray, ratio: float, substeps: int
+) -> np.ndarray:
     """Mass through the middle face of stencil windows over ``substeps`` Rusanov steps.
 
     ``H`` and ``U`` (n_rows, 2r + 1) are windows of cells ``i - r .. i + r``; the
@@ -80,6 +119,20 @@ def substepped_rusanov_flux(H, U, ratio: float, substeps: int) -> np.ndarray:
     :func:`rusanov_flux`; ``substeps`` of at least the Courant number keep every
     substep within the explicit scheme's limit, as long as ``substeps <= r`` keeps
     the window's ends out of the face's domain of dependence.
+
+    Parameters
+    ----------
+    H, U : ndarray of shape (n_rows, 2r + 1)
+        Heights and velocities of the windows.
+    ratio : float
+        ``dt / dx`` of the whole step.
+    substeps : int
+        Rusanov steps it is cut in.
+
+    Returns
+    -------
+    ndarray of shape (n_rows,)
+        The mass through each window's middle face, over ``dx``.
 
     Examples
     --------
@@ -142,6 +195,26 @@ def solver_step(
     ``inertial_friction`` is the solver's rate-dependent friction coefficient (see
     :func:`~skgranular.simulate_collapse`; 0, Coulomb's alone, by default).
 
+    Parameters
+    ----------
+    H, U : ndarray of shape (n_profiles, n_points)
+        Heights and velocities, one state per row.
+    dx : float
+        Cell width.
+    dt : float
+        The step.
+    cfl : float, default=0.45
+        Courant number of the substeps.
+    inertial_friction : float, default=0.0
+        The rate-dependent friction coefficient.
+
+    Returns
+    -------
+    F : ndarray of shape (n_profiles, n_points)
+        Mass through every cell's right face over the step, over ``dx``.
+    U_next : ndarray of shape (n_profiles, n_points)
+        The velocities after the step (NaN, with ``F``, for a runaway profile).
+
     Examples
     --------
     >>> import numpy as np
@@ -201,6 +274,15 @@ def face_fluxes(H: np.ndarray, H_next: np.ndarray) -> np.ndarray:
 
     ``F_{i+1/2} = -sum_{j <= i} (H_next_j - H_j)``; rows are profiles.
 
+    Parameters
+    ----------
+    H, H_next : ndarray of shape (n_profiles, n_cells)
+        Heights before and after.
+
+    Returns
+    -------
+    ndarray of shape (n_profiles, n_cells)
+
     Examples
     --------
     >>> import numpy as np
@@ -230,6 +312,23 @@ def limit_fluxes(H: np.ndarray, F: np.ndarray) -> np.ndarray:
     time (Courant numbers above 1).  Should the passes not settle, every cell's
     outflow is capped at what it holds, which is positive whatever flows in.  The
     fluxes stay one number per face, so mass is conserved.
+
+    Parameters
+    ----------
+    H : ndarray of shape (n_cells,)
+        Heights at the start of the step.
+    F : ndarray of shape (n_cells,)
+        Face fluxes, over ``dx``.
+
+    Returns
+    -------
+    ndarray of shape (n_cells,)
+        The limited fluxes.
+
+    Raises
+    ------
+    ValueError
+        If ``H`` and ``F`` are not 1-D of one shape.
 
     Examples
     --------

@@ -81,7 +81,27 @@ def register_framework(name: str, cls: type[StencilFramework]) -> type[StencilFr
 
 
 def unregister_framework(name: str) -> None:
-    """Forget the framework registered as ``name``."""
+    """Forget the framework registered as ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A registry key of :data:`FRAMEWORKS`.
+
+    Raises
+    ------
+    KeyError
+        If no framework is registered as ``name``.
+
+    Examples
+    --------
+    >>> from skgranular.learning.frameworks import (EulerianStencilTransformer, FRAMEWORKS,
+    ...                                    register_framework, unregister_framework)
+    >>> _ = register_framework("fixed", EulerianStencilTransformer)
+    >>> unregister_framework("fixed")
+    >>> "fixed" in FRAMEWORKS
+    False
+    """
     if name not in FRAMEWORKS:
         raise KeyError(f"no framework named {name!r} is registered; known: {sorted(FRAMEWORKS)}.")
     del FRAMEWORKS[name]

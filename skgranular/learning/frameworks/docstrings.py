@@ -47,7 +47,30 @@ feature_names_in_ : ndarray of shape (`n_features_in_`,)
 
 def framework_docstring(cls: type) -> type:
     """Class decorator: replace the lines ``{shared_parameters}`` and
-    ``{shared_attributes}`` of a framework's docstring by the shared entries."""
+    ``{shared_attributes}`` of a framework's docstring by the shared entries.
+
+    Parameters
+    ----------
+    cls : type
+        A framework class whose docstring holds those lines (each alone on its line).
+
+    Returns
+    -------
+    type
+        ``cls``, its docstring filled in.
+
+    Examples
+    --------
+    >>> from skgranular.learning.frameworks import framework_docstring
+    >>> @framework_docstring
+    ... class Mine:
+    ...     '''My framework.
+    ...
+    ...     {shared_attributes}
+    ...     '''
+    >>> "courant_number_ : float" in Mine.__doc__
+    True
+    """
     lines = []
     for line in (cls.__doc__ or "").splitlines():
         key = line.strip()

@@ -47,6 +47,15 @@ class StepResult:
     """What one step of a framework gives the rollout: the new state, the heights the
     model predicted at every site (zero at dry sites) and which sites were wet.
 
+    Parameters
+    ----------
+    state : FrameworkState
+        The state after the step.
+    predicted_heights : ndarray of shape (n_sites,)
+        The heights the model predicted (before any clipping at zero); zero at dry sites.
+    wet : ndarray of bool of shape (n_sites,)
+        Which sites were wet.
+
     Examples
     --------
     >>> from skgranular import EulerianStencilTransformer
@@ -85,7 +94,37 @@ class PredictionCache:
         self.pred: np.ndarray | None = None
 
     def predict(self, predictor, rows: np.ndarray, wet: np.ndarray) -> np.ndarray:
-        """Predictions ``(h, u)`` of the wet sites, zero at dry ones."""
+        """Predictions ``(h, u)`` of the wet sites, zero at dry ones.
+
+        Parameters
+        ----------
+        predictor : object
+            Fitted; its ``predict`` takes site rows and returns two targets per row.
+        rows : ndarray of shape (n_sites, n_site_columns)
+            This step's site rows.
+        wet : ndarray of bool of shape (n_sites,)
+            Which sites are wet.
+
+        Returns
+        -------
+        ndarray of shape (n_sites, 2)
+
+        Raises
+        ------
+        ValueError
+            If the model does not predict two targets per row.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular.learning.frameworks import PredictionCache
+        >>> class Centre:
+        ...     def predict(self, rows):
+        ...         return rows[:, [1, 4]]
+        >>> rows = np.array([[1.0, 1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]])
+        >>> PredictionCache().predict(Centre(), rows, np.array([True, False])).tolist()
+        [[1.0, 0.0], [0.0, 0.0]]
+        """
         pred = np.zeros((rows.shape[0], 2))
         todo = wet.copy()
         if self.rows is not None and self.rows.shape == rows.shape:
