@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from skgranular.core.physical import PhysicalTrajectory
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
+
+if TYPE_CHECKING:
+    from matplotlib.animation import FuncAnimation
+    from matplotlib.axes import Axes
+    from matplotlib.collections import QuadMesh
 
 __all__ = [
     "animate_collapse",
@@ -21,12 +27,14 @@ __all__ = [
 
 
 def plot_profiles(
-    trajectories: CollapseTrajectory | Sequence[CollapseTrajectory],
+    trajectories: CollapseTrajectory
+    | PhysicalTrajectory
+    | Sequence[CollapseTrajectory | PhysicalTrajectory],
     times: Sequence[float] | None = None,
     *,
     labels: Sequence[str] | None = None,
-    ax=None,
-):
+    ax: Axes | None = None,
+) -> Axes:
     """Plot height profiles h(x) of one or more trajectories at chosen times.
 
     Parameters
@@ -103,7 +111,9 @@ def plot_profiles(
     return ax
 
 
-def plot_spacetime(trajectory: CollapseTrajectory, *, ax=None, cmap: str = "viridis"):
+def plot_spacetime(
+    trajectory: CollapseTrajectory, *, ax: Axes | None = None, cmap: str = "viridis"
+) -> QuadMesh:
     """Space-time map of the height h(x, t) of one trajectory.
 
     Parameters
@@ -144,7 +154,14 @@ def plot_spacetime(trajectory: CollapseTrajectory, *, ax=None, cmap: str = "viri
     return mesh
 
 
-def plot_rmse(values, rmse, *, label: str = "parameter", ax=None, threshold: float | None = 0.01):
+def plot_rmse(
+    values: Sequence[float],
+    rmse: Sequence[float | None],
+    *,
+    label: str = "parameter",
+    ax: Axes | None = None,
+    threshold: float | None = 0.01,
+) -> Axes:
     """RMSE/h0 against a parameter on logarithmic axes (the paper's Figs. 5b and 6b).
 
     Parameters
@@ -163,6 +180,7 @@ def plot_rmse(values, rmse, *, label: str = "parameter", ax=None, threshold: flo
     Returns
     -------
     matplotlib.axes.Axes
+        The axes drawn on.
 
     Examples
     --------
@@ -197,7 +215,7 @@ def animate_collapse(
     labels: Sequence[str] | None = None,
     n_frames: int = 60,
     fps: int = 15,
-):
+) -> FuncAnimation:
     """Save an animation of one or more collapses as a GIF (matplotlib with pillow).
 
     Parameters
@@ -267,7 +285,14 @@ def animate_collapse(
     return anim
 
 
-def plot_band(forecast, time: float, *, ax=None, reference=None, level: float = 0.9):
+def plot_band(
+    forecast: EnsembleForecast,
+    time: float,
+    *,
+    ax: Axes | None = None,
+    reference: CollapseTrajectory | None = None,
+    level: float = 0.9,
+) -> Axes:
     """A forecast profile of an ensemble with its band, and optionally the reference's.
 
     Parameters
@@ -321,13 +346,20 @@ def plot_band(forecast, time: float, *, ax=None, reference=None, level: float = 
     return ax
 
 
-def plot_runout_distribution(forecast, *, ax=None, reference=None, level: float = 0.9):
+def plot_runout_distribution(
+    forecast: EnsembleForecast,
+    *,
+    ax: Axes | None = None,
+    reference: CollapseTrajectory | None = None,
+    level: float = 0.9,
+) -> Axes:
     """Histogram of an ensemble forecast's runout distances, with their band, every
     runout read as the band reads it (within a cell for a calibrated forecast).
 
     Parameters
     ----------
     forecast : EnsembleForecast
+        One configuration's forecast by a :class:`~skgranular.CollapseEnsemble`.
     ax : matplotlib Axes, optional
         Where to draw; a new figure by default.
     reference : CollapseTrajectory, optional

@@ -290,6 +290,16 @@ class PhysicalColumn:
 def physical_column_of(trajectory: ScaledTrajectory) -> PhysicalColumn | None:
     """The physical column a trajectory records (``settings["physical_column"]``), if any.
 
+    Parameters
+    ----------
+    trajectory : CollapseTrajectory
+        Any trajectory in the scaled units of eq. 3.
+
+    Returns
+    -------
+    PhysicalColumn or None
+        None when it records none.
+
     Examples
     --------
     >>> from skgranular import PhysicalColumn, simulate_collapse

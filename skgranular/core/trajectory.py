@@ -231,15 +231,16 @@ class CollapseTrajectory:
         Depth-averaged velocities.
     column_width : float
         Initial width L of the column.
-    aspect_ratio : float or None
+    aspect_ratio : float or None, default=None
         Initial aspect ratio A, when known.
-    settings : dict
-        Everything used to make the trajectory (solver settings, source).
+    settings : dict, optional
+        Everything used to make the trajectory (solver settings, source); empty by
+        default.
     material_x0 : ndarray of shape (n_points,), optional
         Initial positions of the tracked material points.
     material_x, material_h, material_u : ndarray of shape (n_times, n_points), optional
         Position, height and velocity along each material point's path.
-    t_rest : float or None
+    t_rest : float or None, default=None
         Time at which the deposit came to rest, when it did.
 
     Examples

@@ -22,6 +22,8 @@ from __future__ import annotations
 import json
 import os
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from skgranular._atomic import staged_folder
 from skgranular._progress import Progress
@@ -52,6 +54,9 @@ from skgranular.experiments.setup import (
 from skgranular.experiments.tables import results_table
 from skgranular.learning.frameworks import FRAMEWORKS
 
+if TYPE_CHECKING:
+    from joblib import Memory
+
 __all__ = [
     "BEYOND_PAPER",
     "PAPER_FRAMEWORKS",
@@ -74,8 +79,8 @@ __all__ = [
 def reproduce(
     full: bool = False,
     output_dir: str | None = None,
-    memory=None,
-    log=print,
+    memory: str | os.PathLike | Memory | None = None,
+    log: Callable[..., object] | None = print,
     settings: ExperimentSettings | None = None,
     frameworks: tuple[str, ...] = REPRODUCED,
     overwrite: bool = False,
@@ -99,7 +104,7 @@ def reproduce(
     memory : str or joblib.Memory, optional
         Cache of the simulations (pickles: use a folder only you write to).  The
         command line's ``--memory``.
-    log : callable, default=print
+    log : callable or None, default=print
         A message as each stage starts; ``None`` for silence.
     settings : ExperimentSettings, optional
         Sizes of your own, instead of those ``full`` picks.

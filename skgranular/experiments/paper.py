@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import time
+from typing import TYPE_CHECKING
 
 from skgranular._progress import Progress
 from skgranular.core.scaling import column_width_from_aspect_ratio
@@ -26,6 +27,9 @@ from skgranular.metrics import (
     runout_error,
 )
 from skgranular.solver.simulate import simulate_collapse
+
+if TYPE_CHECKING:
+    from joblib import Memory
 
 
 def _summary(truth, pred) -> dict:
@@ -75,7 +79,7 @@ def _figure_path(output_dir, name):
     return None if output_dir is None else os.path.join(output_dir, name)
 
 
-def validation(forecasters: dict, output_dir=None) -> dict:
+def validation(forecasters: dict, output_dir: str | os.PathLike | None = None) -> dict:
     """Fig. 3: roll out the training columns themselves (A = 0.5 and 1.5); profiles at
     steps 50, 100, 200 and 400 of dt = 0.005 (t = 0.25, 0.5, 1, 2).
 
@@ -90,6 +94,17 @@ def validation(forecasters: dict, output_dir=None) -> dict:
     -------
     dict
         A summary per framework and configuration.
+
+    Examples
+    --------
+    >>> from skgranular import CollapseForecaster
+    >>> from skgranular.forecasting.forecaster import rbf_pipeline
+    >>> pipe = rbf_pipeline("conservative", dx=0.04, dt=0.02, epsilon=30, n_centers=300)
+    >>> forecaster = CollapseForecaster(pipe, solver_dx=0.04).fit([0.5, 1.5])
+    >>> from skgranular.experiments import validation
+    >>> results = validation({"conservative": forecaster})
+    >>> [(r["aspect_ratio"], r["rollout_status"]) for r in results["conservative"]]
+    [(0.5, 'ok'), (1.5, 'ok')]
     """
     path = _figure_path(output_dir, "fig3_validation.png")
     return _forecast_experiment(
@@ -97,12 +112,34 @@ def validation(forecasters: dict, output_dir=None) -> dict:
     )
 
 
-def generalisation(forecasters: dict, output_dir=None) -> dict:
+def generalisation(forecasters: dict, output_dir: str | os.PathLike | None = None) -> dict:
     """Fig. 4: trained on A = 0.5 and 1.5, forecast A = 0.75, 1.0 and 1.25.
 
-    Takes and returns what :func:`validation` does, plus the mean rollout time of a
-    configuration under ``"<framework>_rollout_seconds"``; the figure is
-    ``fig4_generalisation.png`` (final profiles).
+    Parameters
+    ----------
+    forecasters : dict of str to CollapseForecaster
+        Fitted forecasters by framework name.
+    output_dir : str, optional
+        Folder for the figure ``fig4_generalisation.png`` (final profiles).
+
+    Returns
+    -------
+    dict
+        A summary per framework and configuration, as :func:`validation`'s, plus the
+        mean rollout time of a configuration under ``"<framework>_rollout_seconds"``.
+
+    Examples
+    --------
+    >>> from skgranular import CollapseForecaster
+    >>> from skgranular.forecasting.forecaster import rbf_pipeline
+    >>> pipe = rbf_pipeline("conservative", dx=0.04, dt=0.02, epsilon=30, n_centers=300)
+    >>> forecaster = CollapseForecaster(pipe, solver_dx=0.04).fit([0.5, 1.5])
+    >>> from skgranular.experiments import generalisation
+    >>> results = generalisation({"conservative": forecaster})
+    >>> [r["aspect_ratio"] for r in results["conservative"]]
+    [0.75, 1.0, 1.25]
+    >>> "conservative_rollout_seconds" in results
+    True
     """
     path = _figure_path(output_dir, "fig4_generalisation.png")
     title = "Fig. 4: generalisation (final profiles)"
@@ -112,8 +149,8 @@ def generalisation(forecasters: dict, output_dir=None) -> dict:
 def sensitivity(
     settings: ExperimentSettings,
     params: dict,
-    memory=None,
-    output_dir=None,
+    memory: str | os.PathLike | Memory | None = None,
+    output_dir: str | os.PathLike | None = None,
     framework: str = "eulerian",
     radius: int | str = 1,
     framework_params: dict | None = None,

@@ -11,13 +11,6 @@ __all__ = ["ExperimentSettings"]
 class ExperimentSettings:
     """Sizes of one run of the experiments.
 
-    Examples
-    --------
-    >>> from skgranular.experiments import ExperimentSettings
-    >>> s = ExperimentSettings.paper()
-    >>> s.dx, s.dt, s.n_centers
-    (0.01, 0.005, 10000)
-
     Parameters
     ----------
     dx, dt : float
@@ -26,13 +19,25 @@ class ExperimentSettings:
         RBF centres.
     solver_dx : float
         Cell size of the bundled solver.
-    epsilons, alphas : tuple of float
-        The grid searched for the shape parameter and the ridge term.
-    sensitivity_dx, sensitivity_dt : tuple of float
-        ``dx / l0`` and ``dt / t_end`` of Figs. 5 and 6.
-    fixed_dx, fixed_dt : float
-        ``dx / l0`` held while ``dt`` varies, and ``dt / t_end`` held while ``dx``
-        varies (the paper: 1/50 and 1/400).
+    epsilons : tuple of float, default=(3.0, 10.0, 30.0, 100.0)
+        The grid searched for the shape parameter.
+    alphas : tuple of float, default=(1e-6, 1e-4, 1e-2)
+        The grid searched for the ridge term.
+    sensitivity_dx : tuple of float, default=(1/10, 1/20, 1/30, 1/50, 1/80)
+        ``dx / l0`` of Fig. 5.
+    sensitivity_dt : tuple of float, default=(1/100, 1/150, 1/250, 1/400, 1/600)
+        ``dt / t_end`` of Fig. 6.
+    fixed_dx : float, default=1/50
+        ``dx / l0`` held while ``dt`` varies (the paper's).
+    fixed_dt : float, default=1/400
+        ``dt / t_end`` held while ``dx`` varies (the paper's).
+
+    Examples
+    --------
+    >>> from skgranular.experiments import ExperimentSettings
+    >>> s = ExperimentSettings.paper()
+    >>> s.dx, s.dt, s.n_centers
+    (0.01, 0.005, 10000)
     """
 
     dx: float
@@ -48,7 +53,18 @@ class ExperimentSettings:
 
     @classmethod
     def tiny(cls) -> ExperimentSettings:
-        """Toy sizes for a smoke run in seconds (the doctests); not for conclusions."""
+        """Toy sizes for a smoke run in seconds (the doctests); not for conclusions.
+
+        Returns
+        -------
+        ExperimentSettings
+
+        Examples
+        --------
+        >>> from skgranular.experiments import ExperimentSettings
+        >>> ExperimentSettings.tiny().n_centers
+        300
+        """
         grid = {"epsilons": (30.0,), "alphas": (1e-2,)}
         sweeps = {"sensitivity_dx": (1 / 5,), "sensitivity_dt": (1 / 50,)}
         fixed = {"fixed_dx": 1 / 5, "fixed_dt": 1 / 50}
@@ -56,12 +72,29 @@ class ExperimentSettings:
 
     @classmethod
     def paper(cls) -> ExperimentSettings:
-        """The paper's sizes: dx = 0.01, dt = 0.005, 1e4 centres."""
+        """The paper's sizes: dx = 0.01, dt = 0.005, 1e4 centres.
+
+        Returns
+        -------
+        ExperimentSettings
+        """
         return cls(dx=0.01, dt=0.005, n_centers=10_000, solver_dx=0.005)
 
     @classmethod
     def quick(cls) -> ExperimentSettings:
-        """Coarse grids and 1500 centres (the default of :func:`reproduce`)."""
+        """Coarse grids and 1500 centres (the default of :func:`reproduce`).
+
+        Returns
+        -------
+        ExperimentSettings
+
+        Examples
+        --------
+        >>> from skgranular.experiments import ExperimentSettings
+        >>> s = ExperimentSettings.quick()
+        >>> s.dx, s.n_centers
+        (0.02, 1500)
+        """
         return cls(
             dx=0.02,
             dt=0.01,

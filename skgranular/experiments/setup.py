@@ -3,8 +3,10 @@ pipelines, and the choice of epsilon and alpha on the validation columns."""
 
 from __future__ import annotations
 
+import os
 import warnings
 from contextlib import contextmanager
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sklearn.model_selection import GridSearchCV, PredefinedSplit
@@ -17,6 +19,9 @@ from skgranular.forecasting.forecaster import CollapseForecaster, rbf_pipeline
 from skgranular.metrics import (
     search_scorer,
 )
+
+if TYPE_CHECKING:
+    from joblib import Memory
 
 #: The frameworks of the paper, run first by :func:`reproduce`.
 PAPER_FRAMEWORKS = ("eulerian", "lagrangian")
@@ -60,6 +65,31 @@ def experiment_pipeline(
     """The pipeline of a registered framework or of a :data:`BEYOND_PAPER` configuration:
     :func:`~skgranular.forecasting.forecaster.rbf_pipeline` with the configuration's framework
     parameters, and its defaults where epsilon, n_centers or alpha are None.
+
+    Parameters
+    ----------
+    name : str
+        A registered framework or a :data:`BEYOND_PAPER` configuration.
+    dx, dt : float
+        The framework's spacing and time step.
+    epsilon : float, optional
+        The regressor's shape parameter; :func:`rbf_pipeline`'s default if None.
+    n_centers : int, optional
+        The regressor's number of centres; :func:`rbf_pipeline`'s default if None.
+    alpha : float, optional
+        The regressor's ridge term; :func:`rbf_pipeline`'s default if None.
+
+    Returns
+    -------
+    Pipeline
+        Unfitted.  A configuration that fixes regressor parameters of its own (the
+        ``"default"`` one: 1000 centres chosen by farthest-point sampling) keeps them,
+        whatever is given.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``name``.
 
     Examples
     --------
@@ -110,7 +140,11 @@ def _quiet():
 
 
 def choose_hyperparameters(
-    framework: str, settings: ExperimentSettings, memory=None, *, verbose: int = 0
+    framework: str,
+    settings: ExperimentSettings,
+    memory: str | os.PathLike | Memory | None = None,
+    *,
+    verbose: int = 0,
 ) -> dict:
     """Grid search of epsilon and alpha for one framework (see the module docstring).
 

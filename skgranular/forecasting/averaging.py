@@ -229,7 +229,7 @@ class AveragedForecaster(BaseEstimator):
         self,
         forecaster: CollapseForecaster | TwoGridForecaster | None = None,
         n_members: int = 8,
-        random_state=None,
+        random_state: int | np.random.RandomState | None = None,
     ) -> None:
         self.forecaster = forecaster
         self.n_members = n_members

@@ -359,7 +359,7 @@ class CollapseEnsemble(BaseEstimator):
         *,
         n_members: int = 10,
         bootstrap: bool = False,
-        random_state=None,
+        random_state: int | np.random.RandomState | None = None,
         n_jobs: int | None = None,
         interval: str = "spread",
         calibration_folds: int = 3,

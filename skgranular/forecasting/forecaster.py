@@ -9,11 +9,12 @@ configurations are validated and solved by :mod:`skgranular.forecasting.configur
 from __future__ import annotations
 
 import numbers
+import os
 import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from joblib import Parallel, delayed
+from joblib import Memory, Parallel, delayed
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 from sklearn.metrics import r2_score
@@ -507,7 +508,7 @@ class CollapseForecaster(BaseEstimator):
         *,
         t_end: float | None = None,
         solver_dx: float = 0.005,
-        memory=None,
+        memory: str | os.PathLike | Memory | None = None,
         n_jobs: int | None = None,
         on_failure: str = "raise",
         mass_tolerance: float = 0.2,

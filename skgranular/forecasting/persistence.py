@@ -492,6 +492,21 @@ def load_model(path: str | os.PathLike, *, allow_pickle: bool = False) -> Any:
         When an npz model sets ``memory`` (a cache folder) on a forecaster or a pipeline:
         it loads with ``memory=None`` instead (a cache holds pickles, which run code when
         read); the warning names the folder.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from skgranular import CollapseForecaster, load_model, save_model
+    >>> from skgranular.forecasting.forecaster import rbf_pipeline
+    >>> pipe = rbf_pipeline("eulerian", dx=0.05, dt=0.025, epsilon=10, n_centers=50)
+    >>> path = os.path.join(tempfile.mkdtemp(), "model.npz")
+    >>> save_model(CollapseForecaster(pipe, t_end=0.5).fit([0.5, 1.0]), path)
+    >>> type(load_model(path)).__name__, load_model(path).t_end_
+    ('CollapseForecaster', 0.5)
+    >>> load_model(path + ".missing")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    ValueError: ...
     """
     if not isinstance(allow_pickle, (bool, np.bool_)):
         # a truthy "no" or "False" (from a config file) would run a pickle's code

@@ -42,6 +42,8 @@ import json
 import math
 import numbers
 import os
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -54,6 +56,9 @@ from skgranular.core.scaling import (
 )
 from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.io.profiles import load_profiles
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 __all__ = [
     "DEM_ASPECT_RATIOS",
@@ -132,9 +137,9 @@ def check_within_bins(X: np.ndarray, r: np.ndarray, n_bins: int, bin_width: floa
 
 
 def particles_to_profiles(
-    x,
-    radius,
-    vx,
+    x: ArrayLike,
+    radius: ArrayLike,
+    vx: ArrayLike,
     *,
     bin_width: float,
     packing_fraction: float,
@@ -262,6 +267,11 @@ def particles_to_profiles(
 def dem_data_dir() -> str:
     """The folder of the shipped DEM dataset (``skgranular/datasets/dem``).
 
+    Returns
+    -------
+    str
+        An absolute path.
+
     Examples
     --------
     >>> import os
@@ -330,7 +340,7 @@ def record_scaling(
 
 
 def load_dem_collapses(
-    aspect_ratios=None,
+    aspect_ratios: Sequence[float] | None = None,
     *,
     internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
     basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
@@ -355,8 +365,8 @@ def load_dem_collapses(
     ----------
     aspect_ratios : sequence of float, optional
         Nominal aspect ratios to load, from :data:`DEM_ASPECT_RATIOS`; all by default.
-    internal_friction_angle, basal_friction_angle : float
-        Friction angles in degrees for the scaling (default 27.4 and 22).
+    internal_friction_angle, basal_friction_angle : float, default=27.4, 22.0
+        Friction angles in degrees for the scaling.
     g : float, default=9.81
         Gravitational acceleration of the runs.
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import numbers
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -52,6 +53,10 @@ def _benchmark_dir() -> str:
 def dem_benchmark_materials() -> list[str]:
     """The materials of the shipped DEM benchmark, by name.
 
+    Returns
+    -------
+    list of str
+
     Examples
     --------
     >>> from skgranular.io.dem_benchmark import dem_benchmark_materials
@@ -70,7 +75,9 @@ def dem_benchmark_materials() -> list[str]:
 class DEMColumn:
     """The replicas of one column of the DEM benchmark, their mean and their spread.
 
-    Attributes
+    Made by :func:`load_dem_benchmark`; the parameters are its attributes.
+
+    Parameters
     ----------
     material : str
         The material's name.
@@ -90,6 +97,18 @@ class DEMColumn:
         Each replica's RMSE of heights against ``mean`` over h0 (eq. 18: every frame after
         the first, the bins wet at some time in either), on the replicas' common bins:
         the data's own noise floor.
+
+    Attributes
+    ----------
+    n_replicas : int
+        How many runs of the column there are.
+
+    Examples
+    --------
+    >>> from skgranular.io.dem_benchmark import load_dem_benchmark
+    >>> [column] = load_dem_benchmark("glass", [0.75])
+    >>> column.n_replicas == len(column.replicas) > 1, column.spread.shape == column.mean.h.shape
+    (True, True)
     """
 
     material: str
@@ -107,7 +126,31 @@ class DEMColumn:
 
 
 def load_dem_benchmark_metadata(material: str) -> dict:
-    """The metadata of one material of the benchmark: its parameters and every run."""
+    """The metadata of one material of the benchmark: its parameters and every run.
+
+    Parameters
+    ----------
+    material : str
+        One of :func:`dem_benchmark_materials`.
+
+    Returns
+    -------
+    dict
+        The material's ``metadata.json``: its ``"parameters"``, ``"aspect_ratios"``, the
+        ``"held_out"`` columns and a record of every run.
+
+    Raises
+    ------
+    ValueError
+        For an unknown material.
+
+    Examples
+    --------
+    >>> from skgranular.io.dem_benchmark import load_dem_benchmark_metadata
+    >>> meta = load_dem_benchmark_metadata("glass")
+    >>> meta["material"], 0.75 in meta["held_out"]
+    ('glass', True)
+    """
     materials = dem_benchmark_materials()
     if material not in materials:
         raise ValueError(f"material must be one of {materials}, got {material!r}.")
@@ -147,7 +190,7 @@ def _mean_and_spread(records: list[dict], folder: str) -> tuple[dict, np.ndarray
 
 def load_dem_benchmark(
     material: str = "glass",
-    aspect_ratios=None,
+    aspect_ratios: Sequence[float] | None = None,
     *,
     internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
     basal_friction_angle: float = DEFAULT_BASAL_FRICTION_ANGLE,
@@ -161,7 +204,7 @@ def load_dem_benchmark(
         One of :func:`dem_benchmark_materials`.
     aspect_ratios : sequence of float, optional
         Nominal aspect ratios of the columns; all the material's by default.
-    internal_friction_angle, basal_friction_angle : float
+    internal_friction_angle, basal_friction_angle : float, default=27.4, 22.0
         The angles of eq. 3 the columns are scaled with, in degrees.
     g : float, default=9.81
         Gravitational acceleration, m/s^2.
@@ -253,7 +296,7 @@ def load_dem_benchmark(
 
 
 def load_dem_benchmark_split(
-    material: str = "glass", **scaling
+    material: str = "glass", **scaling: float
 ) -> tuple[list[DEMColumn], list[DEMColumn]]:
     """The training and the held-out columns of one material, as the benchmark splits them.
 
@@ -265,14 +308,16 @@ def load_dem_benchmark_split(
     ----------
     material : str, default="glass"
         One of :func:`dem_benchmark_materials`.
-    **scaling
+    **scaling : float
         ``internal_friction_angle``, ``basal_friction_angle`` and ``g``, as
         :func:`load_dem_benchmark` takes them.
 
     Returns
     -------
-    train, held_out : list of DEMColumn
-        Each of increasing aspect ratio.
+    train : list of DEMColumn
+        The training columns, of increasing aspect ratio.
+    held_out : list of DEMColumn
+        The held-out columns, of increasing aspect ratio.
 
     Examples
     --------

@@ -86,7 +86,9 @@ def _binomial_passes(a: np.ndarray, passes: int, axis: int, odd: bool) -> np.nda
     return np.moveaxis(a, -1, axis)
 
 
-def smooth_profiles(trajectory: CollapseTrajectory, *, space: int = 1, time: int = 0):
+def smooth_profiles(
+    trajectory: CollapseTrajectory, *, space: int = 1, time: int = 0
+) -> CollapseTrajectory:
     """Smooth a trajectory's profiles in space and time, keeping its mass exactly.
 
     Each pass applies the binomial kernel ``[1, 2, 1] / 4``: ``space`` passes along

@@ -180,7 +180,7 @@ class MultiquadricRBFRegressor(RegressorMixin, BaseEstimator):
         cond_warning: float = 1e15,
         working_memory: float | None = None,
         n_threads: int | None = None,
-        random_state=None,
+        random_state: int | np.random.RandomState | None = None,
     ) -> None:
         self.epsilon = epsilon
         self.n_centers = n_centers
