@@ -484,7 +484,7 @@ def _scorer(error, name, needs_reference=True):
         "    The configurations to forecast"
         + (" (trajectories: forecast against them)" if needs_reference else "")
         + ".\n"
-        "y : None\n"
+        "y : None, default=None\n"
         "    Ignored.\n\n"
         "Returns\n-------\nfloat\n    Higher is better, at most 0.\n\n"
         "Examples\n--------\n"
@@ -516,7 +516,7 @@ def search_scorer(estimator: BaseEstimator, X: Sequence, y: None = None) -> dict
         Fitted.
     X : sequence of float, PhysicalColumn or CollapseTrajectory
         The configurations to forecast (trajectories: forecast against them).
-    y : None
+    y : None, default=None
         Ignored.
 
     Returns

@@ -61,7 +61,8 @@ class EnsembleForecast:
         The members' forecasts that ran, all on one grid (the same ``x`` and ``t``;
         a ``ValueError`` says which member differs).
     member_ids : list of int, optional
-        Their positions in :attr:`CollapseEnsemble.members_` (``0, 1, ...`` by default).
+        Their positions in the ``members_`` of their :class:`~skgranular.CollapseEnsemble`
+        (``0, 1, ...`` by default).
     failed : dict, optional
         ``{member id: cause}`` of the members whose rollout failed, left out.
     calibration : ConformalCalibration, optional

@@ -6,8 +6,8 @@ CSV (long format)
     A header line naming the columns, then one row per sample: ``t``, ``x``, ``h`` and,
     where known, ``u``.  Rows may come in any order; each distinct ``t`` is a profile.
     Profiles may be sampled at different positions.  A CSV written by
-    :func:`save_profiles` has a second line ``# written by skgranular ...`` and ends with
-    a line ``# end: <n> rows``; the reader refuses such a file when that last line is
+    :func:`~skgranular.io.writing.save_profiles` has a second line ``# written by skgranular ...``
+    and ends with a line ``# end: <n> rows``; the reader refuses such a file when that last line is
     missing or the count is wrong (a truncated file), and reads CSVs from elsewhere,
     which have neither line, as they are.  The second line also records the
     trajectory's column (``scaled column {"column_width": ..., "aspect_ratio": ...}``,
@@ -219,8 +219,8 @@ def load_profiles(
     sorted); a grid of more than :data:`~skgranular.core.trajectory.MAX_GRID_VALUES`
     values (``n_times x n_cells``), refused before anything is allocated; a trajectory
     file whose parts disagree (see :meth:`CollapseTrajectory.load`); and a CSV written
-    by :func:`save_profiles` whose second line's records of the column and grid are
-    missing or unreadable, or disagree with its rows.
+    by :func:`~skgranular.io.writing.save_profiles` whose second line's records of the column and
+    grid are missing or unreadable, or disagree with its rows.
 
     Data files are read as text or with ``allow_pickle=False``, so loading one runs no
     code; so does a model file in the npz format (:func:`~skgranular.load_model`).
@@ -236,22 +236,23 @@ def load_profiles(
         Initial width of the column in the file's units; by default the extent of
         the first profile's material (h above ``1e-9`` of its largest height: the
         interpolation onto the grid leaves round-off beyond the last wet sample, which
-        is not material); for a CSV written by :func:`save_profiles`, the width it
-        records (and then its aspect ratio too); for one in metres, the
+        is not material); for a CSV written by :func:`~skgranular.io.writing.save_profiles`, the
+        width it records (and then its aspect ratio too); for one in metres, the
         width of the column it records, which the trajectory then records too
         (``settings["physical_column"]``), so ``to_physical()`` works on it.
     dx : float, optional
         Spacing of the uniform grid, in the model's units; by default the finest
-        spacing of the data, or the grid a CSV written by :func:`save_profiles`
-        records (whose samples are then taken as they are).
+        spacing of the data, or the grid a CSV written by
+        :func:`~skgranular.io.writing.save_profiles` records (whose samples are then
+        taken as they are).
     h0 : float, optional
         Initial column height in the file's units: the data are dimensional and are
         scaled with eq. 3.  Without it they are taken as already scaled.  Dimensional
         data record their physical column (``settings["physical_column"]``: ``h0``, the
         width, the angles and ``g``), so that ``to_physical()``, the friction angles'
         calibration and :func:`~skgranular.fit_recipe`'s ``calibrate="auto"`` work on
-        them (a CSV written by :func:`save_profiles` in metres records its own).  A
-        first profile whose tallest height is more than :data:`H0_SLACK` (2) times
+        them (a CSV written by :func:`~skgranular.io.writing.save_profiles` in metres records its
+        own).  A first profile whose tallest height is more than :data:`H0_SLACK` (2) times
         ``h0``, or less than half of it, is warned of (``UserWarning``): ``h0`` in other
         units than the file's.
     internal_friction_angle : float, default=27.4

@@ -31,15 +31,16 @@ state on the fixed points of the output grid; the identity by default) and the
 class attribute ``tracks_material_points`` (the rollout then also records the
 state's points as material paths).
 
-A new framework is one module in this package plus one line in its
-``__init__.py`` (or a call of :func:`register_framework`); see the user guide's
-"Writing a framework".
+A new framework is one module in this package plus one line in its ``__init__.py`` (or
+a call of :func:`~skgranular.learning.frameworks.register_framework`); see the user
+guide's "Writing a framework".
 """
 
 from __future__ import annotations
 
 import math
 from abc import ABCMeta, abstractmethod
+from collections.abc import Sequence
 
 import numpy as np
 from sklearn.base import BaseEstimator, TransformerMixin
@@ -75,6 +76,15 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
     {shared_parameters}
 
     {shared_attributes}
+
+    Examples
+    --------
+    >>> from skgranular.learning.frameworks import FRAMEWORKS, StencilFramework
+    >>> all(issubclass(cls, StencilFramework) for cls in FRAMEWORKS.values())
+    True
+    >>> stencil = FRAMEWORKS["eulerian"](dx=0.125)
+    >>> stencil.site_columns()[:3], stencil.stencil_radius()
+    (('H[i-1]', 'H[i]', 'H[i+1]'), 1)
     """
 
     #: The rollout records the state's points as material paths.
@@ -233,7 +243,17 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
 
     def stencil_radius(self) -> int:
         """The stencil's half-width: ``radius``, or the one ``collect`` chose for
-        ``radius="auto"`` (``radius_``)."""
+        ``radius="auto"`` (``radius_``).
+
+        Returns
+        -------
+        int
+
+        Raises
+        ------
+        NotFittedError
+            For ``radius="auto"`` before :meth:`collect` (or :meth:`fit`) chose one.
+        """
         if self.radius != "auto":
             return int(self.radius)
         if not hasattr(self, "radius_"):
@@ -305,7 +325,9 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
             pred = pred + np.where(wet[:, None], rows[:, self.centre_columns()], 0.0)
         return pred, wet
 
-    def collect(self, trajectories):
+    def collect(
+        self, trajectories: CollapseTrajectory | Sequence[CollapseTrajectory]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Collect the site rows and targets of trajectories at this ``dx`` and ``dt``.
 
         Parameters
@@ -401,7 +423,9 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
             return self._trajectory_state(trajectory, domain_length)
         return self._column_state(column_width, domain_length)
 
-    def step(self, state: FrameworkState, predictor, *, cache=None) -> FrameworkState:
+    def step(
+        self, state: FrameworkState, predictor, *, cache: PredictionCache | None = None
+    ) -> FrameworkState:
         """Advance a state by one ``dt`` with a fitted model (paper Fig. 2).
 
         Parameters
@@ -418,6 +442,7 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         Returns
         -------
         FrameworkState
+            The state after the step.
         """
         if not isinstance(state, FrameworkState):
             raise TypeError(f"state must be a FrameworkState, got {type(state).__name__}.")
@@ -438,19 +463,20 @@ class StencilFramework(TransformerMixin, BaseEstimator, metaclass=ABCMeta):
         return count
 
     # -- scikit-learn interface --------------------------------------------------------
-    def fit(self, X, y=None):
+    def fit(self, X, y=None) -> StencilFramework:
         """Check the site rows and remember their width; nothing is learned.
 
         Parameters
         ----------
         X : array-like of shape (n_sites, n_columns)
             Site rows, as made by :meth:`collect`.
-        y : ignored
-            Present for pipeline compatibility.
+        y : None, default=None
+            Ignored; present for pipeline compatibility.
 
         Returns
         -------
-        self
+        self : StencilFramework
+            This framework.
         """
         self._check_params()
         validate_data(self, X, dtype=np.float64)

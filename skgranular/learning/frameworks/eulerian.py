@@ -108,11 +108,21 @@ class EulerianStencilTransformer(StencilFramework):
         return tuple(f"{v}[i{k}]" for v in "HU" for k in offsets(radius))
 
     def height_columns(self) -> list[int]:
-        """The stencil's heights."""
+        """The stencil's heights.
+
+        Returns
+        -------
+        list of int
+        """
         return list(range(2 * self.stencil_radius() + 1))
 
     def centre_columns(self) -> list[int]:
-        """``H[i]`` and ``U[i]``."""
+        """``H[i]`` and ``U[i]``.
+
+        Returns
+        -------
+        list of int
+        """
         r = self.stencil_radius()
         return [r, 3 * r + 1]
 

@@ -109,12 +109,22 @@ class LagrangianStencilTransformer(StencilFramework):
         return tuple(f"{v}[i{k}]" for v in "xhu" for k in offsets(radius))
 
     def height_columns(self) -> list[int]:
-        """The stencil's heights."""
+        """The stencil's heights.
+
+        Returns
+        -------
+        list of int
+        """
         width = 2 * self.stencil_radius() + 1
         return list(range(width, 2 * width))
 
     def centre_columns(self) -> list[int]:
-        """``h[i]`` and ``u[i]``."""
+        """``h[i]`` and ``u[i]``.
+
+        Returns
+        -------
+        list of int
+        """
         r = self.stencil_radius()
         return [3 * r + 1, 5 * r + 2]
 
