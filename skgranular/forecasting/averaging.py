@@ -210,6 +210,9 @@ class AveragedForecaster(BaseEstimator):
         As :class:`~skgranular.CollapseForecaster`'s.
     n_features_in_ : int
         Features of a site row (those of the first member).
+    recipe_ : dict
+        Only on a model returned by :func:`~skgranular.fit_recipe`: the choice, its
+        validation scores and every candidate (see its Returns).
 
     See Also
     --------

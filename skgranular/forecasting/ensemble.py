@@ -249,7 +249,7 @@ class CollapseEnsemble(BaseEstimator):
         configurations (of the rows in row mode).
     random_state : int, RandomState instance or None, default=None
         Draws the members' seeds and resamples.
-    n_jobs : int, default=None
+    n_jobs : int or None, default=None
         Members fitted and rolled out in parallel through joblib.
     interval : {"spread", "conformal"}, default="spread"
         What a forecast's bands are.  ``"spread"``: the members' quantiles, the

@@ -376,7 +376,7 @@ class CollapseForecaster(BaseEstimator):
         (the paper's Eulerian pipeline is
         :func:`~skgranular.forecasting.forecaster.rbf_pipeline`).  A pipeline that is
         already fitted can be used without calling ``fit``.
-    t_end : float, default=None
+    t_end : float or None, default=None
         End time of the rollouts.  ``None``: the time the training trajectories
         came to rest (the last of them), or 2.0, the model's collapse time, for a
         wrapped pipeline or in row mode.
@@ -390,7 +390,7 @@ class CollapseForecaster(BaseEstimator):
         with a :class:`UserWarning` naming the entry
         (:mod:`skgranular.forecasting.configurations`).  A model file in the npz format
         does not restore it (:func:`~skgranular.load_model`).
-    n_jobs : int, default=None
+    n_jobs : int or None, default=None
         Simulations and rollouts of several configurations run in parallel
         through joblib (``None`` means 1 unless in a ``parallel_config`` context).
     on_failure : {"raise", "flag"}, default="raise"
@@ -479,6 +479,9 @@ class CollapseForecaster(BaseEstimator):
     training_range_ : TrainingRange or None
         The training columns' widths and a sample of their stencil states
         (configurations mode), against which forecasts are checked.
+    recipe_ : dict
+        Only on a model returned by :func:`~skgranular.fit_recipe`: the choice, its
+        validation scores and every candidate (see its Returns).
 
     See Also
     --------

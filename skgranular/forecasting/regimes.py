@@ -89,6 +89,9 @@ class TwoGridForecaster(BaseEstimator):
     fit_mode_ : {"configurations", "rows"}
         As :class:`~skgranular.CollapseForecaster`'s; site rows hold no column width,
         so in row mode only ``wide_`` is fitted and used.
+    recipe_ : dict
+        Only on a model returned by :func:`~skgranular.fit_recipe`: the choice, its
+        validation scores and every candidate (see its Returns).
 
     Examples
     --------
