@@ -82,7 +82,7 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     ----------
     dx, dt : float, default=0.01, 0.005
         Cell size and time increment, in the scaled units of eq. 3.
-    {shared_parameters}
+    {shared_parameters_absolute_targets}
     flux_baseline : {"rusanov", "rusanov_substepped", "hll", "solver", "solver_flux", \
 "none"}, default="rusanov"
         The first-order flux of the face's two cells that the model corrects
@@ -110,10 +110,6 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     See Also
     --------
     EulerianStencilTransformer : the paper's framework of fixed points.
-
-    Notes
-    -----
-    ``targets`` must be ``"absolute"``: a flux is already a change over one step.
 
     Examples
     --------

@@ -1,7 +1,8 @@
 """The docstring entries every framework shares, written once.
 
-:func:`framework_docstring` fills the lines ``{shared_parameters}`` and
-``{shared_attributes}`` of a framework's class docstring.
+:func:`framework_docstring` fills the lines ``{shared_parameters}`` (or
+``{shared_parameters_absolute_targets}``) and ``{shared_attributes}`` of a framework's
+class docstring.
 """
 
 from __future__ import annotations
@@ -43,11 +44,20 @@ radius_ : int
 feature_names_in_ : ndarray of shape (`n_features_in_`,)
     Column names seen by :meth:`fit`, when it got a DataFrame.""",
 }
+# the shared parameters of a framework whose targets are changes already (the conservative
+# framework's face fluxes): only ``targets="absolute"``
+SHARED_DOCS["{shared_parameters_absolute_targets}"] = (
+    SHARED_DOCS["{shared_parameters}"].split("targets :", 1)[0]
+    + """targets : {"absolute"}, default="absolute"
+    The only value: a flux is already a change over one step."""
+)
 
 
 def framework_docstring(cls: type) -> type:
     """Class decorator: replace the lines ``{shared_parameters}`` and
-    ``{shared_attributes}`` of a framework's docstring by the shared entries.
+    ``{shared_attributes}`` of a framework's docstring by the shared entries (and
+    ``{shared_parameters_absolute_targets}`` by the shared parameters of a framework
+    that takes ``targets="absolute"`` alone).
 
     Parameters
     ----------
