@@ -250,10 +250,12 @@ class PhysicalColumn:
 
     @property
     def aspect_ratio(self) -> float:
+        """``A = h0 / l0``."""
         return self.height / self.width
 
     @property
     def earth_pressure_coefficient(self) -> float:
+        """``K`` on the active branch."""
         return earth_pressure_coefficient(self.internal_friction_angle, self.basal_friction_angle)
 
     @property
@@ -265,18 +267,22 @@ class PhysicalColumn:
 
     @property
     def length_scale(self) -> float:
+        """Metres per scaled unit of length (eq. 3)."""
         return self.scales.length
 
     @property
     def time_scale(self) -> float:
+        """Seconds per scaled unit of time (eq. 3)."""
         return self.scales.time
 
     @property
     def velocity_scale(self) -> float:
+        """Metres per second per scaled unit of velocity (eq. 3)."""
         return self.scales.velocity
 
     @property
     def column_width(self) -> float:
+        """The scaled width ``L = tan(delta) / (K A)`` the model sees."""
         return self.width / self.length_scale
 
     def __str__(self) -> str:
@@ -374,18 +380,22 @@ class PhysicalTrajectory:
 
     @property
     def t(self) -> np.ndarray:
+        """Times in seconds."""
         return self.scaled.t * self.column.time_scale
 
     @property
     def x(self) -> np.ndarray:
+        """Positions in metres from the wall."""
         return self.scaled.x * self.column.length_scale
 
     @property
     def h(self) -> np.ndarray:
+        """Heights in metres."""
         return self.scaled.h * self.column.height
 
     @property
     def u(self) -> np.ndarray:
+        """Depth-averaged velocities in metres per second."""
         return self.scaled.u * self.column.velocity_scale
 
     @property
