@@ -79,6 +79,7 @@ def mean_forecast(forecasts: list[CollapseTrajectory]) -> CollapseTrajectory:
     Returns
     -------
     CollapseTrajectory
+        On the forecasts' grid; it keeps the settings every forecast records alike.
 
     Examples
     --------
@@ -209,6 +210,9 @@ class AveragedForecaster(BaseEstimator):
         As :class:`~skgranular.CollapseForecaster`'s.
     n_features_in_ : int
         Features of a site row (those of the first member).
+    recipe_ : dict
+        Only on a model returned by :func:`~skgranular.fit_recipe`: the choice, its
+        validation scores and every candidate (see its Returns).
 
     See Also
     --------
@@ -228,7 +232,7 @@ class AveragedForecaster(BaseEstimator):
         self,
         forecaster: CollapseForecaster | TwoGridForecaster | None = None,
         n_members: int = 8,
-        random_state=None,
+        random_state: int | np.random.RandomState | None = None,
     ) -> None:
         self.forecaster = forecaster
         self.n_members = n_members
@@ -238,9 +242,16 @@ class AveragedForecaster(BaseEstimator):
         """Set parameters; those of the default template (``forecaster__...`` with
         ``forecaster=None``) are set on ``CollapseForecaster()``, made explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : AveragedForecaster
+            This estimator.
         """
         explicit_defaults(self, params, {"forecaster": CollapseForecaster})
         return super().set_params(**params)
@@ -274,12 +285,15 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            Configurations to learn from (aspect ratios are simulated with the bundled
+            solver); with ``y`` (row mode), site rows.
         y : array-like of shape (n_rows, 2), default=None
             Targets of site rows (row mode).
 
         Returns
         -------
         self : AveragedForecaster
+            The fitted estimator.
         """
         template = self._template()
         seeds = member_seeds(
@@ -314,6 +328,7 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
 
         Returns
         -------
@@ -325,7 +340,7 @@ class AveragedForecaster(BaseEstimator):
             return first.models_for(X)
         return ["wide"] * len(check_configurations(X))
 
-    def predict(self, X, *, on_failure: str | None = None):
+    def predict(self, X, *, on_failure: str | None = None) -> list[CollapseTrajectory] | np.ndarray:
         """The mean of the members' forecasts of each configuration.
 
         Parameters
@@ -400,6 +415,7 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
         on_failure : {"raise", "flag"}, optional
             As in :meth:`predict`.
 
@@ -423,7 +439,9 @@ class AveragedForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
+            Targets of site rows (row mode); unused for configurations.
 
         Returns
         -------

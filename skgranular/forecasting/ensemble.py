@@ -249,7 +249,7 @@ class CollapseEnsemble(BaseEstimator):
         configurations (of the rows in row mode).
     random_state : int, RandomState instance or None, default=None
         Draws the members' seeds and resamples.
-    n_jobs : int, default=None
+    n_jobs : int or None, default=None
         Members fitted and rolled out in parallel through joblib.
     interval : {"spread", "conformal"}, default="spread"
         What a forecast's bands are.  ``"spread"``: the members' quantiles, the
@@ -359,7 +359,7 @@ class CollapseEnsemble(BaseEstimator):
         *,
         n_members: int = 10,
         bootstrap: bool = False,
-        random_state=None,
+        random_state: int | np.random.RandomState | None = None,
         n_jobs: int | None = None,
         interval: str = "spread",
         calibration_folds: int = 3,
@@ -383,9 +383,16 @@ class CollapseEnsemble(BaseEstimator):
         ``forecaster=None``) are set on ``CollapseForecaster(rbf_pipeline())``, made
         explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : CollapseEnsemble
+            This estimator.
         """
         explicit_defaults(self, params, {"forecaster": lambda: CollapseForecaster(rbf_pipeline())})
         return super().set_params(**params)
@@ -472,7 +479,7 @@ class CollapseEnsemble(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
             Configurations to learn from (aspect ratios are solved once, with the
             template's ``solver_dx`` and ``memory``); with ``y``, site rows.
         y : array-like of shape (n_rows, 2), default=None
@@ -481,6 +488,7 @@ class CollapseEnsemble(BaseEstimator):
         Returns
         -------
         self : CollapseEnsemble
+            The fitted estimator.
         """
         template = self._template()
         self.held_out_, self.calibration_, self.calibration_seconds_ = None, None, None
@@ -792,12 +800,13 @@ class CollapseEnsemble(BaseEstimator):
                 out.append(runs[0])
         return out
 
-    def predict(self, X):
+    def predict(self, X) -> list[EnsembleForecast] | np.ndarray:
         """Roll every member out for each configuration.
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to forecast; in row mode, site rows.
 
         Returns
         -------
@@ -842,7 +851,8 @@ class CollapseEnsemble(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
 
         Returns
         -------
@@ -866,7 +876,8 @@ class CollapseEnsemble(BaseEstimator):
 
         Parameters
         ----------
-        X : list of CollapseTrajectory or of aspect ratios, or array of site rows
+        X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
             Targets of site rows (row mode).
 

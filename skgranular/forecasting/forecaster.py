@@ -9,11 +9,12 @@ configurations are validated and solved by :mod:`skgranular.forecasting.configur
 from __future__ import annotations
 
 import numbers
+import os
 import warnings
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from joblib import Parallel, delayed
+from joblib import Memory, Parallel, delayed
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 from sklearn.metrics import r2_score
@@ -93,8 +94,12 @@ def rbf_pipeline(
         A name in :data:`skgranular.learning.frameworks.FRAMEWORKS`.
     dx, dt : float, default=0.01, 0.005
         The framework's spacing and time step.
-    epsilon, n_centers, alpha
-        The regressor's shape parameter, number of centres and ridge term.
+    epsilon : float, default=10.0
+        The regressor's shape parameter.
+    n_centers : int, default=10000
+        The regressor's number of centres.
+    alpha : float, default=1e-4
+        The regressor's ridge term.
     framework_params : dict, optional
         Further parameters of the framework, e.g. ``{"radius": 3}``.
     center_selection : {"random", "kmeans", "farthest"}, default="random"
@@ -103,6 +108,7 @@ def rbf_pipeline(
     Returns
     -------
     Pipeline
+        Unfitted.
 
     Examples
     --------
@@ -133,6 +139,7 @@ def default_pipeline() -> Pipeline:
     Returns
     -------
     Pipeline
+        Unfitted.
 
     Examples
     --------
@@ -369,7 +376,7 @@ class CollapseForecaster(BaseEstimator):
         (the paper's Eulerian pipeline is
         :func:`~skgranular.forecasting.forecaster.rbf_pipeline`).  A pipeline that is
         already fitted can be used without calling ``fit``.
-    t_end : float, default=None
+    t_end : float or None, default=None
         End time of the rollouts.  ``None``: the time the training trajectories
         came to rest (the last of them), or 2.0, the model's collapse time, for a
         wrapped pipeline or in row mode.
@@ -383,7 +390,7 @@ class CollapseForecaster(BaseEstimator):
         with a :class:`UserWarning` naming the entry
         (:mod:`skgranular.forecasting.configurations`).  A model file in the npz format
         does not restore it (:func:`~skgranular.load_model`).
-    n_jobs : int, default=None
+    n_jobs : int or None, default=None
         Simulations and rollouts of several configurations run in parallel
         through joblib (``None`` means 1 unless in a ``parallel_config`` context).
     on_failure : {"raise", "flag"}, default="raise"
@@ -472,6 +479,9 @@ class CollapseForecaster(BaseEstimator):
     training_range_ : TrainingRange or None
         The training columns' widths and a sample of their stencil states
         (configurations mode), against which forecasts are checked.
+    recipe_ : dict
+        Only on a model returned by :func:`~skgranular.fit_recipe`: the choice, its
+        validation scores and every candidate (see its Returns).
 
     See Also
     --------
@@ -501,7 +511,7 @@ class CollapseForecaster(BaseEstimator):
         *,
         t_end: float | None = None,
         solver_dx: float = 0.005,
-        memory=None,
+        memory: str | os.PathLike | Memory | None = None,
         n_jobs: int | None = None,
         on_failure: str = "raise",
         mass_tolerance: float = 0.2,
@@ -545,9 +555,16 @@ class CollapseForecaster(BaseEstimator):
         """Set parameters; those of the default pipeline's steps (``pipeline__...`` with
         ``pipeline=None``) are set on :func:`default_pipeline`, made explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : CollapseForecaster
+            This estimator.
         """
         explicit_defaults(self, params, {"pipeline": default_pipeline})
         return super().set_params(**params)
@@ -644,6 +661,7 @@ class CollapseForecaster(BaseEstimator):
         Returns
         -------
         self : CollapseForecaster
+            The fitted estimator.
         """
         self._check_params()
         pipe = clone(self._template())
@@ -693,7 +711,7 @@ class CollapseForecaster(BaseEstimator):
     def _row_mode(self) -> bool:
         return getattr(self, "fit_mode_", "configurations") == "rows"
 
-    def predict(self, X, *, on_failure: str | None = None):
+    def predict(self, X, *, on_failure: str | None = None) -> list[CollapseTrajectory] | np.ndarray:
         """Roll the learned map out for each configuration (paper Fig. 2).
 
         Parameters
@@ -904,6 +922,7 @@ class CollapseForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
         on_failure : {"raise", "flag"}, optional
             Overrides the forecaster's ``on_failure`` for this call.
 
@@ -948,6 +967,7 @@ class CollapseForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
             Targets of site rows (row mode); unused for configurations.
 

@@ -34,6 +34,8 @@ Examples
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
@@ -48,6 +50,9 @@ from skgranular.forecasting.forecaster import (
     model_width,
 )
 from skgranular.metrics import rollout_rmse, score_forecasts
+
+if TYPE_CHECKING:
+    from skgranular.core.trajectory import CollapseTrajectory
 
 __all__ = ["TwoGridForecaster"]
 
@@ -84,6 +89,9 @@ class TwoGridForecaster(BaseEstimator):
     fit_mode_ : {"configurations", "rows"}
         As :class:`~skgranular.CollapseForecaster`'s; site rows hold no column width,
         so in row mode only ``wide_`` is fitted and used.
+    recipe_ : dict
+        Only on a model returned by :func:`~skgranular.fit_recipe`: the choice, its
+        validation scores and every candidate (see its Returns).
 
     Examples
     --------
@@ -111,9 +119,16 @@ class TwoGridForecaster(BaseEstimator):
         """Set parameters; those of a default part (``wide__...`` with ``wide=None``, or
         ``narrow__...``) are set on ``CollapseForecaster()``, made explicit.
 
+        Parameters
+        ----------
+        **params : dict
+            Parameters by name, as for any scikit-learn estimator (``step__name`` for
+            those of a nested estimator).
+
         Returns
         -------
         self : TwoGridForecaster
+            This estimator.
         """
         defaults = {"wide": CollapseForecaster, "narrow": CollapseForecaster}
         explicit_defaults(self, params, defaults)
@@ -149,12 +164,15 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            Configurations to learn from (aspect ratios are simulated with the bundled
+            solver); with ``y`` (row mode), site rows.
         y : array-like of shape (n_rows, 2), default=None
             Targets of site rows (row mode: the wide part alone).
 
         Returns
         -------
         self : TwoGridForecaster
+            The fitted estimator.
         """
         self._check_params()
         wide = clone(self._part("wide"))
@@ -206,6 +224,7 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
 
         Returns
         -------
@@ -218,7 +237,7 @@ class TwoGridForecaster(BaseEstimator):
         split = float(self.narrow_width)
         return ["narrow" if model_width(self.wide_, c) <= split else "wide" for c in configs]
 
-    def predict(self, X, *, on_failure: str | None = None):
+    def predict(self, X, *, on_failure: str | None = None) -> list[CollapseTrajectory] | np.ndarray:
         """Forecast each configuration with its part (:meth:`models_for`).
 
         Parameters
@@ -256,7 +275,9 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios, or array of site rows
+            The configurations to score; in row mode, site rows.
         y : array-like, default=None
+            Targets of site rows (row mode); unused for configurations.
 
         Returns
         -------
@@ -276,6 +297,7 @@ class TwoGridForecaster(BaseEstimator):
         Parameters
         ----------
         X : list of CollapseTrajectory, PhysicalColumn or aspect ratios
+            The configurations to forecast.
         on_failure : {"raise", "flag"}, optional
             Overrides the parts' ``on_failure`` for this call.
 

@@ -6,8 +6,8 @@ CSV (long format)
     A header line naming the columns, then one row per sample: ``t``, ``x``, ``h`` and,
     where known, ``u``.  Rows may come in any order; each distinct ``t`` is a profile.
     Profiles may be sampled at different positions.  A CSV written by
-    :func:`save_profiles` has a second line ``# written by skgranular ...`` and ends with
-    a line ``# end: <n> rows``; the reader refuses such a file when that last line is
+    :func:`~skgranular.io.writing.save_profiles` has a second line ``# written by skgranular ...``
+    and ends with a line ``# end: <n> rows``; the reader refuses such a file when that last line is
     missing or the count is wrong (a truncated file), and reads CSVs from elsewhere,
     which have neither line, as they are.  The second line also records the
     trajectory's column (``scaled column {"column_width": ..., "aspect_ratio": ...}``,
@@ -62,6 +62,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -93,6 +94,9 @@ from skgranular.io._profile_files import (
     trajectory_file,
 )
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
 __all__ = ["load_profiles", "scale_to_model"]
 
 #: ``h0`` and the first profile's tallest height disagree by more than this factor: a
@@ -105,10 +109,10 @@ WET_FRACTION = 1e-9
 
 
 def scale_to_model(
-    t=None,
-    x=None,
-    h=None,
-    u=None,
+    t: ArrayLike | None = None,
+    x: ArrayLike | None = None,
+    h: ArrayLike | None = None,
+    u: ArrayLike | None = None,
     *,
     h0: float,
     internal_friction_angle: float = DEFAULT_INTERNAL_FRICTION_ANGLE,
@@ -124,15 +128,15 @@ def scale_to_model(
         Dimensional values (seconds, metres, metres, metres per second).
     h0 : float
         Initial column height, in metres.
-    internal_friction_angle, basal_friction_angle : float
+    internal_friction_angle, basal_friction_angle : float, default=27.4, 22.0
         Friction angles in degrees.
     g : float, default=9.81
         Gravitational acceleration.
 
     Returns
     -------
-    dict
-        The scaled arrays under the keys given.
+    dict of str to ndarray
+        The scaled arrays under the keys given (``"t"``, ``"x"``, ``"h"``, ``"u"``).
 
     Examples
     --------
@@ -215,8 +219,8 @@ def load_profiles(
     sorted); a grid of more than :data:`~skgranular.core.trajectory.MAX_GRID_VALUES`
     values (``n_times x n_cells``), refused before anything is allocated; a trajectory
     file whose parts disagree (see :meth:`CollapseTrajectory.load`); and a CSV written
-    by :func:`save_profiles` whose second line's records of the column and grid are
-    missing or unreadable, or disagree with its rows.
+    by :func:`~skgranular.io.writing.save_profiles` whose second line's records of the column and
+    grid are missing or unreadable, or disagree with its rows.
 
     Data files are read as text or with ``allow_pickle=False``, so loading one runs no
     code; so does a model file in the npz format (:func:`~skgranular.load_model`).
@@ -232,35 +236,41 @@ def load_profiles(
         Initial width of the column in the file's units; by default the extent of
         the first profile's material (h above ``1e-9`` of its largest height: the
         interpolation onto the grid leaves round-off beyond the last wet sample, which
-        is not material); for a CSV written by :func:`save_profiles`, the width it
-        records (and then its aspect ratio too); for one in metres, the
+        is not material); for a CSV written by :func:`~skgranular.io.writing.save_profiles`, the
+        width it records (and then its aspect ratio too); for one in metres, the
         width of the column it records, which the trajectory then records too
         (``settings["physical_column"]``), so ``to_physical()`` works on it.
     dx : float, optional
         Spacing of the uniform grid, in the model's units; by default the finest
-        spacing of the data, or the grid a CSV written by :func:`save_profiles`
-        records (whose samples are then taken as they are).
+        spacing of the data, or the grid a CSV written by
+        :func:`~skgranular.io.writing.save_profiles` records (whose samples are then
+        taken as they are).
     h0 : float, optional
         Initial column height in the file's units: the data are dimensional and are
         scaled with eq. 3.  Without it they are taken as already scaled.  Dimensional
         data record their physical column (``settings["physical_column"]``: ``h0``, the
         width, the angles and ``g``), so that ``to_physical()``, the friction angles'
         calibration and :func:`~skgranular.fit_recipe`'s ``calibrate="auto"`` work on
-        them (a CSV written by :func:`save_profiles` in metres records its own).  A
-        first profile whose tallest height is more than :data:`H0_SLACK` (2) times
+        them (a CSV written by :func:`~skgranular.io.writing.save_profiles` in metres records its
+        own).  A first profile whose tallest height is more than :data:`H0_SLACK` (2) times
         ``h0``, or less than half of it, is warned of (``UserWarning``): ``h0`` in other
         units than the file's.
-    internal_friction_angle, basal_friction_angle, g : float
-        For the scaling.
+    internal_friction_angle : float, default=27.4
+        Internal friction angle in degrees, for the scaling.
+    basal_friction_angle : float, default=22.0
+        Basal friction angle in degrees, for the scaling.
+    g : float, default=9.81
+        Gravitational acceleration in m/s^2, for the scaling.
 
-    A trajectory file written by :meth:`CollapseTrajectory.save` is read as it is,
-    with :meth:`CollapseTrajectory.load`: ``h0``, the angles and ``g`` are refused
-    for it (it is already scaled), and ``dx`` and ``column_width`` unless they equal
-    the file's.
+        A trajectory file written by :meth:`CollapseTrajectory.save` is read as it is,
+        with :meth:`CollapseTrajectory.load`: ``h0``, the angles and ``g`` are refused
+        for it (it is already scaled), and ``dx`` and ``column_width`` unless they
+        equal the file's.
 
     Returns
     -------
     CollapseTrajectory
+        The profiles on a uniform grid, in the scaled units of eq. 3.
 
     Examples
     --------

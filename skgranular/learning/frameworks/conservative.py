@@ -82,7 +82,7 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     ----------
     dx, dt : float, default=0.01, 0.005
         Cell size and time increment, in the scaled units of eq. 3.
-    {shared_parameters}
+    {shared_parameters_absolute_targets}
     flux_baseline : {"rusanov", "rusanov_substepped", "hll", "solver", "solver_flux", \
 "none"}, default="rusanov"
         The first-order flux of the face's two cells that the model corrects
@@ -110,10 +110,6 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     See Also
     --------
     EulerianStencilTransformer : the paper's framework of fixed points.
-
-    Notes
-    -----
-    ``targets`` must be ``"absolute"``: a flux is already a change over one step.
 
     Examples
     --------
@@ -159,6 +155,16 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
         """The ``flux_baseline`` flux through the right face of every site row's cell
         (zeros for ``"none"``), from the heights and velocities of cells ``i`` and
         ``i + 1``.
+
+        Parameters
+        ----------
+        rows : ndarray of shape (n_rows, n_site_columns)
+            Site rows: ``H`` then ``U`` at ``i - radius .. i + radius``.
+
+        Returns
+        -------
+        ndarray of shape (n_rows,)
+            The baseline flux, in units of height (over ``dx``).
 
         Examples
         --------
@@ -228,9 +234,22 @@ class ConservativeStencilTransformer(EulerianStencilTransformer):
     ) -> StepResult:
         """Advance a state by one ``dt``: predicted face fluxes, limited, move the mass.
 
-        Takes and returns what :meth:`StencilFramework.advance
-        <skgranular.learning.frameworks.StencilFramework.advance>` does; the result's
-        ``predicted_heights`` are the new heights.
+        Parameters
+        ----------
+        state : FrameworkState
+            The current state.
+        predictor : estimator
+            Fitted; its ``predict`` takes site rows and returns the face flux
+            (less ``flux_baseline``'s) and the velocity targets per row.
+        cache : PredictionCache, optional
+            Predictions of the previous step of the same rollout, reused where a
+            site's stencil has not changed.
+
+        Returns
+        -------
+        StepResult
+            The new state, the predicted heights (here the new heights) and the wet
+            sites.
         """
         rows = eulerian_rows(state.h[None, :], state.u[None, :], self.stencil_radius())
         pred, wet = self.site_predictions(predictor, rows, cache)
