@@ -204,6 +204,9 @@ def runout_distance(
     RolloutWarning
         For a forecast whose rollout failed part-way: the value is that of its last good
         profile.
+    UserWarning
+        When no sample of the last profile exceeds ``threshold`` (a deposit thinner
+        than it): the front is then put at the wall, 0.
 
     Examples
     --------
@@ -293,6 +296,9 @@ def normalised_runout(
     RolloutWarning
         For a forecast whose rollout failed part-way: the value is that of its last good
         profile.
+    UserWarning
+        When no sample of the last profile exceeds ``threshold`` (a deposit thinner
+        than it): the front is then put at the wall, 0.
 
     Examples
     --------
@@ -347,6 +353,9 @@ def stopping_time(
     RolloutWarning
         For a forecast whose rollout failed part-way: the value is that of its last good
         profile.
+    UserWarning
+        When no sample of the last profile exceeds ``threshold``: the deposit then
+        counts as at rest from when it fell below the threshold.
 
     Examples
     --------
