@@ -15,7 +15,7 @@ the recipe scores its candidates, by leave-one-column-out on the training column
 framework as it is.
 
     python benchmarks/dem/deposit_tail.py                    # glass, seconds
-    python benchmarks/dem/deposit_tail.py --material sand --folds   # about 1 min
+    python benchmarks/dem/deposit_tail.py --material sand --folds   # seconds
 """
 
 from __future__ import annotations
