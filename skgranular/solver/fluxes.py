@@ -191,7 +191,10 @@ def solver_step(
     ``dx``, as :func:`face_fluxes`) and the new velocities.  The state beyond the
     last point is dry, and the scheme's far wall is kept out of reach.  A profile
     that would take more than ``SOLVER_SUBSTEPS`` substeps (a runaway speed) comes
-    back as NaN, so that a rollout's guards report it instead of a partial step.
+    back as NaN, so that a rollout's guards report it instead of a partial step.  Material
+    that reaches the end of the ``SOLVER_MARGIN`` dry cells within the step ends the
+    step there, and what crossed the last face is left in the last cell (no flux leaves
+    it): a rollout's domain-end guard then reports it.
     ``inertial_friction`` is the solver's rate-dependent friction coefficient (see
     :func:`~skgranular.simulate_collapse`; 0, Coulomb's alone, by default).
 
