@@ -194,7 +194,7 @@ def solver_step(
     back as NaN, so that a rollout's guards report it instead of a partial step.  Material
     that reaches the end of the ``SOLVER_MARGIN`` dry cells within the step ends the
     step there, and what crossed the last face is left in the last cell (no flux leaves
-    it): a rollout's domain-end guard then reports it.
+    it), where a rollout's domain-end guard sees it.
     ``inertial_friction`` is the solver's rate-dependent friction coefficient (see
     :func:`~skgranular.simulate_collapse`; 0, Coulomb's alone, by default).
 
