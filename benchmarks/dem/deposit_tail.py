@@ -21,7 +21,6 @@ framework as it is.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import warnings
 from dataclasses import replace
@@ -31,6 +30,8 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 import numpy as np  # noqa: E402
+from band_coverage import recipe_choice  # noqa: E402
+from benchmark_recipe import runout  # noqa: E402
 
 from skgranular.core.quantities import mass_fronts  # noqa: E402
 from skgranular.forecasting import recipe  # noqa: E402
@@ -39,15 +40,10 @@ from skgranular.io.dem_benchmark import load_dem_benchmark_split  # noqa: E402
 from skgranular.learning.frameworks import conservative  # noqa: E402
 from skgranular.learning.frameworks.state import FrameworkState, StepResult  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results" / "benchmark_recipe.json"
 #: A film: heights below this (scaled by h0).
 FILM = 0.01
 #: The dry depths of the fold scores (``--folds``).
 DRY_DEPTHS = (0.002, 0.005, 0.02, 0.05)
-
-
-def runout(traj, share: float) -> float:
-    return float((mass_fronts(traj, share)[-1] - traj.column_width) / traj.column_width)
 
 
 def film_share(traj) -> float:
@@ -106,10 +102,7 @@ def main(argv=None) -> None:
         "--folds", action="store_true", help="score the variants on the training folds too"
     )
     args = parser.parse_args(argv)
-    chosen = json.loads(RESULTS.read_text())["materials"][args.material]["recipe"]["choice"]
-    if chosen["friction_angles"] is not None:
-        chosen["friction_angles"] = tuple(chosen["friction_angles"])
-    choice = RecipeChoice(**chosen)
+    choice = recipe_choice(args.material)
     train, held = load_dem_benchmark_split(args.material)
     trajs = [c.mean for c in train]
     model = _forecaster(choice, trajs, _spacing(trajs, choice.friction_angles), 2000, 0)
