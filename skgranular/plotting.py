@@ -9,6 +9,7 @@ import numpy as np
 
 from skgranular.core.physical import PhysicalTrajectory
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import warn
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 
 if TYPE_CHECKING:
@@ -285,6 +286,30 @@ def animate_collapse(
     return anim
 
 
+def _band_label(forecast: EnsembleForecast, level: float) -> str:
+    """The legend entry of a band: calibrated on training columns, or the members' spread."""
+    if forecast.calibration is not None:
+        return f"calibrated {level:.0%} band ({forecast.calibration.n_columns} columns)"
+    return f"{level:.0%} band of {forecast.n_members} members"
+
+
+def _no_band(forecast: EnsembleForecast, level: float, bounded: bool) -> tuple[str, str] | None:
+    """Why ``forecast`` has no ``level`` band to draw, in a word for a legend and in full
+    for a warning (refused, unbounded, or no member with a value), or None when it has
+    one."""
+    if forecast.refusal is not None:
+        return "refused", f"refused ({forecast.refusal})"
+    if bounded:
+        return None
+    cal = forecast.calibration
+    if cal is not None and level > cal.max_level:
+        return "unbounded", (
+            f"{level:.0%} unbounded, {cal.n_columns} training columns calibrate at most "
+            f"{cal.max_level:.0%}"
+        )
+    return "unbounded", f"{level:.0%} unbounded, too few members with a value"
+
+
 def plot_band(
     forecast: EnsembleForecast,
     time: float,
@@ -312,7 +337,8 @@ def plot_band(
     -------
     matplotlib.axes.Axes
         Its ``collections[0]`` is the band, ``lines[0]`` the members' mean and
-        ``lines[1]`` the reference.
+        ``lines[1]`` the reference.  A band that is refused or unbounded (``inf``) is
+        not drawn: the mean's legend entry says so, and a warning why.
 
     Examples
     --------
@@ -333,9 +359,15 @@ def plot_band(
         _, ax = plt.subplots(figsize=(7, 3.5))
     n = int(np.argmin(np.abs(forecast.t - time)))
     lower, upper = forecast.band(level)
-    label = f"{level:.0%} band of {forecast.n_members} members"
-    ax.fill_between(forecast.x, lower[n], upper[n], alpha=0.35, color="C0", label=label)
-    ax.plot(forecast.x, forecast.mean[n], color="C0", label="ensemble mean")
+    label = _band_label(forecast, level)
+    missing = _no_band(forecast, level, np.isfinite(upper[n]).all())
+    mean_label = "ensemble mean"
+    if missing is None:
+        ax.fill_between(forecast.x, lower[n], upper[n], alpha=0.35, color="C0", label=label)
+    else:  # an unbounded band would fill nothing and its legend entry would lie
+        warn(f"plot_band draws no band: {missing[1]}.")
+        mean_label += f" (no {level:.0%} band: {missing[0]})"
+    ax.plot(forecast.x, forecast.mean[n], color="C0", label=mean_label)
     if reference is not None:
         h, _ = reference.at_time(forecast.t[n])
         ax.plot(reference.x, h, "k--", lw=1, label="reference")
@@ -372,6 +404,8 @@ def plot_runout_distribution(
     -------
     matplotlib.axes.Axes
         Its ``patches`` are the histogram's bars (and the span is the last of them).
+        A band that is refused or unbounded is not drawn: the title says so, and a
+        warning why.
 
     Examples
     --------
@@ -395,7 +429,12 @@ def plot_runout_distribution(
     runouts = forecast.quantity(runout)
     ax.hist(runouts, bins=max(1, min(10, runouts.size)), color="C0", alpha=0.8, label="members")
     lower, upper = forecast.quantity_band("runout_distance", level)
-    ax.axvspan(lower, upper, color="C0", alpha=0.15, label=f"{level:.0%} band")
+    missing = _no_band(forecast, level, bool(np.isfinite(lower) and np.isfinite(upper)))
+    if missing is None:
+        ax.axvspan(lower, upper, color="C0", alpha=0.15, label=_band_label(forecast, level))
+    else:  # an unbounded span would draw nothing and its legend entry would lie
+        warn(f"plot_runout_distribution draws no band: {missing[1]}.")
+        ax.set_title(f"no {level:.0%} band: {missing[0]}", fontsize="small")
     if reference is not None:
         ax.axvline(runout(reference), color="k", ls="--", label="reference")
     ax.set_xlabel("runout distance (scaled)")

@@ -697,3 +697,30 @@ def test_a_calibration_pickled_before_the_member_fields_existed_loads_with_their
     assert back.with_options(pairing="ensemble").pairing == "ensemble"
     with pytest.raises(ValueError, match="pairing='member' .* needs column_members"):
         back.with_options(pairing="member")
+
+
+def test_plots_of_a_calibrated_forecast_name_the_calibration_and_draw_no_unbounded_band(
+    conformal,
+):
+    """Five columns calibrate at most 5/6: the 90 % band is unbounded, so it is not drawn
+    (its legend entry would lie) and the warning says why; the 80 % band is drawn, and
+    its legend says it is calibrated on the columns, not the members' spread."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from skgranular.plotting import plot_band, plot_runout_distribution
+
+    [forecast] = conformal.predict([0.9])
+    why = "90% unbounded, 5 training columns calibrate at most 83%"
+    with pytest.warns(UserWarning, match=f"plot_band draws no band: {why}"):
+        ax = plot_band(forecast, 0.5)
+    assert not ax.collections
+    assert ax.lines[0].get_label() == "ensemble mean (no 90% band: unbounded)"
+    with pytest.warns(UserWarning, match=f"plot_runout_distribution draws no band: {why}"):
+        ax = plot_runout_distribution(forecast)
+    assert ax.get_title() == "no 90% band: unbounded"
+    ax = plot_band(forecast, 0.5, level=0.8)
+    assert ax.collections[0].get_label() == "calibrated 80% band (5 columns)"
+    plt.close("all")

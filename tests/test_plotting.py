@@ -59,3 +59,45 @@ def test_animation_writes_a_gif_with_the_frames(small_collapses, tmp_path):
     with Image.open(path) as img:
         assert img.format == "GIF"
         assert img.n_frames == 4
+
+
+def _three_members(refusal=None):
+    from skgranular import EnsembleForecast, simulate_collapse
+
+    solved = [
+        simulate_collapse(column_width=w, dx=0.04, t_end=1.0, domain_length=2.5)
+        for w in (0.48, 0.5, 0.52)
+    ]
+    return EnsembleForecast(solved, refusal=refusal)
+
+
+def test_a_refused_band_is_not_drawn_and_the_legend_says_so():
+    from skgranular.plotting import plot_band, plot_runout_distribution
+
+    forecast = _three_members(refusal="the column lies outside the training range")
+    with pytest.warns(
+        UserWarning, match=r"plot_band draws no band: refused \(the column lies outside"
+    ):
+        ax = plot_band(forecast, 0.5)
+    assert not ax.collections  # no band of [0, inf) posing as the members' spread
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["ensemble mean (no 90% band: refused)"]
+    with pytest.warns(UserWarning, match="plot_runout_distribution draws no band: refused"):
+        ax = plot_runout_distribution(forecast)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["members"] and ax.get_title() == "no 90% band: refused"
+    plt.close("all")
+
+
+def test_a_bounded_band_keeps_its_legend_entry():
+    from skgranular.plotting import plot_band, plot_runout_distribution
+
+    forecast = _three_members()
+    ax = plot_band(forecast, 0.5, level=0.8)
+    assert len(ax.collections) == 1 and ax.collections[0].get_label() == "80% band of 3 members"
+    ax = plot_runout_distribution(forecast)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "members",
+        "90% band of 3 members",
+    ]
+    plt.close("all")
