@@ -44,7 +44,7 @@ def plot_profiles(
         Drawn with one line style each (solid, dashed, dotted, ...).  Physical
         trajectories (:meth:`CollapseTrajectory.to_physical`) are drawn in metres
         and labelled in seconds; do not mix them with scaled ones.
-    times : sequence of float, optional
+    times : float or sequence of float, optional
         Times to draw, each at the nearest output time, in the trajectories' units;
         by default the first output, three in between and the last output of the
         first trajectory.
@@ -89,6 +89,8 @@ def plot_profiles(
     if times is None:
         t = trajectories[0].t
         times = list(np.quantile(t, [0.0, 0.25, 0.5, 0.75, 1.0]))
+    else:
+        times = _check_times(times)
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 3.5))
     styles = ["-", "--", ":", "-."]
@@ -110,6 +112,18 @@ def plot_profiles(
     ax.set_ylabel("h (m)" if physical else "h (scaled)")
     ax.legend(fontsize="small", ncol=2)
     return ax
+
+
+def _check_times(times) -> list[float]:
+    """``times`` as a list of finite numbers (one number is one time), or a ValueError
+    naming them: a NaN time would be drawn at the first output, none would draw nothing."""
+    try:
+        values = np.atleast_1d(np.asarray(times, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"times must be numbers, got {times!r}.") from None
+    if values.ndim != 1 or values.size == 0 or not np.isfinite(values).all():
+        raise ValueError(f"times must be one or more finite numbers, got {times!r}.")
+    return values.tolist()
 
 
 def plot_spacetime(

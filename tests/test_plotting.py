@@ -101,3 +101,14 @@ def test_a_bounded_band_keeps_its_legend_entry():
         "90% band of 3 members",
     ]
     plt.close("all")
+
+
+def test_profiles_take_one_time_and_refuse_nan_or_no_times(small_collapses):
+    traj = small_collapses[0]
+    ax = plot_profiles(traj, times=0.5)  # one number: one time
+    n = int(np.argmin(np.abs(traj.t - 0.5)))
+    assert len(ax.lines) == 1 and ax.lines[0].get_label() == f"t = {traj.t[n]:.3g}"
+    for bad in ([np.nan], [], [[0.1, 0.2]], ["soon"]):
+        with pytest.raises(ValueError, match="times must be"):
+            plot_profiles(traj, times=bad)
+    plt.close("all")
