@@ -41,7 +41,8 @@ def plot_profiles(
     Parameters
     ----------
     trajectories : CollapseTrajectory, PhysicalTrajectory or sequence of them
-        Drawn with one line style each (solid, dashed, dotted, ...).  Physical
+        Drawn with one line style each (solid, dashed, dotted, dash-dotted; more
+        than four repeat them, with a warning) and one colour per time.  Physical
         trajectories (:meth:`CollapseTrajectory.to_physical`) are drawn in metres
         and labelled in seconds; do not mix them with scaled ones.
     times : float or sequence of float, optional
@@ -95,6 +96,12 @@ def plot_profiles(
         _, ax = plt.subplots(figsize=(7, 3.5))
     styles = ["-", "--", ":", "-."]
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    if len(trajectories) > len(styles):
+        warn(
+            f"plot_profiles draws {len(trajectories)} trajectories with {len(styles)} line "
+            f"styles: trajectories k and k + {len(styles)} are drawn alike; draw at most "
+            f"{len(styles)} on one axes."
+        )
     for k, traj in enumerate(trajectories):
         for j, time in enumerate(times):
             n = int(np.argmin(np.abs(traj.t - time)))

@@ -112,3 +112,11 @@ def test_profiles_take_one_time_and_refuse_nan_or_no_times(small_collapses):
         with pytest.raises(ValueError, match="times must be"):
             plot_profiles(traj, times=bad)
     plt.close("all")
+
+
+def test_profiles_warn_when_trajectories_would_be_drawn_alike(small_collapses):
+    a, b = small_collapses
+    with pytest.warns(UserWarning, match="5 trajectories with 4 line styles"):
+        ax = plot_profiles([a, b, a, b, b], times=[0.0])
+    assert ax.lines[0].get_linestyle() == ax.lines[4].get_linestyle()
+    plt.close("all")
