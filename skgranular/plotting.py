@@ -44,7 +44,9 @@ def plot_profiles(
         Drawn with one line style each (solid, dashed, dotted, dash-dotted; more
         than four repeat them, with a warning) and one colour per time.  Physical
         trajectories (:meth:`CollapseTrajectory.to_physical`) are drawn in metres
-        and labelled in seconds; do not mix them with scaled ones.
+        and labelled in seconds; do not mix them with scaled ones.  A forecast whose
+        rollout failed (``on_failure="flag"``) warns, and the legend entries of its
+        last profile, where it stopped, end in ", rollout failed".
     times : float or sequence of float, optional
         Times to draw, each at the nearest output time, in the trajectories' units;
         by default the first output, three in between and the last output of the
@@ -103,9 +105,18 @@ def plot_profiles(
             f"{len(styles)} on one axes."
         )
     for k, traj in enumerate(trajectories):
+        status = getattr(traj, "scaled", traj).rollout_status
+        if not status.ok:
+            warn(
+                f"plot_profiles: trajectories[{k}] is a forecast whose rollout failed "
+                f"({status.cause}): its last profile, at t = {traj.t[-1]:.3g}{time_unit}, is "
+                "where it stopped, not a deposit; its legend says so."
+            )
         for j, time in enumerate(times):
             n = int(np.argmin(np.abs(traj.t - time)))
             label = f"t = {traj.t[n]:.3g}{time_unit}"
+            if not status.ok and n == traj.t.size - 1:
+                label += ", rollout failed"
             if labels is not None:
                 label = f"{labels[k]}, {label}"
             ax.plot(

@@ -120,3 +120,31 @@ def test_profiles_warn_when_trajectories_would_be_drawn_alike(small_collapses):
         ax = plot_profiles([a, b, a, b, b], times=[0.0])
     assert ax.lines[0].get_linestyle() == ax.lines[4].get_linestyle()
     plt.close("all")
+
+
+def test_profiles_of_a_failed_forecast_say_where_it_stopped(small_collapses):
+    from dataclasses import replace
+
+    from skgranular.core.base import RolloutStatus
+
+    traj = small_collapses[0]
+    cut = 20
+    failed = replace(
+        traj,
+        t=traj.t[:cut],
+        h=traj.h[:cut],
+        u=traj.u[:cut],
+        material_x=None,
+        material_h=None,
+        material_u=None,
+        t_rest=None,
+        settings={**traj.settings, **RolloutStatus("non-finite values", 21).to_settings()},
+    )
+    assert not failed.rollout_status.ok
+    with pytest.warns(UserWarning, match=r"trajectories\[1\] .* failed \(non-finite values\)"):
+        ax = plot_profiles([traj, failed], times=[0.0, 5.0], labels=["solver", "forecast"])
+    labels = [line.get_label() for line in ax.lines]
+    assert labels[1] == f"solver, t = {traj.t[-1]:.3g}"  # a solved trajectory: no note
+    assert labels[2] == "forecast, t = 0"
+    assert labels[3] == f"forecast, t = {failed.t[-1]:.3g}, rollout failed"
+    plt.close("all")
