@@ -2,6 +2,7 @@
 
 import os
 import tempfile
+import warnings
 
 import joblib
 import numpy as np
@@ -77,6 +78,57 @@ def test_forecast_that_fails_its_guards_exits_3(tmp_path, capsys):
     # the warning is one line of the command's own, not a Python warning with a source line
     assert "skgranular forecast: warning: rollout of configuration 0" in captured.err
     assert "RolloutWarning" not in captured.err
+
+
+def test_the_figure_of_a_failed_forecast_says_so_and_is_closed(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    import skgranular.plotting
+
+    pipe = make_pipeline(EulerianStencilTransformer(dx=0.02, dt=0.01), Leaky())
+    pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
+    model = tmp_path / "leaky.joblib"
+    joblib.dump(CollapseForecaster(pipe, t_end=0.5), model)
+    drawn = []
+    plot = skgranular.plotting.plot_profiles
+    monkeypatch.setattr(
+        skgranular.plotting, "plot_profiles", lambda *a: drawn.append(plot(*a)) or drawn[-1]
+    )
+    before = plt.get_fignums()
+    fig = tmp_path / "f.png"
+    cmd = "forecast --model {model} --aspect-ratio 1.0 --on-failure flag --figure {fig} --quiet"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # the command said it: no Python warning
+        assert run(cmd, model=model, fig=fig) == 3
+    [ax] = drawn
+    title = ax.get_title().replace("\n", " ")
+    assert title.startswith("Forecast of A = 1 (rollout failed: mass drifted by ")
+    assert title.endswith("beyond mass_tolerance=0.2)")
+    assert ax.get_legend().get_texts()[-1].get_text().endswith(", rollout failed")
+    assert plt.get_fignums() == before  # closed once written
+
+
+def test_a_long_figure_title_is_wrapped_within_the_figure(tmp_path, monkeypatch):
+    import skgranular.plotting
+
+    pipe = make_pipeline(EulerianStencilTransformer(dx=0.02, dt=0.01), Leaky())
+    pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
+    model = tmp_path / "leaky.joblib"
+    joblib.dump(CollapseForecaster(pipe, t_end=0.5), model)
+    drawn = []
+    plot = skgranular.plotting.plot_profiles
+    monkeypatch.setattr(
+        skgranular.plotting, "plot_profiles", lambda *a: drawn.append(plot(*a)) or drawn[-1]
+    )
+    fig = tmp_path / "f.png"
+    cmd = "forecast --model {model} --height 0.25 --width 0.125 --friction 32.5 24.5"
+    cmd += " --on-failure flag --figure {fig} --quiet"
+    assert run(cmd, model=model, fig=fig) == 3
+    title = drawn[0].get_title()
+    assert max(len(line) for line in title.splitlines()) <= 70  # it was cut at the edges
+    assert title.replace("\n", " ").startswith(
+        "Forecast of 0.25 m x 0.125 m column (A = 2, phi = 32.5 deg, delta = 24.5 deg)"
+    )
 
 
 @pytest.mark.parametrize(

@@ -170,6 +170,8 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
     """Write a trajectory to ``--output`` (.npz or .csv) and a figure to ``--figure``,
     each atomically, at exactly the paths given."""
     import os
+    import textwrap
+    import warnings
 
     from skgranular._atomic import atomic_path
 
@@ -188,12 +190,23 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         from skgranular.plotting import plot_profiles
 
         checkpoint()
-        ax = plot_profiles(traj.to_physical() if "physical_column" in traj.settings else traj)
-        ax.set_title(title)
+        status = traj.rollout_status
+        with warnings.catch_warnings():  # the command has said the rollout failed
+            warnings.simplefilter("ignore", UserWarning)
+            ax = plot_profiles(traj.to_physical() if "physical_column" in traj.settings else traj)
+        if not status.ok:  # the last profile is where the rollout stopped, not a deposit
+            title += f" (rollout failed: {status.cause})"
+        # a long title (a physical column's) wrapped within the figure, not cut at its edges
+        ax.set_title(textwrap.fill(title, 70), fontsize="medium")
         ax.figure.tight_layout()
         existed = os.path.lexists(args.figure)
-        with atomic_path(args.figure, args.force, hint=FORCE_HINT) as tmp:
-            ax.figure.savefig(tmp, dpi=120)
+        try:
+            with atomic_path(args.figure, args.force, hint=FORCE_HINT) as tmp:
+                ax.figure.savefig(tmp, dpi=120)
+        finally:  # main() called in a loop keeps no figure open
+            import matplotlib.pyplot as plt
+
+            plt.close(ax.figure)
         _wrote(args, args.figure, existed)
 
 
