@@ -132,6 +132,11 @@ def plot_profiles(
     return ax
 
 
+def _units(trajectory) -> tuple[str, str]:
+    """The axis units of a trajectory's lengths (and heights) and times."""
+    return ("m", "s") if isinstance(trajectory, PhysicalTrajectory) else ("scaled", "scaled")
+
+
 def _check_times(times) -> list[float]:
     """``times`` as a list of finite numbers (one number is one time), or a ValueError
     naming them: a NaN time would be drawn at the first output, none would draw nothing."""
@@ -145,14 +150,17 @@ def _check_times(times) -> list[float]:
 
 
 def plot_spacetime(
-    trajectory: CollapseTrajectory, *, ax: Axes | None = None, cmap: str = "viridis"
+    trajectory: CollapseTrajectory | PhysicalTrajectory,
+    *,
+    ax: Axes | None = None,
+    cmap: str = "viridis",
 ) -> QuadMesh:
     """Space-time map of the height h(x, t) of one trajectory.
 
     Parameters
     ----------
-    trajectory : CollapseTrajectory
-        The collapse to draw.
+    trajectory : CollapseTrajectory or PhysicalTrajectory
+        The collapse to draw; a physical one in metres and seconds.
     ax : matplotlib Axes, optional
         Where to draw; a new figure by default.
     cmap : str, default="viridis"
@@ -174,16 +182,18 @@ def plot_spacetime(
     """
     import matplotlib.pyplot as plt
 
-    if not isinstance(trajectory, CollapseTrajectory):
+    if not isinstance(trajectory, (CollapseTrajectory, PhysicalTrajectory)):
         raise TypeError(
-            f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
+            "trajectory must be a CollapseTrajectory or a PhysicalTrajectory, got "
+            f"{type(trajectory).__name__}."
         )
+    length, time = _units(trajectory)
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 3.5))
     mesh = ax.pcolormesh(trajectory.x, trajectory.t, trajectory.h, shading="nearest", cmap=cmap)
-    ax.figure.colorbar(mesh, ax=ax, label="h")
-    ax.set_xlabel("x (scaled)")
-    ax.set_ylabel("t (scaled)")
+    ax.figure.colorbar(mesh, ax=ax, label=f"h ({length})")
+    ax.set_xlabel(f"x ({length})")
+    ax.set_ylabel(f"t ({time})")
     return mesh
 
 
@@ -242,7 +252,9 @@ def plot_rmse(
 
 
 def animate_collapse(
-    trajectories: CollapseTrajectory | Sequence[CollapseTrajectory],
+    trajectories: CollapseTrajectory
+    | PhysicalTrajectory
+    | Sequence[CollapseTrajectory | PhysicalTrajectory],
     path: str,
     *,
     labels: Sequence[str] | None = None,
@@ -253,8 +265,9 @@ def animate_collapse(
 
     Parameters
     ----------
-    trajectories : CollapseTrajectory or sequence of them
-        Drawn together, frame by frame, at the times of the first.
+    trajectories : CollapseTrajectory, PhysicalTrajectory or sequence of them
+        Drawn together, frame by frame, at the times of the first; physical ones in
+        metres and seconds (do not mix them with scaled ones).
     path : str
         Where to write the GIF.
     labels : sequence of str, optional
@@ -283,11 +296,24 @@ def animate_collapse(
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    if isinstance(trajectories, CollapseTrajectory):
+    if isinstance(trajectories, (CollapseTrajectory, PhysicalTrajectory)):
         trajectories = [trajectories]
     trajectories = list(trajectories)
     if not trajectories:
         raise ValueError("trajectories must hold at least one trajectory, got none.")
+    for k, traj in enumerate(trajectories):
+        if not isinstance(traj, (CollapseTrajectory, PhysicalTrajectory)):
+            raise TypeError(
+                f"trajectories[{k}] must be a CollapseTrajectory or a PhysicalTrajectory, got "
+                f"{type(traj).__name__}."
+            )
+    units = {_units(traj) for traj in trajectories}
+    if len(units) > 1:
+        raise ValueError(
+            "trajectories mixes physical and scaled trajectories; convert them all with "
+            "to_physical() or animate them apart."
+        )
+    [(length, time_unit)] = units
     if not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
         raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}.")
     times = trajectories[0].t
@@ -299,8 +325,9 @@ def animate_collapse(
         (line,) = ax.plot(traj.x, traj.h[0], label=label)
         lines.append(line)
     ax.set_ylim(0, 1.05 * max(float(t.h.max()) for t in trajectories))
-    ax.set_xlabel("x (scaled)")
-    ax.set_ylabel("h (scaled)")
+    ax.set_xlabel(f"x ({length})")
+    ax.set_ylabel(f"h ({length})")
+    time_unit = " s" if time_unit == "s" else ""
     title = ax.set_title("")
     if labels is not None:
         ax.legend()
@@ -309,7 +336,7 @@ def animate_collapse(
         time = times[frame]
         for line, traj in zip(lines, trajectories, strict=True):
             line.set_ydata(traj.h[int(np.argmin(np.abs(traj.t - time)))])
-        title.set_text(f"t = {time:.3g}")
+        title.set_text(f"t = {time:.3g}{time_unit}")
         return [*lines, title]
 
     anim = FuncAnimation(fig, update, frames=frames, blit=False)

@@ -148,3 +148,31 @@ def test_profiles_of_a_failed_forecast_say_where_it_stopped(small_collapses):
     assert labels[2] == "forecast, t = 0"
     assert labels[3] == f"forecast, t = {failed.t[-1]:.3g}, rollout failed"
     plt.close("all")
+
+
+def _physical(dx=0.02):
+    from skgranular import PhysicalColumn, simulate_collapse
+
+    return simulate_collapse(column=PhysicalColumn(0.2, 0.1), dx=dx).to_physical()
+
+
+def test_spacetime_map_of_a_physical_trajectory_is_in_metres_and_seconds():
+    traj = _physical()
+    mesh = plot_spacetime(traj)
+    assert (mesh.axes.get_xlabel(), mesh.axes.get_ylabel()) == ("x (m)", "t (s)")
+    assert mesh.colorbar.ax.get_ylabel() == "h (m)"
+    np.testing.assert_allclose(np.asarray(mesh.get_array()).reshape(traj.h.shape), traj.h)
+    assert plot_spacetime(traj.to_scaled()).colorbar.ax.get_ylabel() == "h (scaled)"
+    plt.close("all")
+    with pytest.raises(TypeError, match="CollapseTrajectory or a PhysicalTrajectory, got list"):
+        plot_spacetime([traj])
+
+
+def test_animation_of_a_physical_trajectory_is_in_metres_and_seconds(tmp_path):
+    traj = _physical()
+    anim = animate_collapse(traj, str(tmp_path / "p.gif"), n_frames=3)
+    ax = anim._fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x (m)", "h (m)")
+    assert ax.get_title().endswith(" s") and ax.get_ylim()[1] == pytest.approx(1.05 * 0.2)
+    with pytest.raises(ValueError, match="mixes physical and scaled"):
+        animate_collapse([traj, traj.to_scaled()], str(tmp_path / "q.gif"))
