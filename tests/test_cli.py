@@ -33,6 +33,7 @@ def test_simulate_fit_forecast(tmp_path, capsys):
     assert saved.aspect_ratio == 0.5 and saved.t_rest is not None
     out = capsys.readouterr().out
     assert f"at rest at t = {saved.t_rest:.4g}" in out
+    assert out.startswith("simulated A = 0.5 (L = 1.003; scaled units of eq. 3): ")
     model = tmp_path / "m.joblib"
     cmd = "fit --trajectories {traj} --aspect-ratios 1.5 --dx 0.04 --dt 0.01 --n-centers 800"
     cmd += " --epsilon 100 --solver-dx 0.01 --output {model} --quiet"
@@ -78,6 +79,17 @@ def test_forecast_that_fails_its_guards_exits_3(tmp_path, capsys):
     # the warning is one line of the command's own, not a Python warning with a source line
     assert "skgranular forecast: warning: rollout of configuration 0" in captured.err
     assert "RolloutWarning" not in captured.err
+
+
+def test_reproduce_help_shows_the_default_output_folder(capsys):
+    from skgranular.cli.parser import _parser
+
+    parser = _parser()
+    with pytest.raises(SystemExit):
+        parser.parse_args(["reproduce", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    default = parser.commands["reproduce"].get_default("output_dir")
+    assert f"(default {default})" in help_text and default == "paper-results"
 
 
 def test_the_figure_of_a_failed_forecast_says_so_and_is_closed(tmp_path, monkeypatch):

@@ -230,7 +230,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     elif not args.quiet:
         rest = "not at rest" if traj.t_rest is None else f"at rest at t = {traj.t_rest:.4g}"
         print(
-            f"simulated A = {traj.aspect_ratio:.4g} (L = {traj.column_width:.4g}): "
+            f"simulated A = {traj.aspect_ratio:.4g} (L = {traj.column_width:.4g}; scaled units "
+            "of eq. 3): "
             f"{traj.n_times} profiles, {rest}, runout {runout_distance(traj):.4g} "
             f"(front at h = {FRONT_THRESHOLD:g}), "
             f"{traj.settings['n_steps']} steps in {traj.settings['wall_time']:.3g} s"

@@ -197,7 +197,10 @@ def _parser() -> argparse.ArgumentParser:
         "--full", action="store_true", help="the paper's sizes (minutes) instead of quick mode"
     )
     rep.add_argument(
-        "--output-dir", type=_folder, default="paper-results", help="folder for figures, tables"
+        "--output-dir",
+        type=_folder,
+        default="paper-results",
+        help="folder for the figures and tables, created if missing (default %(default)s)",
     )
     rep.add_argument("--memory", type=_folder, default=None, help=memory_help)
     rep.add_argument("--quiet", action="store_true", help="print nothing but warnings and errors")
