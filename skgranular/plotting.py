@@ -9,6 +9,7 @@ import numpy as np
 
 from skgranular.core.physical import PhysicalTrajectory
 from skgranular.core.trajectory import CollapseTrajectory
+from skgranular.exceptions import warn
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
 
 if TYPE_CHECKING:
@@ -40,10 +41,13 @@ def plot_profiles(
     Parameters
     ----------
     trajectories : CollapseTrajectory, PhysicalTrajectory or sequence of them
-        Drawn with one line style each (solid, dashed, dotted, ...).  Physical
+        Drawn with one line style each (solid, dashed, dotted, dash-dotted; more
+        than four repeat them, with a warning) and one colour per time.  Physical
         trajectories (:meth:`CollapseTrajectory.to_physical`) are drawn in metres
-        and labelled in seconds; do not mix them with scaled ones.
-    times : sequence of float, optional
+        and labelled in seconds; do not mix them with scaled ones.  A forecast whose
+        rollout failed (``on_failure="flag"``) warns, and the legend entries of its
+        last profile, where it stopped, end in ", rollout failed".
+    times : float or sequence of float, optional
         Times to draw, each at the nearest output time, in the trajectories' units;
         by default the first output, three in between and the last output of the
         first trajectory.
@@ -88,14 +92,31 @@ def plot_profiles(
     if times is None:
         t = trajectories[0].t
         times = list(np.quantile(t, [0.0, 0.25, 0.5, 0.75, 1.0]))
+    else:
+        times = _check_times(times)
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 3.5))
     styles = ["-", "--", ":", "-."]
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    if len(trajectories) > len(styles):
+        warn(
+            f"plot_profiles draws {len(trajectories)} trajectories with {len(styles)} line "
+            f"styles: trajectories k and k + {len(styles)} are drawn alike; draw at most "
+            f"{len(styles)} on one axes."
+        )
     for k, traj in enumerate(trajectories):
+        status = getattr(traj, "scaled", traj).rollout_status
+        if not status.ok:
+            warn(
+                f"plot_profiles: trajectories[{k}] is a forecast whose rollout failed "
+                f"({status.cause}): its last profile, at t = {traj.t[-1]:.3g}{time_unit}, is "
+                "where it stopped, not a deposit; its legend says so."
+            )
         for j, time in enumerate(times):
             n = int(np.argmin(np.abs(traj.t - time)))
             label = f"t = {traj.t[n]:.3g}{time_unit}"
+            if not status.ok and n == traj.t.size - 1:
+                label += ", rollout failed"
             if labels is not None:
                 label = f"{labels[k]}, {label}"
             ax.plot(
@@ -111,15 +132,35 @@ def plot_profiles(
     return ax
 
 
+def _units(trajectory) -> tuple[str, str]:
+    """The axis units of a trajectory's lengths (and heights) and times."""
+    return ("m", "s") if isinstance(trajectory, PhysicalTrajectory) else ("scaled", "scaled")
+
+
+def _check_times(times) -> list[float]:
+    """``times`` as a list of finite numbers (one number is one time), or a ValueError
+    naming them: a NaN time would be drawn at the first output, none would draw nothing."""
+    try:
+        values = np.atleast_1d(np.asarray(times, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"times must be numbers, got {times!r}.") from None
+    if values.ndim != 1 or values.size == 0 or not np.isfinite(values).all():
+        raise ValueError(f"times must be one or more finite numbers, got {times!r}.")
+    return values.tolist()
+
+
 def plot_spacetime(
-    trajectory: CollapseTrajectory, *, ax: Axes | None = None, cmap: str = "viridis"
+    trajectory: CollapseTrajectory | PhysicalTrajectory,
+    *,
+    ax: Axes | None = None,
+    cmap: str = "viridis",
 ) -> QuadMesh:
     """Space-time map of the height h(x, t) of one trajectory.
 
     Parameters
     ----------
-    trajectory : CollapseTrajectory
-        The collapse to draw.
+    trajectory : CollapseTrajectory or PhysicalTrajectory
+        The collapse to draw; a physical one in metres and seconds.
     ax : matplotlib Axes, optional
         Where to draw; a new figure by default.
     cmap : str, default="viridis"
@@ -141,16 +182,18 @@ def plot_spacetime(
     """
     import matplotlib.pyplot as plt
 
-    if not isinstance(trajectory, CollapseTrajectory):
+    if not isinstance(trajectory, (CollapseTrajectory, PhysicalTrajectory)):
         raise TypeError(
-            f"trajectory must be a CollapseTrajectory, got {type(trajectory).__name__}."
+            "trajectory must be a CollapseTrajectory or a PhysicalTrajectory, got "
+            f"{type(trajectory).__name__}."
         )
+    length, time = _units(trajectory)
     if ax is None:
         _, ax = plt.subplots(figsize=(7, 3.5))
     mesh = ax.pcolormesh(trajectory.x, trajectory.t, trajectory.h, shading="nearest", cmap=cmap)
-    ax.figure.colorbar(mesh, ax=ax, label="h")
-    ax.set_xlabel("x (scaled)")
-    ax.set_ylabel("t (scaled)")
+    ax.figure.colorbar(mesh, ax=ax, label=f"h ({length})")
+    ax.set_xlabel(f"x ({length})")
+    ax.set_ylabel(f"t ({time})")
     return mesh
 
 
@@ -209,7 +252,9 @@ def plot_rmse(
 
 
 def animate_collapse(
-    trajectories: CollapseTrajectory | Sequence[CollapseTrajectory],
+    trajectories: CollapseTrajectory
+    | PhysicalTrajectory
+    | Sequence[CollapseTrajectory | PhysicalTrajectory],
     path: str,
     *,
     labels: Sequence[str] | None = None,
@@ -220,8 +265,9 @@ def animate_collapse(
 
     Parameters
     ----------
-    trajectories : CollapseTrajectory or sequence of them
-        Drawn together, frame by frame, at the times of the first.
+    trajectories : CollapseTrajectory, PhysicalTrajectory or sequence of them
+        Drawn together, frame by frame, at the times of the first; physical ones in
+        metres and seconds (do not mix them with scaled ones).
     path : str
         Where to write the GIF.
     labels : sequence of str, optional
@@ -250,11 +296,24 @@ def animate_collapse(
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    if isinstance(trajectories, CollapseTrajectory):
+    if isinstance(trajectories, (CollapseTrajectory, PhysicalTrajectory)):
         trajectories = [trajectories]
     trajectories = list(trajectories)
     if not trajectories:
         raise ValueError("trajectories must hold at least one trajectory, got none.")
+    for k, traj in enumerate(trajectories):
+        if not isinstance(traj, (CollapseTrajectory, PhysicalTrajectory)):
+            raise TypeError(
+                f"trajectories[{k}] must be a CollapseTrajectory or a PhysicalTrajectory, got "
+                f"{type(traj).__name__}."
+            )
+    units = {_units(traj) for traj in trajectories}
+    if len(units) > 1:
+        raise ValueError(
+            "trajectories mixes physical and scaled trajectories; convert them all with "
+            "to_physical() or animate them apart."
+        )
+    [(length, time_unit)] = units
     if not isinstance(n_frames, (int, np.integer)) or n_frames < 1:
         raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}.")
     times = trajectories[0].t
@@ -266,8 +325,9 @@ def animate_collapse(
         (line,) = ax.plot(traj.x, traj.h[0], label=label)
         lines.append(line)
     ax.set_ylim(0, 1.05 * max(float(t.h.max()) for t in trajectories))
-    ax.set_xlabel("x (scaled)")
-    ax.set_ylabel("h (scaled)")
+    ax.set_xlabel(f"x ({length})")
+    ax.set_ylabel(f"h ({length})")
+    time_unit = " s" if time_unit == "s" else ""
     title = ax.set_title("")
     if labels is not None:
         ax.legend()
@@ -276,13 +336,37 @@ def animate_collapse(
         time = times[frame]
         for line, traj in zip(lines, trajectories, strict=True):
             line.set_ydata(traj.h[int(np.argmin(np.abs(traj.t - time)))])
-        title.set_text(f"t = {time:.3g}")
+        title.set_text(f"t = {time:.3g}{time_unit}")
         return [*lines, title]
 
     anim = FuncAnimation(fig, update, frames=frames, blit=False)
     anim.save(path, writer=PillowWriter(fps=fps))
     plt.close(fig)
     return anim
+
+
+def _band_label(forecast: EnsembleForecast, level: float) -> str:
+    """The legend entry of a band: calibrated on training columns, or the members' spread."""
+    if forecast.calibration is not None:
+        return f"calibrated {level:.0%} band ({forecast.calibration.n_columns} columns)"
+    return f"{level:.0%} band of {forecast.n_members} members"
+
+
+def _no_band(forecast: EnsembleForecast, level: float, bounded: bool) -> tuple[str, str] | None:
+    """Why ``forecast`` has no ``level`` band to draw, in a word for a legend and in full
+    for a warning (refused, unbounded, or no member with a value), or None when it has
+    one."""
+    if forecast.refusal is not None:
+        return "refused", f"refused ({forecast.refusal})"
+    if bounded:
+        return None
+    cal = forecast.calibration
+    if cal is not None and level > cal.max_level:
+        return "unbounded", (
+            f"{level:.0%} unbounded, {cal.n_columns} training columns calibrate at most "
+            f"{cal.max_level:.0%}"
+        )
+    return "unbounded", f"{level:.0%} unbounded, too few members with a value"
 
 
 def plot_band(
@@ -312,7 +396,8 @@ def plot_band(
     -------
     matplotlib.axes.Axes
         Its ``collections[0]`` is the band, ``lines[0]`` the members' mean and
-        ``lines[1]`` the reference.
+        ``lines[1]`` the reference.  A band that is refused or unbounded (``inf``) is
+        not drawn: the mean's legend entry says so, and a warning why.
 
     Examples
     --------
@@ -333,9 +418,15 @@ def plot_band(
         _, ax = plt.subplots(figsize=(7, 3.5))
     n = int(np.argmin(np.abs(forecast.t - time)))
     lower, upper = forecast.band(level)
-    label = f"{level:.0%} band of {forecast.n_members} members"
-    ax.fill_between(forecast.x, lower[n], upper[n], alpha=0.35, color="C0", label=label)
-    ax.plot(forecast.x, forecast.mean[n], color="C0", label="ensemble mean")
+    label = _band_label(forecast, level)
+    missing = _no_band(forecast, level, np.isfinite(upper[n]).all())
+    mean_label = "ensemble mean"
+    if missing is None:
+        ax.fill_between(forecast.x, lower[n], upper[n], alpha=0.35, color="C0", label=label)
+    else:  # an unbounded band would fill nothing and its legend entry would lie
+        warn(f"plot_band draws no band: {missing[1]}.")
+        mean_label += f" (no {level:.0%} band: {missing[0]})"
+    ax.plot(forecast.x, forecast.mean[n], color="C0", label=mean_label)
     if reference is not None:
         h, _ = reference.at_time(forecast.t[n])
         ax.plot(reference.x, h, "k--", lw=1, label="reference")
@@ -372,6 +463,8 @@ def plot_runout_distribution(
     -------
     matplotlib.axes.Axes
         Its ``patches`` are the histogram's bars (and the span is the last of them).
+        A band that is refused or unbounded is not drawn: the title says so, and a
+        warning why.
 
     Examples
     --------
@@ -395,7 +488,12 @@ def plot_runout_distribution(
     runouts = forecast.quantity(runout)
     ax.hist(runouts, bins=max(1, min(10, runouts.size)), color="C0", alpha=0.8, label="members")
     lower, upper = forecast.quantity_band("runout_distance", level)
-    ax.axvspan(lower, upper, color="C0", alpha=0.15, label=f"{level:.0%} band")
+    missing = _no_band(forecast, level, bool(np.isfinite(lower) and np.isfinite(upper)))
+    if missing is None:
+        ax.axvspan(lower, upper, color="C0", alpha=0.15, label=_band_label(forecast, level))
+    else:  # an unbounded span would draw nothing and its legend entry would lie
+        warn(f"plot_runout_distribution draws no band: {missing[1]}.")
+        ax.set_title(f"no {level:.0%} band: {missing[0]}", fontsize="small")
     if reference is not None:
         ax.axvline(runout(reference), color="k", ls="--", label="reference")
     ax.set_xlabel("runout distance (scaled)")

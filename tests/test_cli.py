@@ -2,6 +2,7 @@
 
 import os
 import tempfile
+import warnings
 
 import joblib
 import numpy as np
@@ -32,6 +33,7 @@ def test_simulate_fit_forecast(tmp_path, capsys):
     assert saved.aspect_ratio == 0.5 and saved.t_rest is not None
     out = capsys.readouterr().out
     assert f"at rest at t = {saved.t_rest:.4g}" in out
+    assert out.startswith("simulated A = 0.5 (L = 1.003; scaled units of eq. 3): ")
     model = tmp_path / "m.joblib"
     cmd = "fit --trajectories {traj} --aspect-ratios 1.5 --dx 0.04 --dt 0.01 --n-centers 800"
     cmd += " --epsilon 100 --solver-dx 0.01 --output {model} --quiet"
@@ -77,6 +79,68 @@ def test_forecast_that_fails_its_guards_exits_3(tmp_path, capsys):
     # the warning is one line of the command's own, not a Python warning with a source line
     assert "skgranular forecast: warning: rollout of configuration 0" in captured.err
     assert "RolloutWarning" not in captured.err
+
+
+def test_reproduce_help_shows_the_default_output_folder(capsys):
+    from skgranular.cli.parser import _parser
+
+    parser = _parser()
+    with pytest.raises(SystemExit):
+        parser.parse_args(["reproduce", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    default = parser.commands["reproduce"].get_default("output_dir")
+    assert f"(default {default})" in help_text and default == "paper-results"
+
+
+def test_the_figure_of_a_failed_forecast_says_so_and_is_closed(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    import skgranular.plotting
+
+    pipe = make_pipeline(EulerianStencilTransformer(dx=0.02, dt=0.01), Leaky())
+    pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
+    model = tmp_path / "leaky.joblib"
+    joblib.dump(CollapseForecaster(pipe, t_end=0.5), model)
+    drawn = []
+    plot = skgranular.plotting.plot_profiles
+    monkeypatch.setattr(
+        skgranular.plotting, "plot_profiles", lambda *a: drawn.append(plot(*a)) or drawn[-1]
+    )
+    before = plt.get_fignums()
+    fig = tmp_path / "f.png"
+    cmd = "forecast --model {model} --aspect-ratio 1.0 --on-failure flag --figure {fig} --quiet"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)  # the command said it: no Python warning
+        assert run(cmd, model=model, fig=fig) == 3
+    [ax] = drawn
+    title = ax.get_title().replace("\n", " ")
+    assert title.startswith("Forecast of A = 1 (rollout failed: mass drifted by ")
+    assert title.endswith("beyond mass_tolerance=0.2)")
+    assert ax.get_legend().get_texts()[-1].get_text().endswith(", rollout failed")
+    assert plt.get_fignums() == before  # closed once written
+
+
+def test_a_long_figure_title_is_wrapped_within_the_figure(tmp_path, monkeypatch):
+    import skgranular.plotting
+
+    pipe = make_pipeline(EulerianStencilTransformer(dx=0.02, dt=0.01), Leaky())
+    pipe.fit(np.zeros((3, 6)), np.zeros((3, 2)))
+    model = tmp_path / "leaky.joblib"
+    joblib.dump(CollapseForecaster(pipe, t_end=0.5), model)
+    drawn = []
+    plot = skgranular.plotting.plot_profiles
+    monkeypatch.setattr(
+        skgranular.plotting, "plot_profiles", lambda *a: drawn.append(plot(*a)) or drawn[-1]
+    )
+    fig = tmp_path / "f.png"
+    cmd = "forecast --model {model} --height 0.25 --width 0.125 --friction 32.5 24.5"
+    cmd += " --on-failure flag --figure {fig} --quiet"
+    assert run(cmd, model=model, fig=fig) == 3
+    title = drawn[0].get_title()
+    assert max(len(line) for line in title.splitlines()) <= 70  # it was cut at the edges
+    assert title.replace("\n", " ").startswith(
+        "Forecast of 0.25 m x 0.125 m column (A = 2, phi = 32.5 deg, delta = 24.5 deg)"
+    )
 
 
 @pytest.mark.parametrize(

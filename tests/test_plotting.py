@@ -59,3 +59,120 @@ def test_animation_writes_a_gif_with_the_frames(small_collapses, tmp_path):
     with Image.open(path) as img:
         assert img.format == "GIF"
         assert img.n_frames == 4
+
+
+def _three_members(refusal=None):
+    from skgranular import EnsembleForecast, simulate_collapse
+
+    solved = [
+        simulate_collapse(column_width=w, dx=0.04, t_end=1.0, domain_length=2.5)
+        for w in (0.48, 0.5, 0.52)
+    ]
+    return EnsembleForecast(solved, refusal=refusal)
+
+
+def test_a_refused_band_is_not_drawn_and_the_legend_says_so():
+    from skgranular.plotting import plot_band, plot_runout_distribution
+
+    forecast = _three_members(refusal="the column lies outside the training range")
+    with pytest.warns(
+        UserWarning, match=r"plot_band draws no band: refused \(the column lies outside"
+    ):
+        ax = plot_band(forecast, 0.5)
+    assert not ax.collections  # no band of [0, inf) posing as the members' spread
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["ensemble mean (no 90% band: refused)"]
+    with pytest.warns(UserWarning, match="plot_runout_distribution draws no band: refused"):
+        ax = plot_runout_distribution(forecast)
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels == ["members"] and ax.get_title() == "no 90% band: refused"
+    plt.close("all")
+
+
+def test_a_bounded_band_keeps_its_legend_entry():
+    from skgranular.plotting import plot_band, plot_runout_distribution
+
+    forecast = _three_members()
+    ax = plot_band(forecast, 0.5, level=0.8)
+    assert len(ax.collections) == 1 and ax.collections[0].get_label() == "80% band of 3 members"
+    ax = plot_runout_distribution(forecast)
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "members",
+        "90% band of 3 members",
+    ]
+    plt.close("all")
+
+
+def test_profiles_take_one_time_and_refuse_nan_or_no_times(small_collapses):
+    traj = small_collapses[0]
+    ax = plot_profiles(traj, times=0.5)  # one number: one time
+    n = int(np.argmin(np.abs(traj.t - 0.5)))
+    assert len(ax.lines) == 1 and ax.lines[0].get_label() == f"t = {traj.t[n]:.3g}"
+    for bad in ([np.nan], [], [[0.1, 0.2]], ["soon"]):
+        with pytest.raises(ValueError, match="times must be"):
+            plot_profiles(traj, times=bad)
+    plt.close("all")
+
+
+def test_profiles_warn_when_trajectories_would_be_drawn_alike(small_collapses):
+    a, b = small_collapses
+    with pytest.warns(UserWarning, match="5 trajectories with 4 line styles"):
+        ax = plot_profiles([a, b, a, b, b], times=[0.0])
+    assert ax.lines[0].get_linestyle() == ax.lines[4].get_linestyle()
+    plt.close("all")
+
+
+def test_profiles_of_a_failed_forecast_say_where_it_stopped(small_collapses):
+    from dataclasses import replace
+
+    from skgranular.core.base import RolloutStatus
+
+    traj = small_collapses[0]
+    cut = 20
+    failed = replace(
+        traj,
+        t=traj.t[:cut],
+        h=traj.h[:cut],
+        u=traj.u[:cut],
+        material_x=None,
+        material_h=None,
+        material_u=None,
+        t_rest=None,
+        settings={**traj.settings, **RolloutStatus("non-finite values", 21).to_settings()},
+    )
+    assert not failed.rollout_status.ok
+    with pytest.warns(UserWarning, match=r"trajectories\[1\] .* failed \(non-finite values\)"):
+        ax = plot_profiles([traj, failed], times=[0.0, 5.0], labels=["solver", "forecast"])
+    labels = [line.get_label() for line in ax.lines]
+    assert labels[1] == f"solver, t = {traj.t[-1]:.3g}"  # a solved trajectory: no note
+    assert labels[2] == "forecast, t = 0"
+    assert labels[3] == f"forecast, t = {failed.t[-1]:.3g}, rollout failed"
+    plt.close("all")
+
+
+def _physical(dx=0.02):
+    from skgranular import PhysicalColumn, simulate_collapse
+
+    return simulate_collapse(column=PhysicalColumn(0.2, 0.1), dx=dx).to_physical()
+
+
+def test_spacetime_map_of_a_physical_trajectory_is_in_metres_and_seconds():
+    traj = _physical()
+    mesh = plot_spacetime(traj)
+    assert (mesh.axes.get_xlabel(), mesh.axes.get_ylabel()) == ("x (m)", "t (s)")
+    assert mesh.colorbar.ax.get_ylabel() == "h (m)"
+    np.testing.assert_allclose(np.asarray(mesh.get_array()).reshape(traj.h.shape), traj.h)
+    assert plot_spacetime(traj.to_scaled()).colorbar.ax.get_ylabel() == "h (scaled)"
+    plt.close("all")
+    with pytest.raises(TypeError, match="CollapseTrajectory or a PhysicalTrajectory, got list"):
+        plot_spacetime([traj])
+
+
+def test_animation_of_a_physical_trajectory_is_in_metres_and_seconds(tmp_path):
+    traj = _physical()
+    anim = animate_collapse(traj, str(tmp_path / "p.gif"), n_frames=3)
+    ax = anim._fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("x (m)", "h (m)")
+    assert ax.get_title().endswith(" s") and ax.get_ylim()[1] == pytest.approx(1.05 * 0.2)
+    with pytest.raises(ValueError, match="mixes physical and scaled"):
+        animate_collapse([traj, traj.to_scaled()], str(tmp_path / "q.gif"))
