@@ -17,6 +17,7 @@ from skgranular import (
     load_model,
 )
 from skgranular.cli import main
+from skgranular.core.quantities import stopping_time
 
 
 def run(command: str, **paths) -> int:
@@ -32,7 +33,10 @@ def test_simulate_fit_forecast(tmp_path, capsys):
     saved = CollapseTrajectory.load(traj)
     assert saved.aspect_ratio == 0.5 and saved.t_rest is not None
     out = capsys.readouterr().out
-    assert f"at rest at t = {saved.t_rest:.4g}" in out
+    # one stop time in scaled and physical units alike: stopping_time's, as the physical
+    # summary's (the scaled line printed the solver's t_rest alone, 1.95 against 1.86 at A = 1)
+    stop, rest = stopping_time(saved), saved.t_rest
+    assert f"stops at t = {stop:.4g} (the solver at rest at t = {rest:.4g})" in out
     assert out.startswith("simulated A = 0.5 (L = 1.003; scaled units of eq. 3): ")
     model = tmp_path / "m.joblib"
     cmd = "fit --trajectories {traj} --aspect-ratios 1.5 --dx 0.04 --dt 0.01 --n-centers 800"

@@ -211,7 +211,7 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from skgranular.core.quantities import runout_distance
+    from skgranular.core.quantities import runout_distance, stopping_time
     from skgranular.solver import simulate_collapse
 
     column = column_from_args(args)
@@ -228,7 +228,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     if not args.quiet and column is not None:
         print(f"simulated {column}: {traj.n_times} profiles; {physical_summary(traj)}")
     elif not args.quiet:
-        rest = "not at rest" if traj.t_rest is None else f"at rest at t = {traj.t_rest:.4g}"
+        # the stop time as the physical summary reads it (PhysicalTrajectory.summary),
+        # beside the solver's own rest, at which every cell has stopped
+        stop = stopping_time(traj)
+        rest = "not at rest" if stop is None else f"stops at t = {stop:.4g}"
+        if traj.t_rest is not None:
+            rest += f" (the solver at rest at t = {traj.t_rest:.4g})"
         print(
             f"simulated A = {traj.aspect_ratio:.4g} (L = {traj.column_width:.4g}; scaled units "
             "of eq. 3): "
