@@ -554,7 +554,9 @@ def test_forecast_ensemble_of_two_members_calibrates_on_two_folds(tmp_path, caps
     assert run(fit + " --output {model} --quiet", model=model) == 0
     cmd = "forecast --model {model} --aspect-ratio 1.0 --ensemble 2"
     assert run(cmd, model=model) == 0
-    assert "runout" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    # the calibrated estimate, then the members' mean profile, each named as what it is
+    assert "calibrated on" in out and "\nthe members' mean profile A = 1: " in out
     assert run("forecast --model {model} --aspect-ratio 1.0 --ensemble 1", model=model) == 2
     err = capsys.readouterr().err
     assert "--ensemble must be a number of members from 2 to" in err and "got 1." in err

@@ -480,9 +480,13 @@ def _cmd_forecast(args: argparse.Namespace) -> int:
         else:  # the front where the rollout stopped is no runout
             front = float(pred.front_position(FRONT_THRESHOLD)[-1])
             summary = f"failed: front {front:.4g} at its last good step (h = {FRONT_THRESHOLD:g})"
+        # with --ensemble the profile written and summarised is the members' mean, whose
+        # runout is not the calibrated estimate above (the members' median, read as calibrated)
+        what = "the members' mean profile" if args.ensemble is not None else "forecast"
         print(
-            f"forecast {name}: {pred.n_times - 1} steps to t = {pred.t[-1]:.4g} (scaled), "
+            f"{what} {name}: {pred.n_times - 1} steps to t = {pred.t[-1]:.4g} (scaled), "
             f"{summary}, status: {status.cause}"
         )
-    _write(pred, args, f"Forecast of {name}")
+    title = "Members' mean forecast" if args.ensemble is not None else "Forecast"
+    _write(pred, args, f"{title} of {name}")
     return 0 if status.ok else 3
