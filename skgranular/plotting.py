@@ -95,7 +95,7 @@ def plot_profiles(
     else:
         times = _check_times(times)
     if ax is None:
-        _, ax = plt.subplots(figsize=(7, 3.5))
+        _, ax = plt.subplots(figsize=(7, 3.5), layout="tight")
     styles = ["-", "--", ":", "-."]
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     if len(trajectories) > len(styles):
@@ -189,7 +189,7 @@ def plot_spacetime(
         )
     length, time = _units(trajectory)
     if ax is None:
-        _, ax = plt.subplots(figsize=(7, 3.5))
+        _, ax = plt.subplots(figsize=(7, 3.5), layout="tight")
     mesh = ax.pcolormesh(trajectory.x, trajectory.t, trajectory.h, shading="nearest", cmap=cmap)
     ax.figure.colorbar(mesh, ax=ax, label=f"h ({length})")
     ax.set_xlabel(f"x ({length})")
@@ -241,7 +241,7 @@ def plot_rmse(
             f"values and rmse must have the same length, got {values.size} and {errors.size}."
         )
     if ax is None:
-        _, ax = plt.subplots(figsize=(5, 3.5))
+        _, ax = plt.subplots(figsize=(5, 3.5), layout="tight")
     ax.loglog(values, errors, "o-", label="RMSE / h0")
     if threshold is not None:
         ax.axhline(threshold, color="grey", ls=":", label=f"RMSE/h0 = {threshold:g}")
@@ -318,7 +318,7 @@ def animate_collapse(
         raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}.")
     times = trajectories[0].t
     frames = np.unique(np.linspace(0, times.size - 1, min(n_frames, times.size)).astype(int))
-    fig, ax = plt.subplots(figsize=(7, 3.5))
+    fig, ax = plt.subplots(figsize=(7, 3.5), layout="tight")
     lines = []
     for k, traj in enumerate(trajectories):
         label = labels[k] if labels is not None else None
@@ -415,7 +415,7 @@ def plot_band(
     if not isinstance(forecast, EnsembleForecast):
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
     if ax is None:
-        _, ax = plt.subplots(figsize=(7, 3.5))
+        _, ax = plt.subplots(figsize=(7, 3.5), layout="tight")
     n = int(np.argmin(np.abs(forecast.t - time)))
     lower, upper = forecast.band(level)
     label = _band_label(forecast, level)
@@ -481,7 +481,7 @@ def plot_runout_distribution(
     if not isinstance(forecast, EnsembleForecast):
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
     if ax is None:
-        _, ax = plt.subplots(figsize=(5, 3.5))
+        _, ax = plt.subplots(figsize=(5, 3.5), layout="tight")
     # read as the band reads it: within a cell for a calibration that did (the members'
     # spread, and an older file's calibration, count the front in cells)
     runout = forecast._function("runout_distance")

@@ -176,3 +176,17 @@ def test_animation_of_a_physical_trajectory_is_in_metres_and_seconds(tmp_path):
     assert ax.get_title().endswith(" s") and ax.get_ylim()[1] == pytest.approx(1.05 * 0.2)
     with pytest.raises(ValueError, match="mixes physical and scaled"):
         animate_collapse([traj, traj.to_scaled()], str(tmp_path / "q.gif"))
+
+
+def test_the_default_figures_hold_their_axis_labels(small_collapses):
+    """A figure a plot function makes keeps its labels inside it when saved as it is (the
+    x label of the 7 x 3.5 inch figures was cut off at the bottom)."""
+    traj = small_collapses[0]
+    for ax in (plot_profiles(traj), plot_spacetime(traj).axes, plot_rmse([0.5], [0.01])):
+        fig = ax.figure
+        fig.canvas.draw()
+        inside = fig.bbox
+        for label in (ax.xaxis.label, ax.yaxis.label):
+            box = label.get_window_extent()
+            assert box.y0 >= inside.y0 and box.x0 >= inside.x0, label.get_text()
+    plt.close("all")
