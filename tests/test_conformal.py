@@ -58,6 +58,19 @@ def test_finite_sample_quantile_covers_a_new_score_at_its_rank():
         assert abs(covered - exact) < 4 * math.sqrt(exact * (1 - exact) / trials)
 
 
+def test_finite_sample_quantile_ranks_by_hand_and_grows_with_the_level():
+    """A level so small that ``(n + 1) level`` fell below the rounding tolerance ranked
+    0, and ``sort(scores)[-1]`` gave the largest score: the band at 1e-13 was the widest."""
+    scores = np.array([0.5, 0.1, 0.4, 0.2, 0.3])  # n = 5
+    levels = [5e-324, 1e-300, 1e-13, 1e-12, 1e-9, 0.1, 0.2, 0.5, 0.6, 0.8, 5 / 6]
+    for level in levels:
+        rank = max(1, math.ceil(6 * level))  # the ceil((n + 1) level)-th smallest
+        assert finite_sample_quantile(scores, level) == np.sort(scores)[rank - 1]
+    got = [finite_sample_quantile(scores, level) for level in levels]
+    assert got == sorted(got)
+    assert finite_sample_quantile(scores, 0.84) == math.inf
+
+
 def test_few_columns_give_an_unbounded_interval_never_a_narrower_one():
     assert max_level(9) == pytest.approx(0.9)
     assert finite_sample_quantile(np.arange(9.0), 0.9) == 8.0  # the largest of nine

@@ -233,7 +233,8 @@ def finite_sample_quantile(scores: ArrayLike, level: float) -> float:
     s = np.asarray(scores, dtype=float).ravel()
     s = np.where(np.isnan(s), np.inf, s)
     n = s.size
-    rank = math.ceil((n + 1) * level - 1e-12)
+    # at least the smallest: a level below the tolerance would rank 0, the largest score
+    rank = max(1, math.ceil((n + 1) * level - 1e-12))
     if n == 0 or rank > n:
         return math.inf
     return float(np.sort(s)[rank - 1])
