@@ -448,3 +448,18 @@ def test_members_warnings_that_differ_only_in_their_novel_share_are_one_warning(
         (ExtrapolationWarning, wide, [3]),
         (UserWarning, novel(40), [4]),
     ]
+
+
+def test_each_forecast_is_warned_of_its_own_configurations_warnings_alone(fitted):
+    """``warned`` took the messages naming ``of {label} ``: A=3's took those of a physical
+    column of A = 3 forecast with it (``"forecast of A=3 (0.3 m high) extrapolates"``)."""
+    from skgranular import PhysicalColumn
+    from skgranular.exceptions import ExtrapolationWarning
+
+    column = PhysicalColumn(height=0.3, width=0.1)  # A = 3, outside the training range
+    with pytest.warns(ExtrapolationWarning):
+        physical, scaled = fitted.predict([column, 3.0])
+    for forecast, own in ((physical, "A=3 (0.3 m high)"), (scaled, "A=3")):
+        messages = [m for found in forecast.warned.values() for m in found]
+        assert messages and all(m.startswith(f"forecast of {own} ") for m in messages)
+        assert forecast is physical or not any("(0.3 m high)" in m for m in messages), messages

@@ -781,9 +781,11 @@ class CollapseEnsemble(BaseEstimator):
                 )
             if ok:
                 label = configuration_label(config)
+                # "A=3" must not take the messages of "A=3 (0.3 m high)", a physical column
+                of_label = re.compile(rf"\bof {re.escape(label)} (?!\()")
                 warned = {}
                 for (_, message), ids in by_message.items():
-                    if f"of {label} " in message:
+                    if of_label.search(message):
                         for m in ids:
                             warned.setdefault(m, []).append(message)
                 out.append(
