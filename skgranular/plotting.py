@@ -285,6 +285,16 @@ def animate_collapse(
     return anim
 
 
+def _unbounded(forecast: EnsembleForecast, level: float) -> str:
+    """Why ``forecast``'s ``level`` band is unbounded, for a legend."""
+    cal = forecast.calibration
+    if forecast.refusal is not None:
+        return "unbounded: refused"
+    if cal is not None and level > cal.max_level + 1e-12:
+        return f"unbounded: {cal.n_columns} columns calibrate at most {cal.max_level:.0%}"
+    return "unbounded"
+
+
 def plot_band(
     forecast: EnsembleForecast,
     time: float,
@@ -312,7 +322,9 @@ def plot_band(
     -------
     matplotlib.axes.Axes
         Its ``collections[0]`` is the band, ``lines[0]`` the members' mean and
-        ``lines[1]`` the reference.
+        ``lines[1]`` the reference.  An unbounded band (refused, or beyond the level its
+        columns calibrate) is shaded from the bottom of the axes to their top and its
+        label says "unbounded" and why.
 
     Examples
     --------
@@ -334,7 +346,12 @@ def plot_band(
     n = int(np.argmin(np.abs(forecast.t - time)))
     lower, upper = forecast.band(level)
     label = f"{level:.0%} band of {forecast.n_members} members"
-    ax.fill_between(forecast.x, lower[n], upper[n], alpha=0.35, color="C0", label=label)
+    if np.isfinite(upper[n]).all():
+        ax.fill_between(forecast.x, lower[n], upper[n], alpha=0.35, color="C0", label=label)
+    else:  # [0, inf): no upper edge to draw; filled to inf it would draw nothing at all
+        label += f", {_unbounded(forecast, level)}"
+        ax.fill_between(forecast.x, 0, 1, transform=ax.get_xaxis_transform(), alpha=0.35,
+                        color="C0", label=label)  # fmt: skip
     ax.plot(forecast.x, forecast.mean[n], color="C0", label="ensemble mean")
     if reference is not None:
         h, _ = reference.at_time(forecast.t[n])
@@ -371,7 +388,10 @@ def plot_runout_distribution(
     Returns
     -------
     matplotlib.axes.Axes
-        Its ``patches`` are the histogram's bars (and the span is the last of them).
+        Its ``patches`` are the histogram's bars of the members with a runout (and the
+        span is the last of them).  An unbounded side of the band spans to the edge of
+        the axes and its label says "unbounded" and why; a band without bounds (NaN: no
+        member has a runout) is not drawn and the legend says so.
 
     Examples
     --------
@@ -384,6 +404,7 @@ def plot_runout_distribution(
     'runout distance (scaled)'
     """
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     if not isinstance(forecast, EnsembleForecast):
         raise TypeError(f"forecast must be an EnsembleForecast, got {type(forecast).__name__}.")
@@ -393,12 +414,26 @@ def plot_runout_distribution(
     # spread, and an older file's calibration, count the front in cells)
     runout = forecast._function("runout_distance")
     runouts = forecast.quantity(runout)
-    ax.hist(runouts, bins=max(1, min(10, runouts.size)), color="C0", alpha=0.8, label="members")
-    lower, upper = forecast.quantity_band("runout_distance", level)
-    ax.axvspan(lower, upper, color="C0", alpha=0.15, label=f"{level:.0%} band")
-    if reference is not None:
+    valued = runouts[np.isfinite(runouts)]
+    if valued.size:  # an all-NaN histogram is an error of numpy's
+        ax.hist(valued, bins=max(1, min(10, valued.size)), color="C0", alpha=0.8, label="members")
+    if reference is not None:  # before the span, which may reach the axes' edges
         ax.axvline(runout(reference), color="k", ls="--", label="reference")
+    lower, upper = forecast.quantity_band("runout_distance", level)
+    label, extra = f"{level:.0%} band", []
+    if np.isnan(lower) or np.isnan(upper):
+        extra.append(Patch(color="none", label=f"no {label}: no member has a runout"))
+    elif np.isfinite(lower) and np.isfinite(upper):
+        ax.axvspan(lower, upper, color="C0", alpha=0.15, label=label)
+    else:  # an infinite edge would draw nothing: the span reaches the axes' edge instead
+        if not ax.has_data():
+            ax.set_xlim(0.0, 1.0)
+        xlim = ax.get_xlim()
+        label += f", {_unbounded(forecast, level)}"
+        ax.axvspan(max(lower, xlim[0]), min(upper, xlim[1]), color="C0", alpha=0.15, label=label)
+        ax.set_xlim(xlim)
     ax.set_xlabel("runout distance (scaled)")
     ax.set_ylabel("members")
-    ax.legend(fontsize="small")
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=handles + extra, fontsize="small")
     return ax

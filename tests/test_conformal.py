@@ -710,3 +710,45 @@ def test_a_calibration_pickled_before_the_member_fields_existed_loads_with_their
     assert back.with_options(pairing="ensemble").pairing == "ensemble"
     with pytest.raises(ValueError, match="pairing='member' .* needs column_members"):
         back.with_options(pairing="member")
+
+
+def test_plots_of_unbounded_bands_shade_the_whole_axes_and_say_so(conformal, monkeypatch):
+    """A refused or uncalibratable band, ``[0, inf)``, drew nothing under its legend entry
+    ("90% band of 6 members"): the figure read as a band of zero width, a certain forecast."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from skgranular.plotting import plot_band, plot_runout_distribution
+
+    [inside] = conformal.predict([1.0])
+    with pytest.warns(ExtrapolationWarning):
+        [outside] = conformal.predict([3.0])
+    for forecast, level, why in ((inside, 0.9, "5 columns calibrate at most 83%"),
+                                 (outside, 0.5, "refused")):  # fmt: skip
+        ax = plot_band(forecast, 0.5, level=level)
+        [band] = ax.collections
+        ys = band.get_paths()[0].vertices[:, 1]  # in axes units: bottom to top
+        assert ys.min() == 0.0 and ys.max() == 1.0
+        assert band.get_label() == f"{level:.0%} band of 6 members, unbounded: {why}"
+        ax = plot_runout_distribution(forecast, level=level)
+        span = ax.patches[-1]
+        assert (span.get_x(), span.get_x() + span.get_width()) == pytest.approx(ax.get_xlim())
+        assert span.get_label() == f"{level:.0%} band, unbounded: {why}"
+        assert sum(bar.get_height() for bar in ax.containers[0]) == 6
+    # a bounded band is drawn as it is
+    ax = plot_band(inside, 0.5, level=0.5)
+    lower, upper = inside.band(0.5)
+    ys = ax.collections[0].get_paths()[0].vertices[:, 1]
+    n = int(np.argmin(np.abs(inside.t - 0.5)))
+    assert ys.max() == pytest.approx(upper[n].max())
+    # no member with a runout: no histogram (numpy's error before) and no band, said so
+    monkeypatch.setattr(inside, "quantity", lambda f: np.full(6, np.nan))
+    monkeypatch.setattr(inside, "quantity_band", lambda name, level: (np.nan, np.nan))
+    ax = plot_runout_distribution(inside)
+    assert not ax.patches
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "no 90% band: no member has a runout"
+    ]
+    plt.close("all")
