@@ -752,3 +752,12 @@ def test_plots_of_unbounded_bands_shade_the_whole_axes_and_say_so(conformal, mon
         "no 90% band: no member has a runout"
     ]
     plt.close("all")
+
+
+@pytest.mark.parametrize("name", [["runout_distance"], {"runout_distance": 1}, None, len])
+def test_a_calibrated_forecast_names_a_bad_quantity(conformal, name):
+    """A list or a dict raised numpy's TypeError (unhashable), naming neither."""
+    [forecast] = conformal.predict([0.9])
+    for method in (forecast.quantity_band, forecast.quantity_estimate):
+        with pytest.raises(ValueError, match=r"calibrated intervals exist for .* got "):
+            method(name)

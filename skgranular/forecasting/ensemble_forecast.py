@@ -349,7 +349,8 @@ class EnsembleForecast:
         return float(lower), float(upper)
 
     def _calibrated_name(self, name_or_callable) -> str:
-        if name_or_callable not in CALIBRATED_QUANTITIES:
+        # a str first: a list or a dict is no key of the dict (TypeError: unhashable)
+        if not isinstance(name_or_callable, str) or name_or_callable not in CALIBRATED_QUANTITIES:
             raise ValueError(
                 f"calibrated intervals exist for {sorted(CALIBRATED_QUANTITIES)}, got "
                 f"{name_or_callable!r}; the members' spread of any quantity is quantity()."
