@@ -463,3 +463,16 @@ def test_each_forecast_is_warned_of_its_own_configurations_warnings_alone(fitted
         messages = [m for found in forecast.warned.values() for m in found]
         assert messages and all(m.startswith(f"forecast of {own} ") for m in messages)
         assert forecast is physical or not any("(0.3 m high)" in m for m in messages), messages
+
+
+@pytest.mark.parametrize("value", ["1.5", True, np.array([1.0, 2.0]), np.array([1.0]), 1 + 2j])
+def test_a_quantity_that_is_no_real_number_is_named(forecast_and_reference, value):
+    """A string or a bool was converted (``float("1.5")``, ``True`` as 1), an array or a
+    complex number raised float()'s TypeError, naming neither the quantity nor the member."""
+    forecast, _ = forecast_and_reference
+    with pytest.raises(
+        TypeError, match=r"must give a real number or None per member, .* for member 0"
+    ):
+        forecast.quantity(lambda m: value)
+    assert forecast.quantity(lambda m: np.float32(0.5)).tolist() == [0.5] * 4
+    assert forecast.quantity(lambda m: np.array(2)).tolist() == [2.0] * 4

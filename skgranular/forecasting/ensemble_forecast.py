@@ -260,6 +260,8 @@ class EnsembleForecast:
         ------
         ValueError
             If ``name_or_callable`` is neither a callable nor a name in ``QUANTITIES``.
+        TypeError
+            If it gives anything but a real number or None (a string, a bool, an array).
 
         Examples
         --------
@@ -281,6 +283,15 @@ class EnsembleForecast:
                 )
             func = QUANTITIES[func]
         values = [func(m) for m in self.members]
+        for k, v in zip(self.member_ids, values, strict=True):
+            real = isinstance(v, numbers.Real) or (
+                isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "iuf"
+            )
+            if v is not None and (isinstance(v, (bool, np.bool_)) or not real):
+                raise TypeError(
+                    f"name_or_callable must give a real number or None per member, "
+                    f"{name_or_callable!r} gave {type(v).__name__} {v!r} for member {k}."
+                )
         return np.array([np.nan if v is None else float(v) for v in values])
 
     def quantity_band(
