@@ -476,3 +476,27 @@ def test_a_quantity_that_is_no_real_number_is_named(forecast_and_reference, valu
         forecast.quantity(lambda m: value)
     assert forecast.quantity(lambda m: np.float32(0.5)).tolist() == [0.5] * 4
     assert forecast.quantity(lambda m: np.array(2)).tolist() == [2.0] * 4
+
+
+def test_a_band_of_a_quantity_some_members_put_at_infinity_reaches_it():
+    """Between two infinite ranks (or -inf and a number) numpy's linear interpolation is
+    NaN: the band of [1, 1, inf, inf] was (1.0, nan), with a RuntimeWarning."""
+    x = np.array([0.25, 0.75])
+    members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+                                  u=np.zeros((2, 2)), column_width=0.5)
+               for c in (0.1, 0.2, 0.3, 0.4)]  # fmt: skip
+    forecast = EnsembleForecast(members)
+
+    def at_infinity(values):
+        return lambda m: values[int(round(m.h[1, 1] * 10)) - 1]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for level in (0.5, 0.8, 0.9):
+            assert forecast.quantity_band(at_infinity([1.0, 1.0, np.inf, np.inf]), level) == (
+                1.0,
+                np.inf,
+            )
+            lower, upper = forecast.quantity_band(at_infinity([-np.inf, 2.0, 3.0, 4.0]), level)
+            assert lower == -np.inf and 3.0 < upper <= 4.0
+        assert forecast.quantity_band(at_infinity([1.0, 2.0, 3.0, 4.0]), 0.5) == (1.75, 3.25)

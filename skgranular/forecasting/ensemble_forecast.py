@@ -356,7 +356,14 @@ class EnsembleForecast:
         n_valued = int(np.count_nonzero(~np.isnan(values)))
         if values.size > 1 and (n_valued < 2 or values.size - n_valued > values.size / 2):
             return -np.inf, np.inf  # a few members' agreement, not the ensemble's spread
-        lower, upper = np.nanquantile(values, [(1 - level) / 2, (1 + level) / 2])
+        qs = [(1 - level) / 2, (1 + level) / 2]
+        with np.errstate(invalid="ignore"):  # inf - inf between two infinite ranks
+            lower, upper = np.nanquantile(values, qs)
+        # an infinite value (of a callable) makes the linear interpolation NaN: the outer rank
+        if np.isnan(lower):
+            lower = np.nanquantile(values, qs[0], method="lower")
+        if np.isnan(upper):
+            upper = np.nanquantile(values, qs[1], method="higher")
         return float(lower), float(upper)
 
     def _calibrated_name(self, name_or_callable) -> str:
