@@ -330,6 +330,13 @@ def test_other_bad_arguments(fitted, forecast_and_reference):
         CollapseEnsemble(object()).fit([0.5])
     with pytest.raises(NotFittedError):
         CollapseEnsemble(small_forecaster()).predict([1.0])
+    # verbose="yes" raised Progress's TypeError ('>' between str and int) after the solve
+    for verbose in ("yes", 0.5, None, True):
+        message = f"verbose must be an integer, got {type(verbose).__name__} {verbose!r}"
+        with pytest.raises(TypeError, match=message):
+            CollapseEnsemble(small_forecaster(), verbose=verbose).fit([0.5])
+        with pytest.raises(TypeError, match=message):
+            copy.copy(fitted).set_params(verbose=verbose).predict([1.0])
 
 
 def test_row_mode_with_bootstrap_passes_sklearn_checks():

@@ -397,7 +397,13 @@ class CollapseEnsemble(BaseEstimator):
         explicit_defaults(self, params, {"forecaster": lambda: CollapseForecaster(rbf_pipeline())})
         return super().set_params(**params)
 
+    def _check_verbose(self) -> None:
+        v = self.verbose
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Integral):
+            raise TypeError(f"verbose must be an integer, got {type(v).__name__} {v!r}.")
+
     def _template(self) -> CollapseForecaster:
+        self._check_verbose()
         n = self.n_members
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
             raise ValueError(f"n_members must be a positive integer, got {n!r}.")
@@ -743,6 +749,7 @@ class CollapseEnsemble(BaseEstimator):
     def _forecasts(self, configs: list) -> list:
         """Per configuration, an EnsembleForecast, or when every member failed the
         first member's flagged forecast; each failed member warned about."""
+        self._check_verbose()
         done = []
         with Progress(
             len(self.members_), "ensemble predict", verbose=self.verbose, unit="member"
