@@ -1,6 +1,7 @@
 """CollapseEnsemble and EnsembleForecast: seeds, bands, failures, scikit-learn composition."""
 
 import copy
+import re
 import warnings
 
 import joblib
@@ -324,6 +325,11 @@ def test_other_bad_arguments(fitted, forecast_and_reference):
     forecast, _ = forecast_and_reference
     with pytest.raises(ValueError, match=r"q must be .* got 1.5"):
         forecast.quantile(1.5)
+    for q in ("0.5", True, ["0.1", 0.9], [0.1, True], None):  # were converted, or a bool 1
+        with pytest.raises(ValueError, match=rf"q must be .* got {re.escape(repr(q))}"):
+            forecast.quantile(q)
+    assert forecast.quantile(np.float32(0.5)).shape == forecast.mean.shape
+    assert forecast.quantile([0, 1]).shape == (2, *forecast.mean.shape)
     with pytest.raises(ValueError, match="bootstrap must be True or False, got 'yes'"):
         CollapseEnsemble(small_forecaster(), bootstrap="yes").fit([0.5])
     with pytest.raises(TypeError, match="forecaster must be a CollapseForecaster"):

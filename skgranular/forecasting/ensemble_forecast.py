@@ -195,9 +195,14 @@ class EnsembleForecast:
         >>> forecast.quantile(0.5)[1].round(3).tolist(), forecast.quantile([0, 1]).shape
         ([0.5, 0.2], (2, 2, 2))
         """
+        # a string or a bool would be converted ("0.5", True as 1): refused instead
+        items = list(q) if isinstance(q, (list, tuple)) else [q]
         try:
-            qs = np.asarray(q, dtype=float)
+            given = np.asarray(q)
+            qs = given.astype(float) if given.dtype.kind in "iuf" else np.array(np.nan)
         except (TypeError, ValueError):
+            qs = np.array(np.nan)
+        if any(isinstance(v, (bool, np.bool_)) for v in items):
             qs = np.array(np.nan)
         if qs.ndim > 1 or not np.all((qs >= 0) & (qs <= 1)):
             raise ValueError(f"q must be a number or numbers in [0, 1], got {q!r}.")
