@@ -587,3 +587,38 @@ def test_fit_names_the_solver_dx_flag_for_the_solvers_error(capsys):
     [line] = capsys.readouterr().err.strip().splitlines()
     assert "dx=1e-09" in line and line.endswith("(the solver's dx is --solver-dx)")
     assert "--dx)" not in line
+
+
+def test_the_ensemble_summary_says_why_an_interval_is_unbounded():
+    """Twelve columns calibrate 90 %; two whose truth never came to rest score as infinite,
+    and the stop time's interval is unbounded: the summary said "12 training columns
+    calibrate at most 92%", which does not forbid 90 %."""
+    from skgranular import EnsembleForecast
+    from skgranular.cli._columns import ensemble_summary
+    from skgranular.forecasting.conformal import ConformalCalibration
+
+    x = np.array([0.25, 0.75])
+    members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+                                  u=np.zeros((2, 2)), column_width=0.5)
+               for c in (0.1, 0.3)]  # fmt: skip
+    n = 12
+    residuals = np.linspace(-0.01, 0.01, n)
+    stop = residuals.copy()
+    stop[:2] = np.nan  # their truths never came to rest
+    scores = {"runout_distance": residuals, "stopping_time": stop, "final_wall_height": residuals}
+    cal = ConformalCalibration([np.full(3, 0.1)] * n, scores, np.linspace(0.5, 2.0, n), [0] * n,
+                               quantity_definitions="interpolated")  # fmt: skip
+    forecast = EnsembleForecast(members, calibration=cal)
+    assert np.isfinite(forecast.quantity_band("runout_distance", 0.9)).all()
+    assert forecast.quantity_band("stopping_time", 0.9) == (-np.inf, np.inf)
+    text = ensemble_summary(forecast, None)
+    assert "(90 % interval unbounded: too many of the 12 training columns have no score" in text
+    assert "calibrate at most" not in text
+    five = {k: v[:5] for k, v in scores.items()}
+    few = ConformalCalibration([np.full(3, 0.1)] * 5, five, np.linspace(0.5, 2.0, 5), [0] * 5)
+    text = ensemble_summary(EnsembleForecast(members, calibration=few), None)
+    assert "90 % interval unbounded: 5 training columns calibrate at most 83%" in text
+    refused = EnsembleForecast(members, calibration=cal, refusal="A=9: outside the training range")
+    assert "90 % interval unbounded, refused: A=9: outside the training range" in ensemble_summary(
+        refused, None
+    )
