@@ -462,9 +462,9 @@ def plot_runout_distribution(
     Returns
     -------
     matplotlib.axes.Axes
-        Its ``patches`` are the histogram's bars (and the span is the last of them).
-        A band that is refused or unbounded is not drawn: the title says so, and a
-        warning why.
+        Its ``patches`` are the histogram's bars of the members with a runout (and the
+        span is the last of them).  A band that is refused, unbounded or without bounds
+        (no member has a runout) is not drawn: the title says so, and a warning why.
 
     Examples
     --------
@@ -486,9 +486,14 @@ def plot_runout_distribution(
     # spread, and an older file's calibration, count the front in cells)
     runout = forecast._function("runout_distance")
     runouts = forecast.quantity(runout)
-    ax.hist(runouts, bins=max(1, min(10, runouts.size)), color="C0", alpha=0.8, label="members")
+    valued = runouts[np.isfinite(runouts)]
+    if valued.size:  # a histogram of NaN alone is an error of numpy's
+        ax.hist(valued, bins=max(1, min(10, valued.size)), color="C0", alpha=0.8, label="members")
     lower, upper = forecast.quantity_band("runout_distance", level)
-    missing = _no_band(forecast, level, bool(np.isfinite(lower) and np.isfinite(upper)))
+    if np.isnan(lower) or np.isnan(upper):
+        missing = ("no member has a runout", "no member has a runout")
+    else:
+        missing = _no_band(forecast, level, bool(np.isfinite(lower) and np.isfinite(upper)))
     if missing is None:
         ax.axvspan(lower, upper, color="C0", alpha=0.15, label=_band_label(forecast, level))
     else:  # an unbounded span would draw nothing and its legend entry would lie
@@ -498,5 +503,6 @@ def plot_runout_distribution(
         ax.axvline(runout(reference), color="k", ls="--", label="reference")
     ax.set_xlabel("runout distance (scaled)")
     ax.set_ylabel("members")
-    ax.legend(fontsize="small")
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize="small")
     return ax

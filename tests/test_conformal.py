@@ -58,6 +58,19 @@ def test_finite_sample_quantile_covers_a_new_score_at_its_rank():
         assert abs(covered - exact) < 4 * math.sqrt(exact * (1 - exact) / trials)
 
 
+def test_finite_sample_quantile_ranks_by_hand_and_grows_with_the_level():
+    """A level so small that ``(n + 1) level`` fell below the rounding tolerance ranked
+    0, and ``sort(scores)[-1]`` gave the largest score: the band at 1e-13 was the widest."""
+    scores = np.array([0.5, 0.1, 0.4, 0.2, 0.3])  # n = 5
+    levels = [5e-324, 1e-300, 1e-13, 1e-12, 1e-9, 0.1, 0.2, 0.5, 0.6, 0.8, 5 / 6]
+    for level in levels:
+        rank = max(1, math.ceil(6 * level))  # the ceil((n + 1) level)-th smallest
+        assert finite_sample_quantile(scores, level) == np.sort(scores)[rank - 1]
+    got = [finite_sample_quantile(scores, level) for level in levels]
+    assert got == sorted(got)
+    assert finite_sample_quantile(scores, 0.84) == math.inf
+
+
 def test_few_columns_give_an_unbounded_interval_never_a_narrower_one():
     assert max_level(9) == pytest.approx(0.9)
     assert finite_sample_quantile(np.arange(9.0), 0.9) == 8.0  # the largest of nine
@@ -724,3 +737,30 @@ def test_plots_of_a_calibrated_forecast_name_the_calibration_and_draw_no_unbound
     ax = plot_band(forecast, 0.5, level=0.8)
     assert ax.collections[0].get_label() == "calibrated 80% band (5 columns)"
     plt.close("all")
+
+
+def test_a_runout_plot_with_no_member_runout_draws_neither_bars_nor_band(conformal, monkeypatch):
+    """No member with a runout: the histogram of NaN alone was an error of numpy's."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from skgranular.plotting import plot_runout_distribution
+
+    [inside] = conformal.predict([1.0])
+    monkeypatch.setattr(inside, "quantity", lambda f: np.full(6, np.nan))
+    monkeypatch.setattr(inside, "quantity_band", lambda name, level: (np.nan, np.nan))
+    with pytest.warns(UserWarning, match="draws no band: no member has a runout"):
+        ax = plot_runout_distribution(inside)
+    assert not ax.patches and ax.get_title() == "no 90% band: no member has a runout"
+    plt.close("all")
+
+
+@pytest.mark.parametrize("name", [["runout_distance"], {"runout_distance": 1}, None, len])
+def test_a_calibrated_forecast_names_a_bad_quantity(conformal, name):
+    """A list or a dict raised numpy's TypeError (unhashable), naming neither."""
+    [forecast] = conformal.predict([0.9])
+    for method in (forecast.quantity_band, forecast.quantity_estimate):
+        with pytest.raises(ValueError, match=r"calibrated intervals exist for .* got "):
+            method(name)

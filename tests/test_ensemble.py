@@ -1,6 +1,7 @@
 """CollapseEnsemble and EnsembleForecast: seeds, bands, failures, scikit-learn composition."""
 
 import copy
+import re
 import warnings
 
 import joblib
@@ -324,12 +325,24 @@ def test_other_bad_arguments(fitted, forecast_and_reference):
     forecast, _ = forecast_and_reference
     with pytest.raises(ValueError, match=r"q must be .* got 1.5"):
         forecast.quantile(1.5)
+    for q in ("0.5", True, ["0.1", 0.9], [0.1, True], None):  # were converted, or a bool 1
+        with pytest.raises(ValueError, match=rf"q must be .* got {re.escape(repr(q))}"):
+            forecast.quantile(q)
+    assert forecast.quantile(np.float32(0.5)).shape == forecast.mean.shape
+    assert forecast.quantile([0, 1]).shape == (2, *forecast.mean.shape)
     with pytest.raises(ValueError, match="bootstrap must be True or False, got 'yes'"):
         CollapseEnsemble(small_forecaster(), bootstrap="yes").fit([0.5])
     with pytest.raises(TypeError, match="forecaster must be a CollapseForecaster"):
         CollapseEnsemble(object()).fit([0.5])
     with pytest.raises(NotFittedError):
         CollapseEnsemble(small_forecaster()).predict([1.0])
+    # verbose="yes" raised Progress's TypeError ('>' between str and int) after the solve
+    for verbose in ("yes", 0.5, None, True):
+        message = f"verbose must be an integer, got {type(verbose).__name__} {verbose!r}"
+        with pytest.raises(TypeError, match=message):
+            CollapseEnsemble(small_forecaster(), verbose=verbose).fit([0.5])
+        with pytest.raises(TypeError, match=message):
+            copy.copy(fitted).set_params(verbose=verbose).predict([1.0])
 
 
 def test_row_mode_with_bootstrap_passes_sklearn_checks():
@@ -448,3 +461,55 @@ def test_members_warnings_that_differ_only_in_their_novel_share_are_one_warning(
         (ExtrapolationWarning, wide, [3]),
         (UserWarning, novel(40), [4]),
     ]
+
+
+def test_each_forecast_is_warned_of_its_own_configurations_warnings_alone(fitted):
+    """``warned`` took the messages naming ``of {label} ``: A=3's took those of a physical
+    column of A = 3 forecast with it (``"forecast of A=3 (0.3 m high) extrapolates"``)."""
+    from skgranular import PhysicalColumn
+    from skgranular.exceptions import ExtrapolationWarning
+
+    column = PhysicalColumn(height=0.3, width=0.1)  # A = 3, outside the training range
+    with pytest.warns(ExtrapolationWarning):
+        physical, scaled = fitted.predict([column, 3.0])
+    for forecast, own in ((physical, "A=3 (0.3 m high)"), (scaled, "A=3")):
+        messages = [m for found in forecast.warned.values() for m in found]
+        assert messages and all(m.startswith(f"forecast of {own} ") for m in messages)
+        assert forecast is physical or not any("(0.3 m high)" in m for m in messages), messages
+
+
+@pytest.mark.parametrize("value", ["1.5", True, np.array([1.0, 2.0]), np.array([1.0]), 1 + 2j])
+def test_a_quantity_that_is_no_real_number_is_named(forecast_and_reference, value):
+    """A string or a bool was converted (``float("1.5")``, ``True`` as 1), an array or a
+    complex number raised float()'s TypeError, naming neither the quantity nor the member."""
+    forecast, _ = forecast_and_reference
+    with pytest.raises(
+        TypeError, match=r"must give a real number or None per member, .* for member 0"
+    ):
+        forecast.quantity(lambda m: value)
+    assert forecast.quantity(lambda m: np.float32(0.5)).tolist() == [0.5] * 4
+    assert forecast.quantity(lambda m: np.array(2)).tolist() == [2.0] * 4
+
+
+def test_a_band_of_a_quantity_some_members_put_at_infinity_reaches_it():
+    """Between two infinite ranks (or -inf and a number) numpy's linear interpolation is
+    NaN: the band of [1, 1, inf, inf] was (1.0, nan), with a RuntimeWarning."""
+    x = np.array([0.25, 0.75])
+    members = [CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]],
+                                  u=np.zeros((2, 2)), column_width=0.5)
+               for c in (0.1, 0.2, 0.3, 0.4)]  # fmt: skip
+    forecast = EnsembleForecast(members)
+
+    def at_infinity(values):
+        return lambda m: values[int(round(m.h[1, 1] * 10)) - 1]
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for level in (0.5, 0.8, 0.9):
+            assert forecast.quantity_band(at_infinity([1.0, 1.0, np.inf, np.inf]), level) == (
+                1.0,
+                np.inf,
+            )
+            lower, upper = forecast.quantity_band(at_infinity([-np.inf, 2.0, 3.0, 4.0]), level)
+            assert lower == -np.inf and 3.0 < upper <= 4.0
+        assert forecast.quantity_band(at_infinity([1.0, 2.0, 3.0, 4.0]), 0.5) == (1.75, 3.25)

@@ -195,9 +195,14 @@ class EnsembleForecast:
         >>> forecast.quantile(0.5)[1].round(3).tolist(), forecast.quantile([0, 1]).shape
         ([0.5, 0.2], (2, 2, 2))
         """
+        # a string or a bool would be converted ("0.5", True as 1): refused instead
+        items = list(q) if isinstance(q, (list, tuple)) else [q]
         try:
-            qs = np.asarray(q, dtype=float)
+            given = np.asarray(q)
+            qs = given.astype(float) if given.dtype.kind in "iuf" else np.array(np.nan)
         except (TypeError, ValueError):
+            qs = np.array(np.nan)
+        if any(isinstance(v, (bool, np.bool_)) for v in items):
             qs = np.array(np.nan)
         if qs.ndim > 1 or not np.all((qs >= 0) & (qs <= 1)):
             raise ValueError(f"q must be a number or numbers in [0, 1], got {q!r}.")
@@ -260,6 +265,8 @@ class EnsembleForecast:
         ------
         ValueError
             If ``name_or_callable`` is neither a callable nor a name in ``QUANTITIES``.
+        TypeError
+            If it gives anything but a real number or None (a string, a bool, an array).
 
         Examples
         --------
@@ -281,6 +288,15 @@ class EnsembleForecast:
                 )
             func = QUANTITIES[func]
         values = [func(m) for m in self.members]
+        for k, v in zip(self.member_ids, values, strict=True):
+            real = isinstance(v, numbers.Real) or (
+                isinstance(v, np.ndarray) and v.ndim == 0 and v.dtype.kind in "iuf"
+            )
+            if v is not None and (isinstance(v, (bool, np.bool_)) or not real):
+                raise TypeError(
+                    f"name_or_callable must give a real number or None per member, "
+                    f"{name_or_callable!r} gave {type(v).__name__} {v!r} for member {k}."
+                )
         return np.array([np.nan if v is None else float(v) for v in values])
 
     def quantity_band(
@@ -345,11 +361,19 @@ class EnsembleForecast:
         n_valued = int(np.count_nonzero(~np.isnan(values)))
         if values.size > 1 and (n_valued < 2 or values.size - n_valued > values.size / 2):
             return -np.inf, np.inf  # a few members' agreement, not the ensemble's spread
-        lower, upper = np.nanquantile(values, [(1 - level) / 2, (1 + level) / 2])
+        qs = [(1 - level) / 2, (1 + level) / 2]
+        with np.errstate(invalid="ignore"):  # inf - inf between two infinite ranks
+            lower, upper = np.nanquantile(values, qs)
+        # an infinite value (of a callable) makes the linear interpolation NaN: the outer rank
+        if np.isnan(lower):
+            lower = np.nanquantile(values, qs[0], method="lower")
+        if np.isnan(upper):
+            upper = np.nanquantile(values, qs[1], method="higher")
         return float(lower), float(upper)
 
     def _calibrated_name(self, name_or_callable) -> str:
-        if name_or_callable not in CALIBRATED_QUANTITIES:
+        # a str first: a list or a dict is no key of the dict (TypeError: unhashable)
+        if not isinstance(name_or_callable, str) or name_or_callable not in CALIBRATED_QUANTITIES:
             raise ValueError(
                 f"calibrated intervals exist for {sorted(CALIBRATED_QUANTITIES)}, got "
                 f"{name_or_callable!r}; the members' spread of any quantity is quantity()."
