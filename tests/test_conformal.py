@@ -523,6 +523,29 @@ def test_replicas_of_a_column_are_refused_and_distinct_columns_fold_as_before():
     assert len(spread.fit([0.5, 0.75, 0.5, 1.0]).training_trajectories_) == 4
 
 
+def test_replicas_scaled_through_their_own_h0_are_refused_too():
+    """Runs of one column scaled through their own measured h0 (the DEM benchmark's
+    replicas) differ in width by its scatter, not to a millionth: they are known by their
+    stated aspect ratio, and a conformal calibration refuses them, naming them."""
+    from skgranular.io.dem_benchmark import load_dem_benchmark
+
+    columns = load_dem_benchmark("glass", [0.75, 1.5, 3.0])
+    replicas = [run for column in columns for run in column.replicas]
+    widths = [float(r.column_width) for r in replicas[:3]]
+    assert len(set(widths)) == 3 and max(widths) / min(widths) - 1 > 1e-6
+    pipe = make_pipeline(
+        EulerianStencilTransformer(dx=0.1, dt=0.05),
+        StandardScaler(),
+        MultiquadricRBFRegressor(epsilon=10.0, n_centers=300, alpha=1e-3, random_state=0),
+    )
+    ensemble = CollapseEnsemble(CollapseForecaster(pipe), n_members=3, interval="conformal")
+    runs = r"columns \[0, 1, 2\] are runs of one column, glass A = 0.75"
+    with pytest.raises(ValueError, match=runs):
+        ensemble.fit(replicas)
+    # their means, one a column, are distinct columns
+    assert len(ensemble.fit([c.mean for c in columns]).training_trajectories_) == 3
+
+
 def test_a_skipped_column_a_member_cannot_forecast_scores_as_its_failure():
     """A training column narrower than one of the members' cells: the members that skip
     it cannot forecast it (predict refuses it), so it scores as a failure of theirs, and

@@ -15,6 +15,7 @@ import numbers
 import re
 import time
 import warnings
+from collections.abc import Mapping
 
 import numpy as np
 from joblib import Parallel, delayed
@@ -198,20 +199,36 @@ def _grouped_warnings(by_message: dict) -> list[tuple[type, str, list[int]]]:
     return out
 
 
+def _nominal_column(traj) -> tuple | None:
+    """The column a run was made of, when its settings say (the DEM loaders record the
+    material and the nominal aspect ratio of every replica), else None."""
+    dem = traj.settings.get("dem")
+    if isinstance(dem, Mapping) and dem.get("aspect_ratio_nominal") is not None:
+        return dem.get("material"), float(dem["aspect_ratio_nominal"])
+    return None
+
+
 def _check_distinct(trajs) -> None:
-    """Refuse training columns of one scaled width (to a millionth), replicas of one
-    column, for a conformal calibration: each would count as a calibration column of its
-    own (calibrating levels their distinct columns cannot), and one left out while its
-    twin is learned from would score the replicas' scatter as the model's error."""
+    """Refuse replicas of one column for a conformal calibration: training columns of one
+    scaled width (to a millionth), or runs their settings name as runs of one column
+    (the DEM benchmark's ``column.replicas``, each scaled through its own measured h0, so
+    that their widths differ by its scatter).  Each would count as a calibration column
+    of its own (calibrating levels their distinct columns cannot), and one left out while
+    its twin is learned from would score the replicas' scatter as the model's error."""
     widths = np.array([float(t.column_width) for t in trajs])
-    for w in widths:
+    nominal = [_nominal_column(t) for t in trajs]
+    for k, w in enumerate(widths):
         twins = np.flatnonzero(np.isclose(widths, w, rtol=1e-6, atol=0.0))
+        what = f"share the scaled width L = {w:.6g}"
+        if twins.size < 2 and nominal[k] is not None:
+            twins = np.flatnonzero([n == nominal[k] for n in nominal])
+            what = f"are runs of one column, {nominal[k][0]} A = {nominal[k][1]:g}"
         if twins.size > 1:
             raise ValueError(
                 f"interval='conformal' needs distinct training columns: columns "
-                f"{twins.tolist()} share the scaled width L = {w:.6g} (replicas of one column"
-                ", or one configuration given twice); give each column once (the mean of its "
-                "replicas, say: load_dem_benchmark returns it)."
+                f"{twins.tolist()} {what} (replicas of one column, or one configuration "
+                "given twice); give each column once (the mean of its replicas, say: "
+                "load_dem_benchmark returns it)."
             )
 
 
