@@ -196,6 +196,28 @@ def test_a_quantity_few_members_have_gives_no_band():
     assert three.quantity_band(some(1), 0.5) == (-np.inf, np.inf)  # 2 of 3 have none
 
 
+def test_a_forecast_made_by_hand_of_one_survivor_is_refused_too():
+    """The rule holds however an EnsembleForecast is made: one survivor of two (the other
+    in ``failed``) gives no band, and a quantity that the failed members lack counts them
+    among those without a value."""
+    x = np.array([0.25, 0.75])
+    members = [
+        CollapseTrajectory(
+            t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, c]], u=np.zeros((2, 2)), column_width=0.5
+        )
+        for c in (0.1, 0.2, 0.3)
+    ]
+    alone = EnsembleForecast(members[:1], failed={1: "mass drifted"})
+    assert alone.refusal == "1 of 2 members failed on it (all but one)"
+    assert np.isinf(alone.band(0.5)[1]).all()
+    # 3 ran, 2 failed, 1 of the 3 lacks a value: 3 of 5 without one, more than half
+    few = EnsembleForecast(members, member_ids=[0, 1, 2], failed={3: "x", 4: "y"})
+    assert few.refusal is None
+    last = {id(m): float(m.h[-1, 1]) for m in members[:2]}
+    assert few.quantity_band(lambda m: last.get(id(m)), 0.5) == (-np.inf, np.inf)
+    assert few.quantity_band(lambda m: float(m.h[-1, 1]), 0.5) == pytest.approx((0.15, 0.25))
+
+
 def test_quantities_per_member(forecast_and_reference):
     forecast, _ = forecast_and_reference
     runouts = forecast.runout_distances()

@@ -48,7 +48,7 @@ from skgranular.forecasting.conformal import (
     ConformalCalibration,
     spread_of,
 )
-from skgranular.forecasting.ensemble_forecast import EnsembleForecast
+from skgranular.forecasting.ensemble_forecast import EnsembleForecast, failure_refusal
 from skgranular.forecasting.extrapolation import TrainingRange
 from skgranular.forecasting.forecaster import (
     CollapseForecaster,
@@ -754,12 +754,11 @@ class CollapseEnsemble(BaseEstimator):
         if problem is not None:
             return f"{label}: {problem}"
         n = len(self.members_)
-        if n_failed > n / 2 or (n_failed and n - n_failed < 2):
-            share = "more than half" if n_failed > n / 2 else "all but one"
+        why = failure_refusal(n_failed, n)
+        if why is not None:
             return (
-                f"{label}: {n_failed} of {n} members failed on it ({share}), and "
-                f"the band of the {n - n_failed} left would be narrower than the ensemble's, "
-                "not surer"
+                f"{label}: {why}, and the band of the {n - n_failed} left would be narrower "
+                "than the ensemble's, not surer"
             )
         return None
 

@@ -51,6 +51,32 @@ def _grid(traj: CollapseTrajectory) -> str:
     return f"{traj.x.size} points of dx={traj.dx:.6g}, {traj.n_times} times to t={traj.t[-1]:.6g}"
 
 
+def failure_refusal(n_failed: int, n_total: int) -> str | None:
+    """Why a band of ``n_total`` members, ``n_failed`` of which failed (or have no
+    value), would narrow, or None: more than half failed, or all but one (the survivors
+    agree more than the whole ensemble would; one survivor's spread is none).
+
+    Parameters
+    ----------
+    n_failed, n_total : int
+        The members that failed, and all of them.
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> from skgranular.forecasting.ensemble_forecast import failure_refusal
+    >>> failure_refusal(1, 3) is None, failure_refusal(1, 2)
+    (True, '1 of 2 members failed on it (all but one)')
+    """
+    if n_failed > n_total / 2 or (n_failed and n_total - n_failed < 2):
+        share = "more than half" if n_failed > n_total / 2 else "all but one"
+        return f"{n_failed} of {n_total} members failed on it ({share})"
+    return None
+
+
 @dataclass(eq=False)
 class EnsembleForecast:
     """The forecasts of an ensemble's members for one configuration.
@@ -150,6 +176,8 @@ class EnsembleForecast:
         self.t, self.x = first.t, first.x
         self.heights = np.stack([m.h for m in self.members])
         self.mean = self.heights.mean(axis=0)
+        if self.refusal is None:  # however the forecast was made, failures never narrow it
+            self.refusal = failure_refusal(self.n_failed, self.n_members + self.n_failed)
 
     @property
     def n_members(self) -> int:
@@ -359,7 +387,8 @@ class EnsembleForecast:
         if np.isnan(values).all():
             return float("nan"), float("nan")
         n_valued = int(np.count_nonzero(~np.isnan(values)))
-        if values.size > 1 and (n_valued < 2 or values.size - n_valued > values.size / 2):
+        n_total = self.n_members + self.n_failed  # the failed members have no value either
+        if failure_refusal(n_total - n_valued, n_total):
             return -np.inf, np.inf  # a few members' agreement, not the ensemble's spread
         qs = [(1 - level) / 2, (1 + level) / 2]
         with np.errstate(invalid="ignore"):  # inf - inf between two infinite ranks
