@@ -218,6 +218,26 @@ def test_a_forecast_made_by_hand_of_one_survivor_is_refused_too():
     assert few.quantity_band(lambda m: float(m.h[-1, 1]), 0.5) == pytest.approx((0.15, 0.25))
 
 
+def test_row_mode_scores_need_targets_in_every_forecaster():
+    """score(X) without y in row mode ended in r2_score's own error for the ensemble and
+    the average; every forecaster now names y."""
+    from sklearn.metrics import r2_score
+
+    from skgranular import AveragedForecaster
+
+    rng = np.random.default_rng(0)
+    X, y = rng.normal(size=(80, 4)), rng.normal(size=(80, 2))
+    for model in (
+        CollapseForecaster(),
+        CollapseEnsemble(n_members=2, random_state=0),
+        AveragedForecaster(n_members=2, random_state=0),
+    ):
+        model.fit(X, y)
+        assert model.score(X, y) == pytest.approx(r2_score(y, model.predict(X)), rel=1e-12)
+        with pytest.raises(ValueError, match="give y, the targets of the site rows X"):
+            model.score(X)
+
+
 def test_quantities_per_member(forecast_and_reference):
     forecast, _ = forecast_and_reference
     runouts = forecast.runout_distances()

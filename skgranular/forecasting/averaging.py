@@ -38,7 +38,6 @@ import warnings
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
-from sklearn.metrics import r2_score
 
 from skgranular._validation import check_choice, check_seed
 from skgranular.core.trajectory import CollapseTrajectory
@@ -52,6 +51,7 @@ from skgranular.forecasting.forecaster import (
     _copy_feature_names,
     default_pipeline,
     explicit_defaults,
+    row_score,
 )
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.metrics import rollout_rmse, score_forecasts
@@ -449,5 +449,5 @@ class AveragedForecaster(BaseEstimator):
         """
         self._check_fitted()
         if self.fit_mode_ == "rows":
-            return float(r2_score(y, self.predict(X)))
+            return row_score(self.predict, X, y)
         return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))

@@ -20,7 +20,6 @@ from collections.abc import Mapping
 import numpy as np
 from joblib import Parallel, delayed
 from sklearn.base import BaseEstimator, clone
-from sklearn.metrics import r2_score
 from sklearn.utils import check_random_state, check_X_y, resample
 from sklearn.utils.validation import check_is_fitted
 
@@ -60,6 +59,7 @@ from skgranular.forecasting.forecaster import (
     explicit_defaults,
     model_width,
     rbf_pipeline,
+    row_score,
 )
 from skgranular.forecasting.rollout import framework_of
 from skgranular.metrics import reference_on, rollout_rmse, score_forecasts
@@ -912,7 +912,7 @@ class CollapseEnsemble(BaseEstimator):
         """
         check_is_fitted(self, "members_")
         if self.fit_mode_ == "rows":
-            return float(r2_score(y, self.predict(X)))
+            return row_score(self.predict, X, y)
         configs = check_configurations(X)
         forecasts = [
             f.mean_trajectory() if isinstance(f, EnsembleForecast) else f

@@ -321,6 +321,17 @@ def _copy_feature_names(estimator, fitted) -> None:
         del estimator.feature_names_in_
 
 
+def row_score(predict, X, y) -> float:
+    """The R^2 of one-step predictions ``predict(X)`` of site rows against their targets
+    ``y``: the row-mode score of every forecaster, which needs ``y``."""
+    if y is None:
+        raise ValueError(
+            "score in row mode is the R^2 of one-step predictions against their "
+            "targets: give y, the targets of the site rows X."
+        )
+    return float(r2_score(y, predict(X)))
+
+
 def _refuse_configurations(X, *, fitting: bool = False) -> None:
     """Row mode takes site rows: a trajectory, a physical column or a 1-D list of aspect
     ratios is not one (``fitting``: X given to ``fit`` with targets y)."""
@@ -329,7 +340,7 @@ def _refuse_configurations(X, *, fitting: bool = False) -> None:
         advice = "call fit(X) without y to learn from configurations."
     else:
         mode = (
-            "this CollapseForecaster was fitted in row mode (fit(X, y) on site rows), so it "
+            "this forecaster was fitted in row mode (fit(X, y) on site rows), so it "
             "predicts and scores site rows"
         )
         advice = "fit it on configurations (fit(X) without y) to forecast collapses."
@@ -978,10 +989,5 @@ class CollapseForecaster(BaseEstimator):
         pipe, _ = self._fitted()
         if self._row_mode():
             _refuse_configurations(X)
-            if y is None:
-                raise ValueError(
-                    "score in row mode is the R^2 of one-step predictions against their "
-                    "targets: give y, the targets of the site rows X."
-                )
-            return float(r2_score(y, pipe.predict(X)))
+            return row_score(pipe.predict, X, y)
         return score_forecasts(rollout_rmse, *self.forecast_with_reference(X, on_failure="flag"))
