@@ -209,6 +209,11 @@ def data_rmse(forecast: CollapseTrajectory, data: CollapseTrajectory) -> float:
     -------
     float
 
+    Raises
+    ------
+    ValueError
+        For data of a single profile, which hold no frame to score against.
+
     Examples
     --------
     >>> from skgranular import simulate_collapse
@@ -226,7 +231,7 @@ def data_rmse(forecast: CollapseTrajectory, data: CollapseTrajectory) -> float:
         )
     reference = data
     end = float(forecast.t[-1])
-    if data.t_rest is not None and end > float(data.t[-1]) and data.n_times > 1:
+    if data.t_rest is not None and end > float(data.t[-1]):
         step = float(data.t[-1] - data.t[-2])
         extra = data.t[-1] + step * np.arange(1, int(np.ceil((end - data.t[-1]) / step)) + 1)
         n = extra.size
@@ -272,7 +277,7 @@ def rollout_rmse(truth: CollapseTrajectory, pred: CollapseTrajectory) -> float:
     >>> rollout_rmse(traj, traj)
     0.0
     """
-    ref = reference_on(pred, truth)
+    ref = reference_on(pred, truth)  # checks both are trajectories
     if pred.n_times < 2:
         # no step after the initial one: the mean over none is not a perfect score
         raise ValueError(

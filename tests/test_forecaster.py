@@ -434,12 +434,12 @@ def test_a_start_at_or_after_the_end_warns_and_forecasts_one_step(fitted):
     late = CollapseTrajectory(
         t=run.t + end + 1.0, x=run.x, h=run.h, u=run.u, column_width=run.column_width
     )
-    with pytest.warns(UserWarning, match=r"starts at t=.*at or after the forecast's end"):
+    with pytest.warns(UserWarning, match=r"starts at t=.*before the forecast's end .*or after it"):
         [forecast] = fitted.predict([late])
     assert forecast.n_times == 2 and forecast.t[-1] - forecast.t[0] == pytest.approx(0.01)
     with warnings.catch_warnings():
         # a start before the end: no warning of it
-        warnings.filterwarnings("error", message=".*at or after the forecast's end")
+        warnings.filterwarnings("error", message=".*or after it: one step is forecast")
         early = CollapseTrajectory(
             t=run.t + end - 0.02, x=run.x, h=run.h, u=run.u, column_width=run.column_width
         )

@@ -432,9 +432,9 @@ def roll_out_steps(
     n_steps = int(round((t_end - state.t) / dt))
     if n_steps < 1:
         warn(
-            f"{configuration_label(config)} starts at t={float(state.t):.6g}, at or after the "
-            f"forecast's end t_end={float(t_end):.6g} (scaled): one step of dt={float(dt):.6g} "
-            "is forecast; give a t_end later than the start.",
+            f"{configuration_label(config)} starts at t={float(state.t):.6g}, less than half "
+            f"a step of dt={float(dt):.6g} before the forecast's end t_end={float(t_end):.6g} "
+            "(scaled), or after it: one step is forecast; give a t_end later than the start.",
             UserWarning,
         )
         n_steps = 1
