@@ -140,10 +140,10 @@ def _units(trajectory) -> tuple[str, str]:
 def _check_times(times) -> list[float]:
     """``times`` as a list of finite numbers (one number is one time), or a ValueError
     naming them: a NaN time would be drawn at the first output, none would draw nothing."""
-    try:
-        values = np.atleast_1d(np.asarray(times, dtype=float))
-    except (TypeError, ValueError):
-        raise ValueError(f"times must be numbers, got {times!r}.") from None
+    raw = np.atleast_1d(np.asarray(times))
+    if raw.dtype.kind not in "iuf":  # not "0.5", True or b"1", which float() would take
+        raise ValueError(f"times must be numbers, got {times!r}.")
+    values = raw.astype(float)
     if values.ndim != 1 or values.size == 0 or not np.isfinite(values).all():
         raise ValueError(f"times must be one or more finite numbers, got {times!r}.")
     return values.tolist()
@@ -318,7 +318,7 @@ def animate_collapse(
         raise ValueError(f"n_frames must be a positive integer, got {n_frames!r}.")
     times = trajectories[0].t
     frames = np.unique(np.linspace(0, times.size - 1, min(n_frames, times.size)).astype(int))
-    fig, ax = plt.subplots(figsize=(7, 3.5), layout="tight")
+    fig, ax = plt.subplots(figsize=(7, 3.5))  # laid out once below, not at every frame
     lines = []
     for k, traj in enumerate(trajectories):
         label = labels[k] if labels is not None else None
@@ -339,6 +339,7 @@ def animate_collapse(
         title.set_text(f"t = {time:.3g}{time_unit}")
         return [*lines, title]
 
+    fig.tight_layout()
     anim = FuncAnimation(fig, update, frames=frames, blit=False)
     anim.save(path, writer=PillowWriter(fps=fps))
     plt.close(fig)

@@ -189,6 +189,19 @@ def test_fit_refuses_a_bad_model_size_when_parsed_naming_the_flag(flag, value, m
     assert len(err) == 1 and f"argument {flag}: {message}" in err[0]
 
 
+@pytest.mark.parametrize(
+    "flag, value", [("--dx", "0"), ("--t-end", "-1"), ("--output-interval", "nan")]
+)
+def test_simulate_refuses_a_bad_grid_when_parsed_naming_the_flag(flag, value, capsys):
+    # refused by the solver, as "dx must be a positive finite number, got 0.0.", naming no flag
+    with pytest.raises(SystemExit) as exit_:
+        main(["simulate", "--aspect-ratio", "1", flag, value])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert f"argument {flag}: must be a positive finite number, got '{value}'" in err[0]
+
+
 @pytest.mark.parametrize("command", ["simulate", "fit", "forecast", "reproduce"])
 def test_every_subcommand_that_writes_takes_force(command, capsys):
     with pytest.raises(SystemExit):

@@ -108,7 +108,7 @@ def test_profiles_take_one_time_and_refuse_nan_or_no_times(small_collapses):
     ax = plot_profiles(traj, times=0.5)  # one number: one time
     n = int(np.argmin(np.abs(traj.t - 0.5)))
     assert len(ax.lines) == 1 and ax.lines[0].get_label() == f"t = {traj.t[n]:.3g}"
-    for bad in ([np.nan], [], [[0.1, 0.2]], ["soon"]):
+    for bad in ([np.nan], [], [[0.1, 0.2]], ["soon"], "0.5", True, [True], b"1"):
         with pytest.raises(ValueError, match="times must be"):
             plot_profiles(traj, times=bad)
     plt.close("all")

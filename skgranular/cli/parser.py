@@ -174,13 +174,18 @@ def _parser() -> argparse.ArgumentParser:
     which.add_argument("--height", type=float, help=HEIGHT_HELP)
     add_physical_arguments(sim)
     scaled = "in the scaled units of eq. 3, also for a physical column"
-    sim.add_argument("--dx", type=float, default=0.005, help=f"cell size {scaled} (default 0.005)")
     sim.add_argument(
-        "--t-end", type=float, default=None, help=f"final time {scaled} (default: at rest)"
+        "--dx", type=_positive_float, default=0.005, help=f"cell size {scaled} (default 0.005)"
+    )
+    sim.add_argument(
+        "--t-end",
+        type=_positive_float,
+        default=None,
+        help=f"final time {scaled} (default: at rest)",
     )
     sim.add_argument(
         "--output-interval",
-        type=float,
+        type=_positive_float,
         default=0.005,
         help=f"time between stored profiles {scaled} (default 0.005)",
     )
