@@ -358,16 +358,10 @@ def _no_band(forecast: EnsembleForecast, level: float, bounded: bool) -> tuple[s
     for a warning (refused, unbounded, or no member with a value), or None when it has
     one."""
     if forecast.refusal is not None:
-        return "refused", f"refused ({forecast.refusal})"
+        return "refused", forecast.why_unbounded(level)
     if bounded:
         return None
-    cal = forecast.calibration
-    if cal is not None and level > cal.max_level:
-        return "unbounded", (
-            f"{level:.0%} unbounded, {cal.n_columns} training columns calibrate at most "
-            f"{cal.max_level:.0%}"
-        )
-    return "unbounded", f"{level:.0%} unbounded, too few members with a value"
+    return "unbounded", f"{level:.0%} unbounded, {forecast.why_unbounded(level)}"
 
 
 def plot_band(

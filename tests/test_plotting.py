@@ -76,7 +76,7 @@ def test_a_refused_band_is_not_drawn_and_the_legend_says_so():
 
     forecast = _three_members(refusal="the column lies outside the training range")
     with pytest.warns(
-        UserWarning, match=r"plot_band draws no band: refused \(the column lies outside"
+        UserWarning, match=r"plot_band draws no band: refused: the column lies outside"
     ):
         ax = plot_band(forecast, 0.5)
     assert not ax.collections  # no band of [0, inf) posing as the members' spread

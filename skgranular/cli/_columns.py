@@ -143,24 +143,12 @@ def ensemble_forecast(forecaster, config, args: argparse.Namespace):
 def _interval(forecast, name: str, scale: float, unit: str) -> str:
     import numpy as np
 
-    cal = forecast.calibration
-    if forecast.refusal is not None:
-        return f"90 % interval unbounded, refused: {forecast.refusal}"
     lo, hi = forecast.quantity_band(name, 0.9)
     if np.isnan(lo) or np.isnan(hi):
         return "no 90 % interval: no member has a value"
     if not (np.isfinite(lo) and np.isfinite(hi)):
-        if 0.9 > cal.max_level + 1e-12:
-            return (
-                f"90 % interval unbounded: {cal.n_columns} training columns calibrate at most "
-                f"{cal.max_level:.0%}"
-            )
-        # enough columns, but too many of them score as infinite
-        return (
-            f"90 % interval unbounded: too many of the {cal.n_columns} training columns have "
-            "no score (the members that skipped one failed on it or on this column, or it "
-            "has no value)"
-        )
+        sep = ", " if forecast.refusal is not None else ": "  # "unbounded, refused: ..."
+        return f"90 % interval unbounded{sep}{forecast.why_unbounded(0.9)}"
     return f"90 % interval {lo * scale:.3g}-{hi * scale:.3g}{unit}"
 
 

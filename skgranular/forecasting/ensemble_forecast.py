@@ -449,6 +449,45 @@ class EnsembleForecast:
             out[group] = float(np.median(v)) if v.size else float("nan")
         return out
 
+    def why_unbounded(self, level: float = 0.9) -> str:
+        """Why a ``level`` band of this forecast that came out unbounded is so, in words
+        for a reader (the command line's and the plots' reason alike).
+
+        Parameters
+        ----------
+        level : float, default=0.9
+            The band's level, in (0, 1).
+
+        Returns
+        -------
+        str
+            ``"refused: <refusal>"``; for a calibration, that its columns calibrate less
+            than ``level``, or else that too many of them have no score; for the members'
+            spread, that too few members have a value.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from skgranular import CollapseTrajectory, EnsembleForecast
+        >>> x = np.array([0.25, 0.75])
+        >>> run = CollapseTrajectory(t=[0.0, 1.0], x=x, h=[[1.0, 0.0], [0.5, 0.2]],
+        ...                          u=np.zeros((2, 2)), column_width=0.5)
+        >>> EnsembleForecast([run], failed={1: "mass drifted"}).why_unbounded()
+        'refused: 1 of 2 members failed on it (all but one)'
+        """
+        level = _check_level(level)
+        if self.refusal is not None:
+            return f"refused: {self.refusal}"
+        cal = self.calibration
+        if cal is None:
+            return "too few members with a value"
+        if level > cal.max_level + 1e-12:
+            return f"{cal.n_columns} training columns calibrate at most {cal.max_level:.0%}"
+        return (
+            f"too many of the {cal.n_columns} training columns have no score (the members "
+            "that skipped one failed on it or on this column, or it has no value)"
+        )
+
     def quantity_estimate(self, name_or_callable: str | Callable) -> float:
         """The point forecast of a quantity: the members' median, corrected by the
         calibration columns' mean residual when calibrated.
