@@ -70,9 +70,10 @@ def fold_scores(choice: RecipeChoice, trajs: list) -> None:
     """The recipe's validation score of ``choice`` at every dry depth of
     :data:`DRY_DEPTHS`, with the solver's flux at dry stencils and without it."""
     spacing = _spacing(trajs, choice.friction_angles)
-    widths = sorted({float(t.column_width) for t in trajs})
-    # the recipe's interior folds: every column but the narrowest and the widest
-    left_out = [k for k, t in enumerate(trajs) if widths[0] < t.column_width < widths[-1]]
+    # the recipe's interior folds: every column but the narrowest and the widest (a
+    # column with its replicas, as the recipe groups them)
+    group = recipe._width_groups(trajs)
+    left_out = [k for k in range(len(trajs)) if 0 < group[k] < max(group)]
     print("\n| dry stencils | dry depth | fold score | folds' eq. 18 | folds' runout error |")
     print("|---" * 5 + "|")
     for name, cls in (
