@@ -134,7 +134,7 @@ def check_writable(path: str | os.PathLike) -> None:
     """Check that the temporary file of a write to ``path`` can be made, by making one
     and removing it: a folder that refuses new files (its permissions, a read-only
     filesystem, ``/proc``) is an ``OSError`` naming ``path`` before any work, not after
-    it.  ``path`` is checked with :func:`check_destination` first."""
+    it.  Call it after :func:`check_destination`, which checks ``path`` itself."""
     path = os.fsdecode(path)
     target = os.path.realpath(path) if os.path.islink(path) else path
     folder, name = os.path.split(os.path.abspath(target))

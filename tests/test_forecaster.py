@@ -478,6 +478,11 @@ def test_the_default_pipelines_steps_are_searched_as_an_explicit_one():
         search.fit([0.5, 1.0, 1.5])
     assert np.isfinite(search.cv_results_["mean_test_score"]).all()
     assert search.best_estimator_.pipeline_[0].dx == 0.04
+    # a call set_params refuses leaves the default as it was
+    untouched = CollapseForecaster()
+    with pytest.raises(ValueError, match="Invalid parameter 'bogus'"):
+        untouched.set_params(bogus=1, **{f"pipeline__{key}": 3.0})
+    assert untouched.pipeline is None
 
 
 def test_configurations_given_with_targets_are_named_not_read_as_rows():

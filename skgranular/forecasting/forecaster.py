@@ -306,6 +306,9 @@ def explicit_defaults(estimator, params: dict, defaults: dict) -> None:
     ``params`` set (``pipeline__...``), with ``defaults[name]()``.  scikit-learn cannot
     set a parameter of None: a search over ``CollapseForecaster()``'s steps failed with
     "'NoneType' object has no attribute 'set_params'"."""
+    valid = estimator.get_params(deep=False)
+    if any(key.partition("__")[0] not in valid for key in params):
+        return  # set_params refuses the call: leave the estimator as it was
     for name, make in defaults.items():
         nested = any(key.startswith(f"{name}__") for key in params)
         if nested and name not in params and getattr(estimator, name) is None:
