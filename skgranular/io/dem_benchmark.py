@@ -228,6 +228,19 @@ def load_dem_benchmark(
     (3, True)
     """
     meta = load_dem_benchmark_metadata(material)
+    folder = os.path.join(_benchmark_dir(), material)
+    angles = {
+        "internal_friction_angle": internal_friction_angle,
+        "basal_friction_angle": basal_friction_angle,
+        "g": g,
+    }
+    return _columns_of(meta, folder, aspect_ratios, angles)
+
+
+def _columns_of(meta: dict, folder: str, aspect_ratios, angles: dict) -> list[DEMColumn]:
+    """The columns of ``aspect_ratios`` (all by default) whose runs ``meta["runs"]``
+    records, their files in ``folder`` (the benchmark's layout), scaled with ``angles``."""
+    material = meta["material"]
     by_ratio: dict[float, list[dict]] = {}
     for record in meta["runs"]:
         by_ratio.setdefault(float(record["aspect_ratio_nominal"]), []).append(record)
@@ -235,12 +248,6 @@ def load_dem_benchmark(
         aspect_ratios = sorted(by_ratio)
     elif np.ndim(aspect_ratios) == 0:
         raise ValueError(f"aspect_ratios must be a sequence of numbers, got {aspect_ratios!r}.")
-    folder = os.path.join(_benchmark_dir(), material)
-    angles = {
-        "internal_friction_angle": internal_friction_angle,
-        "basal_friction_angle": basal_friction_angle,
-        "g": g,
-    }
     out = []
     for k, a in enumerate(aspect_ratios):
         check_ratio(k, a)
@@ -263,7 +270,7 @@ def load_dem_benchmark(
         means, spread, errors = _mean_and_spread(records, folder)
         h0 = float(np.mean([r["h0"] for r in records]))
         l0 = float(records[0]["l0"])
-        scales = Scales.of(h0, internal_friction_angle, basal_friction_angle, g)
+        scales = Scales.of(h0, *angles.values())
         scaled = scales.to_model(**means)
         mean = CollapseTrajectory(
             t=scaled["t"],
