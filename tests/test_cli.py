@@ -150,7 +150,7 @@ def test_a_long_figure_title_is_wrapped_within_the_figure(tmp_path, monkeypatch)
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["simulate", "--aspect-ratio", "-1"], "aspect_ratio must be a positive finite number"),
+        (["simulate", "--aspect-ratio", "-1"], "--aspect-ratio must be a positive finite number"),
         (["simulate", "--column-width", "1", "--dx", "2"], "too coarse"),
         (["fit", "--output", "x.joblib"], "give --aspect-ratios or --trajectories"),
         (["fit", "--trajectories", "missing.csv", "--output", "x"], "does not exist"),
@@ -599,6 +599,14 @@ def test_forecast_takes_the_training_materials_angles_unless_given(tmp_path, cap
     out = capsys.readouterr().out
     assert "training columns record phi = 34 deg, delta = 26 deg" in out
     assert "(A = 1.25, phi = 34 deg, delta = 26 deg)" in out
+    # with --gravity the note said the training columns record g = 3.7, which they do not
+    run(forecast + " --gravity 3.7", m=tmp_path / "m.npz")
+    out = capsys.readouterr().out
+    assert (
+        "training columns record phi = 34 deg, delta = 26 deg: the column takes them "
+        "(--friction overrides), with g = 3.7 of --gravity" in out
+    )
+    assert "g = 3.7:" not in out
     run(forecast + " --friction 27.4 22", m=tmp_path / "m.npz")
     out = capsys.readouterr().out
     assert "training columns record" not in out and "phi = 27.4 deg, delta = 22 deg" in out
@@ -705,3 +713,98 @@ def test_the_ensemble_summary_says_why_an_interval_is_unbounded():
     assert "90 % interval unbounded, refused: A=9: outside the training range" in ensemble_summary(
         refused, None
     )
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        ("--aspect-ratio -1", "--aspect-ratio must be a positive finite number, got -1.0."),
+        ("--aspect-ratio nan", "--aspect-ratio must be a positive finite number, got nan."),
+        ("--column-width -2", "--column-width must be a positive finite number, got -2.0."),
+        ("--column-width 0", "--column-width must be a positive finite number, got 0.0."),
+    ],
+)
+def test_simulate_names_the_flag_of_a_bad_column(args, message, capsys):
+    # they were "aspect_ratio must be ..." and "column_width must be ...": the solver's names
+    assert main(["simulate", *args.split()]) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert line == f"skgranular simulate: error: {message}"
+
+
+@pytest.mark.parametrize(
+    "args, named",
+    [
+        ("--aspect-ratio 1000", "(dx is --dx)"),  # too coarse a cell for the column
+        ("--aspect-ratio 1 --dx 3e-5", "(dx is --dx)"),  # too many cell updates
+        ("--aspect-ratio 1 --output-interval 1e-7", "(output_interval is --output-interval)"),
+    ],
+)
+def test_simulate_names_the_flags_of_the_solvers_refusals(args, named, capsys):
+    # the solver's errors name dx= and output_interval=, which the command line has not
+    assert main(["simulate", *args.split()]) == 2
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("skgranular simulate: error: ") and line.endswith(named)
+
+
+def test_fit_says_the_flags_that_scale_a_csv_in_metres(tmp_path, capsys):
+    """A CSV in metres refused for its scaling was told to be loaded with h0= and
+    internal_friction_angle=, load_profiles' arguments: the command line's are said too."""
+    from skgranular import PhysicalColumn, simulate_collapse
+    from skgranular.io import save_profiles
+
+    csv = tmp_path / "sand.csv"
+    traj = simulate_collapse(column=PhysicalColumn(0.1, 0.05, 34, 26, g=3.7), dx=0.02)
+    save_profiles(traj, csv, units="physical")
+    hint = "For this file, on the command line: --h0 0.1 --friction 34 26 --gravity 3.7."
+    for flags in ("", " --h0 0.1", " --h0 0.2 --friction 34 26 --gravity 3.7"):
+        code = run("fit --trajectories {csv} --output {m}" + flags, csv=csv, m=tmp_path / "m")
+        [line] = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and line.endswith(hint), line
+    # another refusal of the same file gets no such hint
+    csv.write_text("\n".join(csv.read_text().splitlines()[:-1]) + "\n")  # the trailer cut
+    code = run("fit --trajectories {csv} --h0 0.2 --output {m}", csv=csv, m=tmp_path / "m")
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and "incomplete" in line and "on the command line" not in line
+
+
+def test_fit_warns_of_a_file_in_metres_read_without_h0(tmp_path, capsys):
+    # a CSV in metres from elsewhere, without --h0, was learnt as a column 0.1 high in the
+    # model's units, in silence; the second file is missing, so nothing is fitted
+    a = _csv_in_metres(tmp_path / "a.csv", 1.0, h0=0.1)
+    code = run("fit --trajectories {a} {b} --output {m}", a=a, b=tmp_path / "b.csv",
+               m=tmp_path / "m.npz")  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 2
+    assert err[0].startswith("skgranular fit: warning: --trajectories ") and "a.csv" in err[0]
+    assert "no --h0" in err[0] and "tallest height is 0.1:" in err[0]
+    assert err[1].startswith("skgranular fit: error: --trajectories: ") and "b.csv" in err[1]
+    # a file in the model's units starts 1 high: no warning
+    scaled = tmp_path / "s.npz"
+    assert run("simulate --aspect-ratio 1 --dx 0.02 --output {s} --quiet", s=scaled) == 0
+    code = run("fit --trajectories {s} {b} --output {m}", s=scaled, b=tmp_path / "b.csv",
+               m=tmp_path / "m.npz")  # fmt: skip
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and line.startswith("skgranular fit: error: ")
+
+
+def test_help_states_the_defaults_each_command_uses(capsys):
+    from skgranular.cli.parser import _parser
+
+    parser = _parser()
+    texts = {}
+    for command in ("simulate", "fit", "forecast"):
+        with pytest.raises(SystemExit):
+            parser.parse_args([command, "--help"])
+        texts[command] = " ".join(capsys.readouterr().out.split())
+    # simulate's --friction and --gravity are the package's defaults; forecast's those of
+    # the model's training material (its --gravity said 9.81 alone)
+    simulate = "DELTA < PHI (default 27.4 22) --gravity GRAVITY g in m/s^2 (default 9.81)"
+    assert simulate in texts["simulate"]
+    assert "training columns" not in texts["simulate"]
+    assert (
+        "--gravity GRAVITY g in m/s^2 (default that of the model's training columns when they "
+        "all record one material and --friction is not given, else 9.81)" in texts["forecast"]
+    )
+    # the reference solver runs at min(solver_dx, dx)
+    assert "it runs at the smaller of this and --dx (default 0.005)" in texts["fit"]
+    assert "(exit status 2)" in texts["forecast"] and "exit status 3)" in texts["forecast"]

@@ -90,10 +90,16 @@ def with_training_material(column, forecaster, args: argparse.Namespace):
     g = g if args.gravity is None else column.g
     if (phi, delta, g) == (column.internal_friction_angle, column.basal_friction_angle, column.g):
         return column, None
-    note = (
-        f"the model's training columns record phi = {phi:g} deg, delta = {delta:g} deg and "
-        f"g = {g:g}: the column takes them (--friction, --gravity override)"
-    )
+    if args.gravity is None:
+        note = (
+            f"the model's training columns record phi = {phi:g} deg, delta = {delta:g} deg "
+            f"and g = {g:g}: the column takes them (--friction, --gravity override)"
+        )
+    else:  # g is --gravity's, not one the training columns record
+        note = (
+            f"the model's training columns record phi = {phi:g} deg, delta = {delta:g} deg: "
+            f"the column takes them (--friction overrides), with g = {g:g} of --gravity"
+        )
     return PhysicalColumn(column.height, column.width, phi, delta, g), note
 
 
@@ -189,14 +195,21 @@ HEIGHT_HELP = (
 )
 
 
-def add_physical_arguments(parser: argparse.ArgumentParser) -> None:
+def add_physical_arguments(parser: argparse.ArgumentParser, forecast: bool = False) -> None:
+    """``--width``, ``--friction`` and ``--gravity``; with ``forecast``, whose defaults are
+    those of the model's training material where it records one (see
+    :func:`with_training_material`)."""
     parser.add_argument("--width", type=float, help="initial column width in metres (--height)")
+    angles, gravity = "27.4 22", "9.81"
+    if forecast:
+        trained = "of the model's training columns when they all record one material"
+        angles = f"those {trained}, else {angles}"
+        gravity = f"that {trained} and --friction is not given, else {gravity}"
     parser.add_argument(
         "--friction",
         type=float,
         nargs=2,
         metavar=("PHI", "DELTA"),
-        help="internal and basal friction angles in degrees, DELTA < PHI (default 27.4 22; "
-        "forecast: those of the model's training columns, when they all record one material)",
+        help=f"internal and basal friction angles in degrees, DELTA < PHI (default {angles})",
     )
-    parser.add_argument("--gravity", type=float, help="g in m/s^2 (default 9.81)")
+    parser.add_argument("--gravity", type=float, help=f"g in m/s^2 (default {gravity})")

@@ -80,12 +80,13 @@ def _model_in_use(path: str):
 
 
 def _check_aspect_ratios(flag: str, values) -> None:
-    """Refuse an aspect ratio that is not a positive finite number, naming the flag (the
-    forecaster would name its ``X[k]``, which the command line has not)."""
+    """Refuse an aspect ratio (or a width) that is not a positive finite number, naming
+    the flag (the forecaster would name its ``X[k]``, the solver its ``aspect_ratio=``,
+    which the command line has not); None, a flag not given, passes."""
     import math
 
     for value in values or ():
-        if not (math.isfinite(value) and value > 0):
+        if value is not None and not (math.isfinite(value) and value > 0):
             raise ValueError(f"{flag} must be a positive finite number, got {value!r}.")
 
 
@@ -210,21 +211,44 @@ def _write(traj, args: argparse.Namespace, title: str) -> None:
         _wrote(args, args.figure, existed)
 
 
+#: The solver's arguments that ``simulate`` sets from a flag, by the name its errors use.
+SOLVER_FLAGS = {"dx": "--dx", "output_interval": "--output-interval", "t_end": "--t-end"}
+
+
+def _name_the_solver_flags(message: str) -> str:
+    """The solver's error with the flags of the arguments it names (``dx=0.005 is too
+    coarse ...`` gains ``(dx is --dx)``): the command line has no ``dx=``."""
+    import re
+
+    named = [
+        f"{name} is {flag}"
+        for name, flag in SOLVER_FLAGS.items()
+        if re.search(rf"(?<![\w.-]){name}=", message) and flag not in message
+    ]
+    return message + (f" ({', '.join(named)})" if named else "")
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from skgranular.core.quantities import runout_distance, stopping_time
     from skgranular.solver import simulate_collapse
 
     column = column_from_args(args)
+    # named as the flags, not as simulate_collapse's aspect_ratio= and column_width=
+    _check_aspect_ratios("--aspect-ratio", [args.aspect_ratio] if column is None else [])
+    _check_aspect_ratios("--column-width", [args.column_width] if column is None else [])
     _check_outputs(args)
     checkpoint()
 
     kwargs = {"dx": args.dx, "t_end": args.t_end, "output_interval": args.output_interval}
-    if column is not None:
-        traj = simulate_collapse(column=column, **kwargs)
-    elif args.aspect_ratio is not None:
-        traj = simulate_collapse(args.aspect_ratio, **kwargs)
-    else:
-        traj = simulate_collapse(column_width=args.column_width, **kwargs)
+    try:
+        if column is not None:
+            traj = simulate_collapse(column=column, **kwargs)
+        elif args.aspect_ratio is not None:
+            traj = simulate_collapse(args.aspect_ratio, **kwargs)
+        else:
+            traj = simulate_collapse(column_width=args.column_width, **kwargs)
+    except ValueError as exc:
+        raise ValueError(_name_the_solver_flags(str(exc))) from None
     if not args.quiet and column is not None:
         print(f"simulated {column}: {traj.n_times} profiles; {physical_summary(traj)}")
     elif not args.quiet:
@@ -301,6 +325,55 @@ def _material(args: argparse.Namespace) -> dict:
         verb = "scales" if len(flags) == 1 else "scale"
         raise ValueError(f"{' and '.join(flags)} {verb} dimensional profiles: give --h0 too.")
     return given
+
+
+def _warn_if_not_scaled(path: str, traj) -> None:
+    """Without ``--h0`` a file is read in the model's units, where a column starts 1 high
+    (``h / h0``): a first profile far from that (``0.2``, a CSV in metres) is warned of,
+    as ``load_profiles`` warns of an ``h0`` in other units than the file's."""
+    import warnings
+
+    from skgranular.io.profiles import H0_SLACK
+
+    tallest = float(traj.h[0].max())
+    if not 1.0 / H0_SLACK <= tallest <= H0_SLACK:
+        warnings.warn(
+            f"--trajectories {path!r} is read in the model's units (no --h0), where a column "
+            f"starts 1 high, and its first profile's tallest height is {tallest:.6g}: if the "
+            "file is in metres, give --h0, the column's initial height (and --friction and "
+            "--gravity of its material).",
+            UserWarning,
+            stacklevel=2,
+        )
+
+
+def _scaling_flags_of(path: str) -> str | None:
+    """``--h0 H0 --friction PHI DELTA [--gravity G]`` of the column that the CSV in metres
+    at ``path`` records (``save_profiles(units="physical")``), which scale it; None for
+    another file, or one whose record does not read."""
+    from skgranular.io._profile_files import (
+        CSV_MARKER,
+        PHYSICAL_UNITS,
+        recorded_column,
+        second_line,
+    )
+
+    if not path.lower().endswith(".csv"):
+        return None
+    try:
+        second = second_line(path)
+        if not (second.startswith(CSV_MARKER) and PHYSICAL_UNITS in second):
+            return None
+        record = recorded_column(path, second)
+        values = [
+            float(record[k])
+            for k in ("height", "internal_friction_angle", "basal_friction_angle", "g")
+        ]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    h0, phi, delta, g = (f"{v:.15g}" for v in values)
+    flags = f"--h0 {h0} --friction {phi} {delta}"
+    return flags if values[3] == 9.81 else f"{flags} --gravity {g}"  # --gravity's default
 
 
 def _configuration_defaults(framework: str) -> dict:
@@ -392,7 +465,14 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                 try:
                     configs.append(load_profiles(path, h0=h0, **material))
                 except ValueError as exc:
-                    raise ValueError(f"--trajectories: {exc}") from None
+                    message = f"--trajectories: {exc}"
+                    flags = _scaling_flags_of(path)
+                    if flags is not None and "load it with" in message:
+                        # the reader names load_profiles' h0= and angles: say the flags
+                        message += f" For this file, on the command line: {flags}."
+                    raise ValueError(message) from None
+                if h0 is None:
+                    _warn_if_not_scaled(path, configs[-1])
             configs += list(args.aspect_ratios or [])
             forecaster = CollapseForecaster(pipe, solver_dx=args.solver_dx, memory=args.memory)
             if log:

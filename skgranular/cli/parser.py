@@ -299,7 +299,9 @@ def _parser() -> argparse.ArgumentParser:
         "--solver-dx",
         type=_positive_float,
         default=0.005,
-        help=f"the solver's cell size {in_scaled} (default %(default)s)",
+        help="the solver's cell size in the scaled units of eq. 3, for the columns it "
+        "simulates (--aspect-ratios); it runs at the smaller of this and --dx "
+        "(default %(default)s)",
     )
     fit.add_argument("--memory", type=_folder, default=None, help=memory_help)
     fit.add_argument("--output", type=_file, required=True, help="where to write the fitted model")
@@ -327,14 +329,15 @@ def _parser() -> argparse.ArgumentParser:
     column = fc.add_mutually_exclusive_group(required=True)
     column.add_argument("--aspect-ratio", type=float, help="initial aspect ratio A = h0 / l0")
     column.add_argument("--height", type=float, help=HEIGHT_HELP)
-    add_physical_arguments(fc)
+    add_physical_arguments(fc, forecast=True)
     fc.add_argument(
         "--on-failure",
         choices=["raise", "flag"],
         default=None,
         help="a rollout that goes wrong (NaN, negative heights, mass drift, runaway growth): "
-        "raise an error naming the step and the cause, or flag it and keep the good steps "
-        "(default: the model's own setting)",
+        "raise an error naming the step and the cause (exit status 2), or flag it and keep "
+        "the good steps (written to --output and --figure; exit status 3) (default: the "
+        "model's own setting)",
     )
     fc.add_argument(
         "--ensemble",
