@@ -1,0 +1,309 @@
+"""The recipe on a DEM material that no choice, default or test of the package has seen.
+
+The three materials of the benchmark (``run_dem.py --benchmark``) vary friction and
+rolling resistance together, and share the dataset's damping.  This study runs a fourth,
+``lively``, with the same discs, stiffness and procedure but nearly elastic contacts
+(normal damping rate 2000 /s against 8000: restitution about 0.84 against 0.54) and a
+friction and rolling resistance between glass's and beads' (0.35 and 0.15), on the
+columns of the issue's first test: trained on A = 0.5, 1, 2 and 4 (one run each),
+held out at A = 0.75, 1.5 and 3 (two runs each, other seeds).  Nothing in the package
+was chosen on it: the material was fixed, and its runs made, after every default of
+:func:`skgranular.fit_recipe`.
+
+The study then does what a newcomer with their own DEM runs in metres would do: reads
+the profiles with :func:`skgranular.load_profiles` (h0 and l0 of each run), calls
+:func:`skgranular.fit_recipe` on the training runs, and forecasts every held-out column
+from the first profile of its replicas' mean; beside it, the bundled solver at the
+package's angles and with both angles fitted to the training runs
+(:func:`skgranular.calibrate_friction_angles`).  Scores as ``benchmark_recipe.py``
+reads them: eq. 18 (RMSE/h0) against the replicas' mean, the replicas' own RMSE against
+their mean (the noise floor), the runout at 99 % and 95 % of the mass as (L - l0)/l0,
+and the final height at the wall, each beside the replicas' values.
+
+    python benchmarks/dem/unseen_material.py --generate --jobs 2   # LAMMPS: pip install ".[dem]"
+    python benchmarks/dem/unseen_material.py                       # the scores (minutes)
+
+``--generate`` writes the profiles (the dataset's layout, SI units) and a
+``metadata.json`` into ``benchmarks/dem/results/unseen/lively/`` (runs on disk are
+skipped), the particle frames into ``benchmarks/dem/runs/unseen/`` (not committed); the
+scores go to ``benchmarks/dem/results/unseen_material.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import sys
+import time
+import traceback
+import warnings
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+import numpy as np  # noqa: E402
+import run_dem  # noqa: E402
+
+NAME = "lively"
+#: the dataset's discs and procedure; nearly elastic contacts, friction and rolling
+#: resistance between glass's (0.5, 0.3) and beads' (0.2, 0.05)
+MATERIAL = {
+    **run_dem.PARAMETERS,
+    "normal_damping_rate_1_s": 2.0e3,
+    "friction_coefficient": 0.35,
+    "rolling_friction_coefficient": 0.15,
+    "base_friction_coefficient": 0.35,
+    "base_rolling_friction_coefficient": 0.15,
+    "side_walls": "smooth (frictionless) wall at x = 0, gate at x = l0, far wall at l0 + 12 h0",
+}
+FAR_WALL_H0 = 12.0
+TRAIN = (0.5, 1.0, 2.0, 4.0)
+HELD_OUT = (0.75, 1.5, 3.0)
+REPLICAS = 2
+OUT = HERE / "results" / "unseen" / NAME
+RUNS = HERE / "runs" / "unseen" / NAME
+RESULTS = HERE / "results" / "unseen_material.json"
+
+
+def tasks() -> list[tuple[float, int]]:
+    """(A, replica) of every run: the training columns, then the held-out ones."""
+    return [(a, 0) for a in TRAIN] + [(a, k) for k in range(REPLICAS) for a in HELD_OUT]
+
+
+def _stem(a: float, replica: int) -> str:
+    return f"A{a:.2f}_r{replica}"
+
+
+def run_one(task: tuple[float, int]) -> dict:
+    """One run in a worker process: profiles into ``OUT``; returns its record."""
+    a, replica = task
+    start = time.perf_counter()
+    seed = run_dem.benchmark_seed(NAME, a, replica)
+    head = {"material": NAME, "aspect_ratio_nominal": a, "replica": replica, "seed": seed}
+    try:
+        run = run_dem.run_column(
+            run_dem.load_lammps(),
+            a,
+            seed,
+            MATERIAL,
+            h_target=run_dem.benchmark_h0(a, MATERIAL),
+            far_wall_h0=FAR_WALL_H0,
+            tag=_stem(a, replica),
+            runs=RUNS,
+        )
+        centres, h, u = run_dem.run_profiles(run)
+        record = {**head, **{k: v for k, v in run.items() if not isinstance(v, np.ndarray)}}
+        record.update(
+            split="held_out" if a in HELD_OUT else "train",
+            file=f"collapse_{_stem(a, replica)}.npz",
+            aspect_ratio=run["h0"] / run["l0"],
+            duration_s=float(run["t"][-1]),
+            wall_seconds=time.perf_counter() - start,
+        )
+        run_dem._write_atomic(
+            OUT / record["file"],
+            lambda fh: np.savez_compressed(fh, t=run["t"], x=centres, h=h, u=u),
+        )
+        run_dem._write_json(RUNS / f"collapse_{_stem(a, replica)}.json", record)
+        return record
+    except Exception:
+        return {**head, "error": traceback.format_exc()}
+
+
+def generate(jobs: int) -> int:
+    """Every run not on disk, ``jobs`` at a time; returns the number that failed."""
+    todo = [t for t in tasks() if not (OUT / f"collapse_{_stem(*t)}.npz").exists()]
+    print(f"{len(tasks())} runs, {len(todo)} to run on {jobs} worker(s)", flush=True)
+    os.environ["OMP_NUM_THREADS"] = "1"
+    start = time.perf_counter()
+    if jobs > 1 and len(todo) > 1:
+        pool = multiprocessing.get_context("spawn").Pool(jobs, maxtasksperchild=1)
+        results = pool.imap_unordered(run_one, todo, chunksize=1)
+    else:
+        pool, results = None, map(run_one, todo)
+    failed = 0
+    for rec in results:
+        name = f"A={rec['aspect_ratio_nominal']:g} r{rec['replica']}"
+        if "error" in rec:
+            failed += 1
+            print(f"{name}: FAILED\n{rec['error']}", flush=True)
+            continue
+        print(
+            f"{name}: {rec['n_discs']} discs, h0={rec['h0']:.4f} m, l0={rec['l0']:.4f} m, "
+            f"to t={rec['duration_s']:.3f} s ({'at rest' if rec['at_rest'] else 'NOT at rest'}),"
+            f" wall {rec['wall_seconds']:.0f} s; elapsed {time.perf_counter() - start:.0f} s",
+            flush=True,
+        )
+    if pool is not None:
+        pool.close()
+        pool.join()
+    records = [
+        json.loads((RUNS / f"collapse_{_stem(*t)}.json").read_text())
+        for t in tasks()
+        if (RUNS / f"collapse_{_stem(*t)}.json").exists()
+    ]
+    meta = {
+        "description": f"2D DEM collapses of one material ({NAME}) that no choice of the "
+        "package saw (benchmarks/dem/unseen_material.py --generate)",
+        "material": NAME,
+        "parameters": MATERIAL,
+        "far_wall_distance_h0": FAR_WALL_H0,
+        "column_rule": run_dem.COLUMN_RULE,
+        "train": list(TRAIN),
+        "held_out": list(HELD_OUT),
+        "runs": records,
+    }
+    run_dem._write_json(OUT / "metadata.json", meta)
+    print(f"total wall time {time.perf_counter() - start:.0f} s, {failed} failed")
+    return failed
+
+
+def _columns(ratios) -> list:
+    from skgranular.io.dem_benchmark import _columns_of
+
+    meta = json.loads((OUT / "metadata.json").read_text())
+    angles = {"internal_friction_angle": 27.4, "basal_friction_angle": 22.0, "g": 9.81}
+    return _columns_of(meta, str(OUT), ratios, angles)
+
+
+def _solver(column, phi: float, delta: float):
+    """The bundled solver on the column's h0 and l0 at the angles ``phi``, ``delta``, in
+    the scaled units of those angles."""
+    from skgranular import PhysicalColumn, simulate_collapse
+
+    h0, l0 = column.mean.settings["h0"], column.mean.settings["l0"]
+    return simulate_collapse(
+        column=PhysicalColumn(h0, l0, phi, delta), dx=SOLVER_DX, output_interval=0.01
+    )
+
+
+#: the solver's cell for the baselines, in scaled units (the recipe's calibration's)
+SOLVER_DX = 0.005
+
+
+def score(n_jobs: int) -> dict:
+    """The recipe and the solver baselines on the held-out columns; prints a table and
+    writes :data:`RESULTS`."""
+    import benchmark_recipe as br
+
+    from skgranular import fit_recipe
+    from skgranular.forecasting.calibration import (
+        calibrate_friction_angles,
+        with_friction_angles,
+    )
+    from skgranular.metrics import data_rmse
+
+    train = [c.replicas[0] for c in _columns(TRAIN)]  # as load_profiles reads them
+    held = _columns(HELD_OUT)
+    t0 = time.perf_counter()
+    forecaster = fit_recipe(train, n_jobs=n_jobs)
+    recipe_seconds = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    fit = calibrate_friction_angles(train, dx=SOLVER_DX)
+    angles = {"internal": fit.internal_friction_angle, "basal": fit.basal_friction_angle}
+    print(
+        f"recipe {recipe_seconds:.0f} s; fitted angles {angles['internal']:.1f}, "
+        f"{angles['basal']:.1f} deg ({time.perf_counter() - t0:.0f} s)",
+        flush=True,
+    )
+    rows = []
+    for column in held:
+        mean = column.mean
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            t1 = time.perf_counter()
+            [forecast] = forecaster.predict([mean], on_failure="flag")
+            seconds = time.perf_counter() - t1
+        mass = forecast.mass()
+        default = _solver(column, 27.4, 22.0)
+        scaled = with_friction_angles(mean, angles["internal"], angles["basal"])
+        fitted = _solver(column, angles["internal"], angles["basal"])
+        ok = forecast.rollout_status.ok
+        rows.append(
+            {
+                "A": column.aspect_ratio,
+                "noise_floor_rmse": float(np.mean(column.replica_rmse)),
+                "dem": br.quantities(mean),
+                "dem_replicas": [br.quantities(r) for r in column.replicas],
+                "dem_seconds": float(np.mean([r["wall_seconds"] for r in column.records])),
+                "learned": {
+                    "rmse_vs_mean": data_rmse(forecast, mean),
+                    "rmse_vs_replicas": [data_rmse(forecast, r) for r in column.replicas],
+                    **(br.quantities(forecast) if ok else {}),
+                    "seconds": seconds,
+                    "status": forecast.rollout_status.cause,
+                    "mass_drift": float(np.max(np.abs(mass - mass[0])) / mass[0]),
+                    "warnings": sorted({str(w.message) for w in caught}),
+                },
+                "solver_default": {"rmse_vs_mean": data_rmse(default, mean),
+                                   **br.quantities(default)},
+                "solver_fitted": {"rmse_vs_mean": data_rmse(fitted, scaled),
+                                  **br.quantities(fitted)},
+            }
+        )  # fmt: skip
+    out = {
+        "material": NAME,
+        "parameters": MATERIAL,
+        "train": list(TRAIN),
+        "held_out": list(HELD_OUT),
+        "recipe": {k: v for k, v in forecaster.recipe_.items() if k not in ("candidates",
+                                                                            "narrow")},
+        "narrow": None if forecaster.recipe_["narrow"] is None else {
+            k: v for k, v in forecaster.recipe_["narrow"].items() if k != "candidates"},
+        "recipe_seconds": recipe_seconds,
+        "fitted_angles_deg": angles,
+        "rows": rows,
+    }  # fmt: skip
+    run_dem._write_json(RESULTS, out)
+    print_table(out)
+    return out
+
+
+def print_table(out: dict) -> None:
+    """The held-out columns: RMSE/h0 of each method against the replicas' mean, the
+    noise floor, and the runouts and wall heights against the replicas' range."""
+    import benchmark_recipe as br
+
+    print(f"\n{out['material']}: trained on A = {out['train']}; recipe {out['recipe_seconds']:.0f}"
+          f" s; solver fitted at {out['fitted_angles_deg']['internal']:.1f} / "
+          f"{out['fitted_angles_deg']['basal']:.1f} deg\n")  # fmt: skip
+    print("| A | noise floor | learned | solver (default) | solver (fitted) | runout 99 % "
+          "DEM (range) | learned | fitted | runout 95 % DEM (range) | learned | fitted |"
+          " wall DEM (range) | learned | fitted | forecast s | DEM s |")  # fmt: skip
+    print("|" + "---|" * 17)
+    for r in out["rows"]:
+        cells = [f"{r['A']:g}", f"{r['noise_floor_rmse']:.3f}"]
+        cells += [f"{r[k]['rmse_vs_mean']:.3f}" for k in ("learned", "solver_default",
+                                                           "solver_fitted")]  # fmt: skip
+        for q in ("runout_99", "runout_95", "wall_height"):
+            reps = [x[q] for x in r["dem_replicas"]]
+            cells.append(f"{r['dem'][q]:.2f} ({min(reps):.2f}-{max(reps):.2f})")
+            for k in ("learned", "solver_fitted"):
+                v = r[k].get(q)
+                mark = "" if v is None or not br._within(v, reps, r["dem"][q]) else " *"
+                cells.append("-" if v is None else f"{v:.2f}{mark}")
+        cells += [f"{r['learned']['seconds']:.2f}", f"{r['dem_seconds']:.0f}"]
+        print("| " + " | ".join(cells) + " |")
+    print("\n* within the replicas' range or 5 % of their mean")
+    for r in out["rows"]:
+        for w in r["learned"]["warnings"]:
+            print(f"A={r['A']:g} warned: {w}")
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--generate", action="store_true", help="run the DEM (LAMMPS)")
+    parser.add_argument("--jobs", type=int, default=1, help="DEM worker processes")
+    parser.add_argument("--n-jobs", type=int, default=1, help="the recipe's n_jobs")
+    args = parser.parse_args(argv)
+    if args.generate:
+        raise SystemExit(1 if generate(args.jobs) else 0)
+    warnings.simplefilter("default")
+    score(args.n_jobs)
+
+
+if __name__ == "__main__":
+    main()
