@@ -144,7 +144,9 @@ def test_a_csv_dry_at_the_frameworks_depth_is_named_by_its_file(tmp_path, capsys
             "10", "--output", str(tmp_path / "m.npz"), "--quiet"]  # fmt: skip
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "thin.csv" in err[0] and "every site is dry" in err[0]
+    # the error is one line; before it, the warning that the file does not start 1 high
+    assert "thin.csv" in err[-1] and "every site is dry" in err[-1]
+    assert len(err) == 2 and err[0].startswith("skgranular fit: warning:") and "--h0" in err[0]
 
 
 def test_a_csv_with_negative_times_is_refused_naming_the_file(tmp_path):
