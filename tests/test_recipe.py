@@ -762,3 +762,48 @@ def test_a_training_column_narrower_than_a_cell_does_not_stop_the_recipe():
     assert shares[0] is None and all(0.0 <= s <= 1.0 for s in shares[1:])
     share = single(fitted).extrapolation_share
     assert share >= 1.5 * max(shares[1:]) or share == 0.5
+
+
+# -- a material no default was chosen on ------------------------------------------------------
+
+UNSEEN = os.path.join(
+    os.path.dirname(__file__), os.pardir, "benchmarks", "dem", "results", "unseen", "lively"
+)
+
+
+@pytest.mark.skipif(not os.path.isdir(UNSEEN), reason="the unseen material's runs are absent")
+def test_the_recipe_beats_the_fitted_solver_on_a_material_no_default_saw():
+    # DEM runs of nearly elastic discs made after every default was set
+    # (benchmarks/dem/unseen_material.py), read as a newcomer reads them: load_profiles in
+    # metres.  Measured per replica: 0.0190 and 0.0202 against the fitted solver's 0.0354 and
+    # 0.0333 (0.54x, 0.61x); asked 0.7x.
+    import json
+
+    from skgranular import PhysicalColumn, load_profiles
+    from skgranular.forecasting.calibration import (
+        calibrate_friction_angles,
+        with_friction_angles,
+    )
+
+    with open(os.path.join(UNSEEN, "metadata.json"), encoding="utf-8") as fh:
+        runs = {(r["aspect_ratio_nominal"], r["replica"]): r for r in json.load(fh)["runs"]}
+
+    def read(a, replica=0):
+        r = runs[(a, replica)]
+        path = os.path.join(UNSEEN, r["file"])
+        return load_profiles(path, h0=r["h0"], column_width=r["l0"]), (r["h0"], r["l0"])
+
+    train = [read(a)[0] for a in (0.5, 1.0, 2.0)]
+    forecaster = fit_recipe(train, search_space=SMALL, n_rounds=1, calibrate=False)
+    fit = calibrate_friction_angles(train, dx=0.02)
+    angles = (fit.internal_friction_angle, fit.basal_friction_angle)
+    for replica, (h0, l0) in (read(1.5, k) for k in (0, 1)):
+        [forecast] = forecaster.predict([replica])
+        learned = data_rmse(forecast, replica)
+        solver = simulate_collapse(
+            column=PhysicalColumn(h0, l0, *angles), dx=0.02, output_interval=0.01
+        )
+        fitted = data_rmse(solver, with_friction_angles(replica, *angles))
+        assert learned <= 0.7 * fitted, (learned, fitted)
+        mass = forecast.mass()
+        assert np.max(np.abs(mass - mass[0])) <= 1e-12 * mass[0]

@@ -60,8 +60,8 @@ MATERIAL = {
     "side_walls": "smooth (frictionless) wall at x = 0, gate at x = l0, far wall at l0 + 12 h0",
 }
 FAR_WALL_H0 = 12.0
-TRAIN = (0.5, 1.0, 2.0, 4.0)
-HELD_OUT = (0.75, 1.5, 3.0)
+TRAIN = (0.5, 1.0, 2.0, 4.0, 8.0)
+HELD_OUT = (0.75, 1.5, 3.0, 6.0)
 REPLICAS = 2
 OUT = HERE / "results" / "unseen" / NAME
 RUNS = HERE / "runs" / "unseen" / NAME
@@ -184,9 +184,9 @@ def _solver(column, phi: float, delta: float):
 SOLVER_DX = 0.005
 
 
-def score(n_jobs: int) -> dict:
+def score(n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, output: Path = RESULTS) -> dict:
     """The recipe and the solver baselines on the held-out columns; prints a table and
-    writes :data:`RESULTS`."""
+    writes ``output``."""
     import benchmark_recipe as br
 
     from skgranular import fit_recipe
@@ -196,8 +196,8 @@ def score(n_jobs: int) -> dict:
     )
     from skgranular.metrics import data_rmse
 
-    train = [c.replicas[0] for c in _columns(TRAIN)]  # as load_profiles reads them
-    held = _columns(HELD_OUT)
+    train = [c.replicas[0] for c in _columns(train_ratios)]  # as load_profiles reads them
+    held = _columns(held_ratios)
     t0 = time.perf_counter()
     forecaster = fit_recipe(train, n_jobs=n_jobs)
     recipe_seconds = time.perf_counter() - t0
@@ -230,6 +230,11 @@ def score(n_jobs: int) -> dict:
                 "dem_replicas": [br.quantities(r) for r in column.replicas],
                 "dem_seconds": float(np.mean([r["wall_seconds"] for r in column.records])),
                 "learned": {
+                    "grid": (
+                        forecaster.models_for([mean])[0]
+                        if hasattr(forecaster, "models_for")
+                        else "wide"
+                    ),
                     "rmse_vs_mean": data_rmse(forecast, mean),
                     "rmse_vs_replicas": [data_rmse(forecast, r) for r in column.replicas],
                     **(br.quantities(forecast) if ok else {}),
@@ -247,17 +252,32 @@ def score(n_jobs: int) -> dict:
     out = {
         "material": NAME,
         "parameters": MATERIAL,
-        "train": list(TRAIN),
-        "held_out": list(HELD_OUT),
-        "recipe": {k: v for k, v in forecaster.recipe_.items() if k not in ("candidates",
-                                                                            "narrow")},
-        "narrow": None if forecaster.recipe_["narrow"] is None else {
-            k: v for k, v in forecaster.recipe_["narrow"].items() if k != "candidates"},
+        "train": list(train_ratios),
+        "held_out": list(held_ratios),
+        "recipe": {
+            k: v for k, v in forecaster.recipe_.items() if k not in ("candidates", "narrow")
+        },
+        "narrow": None
+        if forecaster.recipe_["narrow"] is None
+        else {k: v for k, v in forecaster.recipe_["narrow"].items() if k != "candidates"},
         "recipe_seconds": recipe_seconds,
         "fitted_angles_deg": angles,
         "rows": rows,
-    }  # fmt: skip
-    run_dem._write_json(RESULTS, out)
+    }
+    tall = [r for r in rows if r["A"] >= 3]
+    who_keys = (("dem", "dem"), ("learned", "learned"), ("fitted", "solver_fitted"))
+    if len(tall) > 1:  # the runout's log-log slope over the tall columns, as the benchmark's
+        ratios = [r["A"] for r in tall]
+        out["tall_slope"] = {
+            "aspect_ratios": ratios,
+            **{
+                f"{who}_{share}": br.slope(ratios, [r[key][f"runout_{share}"] for r in tall])
+                for who, key in who_keys
+                for share in (99, 95)
+                if all(r[key].get(f"runout_{share}") is not None for r in tall)
+            },
+        }  # fmt: skip
+    run_dem._write_json(Path(output), out)
     print_table(out)
     return out
 
@@ -288,6 +308,10 @@ def print_table(out: dict) -> None:
         cells += [f"{r['learned']['seconds']:.2f}", f"{r['dem_seconds']:.0f}"]
         print("| " + " | ".join(cells) + " |")
     print("\n* within the replicas' range or 5 % of their mean")
+    if "tall_slope" in out:
+        slopes = {k: v if isinstance(v, list) else round(v, 2)
+                  for k, v in out["tall_slope"].items()}  # fmt: skip
+        print("tall columns' log-log runout slope:", slopes)
     for r in out["rows"]:
         for w in r["learned"]["warnings"]:
             print(f"A={r['A']:g} warned: {w}")
@@ -298,11 +322,26 @@ def main(argv=None) -> None:
     parser.add_argument("--generate", action="store_true", help="run the DEM (LAMMPS)")
     parser.add_argument("--jobs", type=int, default=1, help="DEM worker processes")
     parser.add_argument("--n-jobs", type=int, default=1, help="the recipe's n_jobs")
+    parser.add_argument(
+        "--train",
+        type=float,
+        nargs="+",
+        default=list(TRAIN),
+        help="training columns (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--held-out",
+        type=float,
+        nargs="+",
+        default=list(HELD_OUT),
+        help="held-out columns (default: %(default)s)",
+    )
+    parser.add_argument("--output", default=str(RESULTS), help="the results file")  # fmt: skip
     args = parser.parse_args(argv)
     if args.generate:
         raise SystemExit(1 if generate(args.jobs) else 0)
     warnings.simplefilter("default")
-    score(args.n_jobs)
+    score(args.n_jobs, args.train, args.held_out, Path(args.output))
 
 
 if __name__ == "__main__":
