@@ -1,13 +1,14 @@
-"""The recipe on a DEM material that no choice, default or test of the package has seen.
+"""The recipe on DEM materials that no choice, default or test of the package has seen.
 
-The three materials of the benchmark (``run_dem.py --benchmark``) vary friction and
-rolling resistance together, and share the dataset's damping.  This study runs a fourth,
-``lively``, with the same discs, stiffness and procedure but nearly elastic contacts
-(normal damping rate 2000 /s against 8000: restitution about 0.84 against 0.54) and a
-friction and rolling resistance between glass's and beads' (0.35 and 0.15), on the
-columns of the issue's first test: trained on A = 0.5, 1, 2 and 4 (one run each),
-held out at A = 0.75, 1.5 and 3 (two runs each, other seeds).  Nothing in the package
-was chosen on it: the material was fixed, and its runs made, after every default of
+The three materials of the benchmark (``run_dem.py --benchmark``) raise friction and
+rolling resistance together, and share the dataset's damping.  This study runs others
+(:data:`MATERIALS`) with the same discs, stiffness and procedure: ``lively``, nearly
+elastic (normal damping rate 2000 /s against 8000: restitution about 0.84 against 0.54),
+with friction and rolling resistance between glass's and beads' (0.35 and 0.15); and
+``grippy``, rough but round (friction 0.9, rolling resistance 0.1).  The columns are the
+benchmark's (its ``COLUMN_RULE``): trained on A = 0.5, 1, 2, 4 and 8 (one run each), held
+out at A = 0.75, 1.5, 3 and 6 (two runs each, other seeds).  Nothing in the package was
+chosen on them: each material was fixed, and its runs made, after every default of
 :func:`skgranular.fit_recipe`.
 
 The study then does what a newcomer with their own DEM runs in metres would do: reads
@@ -18,15 +19,16 @@ package's angles and with both angles fitted to the training runs
 (:func:`skgranular.calibrate_friction_angles`).  Scores as ``benchmark_recipe.py``
 reads them: eq. 18 (RMSE/h0) against the replicas' mean, the replicas' own RMSE against
 their mean (the noise floor), the runout at 99 % and 95 % of the mass as (L - l0)/l0,
-and the final height at the wall, each beside the replicas' values.
+the final height at the wall, each beside the replicas' values, and the tall columns'
+log-log runout slope.
 
-    python benchmarks/dem/unseen_material.py --generate --jobs 2   # LAMMPS: pip install ".[dem]"
-    python benchmarks/dem/unseen_material.py                       # the scores (minutes)
+    python benchmarks/dem/unseen_material.py --generate --jobs 2 [--material grippy]
+    python benchmarks/dem/unseen_material.py [--material grippy]      # the scores
 
-``--generate`` writes the profiles (the dataset's layout, SI units) and a
-``metadata.json`` into ``benchmarks/dem/results/unseen/lively/`` (runs on disk are
-skipped), the particle frames into ``benchmarks/dem/runs/unseen/`` (not committed); the
-scores go to ``benchmarks/dem/results/unseen_material.json``.
+``--generate`` (LAMMPS: ``pip install ".[dem]"``) writes the profiles (the dataset's
+layout, SI units) and a ``metadata.json`` into ``benchmarks/dem/results/unseen/<material>/``
+(runs on disk are skipped), the particle frames into ``benchmarks/dem/runs/unseen/`` (not
+committed); the scores go to ``benchmarks/dem/results/unseen_<material>.json``.
 """
 
 from __future__ import annotations
@@ -47,52 +49,78 @@ sys.path.insert(0, str(HERE))
 import numpy as np  # noqa: E402
 import run_dem  # noqa: E402
 
-NAME = "lively"
-#: the dataset's discs and procedure; nearly elastic contacts, friction and rolling
-#: resistance between glass's (0.5, 0.3) and beads' (0.2, 0.05)
-MATERIAL = {
-    **run_dem.PARAMETERS,
-    "normal_damping_rate_1_s": 2.0e3,
-    "friction_coefficient": 0.35,
-    "rolling_friction_coefficient": 0.15,
-    "base_friction_coefficient": 0.35,
-    "base_rolling_friction_coefficient": 0.15,
-    "side_walls": "smooth (frictionless) wall at x = 0, gate at x = l0, far wall at l0 + 12 h0",
+#: the materials: the dataset's discs and procedure with other contacts
+MATERIALS = {
+    # nearly elastic contacts; friction and rolling resistance between glass's (0.5, 0.3)
+    # and beads' (0.2, 0.05)
+    "lively": {
+        **run_dem.PARAMETERS,
+        "normal_damping_rate_1_s": 2.0e3,
+        "friction_coefficient": 0.35,
+        "rolling_friction_coefficient": 0.15,
+        "base_friction_coefficient": 0.35,
+        "base_rolling_friction_coefficient": 0.15,
+        "side_walls": "smooth (frictionless) wall at x = 0, gate at x = l0, far wall at l0 + 12 h0",
+    },
+    # rough but round: sand's friction and more (0.9), little rolling resistance (0.1);
+    # the three benchmark materials raise the two together
+    "grippy": {
+        **run_dem.PARAMETERS,
+        "friction_coefficient": 0.9,
+        "rolling_friction_coefficient": 0.1,
+        "base_friction_coefficient": 0.9,
+        "base_rolling_friction_coefficient": 0.1,
+        "side_walls": "smooth (frictionless) wall at x = 0, gate at x = l0, far wall at l0 + 12 h0",
+    },
 }
+#: distance of the far wall beyond the gate, in target h0
 FAR_WALL_H0 = 12.0
 TRAIN = (0.5, 1.0, 2.0, 4.0, 8.0)
 HELD_OUT = (0.75, 1.5, 3.0, 6.0)
 REPLICAS = 2
-OUT = HERE / "results" / "unseen" / NAME
-RUNS = HERE / "runs" / "unseen" / NAME
-RESULTS = HERE / "results" / "unseen_material.json"
 
 
-def tasks() -> list[tuple[float, int]]:
-    """(A, replica) of every run: the training columns, then the held-out ones."""
-    return [(a, 0) for a in TRAIN] + [(a, k) for k in range(REPLICAS) for a in HELD_OUT]
+def out_dir(name: str) -> Path:
+    """Where a material's profiles and ``metadata.json`` are (committed)."""
+    return HERE / "results" / "unseen" / name
+
+
+def runs_dir(name: str) -> Path:
+    """Where a material's particle frames and run records are (not committed)."""
+    return HERE / "runs" / "unseen" / name
+
+
+def results_path(name: str) -> Path:
+    """The scores of a material."""
+    return HERE / "results" / f"unseen_{name}.json"
+
+
+def tasks(name: str) -> list[tuple[str, float, int]]:
+    """(material, A, replica) of every run: the training columns, then the held-out ones."""
+    runs = [(a, 0) for a in TRAIN] + [(a, k) for k in range(REPLICAS) for a in HELD_OUT]
+    return [(name, a, k) for a, k in runs]
 
 
 def _stem(a: float, replica: int) -> str:
     return f"A{a:.2f}_r{replica}"
 
 
-def run_one(task: tuple[float, int]) -> dict:
-    """One run in a worker process: profiles into ``OUT``; returns its record."""
-    a, replica = task
+def run_one(task: tuple[str, float, int]) -> dict:
+    """One run in a worker process: profiles into :func:`out_dir`; returns its record."""
+    name, a, replica = task
     start = time.perf_counter()
-    seed = run_dem.benchmark_seed(NAME, a, replica)
-    head = {"material": NAME, "aspect_ratio_nominal": a, "replica": replica, "seed": seed}
+    seed = run_dem.benchmark_seed(name, a, replica)
+    head = {"material": name, "aspect_ratio_nominal": a, "replica": replica, "seed": seed}
     try:
         run = run_dem.run_column(
             run_dem.load_lammps(),
             a,
             seed,
-            MATERIAL,
-            h_target=run_dem.benchmark_h0(a, MATERIAL),
+            MATERIALS[name],
+            h_target=run_dem.benchmark_h0(a, MATERIALS[name]),
             far_wall_h0=FAR_WALL_H0,
             tag=_stem(a, replica),
-            runs=RUNS,
+            runs=runs_dir(name),
         )
         centres, h, u = run_dem.run_profiles(run)
         record = {**head, **{k: v for k, v in run.items() if not isinstance(v, np.ndarray)}}
@@ -104,19 +132,21 @@ def run_one(task: tuple[float, int]) -> dict:
             wall_seconds=time.perf_counter() - start,
         )
         run_dem._write_atomic(
-            OUT / record["file"],
+            out_dir(name) / record["file"],
             lambda fh: np.savez_compressed(fh, t=run["t"], x=centres, h=h, u=u),
         )
-        run_dem._write_json(RUNS / f"collapse_{_stem(a, replica)}.json", record)
+        run_dem._write_json(runs_dir(name) / f"collapse_{_stem(a, replica)}.json", record)
         return record
     except Exception:
         return {**head, "error": traceback.format_exc()}
 
 
-def generate(jobs: int) -> int:
-    """Every run not on disk, ``jobs`` at a time; returns the number that failed."""
-    todo = [t for t in tasks() if not (OUT / f"collapse_{_stem(*t)}.npz").exists()]
-    print(f"{len(tasks())} runs, {len(todo)} to run on {jobs} worker(s)", flush=True)
+def generate(name: str, jobs: int) -> int:
+    """Every run of material ``name`` not on disk, ``jobs`` at a time; returns the number
+    that failed."""
+    out, runs = out_dir(name), runs_dir(name)
+    todo = [t for t in tasks(name) if not (out / f"collapse_{_stem(*t[1:])}.npz").exists()]
+    print(f"{len(tasks(name))} runs, {len(todo)} to run on {jobs} worker(s)", flush=True)
     os.environ["OMP_NUM_THREADS"] = "1"
     start = time.perf_counter()
     if jobs > 1 and len(todo) > 1:
@@ -126,13 +156,13 @@ def generate(jobs: int) -> int:
         pool, results = None, map(run_one, todo)
     failed = 0
     for rec in results:
-        name = f"A={rec['aspect_ratio_nominal']:g} r{rec['replica']}"
+        label = f"{name} A={rec['aspect_ratio_nominal']:g} r{rec['replica']}"
         if "error" in rec:
             failed += 1
-            print(f"{name}: FAILED\n{rec['error']}", flush=True)
+            print(f"{label}: FAILED\n{rec['error']}", flush=True)
             continue
         print(
-            f"{name}: {rec['n_discs']} discs, h0={rec['h0']:.4f} m, l0={rec['l0']:.4f} m, "
+            f"{label}: {rec['n_discs']} discs, h0={rec['h0']:.4f} m, l0={rec['l0']:.4f} m, "
             f"to t={rec['duration_s']:.3f} s ({'at rest' if rec['at_rest'] else 'NOT at rest'}),"
             f" wall {rec['wall_seconds']:.0f} s; elapsed {time.perf_counter() - start:.0f} s",
             flush=True,
@@ -141,32 +171,32 @@ def generate(jobs: int) -> int:
         pool.close()
         pool.join()
     records = [
-        json.loads((RUNS / f"collapse_{_stem(*t)}.json").read_text())
-        for t in tasks()
-        if (RUNS / f"collapse_{_stem(*t)}.json").exists()
+        json.loads((runs / f"collapse_{_stem(*t[1:])}.json").read_text())
+        for t in tasks(name)
+        if (runs / f"collapse_{_stem(*t[1:])}.json").exists()
     ]
     meta = {
-        "description": f"2D DEM collapses of one material ({NAME}) that no choice of the "
-        "package saw (benchmarks/dem/unseen_material.py --generate)",
-        "material": NAME,
-        "parameters": MATERIAL,
+        "description": f"2D DEM collapses of one material ({name}) that no choice of the "
+        f"package saw (benchmarks/dem/unseen_material.py --generate --material {name})",
+        "material": name,
+        "parameters": MATERIALS[name],
         "far_wall_distance_h0": FAR_WALL_H0,
         "column_rule": run_dem.COLUMN_RULE,
         "train": list(TRAIN),
         "held_out": list(HELD_OUT),
         "runs": records,
     }
-    run_dem._write_json(OUT / "metadata.json", meta)
+    run_dem._write_json(out / "metadata.json", meta)
     print(f"total wall time {time.perf_counter() - start:.0f} s, {failed} failed")
     return failed
 
 
-def _columns(ratios) -> list:
+def _columns(name: str, ratios) -> list:
     from skgranular.io.dem_benchmark import _columns_of
 
-    meta = json.loads((OUT / "metadata.json").read_text())
+    meta = json.loads((out_dir(name) / "metadata.json").read_text())
     angles = {"internal_friction_angle": 27.4, "basal_friction_angle": 22.0, "g": 9.81}
-    return _columns_of(meta, str(OUT), ratios, angles)
+    return _columns_of(meta, str(out_dir(name)), ratios, angles)
 
 
 def _solver(column, phi: float, delta: float):
@@ -184,7 +214,7 @@ def _solver(column, phi: float, delta: float):
 SOLVER_DX = 0.005
 
 
-def score(n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, output: Path = RESULTS) -> dict:
+def score(name: str, n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, output=None) -> dict:
     """The recipe and the solver baselines on the held-out columns; prints a table and
     writes ``output``."""
     import benchmark_recipe as br
@@ -196,8 +226,8 @@ def score(n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, output: Path = 
     )
     from skgranular.metrics import data_rmse
 
-    train = [c.replicas[0] for c in _columns(train_ratios)]  # as load_profiles reads them
-    held = _columns(held_ratios)
+    train = [c.replicas[0] for c in _columns(name, train_ratios)]  # as load_profiles reads
+    held = _columns(name, held_ratios)
     t0 = time.perf_counter()
     forecaster = fit_recipe(train, n_jobs=n_jobs)
     recipe_seconds = time.perf_counter() - t0
@@ -250,8 +280,8 @@ def score(n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, output: Path = 
             }
         )  # fmt: skip
     out = {
-        "material": NAME,
-        "parameters": MATERIAL,
+        "material": name,
+        "parameters": MATERIALS[name],
         "train": list(train_ratios),
         "held_out": list(held_ratios),
         "recipe": {
@@ -277,7 +307,7 @@ def score(n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, output: Path = 
                 if all(r[key].get(f"runout_{share}") is not None for r in tall)
             },
         }  # fmt: skip
-    run_dem._write_json(Path(output), out)
+    run_dem._write_json(Path(output or results_path(name)), out)
     print_table(out)
     return out
 
@@ -336,12 +366,14 @@ def main(argv=None) -> None:
         default=list(HELD_OUT),
         help="held-out columns (default: %(default)s)",
     )
-    parser.add_argument("--output", default=str(RESULTS), help="the results file")  # fmt: skip
+    parser.add_argument("--material", choices=list(MATERIALS), default="lively")
+    parser.add_argument("--output", default=None, help="the results file (default: "
+                        "results/unseen_<material>.json)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.generate:
-        raise SystemExit(1 if generate(args.jobs) else 0)
+        raise SystemExit(1 if generate(args.material, args.jobs) else 0)
     warnings.simplefilter("default")
-    score(args.n_jobs, args.train, args.held_out, Path(args.output))
+    score(args.material, args.n_jobs, args.train, args.held_out, args.output)
 
 
 if __name__ == "__main__":
