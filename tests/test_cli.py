@@ -787,6 +787,28 @@ def test_fit_warns_of_a_file_in_metres_read_without_h0(tmp_path, capsys):
     assert code == 2 and line.startswith("skgranular fit: error: ")
 
 
+def test_fit_warns_of_a_file_given_twice(tmp_path, capsys, monkeypatch):
+    # the same file twice (once by another spelling of its path) was learnt from twice,
+    # in silence; the third file is missing, so nothing is fitted
+    scaled = tmp_path / "s.npz"
+    assert run("simulate --aspect-ratio 1 --dx 0.02 --output {s} --quiet", s=scaled) == 0
+    monkeypatch.chdir(tmp_path)
+    code = run("fit --trajectories {s} s.npz {b} --output {m}", s=scaled, b=tmp_path / "b.csv",
+               m=tmp_path / "m.npz")  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 2, err
+    assert err[0].startswith("skgranular fit: warning: --trajectories 's.npz' is the file ")
+    assert str(scaled) in err[0] and "learnt from twice" in err[0]
+    assert err[1].startswith("skgranular fit: error: --trajectories: ") and "b.csv" in err[1]
+    # two different files: no warning
+    other = tmp_path / "o.npz"
+    assert run("simulate --aspect-ratio 2 --dx 0.02 --output {o} --quiet", o=other) == 0
+    code = run("fit --trajectories {s} {o} {b} --output {m}", s=scaled, o=other,
+               b=tmp_path / "b.csv", m=tmp_path / "m.npz")  # fmt: skip
+    [line] = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and line.startswith("skgranular fit: error: ")
+
+
 def test_help_states_the_defaults_each_command_uses(capsys):
     from skgranular.cli.parser import _parser
 

@@ -347,6 +347,24 @@ def _warn_if_not_scaled(path: str, traj) -> None:
         )
 
 
+def _warn_if_given_twice(path: str, seen: dict) -> None:
+    """A file given twice to ``--trajectories`` (by any spelling of its path) is learnt
+    from twice, its rows weighing double: warned of.  ``seen`` maps the real paths read so
+    far to the spelling given."""
+    import os
+    import warnings
+
+    real = os.path.realpath(path)
+    if real in seen:
+        warnings.warn(
+            f"--trajectories {path!r} is the file {seen[real]!r} given before: it is learnt "
+            "from twice (give each file once).",
+            UserWarning,
+            stacklevel=2,
+        )
+    seen.setdefault(real, path)
+
+
 def _scaling_flags_of(path: str) -> str | None:
     """``--h0 H0 --friction PHI DELTA [--gravity G]`` of the column that the CSV in metres
     at ``path`` records (``save_profiles(units="physical")``), which scale it; None for
@@ -461,7 +479,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
+            seen: dict[str, str] = {}
             for path, h0 in zip(paths, heights, strict=True):
+                _warn_if_given_twice(path, seen)
                 try:
                     configs.append(load_profiles(path, h0=h0, **material))
                 except ValueError as exc:
