@@ -47,8 +47,10 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parents[1]))
+sys.path.insert(0, str(HERE))
 
 import numpy as np  # noqa: E402
+import unseen_material  # noqa: E402
 
 from skgranular import CollapseEnsemble, CollapseForecaster  # noqa: E402
 from skgranular._progress import Progress, terminal_verbose  # noqa: E402
@@ -86,9 +88,14 @@ VARIANTS = (
 
 
 def recipe_choice(material: str) -> RecipeChoice:
-    """The configuration the recipe chose for ``material`` (benchmark_recipe.json)."""
-    with open(RECIPE) as fh:
-        choice = dict(json.load(fh)["materials"][material]["recipe"]["choice"])
+    """The configuration the recipe chose for ``material`` (benchmark_recipe.json, or for a
+    material of ``unseen_material.py`` its results file)."""
+    if material in unseen_material.MATERIALS:
+        with open(unseen_material.results_path(material)) as fh:
+            choice = dict(json.load(fh)["recipe"]["choice"])
+    else:
+        with open(RECIPE) as fh:
+            choice = dict(json.load(fh)["materials"][material]["recipe"]["choice"])
     if choice["friction_angles"] is not None:
         choice["friction_angles"] = tuple(choice["friction_angles"])
     return RecipeChoice(**choice)
@@ -180,10 +187,21 @@ def mean_of(runs: list):
     return float(np.mean(runs))
 
 
+def split(material: str) -> tuple[list, list]:
+    """The training and the held-out columns of a benchmark material, or of a material of
+    ``unseen_material.py`` (its runs read as the study reads them)."""
+    if material in unseen_material.MATERIALS:
+        return (
+            unseen_material._columns(material, unseen_material.TRAIN),
+            unseen_material._columns(material, unseen_material.HELD_OUT),
+        )
+    return load_dem_benchmark_split(material)
+
+
 def fit_material(material: str, n_centers: int, members: int, seed: int) -> dict:
     """The conformal ensemble of one material and its forecasts of the held-out columns."""
     choice = recipe_choice(material)
-    train, held = load_dem_benchmark_split(material)
+    train, held = split(material)
     trajs = [c.mean for c in train]
     ensemble = CollapseEnsemble(
         recipe_template(choice, trajs, n_centers),
@@ -280,7 +298,14 @@ def reliability(out: dict, path: str) -> None:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--materials", nargs="+", default=dem_benchmark_materials())
+    parser.add_argument(
+        "--materials",
+        nargs="+",
+        choices=[*dem_benchmark_materials(), *unseen_material.MATERIALS],
+        default=dem_benchmark_materials(),
+        help="benchmark materials, or those of unseen_material.py (lively, grippy), whose "
+        "calibrations are then pooled among themselves",
+    )
     parser.add_argument("--quick", action="store_true", help="levels 0.5 and 0.8 alone")
     parser.add_argument("--output", default=str(HERE / "results" / "band_coverage.json"))
     parser.add_argument(
@@ -291,7 +316,13 @@ def main(argv=None) -> None:
     levels = (0.5, 0.8) if args.quick else LEVELS
     start_all = time.perf_counter()
     out = {
-        "command": "python benchmarks/dem/band_coverage.py" + (" --quick" if args.quick else ""),
+        "command": "python benchmarks/dem/band_coverage.py"
+        + (" --quick" if args.quick else "")
+        + (
+            ""
+            if args.materials == dem_benchmark_materials()
+            else " --materials " + " ".join(args.materials)
+        ),  # fmt: skip
         "levels": list(levels),
         "wet_threshold": WET_HEIGHT,
         "variants": [list(v) for v in VARIANTS],
@@ -330,7 +361,7 @@ def main(argv=None) -> None:
     Path(args.output).parent.mkdir(parents=True, exist_ok=True)
     with open(args.output, "w") as fh:
         json.dump(out, fh, indent=1)
-    if not args.quick:
+    if not args.quick and args.figure != "none":
         reliability(out, args.figure)
     report(out)
 
