@@ -798,7 +798,7 @@ def test_fit_warns_of_a_file_given_twice(tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 2, err
     assert err[0].startswith("skgranular fit: warning: --trajectories 's.npz' is the file ")
-    assert str(scaled) in err[0] and "learnt from twice" in err[0]
+    assert str(scaled) in err[0] and "forecast --ensemble refuses" in err[0]
     assert err[1].startswith("skgranular fit: error: --trajectories: ") and "b.csv" in err[1]
     # two different files: no warning
     other = tmp_path / "o.npz"
@@ -807,6 +807,33 @@ def test_fit_warns_of_a_file_given_twice(tmp_path, capsys, monkeypatch):
                b=tmp_path / "b.csv", m=tmp_path / "m.npz")  # fmt: skip
     [line] = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and line.startswith("skgranular fit: error: ")
+
+
+def test_fit_does_not_warn_of_a_scaled_file_that_starts_low(tmp_path, capsys):
+    # a skgranular file in the model's units may start at any height (a mound 0.3 high);
+    # the warning's advice, --h0, is refused for it, so it must not be given
+    from skgranular.io.writing import save_profiles
+    from skgranular.solver import simulate_flow
+
+    x = (np.arange(40) + 0.5) * 0.05
+    flow = simulate_flow(np.where(x < 0.5, 0.3, 0.0), dx=0.05, t_end=0.2, output_interval=0.05)
+    paths = [tmp_path / "flow.npz", tmp_path / "flow.csv"]
+    flow.save(paths[0])
+    save_profiles(flow, paths[1])
+    for path in paths:
+        code = run("fit --trajectories {f} {b} --output {m}", f=path, b=tmp_path / "b.csv",
+                   m=tmp_path / "m.npz")  # fmt: skip
+        [line] = capsys.readouterr().err.strip().splitlines()
+        assert code == 2 and line.startswith("skgranular fit: error: ") and "b.csv" in line
+    # the same heights in a CSV from elsewhere (no record of its units) are warned of
+    plain = tmp_path / "plain.csv"
+    rows = [f"{float(t)!r},{float(xx)!r},{float(hh)!r}" for t, h in zip(flow.t, flow.h, strict=True)
+            for xx, hh in zip(flow.x, h, strict=True)]  # fmt: skip
+    plain.write_text("t,x,h\n" + "\n".join(rows) + "\n")
+    code = run("fit --trajectories {f} {b} --output {m}", f=plain, b=tmp_path / "b.csv",
+               m=tmp_path / "m.npz")  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 2 and "tallest height is 0.3" in err[0]
 
 
 def test_help_states_the_defaults_each_command_uses(capsys):

@@ -1,6 +1,8 @@
 """Coverage of CollapseEnsemble's conformal bands on the DEM benchmark's replicas.
 
-For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem_benchmark_split`):
+For every material of the benchmark (:func:`skgranular.io.dem_benchmark.load_dem_benchmark_split`),
+or of ``unseen_material.py`` (``--materials lively grippy``: their runs, the configurations
+their recipes chose, and the calibrations pooled over those materials alone):
 
 1. **The ensemble**, on the five training columns alone (A = 0.5, 1, 2, 4, 8): 20 members
    of the configuration the recipe chose (``results/benchmark_recipe.json``; the search
@@ -23,17 +25,19 @@ column's residual added to the forecast of the members of its own fold
 (``pairing="fold"``, CV+) or each member's residual to that member's own forecast
 (``pairing="member"``).  Five columns calibrate levels up to 5/6 alone.  So the
 calibration is also measured
-*pooled* over the three materials' training columns (15 columns: up to 15/16; no held-out
-column of any material in it), in absolute units and with each quantity's residual
-divided by its estimate (``scale="relative"``), and with the interior columns alone
-(``columns="interior"``: those inside the range their members learned, 3 a material).
+*pooled* over the materials' training columns (the benchmark's three: 15 columns, up to
+15/16; no held-out column of any material in it), in absolute units and with each
+quantity's residual divided by its estimate (``scale="relative"``), and with the interior
+columns alone (``columns="interior"``: those inside the range their members learned, 3 a
+material).
 
     python benchmarks/dem/band_coverage.py            # about 3 min here
     python benchmarks/dem/band_coverage.py --quick    # 10 members, 2 levels
 
 Writes ``results/band_coverage.json`` (``--output``) and the reliability diagram
 ``docs/figures/calibration/reliability_dem.png`` (``--figure``), and prints a Markdown
-table.
+table; with ``--materials lively grippy``, ``results/band_coverage_unseen.json`` and
+``reliability_dem_unseen.png``.
 """
 
 from __future__ import annotations
@@ -189,7 +193,8 @@ def mean_of(runs: list):
 
 def split(material: str) -> tuple[list, list]:
     """The training and the held-out columns of a benchmark material, or of a material of
-    ``unseen_material.py`` (its runs read as the study reads them)."""
+    ``unseen_material.py`` (its columns read as the benchmark's are: the training columns
+    as the means of their one run, on the loader's grid)."""
     if material in unseen_material.MATERIALS:
         return (
             unseen_material._columns(material, unseen_material.TRAIN),
@@ -307,13 +312,34 @@ def main(argv=None) -> None:
         "calibrations are then pooled among themselves",
     )
     parser.add_argument("--quick", action="store_true", help="levels 0.5 and 0.8 alone")
-    parser.add_argument("--output", default=str(HERE / "results" / "band_coverage.json"))
     parser.add_argument(
-        "--figure", default=str(HERE.parents[1] / "docs" / "figures" / "calibration" /
-                                "reliability_dem.png"))  # fmt: skip
+        "--output",
+        default=None,
+        help="the results file (default: results/band_coverage.json for the benchmark's "
+        "materials, results/band_coverage_unseen.json for those of unseen_material.py, else "
+        "results/band_coverage_<materials>.json)",
+    )
+    parser.add_argument(
+        "--figure",
+        default=None,
+        help="the reliability diagram, or 'none' (default: docs/figures/calibration/"
+        "reliability_dem.png, reliability_dem_unseen.png, or reliability_dem_<materials>.png)",
+    )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     levels = (0.5, 0.8) if args.quick else LEVELS
+    # each set of materials its own files: the benchmark's results are not overwritten
+    if args.materials == dem_benchmark_materials():
+        suffix = ""
+    elif set(args.materials) <= set(unseen_material.MATERIALS):
+        suffix = "_unseen"
+    else:
+        suffix = "_" + "_".join(args.materials)
+    given = [f" --{k} {v}" for k, v in (("output", args.output), ("figure", args.figure)) if v]
+    args.output = args.output or str(HERE / "results" / f"band_coverage{suffix}.json")
+    args.figure = args.figure or str(
+        HERE.parents[1] / "docs" / "figures" / "calibration" / f"reliability_dem{suffix}.png"
+    )
     start_all = time.perf_counter()
     out = {
         "command": "python benchmarks/dem/band_coverage.py"
@@ -322,7 +348,8 @@ def main(argv=None) -> None:
             ""
             if args.materials == dem_benchmark_materials()
             else " --materials " + " ".join(args.materials)
-        ),  # fmt: skip
+        )
+        + "".join(given),
         "levels": list(levels),
         "wet_threshold": WET_HEIGHT,
         "variants": [list(v) for v in VARIANTS],

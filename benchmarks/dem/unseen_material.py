@@ -170,11 +170,18 @@ def generate(name: str, jobs: int) -> int:
     if pool is not None:
         pool.close()
         pool.join()
-    records = [
-        json.loads((runs / f"collapse_{_stem(*t[1:])}.json").read_text())
-        for t in tasks(name)
-        if (runs / f"collapse_{_stem(*t[1:])}.json").exists()
-    ]
+    # each run's record: beside its frames when this machine ran it, else as metadata.json
+    # holds it (the frames are not committed; a checkout has the profiles and the metadata)
+    old = out / "metadata.json"
+    kept = {r["file"]: r for r in json.loads(old.read_text())["runs"]} if old.exists() else {}
+    records = []
+    for t in tasks(name):
+        stem = _stem(*t[1:])
+        side = runs / f"collapse_{stem}.json"
+        if side.exists():
+            records.append(json.loads(side.read_text()))
+        elif (out / f"collapse_{stem}.npz").exists() and f"collapse_{stem}.npz" in kept:
+            records.append(kept[f"collapse_{stem}.npz"])
     meta = {
         "description": f"2D DEM collapses of one material ({name}) that no choice of the "
         f"package saw (benchmarks/dem/unseen_material.py --generate --material {name})",

@@ -19,7 +19,7 @@ distance (in log L) to the nearest column it learned from: a skipped column is o
 farther from its members' columns than a held-out one, so a score that grew with that
 distance would explain the gap (and a distance-scaled score would mend it).
 
-    python benchmarks/studies/conformal_offsets.py    # about 1 minute on 2 cores
+    python benchmarks/studies/conformal_offsets.py    # about 1.5 minutes on 2 cores
 
 Writes ``conformal_offsets.json`` into ``--output-dir`` (default
 ``docs/figures/calibration``) and prints Markdown tables.
@@ -116,6 +116,11 @@ def by_distance(calibration, forecasts, references, name: str) -> dict:
     return out
 
 
+def _bin_cell(entry: dict) -> str:
+    """A distance bin's RMS and count, or a dash for an empty bin."""
+    return "-" if entry["rms"] is None else f"{entry['rms']:.4f} ({entry['count']})"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--output-dir", default=os.path.join(ROOT, "docs", "figures",
@@ -160,8 +165,7 @@ def main() -> None:
         for seed, d in zip(SEEDS, results[name]["distance"], strict=True):
             cells = [name, str(seed)]
             for s, h in zip(d["skipped"], d["held_out"], strict=True):
-                fmt = lambda b: "-" if b["rms"] is None else f"{b['rms']:.4f} ({b['count']})"  # noqa: E731
-                cells.append(f"{fmt(s)} / {fmt(h)}")
+                cells.append(f"{_bin_cell(s)} / {_bin_cell(h)}")
             rows.append(cells)
     edges = zip(BINS[:-1], BINS[1:], strict=True)
     bins = [f"log-distance {lo}-{hi}: skipped / held out" for lo, hi in edges]

@@ -336,7 +336,7 @@ def _warn_if_not_scaled(path: str, traj) -> None:
     from skgranular.io.profiles import H0_SLACK
 
     tallest = float(traj.h[0].max())
-    if not 1.0 / H0_SLACK <= tallest <= H0_SLACK:
+    if not 1.0 / H0_SLACK <= tallest <= H0_SLACK and not _records_scaled_units(path):
         warnings.warn(
             f"--trajectories {path!r} is read in the model's units (no --h0), where a column "
             f"starts 1 high, and its first profile's tallest height is {tallest:.6g}: if the "
@@ -347,22 +347,49 @@ def _warn_if_not_scaled(path: str, traj) -> None:
         )
 
 
+def _records_scaled_units(path: str) -> bool:
+    """Whether a file says it is in the model's units: a skgranular trajectory file (an
+    ``.npz`` with its metadata) or a CSV whose second line says so; such a file may start
+    at any height (a ``simulate_flow`` mound) and is read without ``--h0``."""
+    import zipfile
+
+    from skgranular.io._profile_files import CSV_MARKER, SCALED_UNITS, second_line
+
+    try:
+        if path.lower().endswith(".npz"):
+            with zipfile.ZipFile(path) as archive:
+                return "meta.npy" in archive.namelist()
+        if path.lower().endswith(".csv"):
+            second = second_line(path)
+            return second.startswith(CSV_MARKER) and SCALED_UNITS in second
+    except (OSError, ValueError, zipfile.BadZipFile):
+        pass
+    return False
+
+
 def _warn_if_given_twice(path: str, seen: dict) -> None:
-    """A file given twice to ``--trajectories`` (by any spelling of its path) is learnt
-    from twice, its rows weighing double: warned of.  ``seen`` maps the real paths read so
-    far to the spelling given."""
+    """A file given twice to ``--trajectories`` (by any path to it, links included) counts
+    as two training columns of one width: the fit merges their duplicate rows, but
+    ``forecast --ensemble`` refuses the model.  Warned of; ``seen`` maps the files read so
+    far to the path given."""
     import os
     import warnings
 
-    real = os.path.realpath(path)
-    if real in seen:
+    try:
+        status = os.stat(path)
+        key = (status.st_dev, status.st_ino)
+    except OSError:  # the reader names a missing file
+        key = os.path.realpath(path)
+    if key in seen:
+        again = "given twice" if seen[key] == path else f"the file {seen[key]!r} given before"
         warnings.warn(
-            f"--trajectories {path!r} is the file {seen[real]!r} given before: it is learnt "
-            "from twice (give each file once).",
+            f"--trajectories {path!r} is {again}: it counts as a second training column of "
+            "the same width, and forecast --ensemble refuses such a model; give each file "
+            "once.",
             UserWarning,
             stacklevel=2,
         )
-    seen.setdefault(real, path)
+    seen.setdefault(key, path)
 
 
 def _scaling_flags_of(path: str) -> str | None:

@@ -237,6 +237,11 @@ def load_dem_benchmark(
     return _columns_of(meta, folder, aspect_ratios, angles)
 
 
+def _ordered(angles: dict) -> tuple[float, float, float]:
+    """``phi``, ``delta`` and ``g`` of the scaling arguments, by name."""
+    return angles["internal_friction_angle"], angles["basal_friction_angle"], angles["g"]
+
+
 def _columns_of(meta: dict, folder: str, aspect_ratios, angles: dict) -> list[DEMColumn]:
     """The columns of ``aspect_ratios`` (all by default) whose runs ``meta["runs"]``
     records, their files in ``folder`` (the benchmark's layout), scaled with ``angles``."""
@@ -265,12 +270,13 @@ def _columns_of(meta: dict, folder: str, aspect_ratios, angles: dict) -> list[DE
             )
             traj.settings["dem"] = dict(r)
             traj.t_rest = float(traj.t[-1]) if r.get("at_rest", True) else None
-            record_scaling(traj, r["h0"], r["l0"], *angles.values())
+            record_scaling(traj, r["h0"], r["l0"], *_ordered(angles))
             replicas.append(traj)
         means, spread, errors = _mean_and_spread(records, folder)
         h0 = float(np.mean([r["h0"] for r in records]))
         l0 = float(records[0]["l0"])
-        scales = Scales.of(h0, *angles.values())
+        phi, delta, g = _ordered(angles)
+        scales = Scales.of(h0, phi, delta, g)
         scaled = scales.to_model(**means)
         mean = CollapseTrajectory(
             t=scaled["t"],
@@ -287,7 +293,7 @@ def _columns_of(meta: dict, folder: str, aspect_ratios, angles: dict) -> list[DE
             },
             t_rest=float(scaled["t"][-1]) if all(r.get("at_rest", True) for r in records) else None,
         )
-        record_scaling(mean, h0, l0, *angles.values())
+        record_scaling(mean, h0, l0, phi, delta, g)
         out.append(
             DEMColumn(
                 material,
