@@ -148,6 +148,36 @@ def solver_sweep(column, angles: dict) -> list[dict]:
     return out
 
 
+def learned_entry(forecaster, forecast, column, seconds: float, caught) -> dict:
+    """A held-out column's scores of a recipe's forecast: the grid that forecast it, RMSE/h0
+    against the replicas' mean and each replica, the quantities (of a rollout that
+    completed), the wall time, the status, the mass drift and the warnings ``caught``."""
+    mean = column.mean
+    mass = forecast.mass()
+    return {
+        "grid": forecaster.models_for([mean])[0] if hasattr(forecaster, "models_for") else "wide",
+        "rmse_vs_mean": data_rmse(forecast, mean),
+        "rmse_vs_replicas": [data_rmse(forecast, r) for r in column.replicas],
+        **(quantities(forecast) if forecast.rollout_status.ok else {}),
+        "seconds": seconds,
+        "status": forecast.rollout_status.cause,
+        "mass_drift": float(np.max(np.abs(mass - mass[0])) / mass[0]),
+        "warnings": sorted({str(w.message) for w in caught}),
+    }
+
+
+def recipe_record(forecaster) -> dict:
+    """The recipe's record without its candidates' tables (its choice, scores, times, and
+    the second grid's)."""
+    record = forecaster.recipe_
+    return {
+        **{k: v for k, v in record.items() if k not in ("candidates", "narrow")},
+        "narrow": None
+        if record["narrow"] is None
+        else {k: v for k, v in record["narrow"].items() if k != "candidates"},
+    }
+
+
 def score_material(
     material: str, baselines: dict, n_jobs: int, scaling: str = "default", **options
 ) -> dict:
@@ -173,7 +203,6 @@ def score_material(
             [forecast] = forecaster.predict([mean], on_failure="flag")
             seconds = time.perf_counter() - t1
         replicas = [quantities(r) for r in column.replicas]
-        mass = forecast.mass()
         other = None
         # an average's members (the first is the model the search scored), or the model
         members = getattr(forecaster, "members_", [forecaster])
@@ -213,20 +242,7 @@ def score_material(
                 "dem": quantities(mean),
                 "dem_replicas": replicas,
                 "dem_seconds": float(np.mean([r["wall_seconds"] for r in column.records])),
-                "learned": {
-                    "grid": (
-                        forecaster.models_for([mean])[0]
-                        if hasattr(forecaster, "models_for")
-                        else "wide"
-                    ),
-                    "rmse_vs_mean": data_rmse(forecast, mean),
-                    "rmse_vs_replicas": [data_rmse(forecast, r) for r in column.replicas],
-                    **quantities(forecast),
-                    "seconds": seconds,
-                    "status": forecast.rollout_status.cause,
-                    "mass_drift": float(np.max(np.abs(mass - mass[0])) / mass[0]),
-                    "warnings": sorted({str(w.message) for w in caught}),
-                },
+                "learned": learned_entry(forecaster, forecast, column, seconds, caught),
                 "other_grid": other,
                 # the first member is the model the search scored
                 "single_member": alone[0] if alone else None,
@@ -239,12 +255,7 @@ def score_material(
     return {
         "train_aspect_ratios": [c.aspect_ratio for c in train],
         "held_out_aspect_ratios": [c.aspect_ratio for c in held],
-        "recipe": {
-            **{k: v for k, v in forecaster.recipe_.items() if k not in ("candidates", "narrow")},
-            "narrow": None
-            if forecaster.recipe_["narrow"] is None
-            else {k: v for k, v in forecaster.recipe_["narrow"].items() if k != "candidates"},
-        },
+        "recipe": recipe_record(forecaster),
         "candidates": forecaster.recipe_["candidates"],
         "narrow_candidates": (forecaster.recipe_["narrow"] or {}).get("candidates", []),
         "recipe_seconds": recipe_seconds,

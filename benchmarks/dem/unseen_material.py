@@ -254,11 +254,9 @@ def score(name: str, n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, outp
             t1 = time.perf_counter()
             [forecast] = forecaster.predict([mean], on_failure="flag")
             seconds = time.perf_counter() - t1
-        mass = forecast.mass()
         default = _solver(column, 27.4, 22.0)
         scaled = with_friction_angles(mean, angles["internal"], angles["basal"])
         fitted = _solver(column, angles["internal"], angles["basal"])
-        ok = forecast.rollout_status.ok
         rows.append(
             {
                 "A": column.aspect_ratio,
@@ -266,37 +264,22 @@ def score(name: str, n_jobs: int, train_ratios=TRAIN, held_ratios=HELD_OUT, outp
                 "dem": br.quantities(mean),
                 "dem_replicas": [br.quantities(r) for r in column.replicas],
                 "dem_seconds": float(np.mean([r["wall_seconds"] for r in column.records])),
-                "learned": {
-                    "grid": (
-                        forecaster.models_for([mean])[0]
-                        if hasattr(forecaster, "models_for")
-                        else "wide"
-                    ),
-                    "rmse_vs_mean": data_rmse(forecast, mean),
-                    "rmse_vs_replicas": [data_rmse(forecast, r) for r in column.replicas],
-                    **(br.quantities(forecast) if ok else {}),
-                    "seconds": seconds,
-                    "status": forecast.rollout_status.cause,
-                    "mass_drift": float(np.max(np.abs(mass - mass[0])) / mass[0]),
-                    "warnings": sorted({str(w.message) for w in caught}),
-                },
+                "learned": br.learned_entry(forecaster, forecast, column, seconds, caught),
                 "solver_default": {"rmse_vs_mean": data_rmse(default, mean),
                                    **br.quantities(default)},
                 "solver_fitted": {"rmse_vs_mean": data_rmse(fitted, scaled),
                                   **br.quantities(fitted)},
             }
         )  # fmt: skip
+    record = br.recipe_record(forecaster)
+    narrow = record.pop("narrow")
     out = {
         "material": name,
         "parameters": MATERIALS[name],
         "train": list(train_ratios),
         "held_out": list(held_ratios),
-        "recipe": {
-            k: v for k, v in forecaster.recipe_.items() if k not in ("candidates", "narrow")
-        },
-        "narrow": None
-        if forecaster.recipe_["narrow"] is None
-        else {k: v for k, v in forecaster.recipe_["narrow"].items() if k != "candidates"},
+        "recipe": record,
+        "narrow": narrow,
         "recipe_seconds": recipe_seconds,
         "fitted_angles_deg": angles,
         "rows": rows,
