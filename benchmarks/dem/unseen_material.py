@@ -337,6 +337,77 @@ def print_table(out: dict) -> None:
             print(f"A={r['A']:g} warned: {w}")
 
 
+#: the columns the material check is tried on, and the other materials' sources
+CROSS_COLUMNS = (0.75, 1.5, 3.0)
+#: columns (aspect ratios, 0.1 m high) forecast to see the training range's warning
+RANGE_COLUMNS = (0.3, 0.6, 5.0, 10.0)
+BENCHMARK_MATERIALS = ("glass", "sand", "beads")
+
+
+def cross_check(name: str, output=None) -> dict:
+    """The material check on other materials: the recipe fitted on ``name``'s training
+    runs forecasts the held-out columns of every material (the other unseen ones and the
+    benchmark's), and per column reports RMSE/h0, the relative one-step error of the part
+    that forecasts it against its ``material_tolerance``, and whether it warned; writes
+    ``results/unseen_<name>_cross.json``."""
+    from skgranular import fit_recipe
+    from skgranular.io.dem_benchmark import load_dem_benchmark
+    from skgranular.metrics import data_rmse
+
+    train = [c.replicas[0] for c in _columns(name, TRAIN)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the fit's notes: not the subject here
+        model = fit_recipe(train)
+    first = getattr(model, "members_", [model])[0]
+    sources = {m: _columns(m, CROSS_COLUMNS) for m in MATERIALS}
+    sources |= {m: load_dem_benchmark(m, list(CROSS_COLUMNS)) for m in BENCHMARK_MATERIALS}
+    rows = []
+    for other, columns in sources.items():
+        for column in columns:
+            part = first
+            if hasattr(first, "models_for"):
+                part = getattr(first, f"{first.models_for([column.mean])[0]}_")
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                [forecast] = model.predict([column.mean], on_failure="flag")
+                error = part._material_error(column.mean, part.pipeline_)
+            rows.append(
+                {
+                    "material": other,
+                    "A": column.aspect_ratio,
+                    "rmse_vs_mean": data_rmse(forecast, column.mean),
+                    "one_step_error": error,
+                    "material_tolerance": part.material_tolerance,
+                    "warned": any("unlike the material" in str(w.message) for w in caught),
+                }
+            )
+    from skgranular import PhysicalColumn
+    from skgranular.exceptions import ExtrapolationWarning
+
+    ranges = []
+    for a in RANGE_COLUMNS:  # columns in metres, 0.1 m high, inside and outside the range
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            model.predict([PhysicalColumn(0.1, 0.1 / a)], on_failure="flag")
+        warned = any(
+            issubclass(w.category, ExtrapolationWarning) and "training range" in str(w.message)
+            for w in caught
+        )
+        ranges.append({"A": a, "warned_outside_range": warned})
+    out = {"trained_on": name, "train": list(TRAIN), "rows": rows, "range": ranges}
+    run_dem._write_json(Path(output or HERE / "results" / f"unseen_{name}_cross.json"), out)
+    print(f"\nthe {name} model on every material's held-out columns")
+    print("| material | A | RMSE/h0 | one-step error | tolerance | warned |")
+    print("|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['material']} | {r['A']:g} | {r['rmse_vs_mean']:.3f} | "
+              f"{r['one_step_error']:.3f} | {r['material_tolerance']:.3f} | "
+              f"{'yes' if r['warned'] else 'no'} |")  # fmt: skip
+    print("outside the training range, warned:", {r["A"]: r["warned_outside_range"]
+                                                   for r in ranges})  # fmt: skip
+    return out
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--generate", action="store_true", help="run the DEM (LAMMPS)")
@@ -357,12 +428,20 @@ def main(argv=None) -> None:
         help="held-out columns (default: %(default)s)",
     )
     parser.add_argument("--material", choices=list(MATERIALS), default="lively")
+    parser.add_argument(
+        "--cross",
+        action="store_true",
+        help="the material check: the material's model on every material's held-out columns",
+    )
     parser.add_argument("--output", default=None, help="the results file (default: "
                         "results/unseen_<material>.json)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.generate:
         raise SystemExit(1 if generate(args.material, args.jobs) else 0)
     warnings.simplefilter("default")
+    if args.cross:
+        cross_check(args.material, args.output)
+        return
     score(args.material, args.n_jobs, args.train, args.held_out, args.output)
 
 
