@@ -333,10 +333,11 @@ def _warn_if_not_scaled(path: str, traj) -> None:
     as ``load_profiles`` warns of an ``h0`` in other units than the file's."""
     import warnings
 
+    from skgranular.io._profile_files import records_scaled_units
     from skgranular.io.profiles import H0_SLACK
 
     tallest = float(traj.h[0].max())
-    if not 1.0 / H0_SLACK <= tallest <= H0_SLACK and not _records_scaled_units(path):
+    if not 1.0 / H0_SLACK <= tallest <= H0_SLACK and not records_scaled_units(path):
         warnings.warn(
             f"--trajectories {path!r} is read in the model's units (no --h0), where a column "
             f"starts 1 high, and its first profile's tallest height is {tallest:.6g}: if the "
@@ -345,26 +346,6 @@ def _warn_if_not_scaled(path: str, traj) -> None:
             UserWarning,
             stacklevel=2,
         )
-
-
-def _records_scaled_units(path: str) -> bool:
-    """Whether a file says it is in the model's units: a skgranular trajectory file (an
-    ``.npz`` with its metadata) or a CSV whose second line says so; such a file may start
-    at any height (a ``simulate_flow`` mound) and is read without ``--h0``."""
-    import zipfile
-
-    from skgranular.io._profile_files import CSV_MARKER, SCALED_UNITS, second_line
-
-    try:
-        if path.lower().endswith(".npz"):
-            with zipfile.ZipFile(path) as archive:
-                return "meta.npy" in archive.namelist()
-        if path.lower().endswith(".csv"):
-            second = second_line(path)
-            return second.startswith(CSV_MARKER) and SCALED_UNITS in second
-    except (OSError, ValueError, zipfile.BadZipFile):
-        pass
-    return False
 
 
 def _warn_if_given_twice(path: str, seen: dict) -> None:

@@ -178,6 +178,25 @@ def sort_unique(path: str, name: str, values: np.ndarray, what: str) -> np.ndarr
     return order
 
 
+def records_scaled_units(path: str) -> bool:
+    """Whether a file says it is in the model's units: a skgranular trajectory file (an
+    ``.npz`` holding its ``meta``, as :func:`read_npz_profiles` tells them) or a CSV whose
+    second line says so (:data:`SCALED_UNITS`); False for any other file, or one that
+    does not read."""
+    import zipfile
+
+    try:
+        if path.lower().endswith(".npz"):
+            with zipfile.ZipFile(path) as archive:  # the listing alone, not the arrays
+                return "meta.npy" in archive.namelist()
+        if path.lower().endswith(".csv"):
+            second = second_line(path)
+            return second.startswith(CSV_MARKER) and SCALED_UNITS in second
+    except (OSError, ValueError, zipfile.BadZipFile):
+        pass
+    return False
+
+
 def read_npz_profiles(path):
     arrays = read_npz_arrays(path)
     if "meta" in arrays:
