@@ -20,6 +20,7 @@ import warnings
 
 __all__ = [
     "DomainTooShortError",
+    "DataMismatchWarning",
     "ExtrapolationWarning",
     "FailedSearchWarning",
     "IllConditionedWarning",
@@ -126,6 +127,19 @@ class ExtrapolationWarning(UserWarning):
     >>> from skgranular.exceptions import ExtrapolationWarning
     >>> warnings.simplefilter("error", ExtrapolationWarning)   # make extrapolation fatal
     >>> warnings.resetwarnings()
+    """
+
+
+class DataMismatchWarning(ExtrapolationWarning):
+    """A forecast of a trajectory differs from the trajectory's own frames by more than
+    the forecaster's ``error_tolerance``: the data move unlike the material it learned
+    (an :class:`ExtrapolationWarning`, which filters of those catch).
+
+    Examples
+    --------
+    >>> from skgranular.exceptions import DataMismatchWarning, ExtrapolationWarning
+    >>> issubclass(DataMismatchWarning, ExtrapolationWarning)
+    True
     """
 
 

@@ -1,5 +1,6 @@
 """Know when it is guessing: forecasts outside the training range are named."""
 
+import copy
 import warnings
 
 import joblib
@@ -105,8 +106,6 @@ def test_warnings_survive_a_model_file_and_worker_processes(forecaster, tmp_path
 
 
 def test_a_model_file_from_before_the_parameter_loads_with_its_default(forecaster, tmp_path):
-    import copy
-
     old = copy.deepcopy(forecaster)
     del old.__dict__["extrapolation_share"], old.__dict__["training_range_"]
     joblib.dump(old, tmp_path / "old.joblib")
@@ -143,3 +142,81 @@ def test_the_one_step_error_is_relative_to_the_whole_flux_not_the_baseline_s_cor
             assert errors[baseline] == pytest.approx(expected, rel=1e-9)
             correction = np.sqrt(np.mean(residual**2) / np.mean(targets[wet, 0] ** 2))
             assert errors[baseline] < 0.5 * correction
+
+
+@pytest.fixture(scope="module")
+def material_runs():
+    """A column of the training material and one of another (an inertial friction the
+    training runs did not have), on the bins and frames of a measurement."""
+    from skgranular import simulate_collapse
+
+    own = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.02)
+    other = simulate_collapse(
+        column_width=0.5, dx=0.01, output_interval=0.02, inertial_friction=1.0
+    )
+    return own, other
+
+
+def conservative(**kwargs):
+    from skgranular.forecasting.forecaster import rbf_pipeline
+
+    pipe = rbf_pipeline("conservative", dx=0.04, dt=0.02, epsilon=30, n_centers=500)
+    return CollapseForecaster(pipe, solver_dx=0.02, **kwargs)
+
+
+def mismatch_warnings(model, X):
+    from skgranular.exceptions import DataMismatchWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        forecasts = model.predict(X)
+    return forecasts, [str(w.message) for w in caught if w.category is DataMismatchWarning]
+
+
+def test_a_forecast_unlike_its_own_frames_warns_with_the_error_it_records(material_runs):
+    from skgranular import CollapseTrajectory
+    from skgranular.metrics import data_rmse
+
+    own, other = material_runs
+    forecaster = conservative().fit([0.5, 1.5])
+    [plain] = forecaster.predict([own])
+    assert "data_rmse" not in plain.settings  # None: nothing computed, as before
+    errors = {}
+    for name, run in (("own", own), ("other", other)):
+        [forecast] = forecaster.predict([run])
+        errors[name] = data_rmse(forecast, run)  # the independent reference
+    # the other material's forecast errs more than twice as much as the own one's
+    # (measured: 0.088 against 0.033)
+    assert errors["other"] > 2 * errors["own"], errors
+    model = copy.deepcopy(forecaster).set_params(error_tolerance=1.5 * errors["own"])
+    (f_own, f_other), messages = mismatch_warnings(model, [own, other])
+    assert f_own.settings["data_rmse"] == pytest.approx(errors["own"], rel=1e-12)
+    assert f_other.settings["data_rmse"] == pytest.approx(errors["other"], rel=1e-12)
+    np.testing.assert_array_equal(f_own.h, plain.h)  # the check changes no forecast
+    [message] = messages
+    assert f"RMSE/h0 {errors['other']:.3g}" in message
+    assert f"error_tolerance={1.5 * errors['own']:g}" in message
+    # a column without frames (an aspect ratio, a single profile) has nothing to check
+    first = CollapseTrajectory(
+        t=own.t[:1], x=own.x, h=own.h[:1], u=own.u[:1], column_width=own.column_width
+    )
+    assert mismatch_warnings(model, [1.0, first])[1] == []
+
+
+def test_an_average_checks_its_mean_forecast_once(material_runs):
+    from skgranular.forecasting.averaging import AveragedForecaster
+    from skgranular.metrics import data_rmse
+
+    own, other = material_runs
+    average = AveragedForecaster(conservative(error_tolerance=1e-6), n_members=3, random_state=0)
+    average.fit([0.5, 1.5])
+    [mean], messages = mismatch_warnings(average, [other])
+    assert len(messages) == 1 and "members" not in messages[0]  # one warning, the mean's
+    assert mean.settings["data_rmse"] == pytest.approx(data_rmse(mean, other), rel=1e-12)
+    assert f"RMSE/h0 {data_rmse(mean, other):.3g}" in messages[0]
+
+
+@pytest.mark.parametrize("tolerance", [-0.1, 0.0, float("nan"), "0.1", True])
+def test_bad_error_tolerance_is_named(tolerance, forecaster):
+    with pytest.raises((TypeError, ValueError), match="error_tolerance"):
+        copy.deepcopy(forecaster).set_params(error_tolerance=tolerance).predict([1.0])

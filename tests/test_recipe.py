@@ -24,7 +24,7 @@ from skgranular import (
     simulate_collapse,
 )
 from skgranular.core.quantities import mass_fronts, stopping_time
-from skgranular.exceptions import ExtrapolationWarning
+from skgranular.exceptions import DataMismatchWarning, ExtrapolationWarning
 from skgranular.forecasting.averaging import AveragedForecaster
 from skgranular.forecasting.recipe import (
     SEARCH_SPACE,
@@ -444,6 +444,32 @@ def test_data_of_another_material_warn_and_the_training_material_does_not(glass_
         forecaster.predict([first])
 
 
+def test_a_forecast_far_from_its_data_warns_by_the_folds_error(glass_recipe):
+    """The rollout's own error against the data's frames, at twice that of the mean
+    forecast of the left-out training column: glass's held-out columns within it (0.030
+    and 0.023 against 0.061, measured), the beads' A = 0.75 beyond it (0.074), said once
+    for the average, its error recorded.  The one-step check does not warn on it."""
+    _, forecaster = glass_recipe
+    folds = forecaster.recipe_["averaging"]["mean_fold_rmse"][0]
+    tolerance = 2.0 * max(folds)
+    assert all(m.error_tolerance == pytest.approx(tolerance) for m in forecaster.members_)
+    glass = load_dem_benchmark("glass", [0.75, 1.5])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataMismatchWarning)
+        forecasts = forecaster.predict([c.mean for c in glass])
+    for forecast, column in zip(forecasts, glass, strict=True):
+        assert forecast.settings["data_rmse"] == pytest.approx(data_rmse(forecast, column.mean))
+        assert forecast.settings["data_rmse"] < tolerance
+    [beads] = load_dem_benchmark("beads", [0.75])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        [forecast] = forecaster.predict([beads.mean])
+    mismatch = [w for w in caught if w.category is DataMismatchWarning]
+    assert len(mismatch) == 1, [str(w.message) for w in caught]
+    assert f"error_tolerance={tolerance:g}" in str(mismatch[0].message)
+    assert forecast.settings["data_rmse"] > tolerance
+
+
 def _coarse_runs(**kwargs):
     return [
         simulate_collapse(column_width=w, dx=0.02, output_interval=0.02, **kwargs)
@@ -798,7 +824,9 @@ def test_the_recipe_beats_the_fitted_solver_on_a_material_no_default_saw():
     fit = calibrate_friction_angles(train, dx=0.02)
     angles = (fit.internal_friction_angle, fit.basal_friction_angle)
     for replica, (h0, l0) in (read(1.5, k) for k in (0, 1)):
-        [forecast] = forecaster.predict([replica])
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", DataMismatchWarning)  # the material's own runs
+            [forecast] = forecaster.predict([replica])
         learned = data_rmse(forecast, replica)
         solver = simulate_collapse(
             column=PhysicalColumn(h0, l0, *angles), dx=0.02, output_interval=0.01
@@ -807,3 +835,8 @@ def test_the_recipe_beats_the_fitted_solver_on_a_material_no_default_saw():
         assert learned <= 0.7 * fitted, (learned, fitted)
         mass = forecast.mass()
         assert np.max(np.abs(mass - mass[0])) <= 1e-12 * mass[0]
+    # sand's column of that width is another material: its forecast errs 0.063 against
+    # the tolerance's 0.041 (twice the mean fold's error), measured
+    [sand] = load_dem_benchmark("sand", [1.5])
+    with pytest.warns(DataMismatchWarning, match="collapse otherwise"):
+        forecaster.predict([sand.mean])

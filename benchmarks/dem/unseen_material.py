@@ -29,6 +29,12 @@ log-log runout slope.
 layout, SI units) and a ``metadata.json`` into ``benchmarks/dem/results/unseen/<material>/``
 (runs on disk are skipped), the particle frames into ``benchmarks/dem/runs/unseen/`` (not
 committed); the scores go to ``benchmarks/dem/results/unseen_<material>.json``.
+
+    python benchmarks/dem/unseen_material.py --cross --material lively   # or glass, ...
+
+forecasts every material's held-out columns with the material's model (also a benchmark
+material's, trained as ``benchmark_recipe.py`` trains it), to see which of the
+forecaster's checks warn (``results/unseen_<material>_cross.json``).
 """
 
 from __future__ import annotations
@@ -345,16 +351,22 @@ BENCHMARK_MATERIALS = ("glass", "sand", "beads")
 
 
 def cross_check(name: str, output=None) -> dict:
-    """The material check on other materials: the recipe fitted on ``name``'s training
+    """The material checks on other materials: the recipe fitted on ``name``'s training
     runs forecasts the held-out columns of every material (the other unseen ones and the
     benchmark's), and per column reports RMSE/h0, the relative one-step error of the part
-    that forecasts it against its ``material_tolerance``, and whether it warned; writes
+    that forecasts it against its ``material_tolerance`` and whether that warned, and
+    whether the forecast's error against the column's frames warned (its
+    ``error_tolerance``, a ``DataMismatchWarning``); writes
     ``results/unseen_<name>_cross.json``."""
     from skgranular import fit_recipe
+    from skgranular.exceptions import DataMismatchWarning
     from skgranular.io.dem_benchmark import load_dem_benchmark
     from skgranular.metrics import data_rmse
 
-    train = [c.replicas[0] for c in _columns(name, TRAIN)]
+    if name in BENCHMARK_MATERIALS:  # as benchmark_recipe.py trains it
+        train = [c.mean for c in load_dem_benchmark(name, list(TRAIN))]
+    else:
+        train = [c.replicas[0] for c in _columns(name, TRAIN)]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the fit's notes: not the subject here
         model = fit_recipe(train)
@@ -379,32 +391,41 @@ def cross_check(name: str, output=None) -> dict:
                     "one_step_error": error,
                     "material_tolerance": part.material_tolerance,
                     "warned": any("unlike the material" in str(w.message) for w in caught),
+                    "error_tolerance": part.error_tolerance,
+                    "error_warned": any(w.category is DataMismatchWarning for w in caught),
                 }
             )
     from skgranular import PhysicalColumn
-    from skgranular.exceptions import ExtrapolationWarning
+    from skgranular.exceptions import ExtrapolationWarning, UnresolvedColumnError
 
     ranges = []
     for a in RANGE_COLUMNS:  # columns in metres, 0.1 m high, inside and outside the range
+        refused = None
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            model.predict([PhysicalColumn(0.1, 0.1 / a)], on_failure="flag")
+            try:
+                model.predict([PhysicalColumn(0.1, 0.1 / a)], on_failure="flag")
+            except UnresolvedColumnError as exc:  # narrower than one of the model's cells
+                refused = str(exc)
         warned = any(
             issubclass(w.category, ExtrapolationWarning) and "training range" in str(w.message)
             for w in caught
         )
-        ranges.append({"A": a, "warned_outside_range": warned})
+        ranges.append({"A": a, "warned_outside_range": warned, "refused": refused})
     out = {"trained_on": name, "train": list(TRAIN), "rows": rows, "range": ranges}
     run_dem._write_json(Path(output or HERE / "results" / f"unseen_{name}_cross.json"), out)
     print(f"\nthe {name} model on every material's held-out columns")
-    print("| material | A | RMSE/h0 | one-step error | tolerance | warned |")
-    print("|---|---|---|---|---|---|")
+    print("| material | A | RMSE/h0 | error tolerance | warned | one-step error | tolerance "
+          "| warned |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['material']} | {r['A']:g} | {r['rmse_vs_mean']:.3f} | "
+              f"{r['error_tolerance']:.3f} | {'yes' if r['error_warned'] else 'no'} | "
               f"{r['one_step_error']:.3f} | {r['material_tolerance']:.3f} | "
               f"{'yes' if r['warned'] else 'no'} |")  # fmt: skip
     print("outside the training range, warned:", {r["A"]: r["warned_outside_range"]
                                                    for r in ranges})  # fmt: skip
+    print("refused (narrower than a cell):", [r["A"] for r in ranges if r["refused"]])
     return out
 
 
@@ -427,7 +448,12 @@ def main(argv=None) -> None:
         default=list(HELD_OUT),
         help="held-out columns (default: %(default)s)",
     )
-    parser.add_argument("--material", choices=list(MATERIALS), default="lively")
+    parser.add_argument(
+        "--material",
+        choices=[*MATERIALS, *BENCHMARK_MATERIALS],
+        default="lively",
+        help="the material (with --cross, also a benchmark material's model)",
+    )
     parser.add_argument(
         "--cross",
         action="store_true",
@@ -436,12 +462,16 @@ def main(argv=None) -> None:
     parser.add_argument("--output", default=None, help="the results file (default: "
                         "results/unseen_<material>.json)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.generate and args.material not in MATERIALS:
+        parser.error(f"--material {args.material} is a benchmark material: only with --cross")
     if args.generate:
         raise SystemExit(1 if generate(args.material, args.jobs) else 0)
     warnings.simplefilter("default")
     if args.cross:
         cross_check(args.material, args.output)
         return
+    if args.material not in MATERIALS:
+        parser.error(f"--material {args.material} is a benchmark material: only with --cross")
     score(args.material, args.n_jobs, args.train, args.held_out, args.output)
 
 

@@ -41,11 +41,11 @@ from sklearn.exceptions import NotFittedError
 
 from skgranular._validation import check_choice, check_seed
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import RolloutError, RolloutWarning, warn
+from skgranular.exceptions import DataMismatchWarning, RolloutError, RolloutWarning, warn
 from skgranular.forecasting.configurations import check_configurations, configuration_label
 from skgranular.forecasting.ensemble import _member_forecasts, member_seeds
 from skgranular.forecasting.ensemble_forecast import EnsembleForecast
-from skgranular.forecasting.extrapolation import NOVELTY_KEY
+from skgranular.forecasting.extrapolation import NOVELTY_KEY, forecast_error_message
 from skgranular.forecasting.forecaster import (
     CollapseForecaster,
     _copy_feature_names,
@@ -371,7 +371,9 @@ class AveragedForecaster(BaseEstimator):
         for k, config in enumerate(check_configurations(X)):
             # one configuration at a time: each warning is then of that configuration
             done = [_member_forecasts(m, [config]) for m in self.members_]
-            caught = [[(c, w) for c, w in found if not issubclass(c, RolloutWarning)]
+            # a member's failure is told below; its error against the data is the mean's
+            told = (RolloutWarning, DataMismatchWarning)
+            caught = [[(c, w) for c, w in found if not issubclass(c, told)]
                       for _, found in done]  # fmt: skip
             for category, message in merged_warnings(caught, n):
                 warn(message, category)
@@ -403,8 +405,22 @@ class AveragedForecaster(BaseEstimator):
                     + ("the other's." if len(ok) == 1 else f"the mean of the {len(ok)} others."),
                     RolloutWarning,
                 )
-            out.append(mean_forecast(ok))
+            mean = mean_forecast(ok)
+            tolerance = getattr(self._part_for(config), "error_tolerance", None)
+            if tolerance is not None:
+                message = forecast_error_message(mean, config, tolerance, label)
+                if message is not None:
+                    warn(message, DataMismatchWarning)
+            out.append(mean)
         return out
+
+    def _part_for(self, config) -> CollapseForecaster:
+        """The first member's forecaster of a configuration (of a two-grid member, the
+        part that forecasts it), whose checks the members share."""
+        first = self.members_[0]
+        if isinstance(first, TwoGridForecaster):
+            return getattr(first, f"{first.models_for([config])[0]}_")
+        return first
 
     def forecast_with_reference(self, X, *, on_failure: str | None = None) -> tuple[list, list]:
         """The mean forecasts of configurations and the trajectories to compare them with

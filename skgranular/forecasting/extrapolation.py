@@ -60,7 +60,14 @@ if TYPE_CHECKING:
     from skgranular.core.trajectory import CollapseTrajectory
     from skgranular.learning.frameworks.base import StencilFramework
 
-__all__ = ["NOVELTY_KEY", "TrainingRange", "forecast_novelty", "one_step_error"]
+__all__ = [
+    "ERROR_KEY",
+    "NOVELTY_KEY",
+    "TrainingRange",
+    "forecast_error_message",
+    "forecast_novelty",
+    "one_step_error",
+]
 
 #: Training states kept as the reference of novelty, and held out to set its threshold.
 REFERENCE_ROWS = 4000
@@ -71,6 +78,9 @@ NOVELTY_QUANTILE = 0.99
 #: Where a forecast records the share of its visited states that are novel (a forecast
 #: by a forecaster with a training range and an ``extrapolation_share``).
 NOVELTY_KEY = "novel_share"
+#: Where a forecast of a trajectory given with its frames records its eq. 18 error against
+#: them (a forecast by a forecaster with an ``error_tolerance``).
+ERROR_KEY = "data_rmse"
 
 
 class TrainingRange:
@@ -385,3 +395,70 @@ def extrapolation_messages(
             f"{share:g})."
         )
     return messages
+
+
+def forecast_error_message(
+    forecast: CollapseTrajectory, data, tolerance: float | None, label: str
+) -> str | None:
+    """Check a forecast against the frames of the trajectory it started from.
+
+    When the configuration a forecast started from is a trajectory of more than one
+    profile, its frames are what the material did; the forecast's eq. 18 error against
+    them (:func:`~skgranular.metrics.data_rmse`, on their bins and frames, their deposit
+    held when they record a rest) is recorded in ``forecast.settings["data_rmse"]``
+    (:data:`ERROR_KEY`), and above ``tolerance`` it says the data move unlike the
+    material the model learned (or lie where it was not validated).  Unlike the one-step
+    error (``material_tolerance``), which compares one step from the data's own states,
+    this compares the whole rollout: the place where a material's difference
+    accumulates.
+
+    Parameters
+    ----------
+    forecast : CollapseTrajectory
+        The forecast, in the units of ``data``.
+    data : CollapseTrajectory, PhysicalColumn or float
+        The configuration it started from; only a trajectory with frames is checked.
+    tolerance : float or None
+        The largest error that does not warn; None records the error and checks nothing.
+    label : str
+        The configuration's name in the message.
+
+    Returns
+    -------
+    str or None
+        The message of the :class:`ExtrapolationWarning` the forecast deserves, or None
+        (also for a failed rollout, which says so itself, and for data of one profile).
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.forecasting.extrapolation import forecast_error_message
+    >>> data = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.05)
+    >>> other = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.05,
+    ...                           inertial_friction=0.5)   # another material
+    >>> forecast_error_message(data, data, 0.01, "A = 1") is None
+    True
+    >>> print(forecast_error_message(other, data, 0.01, "A = 1"))
+    ... # doctest: +ELLIPSIS, +NORMALIZE_WHITESPACE
+    the forecast of A = 1 differs from its data by RMSE/h0 0.0915 (eq. 18 on their bins
+    and frames), above error_tolerance=0.01: the data collapse otherwise ...
+    >>> round(other.settings["data_rmse"], 4)
+    0.0915
+    """
+    from skgranular.core.trajectory import CollapseTrajectory
+    from skgranular.metrics import data_rmse
+
+    if not isinstance(data, CollapseTrajectory) or data.n_times < 2:
+        return None
+    if not forecast.rollout_status.ok:
+        return None
+    error = data_rmse(forecast, data)
+    forecast.settings[ERROR_KEY] = error
+    if tolerance is None or not error > tolerance:
+        return None
+    return (
+        f"the forecast of {label} differs from its data by RMSE/h0 {error:.3g} (eq. 18 on "
+        f"their bins and frames), above error_tolerance={tolerance:g}: the data collapse "
+        "otherwise than the material learned from, or the column lies where the model was "
+        "not validated; the forecast is the training material's collapse of this column."
+    )

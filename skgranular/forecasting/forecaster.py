@@ -29,7 +29,13 @@ from skgranular.core.physical import SETTINGS_KEY as PHYSICAL_KEY
 from skgranular.core.physical import PhysicalColumn, physical_column_of
 from skgranular.core.scaling import column_width_from_aspect_ratio
 from skgranular.core.trajectory import CollapseTrajectory
-from skgranular.exceptions import ExtrapolationWarning, RolloutWarning, UnresolvedColumnError, warn
+from skgranular.exceptions import (
+    DataMismatchWarning,
+    ExtrapolationWarning,
+    RolloutWarning,
+    UnresolvedColumnError,
+    warn,
+)
 from skgranular.forecasting.calibration import with_friction_angles
 from skgranular.forecasting.configurations import (
     check_configurations,
@@ -40,6 +46,7 @@ from skgranular.forecasting.configurations import (
 from skgranular.forecasting.extrapolation import (
     NOVELTY_KEY,
     extrapolation_messages,
+    forecast_error_message,
     forecast_novelty,
     one_step_error,
     training_range,
@@ -69,6 +76,7 @@ _ADDED_PARAMETERS = {
     "min_column_cells": None,
     "material_tolerance": None,
     "friction_angles": None,
+    "error_tolerance": None,
 }
 
 
@@ -471,6 +479,16 @@ class CollapseForecaster(BaseEstimator):
         (:func:`~skgranular.forecasting.calibration.calibrate_friction_angles`), a
         pipeline correcting the solver's step (``flux_baseline="solver"``) corrects the
         calibrated solver.  ``None``: the units the data come in.
+    error_tolerance : float or None, default=None
+        Warn (:class:`~skgranular.exceptions.DataMismatchWarning`, an
+        ``ExtrapolationWarning``) when a trajectory given to :meth:`predict` holds more
+        than its first profile and the forecast
+        differs from its frames by more than this RMSE/h0 (eq. 18 on the data's bins and
+        frames, :func:`~skgranular.metrics.data_rmse`): the data move unlike the
+        material learned from.  Each such forecast records the error in
+        ``settings["data_rmse"]``.  :func:`~skgranular.fit_recipe` sets it to twice the
+        largest error of a forecast it validated.  ``None``: the error is neither
+        computed nor checked.
 
     Attributes
     ----------
@@ -539,6 +557,7 @@ class CollapseForecaster(BaseEstimator):
         min_column_cells: float | None = None,
         material_tolerance: float | None = None,
         friction_angles: tuple[float, float] | None = None,
+        error_tolerance: float | None = None,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -557,6 +576,7 @@ class CollapseForecaster(BaseEstimator):
         self.min_column_cells = min_column_cells
         self.material_tolerance = material_tolerance
         self.friction_angles = friction_angles
+        self.error_tolerance = error_tolerance
 
     def __setstate__(self, state: dict) -> None:
         # a model file written before a parameter existed loads with its default, so
@@ -612,6 +632,8 @@ class CollapseForecaster(BaseEstimator):
             check_real(self.min_column_cells, "min_column_cells")
         if self.material_tolerance is not None:
             check_real(self.material_tolerance, "material_tolerance")
+        if self.error_tolerance is not None:
+            check_real(self.error_tolerance, "error_tolerance")
         if self.extra_guards is not None and not isinstance(self.extra_guards, (list, tuple)):
             raise TypeError(
                 "extra_guards must be None or a list of callables, got "
@@ -758,11 +780,19 @@ class CollapseForecaster(BaseEstimator):
         if self._row_mode():
             _refuse_configurations(X)
             return pipe.predict(X)
-        jobs, finish = self._rollout_jobs(X, on_failure)
+        configs = check_configurations(X)
+        jobs, finish = self._rollout_jobs(configs, on_failure)
         done = Parallel(n_jobs=self.n_jobs)(
             delayed(_roll_out_reporting)(pipe, start, **kwargs) for pipe, start, kwargs in jobs
         )
-        return finish(done)
+        forecasts = finish(done)
+        if self.error_tolerance is not None:
+            for forecast, config in zip(forecasts, configs, strict=True):
+                label = configuration_label(config)
+                message = forecast_error_message(forecast, config, self.error_tolerance, label)
+                if message is not None:
+                    warn(message, DataMismatchWarning)
+        return forecasts
 
     def _rollout_jobs(self, X, on_failure: str | None):
         """What :meth:`predict` rolls out, and what it makes of the rollouts.

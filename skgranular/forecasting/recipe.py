@@ -29,7 +29,10 @@ came to rest (at the chosen speed; the end of the longest without a rest hold), 
 narrow columns on a grid that follows their width where that validated better
 (``min_column_cells``), warns when the data given to it move unlike the training
 material (``material_tolerance``: :data:`MATERIAL_FACTOR` times the largest one-step
-error on a left-out column, or on a training column when larger), warns that a forecast
+error on a left-out column, or on a training column when larger), warns when its
+forecast of a trajectory given with its frames errs against them more than the validated
+forecasts did (``error_tolerance``: :data:`ERROR_FACTOR` times the largest eq. 18 error
+of a left-out column's forecast), warns that a forecast
 left the training data when more of the stencil states it visited are novel than the
 forecasts of the left-out columns showed (``extrapolation_share``: :data:`NOVELTY_FACTOR`
 times the largest share among them and the training columns' own forecasts, at least
@@ -77,6 +80,7 @@ from skgranular.learning.regressor import MultiquadricRBFRegressor
 from skgranular.metrics import data_rmse
 
 __all__ = [
+    "ERROR_FACTOR",
     "MATERIAL_FACTOR",
     "NARROW_SPACING",
     "NOVELTY_CEILING",
@@ -112,6 +116,11 @@ NARROW_SPACING = 0.9
 #: the training material), or of the fitted forecaster on its training columns when
 #: that is larger.
 MATERIAL_FACTOR = 2.0
+#: The fitted forecaster's ``error_tolerance``: this many times the largest eq. 18 error
+#: of its forecasts of the columns it left out, or of its own forecast of a training
+#: column when that is larger; fixed, as :data:`MATERIAL_FACTOR`, before any material
+#: but the training one was forecast.
+ERROR_FACTOR = 2.0
 #: The fitted forecaster's ``extrapolation_share``: this many times the largest share of
 #: novel stencil states in the forecasts of the columns it left out (each by the model
 #: fitted on the others), or in the fitted forecaster's own forecasts of its training
@@ -587,7 +596,39 @@ def _largest(values: list) -> float | None:
     return max(known) if known else None
 
 
-def _set_extrapolation_share(forecasters, trajs, fold_shares) -> list[float | None]:
+def _own_forecasts(forecaster, trajs) -> list:
+    """The forecaster's forecasts of its training columns, their warnings silenced (None
+    for a column narrower than one of its cells, which it cannot forecast: a two-grid
+    recipe forecasts it on its second grid)."""
+    own = []
+    for t in trajs:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                [forecast] = forecaster.predict([t], on_failure="flag")
+            except UnresolvedColumnError:
+                own.append(None)
+                continue
+        own.append(forecast)
+    return own
+
+
+def _error_tolerance(fold_rmse, fold_columns, counted) -> float | None:
+    """:data:`ERROR_FACTOR` times the largest eq. 18 error of the forecasts of the columns
+    the folds left out (each by the model fitted on the others; ``fold_rmse``, a fold per
+    index of ``fold_columns``), of those among the columns ``counted`` (those the part
+    forecasts: a two-grid model's wide part leaves the narrowest to the other; every
+    fold when none is counted); None when a fold's error is not finite.  The folds
+    alone: they are the forecasts the recipe validated (a model's forecast of a column
+    it was fitted on is no measure of its error on another, and at the edge of the
+    range it may be worse than that: it then warns)."""
+    if not all(map(math.isfinite, fold_rmse)):
+        return None
+    mine = [e for e, k in zip(fold_rmse, fold_columns, strict=True) if k in counted]
+    return ERROR_FACTOR * max(mine or fold_rmse)
+
+
+def _set_extrapolation_share(forecasters, trajs, fold_shares, own_forecasts) -> list[float | None]:
     """Set each fitted forecaster's ``extrapolation_share`` to :data:`NOVELTY_FACTOR` times
     the largest share of novel states in its forecasts of the columns its folds left out
     (each by its model fitted on the others), or in its own forecasts of its training
@@ -602,17 +643,8 @@ def _set_extrapolation_share(forecasters, trajs, fold_shares) -> list[float | No
     forecasts it on its second grid)."""
     default = CollapseForecaster().extrapolation_share
     own_by_member = []
-    for forecaster, folds in zip(forecasters, fold_shares, strict=True):
-        own = []
-        for t in trajs:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                try:
-                    [forecast] = forecaster.predict([t], on_failure="flag")
-                except UnresolvedColumnError:
-                    own.append(None)
-                    continue
-            own.append(forecast.settings.get(NOVELTY_KEY))
+    for forecaster, folds, forecasts in zip(forecasters, fold_shares, own_forecasts, strict=True):
+        own = [None if f is None else f.settings.get(NOVELTY_KEY) for f in forecasts]
         shares = [s for s in (*folds, *own) if s is not None and math.isfinite(s)]
         share = min(NOVELTY_CEILING, max(default, NOVELTY_FACTOR * max(shares, default=0.0)))
         forecaster.set_params(extrapolation_share=share)
@@ -620,17 +652,49 @@ def _set_extrapolation_share(forecasters, trajs, fold_shares) -> list[float | No
     return [_largest(list(column)) for column in zip(*own_by_member, strict=True)]
 
 
-def _fit_members(choice, trajs, spacing, n_centers, seeds, fold_errors, fold_shares):
+def _fit_members(choice, trajs, spacing, n_centers, seeds, folds: dict, counted=None):
     """The members of one part (one per seed) fitted on one prepared copy of ``trajs``,
     which they share, each kind of their fits' warnings raised once; their material
-    tolerance and extrapolation shares set (``fold_shares``: one list per member).
-    Returns the members and their training columns' one-step errors and novel shares."""
+    tolerance, extrapolation shares and error tolerance set from ``folds``: the columns
+    its folds left out (``"columns"``, indices into ``trajs``), their one-step errors
+    (``"one_step"``) and eq. 18 errors (``"rmse"``, of the search's model or of an
+    average's mean), and per member their shares of novel states (``"novelty"``);
+    ``counted``: the columns the part forecasts (every one by default).  Returns the
+    members and their training columns' one-step errors, novel shares and the first
+    member's eq. 18 errors."""
     ready = _prepared(trajs, choice)
     members = fit_alike(
         [lambda s=s: _forecaster(choice, trajs, spacing, n_centers, s, ready=ready) for s in seeds]
     )
-    own_error = _set_material_tolerance(members, trajs, fold_errors)
-    return members, own_error, _set_extrapolation_share(members, trajs, fold_shares)
+    own_error = _set_material_tolerance(members, trajs, folds["one_step"])
+    own = [_own_forecasts(member, trajs) for member in members]
+    own_novelty = _set_extrapolation_share(members, trajs, folds["novelty"], own)
+    # an average's members share the tolerance of its mean, which it checks itself
+    counted = set(range(len(trajs)) if counted is None else counted)
+    tolerance = _error_tolerance(folds["rmse"], folds["columns"], counted)
+    for member in members:
+        member.set_params(error_tolerance=tolerance)
+    own_rmse = [
+        None if f is None or not f.rollout_status.ok else data_rmse(f, t)
+        for f, t in zip(own[0], trajs, strict=True)
+    ]
+    return members, own_error, own_novelty, own_rmse
+
+
+def _member_folds(chosen: dict, averaging, part: int, columns, n_members: int) -> dict:
+    """What :func:`_fit_members` sets its members' checks from: the folds of the search's
+    model (``chosen``) or, for an average, each member's own (``averaging``'s ``part``),
+    which left out ``columns``."""
+    folds = {
+        "columns": list(columns),
+        "one_step": chosen["fold_one_step_error"],
+        "novelty": [chosen["fold_novel_share"]],
+        "rmse": chosen["fold_rmse"],
+    }
+    if n_members > 1:
+        folds["novelty"] = averaging["member_fold_novel_share"][part]
+        folds["rmse"] = averaging["mean_fold_rmse"][part]
+    return folds
 
 
 def _averaged(models: list, seeds: list):
@@ -685,6 +749,8 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
     member_folds: list[list] = [[] for _ in seeds]
     # per part, per member, the share of novel states in each of its fold forecasts
     novel: list[list[list]] = [[[] for _ in seeds] for _ in parts]
+    # per part, the eq. 18 error of the mean forecast of each of its folds
+    mean_rmse: list[list] = [[] for _ in parts]
     mean_folds = []
     for at in range(0, len(jobs), n):
         part, _, pool, k, _, _ = jobs[at]
@@ -706,6 +772,7 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
                 runout_error(mean, pool[k]),
             )
         )
+        mean_rmse[part].append(mean_folds[-1][0])
     member_scores = [_score(folds, criterion) for folds in member_folds]
     score = _score(mean_folds, criterion)
     members_score = float(np.mean(member_scores))
@@ -717,6 +784,7 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
         "fold_rmse": [float(r) for r, _ in mean_folds],
         "fold_runout_error": [float(e) for _, e in mean_folds],
         "member_fold_novel_share": novel,
+        "mean_fold_rmse": mean_rmse,
         "used": bool(score < members_score * (1.0 - TIE)),
     }
 
@@ -927,7 +995,12 @@ def fit_recipe(
         members of an average share the tolerance (the largest over them) and each has
         the share of its own folds and training columns (``"extrapolation_shares"``, the
         first member's being ``"extrapolation_share"``; per member and part, the folds'
-        shares are ``recipe_["averaging"]["member_fold_novel_share"]``).
+        shares are ``recipe_["averaging"]["member_fold_novel_share"]``).  The folds'
+        ``"fold_rmse"`` set its ``error_tolerance`` (``"error_tolerance"``; for an
+        average, the errors of the mean forecasts, ``recipe_["averaging"]
+        ["mean_fold_rmse"]`` per part, which its members share: the average checks its
+        mean); ``"training_rmse"`` is the fitted model's error on its training columns,
+        for reference (it sets nothing).
 
     Raises
     ------
@@ -1105,12 +1178,12 @@ def fit_recipe(
             )
             if not averaging["used"]:
                 seeds = seeds[:1]
-    fold_novelty = [chosen["fold_novel_share"]]  # the search's model's own folds
-    if len(seeds) > 1:
-        fold_novelty = averaging["member_fold_novel_share"][0]
-    forecasters, own_error, own_novelty = _fit_members(
-        best, trajs, spacing_of(best), n_centers, seeds, chosen["fold_one_step_error"],
-        fold_novelty,
+    two_grid = narrow_search is not None and narrow_search["used"]
+    forecasters, own_error, own_novelty, own_rmse = _fit_members(
+        best, trajs, spacing_of(best), n_centers, seeds,
+        _member_folds(chosen, averaging, 0, left_out, len(seeds)),
+        # a two-grid model's wide part forecasts none of the columns the narrow one scored
+        counted=[k for k in everyone if not two_grid or k not in narrow[1]],
     )  # fmt: skip
     forecaster = forecasters[0]
     forecaster.recipe_ = {
@@ -1127,6 +1200,9 @@ def fit_recipe(
         "training_novel_share": own_novelty,
         "extrapolation_share": forecaster.extrapolation_share,
         "extrapolation_shares": [f.extrapolation_share for f in forecasters],
+        "training_rmse": own_rmse,
+        "error_tolerance": forecaster.error_tolerance,
+        "error_tolerances": [f.error_tolerance for f in forecasters],
         "candidates": [
             r
             for (_, where, pool), r in search.results.items()
@@ -1149,14 +1225,15 @@ def fit_recipe(
     among, scored = narrow
     n_choice = RecipeChoice(**narrow_search["choice"])
     n_chosen = search.results[(_key(n_choice), scored, among)]
-    fold_novelty = [n_chosen["fold_novel_share"]]
-    if len(seeds) > 1:
-        fold_novelty = averaging["member_fold_novel_share"][1]
-    narrow_forecasters, _, own_novelty = _fit_members(
+    narrow_folds = [among.index(k) for k in scored]
+    narrow_forecasters, _, own_novelty, own_rmse = _fit_members(
         n_choice, [trajs[k] for k in among], spacing_of(n_choice, among), n_centers, seeds,
-        n_chosen["fold_one_step_error"], fold_novelty,
+        _member_folds(n_chosen, averaging, 1, narrow_folds, len(seeds)),
     )  # fmt: skip
     narrow_search["training_novel_share"] = own_novelty
+    narrow_search["training_rmse"] = own_rmse
+    narrow_search["error_tolerance"] = narrow_forecasters[0].error_tolerance
+    narrow_search["error_tolerances"] = [f.error_tolerance for f in narrow_forecasters]
     narrow_search["extrapolation_share"] = narrow_forecasters[0].extrapolation_share
     narrow_search["extrapolation_shares"] = [f.extrapolation_share for f in narrow_forecasters]
     # the narrow part forecasts the columns at most as wide as the one it was shown to
