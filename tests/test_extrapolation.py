@@ -173,18 +173,30 @@ def mismatch_warnings(model, X):
     return forecasts, [str(w.message) for w in caught if w.category is DataMismatchWarning]
 
 
-def test_a_forecast_unlike_its_own_frames_warns_with_the_error_it_records(material_runs):
+def first_frames(run, end):
+    """The record of ``run`` up to ``end``, as a measurement stopped then would be (not
+    known to be at rest)."""
     from skgranular import CollapseTrajectory
+
+    n = int(np.searchsorted(run.t, end + 1e-12, side="right"))
+    return CollapseTrajectory(
+        t=run.t[:n], x=run.x, h=run.h[:n], u=run.u[:n], column_width=run.column_width
+    )
+
+
+def test_a_forecast_unlike_its_own_frames_warns_with_the_error_it_records(material_runs):
     from skgranular.metrics import data_rmse
 
     own, other = material_runs
     forecaster = conservative().fit([0.5, 1.5])
     [plain] = forecaster.predict([own])
     assert "data_rmse" not in plain.settings  # None: nothing computed, as before
-    errors = {}
-    for name, run in (("own", own), ("other", other)):
-        [forecast] = forecaster.predict([run])
-        errors[name] = data_rmse(forecast, run)  # the independent reference
+    # the reference: eq. 18 on the data's bins and frames, the forecast standing after its
+    # end (the other material flows on long after it: to t = 13.5 against 1.9)
+    errors = {
+        name: data_rmse(plain if name == "own" else forecaster.predict([run])[0], run)
+        for name, run in (("own", own), ("other", other))
+    }
     # the other material's forecast errs more than twice as much as the own one's
     # (measured: 0.088 against 0.033)
     assert errors["other"] > 2 * errors["own"], errors
@@ -195,12 +207,40 @@ def test_a_forecast_unlike_its_own_frames_warns_with_the_error_it_records(materi
     np.testing.assert_array_equal(f_own.h, plain.h)  # the check changes no forecast
     [message] = messages
     assert f"RMSE/h0 {errors['other']:.3g}" in message
-    assert f"error_tolerance={1.5 * errors['own']:g}" in message
+    assert f"error_tolerance {1.5 * errors['own']:.3g}" in message
+    assert f"to t = {float(other.t[-1]):.3g}" in message
     # a column without frames (an aspect ratio, a single profile) has nothing to check
-    first = CollapseTrajectory(
-        t=own.t[:1], x=own.x, h=own.h[:1], u=own.u[:1], column_width=own.column_width
-    )
-    assert mismatch_warnings(model, [1.0, first])[1] == []
+    assert mismatch_warnings(model, [1.0, first_frames(own, 0.0)])[1] == []
+
+
+def test_a_partial_record_is_held_to_the_tolerance_at_its_end(material_runs):
+    """A curve (times, tolerances): a record that stops early is compared over its own
+    frames and held to the tolerance where they end; the whole record to the last."""
+    from skgranular.metrics import data_rmse
+
+    own, _ = material_runs
+    forecaster = conservative().fit([0.5, 1.5])
+    [plain] = forecaster.predict([own])
+    early = first_frames(own, 0.5)
+    early_error = data_rmse(plain, early)
+    whole_error = data_rmse(plain, own)
+    # between the two: the early one within 2x its own error, the whole beyond half its
+    curve = ((0.5, float(own.t[-1])), (2 * early_error, 0.5 * whole_error))
+    model = copy.deepcopy(forecaster).set_params(error_tolerance=curve)
+    ([f_early, f_whole]), messages = mismatch_warnings(model, [early, own])
+    assert f_early.settings["data_rmse"] == pytest.approx(early_error, rel=1e-12)
+    [message] = messages
+    assert f"RMSE/h0 {whole_error:.3g}" in message
+    assert f_whole.settings["data_rmse"] == pytest.approx(whole_error, rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "curve", [((1.0, 0.5), (0.1, 0.1)), ((0.5,), (0.1, 0.2)), ((0.5, 1.0), (0.1, -0.1)),
+              ((0.5, float("nan")), (0.1, 0.1)), (("a", "b"), (1, 2))]
+)  # fmt: skip
+def test_a_bad_tolerance_curve_is_named(curve, forecaster):
+    with pytest.raises(ValueError, match="error_tolerance must be None"):
+        copy.deepcopy(forecaster).set_params(error_tolerance=curve).predict([1.0])
 
 
 def test_an_average_checks_its_mean_forecast_once(material_runs):
@@ -212,11 +252,48 @@ def test_an_average_checks_its_mean_forecast_once(material_runs):
     average.fit([0.5, 1.5])
     [mean], messages = mismatch_warnings(average, [other])
     assert len(messages) == 1 and "members" not in messages[0]  # one warning, the mean's
-    assert mean.settings["data_rmse"] == pytest.approx(data_rmse(mean, other), rel=1e-12)
-    assert f"RMSE/h0 {data_rmse(mean, other):.3g}" in messages[0]
+    expected = data_rmse(mean, other)
+    assert mean.settings["data_rmse"] == pytest.approx(expected, rel=1e-12)
+    assert f"RMSE/h0 {expected:.3g}" in messages[0]
 
 
 @pytest.mark.parametrize("tolerance", [-0.1, 0.0, float("nan"), "0.1", True])
 def test_bad_error_tolerance_is_named(tolerance, forecaster):
     with pytest.raises((TypeError, ValueError), match="error_tolerance"):
         copy.deepcopy(forecaster).set_params(error_tolerance=tolerance).predict([1.0])
+
+
+def test_an_ensemble_s_members_do_not_check_by_the_template_s_tolerance(material_runs):
+    """The template's tolerance was set from its own folds: the members (which skip
+    columns) would warn on their own fits, and the default path (rollouts together) and
+    the joblib one would differ."""
+    from skgranular import CollapseEnsemble
+    from skgranular.forecasting import ensemble as ensemble_module
+
+    _, other = material_runs
+    for together in (True, False):
+        ensemble_module.ROLL_OUT_TOGETHER = together
+        try:
+            band = CollapseEnsemble(conservative(error_tolerance=1e-6), n_members=3).fit(
+                [0.5, 1.0, 1.5]
+            )
+            _, messages = mismatch_warnings(band, [other])
+        finally:
+            ensemble_module.ROLL_OUT_TOGETHER = True
+        assert messages == []
+        assert all(m.error_tolerance is None for m in band.members_)
+
+
+def test_a_tolerance_curve_survives_a_model_file(material_runs, tmp_path):
+    from skgranular import load_model, save_model
+
+    own, _ = material_runs
+    curve = ((0.5, 1.0, 1.9), (0.2, 0.1, 0.05))
+    model = conservative(error_tolerance=curve).fit([0.5, 1.5])
+    save_model(model, tmp_path / "m.npz")
+    loaded = load_model(tmp_path / "m.npz")
+    assert loaded.error_tolerance == curve
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        [a], [b] = model.predict([own]), loaded.predict([own])
+    assert a.settings["data_rmse"] == b.settings["data_rmse"]

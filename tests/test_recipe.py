@@ -445,29 +445,46 @@ def test_data_of_another_material_warn_and_the_training_material_does_not(glass_
 
 
 def test_a_forecast_far_from_its_data_warns_by_the_folds_error(glass_recipe):
-    """The rollout's own error against the data's frames, at twice that of the mean
-    forecast of the left-out training column: glass's held-out columns within it (0.030
-    and 0.023 against 0.061, measured), the beads' A = 0.75 beyond it (0.074), said once
-    for the average, its error recorded.  The one-step check does not warn on it."""
+    """The rollout's own error against the data's frames, held to twice that of the mean
+    forecast of the left-out training column compared as far: glass's held-out columns
+    within it (0.030 and 0.023 against 0.061, measured), the beads' A = 0.75 beyond it
+    (0.074), said once for the average, its error recorded; the first quarter of the
+    held-out glass column's record, compared over its own frames, within the tolerance
+    at its end.  The one-step check does not warn on the beads."""
+    from skgranular.forecasting.extrapolation import compared_frames, tolerance_at
+
     _, forecaster = glass_recipe
-    folds = forecaster.recipe_["averaging"]["mean_fold_rmse"][0]
-    tolerance = 2.0 * max(folds)
-    assert all(m.error_tolerance == pytest.approx(tolerance) for m in forecaster.members_)
+    [curve] = forecaster.recipe_["averaging"]["mean_fold_error_curve"][0]
+    tolerance = forecaster.members_[0].error_tolerance
+    assert all(m.error_tolerance == tolerance for m in forecaster.members_)  # shared
+    # the whole record's tolerance: twice the fold's whole record's error
+    assert tolerance_at(tolerance, 1e9) == pytest.approx(2.0 * curve[1][-1])
+    assert tolerance_at(tolerance, curve[0][0]) == pytest.approx(2.0 * curve[1][0])
     glass = load_dem_benchmark("glass", [0.75, 1.5])
     with warnings.catch_warnings():
         warnings.simplefilter("error", DataMismatchWarning)
         forecasts = forecaster.predict([c.mean for c in glass])
     for forecast, column in zip(forecasts, glass, strict=True):
-        assert forecast.settings["data_rmse"] == pytest.approx(data_rmse(forecast, column.mean))
-        assert forecast.settings["data_rmse"] < tolerance
+        compared, end = compared_frames(forecast, column.mean)
+        assert forecast.settings["data_rmse"] == pytest.approx(data_rmse(forecast, compared))
+        assert forecast.settings["data_rmse"] < tolerance_at(tolerance, end)
+    data = glass[0].mean
+    quarter = CollapseTrajectory(
+        t=data.t[: data.n_times // 4], x=data.x, h=data.h[: data.n_times // 4],
+        u=data.u[: data.n_times // 4], column_width=data.column_width,
+    )  # fmt: skip
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DataMismatchWarning)
+        forecaster.predict([quarter])
     [beads] = load_dem_benchmark("beads", [0.75])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         [forecast] = forecaster.predict([beads.mean])
     mismatch = [w for w in caught if w.category is DataMismatchWarning]
     assert len(mismatch) == 1, [str(w.message) for w in caught]
-    assert f"error_tolerance={tolerance:g}" in str(mismatch[0].message)
-    assert forecast.settings["data_rmse"] > tolerance
+    limit = tolerance_at(tolerance, compared_frames(forecast, beads.mean)[1])
+    assert f"error_tolerance {limit:.3g}" in str(mismatch[0].message)
+    assert forecast.settings["data_rmse"] > limit
 
 
 def _coarse_runs(**kwargs):
@@ -618,7 +635,7 @@ def test_round_off_ties_keep_the_earlier_choice_and_angles_go_with_the_flux(monk
 
     def fake_fold(choice, trajs, k, spacing, n_centers, random_state):
         hybrid = (choice.flux_baseline, choice.friction_angles) == ("hll", (40.0, 12.0))
-        return scores[choice.epsilon] - (0.5 if hybrid else 0.0), 0.0, 0.1, 0.05
+        return scores[choice.epsilon] - (0.5 if hybrid else 0.0), 0.0, 0.1, 0.05, None
 
     monkeypatch.setattr(recipe, "_fold", fake_fold)
     monkeypatch.setattr(

@@ -350,6 +350,49 @@ RANGE_COLUMNS = (0.3, 0.6, 5.0, 10.0)
 BENCHMARK_MATERIALS = ("glass", "sand", "beads")
 
 
+#: the shares of a column's record (of its duration) the check is tried on as partial
+#: records, as a measurement stopped early would give them
+PARTIAL_SHARES = (0.25, 0.5)
+
+
+def _one_step_warning(caught) -> bool:
+    """Whether a caught warning is the one-step material check's."""
+    from skgranular.exceptions import DataMismatchWarning, ExtrapolationWarning
+
+    return (
+        issubclass(caught.category, ExtrapolationWarning)
+        and caught.category is not DataMismatchWarning
+        and "unlike the material" in str(caught.message)
+    )
+
+
+def _partial_records(model, part, data) -> dict:
+    """The error check on the first frames of ``data`` (``PARTIAL_SHARES`` of its
+    duration, not known to be at rest): per share, the error compared, the tolerance at
+    its end and whether it warned."""
+    from skgranular import CollapseTrajectory
+    from skgranular.exceptions import DataMismatchWarning
+    from skgranular.forecasting.extrapolation import ERROR_KEY, tolerance_at
+
+    out = {}
+    for share in PARTIAL_SHARES:
+        n = int(np.searchsorted(data.t, share * float(data.t[-1]), side="right"))
+        cut = CollapseTrajectory(
+            t=data.t[:n], x=data.x, h=data.h[:n], u=data.u[:n],
+            column_width=data.column_width, settings=dict(data.settings),
+        )  # fmt: skip
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            [forecast] = model.predict([cut], on_failure="flag")
+        out[str(share)] = {
+            "until": float(cut.t[-1]),
+            "checked_error": forecast.settings.get(ERROR_KEY),
+            "error_tolerance": tolerance_at(part.error_tolerance, float(cut.t[-1])),
+            "error_warned": any(w.category is DataMismatchWarning for w in caught),
+        }
+    return out
+
+
 def cross_check(name: str, output=None) -> dict:
     """The material checks on other materials: the recipe fitted on ``name``'s training
     runs forecasts the held-out columns of every material (the other unseen ones and the
@@ -360,6 +403,7 @@ def cross_check(name: str, output=None) -> dict:
     ``results/unseen_<name>_cross.json``."""
     from skgranular import fit_recipe
     from skgranular.exceptions import DataMismatchWarning
+    from skgranular.forecasting.extrapolation import ERROR_KEY, compared_frames, tolerance_at
     from skgranular.io.dem_benchmark import load_dem_benchmark
     from skgranular.metrics import data_rmse
 
@@ -383,6 +427,7 @@ def cross_check(name: str, output=None) -> dict:
                 warnings.simplefilter("always")
                 [forecast] = model.predict([column.mean], on_failure="flag")
                 error = part._material_error(column.mean, part.pipeline_)
+            _, end = compared_frames(forecast, column.mean)
             rows.append(
                 {
                     "material": other,
@@ -390,9 +435,12 @@ def cross_check(name: str, output=None) -> dict:
                     "rmse_vs_mean": data_rmse(forecast, column.mean),
                     "one_step_error": error,
                     "material_tolerance": part.material_tolerance,
-                    "warned": any("unlike the material" in str(w.message) for w in caught),
-                    "error_tolerance": part.error_tolerance,
+                    "warned": any(_one_step_warning(w) for w in caught),
+                    # the error the check compares (to the forecast's end) and its limit
+                    "checked_error": forecast.settings.get(ERROR_KEY),
+                    "error_tolerance": tolerance_at(part.error_tolerance, end),
                     "error_warned": any(w.category is DataMismatchWarning for w in caught),
+                    "partial": _partial_records(model, part, column.mean),
                 }
             )
     from skgranular import PhysicalColumn
@@ -415,12 +463,16 @@ def cross_check(name: str, output=None) -> dict:
     out = {"trained_on": name, "train": list(TRAIN), "rows": rows, "range": ranges}
     run_dem._write_json(Path(output or HERE / "results" / f"unseen_{name}_cross.json"), out)
     print(f"\nthe {name} model on every material's held-out columns")
-    print("| material | A | RMSE/h0 | error tolerance | warned | one-step error | tolerance "
-          "| warned |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
+    print("| material | A | RMSE/h0 | checked | tolerance | warned | first 25 % / 50 %: "
+          "checked, tolerance, warned | one-step error | tolerance | warned |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
+        part = " / ".join(f"{p['checked_error']:.3f}, {p['error_tolerance']:.3f}, "
+                          f"{'yes' if p['error_warned'] else 'no'}"
+                          for p in r["partial"].values())  # fmt: skip
         print(f"| {r['material']} | {r['A']:g} | {r['rmse_vs_mean']:.3f} | "
-              f"{r['error_tolerance']:.3f} | {'yes' if r['error_warned'] else 'no'} | "
+              f"{r['checked_error']:.3f} | {r['error_tolerance']:.3f} | "
+              f"{'yes' if r['error_warned'] else 'no'} | {part} | "
               f"{r['one_step_error']:.3f} | {r['material_tolerance']:.3f} | "
               f"{'yes' if r['warned'] else 'no'} |")  # fmt: skip
     print("outside the training range, warned:", {r["A"]: r["warned_outside_range"]

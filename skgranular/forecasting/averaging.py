@@ -354,7 +354,10 @@ class AveragedForecaster(BaseEstimator):
             None: the first member's ``on_failure`` (of a two-grid member, that of the
             part that forecasts the configuration).  A member that fails while others do
             not is left out of that mean, with a ``RolloutWarning``.  The members'
-            other warnings are raised once each (:func:`merged_warnings`).
+            other warnings are raised once each (:func:`merged_warnings`), but for
+            their errors against a trajectory's frames: the mean forecast is checked
+            once, with the tolerance the members share (of a two-grid member, that of
+            the part that forecasts the configuration), and records its own error.
 
         Returns
         -------

@@ -258,7 +258,10 @@ class CollapseEnsemble(BaseEstimator):
         pipeline, whose 1000 centres are chosen by farthest-point sampling: its members
         differ only in the first of them, so their spread is small (use
         ``interval="conformal"``).  A template without ``random_state`` parameters
-        gives identical members unless ``bootstrap=True``.
+        gives identical members unless ``bootstrap=True``.  The members do not check
+        their forecasts against a trajectory's frames: the template's
+        ``error_tolerance`` is not passed on (it was set from the template's own folds;
+        the band is the ensemble's statement of its error).
     n_members : int, default=10
         Number of members.
     bootstrap : bool, default=False
@@ -453,6 +456,11 @@ class CollapseEnsemble(BaseEstimator):
             )
         if template.pipeline is None:  # its random_state parameters, for the members' seeds
             template = clone(template).set_params(pipeline=default_pipeline())
+        if template.error_tolerance is not None:
+            # the template's tolerance was set from its own folds' forecasts; a member
+            # skips columns and draws centres of its own, and the ensemble's band, not a
+            # member's error, is what it reports
+            template = clone(template).set_params(error_tolerance=None)
         return template
 
     def _draw_seeds(self, template):

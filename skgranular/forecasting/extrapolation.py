@@ -45,6 +45,7 @@ True
 
 from __future__ import annotations
 
+import numbers
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -61,12 +62,17 @@ if TYPE_CHECKING:
     from skgranular.learning.frameworks.base import StencilFramework
 
 __all__ = [
+    "CURVE_POINTS",
     "ERROR_KEY",
     "NOVELTY_KEY",
     "TrainingRange",
+    "check_error_tolerance",
+    "compared_frames",
+    "error_curve",
     "forecast_error_message",
     "forecast_novelty",
     "one_step_error",
+    "tolerance_at",
 ]
 
 #: Training states kept as the reference of novelty, and held out to set its threshold.
@@ -397,20 +403,123 @@ def extrapolation_messages(
     return messages
 
 
-def forecast_error_message(
-    forecast: CollapseTrajectory, data, tolerance: float | None, label: str
-) -> str | None:
+def compared_frames(forecast: CollapseTrajectory, data: CollapseTrajectory, end=None):
+    """The data a forecast is checked against, and the time the comparison ends.
+
+    The data themselves, compared as :func:`~skgranular.metrics.data_rmse` compares
+    them: to their last frame, the forecast's last profile standing after it ends, and
+    to the forecast's end when they are known to be at rest before it (their deposit
+    then stands).  With ``end``, their frames up to it alone, as a record stopped then
+    would hold them (not known to be at rest): a partial record."""
+    from skgranular.core.trajectory import CollapseTrajectory
+
+    if end is None or float(end) >= float(data.t[-1]):
+        last = float(data.t[-1])
+        if data.t_rest is not None:
+            last = max(last, float(forecast.t[-1]))
+        return data, last
+    keep = max(2, int(np.searchsorted(data.t, float(end) * (1.0 + 1e-12), side="right")))
+    cut = CollapseTrajectory(
+        t=data.t[:keep],
+        x=data.x,
+        h=data.h[:keep],
+        u=data.u[:keep],
+        column_width=data.column_width,
+        settings=dict(data.settings),
+    )
+    return cut, float(cut.t[-1])
+
+
+def tolerance_at(tolerance, time: float) -> float:
+    """An ``error_tolerance`` for a comparison that ends at ``time``: the number itself,
+    or a curve ``(times, tolerances)`` read there (linearly between its times, its first
+    and last values before and after them)."""
+    if isinstance(tolerance, numbers.Real):
+        return float(tolerance)
+    times, values = (np.asarray(row, dtype=float) for row in tolerance)
+    return float(np.interp(time, times, values))
+
+
+#: How many times up to which :func:`error_curve` compares a forecast with its data.
+CURVE_POINTS = 16
+
+
+def error_curve(forecast, data, n_points: int = CURVE_POINTS) -> tuple[tuple, tuple]:
+    """The eq. 18 error of a forecast against its data compared up to each of
+    ``n_points`` of the data's frames and over the whole comparison
+    (:func:`compared_frames`): ``(times, errors)``, the times at which the comparisons
+    end, increasing.  What a partial record ending there would err by; the last entry
+    is the error of the whole record.
+
+    Examples
+    --------
+    >>> from skgranular import simulate_collapse
+    >>> from skgranular.forecasting.extrapolation import error_curve
+    >>> data = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.05)
+    >>> other = simulate_collapse(column_width=0.5, dx=0.01, output_interval=0.05,
+    ...                           inertial_friction=0.5)
+    >>> times, errors = error_curve(other, data, n_points=4)
+    >>> len(times), bool(times[-1] == other.t[-1])   # the whole record: held to its end
+    (5, True)
+    """
+    from skgranular.metrics import data_rmse
+
+    whole, end = compared_frames(forecast, data)
+    last = data.n_times - 2  # the last frame is the whole record's
+    points = sorted({int(i) for i in np.linspace(2, last, n_points).round() if 2 <= i <= last})
+    times, errors = [], []
+    for i in points:
+        cut, at = compared_frames(forecast, data, float(data.t[i]))
+        times.append(at)
+        errors.append(data_rmse(forecast, cut))
+    times.append(end)
+    errors.append(data_rmse(forecast, whole))
+    return tuple(times), tuple(errors)
+
+
+def check_error_tolerance(tolerance) -> None:
+    """Raise a ``ValueError`` (or ``TypeError``) naming ``error_tolerance`` unless it is
+    None, a positive number, or a curve: two rows of as many finite values, increasing
+    times and positive tolerances."""
+    from skgranular._validation import check_real
+
+    if tolerance is None or isinstance(tolerance, (numbers.Real, str)):
+        if tolerance is not None:
+            check_real(tolerance, "error_tolerance")
+        return
+    try:
+        curve = np.asarray(tolerance, dtype=float)
+    except (TypeError, ValueError):
+        curve = None
+    if (
+        curve is None
+        or curve.ndim != 2
+        or curve.shape[0] != 2
+        or curve.shape[1] < 1
+        or not np.isfinite(curve).all()
+        or np.any(np.diff(curve[0]) <= 0)
+        or np.any(curve[1] <= 0)
+    ):
+        raise ValueError(
+            "error_tolerance must be None, a positive number or a curve (times, "
+            "tolerances) of increasing finite times and positive finite tolerances, got "
+            f"{tolerance!r}."
+        )
+
+
+def forecast_error_message(forecast: CollapseTrajectory, data, tolerance, label: str) -> str | None:
     """Check a forecast against the frames of the trajectory it started from.
 
     When the configuration a forecast started from is a trajectory of more than one
-    profile, its frames are what the material did; the forecast's eq. 18 error against
-    them (:func:`~skgranular.metrics.data_rmse`, on their bins and frames, their deposit
-    held when they record a rest) is recorded in ``forecast.settings["data_rmse"]``
-    (:data:`ERROR_KEY`), and above ``tolerance`` it says the data move unlike the
-    material the model learned (or lie where it was not validated).  Unlike the one-step
-    error (``material_tolerance``), which compares one step from the data's own states,
-    this compares the whole rollout: the place where a material's difference
-    accumulates.
+    profile, its frames are what the material did.  The forecast's eq. 18 error against
+    them (:func:`~skgranular.metrics.data_rmse`, on their bins and frames, the
+    forecast's last profile standing after it ends: :func:`compared_frames`) is
+    recorded in
+    ``forecast.settings["data_rmse"]`` (:data:`ERROR_KEY`), and above ``tolerance`` it
+    says the data move unlike the material the model learned (or lie where it was not
+    validated).  Unlike the one-step error (``material_tolerance``), which compares one
+    step from the data's own states, this compares the whole rollout: the place where a
+    material's difference accumulates.
 
     Parameters
     ----------
@@ -418,8 +527,11 @@ def forecast_error_message(
         The forecast, in the units of ``data``.
     data : CollapseTrajectory, PhysicalColumn or float
         The configuration it started from; only a trajectory with frames is checked.
-    tolerance : float or None
-        The largest error that does not warn; None records the error and checks nothing.
+    tolerance : float, (times, tolerances) or None
+        The largest error that does not warn, or a curve of it against the time the
+        comparison ends (a partial record is compared over its frames alone, and the
+        early motion errs otherwise than a whole collapse: :func:`tolerance_at`); None
+        records the error and checks nothing.
     label : str
         The configuration's name in the message.
 
@@ -441,7 +553,7 @@ def forecast_error_message(
     >>> print(forecast_error_message(other, data, 0.01, "A = 1"))
     ... # doctest: +ELLIPSIS, +NORMALIZE_WHITESPACE
     the forecast of A = 1 differs from its data by RMSE/h0 0.0915 (eq. 18 on their bins
-    and frames), above error_tolerance=0.01: the data collapse otherwise ...
+    and frames to t = 7.15), above error_tolerance 0.01: the data collapse otherwise ...
     >>> round(other.settings["data_rmse"], 4)
     0.0915
     """
@@ -452,13 +564,20 @@ def forecast_error_message(
         return None
     if not forecast.rollout_status.ok:
         return None
-    error = data_rmse(forecast, data)
+    compared, end = compared_frames(forecast, data)
+    if compared.n_times < 2:
+        return None
+    error = data_rmse(forecast, compared)
     forecast.settings[ERROR_KEY] = error
-    if tolerance is None or not error > tolerance:
+    if tolerance is None:
+        return None
+    limit = tolerance_at(tolerance, end)
+    if not error > limit:
         return None
     return (
         f"the forecast of {label} differs from its data by RMSE/h0 {error:.3g} (eq. 18 on "
-        f"their bins and frames), above error_tolerance={tolerance:g}: the data collapse "
-        "otherwise than the material learned from, or the column lies where the model was "
-        "not validated; the forecast is the training material's collapse of this column."
+        f"their bins and frames to t = {end:.3g}), above error_tolerance {limit:.3g}: the "
+        "data collapse otherwise than the material learned from, or the column lies where "
+        "the model was not validated; the forecast is the training material's collapse of "
+        "this column."
     )

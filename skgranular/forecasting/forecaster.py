@@ -45,6 +45,7 @@ from skgranular.forecasting.configurations import (
 )
 from skgranular.forecasting.extrapolation import (
     NOVELTY_KEY,
+    check_error_tolerance,
     extrapolation_messages,
     forecast_error_message,
     forecast_novelty,
@@ -479,16 +480,19 @@ class CollapseForecaster(BaseEstimator):
         (:func:`~skgranular.forecasting.calibration.calibrate_friction_angles`), a
         pipeline correcting the solver's step (``flux_baseline="solver"``) corrects the
         calibrated solver.  ``None``: the units the data come in.
-    error_tolerance : float or None, default=None
+    error_tolerance : float, (times, tolerances) or None, default=None
         Warn (:class:`~skgranular.exceptions.DataMismatchWarning`, an
         ``ExtrapolationWarning``) when a trajectory given to :meth:`predict` holds more
-        than its first profile and the forecast
-        differs from its frames by more than this RMSE/h0 (eq. 18 on the data's bins and
-        frames, :func:`~skgranular.metrics.data_rmse`): the data move unlike the
-        material learned from.  Each such forecast records the error in
-        ``settings["data_rmse"]``.  :func:`~skgranular.fit_recipe` sets it to twice the
-        largest error of a forecast it validated.  ``None``: the error is neither
-        computed nor checked.
+        than its first profile and the forecast differs from its frames by more than
+        this RMSE/h0 (eq. 18 on the data's bins and frames, as
+        :func:`~skgranular.metrics.data_rmse` scores them; see
+        :func:`~skgranular.forecasting.extrapolation.forecast_error_message`): the data
+        move unlike the material learned from.  A curve of two rows gives the tolerance
+        against the time the compared frames end (a partial record errs otherwise than
+        a whole one).  Each such forecast records the error in
+        ``settings["data_rmse"]``.  :func:`~skgranular.fit_recipe` sets a curve: twice
+        the largest error of the forecasts it validated, compared up to each time.
+        ``None``: the error is neither computed nor checked.
 
     Attributes
     ----------
@@ -557,7 +561,7 @@ class CollapseForecaster(BaseEstimator):
         min_column_cells: float | None = None,
         material_tolerance: float | None = None,
         friction_angles: tuple[float, float] | None = None,
-        error_tolerance: float | None = None,
+        error_tolerance: float | tuple | None = None,
     ) -> None:
         self.pipeline = pipeline
         self.t_end = t_end
@@ -632,8 +636,7 @@ class CollapseForecaster(BaseEstimator):
             check_real(self.min_column_cells, "min_column_cells")
         if self.material_tolerance is not None:
             check_real(self.material_tolerance, "material_tolerance")
-        if self.error_tolerance is not None:
-            check_real(self.error_tolerance, "error_tolerance")
+        check_error_tolerance(self.error_tolerance)
         if self.extra_guards is not None and not isinstance(self.extra_guards, (list, tuple)):
             raise TypeError(
                 "extra_guards must be None or a list of callables, got "

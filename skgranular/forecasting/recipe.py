@@ -32,7 +32,8 @@ material (``material_tolerance``: :data:`MATERIAL_FACTOR` times the largest one-
 error on a left-out column, or on a training column when larger), warns when its
 forecast of a trajectory given with its frames errs against them more than the validated
 forecasts did (``error_tolerance``: :data:`ERROR_FACTOR` times the largest eq. 18 error
-of a left-out column's forecast), warns that a forecast
+of a left-out column's forecast, compared up to each time, so that a partial record is
+held to what the folds erred on as much of theirs), warns that a forecast
 left the training data when more of the stencil states it visited are novel than the
 forecasts of the left-out columns showed (``extrapolation_share``: :data:`NOVELTY_FACTOR`
 times the largest share among them and the training columns' own forecasts, at least
@@ -70,7 +71,7 @@ from skgranular.forecasting.averaging import (
     mean_forecast,
 )
 from skgranular.forecasting.calibration import calibrate_friction_angles, with_friction_angles
-from skgranular.forecasting.extrapolation import NOVELTY_KEY
+from skgranular.forecasting.extrapolation import NOVELTY_KEY, error_curve
 from skgranular.forecasting.forecaster import CollapseForecaster, model_width
 from skgranular.forecasting.regimes import TwoGridForecaster
 from skgranular.io.denoise import smooth_profiles
@@ -117,9 +118,9 @@ NARROW_SPACING = 0.9
 #: that is larger.
 MATERIAL_FACTOR = 2.0
 #: The fitted forecaster's ``error_tolerance``: this many times the largest eq. 18 error
-#: of its forecasts of the columns it left out, or of its own forecast of a training
-#: column when that is larger; fixed, as :data:`MATERIAL_FACTOR`, before any material
-#: but the training one was forecast.
+#: of its forecasts of the columns it left out, compared up to each time (a curve);
+#: fixed, as :data:`MATERIAL_FACTOR`, before any material but the training one was
+#: forecast.
 ERROR_FACTOR = 2.0
 #: The fitted forecaster's ``extrapolation_share``: this many times the largest share of
 #: novel stencil states in the forecasts of the columns it left out (each by the model
@@ -411,14 +412,16 @@ def _fold_run(choice, trajs, k, spacing, n_centers, random_state):
     return forecaster, forecast, None
 
 
-def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, ...]:
-    """Eq. 18 error, runout error, one-step error (relative, on its own steps) and share
-    of novel stencil states of the column ``k`` forecast by a model fitted on the others
-    (``inf`` for a failed rollout or a configuration that cannot be fitted)."""
+def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple:
+    """Eq. 18 error, runout error, one-step error (relative, on its own steps), share of
+    novel stencil states and eq. 18 error curve
+    (:func:`~skgranular.forecasting.extrapolation.error_curve`) of the column ``k``
+    forecast by a model fitted on the others (``inf``, and no curve, for a failed
+    rollout or a configuration that cannot be fitted)."""
     left_out = trajs[k]
     forecaster, forecast, error = _fold_run(choice, trajs, k, spacing, n_centers, random_state)
     if error is not None or not forecast.rollout_status.ok:
-        return math.inf, math.inf, math.inf, math.inf
+        return math.inf, math.inf, math.inf, math.inf, None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         one_step = forecaster._material_error(left_out, forecaster.pipeline_)
@@ -429,6 +432,7 @@ def _fold(choice, trajs, k, spacing, n_centers, random_state) -> tuple[float, ..
         runout_error(forecast, left_out),
         math.inf if one_step is None else one_step,
         0.0 if novel is None else float(novel),  # none visited: none novel
+        error_curve(forecast, left_out),
     )
 
 
@@ -449,6 +453,12 @@ def _score(folds: list[tuple[float, ...]], criterion: str) -> float:
     the relative runout error for ``criterion="rmse_runout"``."""
     values = [r if criterion == "rmse" else r * (1.0 + e) for r, e, *_ in folds]
     return float(np.mean(values)) if all(map(math.isfinite, values)) else math.inf
+
+
+def _without_curves(record: dict) -> dict:
+    """A candidate's record without its folds' error curves (the chosen one's set the
+    tolerance and are kept with it; every candidate's would swell the record)."""
+    return {k: v for k, v in record.items() if k != "fold_error_curve"}
 
 
 def _key(choice: RecipeChoice) -> tuple:
@@ -537,6 +547,7 @@ class _Search:
                 "fold_runout_error": [float(fold[1]) for fold in folds],
                 "fold_one_step_error": [float(fold[2]) for fold in folds],
                 "fold_novel_share": [float(fold[3]) for fold in folds],
+                "fold_error_curve": [fold[4] for fold in folds],
                 "seconds": time.perf_counter() - t1,
             }
             again = ""
@@ -613,19 +624,26 @@ def _own_forecasts(forecaster, trajs) -> list:
     return own
 
 
-def _error_tolerance(fold_rmse, fold_columns, counted) -> float | None:
+def _error_tolerance(curves, fold_columns, counted, n_points: int = 48):
     """:data:`ERROR_FACTOR` times the largest eq. 18 error of the forecasts of the columns
-    the folds left out (each by the model fitted on the others; ``fold_rmse``, a fold per
-    index of ``fold_columns``), of those among the columns ``counted`` (those the part
-    forecasts: a two-grid model's wide part leaves the narrowest to the other; every
-    fold when none is counted); None when a fold's error is not finite.  The folds
-    alone: they are the forecasts the recipe validated (a model's forecast of a column
-    it was fitted on is no measure of its error on another, and at the edge of the
-    range it may be worse than that: it then warns)."""
-    if not all(map(math.isfinite, fold_rmse)):
+    the folds left out (each by the model fitted on the others), compared up to each
+    time: a curve ``(times, tolerances)`` for ``error_tolerance``.  ``curves``: each
+    fold's :func:`~skgranular.forecasting.extrapolation.error_curve` (a fold per index
+    of ``fold_columns``), of which those of the columns ``counted`` count (those the
+    part forecasts: a two-grid model's wide part leaves the narrowest to the other;
+    every fold when none is counted); a fold's error beyond its curve's last time is its
+    whole record's.  None when a counted fold failed.  The folds alone: they are the
+    forecasts the recipe validated (a model's forecast of a column it was fitted on is
+    no measure of its error on another; the widest and narrowest training columns, which
+    no fold left out, may then warn)."""
+    mine = [c for c, k in zip(curves, fold_columns, strict=True) if k in counted] or curves
+    if not mine or any(c is None or not all(map(math.isfinite, c[1])) for c in mine):
         return None
-    mine = [e for e, k in zip(fold_rmse, fold_columns, strict=True) if k in counted]
-    return ERROR_FACTOR * max(mine or fold_rmse)
+    times = np.unique(np.concatenate([np.asarray(c[0], dtype=float) for c in mine]))
+    if times.size > n_points:
+        times = np.unique(np.quantile(times, np.linspace(0.0, 1.0, n_points)))
+    worst = np.max([np.interp(times, c[0], c[1]) for c in mine], axis=0)
+    return tuple(float(t) for t in times), tuple(float(ERROR_FACTOR * e) for e in worst)
 
 
 def _set_extrapolation_share(forecasters, trajs, fold_shares, own_forecasts) -> list[float | None]:
@@ -657,8 +675,8 @@ def _fit_members(choice, trajs, spacing, n_centers, seeds, folds: dict, counted=
     which they share, each kind of their fits' warnings raised once; their material
     tolerance, extrapolation shares and error tolerance set from ``folds``: the columns
     its folds left out (``"columns"``, indices into ``trajs``), their one-step errors
-    (``"one_step"``) and eq. 18 errors (``"rmse"``, of the search's model or of an
-    average's mean), and per member their shares of novel states (``"novelty"``);
+    (``"one_step"``) and eq. 18 error curves (``"curves"``, of the search's model or of
+    an average's mean), and per member their shares of novel states (``"novelty"``);
     ``counted``: the columns the part forecasts (every one by default).  Returns the
     members and their training columns' one-step errors, novel shares and the first
     member's eq. 18 errors."""
@@ -671,7 +689,7 @@ def _fit_members(choice, trajs, spacing, n_centers, seeds, folds: dict, counted=
     own_novelty = _set_extrapolation_share(members, trajs, folds["novelty"], own)
     # an average's members share the tolerance of its mean, which it checks itself
     counted = set(range(len(trajs)) if counted is None else counted)
-    tolerance = _error_tolerance(folds["rmse"], folds["columns"], counted)
+    tolerance = _error_tolerance(folds["curves"], folds["columns"], counted)
     for member in members:
         member.set_params(error_tolerance=tolerance)
     own_rmse = [
@@ -689,11 +707,11 @@ def _member_folds(chosen: dict, averaging, part: int, columns, n_members: int) -
         "columns": list(columns),
         "one_step": chosen["fold_one_step_error"],
         "novelty": [chosen["fold_novel_share"]],
-        "rmse": chosen["fold_rmse"],
+        "curves": chosen["fold_error_curve"],
     }
     if n_members > 1:
         folds["novelty"] = averaging["member_fold_novel_share"][part]
-        folds["rmse"] = averaging["mean_fold_rmse"][part]
+        folds["curves"] = averaging["mean_fold_error_curve"][part]
     return folds
 
 
@@ -749,8 +767,8 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
     member_folds: list[list] = [[] for _ in seeds]
     # per part, per member, the share of novel states in each of its fold forecasts
     novel: list[list[list]] = [[[] for _ in seeds] for _ in parts]
-    # per part, the eq. 18 error of the mean forecast of each of its folds
-    mean_rmse: list[list] = [[] for _ in parts]
+    # per part, the eq. 18 error curve of the mean forecast of each of its folds
+    mean_curves: list[list] = [[] for _ in parts]
     mean_folds = []
     for at in range(0, len(jobs), n):
         part, _, pool, k, _, _ = jobs[at]
@@ -772,7 +790,7 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
                 runout_error(mean, pool[k]),
             )
         )
-        mean_rmse[part].append(mean_folds[-1][0])
+        mean_curves[part].append(error_curve(mean, pool[k]) if ok else None)
     member_scores = [_score(folds, criterion) for folds in member_folds]
     score = _score(mean_folds, criterion)
     members_score = float(np.mean(member_scores))
@@ -784,7 +802,7 @@ def _averaging(parts, seeds, n_centers, criterion, n_jobs) -> dict:
         "fold_rmse": [float(r) for r, _ in mean_folds],
         "fold_runout_error": [float(e) for _, e in mean_folds],
         "member_fold_novel_share": novel,
-        "mean_fold_rmse": mean_rmse,
+        "mean_fold_error_curve": mean_curves,
         "used": bool(score < members_score * (1.0 - TIE)),
     }
 
@@ -996,11 +1014,13 @@ def fit_recipe(
         the share of its own folds and training columns (``"extrapolation_shares"``, the
         first member's being ``"extrapolation_share"``; per member and part, the folds'
         shares are ``recipe_["averaging"]["member_fold_novel_share"]``).  The folds'
-        ``"fold_rmse"`` set its ``error_tolerance`` (``"error_tolerance"``; for an
-        average, the errors of the mean forecasts, ``recipe_["averaging"]
-        ["mean_fold_rmse"]`` per part, which its members share: the average checks its
-        mean); ``"training_rmse"`` is the fitted model's error on its training columns,
-        for reference (it sets nothing).
+        ``"fold_error_curve"`` (each fold's eq. 18 error compared up to each time,
+        :func:`~skgranular.forecasting.extrapolation.error_curve`) set its
+        ``error_tolerance`` curve (``"error_tolerance"``; for an average, the curves of
+        the mean forecasts, ``recipe_["averaging"]["mean_fold_error_curve"]`` per part,
+        which its members share: the average checks its mean); ``"training_rmse"`` is
+        the first member's error on each training column, for reference (it sets
+        nothing).
 
     Raises
     ------
@@ -1155,7 +1175,11 @@ def fit_recipe(
                 "wide_score": wide_score,
                 "wide_folds": search.results[(_key(best), scored, everyone)],
                 "used": bool(n_score < wide_score * (1.0 - TIE)),
-                "candidates": [r for (_, _, pool), r in search.results.items() if pool == among],
+                "candidates": [
+                    _without_curves(r)
+                    for (_, _, pool), r in search.results.items()
+                    if pool == among
+                ],
                 "grid_spacing": spacing_of(n_best, among)[0],
                 "output_interval": spacing_of(n_best, among)[1],
             }
@@ -1203,8 +1227,9 @@ def fit_recipe(
         "training_rmse": own_rmse,
         "error_tolerance": forecaster.error_tolerance,
         "error_tolerances": [f.error_tolerance for f in forecasters],
+        "fold_error_curve": chosen["fold_error_curve"],
         "candidates": [
-            r
+            _without_curves(r)
             for (_, where, pool), r in search.results.items()
             if where == tuple(left_out) and pool == everyone
         ],
