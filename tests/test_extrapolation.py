@@ -207,7 +207,7 @@ def test_a_forecast_unlike_its_own_frames_warns_with_the_error_it_records(materi
     np.testing.assert_array_equal(f_own.h, plain.h)  # the check changes no forecast
     [message] = messages
     assert f"RMSE/h0 {errors['other']:.3g}" in message
-    assert f"error_tolerance {1.5 * errors['own']:.3g}" in message
+    assert f"error_tolerance, {1.5 * errors['own']:.3g}" in message
     assert f"to t = {float(other.t[-1]):.3g}" in message
     # a column without frames (an aspect ratio, a single profile) has nothing to check
     assert mismatch_warnings(model, [1.0, first_frames(own, 0.0)])[1] == []
@@ -232,6 +232,18 @@ def test_a_partial_record_is_held_to_the_tolerance_at_its_end(material_runs):
     [message] = messages
     assert f"RMSE/h0 {whole_error:.3g}" in message
     assert f_whole.settings["data_rmse"] == pytest.approx(whole_error, rel=1e-12)
+    # the same frames known to be at rest are a whole record (its deposit then stands to
+    # the forecast's end): held to the curve's last value, not to the value where it ends
+    from skgranular import CollapseTrajectory
+
+    at_rest = CollapseTrajectory(
+        t=early.t, x=early.x, h=early.h, u=early.u, column_width=early.column_width,
+        t_rest=float(early.t[-1]),
+    )  # fmt: skip
+    assert data_rmse(plain, at_rest) > 0.5 * whole_error  # so the last value is exceeded
+    [_], messages = mismatch_warnings(model, [at_rest])
+    [message] = messages
+    assert f"error_tolerance for a whole record, {0.5 * whole_error:.3g}" in message
 
 
 @pytest.mark.parametrize(
@@ -297,3 +309,19 @@ def test_a_tolerance_curve_survives_a_model_file(material_runs, tmp_path):
         warnings.simplefilter("ignore")
         [a], [b] = model.predict([own]), loaded.predict([own])
     assert a.settings["data_rmse"] == b.settings["data_rmse"]
+
+
+def test_a_fold_without_error_gives_a_tolerance_a_forecaster_accepts():
+    """A fold forecast of exact data errs 0: twice it is no tolerance, and a curve of
+    zeros would make every predict refuse its parameters."""
+    from skgranular.forecasting.extrapolation import check_error_tolerance, tolerance_at
+    from skgranular.forecasting.recipe import _error_tolerance
+
+    curve = _error_tolerance([((0.1, 0.2), (0.0, 0.0)), ((0.15, 0.3), (0.02, 0.01))], [0, 1], {0})
+    check_error_tolerance(curve)  # no error
+    assert 0.0 < tolerance_at(curve, 0.2) < 1e-300
+    # the uncounted fold is left out; counted, it sets the envelope
+    curve = _error_tolerance([((0.1, 0.2), (0.0, 0.0)), ((0.15, 0.3), (0.02, 0.01))], [0, 1],
+                             {0, 1})  # fmt: skip
+    assert tolerance_at(curve, 0.15) == pytest.approx(0.04)
+    assert tolerance_at(curve, 1.0) == pytest.approx(0.02)

@@ -5,6 +5,7 @@ Small searches on a few DEM benchmark columns (every fold fits in well under a s
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import warnings
@@ -465,9 +466,9 @@ def test_a_forecast_far_from_its_data_warns_by_the_folds_error(glass_recipe):
         warnings.simplefilter("error", DataMismatchWarning)
         forecasts = forecaster.predict([c.mean for c in glass])
     for forecast, column in zip(forecasts, glass, strict=True):
-        compared, end = compared_frames(forecast, column.mean)
+        compared, _ = compared_frames(forecast, column.mean)
         assert forecast.settings["data_rmse"] == pytest.approx(data_rmse(forecast, compared))
-        assert forecast.settings["data_rmse"] < tolerance_at(tolerance, end)
+        assert forecast.settings["data_rmse"] < tolerance_at(tolerance, math.inf)
     data = glass[0].mean
     quarter = CollapseTrajectory(
         t=data.t[: data.n_times // 4], x=data.x, h=data.h[: data.n_times // 4],
@@ -482,8 +483,12 @@ def test_a_forecast_far_from_its_data_warns_by_the_folds_error(glass_recipe):
         [forecast] = forecaster.predict([beads.mean])
     mismatch = [w for w in caught if w.category is DataMismatchWarning]
     assert len(mismatch) == 1, [str(w.message) for w in caught]
-    limit = tolerance_at(tolerance, compared_frames(forecast, beads.mean)[1])
-    assert f"error_tolerance {limit:.3g}" in str(mismatch[0].message)
+    # the beads' mean is not known to be at rest (a replica was not): read where it ends,
+    # after every fold's record, so at the curve's last value
+    _, end = compared_frames(forecast, beads.mean)
+    assert beads.mean.t_rest is None and end > tolerance[0][-1]
+    limit = tolerance_at(tolerance, math.inf)
+    assert f"error_tolerance for a record to t = {end:.3g}, {limit:.3g}" in str(mismatch[0].message)
     assert forecast.settings["data_rmse"] > limit
 
 

@@ -403,7 +403,7 @@ def cross_check(name: str, output=None) -> dict:
     ``results/unseen_<name>_cross.json``."""
     from skgranular import fit_recipe
     from skgranular.exceptions import DataMismatchWarning
-    from skgranular.forecasting.extrapolation import ERROR_KEY, compared_frames, tolerance_at
+    from skgranular.forecasting.extrapolation import ERROR_KEY, compared_frames, tolerance_for
     from skgranular.io.dem_benchmark import load_dem_benchmark
     from skgranular.metrics import data_rmse
 
@@ -438,7 +438,7 @@ def cross_check(name: str, output=None) -> dict:
                     "warned": any(_one_step_warning(w) for w in caught),
                     # the error the check compares (to the forecast's end) and its limit
                     "checked_error": forecast.settings.get(ERROR_KEY),
-                    "error_tolerance": tolerance_at(part.error_tolerance, end),
+                    "error_tolerance": tolerance_for(part.error_tolerance, column.mean, end),
                     "error_warned": any(w.category is DataMismatchWarning for w in caught),
                     "partial": _partial_records(model, part, column.mean),
                 }

@@ -45,6 +45,7 @@ True
 
 from __future__ import annotations
 
+import math
 import numbers
 from typing import TYPE_CHECKING
 
@@ -52,13 +53,15 @@ import numpy as np
 from scipy.spatial import cKDTree
 from sklearn.base import clone
 
+from skgranular._validation import check_real
 from skgranular.core.scaling import aspect_ratio_from_width
+from skgranular.core.trajectory import CollapseTrajectory
 from skgranular.exceptions import ExtrapolationWarning  # noqa: F401 (its skgranular 0.1 path)
+from skgranular.metrics import data_rmse
 
 if TYPE_CHECKING:
     from sklearn.pipeline import Pipeline
 
-    from skgranular.core.trajectory import CollapseTrajectory
     from skgranular.learning.frameworks.base import StencilFramework
 
 __all__ = [
@@ -73,6 +76,7 @@ __all__ = [
     "forecast_novelty",
     "one_step_error",
     "tolerance_at",
+    "tolerance_for",
 ]
 
 #: Training states kept as the reference of novelty, and held out to set its threshold.
@@ -411,14 +415,13 @@ def compared_frames(forecast: CollapseTrajectory, data: CollapseTrajectory, end=
     to the forecast's end when they are known to be at rest before it (their deposit
     then stands).  With ``end``, their frames up to it alone, as a record stopped then
     would hold them (not known to be at rest): a partial record."""
-    from skgranular.core.trajectory import CollapseTrajectory
-
     if end is None or float(end) >= float(data.t[-1]):
         last = float(data.t[-1])
         if data.t_rest is not None:
             last = max(last, float(forecast.t[-1]))
         return data, last
-    keep = max(2, int(np.searchsorted(data.t, float(end) * (1.0 + 1e-12), side="right")))
+    slack = 1e-9 * float(data.t[-1] - data.t[0])  # round-off, at any origin of time
+    keep = max(2, int(np.searchsorted(data.t, float(end) + slack, side="right")))
     cut = CollapseTrajectory(
         t=data.t[:keep],
         x=data.x,
@@ -462,8 +465,6 @@ def error_curve(forecast, data, n_points: int = CURVE_POINTS) -> tuple[tuple, tu
     >>> len(times), bool(times[-1] == other.t[-1])   # the whole record: held to its end
     (5, True)
     """
-    from skgranular.metrics import data_rmse
-
     whole, end = compared_frames(forecast, data)
     last = data.n_times - 2  # the last frame is the whole record's
     points = sorted({int(i) for i in np.linspace(2, last, n_points).round() if 2 <= i <= last})
@@ -477,12 +478,17 @@ def error_curve(forecast, data, n_points: int = CURVE_POINTS) -> tuple[tuple, tu
     return tuple(times), tuple(errors)
 
 
+def tolerance_for(tolerance, data: CollapseTrajectory, end: float) -> float:
+    """The ``error_tolerance`` a comparison with ``data`` ending at ``end`` is held to: a
+    curve's last value for data known to be at rest (a whole record, however soon it
+    ends), else the curve where the comparison ends (:func:`tolerance_at`)."""
+    return tolerance_at(tolerance, math.inf if data.t_rest is not None else end)
+
+
 def check_error_tolerance(tolerance) -> None:
     """Raise a ``ValueError`` (or ``TypeError``) naming ``error_tolerance`` unless it is
     None, a positive number, or a curve: two rows of as many finite values, increasing
     times and positive tolerances."""
-    from skgranular._validation import check_real
-
     if tolerance is None or isinstance(tolerance, (numbers.Real, str)):
         if tolerance is not None:
             check_real(tolerance, "error_tolerance")
@@ -530,8 +536,10 @@ def forecast_error_message(forecast: CollapseTrajectory, data, tolerance, label:
     tolerance : float, (times, tolerances) or None
         The largest error that does not warn, or a curve of it against the time the
         comparison ends (a partial record is compared over its frames alone, and the
-        early motion errs otherwise than a whole collapse: :func:`tolerance_at`); None
-        records the error and checks nothing.
+        early motion errs otherwise than a whole collapse: :func:`tolerance_at`), read
+        where the data's frames end, or at its last time for data known to be at rest
+        (a whole record, however soon it ends); None records the error and checks
+        nothing.
     label : str
         The configuration's name in the message.
 
@@ -553,13 +561,11 @@ def forecast_error_message(forecast: CollapseTrajectory, data, tolerance, label:
     >>> print(forecast_error_message(other, data, 0.01, "A = 1"))
     ... # doctest: +ELLIPSIS, +NORMALIZE_WHITESPACE
     the forecast of A = 1 differs from its data by RMSE/h0 0.0915 (eq. 18 on their bins
-    and frames to t = 7.15), above error_tolerance 0.01: the data collapse otherwise ...
+    and frames, their deposit held to t = 7.15), above error_tolerance, 0.01: the data
+    collapse otherwise ...
     >>> round(other.settings["data_rmse"], 4)
     0.0915
     """
-    from skgranular.core.trajectory import CollapseTrajectory
-    from skgranular.metrics import data_rmse
-
     if not isinstance(data, CollapseTrajectory) or data.n_times < 2:
         return None
     if not forecast.rollout_status.ok:
@@ -571,13 +577,23 @@ def forecast_error_message(forecast: CollapseTrajectory, data, tolerance, label:
     forecast.settings[ERROR_KEY] = error
     if tolerance is None:
         return None
-    limit = tolerance_at(tolerance, end)
+    # a record known to be at rest is a whole one: held to the whole records' tolerance
+    # (a curve's last), however soon it ends; another, to the curve where it ends
+    whole = data.t_rest is not None
+    limit = tolerance_for(tolerance, data, end)
     if not error > limit:
         return None
+    compared_as = (
+        f"their deposit held to t = {end:.3g}" if whole and end > float(data.t[-1])
+        else f"to t = {end:.3g}"
+    )  # fmt: skip
+    where = "" if isinstance(tolerance, numbers.Real) else (
+        " for a whole record" if whole else f" for a record to t = {end:.3g}"
+    )  # fmt: skip
     return (
         f"the forecast of {label} differs from its data by RMSE/h0 {error:.3g} (eq. 18 on "
-        f"their bins and frames to t = {end:.3g}), above error_tolerance {limit:.3g}: the "
-        "data collapse otherwise than the material learned from, or the column lies where "
-        "the model was not validated; the forecast is the training material's collapse of "
-        "this column."
+        f"their bins and frames, {compared_as}), above error_tolerance{where}, {limit:.3g}: "
+        "the data collapse otherwise than the material learned from, or the column lies "
+        "where the model was not validated; the forecast is the training material's "
+        "collapse of this column."
     )

@@ -489,7 +489,8 @@ class CollapseForecaster(BaseEstimator):
         :func:`~skgranular.forecasting.extrapolation.forecast_error_message`): the data
         move unlike the material learned from.  A curve of two rows gives the tolerance
         against the time the compared frames end (a partial record errs otherwise than
-        a whole one).  Each such forecast records the error in
+        a whole one); data known to be at rest (``t_rest``) are a whole record, held to
+        its last value.  Each such forecast records the error in
         ``settings["data_rmse"]``.  :func:`~skgranular.fit_recipe` sets a curve: twice
         the largest error of the forecasts it validated, compared up to each time.
         ``None``: the error is neither computed nor checked.

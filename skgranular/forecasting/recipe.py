@@ -643,7 +643,10 @@ def _error_tolerance(curves, fold_columns, counted, n_points: int = 48):
     if times.size > n_points:
         times = np.unique(np.quantile(times, np.linspace(0.0, 1.0, n_points)))
     worst = np.max([np.interp(times, c[0], c[1]) for c in mine], axis=0)
-    return tuple(float(t) for t in times), tuple(float(ERROR_FACTOR * e) for e in worst)
+    # a fold forecast without error (a model of exact data) would make any error warn,
+    # and a zero tolerance is none: the least positive one instead
+    worst = np.maximum(ERROR_FACTOR * worst, np.finfo(float).tiny)
+    return tuple(float(t) for t in times), tuple(float(e) for e in worst)
 
 
 def _set_extrapolation_share(forecasters, trajs, fold_shares, own_forecasts) -> list[float | None]:
